@@ -1,0 +1,488 @@
+//! The cell: one ECS world per roll-out, and the one ordered tick pipeline every plugin adds
+//! its systems into.
+//!
+//! # The tick (30 Hz)
+//! [`CellSystems`] is chained once, here, and never re-ordered by a plugin:
+//!
+//! | set | who | what |
+//! |---|---|---|
+//! | `Sense` | backend | fill [`JointState`] and [`TactileFrame`] from the hand |
+//! | `Perceive` | core | afferents: SA-I `F_g`, FA-I `F̃_g`, pad contact |
+//! | `Judge` | core | advance the phase machine; success / failure |
+//! | `Learn` | core | at an episode's end: terminal backup, outer update, log the row |
+//! | `Decide` | core | the learner re-picks the desired force (holding ticks) |
+//! | `Control` | core | joint commands for the phase, through the safety clamp |
+//! | `Act` | backend | send the commands (sim: motor targets; real hand: the wire) |
+//! | `Step` | backend | advance time by one tick (sim: physics sub-steps) |
+//! | `Episode` | core | start the next episode when the hand is back at pre-grasp |
+//! | `Spawn` | backend | put the new episode's object in place |
+//!
+//! # The backend contract
+//! A backend has one job: turn [`JointCommand`]s into motion and fill the same sensor
+//! components. It adds systems to `Sense`, `Act`, `Step` and `Spawn` only. It reads the hand's
+//! [`GraspController`] only for `load_released` (the simulation switches gravity on, the real
+//! cell's support is taken away) and [`EpisodeState::generation`] to know a new object is due
+//! ([`EpisodeState::sample`] describes it). Nothing above the backend knows which backend runs.
+
+use crate::afferents::{AfferentEncoder, Afferents};
+use crate::control::{EndReason, GraspController, Phase, clamp_force};
+use crate::food::{FoodSample, FoodSpec, FoodType};
+use crate::hand::{Finger, JointCommand, JointState, PadPart, TactileFrame, pad_index};
+use crate::learn::{EpisodeLearning, GraspLearner};
+use crate::scene::{CameraConfig, FeatureSource, Scene};
+use bevy_app::App;
+use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::{ScheduleLabel, SystemSet};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
+
+/// The schedule that runs one control tick.
+#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
+pub struct Tick;
+
+/// The ordered phases of one tick (see the module docs).
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CellSystems {
+    /// Backend fills sensor components.
+    Sense,
+    /// Afferents.
+    Perceive,
+    /// Phase machine and episode judgement.
+    Judge,
+    /// Learning at episode end.
+    Learn,
+    /// Desired-force choice.
+    Decide,
+    /// Joint commands.
+    Control,
+    /// Backend sends commands.
+    Act,
+    /// Backend advances time.
+    Step,
+    /// Episode bookkeeping.
+    Episode,
+    /// Backend spawns the new object.
+    Spawn,
+}
+
+/// The scene this cell runs.
+#[derive(Resource, Clone)]
+pub struct SceneConfig(pub Arc<Scene>);
+
+/// The food feed: the type, its resolved spec, and an optional fixed scale (min-force runs).
+#[derive(Resource, Clone)]
+pub struct FoodFeed {
+    /// The food-type plugin.
+    pub food: Arc<dyn FoodType>,
+    /// Its spec with the scene's overrides applied.
+    pub spec: FoodSpec,
+    /// Use this scale instead of drawing one.
+    pub fixed_scale: Option<f64>,
+}
+
+/// Simulated (or wall) time of the cell.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct Clock {
+    /// Ticks since start.
+    pub tick: u64,
+    /// Seconds per tick.
+    pub dt_s: f64,
+}
+
+impl Clock {
+    /// Seconds since start.
+    pub fn time_s(&self) -> f64 {
+        self.tick as f64 * self.dt_s
+    }
+}
+
+/// The roll-out's one seeded random generator: every random draw of the cell comes from it.
+#[derive(Resource, Debug, Clone)]
+pub struct RolloutRng(pub ChaCha8Rng);
+
+impl RolloutRng {
+    /// Stream `rollout` of `seed`: roll-outs are independent and each reproducible.
+    pub fn new(seed: u64, rollout: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(rollout);
+        Self(rng)
+    }
+}
+
+/// State of the current episode.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct EpisodeState {
+    /// Index of the current episode (0-based); equals the number finished when idle.
+    pub index: usize,
+    /// Episodes to run.
+    pub episodes: usize,
+    /// Bumped each time a new object is due; backends compare it with what they built.
+    pub generation: u64,
+    /// The current object.
+    pub sample: Option<FoodSample>,
+    /// The visual features of the current object (learner order, mm).
+    pub features: Vec<f64>,
+    /// Desired grasp force now, N.
+    pub desired_force_n: f64,
+    /// The first desired force of the episode, N.
+    pub initial_force_n: f64,
+    force_sum: f64,
+    force_ticks: u32,
+    force_peak: f64,
+    /// True when every episode has been run.
+    pub done: bool,
+}
+
+/// One finished episode: a row of `episodes.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeRecord {
+    /// Roll-out index.
+    pub rollout: usize,
+    /// Episode index.
+    pub episode: usize,
+    /// Food type.
+    pub food: String,
+    /// Scale of the object.
+    pub scale: f64,
+    /// Visual features (mm), learner order.
+    pub features: Vec<f64>,
+    /// Initial action index.
+    pub initial_action: usize,
+    /// Initial desired force, N.
+    pub initial_force_n: f64,
+    /// Held for the hold time.
+    pub success: bool,
+    /// Why it ended.
+    pub reason: EndReason,
+    /// Learning metrics (zeros for a fixed policy).
+    pub learning: EpisodeLearning,
+    /// Mean grasp force while loaded, N.
+    pub mean_force_n: f64,
+    /// Peak grasp force while holding, N.
+    pub peak_force_n: f64,
+    /// Minimal holding force of this object, N (filled by the experiment runner).
+    pub min_force_n: Option<f64>,
+}
+
+/// Finished episodes, in order.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct EpisodeLog {
+    /// The rows.
+    pub records: Vec<EpisodeRecord>,
+    /// Roll-out index written into each row.
+    pub rollout: usize,
+}
+
+/// Marks the hand entity.
+#[derive(Component, Debug, Clone, Copy, Default)]
+pub struct Hand;
+
+/// The food object entity; its sample is the episode's object.
+#[derive(Component, Debug, Clone, Default)]
+pub struct FoodObject {
+    /// The object currently spawned.
+    pub sample: Option<FoodSample>,
+}
+
+/// The camera entity.
+#[derive(Component, Debug, Clone)]
+pub struct Camera(pub CameraConfig);
+
+/// What chooses the desired grasp force.
+#[derive(Debug, Clone)]
+pub enum ForcePolicy {
+    /// A learner (LIFT or a baseline).
+    Learn(GraspLearner),
+    /// A constant force (min-force bisection, hand-tuned baselines).
+    Fixed {
+        /// The force, N.
+        force_n: f64,
+    },
+}
+
+/// The learner entity's component.
+#[derive(Component, Debug, Clone)]
+pub struct Learner(pub ForcePolicy);
+
+/// Installs a backend into a cell's app (adds its systems to `Sense`, `Act`, `Step`, `Spawn`).
+pub type BackendInstaller = dyn Fn(&mut App) + Send + Sync;
+
+/// Applies a scene's overrides to a food type's default spec.
+pub fn resolve_food_spec(food: &dyn FoodType, scene: &Scene) -> FoodSpec {
+    let mut spec = food.spec();
+    let o = &scene.food;
+    if let Some(v) = o.mass_kg {
+        spec.mass_kg = v;
+    }
+    if let Some(v) = o.friction {
+        spec.friction = v;
+    }
+    let crate::food::FoodShape::Cylinder { radius_m, length_m } = &mut spec.shape;
+    if let Some(v) = o.radius_mm {
+        *radius_m = v * 1e-3;
+    }
+    if let Some(v) = o.length_mm {
+        *length_m = v * 1e-3;
+    }
+    if let Some(v) = o.scale_mean {
+        spec.scale_mean = v;
+    }
+    if let Some(v) = o.scale_std {
+        spec.scale_std = v;
+    }
+    if let Some(v) = o.max_grasp_force_n {
+        spec.max_grasp_force_n = v;
+    }
+    spec
+}
+
+/// Builds one roll-out's cell: resources, the hand, object, camera and learner entities, the
+/// core systems in their sets, and the backend. `app.update()` then runs one tick.
+pub fn build_cell(
+    scene: Arc<Scene>,
+    feed: FoodFeed,
+    policy: ForcePolicy,
+    rollout: usize,
+    episodes: usize,
+    seed: u64,
+    backend: &BackendInstaller,
+) -> App {
+    let mut app = App::empty();
+    app.add_schedule(Schedule::new(Tick));
+    app.main_mut().update_schedule = Some(Tick.intern());
+    app.configure_sets(
+        Tick,
+        (
+            CellSystems::Sense,
+            CellSystems::Perceive,
+            CellSystems::Judge,
+            CellSystems::Learn,
+            CellSystems::Decide,
+            CellSystems::Control,
+            CellSystems::Act,
+            CellSystems::Step,
+            CellSystems::Episode,
+            CellSystems::Spawn,
+        )
+            .chain(),
+    );
+    let rate = scene.controller.rate_hz;
+    app.insert_resource(Clock { tick: 0, dt_s: 1.0 / rate })
+        .insert_resource(RolloutRng::new(seed, rollout as u64))
+        .insert_resource(EpisodeState { episodes, ..Default::default() })
+        .insert_resource(EpisodeLog { records: Vec::new(), rollout })
+        .insert_resource(feed)
+        .insert_resource(SceneConfig(scene.clone()));
+    let world = app.world_mut();
+    world.spawn((
+        Hand,
+        JointState { position_rad: scene.hand.pregrasp_rad, ..Default::default() },
+        JointCommand::default(),
+        TactileFrame::default(),
+        Afferents::default(),
+        AfferentEncoder::new(&scene.afferents, rate),
+        GraspController::default(),
+    ));
+    world.spawn(FoodObject::default());
+    world.spawn(Camera(scene.camera.clone()));
+    world.spawn(Learner(policy));
+    app.add_systems(
+        Tick,
+        (
+            encode_afferents.in_set(CellSystems::Perceive),
+            advance_phase.in_set(CellSystems::Judge),
+            finish_episode.in_set(CellSystems::Learn),
+            choose_force.in_set(CellSystems::Decide),
+            compute_joint_commands.in_set(CellSystems::Control),
+            (advance_clock, start_episode).chain().in_set(CellSystems::Episode),
+        ),
+    );
+    backend(&mut app);
+    app
+}
+
+/// Runs ticks until every episode is done; `on_episode` sees each finished row.
+pub fn run_cell(app: &mut App, mut on_episode: impl FnMut(&EpisodeRecord)) -> Vec<EpisodeRecord> {
+    let mut seen = 0;
+    loop {
+        app.update();
+        let log = app.world().resource::<EpisodeLog>();
+        for r in &log.records[seen..] {
+            on_episode(r);
+        }
+        seen = log.records.len();
+        if app.world().resource::<EpisodeState>().done {
+            break;
+        }
+    }
+    std::mem::take(&mut app.world_mut().resource_mut::<EpisodeLog>().records)
+}
+
+/// Perceive: SA-I / FA-I and pad contact from the raw texels.
+pub fn encode_afferents(
+    scene: Res<SceneConfig>,
+    mut hands: Query<(&TactileFrame, &mut AfferentEncoder, &mut Afferents), With<Hand>>,
+) {
+    let cal = &scene.0.hand.pads;
+    for (frame, mut encoder, mut out) in &mut hands {
+        let left = &frame.pads[pad_index(Finger::F3, PadPart::Distal)];
+        let right = &frame.pads[pad_index(Finger::F1, PadPart::Distal)];
+        *out = encoder.encode(cal.pad_force_n(left), cal.pad_force_n(right), cal.in_contact(left), cal.in_contact(right));
+    }
+}
+
+/// Judge: one tick of the phase machine.
+pub fn advance_phase(
+    scene: Res<SceneConfig>,
+    episode: Res<EpisodeState>,
+    mut hands: Query<(&mut GraspController, &Afferents, &JointState), With<Hand>>,
+) {
+    for (mut ctrl, aff, joints) in &mut hands {
+        ctrl.advance(&scene.0.controller, aff, joints, &scene.0.hand.pregrasp_rad, episode.desired_force_n);
+    }
+}
+
+/// Learn: on the tick an episode is judged, the learner's terminal update and the log row.
+pub fn finish_episode(
+    mut episode: ResMut<EpisodeState>,
+    mut log: ResMut<EpisodeLog>,
+    hands: Query<(&GraspController, &Afferents), With<Hand>>,
+    mut learners: Query<&mut Learner>,
+) {
+    let Ok((ctrl, aff)) = hands.single() else { return };
+    let (true, Some(reason)) = (ctrl.just_ended, ctrl.outcome) else { return };
+    let success = reason == EndReason::Held;
+    let learning = match learners.single_mut().map(|l| l.into_inner()) {
+        Ok(Learner(ForcePolicy::Learn(l))) => match reason {
+            EndReason::NoContact => l.abort_episode(),
+            _ => l.finish_episode(success, aff.disturbance_n),
+        },
+        _ => EpisodeLearning::default(),
+    };
+    let sample = episode.sample.clone();
+    let record = EpisodeRecord {
+        rollout: log.rollout,
+        episode: episode.index,
+        food: sample.as_ref().map(|s| s.type_name.clone()).unwrap_or_default(),
+        scale: sample.as_ref().map_or(0.0, |s| s.scale),
+        features: episode.features.clone(),
+        initial_action: learning.initial_action,
+        initial_force_n: episode.initial_force_n,
+        success,
+        reason,
+        mean_force_n: if episode.force_ticks > 0 { episode.force_sum / f64::from(episode.force_ticks) } else { 0.0 },
+        peak_force_n: episode.force_peak,
+        learning,
+        min_force_n: None,
+    };
+    log.records.push(record);
+    episode.index += 1;
+}
+
+/// Decide: the learner re-picks the desired force every holding tick.
+pub fn choose_force(
+    scene: Res<SceneConfig>,
+    feed: Res<FoodFeed>,
+    mut episode: ResMut<EpisodeState>,
+    mut rng: ResMut<RolloutRng>,
+    hands: Query<(&GraspController, &Afferents), With<Hand>>,
+    mut learners: Query<&mut Learner>,
+) {
+    let Ok((ctrl, aff)) = hands.single() else { return };
+    if ctrl.phase != Phase::Holding {
+        return;
+    }
+    let Ok(mut learner) = learners.single_mut() else { return };
+    let force = match &mut learner.0 {
+        ForcePolicy::Learn(l) => {
+            let a = l.step(aff.grasp_force_n, aff.disturbance_n, &mut rng.0);
+            scene.0.learner.actions.force_n(a)
+        }
+        ForcePolicy::Fixed { force_n } => *force_n,
+    };
+    let force = clamp_force(force, feed.spec.max_grasp_force_n);
+    if ctrl.just_gripped && matches!(learner.0, ForcePolicy::Learn(ref l) if l.config().algorithm == crate::learn::Algorithm::FlatQLambda) {
+        episode.initial_force_n = force;
+    }
+    episode.desired_force_n = force;
+    if ctrl.load_released {
+        episode.force_sum += aff.grasp_force_n;
+        episode.force_ticks += 1;
+    }
+    episode.force_peak = episode.force_peak.max(aff.grasp_force_n);
+}
+
+/// Control: joint commands for the current phase (safety-clamped inside).
+pub fn compute_joint_commands(
+    scene: Res<SceneConfig>,
+    episode: Res<EpisodeState>,
+    mut hands: Query<(&GraspController, &Afferents, &mut JointCommand), With<Hand>>,
+) {
+    for (ctrl, aff, mut cmd) in &mut hands {
+        *cmd = ctrl.commands(&scene.0.controller, aff, episode.desired_force_n, &scene.0.hand.pregrasp_rad);
+    }
+}
+
+/// Episode: the clock.
+pub fn advance_clock(mut clock: ResMut<Clock>) {
+    clock.tick += 1;
+}
+
+/// Episode: when the hand is idle, draw the next object, observe its features and let the
+/// learner pick the initial force; then start closing.
+pub fn start_episode(
+    scene: Res<SceneConfig>,
+    feed: Res<FoodFeed>,
+    mut episode: ResMut<EpisodeState>,
+    mut rng: ResMut<RolloutRng>,
+    mut hands: Query<(&mut GraspController, &mut AfferentEncoder), With<Hand>>,
+    mut objects: Query<&mut FoodObject>,
+    mut learners: Query<&mut Learner>,
+) {
+    let Ok((mut ctrl, mut encoder)) = hands.single_mut() else { return };
+    if ctrl.phase != Phase::Idle || episode.done {
+        return;
+    }
+    if episode.index >= episode.episodes {
+        episode.done = true;
+        return;
+    }
+    let sample = match feed.fixed_scale {
+        Some(s) => FoodSample::at_scale(&feed.spec, s),
+        None => feed.food.sample(&feed.spec, &mut rng.0),
+    };
+    let features: Vec<f64> = match scene.0.features {
+        FeatureSource::GroundTruth => scene
+            .0
+            .learner
+            .features
+            .iter()
+            .map(|f| sample.ground_truth_feature_mm(&f.name).unwrap_or(f64::NAN))
+            .collect(),
+    };
+    let initial = match learners.single_mut().as_deref_mut() {
+        Ok(Learner(ForcePolicy::Learn(l))) => {
+            l.begin_episode(&features, &mut rng.0).map(|a0| scene.0.learner.actions.force_n(a0))
+        }
+        Ok(Learner(ForcePolicy::Fixed { force_n })) => Some(*force_n),
+        Err(_) => None,
+    };
+    let initial = clamp_force(initial.unwrap_or(0.0), feed.spec.max_grasp_force_n);
+    if let Ok(mut obj) = objects.single_mut() {
+        obj.sample = Some(sample.clone());
+    }
+    let (index, episodes, generation) = (episode.index, episode.episodes, episode.generation);
+    *episode = EpisodeState {
+        index,
+        episodes,
+        generation: generation + 1,
+        sample: Some(sample),
+        features,
+        desired_force_n: initial,
+        initial_force_n: initial,
+        ..Default::default()
+    };
+    encoder.reset();
+    ctrl.start();
+}

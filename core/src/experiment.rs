@@ -1,0 +1,389 @@
+//! Experiments: roll-outs in parallel, the minimal holding force, metrics and result files.
+//!
+//! Each roll-out is its own cell (its own world, learner and random stream), so roll-outs run
+//! on as many threads as rayon has and the results do not depend on how many that is.
+
+use crate::cell::{BackendInstaller, Clock, EpisodeRecord, FoodFeed, ForcePolicy, build_cell, resolve_food_spec, run_cell};
+use crate::control::LoadRelease;
+use crate::error::CellError;
+use crate::food::FoodType;
+use crate::learn::{Algorithm, GraspLearner};
+use crate::scene::Scene;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+use std::sync::Arc;
+
+/// What a run produced.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// The algorithm.
+    pub algorithm: Algorithm,
+    /// Every episode of every roll-out, ordered by roll-out then episode.
+    pub records: Vec<EpisodeRecord>,
+    /// Roll-outs.
+    pub rollouts: usize,
+    /// Episodes per roll-out.
+    pub episodes: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Simulated (cell) seconds over all roll-outs.
+    pub simulated_s: f64,
+}
+
+/// Runs `rollouts` independent roll-outs of `episodes` episodes with `algorithm`.
+/// `progress(rollout)` is called after every finished episode.
+#[allow(clippy::too_many_arguments)]
+pub fn run_rollouts(
+    scene: &Arc<Scene>,
+    food: Arc<dyn FoodType>,
+    algorithm: Algorithm,
+    rollouts: usize,
+    episodes: usize,
+    seed: u64,
+    backend: &BackendInstaller,
+    progress: &(dyn Fn(usize) + Sync),
+) -> RunResult {
+    let spec = resolve_food_spec(food.as_ref(), scene);
+    let mut learner_config = scene.learner.clone();
+    learner_config.algorithm = algorithm;
+    let per_rollout: Vec<(Vec<EpisodeRecord>, f64)> = (0..rollouts)
+        .into_par_iter()
+        .map(|r| {
+            let feed = FoodFeed { food: food.clone(), spec: spec.clone(), fixed_scale: None };
+            let policy = ForcePolicy::Learn(GraspLearner::new(learner_config.clone()));
+            let mut app = build_cell(scene.clone(), feed, policy, r, episodes, seed, backend);
+            let records = run_cell(&mut app, |_| progress(r));
+            let simulated = app.world().resource::<Clock>().time_s();
+            (records, simulated)
+        })
+        .collect();
+    let simulated_s = per_rollout.iter().map(|(_, s)| s).sum();
+    RunResult {
+        algorithm,
+        records: per_rollout.into_iter().flat_map(|(r, _)| r).collect(),
+        rollouts,
+        episodes,
+        seed,
+        simulated_s,
+    }
+}
+
+/// The answer of a minimal-force measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MinForce {
+    /// Smallest constant desired force that held the object for the whole hold time, N.
+    pub min_force_n: f64,
+    /// Object mass, kg.
+    pub mass_kg: f64,
+    /// Friction coefficient.
+    pub friction: f64,
+    /// Scale of the object.
+    pub scale: f64,
+    /// Bisection trials run.
+    pub trials: usize,
+}
+
+/// Holds or drops: one episode with a constant desired force at a fixed scale, the load
+/// released only once the force has settled (the quasi-static protocol).
+fn holds(scene: &Arc<Scene>, feed: &FoodFeed, force_n: f64, backend: &BackendInstaller) -> bool {
+    let mut app = build_cell(scene.clone(), feed.clone(), ForcePolicy::Fixed { force_n }, 0, 1, 0, backend);
+    run_cell(&mut app, |_| {}).first().is_some_and(|r| r.success)
+}
+
+/// Bisection for the smallest constant desired grasp force that holds the object of `scale`
+/// for the full hold time, to within `resolution_n`.
+pub fn measure_min_force(
+    scene: &Scene,
+    food: Arc<dyn FoodType>,
+    scale: f64,
+    resolution_n: f64,
+    backend: &BackendInstaller,
+) -> Result<MinForce, CellError> {
+    let mut quasi_static = scene.clone();
+    quasi_static.controller.load_release = LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
+    let scene = Arc::new(quasi_static);
+    let spec = resolve_food_spec(food.as_ref(), &scene);
+    let sample = crate::food::FoodSample::at_scale(&spec, scale);
+    let feed = FoodFeed { food, spec: spec.clone(), fixed_scale: Some(scale) };
+    let (mut lo, mut hi) = (0.05, spec.max_grasp_force_n);
+    let mut trials = 1;
+    if !holds(&scene, &feed, hi, backend) {
+        return Err(CellError::MinForce(format!(
+            "the object (scale {scale:.3}, {:.3} kg) is not held even at the food's maximum force {hi} N",
+            sample.mass_kg
+        )));
+    }
+    while hi - lo > resolution_n {
+        let mid = 0.5 * (lo + hi);
+        trials += 1;
+        if holds(&scene, &feed, mid, backend) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Ok(MinForce { min_force_n: hi, mass_kg: sample.mass_kg, friction: sample.friction, scale, trials })
+}
+
+/// Minimal holding force over a range of scales, measured once and interpolated linearly.
+#[derive(Debug, Clone, Serialize)]
+pub struct MinForceTable {
+    /// `(scale, min_force_n)`, ascending in scale.
+    pub points: Vec<(f64, f64)>,
+}
+
+impl MinForceTable {
+    /// Measures the table at `scales` (in parallel).
+    pub fn measure(scene: &Scene, food: Arc<dyn FoodType>, scales: &[f64], resolution_n: f64, backend: &BackendInstaller) -> Self {
+        let mut points: Vec<(f64, f64)> = scales
+            .par_iter()
+            .filter_map(|&s| measure_min_force(scene, food.clone(), s, resolution_n, backend).ok().map(|m| (s, m.min_force_n)))
+            .collect();
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Self { points }
+    }
+
+    /// The interpolated minimal force at `scale` (clamped to the measured range).
+    pub fn at(&self, scale: f64) -> Option<f64> {
+        let p = &self.points;
+        let first = p.first()?;
+        if scale <= first.0 {
+            return Some(first.1);
+        }
+        for w in p.windows(2) {
+            if scale <= w[1].0 {
+                let t = (scale - w[0].0) / (w[1].0 - w[0].0);
+                return Some(w[0].1 + t * (w[1].1 - w[0].1));
+            }
+        }
+        p.last().map(|l| l.1)
+    }
+}
+
+/// Mean and standard deviation (population) of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MeanStd {
+    /// Mean.
+    pub mean: f64,
+    /// Standard deviation over roll-outs.
+    pub std: f64,
+}
+
+impl MeanStd {
+    /// Of `values` (NaN mean for an empty set).
+    pub fn of(values: &[f64]) -> Self {
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+        Self { mean, std: var.sqrt() }
+    }
+}
+
+/// The best moving-average window.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BestWindow {
+    /// Mean over roll-outs at the best episode.
+    pub mean: f64,
+    /// Standard deviation over roll-outs there.
+    pub std: f64,
+    /// The episode (0-based) the best window ends at.
+    pub episode: usize,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Algorithm name.
+    pub algorithm: String,
+    /// Roll-outs.
+    pub rollouts: usize,
+    /// Episodes per roll-out.
+    pub episodes: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Moving-average window.
+    pub success_window: usize,
+    /// Success over the first window.
+    pub success_first_window: MeanStd,
+    /// Best moving-average success.
+    pub success_best_window: BestWindow,
+    /// Success over the last window.
+    pub success_last_window: MeanStd,
+    /// Mean grasp force / minimal holding force, successful episodes of the last window.
+    pub force_over_minimum: MeanStd,
+    /// Wall-clock seconds of the run.
+    pub wall_s: f64,
+    /// Simulated seconds over all roll-outs.
+    pub simulated_s: f64,
+}
+
+/// Per-roll-out success moving averages: `curves[r][e]` = mean success over the `window`
+/// episodes ending at `e` (defined from `e = window − 1`; earlier entries use what exists).
+pub fn success_curves(result: &RunResult, window: usize) -> Vec<Vec<f64>> {
+    (0..result.rollouts)
+        .map(|r| {
+            let s: Vec<f64> = result
+                .records
+                .iter()
+                .filter(|x| x.rollout == r)
+                .map(|x| if x.success { 1.0 } else { 0.0 })
+                .collect();
+            (0..s.len())
+                .map(|e| {
+                    let from = (e + 1).saturating_sub(window);
+                    s[from..=e].iter().sum::<f64>() / (e + 1 - from) as f64
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Computes the summary of a run.
+pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
+    let window = window.min(result.episodes).max(1);
+    let curves = success_curves(result, window);
+    let at = |e: usize| MeanStd::of(&curves.iter().map(|c| c[e]).collect::<Vec<_>>());
+    let first = at(window - 1);
+    let last = at(result.episodes - 1);
+    let best = (window - 1..result.episodes)
+        .map(|e| (e, at(e)))
+        .fold(None::<(usize, MeanStd)>, |acc, (e, m)| match acc {
+            Some((_, b)) if b.mean >= m.mean => acc,
+            _ => Some((e, m)),
+        })
+        .map(|(e, m)| BestWindow { mean: m.mean, std: m.std, episode: e })
+        .unwrap_or(BestWindow { mean: 0.0, std: 0.0, episode: 0 });
+    let ratios: Vec<f64> = (0..result.rollouts)
+        .filter_map(|r| {
+            let v: Vec<f64> = result
+                .records
+                .iter()
+                .filter(|x| x.rollout == r && x.success && x.episode + window >= result.episodes)
+                .filter_map(|x| x.min_force_n.map(|m| x.mean_force_n / m))
+                .collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        })
+        .collect();
+    Summary {
+        algorithm: result.algorithm.cli_name().to_owned(),
+        rollouts: result.rollouts,
+        episodes: result.episodes,
+        seed: result.seed,
+        success_window: window,
+        success_first_window: first,
+        success_best_window: best,
+        success_last_window: last,
+        force_over_minimum: if ratios.is_empty() { MeanStd { mean: f64::NAN, std: f64::NAN } } else { MeanStd::of(&ratios) },
+        wall_s,
+        simulated_s: result.simulated_s,
+    }
+}
+
+/// Writes `episodes.csv` (one row per roll-out × episode; fixed number formatting, so the
+/// same scene and seed give the same bytes).
+pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[String]) -> Result<(), CellError> {
+    let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+    let mut w = csv::Writer::from_path(path).map_err(|e| io(e.into()))?;
+    let mut header: Vec<String> = ["algorithm", "rollout", "episode", "food", "scale"].map(String::from).to_vec();
+    header.extend(feature_names.iter().map(|n| format!("{n}_mm")));
+    header.extend(
+        [
+            "initial_action", "initial_force_n", "success", "reason", "r0", "J", "J_force", "J_disturbance",
+            "mean_force_n", "peak_force_n", "min_force_n", "force_over_minimum",
+        ]
+        .map(String::from),
+    );
+    w.write_record(&header).map_err(|e| io(e.into()))?;
+    for r in &result.records {
+        let mut row = vec![
+            result.algorithm.cli_name().to_owned(),
+            r.rollout.to_string(),
+            r.episode.to_string(),
+            r.food.clone(),
+            format!("{:.6}", r.scale),
+        ];
+        row.extend(r.features.iter().map(|f| format!("{f:.3}")));
+        let l = &r.learning;
+        row.extend([
+            r.initial_action.to_string(),
+            format!("{:.4}", r.initial_force_n),
+            u8::from(r.success).to_string(),
+            r.reason.as_str().to_owned(),
+            format!("{:.6}", l.r0),
+            format!("{:.6}", l.j),
+            format!("{:.6}", l.j_force),
+            format!("{:.6}", l.j_disturbance),
+            format!("{:.4}", r.mean_force_n),
+            format!("{:.4}", r.peak_force_n),
+            r.min_force_n.map(|m| format!("{m:.4}")).unwrap_or_default(),
+            r.min_force_n.filter(|_| r.success).map(|m| format!("{:.4}", r.mean_force_n / m)).unwrap_or_default(),
+        ]);
+        w.write_record(&row).map_err(|e| io(e.into()))?;
+    }
+    w.flush().map_err(io)
+}
+
+/// Writes any serialisable value as pretty JSON, atomically (temp file + rename), so a crash
+/// never leaves half a results file.
+pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), CellError> {
+    let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+    let text = serde_json::to_string_pretty(value).map_err(|e| io(std::io::Error::other(e)))?;
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text + "\n").map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::EndReason;
+    use crate::learn::EpisodeLearning;
+
+    fn record(rollout: usize, episode: usize, success: bool) -> EpisodeRecord {
+        EpisodeRecord {
+            rollout,
+            episode,
+            food: "x".into(),
+            scale: 1.0,
+            features: vec![],
+            initial_action: 0,
+            initial_force_n: 0.0,
+            success,
+            reason: if success { EndReason::Held } else { EndReason::Dropped },
+            learning: EpisodeLearning::default(),
+            mean_force_n: 4.0,
+            peak_force_n: 5.0,
+            min_force_n: Some(2.0),
+        }
+    }
+
+    #[test]
+    fn windows_end_at_the_named_episode() {
+        // Roll-out 0 succeeds from episode 5 on, roll-out 1 from episode 7 on.
+        let mut records = Vec::new();
+        for e in 0..10 {
+            records.push(record(0, e, e >= 5));
+        }
+        for e in 0..10 {
+            records.push(record(1, e, e >= 7));
+        }
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0 };
+        let s = summarise(&result, 3, 0.0);
+        assert_eq!(s.success_first_window.mean, 0.0);
+        assert_eq!(s.success_last_window.mean, 1.0);
+        assert_eq!(s.success_best_window.episode, 9, "the first episode where both windows are full");
+        assert_eq!(s.success_best_window.mean, 1.0);
+        assert!((s.force_over_minimum.mean - 2.0).abs() < 1e-12);
+        let c = success_curves(&result, 3);
+        assert!((c[0][6] - 2.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn min_force_table_interpolates() {
+        let t = MinForceTable { points: vec![(0.8, 2.0), (1.0, 4.0)] };
+        assert_eq!(t.at(0.5), Some(2.0));
+        assert!((t.at(0.9).unwrap() - 3.0).abs() < 1e-12);
+        assert_eq!(t.at(2.0), Some(4.0));
+    }
+}

@@ -1,0 +1,419 @@
+//! The learner itself: algorithm 1 (outer update with assumptions), algorithm 2 (LIFT) and
+//! the baselines, with sparse eligibility traces.
+
+use super::policy::{TieBreak, epsilon_greedy};
+use super::table::{QTable, SparseTraces, Traces};
+use super::{Algorithm, LearnerConfig, TraceCut};
+use rand::Rng;
+
+/// Reward of a failed episode for the outer loop (eq. 5-4).
+pub const OUTER_FAILURE_REWARD: f64 = -10.0;
+/// Reward of the failing tick for the inner loop (eq. 5-8).
+pub const INNER_FAILURE_REWARD: f64 = -1000.0;
+
+/// What the learner accumulated over one episode: the metrics of SPEC §8.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct EpisodeLearning {
+    /// Discretised outer state (flat index).
+    pub outer_state: usize,
+    /// Initial action `a0` (for flat Q(λ): the first tick's action).
+    pub initial_action: usize,
+    /// Outer reward `r0` (eq. 5-4).
+    pub r0: f64,
+    /// Return `J = Σ r_k`.
+    pub j: f64,
+    /// `J_force = Σ 0.5·(1 − a_k/(a_n − 1))`, 0 on the failing tick.
+    pub j_force: f64,
+    /// `J_disturbance = Σ 0.5·(1 − f̃_k/(f̃_n − 1))`, 0 on the failing tick.
+    pub j_disturbance: f64,
+    /// Inner transitions learned.
+    pub ticks: usize,
+}
+
+/// The pending transition: state and action of the previous tick.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    state: usize,
+    action: usize,
+    greedy: bool,
+}
+
+/// A LIFT learner (or one of its baselines) for one roll-out.
+#[derive(Debug, Clone)]
+pub struct GraspLearner {
+    config: LearnerConfig,
+    q0: QTable,
+    q: QTable,
+    traces: SparseTraces,
+    alpha0: f64,
+    alpha: f64,
+    epsilon0: f64,
+    epsilon: f64,
+    feature_bins: Vec<usize>,
+    range: (usize, usize),
+    pending: Option<Pending>,
+    episode: EpisodeLearning,
+}
+
+impl GraspLearner {
+    /// A fresh learner with tables at their initial values.
+    pub fn new(config: LearnerConfig) -> Self {
+        let n0 = config.n_outer_states();
+        let q0 = QTable::new(n0, config.actions.n, config.q0_init);
+        let q = QTable::new(n0 * config.grasp_force.bins * config.disturbance.bins, config.actions.n, config.q_init);
+        Self {
+            alpha0: config.alpha0,
+            alpha: config.alpha,
+            epsilon0: config.epsilon0,
+            epsilon: config.epsilon,
+            q0,
+            q,
+            traces: SparseTraces::default(),
+            feature_bins: Vec::new(),
+            range: (0, config.actions.n - 1),
+            pending: None,
+            episode: EpisodeLearning::default(),
+            config,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &LearnerConfig {
+        &self.config
+    }
+
+    /// The outer table.
+    pub fn outer_table(&self) -> &QTable {
+        &self.q0
+    }
+
+    /// The inner table.
+    pub fn inner_table(&self) -> &QTable {
+        &self.q
+    }
+
+    /// Current (ε0, ε, α0, α).
+    pub fn schedule(&self) -> (f64, f64, f64, f64) {
+        (self.epsilon0, self.epsilon, self.alpha0, self.alpha)
+    }
+
+    /// The actions the inner loop may take this episode, inclusive.
+    pub fn allowed_range(&self) -> (usize, usize) {
+        self.range
+    }
+
+    fn outer_index(&self, bins: &[usize]) -> usize {
+        bins.iter().zip(&self.config.features).fold(0, |acc, (&b, f)| acc * f.bins.bins + b)
+    }
+
+    fn inner_state(&self, grasp_force_n: f64, disturbance_n: f64) -> (usize, usize) {
+        let f = self.config.grasp_force.bin(grasp_force_n);
+        let fd = self.config.disturbance.bin(disturbance_n);
+        let s = (self.episode.outer_state * self.config.grasp_force.bins + f) * self.config.disturbance.bins + fd;
+        (s, fd)
+    }
+
+    /// Starts an episode from the visual features (same order as the configured features).
+    /// Returns the initial action `a0` for LIFT and its variant, `None` for flat Q(λ), whose
+    /// first force comes from the first tick.
+    pub fn begin_episode(&mut self, features: &[f64], rng: &mut impl Rng) -> Option<usize> {
+        self.traces.clear();
+        self.pending = None;
+        self.feature_bins = features.iter().zip(&self.config.features).map(|(&x, f)| f.bins.bin(x)).collect();
+        self.episode = EpisodeLearning { outer_state: self.outer_index(&self.feature_bins), ..Default::default() };
+        let n = self.config.actions.n;
+        match self.config.algorithm {
+            Algorithm::FlatQLambda => {
+                self.range = (0, n - 1);
+                None
+            }
+            Algorithm::Lift | Algorithm::LiftNoAssumptions => {
+                let row = self.q0.row(self.episode.outer_state);
+                let (a0, _) = epsilon_greedy(row, 0, n - 1, self.epsilon0, TieBreak::Middle, rng);
+                self.episode.initial_action = a0;
+                self.range = (a0, (a0 + self.config.n_adapt).min(n - 1));
+                Some(a0)
+            }
+        }
+    }
+
+    /// Per-tick reward for having taken `action` and then observed disturbance bin `fd`.
+    fn tick_reward(&self, action: usize, fd: usize) -> (f64, f64) {
+        let force = 0.5 * (1.0 - self.config.actions.fraction(action));
+        let dist = 0.5 * (1.0 - fd as f64 / (self.config.disturbance.bins - 1).max(1) as f64);
+        (force, dist)
+    }
+
+    /// One Q(λ) backup of the pending transition into `next` (`None` = terminal) with `reward`.
+    fn backup(&mut self, reward: f64, next: Option<usize>) {
+        let Some(p) = self.pending.take() else { return };
+        let (lo, hi) = self.range;
+        let target = next.map_or(0.0, |s| self.q.max_in(s, lo..=hi));
+        let delta = reward + self.config.gamma * target - self.q.get(p.state, p.action);
+        self.traces.accumulate(self.q.index(p.state, p.action));
+        self.traces.update_and_decay(&mut self.q, self.alpha * delta, self.config.gamma * self.config.lambda);
+        self.episode.ticks += 1;
+    }
+
+    /// One holding tick: learns from the previous tick's action given what the hand feels now,
+    /// then picks this tick's action. Returns the action index.
+    pub fn step(&mut self, grasp_force_n: f64, disturbance_n: f64, rng: &mut impl Rng) -> usize {
+        let (s, fd) = self.inner_state(grasp_force_n, disturbance_n);
+        if let Some(p) = self.pending {
+            let (rf, rd) = self.tick_reward(p.action, fd);
+            self.episode.j += rf + rd;
+            self.episode.j_force += rf;
+            self.episode.j_disturbance += rd;
+            self.backup(rf + rd, Some(s));
+            if self.config.trace_cut == TraceCut::Watkins && !p.greedy {
+                self.traces.clear();
+            }
+        }
+        let (lo, hi) = self.range;
+        let (a, greedy) = epsilon_greedy(self.q.row(s), lo, hi, self.epsilon, TieBreak::Random, rng);
+        if self.episode.ticks == 0 && self.pending.is_none() && self.config.algorithm == Algorithm::FlatQLambda {
+            self.episode.initial_action = a;
+        }
+        self.pending = Some(Pending { state: s, action: a, greedy });
+        a
+    }
+
+    /// Ends the episode: the terminal inner backup, the outer update (algorithm 1 or the
+    /// plain bandit update), then the per-episode decays of ε and α. Returns the metrics.
+    pub fn finish_episode(&mut self, success: bool, disturbance_n: f64) -> EpisodeLearning {
+        let fd = self.config.disturbance.bin(disturbance_n);
+        let reward = match (success, self.pending) {
+            (true, Some(p)) => {
+                let (rf, rd) = self.tick_reward(p.action, fd);
+                self.episode.j_force += rf;
+                self.episode.j_disturbance += rd;
+                rf + rd
+            }
+            _ => INNER_FAILURE_REWARD,
+        };
+        if self.pending.is_some() {
+            self.episode.j += reward;
+            self.backup(reward, None);
+        }
+        let a0 = self.episode.initial_action;
+        let n = self.config.actions.n;
+        let r0 = |a: usize| if success { 1.0 - 0.5 * a as f64 / (n - 1) as f64 } else { OUTER_FAILURE_REWARD };
+        self.episode.r0 = r0(a0);
+        match self.config.algorithm {
+            Algorithm::Lift => self.update_outer_with_assumptions(success, a0, r0),
+            Algorithm::LiftNoAssumptions => {
+                let s0 = self.episode.outer_state;
+                let q = self.q0.get(s0, a0);
+                self.q0.set(s0, a0, q + self.alpha0 * (r0(a0) - q));
+            }
+            Algorithm::FlatQLambda => {}
+        }
+        self.decay();
+        self.traces.clear();
+        std::mem::take(&mut self.episode)
+    }
+
+    /// Ends an episode that could not be judged (the object was never reached, or vision
+    /// failed): nothing is learned and no schedule advances.
+    pub fn abort_episode(&mut self) -> EpisodeLearning {
+        self.traces.clear();
+        self.pending = None;
+        std::mem::take(&mut self.episode)
+    }
+
+    /// Algorithm 1: on failure every feature vector ≥ the observed one (componentwise) and
+    /// every `a ≤ a0`; on success every vector ≤ and every `a ≥ a0`.
+    fn update_outer_with_assumptions(&mut self, success: bool, a0: usize, r0: impl Fn(usize) -> f64) {
+        let dims: Vec<(usize, usize)> = self
+            .feature_bins
+            .iter()
+            .zip(&self.config.features)
+            .map(|(&b, f)| if success { (0, b) } else { (b, f.bins.bins - 1) })
+            .collect();
+        let actions = if success { a0..=self.config.actions.n - 1 } else { 0..=a0 };
+        let mut cursor: Vec<usize> = dims.iter().map(|d| d.0).collect();
+        loop {
+            let s0 = self.outer_index(&cursor);
+            for a in actions.clone() {
+                let q = self.q0.get(s0, a);
+                self.q0.set(s0, a, q + self.alpha0 * (r0(a) - q));
+            }
+            // Odometer over the box of feature vectors.
+            let mut d = dims.len();
+            loop {
+                if d == 0 {
+                    return;
+                }
+                d -= 1;
+                if cursor[d] < dims[d].1 {
+                    cursor[d] += 1;
+                    break;
+                }
+                cursor[d] = dims[d].0;
+            }
+        }
+    }
+
+    fn decay(&mut self) {
+        let c = &self.config;
+        self.epsilon0 = 1.0 - c.c_epsilon * (1.0 - self.epsilon0);
+        self.epsilon = 1.0 - c.c_epsilon * (1.0 - self.epsilon);
+        self.alpha0 *= c.c_alpha;
+        self.alpha *= c.c_alpha;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::{Discretiser, FeatureBins};
+    use rand::SeedableRng;
+
+    fn small(algorithm: Algorithm) -> LearnerConfig {
+        let mut c = LearnerConfig::thesis_simulation(algorithm);
+        c.features = vec![
+            FeatureBins { name: "l_a".into(), bins: Discretiser { min: 0.0, max: 3.0, bins: 3 } },
+            FeatureBins { name: "w_a".into(), bins: Discretiser { min: 0.0, max: 3.0, bins: 3 } },
+        ];
+        c.actions.n = 5;
+        c
+    }
+
+    fn changed(before: &QTable, after: &QTable) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        for s in 0..before.n_states() {
+            for a in 0..before.n_actions() {
+                if before.get(s, a) != after.get(s, a) {
+                    out.push((s, a));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn algorithm_one_updates_the_dominated_set_on_failure() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut l = GraspLearner::new(small(Algorithm::Lift));
+        l.epsilon0 = 1.0;
+        let a0 = l.begin_episode(&[1.5, 0.5], &mut rng).unwrap(); // bins (1, 0)
+        assert_eq!(a0, 2, "middle of five tied actions");
+        let before = l.q0.clone();
+        l.finish_episode(false, 0.0);
+        let mut expected = Vec::new();
+        for x1 in 1..3 {
+            for x2 in 0..3 {
+                for a in 0..=2 {
+                    expected.push((x1 * 3 + x2, a));
+                }
+            }
+        }
+        assert_eq!(changed(&before, &l.q0), expected);
+        // Moved toward −10 with α0 = 0.4.
+        assert!((l.q0.get(3, 0) - (1.0 + 0.4 * (-10.0 - 1.0))).abs() < 1e-12);
+    }
+
+    #[test]
+    fn algorithm_one_updates_the_dominating_set_on_success() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut l = GraspLearner::new(small(Algorithm::Lift));
+        l.epsilon0 = 1.0;
+        l.begin_episode(&[1.5, 2.5], &mut rng).unwrap(); // bins (1, 2), a0 = 2
+        let before = l.q0.clone();
+        l.finish_episode(true, 0.0);
+        let mut expected = Vec::new();
+        for x1 in 0..=1 {
+            for x2 in 0..=2 {
+                for a in 2..5 {
+                    expected.push((x1 * 3 + x2, a));
+                }
+            }
+        }
+        assert_eq!(changed(&before, &l.q0), expected);
+        // Each entry moves toward its own action's reward 1 − 0.5·a/(a_n − 1).
+        let target = 1.0 - 0.5 * 4.0 / 4.0;
+        assert!((l.q0.get(0, 4) - (1.0 + 0.4 * (target - 1.0))).abs() < 1e-12);
+    }
+
+    #[test]
+    fn without_assumptions_only_the_visited_entry_moves() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut l = GraspLearner::new(small(Algorithm::LiftNoAssumptions));
+        l.epsilon0 = 1.0;
+        l.begin_episode(&[1.5, 2.5], &mut rng).unwrap();
+        let before = l.q0.clone();
+        l.finish_episode(false, 0.0);
+        assert_eq!(changed(&before, &l.q0), vec![(5, 2)]);
+    }
+
+    #[test]
+    fn inner_actions_stay_in_the_adaptation_range() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let mut l = GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift));
+        l.epsilon = 0.0; // always explore
+        let a0 = l.begin_episode(&[120.0, 50.0], &mut rng).unwrap();
+        for _ in 0..200 {
+            let a = l.step(10.0, 1.0, &mut rng);
+            assert!(a >= a0 && a <= a0 + 2);
+        }
+    }
+
+    #[test]
+    fn flat_q_lambda_uses_the_whole_range_and_no_outer_table() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut l = GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::FlatQLambda));
+        assert_eq!(l.begin_episode(&[120.0, 50.0], &mut rng), None);
+        let mut seen = [false; 20];
+        for _ in 0..2000 {
+            seen[l.step(5.0, 0.0, &mut rng)] = true;
+        }
+        assert!(seen.iter().all(|&s| s));
+        let before = l.q0.clone();
+        l.finish_episode(false, 0.0);
+        assert_eq!(before, l.q0);
+    }
+
+    #[test]
+    fn failure_reward_reaches_the_last_state_action() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        let mut l = GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift));
+        l.begin_episode(&[120.0, 50.0], &mut rng);
+        let a = l.step(3.0, 0.0, &mut rng);
+        let (s, _) = l.inner_state(3.0, 0.0);
+        let m = l.finish_episode(false, 0.0);
+        // δ = −1000 + γ·0 − 1; Q ← 1 + α·δ with α = 0.1.
+        assert!((l.q.get(s, a) - (1.0 + 0.1 * (-1001.0))).abs() < 1e-9);
+        assert_eq!(m.j, -1000.0);
+        assert_eq!(m.j_force, 0.0);
+        assert_eq!(m.r0, OUTER_FAILURE_REWARD);
+    }
+
+    #[test]
+    fn schedules_decay_once_per_episode() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut l = GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift));
+        l.begin_episode(&[120.0, 50.0], &mut rng);
+        l.step(3.0, 0.0, &mut rng);
+        l.finish_episode(true, 0.0);
+        let (e0, e, a0, a) = l.schedule();
+        assert!((e0 - (1.0 - 0.99 * 0.1)).abs() < 1e-12);
+        assert!((e - (1.0 - 0.99 * 0.1)).abs() < 1e-12);
+        assert!((a0 - 0.4 * 0.99).abs() < 1e-12 && (a - 0.1 * 0.99).abs() < 1e-12);
+    }
+
+    #[test]
+    fn success_rewards_follow_eq_5_8() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let mut l = GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift));
+        l.epsilon = 1.0;
+        l.begin_episode(&[120.0, 50.0], &mut rng);
+        let a1 = l.step(9.0, 0.0, &mut rng);
+        let a2 = l.step(9.0, 6.5, &mut rng); // f̃ bin 2
+        let m = l.finish_episode(true, 0.0);
+        let r1 = 1.0 - 0.5 * (a1 as f64 / 19.0 + 2.0 / 9.0);
+        let r2 = 1.0 - 0.5 * (a2 as f64 / 19.0);
+        assert!((m.j - (r1 + r2)).abs() < 1e-12);
+        assert!((m.j - (m.j_force + m.j_disturbance)).abs() < 1e-12);
+        assert_eq!(m.ticks, 2);
+    }
+}

@@ -1,0 +1,148 @@
+//! LIFT, the learner (SPEC §6, thesis chapter 5), and the thesis's two baselines.
+//!
+//! Two tabular value functions: the outer `Q0(s0, a0)` picks an initial desired grasp force
+//! from discretised visual features once per episode (a bandit, updated with algorithm 1's
+//! "assumptions"); the inner `Q(s, a)` re-picks the force every control tick from a small
+//! range above it, with Q(λ) over `s = [s0, f, f̃]` (algorithm 2). Baselines: flat Q(λ) (no
+//! outer loop, any force every tick) and LIFT without the assumptions (the outer table updates
+//! only the visited entry).
+
+mod lift;
+mod policy;
+mod space;
+mod table;
+
+pub use lift::{EpisodeLearning, GraspLearner};
+pub use policy::{TieBreak, epsilon_greedy, greedy};
+pub use space::{ActionSpace, Discretiser};
+pub use table::{DenseTraces, QTable, SparseTraces, Traces};
+
+use serde::{Deserialize, Serialize};
+
+/// Which learning algorithm drives the desired grasp force.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Algorithm {
+    /// LIFT: outer Q-learning with algorithm 1's assumptions + inner Q(λ).
+    Lift,
+    /// Flat Q(λ): one table over visual + tactile state, any force every tick.
+    FlatQLambda,
+    /// LIFT whose outer loop updates only the visited `(s0, a0)`.
+    LiftNoAssumptions,
+}
+
+impl Algorithm {
+    /// The name used on the command line and in result files.
+    pub fn cli_name(self) -> &'static str {
+        match self {
+            Algorithm::Lift => "lift",
+            Algorithm::FlatQLambda => "flat-qlambda",
+            Algorithm::LiftNoAssumptions => "lift-no-assumptions",
+        }
+    }
+
+    /// Parses a command-line name.
+    pub fn from_cli_name(name: &str) -> Option<Self> {
+        [Algorithm::Lift, Algorithm::FlatQLambda, Algorithm::LiftNoAssumptions]
+            .into_iter()
+            .find(|a| a.cli_name() == name)
+    }
+}
+
+/// Whether traces are cut after an exploratory action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum TraceCut {
+    /// Never cut (what the thesis does, SPEC §6).
+    #[default]
+    Never,
+    /// Watkins's Q(λ): zero every trace after a non-greedy action.
+    Watkins,
+}
+
+/// One visual feature used as outer state, with its discretisation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeatureBins {
+    /// Feature name (`l_a`, `w_a`, … in mm, SPEC §3).
+    pub name: String,
+    /// Range and bins, in the feature's unit (mm).
+    pub bins: Discretiser,
+}
+
+/// Every parameter of the learner (thesis tables 7-2 to 7-4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnerConfig {
+    /// Which algorithm.
+    pub algorithm: Algorithm,
+    /// The force actions.
+    pub actions: ActionSpace,
+    /// Extra actions above the initial one the inner loop may take (`n_adapt`).
+    pub n_adapt: usize,
+    /// The visual features of the outer state, in order.
+    pub features: Vec<FeatureBins>,
+    /// Discretisation of the grasp force `F_g`, N.
+    pub grasp_force: Discretiser,
+    /// Discretisation of the force disturbance `F̃_g`, N.
+    pub disturbance: Discretiser,
+    /// Outer learning rate α0.
+    pub alpha0: f64,
+    /// Inner learning rate α.
+    pub alpha: f64,
+    /// Per-episode learning-rate decay `c_α`.
+    pub c_alpha: f64,
+    /// Outer greedy probability ε0.
+    pub epsilon0: f64,
+    /// Inner greedy probability ε.
+    pub epsilon: f64,
+    /// Per-episode decay `c_ε` of `1 − ε`.
+    pub c_epsilon: f64,
+    /// Discount γ.
+    pub gamma: f64,
+    /// Trace decay λ.
+    pub lambda: f64,
+    /// Initial value of every outer entry.
+    pub q0_init: f64,
+    /// Initial value of every inner entry.
+    pub q_init: f64,
+    /// Trace cutting after exploration.
+    #[serde(default)]
+    pub trace_cut: TraceCut,
+}
+
+impl LearnerConfig {
+    /// Number of discrete outer states (product of the feature bins).
+    pub fn n_outer_states(&self) -> usize {
+        self.features.iter().map(|f| f.bins.bins).product()
+    }
+
+    /// Number of entries of the inner table.
+    pub fn n_inner_entries(&self) -> usize {
+        self.n_outer_states() * self.grasp_force.bins * self.disturbance.bins * self.actions.n
+    }
+
+    /// The thesis's simulation parameters (tables 7-2 to 7-4) for `algorithm`.
+    pub fn thesis_simulation(algorithm: Algorithm) -> Self {
+        Self {
+            algorithm,
+            actions: ActionSpace { n: 20, min_n: 1.5, max_n: 30.0 },
+            n_adapt: 2,
+            features: vec![
+                FeatureBins { name: "l_a".into(), bins: Discretiser { min: 100.0, max: 150.0, bins: 10 } },
+                FeatureBins { name: "w_a".into(), bins: Discretiser { min: 30.0, max: 80.0, bins: 10 } },
+            ],
+            grasp_force: Discretiser { min: 0.0, max: 30.0, bins: 10 },
+            disturbance: Discretiser { min: 0.0, max: 30.0, bins: 10 },
+            alpha0: 0.4,
+            alpha: 0.1,
+            c_alpha: 0.99,
+            epsilon0: 0.9,
+            epsilon: 0.9,
+            c_epsilon: 0.99,
+            gamma: 0.99,
+            lambda: 0.5,
+            q0_init: 1.0,
+            q_init: 1.0,
+            trace_cut: TraceCut::Never,
+        }
+    }
+}

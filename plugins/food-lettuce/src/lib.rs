@@ -1,0 +1,66 @@
+//! liftcell-food-lettuce: the thesis's simulated lettuce as a compiled-in food-type plugin.
+//!
+//! The thesis models a lettuce for collision as a cylinder and scales it every episode by
+//! `s ~ Normal(0.9, 0.1)` (lengths × s, mass × s³; SPEC §7). It does not give the base size or
+//! mass; the values here are chosen so that
+//! * the visual features fall inside the learner's ranges (thesis table 7-2):
+//!   `l_a = 140·s` mm ∈ [100, 150] and `w_a = 60·s` mm ∈ [30, 80] for s ∈ [0.72, 1.07]
+//!   (±1.7σ), and
+//! * the minimal holding force spans a good part of the 1.5–30 N action range:
+//!   with 0.42 kg at s = 1 (density 1.06 g/cm³, a dense head) and a wet-leaf friction
+//!   coefficient of 0.2 against the pads' silicone, `m·g/(2μ)` runs from ≈ 3.5 N (s = 0.7)
+//!   to ≈ 13.7 N (s = 1.1), before the pads' tilt is accounted for (see the README).
+//!
+//! Draws are clamped to s ∈ [0.6, 1.25] so an extreme draw still fits the open hand.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+use liftcell_core::food::{FoodShape, FoodSpec, FoodType};
+
+/// The lettuce food type.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Lettuce;
+
+impl FoodType for Lettuce {
+    fn name(&self) -> &str {
+        "lettuce"
+    }
+
+    fn version(&self) -> &str {
+        env!("CARGO_PKG_VERSION")
+    }
+
+    fn spec(&self) -> FoodSpec {
+        FoodSpec {
+            name: "lettuce".into(),
+            shape: FoodShape::Cylinder { radius_m: 0.030, length_m: 0.140 },
+            mass_kg: 0.42,
+            friction: 0.2,
+            scale_mean: 0.9,
+            scale_std: 0.1,
+            scale_min: 0.6,
+            scale_max: 1.25,
+            max_grasp_force_n: 30.0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use liftcell_core::food::FoodSample;
+
+    #[test]
+    fn features_of_typical_lettuces_fall_in_the_thesis_ranges() {
+        let spec = Lettuce.spec();
+        for s in [0.75, 0.9, 1.05] {
+            let x = FoodSample::at_scale(&spec, s);
+            let l = x.ground_truth_feature_mm("l_a").unwrap();
+            let w = x.ground_truth_feature_mm("w_a").unwrap();
+            assert!((100.0..=150.0).contains(&l), "l_a {l}");
+            assert!((30.0..=80.0).contains(&w), "w_a {w}");
+        }
+        let big = FoodSample::at_scale(&spec, 2.0);
+        assert!((big.mass_kg - 0.42 * 8.0).abs() < 1e-12, "mass scales with s³");
+    }
+}

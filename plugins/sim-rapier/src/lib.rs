@@ -1,0 +1,112 @@
+//! liftcell-sim-rapier: the simulation backend — the SDH as a rapier3d articulation with
+//! texel contact sensors, and the thesis's placing protocol.
+//!
+//! # Contract (the same for every backend, see `liftcell_core::cell`)
+//! * `Sense`: fill the hand's `JointState` (thesis order, rad) and `TactileFrame` (six pads,
+//!   raw 12-bit texels) from the physics.
+//! * `Act`: take the hand's `JointCommand` (velocity or position per thesis joint).
+//! * `Step`: advance the physics by one control tick (several sub-steps).
+//! * `Spawn`: when `EpisodeState::generation` changes, build the episode's world: the hand at
+//!   the pre-grasp posture, the object between the distal pads, weightless.
+//! * The placing protocol (SPEC §7): gravity comes on for the object when the controller says
+//!   the load is released (`GraspController::load_released`).
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod model;
+pub mod sensing;
+pub mod world;
+
+use bevy_app::{App, Plugin};
+use bevy_ecs::prelude::*;
+use liftcell_core::cell::{CellSystems, EpisodeState, Hand, SceneConfig, Tick};
+use liftcell_core::control::GraspController;
+use liftcell_core::hand::{JointCommand, JointState, TactileFrame};
+use liftcell_core::scene::{BackendConfig, SimSettings};
+use model::HandModel;
+use std::sync::Arc;
+use world::SimWorld;
+
+/// The simulation backend plugin. Build it once per process from the scene (it parses the
+/// URDF) and clone it into every roll-out's cell.
+#[derive(Clone)]
+pub struct SimRapierPlugin {
+    model: Arc<HandModel>,
+}
+
+impl SimRapierPlugin {
+    /// Reads the hand model named by the scene.
+    pub fn from_scene(scene: &liftcell_core::scene::Scene) -> Result<Self, model::ModelError> {
+        Ok(Self { model: Arc::new(HandModel::from_urdf(&scene.urdf_path())?) })
+    }
+
+    /// The parsed hand model.
+    pub fn model(&self) -> &HandModel {
+        &self.model
+    }
+}
+
+/// The backend's state in the cell: the current episode's physics.
+#[derive(Resource)]
+pub struct SimBackend {
+    model: Arc<HandModel>,
+    /// The physics of the current episode (`None` before the first).
+    pub world: Option<SimWorld>,
+    built_generation: u64,
+    settings: SimSettings,
+}
+
+impl Plugin for SimRapierPlugin {
+    fn build(&self, app: &mut App) {
+        let scene = app.world().resource::<SceneConfig>().0.clone();
+        let BackendConfig::Sim(settings) = &scene.backend;
+        app.insert_resource(SimBackend { model: self.model.clone(), world: None, built_generation: 0, settings: settings.clone() });
+        app.add_systems(
+            Tick,
+            (
+                sense_hand.in_set(CellSystems::Sense),
+                apply_joint_commands.in_set(CellSystems::Act),
+                step_physics.in_set(CellSystems::Step),
+                spawn_episode_world.in_set(CellSystems::Spawn),
+            ),
+        );
+    }
+}
+
+/// Sense: joint state and raw texels from the physics.
+pub fn sense_hand(scene: Res<SceneConfig>, mut sim: ResMut<SimBackend>, mut hands: Query<(&mut JointState, &mut TactileFrame), With<Hand>>) {
+    let Some(world) = sim.world.as_mut() else { return };
+    for (mut joints, mut frame) in &mut hands {
+        let (q, v) = world.joint_state();
+        joints.position_rad = q;
+        joints.velocity_rad_s = v;
+        world.read_texels(&scene.0.hand.pads, &mut frame.pads);
+    }
+}
+
+/// Act: commands to the servos; gravity on the object once the load is released.
+pub fn apply_joint_commands(mut sim: ResMut<SimBackend>, hands: Query<(&JointCommand, &GraspController), With<Hand>>) {
+    let Some(world) = sim.world.as_mut() else { return };
+    for (cmd, ctrl) in &hands {
+        world.command(&cmd.joints);
+        world.set_gravity(ctrl.load_released);
+    }
+}
+
+/// Step: one control tick of physics.
+pub fn step_physics(mut sim: ResMut<SimBackend>) {
+    if let Some(world) = sim.world.as_mut() {
+        world.step_tick();
+    }
+}
+
+/// Spawn: a fresh world for each new episode.
+pub fn spawn_episode_world(scene: Res<SceneConfig>, episode: Res<EpisodeState>, mut sim: ResMut<SimBackend>) {
+    if episode.generation == sim.built_generation {
+        return;
+    }
+    let s = &scene.0;
+    let world = SimWorld::build(&sim.model, &sim.settings, s.controller.rate_hz, &s.hand.pregrasp_rad, episode.sample.as_ref());
+    sim.world = Some(world);
+    sim.built_generation = episode.generation;
+}

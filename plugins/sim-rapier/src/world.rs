@@ -1,0 +1,341 @@
+//! The rapier world of one episode: the hand as a multibody articulation driven by
+//! force-based joint motors, and the food object.
+//!
+//! The SDH's own low-level controller is a servo: in velocity mode it integrates the commanded
+//! velocity into a reference angle and pushes toward it with a limited torque, which is how a
+//! finger that meets an object squeezes harder the longer the command asks it to move. The
+//! simulation does the same per physics sub-step: reference integration with anti-windup, and
+//! a `MotorModel::ForceBased` position motor (stiffness, damping, torque limit) on the joint.
+
+use crate::model::{HandModel, LinkModel};
+use crate::sensing::{PadGeometry, texel_forces, to_raw};
+use liftcell_core::food::{FoodSample, FoodShape};
+use liftcell_core::hand::{FIRMWARE_TO_THESIS, JointMode, NUM_JOINTS, NUM_PADS, PadCalibration, pad_cells};
+use liftcell_core::scene::SimSettings;
+use rapier3d::dynamics::{
+    GenericJointBuilder, JointAxesMask, JointAxis, MotorModel, MultibodyJointHandle, RigidBodyBuilder, RigidBodyHandle,
+    SpringCoefficients,
+};
+use rapier3d::dynamics::CoefficientCombineRule;
+use rapier3d::geometry::{ColliderBuilder, ColliderHandle, Group, InteractionGroups, InteractionTestMode};
+use rapier3d::math::{Pose, Rotation, Vector};
+use rapier3d::parry::mass_properties::MassProperties;
+use rapier3d::pipeline::PhysicsWorld;
+
+const HAND_GROUP: Group = Group::GROUP_1;
+const OBJECT_GROUP: Group = Group::GROUP_2;
+
+/// Pose of the palm in the world: mounted upside down 0.5 m above the floor, fingers
+/// pointing down, so gravity pulls a held object out along the fingers.
+pub fn palm_pose() -> Pose {
+    Pose::from_parts(Vector::new(0.0, 0.0, 0.5), Rotation::from_rotation_x(std::f32::consts::PI))
+}
+
+/// One simulated joint: its articulation handle, limits and servo state.
+#[derive(Debug, Clone)]
+struct Servo {
+    handle: MultibodyJointHandle,
+    firmware_axis: usize,
+    lower: f32,
+    upper: f32,
+    max_torque: f32,
+    max_velocity: f32,
+    reference: f32,
+    mode: JointMode,
+}
+
+/// A pad collider and its texel geometry.
+#[derive(Debug, Clone)]
+struct Pad {
+    collider: ColliderHandle,
+    geometry: PadGeometry,
+    force_accum: f64,
+}
+
+/// The physics of one episode.
+pub struct SimWorld {
+    world: PhysicsWorld,
+    servos: Vec<Servo>,
+    pads: Vec<Pad>,
+    object: Option<(RigidBodyHandle, ColliderHandle)>,
+    settings: SimSettings,
+    substeps: usize,
+    gravity_on: bool,
+    texel_scratch: Vec<f64>,
+    /// Sub-steps run since the world was built.
+    pub steps: u64,
+}
+
+impl SimWorld {
+    /// Builds the hand at the pre-grasp posture (thesis order, rad) and, if given, the object
+    /// between the distal pads, weightless until [`SimWorld::set_gravity`].
+    pub fn build(model: &HandModel, settings: &SimSettings, control_rate_hz: f64, pregrasp: &[f64; NUM_JOINTS], food: Option<&FoodSample>) -> Self {
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -settings.gravity_m_s2 as f32);
+        let substeps = (settings.physics_hz / control_rate_hz).round().max(1.0) as usize;
+        let ip = &mut world.integration_parameters;
+        ip.dt = (1.0 / settings.physics_hz) as f32;
+        ip.num_solver_iterations = settings.solver_iterations;
+        ip.contact_softness = SpringCoefficients { natural_frequency: settings.contact_natural_frequency_hz as f32, damping_ratio: 1.0 };
+        let hand_groups = InteractionGroups::new(HAND_GROUP, OBJECT_GROUP, InteractionTestMode::And);
+
+        let mut bodies: Vec<RigidBodyHandle> = Vec::with_capacity(model.links.len());
+        let mut servos = Vec::new();
+        let mut pads = Vec::new();
+        for link in &model.links {
+            let builder = if link.parent.is_none() { RigidBodyBuilder::fixed().pose(palm_pose()) } else { RigidBodyBuilder::dynamic() };
+            let body = world.insert_body(
+                builder.can_sleep(false).additional_mass_properties(MassProperties::new(link.com, link.mass.max(1e-3), link.inertia.max(Vector::splat(1e-7)))),
+            );
+            bodies.push(body);
+            Self::add_colliders(&mut world, link, body, hand_groups, &mut pads);
+            if let (Some(parent), Some(j)) = (link.parent, &link.joint) {
+                // Align the joint frame's x axis with the URDF axis: rapier revolutes about x.
+                let align = Pose::from_rotation(Rotation::from_rotation_arc(Vector::X, j.axis));
+                let max_torque = j.effort.min(settings.max_joint_torque_nm as f32);
+                let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                    .local_frame1(j.origin * align)
+                    .local_frame2(align)
+                    .limits(JointAxis::AngX, [j.lower, j.upper])
+                    .motor_model(JointAxis::AngX, MotorModel::ForceBased)
+                    .motor_max_force(JointAxis::AngX, max_torque)
+                    .build();
+                if let Some(handle) = world.insert_multibody_joint(bodies[parent], body, joint) {
+                    let q0 = pregrasp[FIRMWARE_TO_THESIS[j.firmware_axis]] as f32;
+                    servos.push(Servo {
+                        handle,
+                        firmware_axis: j.firmware_axis,
+                        lower: j.lower,
+                        upper: j.upper,
+                        max_torque,
+                        max_velocity: j.velocity,
+                        reference: q0.clamp(j.lower, j.upper),
+                        mode: JointMode::Position { position_rad: f64::from(q0) },
+                    });
+                }
+            }
+        }
+        // Pose the articulation at the pre-grasp posture.
+        for s in &servos {
+            if let Some((mb, link)) = world.multibody_joints.get_mut(s.handle) {
+                if let Some(l) = mb.link_mut(link) {
+                    l.joint.apply_displacement(&[s.reference]);
+                }
+            }
+        }
+        let roots: Vec<_> = servos.iter().map(|s| s.handle).collect();
+        for h in roots {
+            if let Some((mb, _)) = world.multibody_joints.get_mut(h) {
+                mb.forward_kinematics(&world.bodies, false);
+                mb.update_rigid_bodies(&mut world.bodies, true);
+            }
+        }
+        let mut sim = Self {
+            world,
+            servos,
+            pads,
+            object: None,
+            settings: settings.clone(),
+            substeps,
+            gravity_on: false,
+            texel_scratch: Vec::new(),
+            steps: 0,
+        };
+        sim.sync_collider_poses();
+        if let Some(food) = food {
+            sim.spawn_object(food);
+        }
+        sim
+    }
+
+    fn add_colliders(world: &mut PhysicsWorld, link: &LinkModel, body: RigidBodyHandle, groups: InteractionGroups, pads: &mut Vec<Pad>) {
+        for c in &link.colliders {
+            let he = c.half_extents;
+            let handle = world.insert_collider(
+                ColliderBuilder::cuboid(he.x, he.y, he.z)
+                    .position(c.pose)
+                    .density(0.0)
+                    .friction(1.0)
+                    .collision_groups(groups)
+                    .build(),
+                Some(body),
+            );
+            if let Some(index) = c.pad {
+                let (cells_x, cells_y) = pad_cells(index);
+                // The sensing face is the one facing the palm centre: −x on fingers, +x on the
+                // thumb (URDF convention). Pads are mounted on the flexion side of the link.
+                let face_x = if c.pose.translation.x < 0.0 { -he.x } else { he.x };
+                let geometry = PadGeometry {
+                    cells_x,
+                    cells_y,
+                    face_x,
+                    pitch_x: 2.0 * he.y / cells_x as f32,
+                    pitch_y: 2.0 * he.z / cells_y as f32,
+                };
+                while pads.len() <= index {
+                    pads.push(Pad { collider: ColliderHandle::invalid(), geometry, force_accum: 0.0 });
+                }
+                pads[index] = Pad { collider: handle, geometry, force_accum: 0.0 };
+            }
+        }
+    }
+
+    fn sync_collider_poses(&mut self) {
+        let w = &mut self.world;
+        for (_, body) in w.bodies.iter() {
+            for &ch in body.colliders() {
+                if let Some(c) = w.colliders.get_mut(ch) {
+                    if let Some(rel) = c.position_wrt_parent().copied() {
+                        c.set_position(*body.position() * rel);
+                    }
+                }
+            }
+        }
+    }
+
+    /// World pose of pad `index`'s collider.
+    pub fn pad_pose(&self, index: usize) -> Option<Pose> {
+        self.pads.get(index).and_then(|p| self.world.colliders.get(p.collider)).map(|c| *c.position())
+    }
+
+    fn spawn_object(&mut self, food: &FoodSample) {
+        let (Some(left), Some(right)) = (self.pad_pose(5), self.pad_pose(1)) else { return };
+        let centre = (left.translation + right.translation) * 0.5;
+        let FoodShape::Cylinder { radius_m, length_m } = food.shape;
+        // Rapier's cylinder axis is y; lay it along the world x axis, across the pinch.
+        let rotation = Rotation::from_rotation_z(-std::f32::consts::FRAC_PI_2);
+        let body = self.world.insert_body(
+            RigidBodyBuilder::dynamic().pose(Pose::from_parts(centre, rotation)).gravity_scale(0.0).can_sleep(false).linear_damping(0.0),
+        );
+        let collider = self.world.insert_collider(
+            ColliderBuilder::cylinder(0.5 * length_m as f32, radius_m as f32)
+                .mass(food.mass_kg as f32)
+                .friction(food.friction as f32)
+                .friction_combine_rule(CoefficientCombineRule::Min)
+                .collision_groups(InteractionGroups::new(OBJECT_GROUP, HAND_GROUP, InteractionTestMode::And))
+                .build(),
+            Some(body),
+        );
+        self.object = Some((body, collider));
+    }
+
+    /// Switches gravity on the object on or off (the placing protocol).
+    pub fn set_gravity(&mut self, on: bool) {
+        if on == self.gravity_on {
+            return;
+        }
+        self.gravity_on = on;
+        if let Some((b, _)) = self.object {
+            if let Some(body) = self.world.bodies.get_mut(b) {
+                body.set_gravity_scale(if on { 1.0 } else { 0.0 }, true);
+            }
+        }
+    }
+
+    /// Takes this tick's commands (thesis order).
+    pub fn command(&mut self, joints: &[JointMode; NUM_JOINTS]) {
+        for s in &mut self.servos {
+            s.mode = joints[FIRMWARE_TO_THESIS[s.firmware_axis]];
+        }
+    }
+
+    /// Advances one control tick: servo updates and physics sub-steps, pad forces averaged.
+    pub fn step_tick(&mut self) {
+        let dt = self.world.integration_parameters.dt;
+        let k = self.settings.servo_stiffness_nm_per_rad as f32;
+        let d = self.settings.servo_damping_nms_per_rad as f32;
+        self.pads.iter_mut().for_each(|p| p.force_accum = 0.0);
+        for _ in 0..self.substeps {
+            for s in &mut self.servos {
+                let Some((mb, link)) = self.world.multibody_joints.get_mut(s.handle) else { continue };
+                let Some(l) = mb.link_mut(link) else { continue };
+                let q = l.joint.coords()[3];
+                let (target_vel, reference) = match s.mode {
+                    JointMode::Velocity { velocity_rad_s, .. } => {
+                        let v = (velocity_rad_s as f32).clamp(-s.max_velocity, s.max_velocity);
+                        // Anti-windup: the reference never runs further ahead of the joint than
+                        // the torque limit can pull it.
+                        let lead = s.max_torque / k;
+                        let r = (s.reference + v * dt).clamp(q - lead, q + lead).clamp(s.lower, s.upper);
+                        (v, r)
+                    }
+                    JointMode::Position { position_rad } => {
+                        let target = (position_rad as f32).clamp(s.lower, s.upper);
+                        let step = s.max_velocity * dt;
+                        let r = s.reference + (target - s.reference).clamp(-step, step);
+                        let v = if (target - r).abs() > 1e-6 { (target - r).signum() * s.max_velocity } else { 0.0 };
+                        (v, r)
+                    }
+                };
+                s.reference = reference;
+                l.joint.data.set_motor(JointAxis::AngX, reference, target_vel, k, d);
+            }
+            self.world.step();
+            self.steps += 1;
+            if let Some((_, obj)) = self.object {
+                for p in &mut self.pads {
+                    if let Some(pair) = self.world.narrow_phase.contact_pair(p.collider, obj) {
+                        let impulse: f32 = pair.solver_manifolds().iter().flat_map(|m| m.points.iter()).map(|c| c.data.impulse).sum();
+                        p.force_accum += f64::from(impulse.max(0.0) / dt);
+                    }
+                }
+            }
+        }
+        let n = self.substeps as f64;
+        self.pads.iter_mut().for_each(|p| p.force_accum /= n);
+    }
+
+    /// Joint angles and velocities, thesis order.
+    pub fn joint_state(&self) -> ([f64; NUM_JOINTS], [f64; NUM_JOINTS]) {
+        let mut q = [0.0; NUM_JOINTS];
+        let mut v = [0.0; NUM_JOINTS];
+        for s in &self.servos {
+            if let Some((mb, link)) = self.world.multibody_joints.get(s.handle) {
+                if let Some(l) = mb.link(link) {
+                    let t = FIRMWARE_TO_THESIS[s.firmware_axis];
+                    q[t] = f64::from(l.joint.coords()[3]);
+                    v[t] = f64::from(mb.joint_velocity(l)[0]);
+                }
+            }
+        }
+        (q, v)
+    }
+
+    /// The six pads' raw texels from the last tick's contact forces.
+    pub fn read_texels(&mut self, cal: &PadCalibration, out: &mut [Vec<u16>; NUM_PADS]) {
+        let skin = (self.settings.pad_skin_mm * 1e-3) as f32;
+        let object = self.object.and_then(|(_, c)| self.world.colliders.get(c)).map(|c| (c.shape(), *c.position()));
+        for (i, pad) in self.pads.iter().enumerate().take(NUM_PADS) {
+            let Some(pose) = self.world.colliders.get(pad.collider).map(|c| *c.position()) else { continue };
+            match object {
+                Some((shape, obj_pose)) if pad.force_accum > 0.0 => {
+                    texel_forces(&pad.geometry, &pose, shape, &obj_pose, pad.force_accum, skin, &mut self.texel_scratch);
+                    to_raw(&self.texel_scratch, cal, &mut out[i]);
+                }
+                _ => out[i].iter_mut().for_each(|v| *v = 0),
+            }
+        }
+    }
+
+    /// The physical normal force on pad `index` over the last tick, N.
+    pub fn pad_force_n(&self, index: usize) -> f64 {
+        self.pads.get(index).map_or(0.0, |p| p.force_accum)
+    }
+
+    /// The object's world position, m.
+    pub fn object_position(&self) -> Option<Vector> {
+        self.object.and_then(|(b, _)| self.world.bodies.get(b)).map(|b| b.translation())
+    }
+
+    /// Angle between the two distal pads' sensing normals and the horizontal, rad: 0 when the
+    /// pads are parallel to gravity, positive when they cradle the object.
+    pub fn distal_pad_tilt_rad(&self) -> Option<f64> {
+        let l = self.pad_pose(5)?;
+        let r = self.pad_pose(1)?;
+        let tilt = |p: Pose| {
+            let n = p.rotation * Vector::new(-1.0, 0.0, 0.0);
+            f64::from(n.z.asin())
+        };
+        Some(0.5 * (tilt(l) + tilt(r)))
+    }
+}

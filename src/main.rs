@@ -1,0 +1,186 @@
+//! The `liftcell` command line: run learning experiments, measure minimal holding forces,
+//! check scenes. Thin by design: everything it does lives in the library crates.
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use liftcell_core::cell::BackendInstaller;
+use liftcell_core::experiment::{self, MinForceTable};
+use liftcell_core::food::{FoodRegistry, FoodType};
+use liftcell_core::learn::Algorithm;
+use liftcell_core::scene::Scene;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "liftcell", version, about = "Robot cells that learn to grasp food with minimal force (LIFT)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene's learning experiment; writes episodes.csv and summary.json.
+    Run {
+        /// The scene file (RON).
+        scene: PathBuf,
+        /// lift | flat-qlambda | lift-no-assumptions (default: the scene's).
+        #[arg(long)]
+        algorithm: Option<String>,
+        /// Roll-outs (default: the scene's).
+        #[arg(long)]
+        rollouts: Option<usize>,
+        /// Episodes per roll-out (default: the scene's).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Seed (default: the scene's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output folder.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Skip measuring the minimal holding force table (min_force_n stays empty).
+        #[arg(long)]
+        no_min_force: bool,
+    },
+    /// Bisect the smallest constant desired force that holds the scene's object.
+    MinForce {
+        /// The scene file.
+        scene: PathBuf,
+        /// Object scale (default: the food's mean scale).
+        #[arg(long)]
+        scale: Option<f64>,
+        /// Bisection resolution, N.
+        #[arg(long, default_value_t = 0.05)]
+        resolution: f64,
+    },
+    /// Validate a scene; problems print as file:line:col: message.
+    Check {
+        /// The scene file.
+        scene: PathBuf,
+    },
+}
+
+fn registry() -> FoodRegistry {
+    let mut r = FoodRegistry::new();
+    r.register(Arc::new(liftcell_food_lettuce::Lettuce));
+    r
+}
+
+/// Loads a scene; on failure prints every problem and exits with status 2.
+fn load_scene(path: &Path) -> Arc<Scene> {
+    match Scene::load(path) {
+        Ok(s) => Arc::new(s),
+        Err(e) => {
+            eprintln!("{e}");
+            std::process::exit(2);
+        }
+    }
+}
+
+fn food_for(scene: &Scene) -> Result<Arc<dyn FoodType>> {
+    let reg = registry();
+    reg.get(&scene.food.food_type).with_context(|| {
+        format!("{}: unknown food type `{}` (known: {})", scene.source.display(), scene.food.food_type, reg.names().join(", "))
+    })
+}
+
+fn backend_for(scene: &Scene) -> Result<Box<BackendInstaller>> {
+    let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(scene).context("building the simulation backend")?;
+    Ok(Box::new(move |app: &mut bevy_app::App| {
+        app.add_plugins(plugin.clone());
+    }))
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Check { scene } => {
+            let s = load_scene(&scene);
+            food_for(&s)?;
+            liftcell_sim_rapier::SimRapierPlugin::from_scene(&s).with_context(|| format!("{}: hand.urdf", scene.display()))?;
+            println!("{}: ok", scene.display());
+            Ok(())
+        }
+        Command::MinForce { scene, scale, resolution } => {
+            let s = load_scene(&scene);
+            let food = food_for(&s)?;
+            let spec = liftcell_core::cell::resolve_food_spec(food.as_ref(), &s);
+            let scale = scale.unwrap_or(spec.scale_mean);
+            let backend = backend_for(&s)?;
+            let m = experiment::measure_min_force(&s, food, scale, resolution, backend.as_ref())?;
+            let static_n = m.mass_kg * 9.81 / (2.0 * m.friction);
+            let out = serde_json::json!({
+                "min_force_n": m.min_force_n,
+                "mass_kg": m.mass_kg,
+                "friction": m.friction,
+                "scale": m.scale,
+                "static_estimate_n": static_n,
+                "trials": m.trials,
+            });
+            println!("{}", serde_json::to_string_pretty(&out)?);
+            Ok(())
+        }
+        Command::Run { scene, algorithm, rollouts, episodes, seed, out, no_min_force } => {
+            let s = load_scene(&scene);
+            let algorithm = match algorithm {
+                Some(name) => match Algorithm::from_cli_name(&name) {
+                    Some(a) => a,
+                    None => bail!("unknown algorithm `{name}`: expected lift, flat-qlambda or lift-no-assumptions"),
+                },
+                None => s.learner.algorithm,
+            };
+            let rollouts = rollouts.unwrap_or(s.experiment.rollouts);
+            let episodes = episodes.unwrap_or(s.experiment.episodes);
+            let seed = seed.unwrap_or(s.experiment.seed);
+            if rollouts == 0 || episodes == 0 {
+                bail!("--rollouts and --episodes must be at least 1");
+            }
+            let food = food_for(&s)?;
+            let backend = backend_for(&s)?;
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let start = Instant::now();
+
+            let table = if no_min_force {
+                None
+            } else {
+                eprintln!("measuring the minimal holding force over the scale range …");
+                let spec = liftcell_core::cell::resolve_food_spec(food.as_ref(), &s);
+                let scales: Vec<f64> = (0..7).map(|i| spec.scale_min + (spec.scale_max - spec.scale_min) * i as f64 / 6.0).collect();
+                let t = MinForceTable::measure(&s, food.clone(), &scales, 0.1, backend.as_ref());
+                experiment::write_json_atomic(&out.join("min_force.json"), &t)?;
+                Some(t)
+            };
+
+            let multi = MultiProgress::new();
+            let style = ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} episodes {elapsed_precise} eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> ");
+            let bars: Vec<ProgressBar> = (0..rollouts)
+                .map(|r| {
+                    let b = multi.add(ProgressBar::new(episodes as u64));
+                    b.set_style(style.clone());
+                    b.set_prefix(format!("roll-out {r}"));
+                    b
+                })
+                .collect();
+            let mut result = experiment::run_rollouts(&s, food, algorithm, rollouts, episodes, seed, backend.as_ref(), &|r| bars[r].inc(1));
+            bars.iter().for_each(ProgressBar::finish);
+            if let Some(t) = &table {
+                for r in &mut result.records {
+                    r.min_force_n = t.at(r.scale);
+                }
+            }
+            let wall = start.elapsed().as_secs_f64();
+            let names: Vec<String> = s.learner.features.iter().map(|f| f.name.clone()).collect();
+            experiment::write_episodes_csv(&out.join("episodes.csv"), &result, &names)?;
+            let summary = experiment::summarise(&result, s.experiment.success_window, wall);
+            experiment::write_json_atomic(&out.join("summary.json"), &summary)?;
+            println!("{}", serde_json::to_string_pretty(&summary)?);
+            eprintln!("wrote {}/episodes.csv and {}/summary.json", out.display(), out.display());
+            Ok(())
+        }
+    }
+}
