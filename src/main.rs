@@ -56,6 +56,20 @@ enum Command {
         #[arg(long, default_value_t = 0.05)]
         resolution: f64,
     },
+    /// Print one episode tick by tick (constant desired force) as CSV: for debugging a cell.
+    Trace {
+        /// The scene file.
+        scene: PathBuf,
+        /// Desired grasp force, N.
+        #[arg(long, default_value_t = 10.0)]
+        force: f64,
+        /// Object scale (default: the food's mean scale).
+        #[arg(long)]
+        scale: Option<f64>,
+        /// Release the load only after the force settled (the min-force protocol).
+        #[arg(long)]
+        settle: bool,
+    },
     /// Validate a scene; problems print as file:line:col: message.
     Check {
         /// The scene file.
@@ -102,6 +116,42 @@ fn main() -> Result<()> {
             food_for(&s)?;
             liftcell_sim_rapier::SimRapierPlugin::from_scene(&s).with_context(|| format!("{}: hand.urdf", scene.display()))?;
             println!("{}: ok", scene.display());
+            Ok(())
+        }
+        Command::Trace { scene, force, scale, settle } => {
+            let mut s = (*load_scene(&scene)).clone();
+            if settle {
+                s.controller.load_release = liftcell_core::control::LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
+            }
+            let s = Arc::new(s);
+            let food = food_for(&s)?;
+            let spec = liftcell_core::cell::resolve_food_spec(food.as_ref(), &s);
+            let scale = scale.unwrap_or(spec.scale_mean);
+            let feed = liftcell_core::cell::FoodFeed { food, spec, fixed_scale: Some(scale) };
+            let backend = backend_for(&s)?;
+            let policy = liftcell_core::cell::ForcePolicy::Fixed { force_n: force };
+            let mut app = liftcell_core::cell::build_cell(s.clone(), feed, policy, 0, 1, 0, backend.as_ref());
+            println!("tick,phase,loaded,f_des,f_g,f_dist,left_n,right_n,left_contact,right_contact,q3,q4,q5,q6,obj_x,obj_y,obj_z,tilt_deg");
+            let mut q = app.world_mut().query::<(&liftcell_core::control::GraspController, &liftcell_core::afferents::Afferents, &liftcell_core::hand::JointState)>();
+            for tick in 0..2000 {
+                app.update();
+                let w = app.world_mut();
+                let (c, a, j) = q.single(w)?;
+                let (c, a, j) = (c.clone(), a.clone(), j.clone());
+                let des = w.resource::<liftcell_core::cell::EpisodeState>().desired_force_n;
+                let sim = w.resource::<liftcell_sim_rapier::SimBackend>();
+                let (pos, tilt) = sim.world.as_ref().map(|x| (x.object_position(), x.distal_pad_tilt_rad())).unwrap_or((None, None));
+                let p = pos.map(|p| [p.x, p.y, p.z]).unwrap_or([f32::NAN; 3]);
+                println!(
+                    "{tick},{:?},{},{des:.3},{:.3},{:.3},{:.3},{:.3},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.2}",
+                    c.phase, c.load_released, a.grasp_force_n, a.disturbance_n, a.left_force_n, a.right_force_n,
+                    a.left_contact, a.right_contact, j.position_rad[3], j.position_rad[4], j.position_rad[5], j.position_rad[6],
+                    p[0], p[1], p[2], tilt.unwrap_or(f64::NAN).to_degrees()
+                );
+                if w.resource::<liftcell_core::cell::EpisodeState>().done {
+                    break;
+                }
+            }
             Ok(())
         }
         Command::MinForce { scene, scale, resolution } => {

@@ -64,7 +64,7 @@
     <child link="f0_proximal"/>
     <origin xyz="0 0 0.0165" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-1.570796" upper="1.570796" effort="2.0" velocity="1.7453"/>
+    <limit lower="-1.570796" upper="1.570796" effort="6.0" velocity="1.7453"/>
   </joint>
   <link name="f0_distal">
     <inertial>
@@ -82,7 +82,7 @@
     <child link="f0_distal"/>
     <origin xyz="0 0 0.0865" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-1.570796" upper="1.570796" effort="1.4" velocity="1.7453"/>
+    <limit lower="-1.570796" upper="1.570796" effort="3.0" velocity="1.7453"/>
   </joint>
   <link name="pad_m0">
     <collision>
@@ -140,7 +140,7 @@
     <child link="f2_proximal"/>
     <origin xyz="0 0 0.0165" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-1.570796" upper="1.570796" effort="2.0" velocity="1.7453"/>
+    <limit lower="-1.570796" upper="1.570796" effort="6.0" velocity="1.7453"/>
   </joint>
   <link name="f2_distal">
     <inertial>
@@ -158,7 +158,7 @@
     <child link="f2_distal"/>
     <origin xyz="0 0 0.0865" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-1.570796" upper="1.570796" effort="1.4" velocity="1.7453"/>
+    <limit lower="-1.570796" upper="1.570796" effort="3.0" velocity="1.7453"/>
   </joint>
   <link name="pad_m4">
     <collision>
@@ -198,7 +198,7 @@
     <child link="f1_proximal"/>
     <origin xyz="-0.03811 0 0.091" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.570796" upper="1.570796" effort="2.0" velocity="1.7453"/>
+    <limit lower="-1.570796" upper="1.570796" effort="6.0" velocity="1.7453"/>
   </joint>
   <link name="f1_distal">
     <inertial>
@@ -216,7 +216,7 @@
     <child link="f1_distal"/>
     <origin xyz="0 0 0.0865" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.570796" upper="1.570796" effort="1.4" velocity="1.7453"/>
+    <limit lower="-1.570796" upper="1.570796" effort="3.0" velocity="1.7453"/>
   </joint>
   <link name="pad_m2">
     <collision>

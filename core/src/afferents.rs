@@ -58,7 +58,7 @@ impl HighPass {
 }
 
 /// Which optional afferents to compute besides SA-I and FA-I.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AfferentOptions {
     /// FA-I cut-off, Hz (SPEC §4: 5 Hz).
@@ -72,6 +72,14 @@ pub struct AfferentOptions {
 
 fn default_fa1_cutoff() -> f64 {
     5.0
+}
+
+impl Default for AfferentOptions {
+    // Written out (not derived): a derived default would set the cut-off to 0 Hz, which turns
+    // the high-pass into an integrator. Regression: `default_options_filter_at_5_hz`.
+    fn default() -> Self {
+        Self { fa1_cutoff_hz: default_fa1_cutoff(), sa2: false }
+    }
 }
 
 /// The afferent signals of one tick.
@@ -156,6 +164,16 @@ mod tests {
         let c = HighPassCoefficients::butterworth(5.0, 30.0);
         assert!((c.b0 - 0.63397).abs() < 1e-5, "b0 = {}", c.b0);
         assert!((c.a1 + 0.26795).abs() < 1e-5, "a1 = {}", c.a1);
+    }
+
+    #[test]
+    fn default_options_filter_at_5_hz() {
+        let mut enc = AfferentEncoder::new(&AfferentOptions::default(), 30.0);
+        let mut a = enc.encode(7.0, 7.0, true, true);
+        for _ in 0..100 {
+            a = enc.encode(7.0, 7.0, true, true);
+        }
+        assert!(a.disturbance_n < 1e-9, "a constant force is no disturbance: {}", a.disturbance_n);
     }
 
     #[test]

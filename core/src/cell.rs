@@ -277,7 +277,7 @@ pub fn build_cell(
     let world = app.world_mut();
     world.spawn((
         Hand,
-        JointState { position_rad: scene.hand.pregrasp_rad, ..Default::default() },
+        JointState { position_rad: scene.pregrasp(), ..Default::default() },
         JointCommand::default(),
         TactileFrame::default(),
         Afferents::default(),
@@ -339,7 +339,7 @@ pub fn advance_phase(
     mut hands: Query<(&mut GraspController, &Afferents, &JointState), With<Hand>>,
 ) {
     for (mut ctrl, aff, joints) in &mut hands {
-        ctrl.advance(&scene.0.controller, aff, joints, &scene.0.hand.pregrasp_rad, episode.desired_force_n);
+        ctrl.advance(&scene.0.controller, aff, joints, &scene.0.pregrasp(), episode.desired_force_n);
     }
 }
 
@@ -420,7 +420,7 @@ pub fn compute_joint_commands(
     mut hands: Query<(&GraspController, &Afferents, &mut JointCommand), With<Hand>>,
 ) {
     for (ctrl, aff, mut cmd) in &mut hands {
-        *cmd = ctrl.commands(&scene.0.controller, aff, episode.desired_force_n, &scene.0.hand.pregrasp_rad);
+        *cmd = ctrl.commands(&scene.0.controller, aff, episode.desired_force_n, &scene.0.pregrasp());
     }
 }
 

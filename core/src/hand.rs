@@ -209,7 +209,7 @@ pub struct PadCalibration {
 
 impl Default for PadCalibration {
     fn default() -> Self {
-        Self { texel_width_mm: 3.4, texel_height_mm: 3.4, pressure_pa_per_count: 150.0, contact_threshold_raw: 8 }
+        Self { texel_width_mm: 3.4, texel_height_mm: 3.4, pressure_pa_per_count: 400.0, contact_threshold_raw: 8 }
     }
 }
 

@@ -49,12 +49,12 @@ impl Default for SimSettings {
     fn default() -> Self {
         Self {
             physics_hz: 240.0,
-            solver_iterations: 8,
-            contact_natural_frequency_hz: 240.0,
-            servo_stiffness_nm_per_rad: 30.0,
+            solver_iterations: 16,
+            contact_natural_frequency_hz: 100.0,
+            servo_stiffness_nm_per_rad: 150.0,
             servo_damping_nms_per_rad: 0.4,
-            max_joint_torque_nm: 3.0,
-            pad_skin_mm: 1.5,
+            max_joint_torque_nm: 6.0,
+            pad_skin_mm: 3.0,
             gravity_m_s2: 9.81,
         }
     }
@@ -74,8 +74,8 @@ pub enum BackendConfig {
 pub struct HandConfig {
     /// URDF of the hand, relative to the scene file.
     pub urdf: PathBuf,
-    /// Pre-grasp posture θ(0), thesis order, rad (SPEC §2).
-    pub pregrasp_rad: [f64; NUM_JOINTS],
+    /// Pre-grasp posture θ(0), thesis order, rad (SPEC §2): seven angles.
+    pub pregrasp_rad: Vec<f64>,
     /// Texel calibration of the pads.
     #[serde(default)]
     pub pads: PadCalibration,
@@ -103,10 +103,10 @@ pub enum CameraModel {
 pub struct CameraConfig {
     /// Sensor model.
     pub model: CameraModel,
-    /// Camera position in the world, m.
-    pub position_m: [f64; 3],
-    /// Point the optical axis goes through, m.
-    pub look_at_m: [f64; 3],
+    /// Camera position in the world, m (x, y, z).
+    pub position_m: Vec<f64>,
+    /// Point the optical axis goes through, m (x, y, z).
+    pub look_at_m: Vec<f64>,
 }
 
 /// The food feed: which food type, and any of its spec overridden.
@@ -219,6 +219,11 @@ impl Scene {
         resolve(&self.source, &self.hand.urdf)
     }
 
+    /// The pre-grasp posture as a joint vector (validated to hold seven finite angles).
+    pub fn pregrasp(&self) -> [f64; NUM_JOINTS] {
+        std::array::from_fn(|i| self.hand.pregrasp_rad.get(i).copied().unwrap_or(0.0))
+    }
+
     /// Every value check, as `(field path, message)`.
     fn check(&self) -> Vec<(String, String)> {
         let mut out = Vec::new();
@@ -258,8 +263,16 @@ impl Scene {
         if !urdf.is_file() {
             bad("hand.urdf", format!("no URDF file at {} (paths are relative to the scene file)", urdf.display()));
         }
+        if self.hand.pregrasp_rad.len() != NUM_JOINTS {
+            bad("hand.pregrasp_rad", format!("expected {NUM_JOINTS} joint angles (thesis order θ0…θ6), got {}", self.hand.pregrasp_rad.len()));
+        }
         if self.hand.pregrasp_rad.iter().any(|v| !v.is_finite()) {
             bad("hand.pregrasp_rad", "every angle must be finite".into());
+        }
+        for (name, v) in [("camera.position_m", &self.camera.position_m), ("camera.look_at_m", &self.camera.look_at_m)] {
+            if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
+                bad(name, format!("expected 3 finite coordinates [x, y, z] in metres, got {v:?}"));
+            }
         }
         let pads = &self.hand.pads;
         for (name, v) in [

@@ -33,9 +33,9 @@ impl FoodType for Lettuce {
     fn spec(&self) -> FoodSpec {
         FoodSpec {
             name: "lettuce".into(),
-            shape: FoodShape::Cylinder { radius_m: 0.030, length_m: 0.140 },
-            mass_kg: 0.42,
-            friction: 0.2,
+            shape: FoodShape::Cylinder { radius_m: 0.035, length_m: 0.140 },
+            mass_kg: 0.9,
+            friction: 0.5,
             scale_mean: 0.9,
             scale_std: 0.1,
             scale_min: 0.6,
@@ -61,6 +61,6 @@ mod tests {
             assert!((30.0..=80.0).contains(&w), "w_a {w}");
         }
         let big = FoodSample::at_scale(&spec, 2.0);
-        assert!((big.mass_kg - 0.42 * 8.0).abs() < 1e-12, "mass scales with s³");
+        assert!((big.mass_kg - 0.9 * 8.0).abs() < 1e-12, "mass scales with s³");
     }
 }

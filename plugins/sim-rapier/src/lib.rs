@@ -106,7 +106,7 @@ pub fn spawn_episode_world(scene: Res<SceneConfig>, episode: Res<EpisodeState>, 
         return;
     }
     let s = &scene.0;
-    let world = SimWorld::build(&sim.model, &sim.settings, s.controller.rate_hz, &s.hand.pregrasp_rad, episode.sample.as_ref());
+    let world = SimWorld::build(&sim.model, &sim.settings, s.controller.rate_hz, &s.pregrasp(), episode.sample.as_ref());
     sim.world = Some(world);
     sim.built_generation = episode.generation;
 }

@@ -123,12 +123,10 @@ impl SimWorld {
                 }
             }
         }
-        let roots: Vec<_> = servos.iter().map(|s| s.handle).collect();
-        for h in roots {
-            if let Some((mb, _)) = world.multibody_joints.get_mut(h) {
-                mb.forward_kinematics(&world.bodies, false);
-                mb.update_rigid_bodies(&mut world.bodies, true);
-            }
+        // All links hang off the palm: one multibody. Its root pose comes from the palm body.
+        if let Some((mb, _)) = servos.first().and_then(|s| world.multibody_joints.get_mut(s.handle)) {
+            mb.forward_kinematics(&world.bodies, true);
+            mb.update_rigid_bodies(&mut world.bodies, true);
         }
         let mut sim = Self {
             world,
@@ -233,9 +231,19 @@ impl SimWorld {
     }
 
     /// Takes this tick's commands (thesis order).
+    ///
+    /// A zero-velocity command arriving after motion means "stop here", as on the SDH: the
+    /// servo reference snaps to the measured angle once, so a finger that was pushing stops
+    /// pushing instead of holding on to its wound-up reference.
     pub fn command(&mut self, joints: &[JointMode; NUM_JOINTS]) {
         for s in &mut self.servos {
-            s.mode = joints[FIRMWARE_TO_THESIS[s.firmware_axis]];
+            let mode = joints[FIRMWARE_TO_THESIS[s.firmware_axis]];
+            if mode == JointMode::HOLD && s.mode != JointMode::HOLD {
+                if let Some(l) = self.world.multibody_joints.get(s.handle).and_then(|(mb, id)| mb.link(id)) {
+                    s.reference = l.joint.coords()[3].clamp(s.lower, s.upper);
+                }
+            }
+            s.mode = mode;
         }
     }
 
@@ -337,5 +345,25 @@ impl SimWorld {
             f64::from(n.z.asin())
         };
         Some(0.5 * (tilt(l) + tilt(r)))
+    }
+}
+
+#[cfg(test)]
+mod debug_tests {
+    use super::*;
+
+    #[test]
+    fn print_pregrasp_geometry() {
+        let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/sdh/sdh.urdf"));
+        let model = HandModel::from_urdf(path).unwrap();
+        let pre = [1.5707963, -1.5707963, 0.0, -0.7853982, 0.5235988, -0.7853982, 0.5235988];
+        let w = SimWorld::build(&model, &SimSettings::default(), 30.0, &pre, None);
+        for (h, b) in w.world.bodies.iter() {
+            println!("body {:?} {:?}", h, b.translation());
+        }
+        for i in 0..6 {
+            println!("pad {i} {:?}", w.pad_pose(i).map(|p| p.translation));
+        }
+        println!("{:?}", w.joint_state());
     }
 }
