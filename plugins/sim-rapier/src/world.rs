@@ -349,21 +349,82 @@ impl SimWorld {
 }
 
 #[cfg(test)]
-mod debug_tests {
+mod tests {
     use super::*;
+    use liftcell_core::food::FoodSpec;
+    use liftcell_core::hand::JointMode;
+
+    const PRE: [f64; 7] = [1.5707963, -1.5707963, 0.0, -0.7853982, 0.5235988, -0.7853982, 0.5235988];
+
+    fn model() -> HandModel {
+        HandModel::from_urdf(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/sdh/sdh.urdf"))).unwrap()
+    }
+
+    fn lettuce() -> FoodSample {
+        let spec = FoodSpec {
+            name: "cyl".into(),
+            shape: FoodShape::Cylinder { radius_m: 0.035, length_m: 0.14 },
+            mass_kg: 0.5,
+            friction: 0.5,
+            scale_mean: 1.0,
+            scale_std: 0.0,
+            scale_min: 1.0,
+            scale_max: 1.0,
+            max_grasp_force_n: 30.0,
+        };
+        FoodSample::at_scale(&spec, 1.0)
+    }
 
     #[test]
-    fn print_pregrasp_geometry() {
-        let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/sdh/sdh.urdf"));
-        let model = HandModel::from_urdf(path).unwrap();
-        let pre = [1.5707963, -1.5707963, 0.0, -0.7853982, 0.5235988, -0.7853982, 0.5235988];
-        let w = SimWorld::build(&model, &SimSettings::default(), 30.0, &pre, None);
-        for (h, b) in w.world.bodies.iter() {
-            println!("body {:?} {:?}", h, b.translation());
+    fn the_palm_hangs_upside_down_and_the_pregrasp_is_reached() {
+        let w = SimWorld::build(&model(), &SimSettings::default(), 30.0, &PRE, None);
+        let (q, _) = w.joint_state();
+        for i in 0..7 {
+            assert!((q[i] - PRE[i]).abs() < 1e-5, "joint {i}: {} vs {}", q[i], PRE[i]);
         }
-        for i in 0..6 {
-            println!("pad {i} {:?}", w.pad_pose(i).map(|p| p.translation));
+        // Distal pads below the palm (fingers point down), mirrored about the pinch plane.
+        let l = w.pad_pose(5).unwrap().translation;
+        let r = w.pad_pose(1).unwrap().translation;
+        assert!(l.z < 0.4 && r.z < 0.4);
+        assert!((l.y + r.y).abs() < 1e-5 && l.y.abs() > 0.05);
+    }
+
+    #[test]
+    fn raw_texels_add_up_to_the_physical_pad_force() {
+        let cal = PadCalibration::default();
+        let mut w = SimWorld::build(&model(), &SimSettings::default(), 30.0, &PRE, Some(&lettuce()));
+        let mut cmd = [JointMode::HOLD; 7];
+        for (j, q) in PRE.iter().enumerate() {
+            cmd[j] = JointMode::Position { position_rad: *q };
         }
-        println!("{:?}", w.joint_state());
+        let close = JointMode::Velocity { velocity_rad_s: 0.4, acceleration_rad_s2: None };
+        cmd[3] = close;
+        cmd[5] = close;
+        cmd[4] = JointMode::HOLD;
+        cmd[6] = JointMode::HOLD;
+        let mut frame: [Vec<u16>; 6] = TactileFrameBuf::default().0;
+        let mut checked = 0;
+        for _ in 0..120 {
+            w.command(&cmd);
+            w.step_tick();
+            w.read_texels(&cal, &mut frame);
+            for pad in [1, 5] {
+                let physical = w.pad_force_n(pad);
+                if physical > 1.0 {
+                    let from_texels = cal.pad_force_n(&frame[pad]);
+                    assert!((from_texels - physical).abs() <= 0.01 * physical, "pad {pad}: texels {from_texels} N vs contact {physical} N");
+                    assert!(frame[pad].iter().filter(|&&v| v > 0).count() >= 2, "a patch, not a point");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 10, "the fingers never squeezed the object ({checked} loaded samples)");
+    }
+
+    struct TactileFrameBuf([Vec<u16>; 6]);
+    impl Default for TactileFrameBuf {
+        fn default() -> Self {
+            Self(liftcell_core::hand::TactileFrame::default().pads)
+        }
     }
 }

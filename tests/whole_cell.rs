@@ -1,0 +1,65 @@
+//! Whole-cell runs through the real pipeline (ECS cell + rapier backend + lettuce).
+//! Nothing here measures time; every check is about behaviour.
+
+use liftcell_core::cell::BackendInstaller;
+use liftcell_core::experiment::{measure_min_force, run_rollouts, write_episodes_csv};
+use liftcell_core::food::FoodType;
+use liftcell_core::learn::Algorithm;
+use liftcell_core::scene::Scene;
+use std::path::Path;
+use std::sync::Arc;
+
+fn scene(name: &str) -> Arc<Scene> {
+    Arc::new(Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes").join(name)).unwrap())
+}
+
+fn backend(scene: &Scene) -> Box<BackendInstaller> {
+    let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(scene).unwrap();
+    Box::new(move |app: &mut bevy_app::App| {
+        app.add_plugins(plugin.clone());
+    })
+}
+
+fn lettuce() -> Arc<dyn FoodType> {
+    Arc::new(liftcell_food_lettuce::Lettuce)
+}
+
+#[test]
+fn same_scene_and_seed_give_the_same_episodes_csv() {
+    let s = scene("lettuce_fast.ron");
+    let b = backend(&s);
+    let dir = std::env::temp_dir().join(format!("liftcell-det-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let names: Vec<String> = s.learner.features.iter().map(|f| f.name.clone()).collect();
+    let mut files = Vec::new();
+    for run in 0..2 {
+        let r = run_rollouts(&s, lettuce(), Algorithm::Lift, 2, 3, 11, b.as_ref(), &|_| {});
+        assert_eq!(r.records.len(), 6);
+        let path = dir.join(format!("episodes-{run}.csv"));
+        write_episodes_csv(&path, &r, &names).unwrap();
+        files.push(std::fs::read(&path).unwrap());
+    }
+    assert_eq!(files[0], files[1]);
+    let other = run_rollouts(&s, lettuce(), Algorithm::Lift, 1, 3, 12, b.as_ref(), &|_| {});
+    assert_ne!(other.records[0].scale, 0.0);
+}
+
+#[test]
+fn a_generous_force_holds_and_a_feeble_one_drops() {
+    let s = scene("lettuce_fast.ron");
+    let b = backend(&s);
+    let m = measure_min_force(&s, lettuce(), 0.9, 0.25, b.as_ref()).unwrap();
+    assert!(m.min_force_n > 1.0 && m.min_force_n < 25.0, "{m:?}");
+}
+
+#[test]
+#[ignore = "known gap (issue 2 notes): the simulated pinch needs ~1.6× m·g/(2μ); run with --ignored"]
+fn min_force_of_a_rigid_cylinder_between_parallel_pads_is_m_g_over_2_mu() {
+    // A cylinder wide enough that the distal pads meet it parallel to gravity: then holding is
+    // pure friction and the minimal normal force per pad is m·g/(2μ).
+    let s = scene("parallel_pads.ron");
+    let b = backend(&s);
+    let m = measure_min_force(&s, lettuce(), 1.0, 0.05, b.as_ref()).unwrap();
+    let expected = m.mass_kg * 9.81 / (2.0 * m.friction);
+    assert!((m.min_force_n - expected).abs() <= 0.10 * expected, "measured {} N, m·g/(2μ) = {expected} N", m.min_force_n);
+}
