@@ -63,3 +63,22 @@ fn min_force_of_a_rigid_cylinder_between_parallel_pads_is_m_g_over_2_mu() {
     let expected = m.mass_kg * 9.81 / (2.0 * m.friction);
     assert!((m.min_force_n - expected).abs() <= 0.10 * expected, "measured {} N, m·g/(2μ) = {expected} N", m.min_force_n);
 }
+
+#[test]
+fn lift_learns_to_hold_with_less_force() {
+    // 2 roll-outs × 60 episodes of the real cell: later episodes must succeed at least as
+    // often as early ones while asking for clearly less force (LIFT's purpose).
+    let s = scene("lettuce_fast.ron");
+    let b = backend(&s);
+    let r = run_rollouts(&s, lettuce(), Algorithm::Lift, 2, 60, 2019, b.as_ref(), &|_| {});
+    let part = |lo: usize, hi: usize| {
+        let x: Vec<_> = r.records.iter().filter(|e| e.episode >= lo && e.episode < hi).collect();
+        let success = x.iter().filter(|e| e.success).count() as f64 / x.len() as f64;
+        let force = x.iter().map(|e| e.initial_force_n).sum::<f64>() / x.len() as f64;
+        (success, force)
+    };
+    let (early_success, early_force) = part(0, 20);
+    let (late_success, late_force) = part(40, 60);
+    assert!(late_success >= early_success, "success {early_success} → {late_success}");
+    assert!(late_force < early_force, "initial force {early_force} N → {late_force} N");
+}
