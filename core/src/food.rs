@@ -6,7 +6,6 @@
 //! The scene may override any number of the spec; the draw always comes from the roll-out's
 //! seeded generator, so runs are reproducible.
 
-use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -149,9 +148,4 @@ impl FoodRegistry {
     pub fn names(&self) -> Vec<String> {
         self.types.iter().map(|t| t.name().to_owned()).collect()
     }
-}
-
-/// Draws a uniform value in `[0, 1)`; used where a food needs extra randomness.
-pub fn unit(rng: &mut dyn rand::RngCore) -> f64 {
-    rng.random::<f64>()
 }
