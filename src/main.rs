@@ -55,6 +55,10 @@ enum Command {
         /// Bisection resolution, N.
         #[arg(long, default_value_t = 0.05)]
         resolution: f64,
+        /// Release the load only once the force has settled (the grasp's friction limit)
+        /// instead of the scene's protocol.
+        #[arg(long)]
+        settled: bool,
     },
     /// Print one episode tick by tick (constant desired force) as CSV: for debugging a cell.
     Trace {
@@ -154,20 +158,23 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
-        Command::MinForce { scene, scale, resolution } => {
+        Command::MinForce { scene, scale, resolution, settled } => {
             let s = load_scene(&scene);
             let food = food_for(&s)?;
             let spec = liftcell_core::cell::resolve_food_spec(food.as_ref(), &s);
             let scale = scale.unwrap_or(spec.scale_mean);
             let backend = backend_for(&s)?;
-            let m = experiment::measure_min_force(&s, food, scale, resolution, backend.as_ref())?;
-            let static_n = m.mass_kg * 9.81 / (2.0 * m.friction);
+            let m = experiment::measure_min_force(&s, food, scale, resolution, settled, backend.as_ref())?;
+            let liftcell_core::scene::BackendConfig::Sim(sim) = &s.backend;
+            let g = sim.gravity_m_s2;
             let out = serde_json::json!({
                 "min_force_n": m.min_force_n,
                 "mass_kg": m.mass_kg,
                 "friction": m.friction,
                 "scale": m.scale,
-                "static_estimate_n": static_n,
+                "m_g_over_2_mu_n": m.mass_kg * g / (2.0 * m.friction),
+                "pad_tilt_deg": m.pad_tilt_rad.to_degrees(),
+                "static_estimate_n": m.static_estimate_n(g),
                 "trials": m.trials,
             });
             println!("{}", serde_json::to_string_pretty(&out)?);

@@ -48,20 +48,24 @@ fn same_scene_and_seed_give_the_same_episodes_csv() {
 fn a_generous_force_holds_and_a_feeble_one_drops() {
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
-    let m = measure_min_force(&s, lettuce(), 0.9, 0.25, b.as_ref()).unwrap();
+    let m = measure_min_force(&s, lettuce(), 0.9, 0.25, false, b.as_ref()).unwrap();
     assert!(m.min_force_n > 1.0 && m.min_force_n < 25.0, "{m:?}");
 }
 
 #[test]
-#[ignore = "known gap (issue 2 notes): the simulated pinch needs ~1.6× m·g/(2μ); run with --ignored"]
+#[ignore = "known gap (issue 2): the simulated pinch needs 1.3–1.6× m·g/(2μ) between parallel pads; run with --ignored"]
 fn min_force_of_a_rigid_cylinder_between_parallel_pads_is_m_g_over_2_mu() {
     // A cylinder wide enough that the distal pads meet it parallel to gravity: then holding is
     // pure friction and the minimal normal force per pad is m·g/(2μ).
     let s = scene("parallel_pads.ron");
     let b = backend(&s);
-    let m = measure_min_force(&s, lettuce(), 1.0, 0.05, b.as_ref()).unwrap();
+    let m = measure_min_force(&s, lettuce(), 1.0, 0.05, true, b.as_ref()).unwrap();
+    assert!(m.pad_tilt_rad.abs() < 3f64.to_radians(), "the pads were not parallel: {:.1}°", m.pad_tilt_rad.to_degrees());
     let expected = m.mass_kg * 9.81 / (2.0 * m.friction);
     assert!((m.min_force_n - expected).abs() <= 0.10 * expected, "measured {} N, m·g/(2μ) = {expected} N", m.min_force_n);
+    // The tilt-aware friction limit agrees as well.
+    let tilted = m.static_estimate_n(9.81);
+    assert!((m.min_force_n - tilted).abs() <= 0.10 * tilted, "measured {} N, tilt-corrected {tilted} N", m.min_force_n);
 }
 
 #[test]

@@ -14,6 +14,8 @@
   - Tactile pads are links pad_m<K> fixed to their finger link, K = DSA matrix index
     (finger*2 + part, 0 proximal, 1 distal); the box's -x face (+x for the thumb) is the
     sensing surface: 6 x 14 texels (proximal) or 6 x 13 (distal) of 3.4 mm.
+  - The distal links' collision boxes are recessed 6 mm behind the pad, which covers the
+    whole inner face (a fingertip pad may be simulated as a curved surface).
   - Limits: base [0, 90] deg, other axes [-90, 90] deg; effort = motor torque limit (N m),
     velocity = firmware velocity limit (rad/s).
 -->
@@ -73,8 +75,8 @@
       <inertia ixx="4.240e-05" ixy="0" ixz="0" iyy="4.284e-05" iyz="0" izz="1.258e-05"/>
     </inertial>
     <collision>
-      <origin xyz="0.0005 0 0.03425" rpy="0 0 0"/>
-      <geometry><box size="0.029 0.028 0.0685"/></geometry>
+      <origin xyz="0.0035 0 0.03425" rpy="0 0 0"/>
+      <geometry><box size="0.023 0.028 0.0685"/></geometry>
     </collision>
   </link>
   <joint name="axis_2_f0_distal" type="revolute">
@@ -149,8 +151,8 @@
       <inertia ixx="4.240e-05" ixy="0" ixz="0" iyy="4.284e-05" iyz="0" izz="1.258e-05"/>
     </inertial>
     <collision>
-      <origin xyz="0.0005 0 0.03425" rpy="0 0 0"/>
-      <geometry><box size="0.029 0.028 0.0685"/></geometry>
+      <origin xyz="0.0035 0 0.03425" rpy="0 0 0"/>
+      <geometry><box size="0.023 0.028 0.0685"/></geometry>
     </collision>
   </link>
   <joint name="axis_6_f2_distal" type="revolute">
@@ -207,8 +209,8 @@
       <inertia ixx="4.240e-05" ixy="0" ixz="0" iyy="4.284e-05" iyz="0" izz="1.258e-05"/>
     </inertial>
     <collision>
-      <origin xyz="-0.0005 0 0.03425" rpy="0 0 0"/>
-      <geometry><box size="0.029 0.028 0.0685"/></geometry>
+      <origin xyz="-0.0035 0 0.03425" rpy="0 0 0"/>
+      <geometry><box size="0.023 0.028 0.0685"/></geometry>
     </collision>
   </link>
   <joint name="axis_4_f1_distal" type="revolute">

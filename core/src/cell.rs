@@ -130,6 +130,7 @@ pub struct EpisodeState {
     force_sum: f64,
     force_ticks: u32,
     force_peak: f64,
+    tilt_sum: f64,
     /// True when every episode has been run.
     pub done: bool,
 }
@@ -163,6 +164,10 @@ pub struct EpisodeRecord {
     pub peak_force_n: f64,
     /// Minimal holding force of this object, N (filled by the experiment runner).
     pub min_force_n: Option<f64>,
+    /// Mean tilt of the distal pads while loaded, rad: `((θ3+θ4) + (θ5+θ6))/2`, the
+    /// distal links' flexion from the finger axis; positive = fingertips converge (the
+    /// pads cradle the object), 0 = pads parallel to gravity.
+    pub pad_tilt_rad: f64,
 }
 
 /// Finished episodes, in order.
@@ -373,6 +378,7 @@ pub fn finish_episode(
         reason,
         mean_force_n: if episode.force_ticks > 0 { episode.force_sum / f64::from(episode.force_ticks) } else { 0.0 },
         peak_force_n: episode.force_peak,
+        pad_tilt_rad: if episode.force_ticks > 0 { episode.tilt_sum / f64::from(episode.force_ticks) } else { 0.0 },
         learning,
         min_force_n: None,
     };
@@ -386,10 +392,10 @@ pub fn choose_force(
     feed: Res<FoodFeed>,
     mut episode: ResMut<EpisodeState>,
     mut rng: ResMut<RolloutRng>,
-    hands: Query<(&GraspController, &Afferents), With<Hand>>,
+    hands: Query<(&GraspController, &Afferents, &JointState), With<Hand>>,
     mut learners: Query<&mut Learner>,
 ) {
-    let Ok((ctrl, aff)) = hands.single() else { return };
+    let Ok((ctrl, aff, joints)) = hands.single() else { return };
     if ctrl.phase != Phase::Holding {
         return;
     }
@@ -407,8 +413,11 @@ pub fn choose_force(
     }
     episode.desired_force_n = force;
     if ctrl.load_released {
+        use crate::hand::joint;
+        let q = &joints.position_rad;
         episode.force_sum += aff.grasp_force_n;
         episode.force_ticks += 1;
+        episode.tilt_sum += 0.5 * (q[joint::F1_PROXIMAL] + q[joint::F1_DISTAL] + q[joint::F3_PROXIMAL] + q[joint::F3_DISTAL]);
     }
     episode.force_peak = episode.force_peak.max(aff.grasp_force_n);
 }

@@ -80,50 +80,78 @@ pub struct MinForce {
     pub friction: f64,
     /// Scale of the object.
     pub scale: f64,
+    /// Mean distal-pad tilt while holding at the minimal force, rad (see
+    /// [`EpisodeRecord::pad_tilt_rad`]).
+    pub pad_tilt_rad: f64,
     /// Bisection trials run.
     pub trials: usize,
 }
 
-/// Holds or drops: one episode with a constant desired force at a fixed scale, the load
-/// released only once the force has settled (the quasi-static protocol).
-fn holds(scene: &Arc<Scene>, feed: &FoodFeed, force_n: f64, backend: &BackendInstaller) -> bool {
+impl MinForce {
+    /// The static friction limit for these pads: `m·g / (2·(μ·cos φ + sin φ))`, φ the pad
+    /// tilt; with parallel pads (φ = 0) it is the textbook `m·g/(2μ)`.
+    pub fn static_estimate_n(&self, gravity_m_s2: f64) -> f64 {
+        let phi = self.pad_tilt_rad;
+        self.mass_kg * gravity_m_s2 / (2.0 * (self.friction * phi.cos() + phi.sin()))
+    }
+}
+
+/// Holds or drops: one episode with a constant desired force at a fixed scale.
+fn holds(scene: &Arc<Scene>, feed: &FoodFeed, force_n: f64, backend: &BackendInstaller) -> Option<EpisodeRecord> {
     let mut app = build_cell(scene.clone(), feed.clone(), ForcePolicy::Fixed { force_n }, 0, 1, 0, backend);
-    run_cell(&mut app, |_| {}).first().is_some_and(|r| r.success)
+    run_cell(&mut app, |_| {}).into_iter().next().filter(|r| r.success)
 }
 
 /// Bisection for the smallest constant desired grasp force that holds the object of `scale`
-/// for the full hold time, to within `resolution_n`.
+/// for the full hold time, to within `resolution_n`. With `quasi_static` the load comes on
+/// only once the force has settled (the friction limit of the grasp); otherwise the scene's
+/// own protocol is used (what the learner faces: the thesis releases the load at contact).
 pub fn measure_min_force(
     scene: &Scene,
     food: Arc<dyn FoodType>,
     scale: f64,
     resolution_n: f64,
+    quasi_static: bool,
     backend: &BackendInstaller,
 ) -> Result<MinForce, CellError> {
-    let mut quasi_static = scene.clone();
-    quasi_static.controller.load_release = LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
-    let scene = Arc::new(quasi_static);
+    let mut scene = scene.clone();
+    if quasi_static {
+        scene.controller.load_release = LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
+    }
+    let scene = Arc::new(scene);
     let spec = resolve_food_spec(food.as_ref(), &scene);
     let sample = crate::food::FoodSample::at_scale(&spec, scale);
     let feed = FoodFeed { food, spec: spec.clone(), fixed_scale: Some(scale) };
+    // Holding is an interval of forces, not a half-line: squeezed too hard, a round object is
+    // pushed out of a pinch whose fingertips converge. Find a holding force by stepping down
+    // from the food's maximum, then bisect the interval's lower edge.
     let (mut lo, mut hi) = (0.05, spec.max_grasp_force_n);
     let mut trials = 1;
-    if !holds(&scene, &feed, hi, backend) {
-        return Err(CellError::MinForce(format!(
-            "the object (scale {scale:.3}, {:.3} kg) is not held even at the food's maximum force {hi} N",
-            sample.mass_kg
-        )));
+    let mut held = holds(&scene, &feed, hi, backend);
+    while held.is_none() {
+        trials += 1;
+        hi *= 0.8;
+        if hi < lo + resolution_n {
+            return Err(CellError::MinForce(format!(
+                "the object (scale {scale:.3}, {:.3} kg) is not held at any constant force up to the food's maximum {} N",
+                sample.mass_kg, spec.max_grasp_force_n
+            )));
+        }
+        held = holds(&scene, &feed, hi, backend);
     }
     while hi - lo > resolution_n {
         let mid = 0.5 * (lo + hi);
         trials += 1;
-        if holds(&scene, &feed, mid, backend) {
-            hi = mid;
-        } else {
-            lo = mid;
+        match holds(&scene, &feed, mid, backend) {
+            Some(r) => {
+                hi = mid;
+                held = Some(r);
+            }
+            None => lo = mid,
         }
     }
-    Ok(MinForce { min_force_n: hi, mass_kg: sample.mass_kg, friction: sample.friction, scale, trials })
+    let pad_tilt_rad = held.map_or(0.0, |r| r.pad_tilt_rad);
+    Ok(MinForce { min_force_n: hi, mass_kg: sample.mass_kg, friction: sample.friction, scale, pad_tilt_rad, trials })
 }
 
 /// Minimal holding force over a range of scales, measured once and interpolated linearly.
@@ -134,11 +162,11 @@ pub struct MinForceTable {
 }
 
 impl MinForceTable {
-    /// Measures the table at `scales` (in parallel).
+    /// Measures the table at `scales` (in parallel) under the scene's own protocol.
     pub fn measure(scene: &Scene, food: Arc<dyn FoodType>, scales: &[f64], resolution_n: f64, backend: &BackendInstaller) -> Self {
         let mut points: Vec<(f64, f64)> = scales
             .par_iter()
-            .filter_map(|&s| measure_min_force(scene, food.clone(), s, resolution_n, backend).ok().map(|m| (s, m.min_force_n)))
+            .filter_map(|&s| measure_min_force(scene, food.clone(), s, resolution_n, false, backend).ok().map(|m| (s, m.min_force_n)))
             .collect();
         points.sort_by(|a, b| a.0.total_cmp(&b.0));
         Self { points }
@@ -355,6 +383,7 @@ mod tests {
             mean_force_n: 4.0,
             peak_force_n: 5.0,
             min_force_n: Some(2.0),
+            pad_tilt_rad: 0.0,
         }
     }
 

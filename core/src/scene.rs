@@ -21,6 +21,18 @@ use crate::learn::{Discretiser, LearnerConfig};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// Where the simulation puts each episode's object (SPEC §7: "placed between the open
+/// fingers").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Placement {
+    /// Midway between the distal pad centres of the open (pre-grasp) hand.
+    #[default]
+    OpenHand,
+    /// Midway between the distal pad centres where the closing fingers will meet an object
+    /// of this width.
+    PinchPoint,
+}
+
 /// Settings of the rapier simulation backend.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -38,11 +50,39 @@ pub struct SimSettings {
     pub servo_damping_nms_per_rad: f64,
     /// Torque limit of the proximal and distal joint motors, N·m.
     pub max_joint_torque_nm: f64,
+    /// Stiffness of a joint commanded to hold still (zero velocity), N·m/rad: the SDH's
+    /// gears are self-locking, so a holding joint is far stiffer than a moving one.
+    #[serde(default = "default_holding_stiffness")]
+    pub holding_stiffness_nm_per_rad: f64,
+    /// Torque a holding joint resists before it slips, N·m.
+    #[serde(default = "default_holding_torque")]
+    pub holding_torque_nm: f64,
+    /// Fuse the joints a pinch never moves (base rotation, thumb) at their pre-grasp angle
+    /// instead of simulating their servos: half the joint constraints, about twice as fast,
+    /// but a stiffer hand (the base servos' compliance is gone), which changes the pinch.
+    #[serde(default)]
+    pub lock_idle_joints: bool,
+    /// Where the object is placed.
+    #[serde(default)]
+    pub placement: Placement,
+    /// Radius of the distal (fingertip) pads' curved sensing face, mm; `None` = flat pads.
+    /// The DSA fingertip pad curves toward the tip; a curved face keeps the contact normal
+    /// level as the distal link tilts, instead of wedging the object out of the pinch.
+    #[serde(default)]
+    pub distal_pad_radius_mm: Option<f64>,
     /// Width of the pad's elastic skin over which pressure spreads, mm: texels within this
     /// distance of the object surface share the contact force.
     pub pad_skin_mm: f64,
     /// Standard gravity, m/s².
     pub gravity_m_s2: f64,
+}
+
+fn default_holding_stiffness() -> f64 {
+    600.0
+}
+
+fn default_holding_torque() -> f64 {
+    20.0
 }
 
 impl Default for SimSettings {
@@ -54,6 +94,11 @@ impl Default for SimSettings {
             servo_stiffness_nm_per_rad: 150.0,
             servo_damping_nms_per_rad: 0.4,
             max_joint_torque_nm: 6.0,
+            holding_stiffness_nm_per_rad: default_holding_stiffness(),
+            holding_torque_nm: default_holding_torque(),
+            lock_idle_joints: false,
+            placement: Placement::OpenHand,
+            distal_pad_radius_mm: Some(60.0),
             pad_skin_mm: 3.0,
             gravity_m_s2: 9.81,
         }
@@ -246,6 +291,8 @@ impl Scene {
             ("backend.contact_natural_frequency_hz", sim.contact_natural_frequency_hz),
             ("backend.servo_stiffness_nm_per_rad", sim.servo_stiffness_nm_per_rad),
             ("backend.max_joint_torque_nm", sim.max_joint_torque_nm),
+            ("backend.holding_stiffness_nm_per_rad", sim.holding_stiffness_nm_per_rad),
+            ("backend.holding_torque_nm", sim.holding_torque_nm),
             ("backend.gravity_m_s2", sim.gravity_m_s2),
         ] {
             if !positive(v) {
@@ -254,6 +301,9 @@ impl Scene {
         }
         if !(sim.servo_damping_nms_per_rad.is_finite() && sim.servo_damping_nms_per_rad >= 0.0) {
             bad("backend.servo_damping_nms_per_rad", format!("must be ≥ 0, got {}", sim.servo_damping_nms_per_rad));
+        }
+        if let Some(r) = sim.distal_pad_radius_mm.filter(|r| !(r.is_finite() && *r > 25.0)) {
+            bad("backend.distal_pad_radius_mm", format!("must be above 25 mm (half the pad length) or None, got {r}"));
         }
         if !(sim.pad_skin_mm.is_finite() && sim.pad_skin_mm > 0.0) {
             bad("backend.pad_skin_mm", format!("must be positive, got {}", sim.pad_skin_mm));

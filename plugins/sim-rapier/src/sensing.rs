@@ -26,6 +26,8 @@ pub struct PadGeometry {
     pub pitch_x: f32,
     /// Texel pitch along, m.
     pub pitch_y: f32,
+    /// Radius of a curved sensing face (a cylinder across the finger), m; `None` = flat.
+    pub curvature_radius: Option<f32>,
 }
 
 impl PadGeometry {
@@ -33,7 +35,9 @@ impl PadGeometry {
     pub fn texel_centre(&self, ix: usize, iy: usize) -> Vector {
         let y = (ix as f32 + 0.5) * self.pitch_x - 0.5 * self.cells_x as f32 * self.pitch_x;
         let z = (iy as f32 + 0.5) * self.pitch_y - 0.5 * self.cells_y as f32 * self.pitch_y;
-        Vector::new(self.face_x, y, z)
+        // On a curved face the surface falls back toward the link as |z| grows.
+        let sag = self.curvature_radius.map_or(0.0, |r| r - (r * r - z * z).max(0.0).sqrt());
+        Vector::new(self.face_x - self.face_x.signum() * sag, y, z)
     }
 }
 
@@ -93,7 +97,7 @@ mod tests {
     use rapier3d::math::Rotation;
     use rapier3d::parry::shape::Cylinder;
 
-    const DISTAL: PadGeometry = PadGeometry { cells_x: 6, cells_y: 13, face_x: -0.001, pitch_x: 3.4e-3, pitch_y: 3.4e-3 };
+    const DISTAL: PadGeometry = PadGeometry { cells_x: 6, cells_y: 13, face_x: -0.001, pitch_x: 3.4e-3, pitch_y: 3.4e-3, curvature_radius: None };
 
     /// A cylinder (axis along the pad's local y, i.e. across the finger) pressed `depth` into
     /// the pad face at height `z`.

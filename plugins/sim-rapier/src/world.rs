@@ -1,4 +1,4 @@
-//! The rapier world of one episode: the hand as a multibody articulation driven by
+//! The rapier world of one episode: the hand as an articulation of impulse joints driven by
 //! force-based joint motors, and the food object.
 //!
 //! The SDH's own low-level controller is a servo: in velocity mode it integrates the commanded
@@ -11,9 +11,9 @@ use crate::model::{HandModel, LinkModel};
 use crate::sensing::{PadGeometry, texel_forces, to_raw};
 use liftcell_core::food::{FoodSample, FoodShape};
 use liftcell_core::hand::{FIRMWARE_TO_THESIS, JointMode, NUM_JOINTS, NUM_PADS, PadCalibration, pad_cells};
-use liftcell_core::scene::SimSettings;
+use liftcell_core::scene::{Placement, SimSettings};
 use rapier3d::dynamics::{
-    GenericJointBuilder, JointAxesMask, JointAxis, MotorModel, MultibodyJointHandle, RigidBodyBuilder, RigidBodyHandle,
+    GenericJointBuilder, JointAxesMask, JointAxis, MotorModel, ImpulseJointHandle, RigidBodyBuilder, RigidBodyHandle,
     SpringCoefficients,
 };
 use rapier3d::dynamics::CoefficientCombineRule;
@@ -23,6 +23,8 @@ use rapier3d::parry::mass_properties::MassProperties;
 use rapier3d::pipeline::PhysicsWorld;
 
 const HAND_GROUP: Group = Group::GROUP_1;
+/// The joints a pinch grasp moves (thesis θ3…θ6); the others only hold the pre-grasp posture.
+const PINCH_THESIS_JOINTS: [usize; 4] = [3, 4, 5, 6];
 const OBJECT_GROUP: Group = Group::GROUP_2;
 
 /// Pose of the palm in the world: mounted upside down 0.5 m above the floor, fingers
@@ -31,10 +33,60 @@ pub fn palm_pose() -> Pose {
     Pose::from_parts(Vector::new(0.0, 0.0, 0.5), Rotation::from_rotation_x(std::f32::consts::PI))
 }
 
+/// World pose of every link for joint angles `q` (thesis order, rad).
+fn link_poses(model: &HandModel, q: &[f64; NUM_JOINTS]) -> Vec<Pose> {
+    let mut poses: Vec<Pose> = Vec::with_capacity(model.links.len());
+    for link in &model.links {
+        let pose = match (link.parent, &link.joint) {
+            (Some(parent), Some(j)) => {
+                let a = (q[FIRMWARE_TO_THESIS[j.firmware_axis]] as f32).clamp(j.lower, j.upper);
+                poses[parent] * j.origin * Pose::from_rotation(Rotation::from_axis_angle(j.axis, a))
+            }
+            _ => palm_pose(),
+        };
+        poses.push(pose);
+    }
+    poses
+}
+
+/// Where to place an object of `radius` so the closing fingers meet it at the middle of the
+/// distal pads (the placing protocol puts the object where the pinch will close, as the
+/// thesis's real cell does with its support box): the proximal joints are swept closed from
+/// the pre-grasp posture until the two distal pad faces are `2·radius` apart, and the object
+/// goes midway between the pad centres there.
+fn pinch_point(model: &HandModel, pregrasp: &[f64; NUM_JOINTS], radius: f32) -> Option<Vector> {
+    let face = |poses: &[Pose], pad: usize| -> Option<Vector> {
+        model.links.iter().enumerate().find_map(|(i, l)| {
+            l.colliders.iter().find(|c| c.pad == Some(pad)).map(|c| {
+                let sign = if c.pose.translation.x < 0.0 { -1.0 } else { 1.0 };
+                (poses[i] * c.pose).transform_point(Vector::new(sign * c.half_extents.x, 0.0, 0.0))
+            })
+        })
+    };
+    let mut q = *pregrasp;
+    for _ in 0..400 {
+        let poses = link_poses(model, &q);
+        let (l, r) = (face(&poses, 5)?, face(&poses, 1)?);
+        if (l - r).length() <= 2.0 * radius {
+            return Some((l + r) * 0.5);
+        }
+        q[3] += 0.0025;
+        q[5] += 0.0025;
+    }
+    None
+}
+
 /// One simulated joint: its articulation handle, limits and servo state.
 #[derive(Debug, Clone)]
 struct Servo {
-    handle: MultibodyJointHandle,
+    handle: ImpulseJointHandle,
+    parent: RigidBodyHandle,
+    child: RigidBodyHandle,
+    /// Joint frame on the parent (x = rotation axis) and on the child.
+    frame1: Pose,
+    frame2: Pose,
+    /// Joint angle at which the rapier joint reads 0 (the pre-grasp angle).
+    q_offset: f32,
     firmware_axis: usize,
     lower: f32,
     upper: f32,
@@ -44,11 +96,29 @@ struct Servo {
     mode: JointMode,
 }
 
+/// Angle (rad) and rate (rad/s) of a servo's joint, from the two bodies' poses.
+fn joint_angle(world: &PhysicsWorld, s: &Servo) -> (f32, f32) {
+    let (Some(p), Some(c)) = (world.bodies.get(s.parent), world.bodies.get(s.child)) else { return (s.reference, 0.0) };
+    let f1 = *p.position() * s.frame1;
+    let f2 = *c.position() * s.frame2;
+    let rel = f1.rotation.inverse() * f2.rotation;
+    let mut angle = 2.0 * rel.x.atan2(rel.w);
+    if angle > std::f32::consts::PI {
+        angle -= std::f32::consts::TAU;
+    } else if angle < -std::f32::consts::PI {
+        angle += std::f32::consts::TAU;
+    }
+    let axis = f1.rotation * Vector::X;
+    (angle + s.q_offset, (c.angvel() - p.angvel()).dot(axis))
+}
+
 /// A pad collider and its texel geometry.
 #[derive(Debug, Clone)]
 struct Pad {
     collider: ColliderHandle,
     geometry: PadGeometry,
+    /// Pad frame (texel coordinates) relative to the collider's own frame.
+    frame: Pose,
     force_accum: f64,
 }
 
@@ -56,6 +126,8 @@ struct Pad {
 pub struct SimWorld {
     world: PhysicsWorld,
     servos: Vec<Servo>,
+    /// Joints fused at their pre-grasp angle: `(firmware axis, angle)`.
+    locked: Vec<(usize, f32)>,
     pads: Vec<Pad>,
     object: Option<(RigidBodyHandle, ColliderHandle)>,
     settings: SimSettings,
@@ -78,59 +150,86 @@ impl SimWorld {
         ip.num_solver_iterations = settings.solver_iterations;
         ip.contact_softness = SpringCoefficients { natural_frequency: settings.contact_natural_frequency_hz as f32, damping_ratio: 1.0 };
         let hand_groups = InteractionGroups::new(HAND_GROUP, OBJECT_GROUP, InteractionTestMode::And);
+        let distal_radius = settings.distal_pad_radius_mm.map(|r| (r * 1e-3) as f32);
 
         let mut bodies: Vec<RigidBodyHandle> = Vec::with_capacity(model.links.len());
+        let mut poses: Vec<Pose> = Vec::with_capacity(model.links.len());
+        // Pose of each link's frame in the frame of the body that carries it (a locked link
+        // rides on its parent's body).
+        let mut offsets: Vec<Pose> = Vec::with_capacity(model.links.len());
         let mut servos = Vec::new();
+        let mut locked = Vec::new();
         let mut pads = Vec::new();
         for link in &model.links {
-            let builder = if link.parent.is_none() { RigidBodyBuilder::fixed().pose(palm_pose()) } else { RigidBodyBuilder::dynamic() };
+            // Forward kinematics at the pre-grasp posture: child = parent · origin · R_axis(q).
+            let (pose, q0) = match (link.parent, &link.joint) {
+                (Some(parent), Some(j)) => {
+                    let q0 = (pregrasp[FIRMWARE_TO_THESIS[j.firmware_axis]] as f32).clamp(j.lower, j.upper);
+                    (poses[parent] * j.origin * Pose::from_rotation(Rotation::from_axis_angle(j.axis, q0)), q0)
+                }
+                _ => (palm_pose(), 0.0),
+            };
+            poses.push(pose);
+            let lock = settings.lock_idle_joints
+                && link.joint.as_ref().is_some_and(|j| !PINCH_THESIS_JOINTS.contains(&FIRMWARE_TO_THESIS[j.firmware_axis]));
+            if let (true, Some(parent), Some(j)) = (lock, link.parent, &link.joint) {
+                // Fused into the parent at its pre-grasp angle: no joint for the solver.
+                let body = bodies[parent];
+                let offset = offsets[parent] * poses[parent].inverse() * pose;
+                bodies.push(body);
+                offsets.push(offset);
+                locked.push((j.firmware_axis, q0));
+                Self::add_colliders(&mut world, link, body, offset, hand_groups, distal_radius, &mut pads);
+                continue;
+            }
+            let builder = if link.parent.is_none() { RigidBodyBuilder::fixed() } else { RigidBodyBuilder::dynamic() };
             let body = world.insert_body(
-                builder.can_sleep(false).additional_mass_properties(MassProperties::new(link.com, link.mass.max(1e-3), link.inertia.max(Vector::splat(1e-7)))),
+                builder
+                    .pose(pose)
+                    .can_sleep(false)
+                    .additional_mass_properties(MassProperties::new(link.com, link.mass.max(1e-3), link.inertia.max(Vector::splat(1e-7)))),
             );
             bodies.push(body);
-            Self::add_colliders(&mut world, link, body, hand_groups, &mut pads);
+            offsets.push(Pose::IDENTITY);
+            Self::add_colliders(&mut world, link, body, Pose::IDENTITY, hand_groups, distal_radius, &mut pads);
             if let (Some(parent), Some(j)) = (link.parent, &link.joint) {
                 // Align the joint frame's x axis with the URDF axis: rapier revolutes about x.
                 let align = Pose::from_rotation(Rotation::from_rotation_arc(Vector::X, j.axis));
+                let frame1 = offsets[parent] * j.origin * align;
+                // In the child frame the joint frame is rotated back by the pre-grasp angle, so
+                // the joint starts at q0 without violating its constraint.
+                let frame2 = Pose::from_rotation(Rotation::from_axis_angle(j.axis, -q0)) * align;
                 let max_torque = j.effort.min(settings.max_joint_torque_nm as f32);
                 let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
-                    .local_frame1(j.origin * align)
-                    .local_frame2(align)
-                    .limits(JointAxis::AngX, [j.lower, j.upper])
+                    .local_frame1(frame1)
+                    .local_frame2(frame2)
+                    .limits(JointAxis::AngX, [j.lower - q0, j.upper - q0])
                     .motor_model(JointAxis::AngX, MotorModel::ForceBased)
                     .motor_max_force(JointAxis::AngX, max_torque)
+                    .contacts_enabled(false)
                     .build();
-                if let Some(handle) = world.insert_multibody_joint(bodies[parent], body, joint) {
-                    let q0 = pregrasp[FIRMWARE_TO_THESIS[j.firmware_axis]] as f32;
-                    servos.push(Servo {
-                        handle,
-                        firmware_axis: j.firmware_axis,
-                        lower: j.lower,
-                        upper: j.upper,
-                        max_torque,
-                        max_velocity: j.velocity,
-                        reference: q0.clamp(j.lower, j.upper),
-                        mode: JointMode::Position { position_rad: f64::from(q0) },
-                    });
-                }
+                let handle = world.insert_impulse_joint(bodies[parent], body, joint);
+                servos.push(Servo {
+                    handle,
+                    parent: bodies[parent],
+                    child: body,
+                    frame1,
+                    frame2,
+                    q_offset: q0,
+                    firmware_axis: j.firmware_axis,
+                    lower: j.lower,
+                    upper: j.upper,
+                    max_torque,
+                    max_velocity: j.velocity,
+                    reference: q0,
+                    mode: JointMode::Position { position_rad: f64::from(q0) },
+                });
             }
-        }
-        // Pose the articulation at the pre-grasp posture.
-        for s in &servos {
-            if let Some((mb, link)) = world.multibody_joints.get_mut(s.handle) {
-                if let Some(l) = mb.link_mut(link) {
-                    l.joint.apply_displacement(&[s.reference]);
-                }
-            }
-        }
-        // All links hang off the palm: one multibody. Its root pose comes from the palm body.
-        if let Some((mb, _)) = servos.first().and_then(|s| world.multibody_joints.get_mut(s.handle)) {
-            mb.forward_kinematics(&world.bodies, true);
-            mb.update_rigid_bodies(&mut world.bodies, true);
         }
         let mut sim = Self {
             world,
             servos,
+            locked,
             pads,
             object: None,
             settings: settings.clone(),
@@ -141,39 +240,62 @@ impl SimWorld {
         };
         sim.sync_collider_poses();
         if let Some(food) = food {
-            sim.spawn_object(food);
+            let FoodShape::Cylinder { radius_m, .. } = food.shape;
+            let pinch = match settings.placement {
+                Placement::OpenHand => None,
+                Placement::PinchPoint => pinch_point(model, pregrasp, radius_m as f32),
+            };
+            let centre = pinch.unwrap_or_else(|| {
+                let (l, r) = (sim.pad_pose(5).map_or(Vector::ZERO, |p| p.translation), sim.pad_pose(1).map_or(Vector::ZERO, |p| p.translation));
+                (l + r) * 0.5
+            });
+            sim.spawn_object(food, centre);
         }
         sim
     }
 
-    fn add_colliders(world: &mut PhysicsWorld, link: &LinkModel, body: RigidBodyHandle, groups: InteractionGroups, pads: &mut Vec<Pad>) {
+    fn add_colliders(
+        world: &mut PhysicsWorld,
+        link: &LinkModel,
+        body: RigidBodyHandle,
+        offset: Pose,
+        groups: InteractionGroups,
+        distal_radius: Option<f32>,
+        pads: &mut Vec<Pad>,
+    ) {
         for c in &link.colliders {
             let he = c.half_extents;
+            // The sensing face is the one facing the palm centre: −x on fingers, +x on the
+            // thumb (URDF convention). Pads are mounted on the flexion side of the link.
+            let face_x = if c.pose.translation.x < 0.0 { -he.x } else { he.x };
+            let curvature_radius = c.pad.filter(|i| i % 2 == 1).and(distal_radius);
+            let (shape, local) = match curvature_radius {
+                // A curved fingertip pad: a cylinder across the finger whose apex is the
+                // pad's face centre.
+                Some(r) => (
+                    ColliderBuilder::cylinder(he.y, r),
+                    Pose::from_translation(Vector::new(face_x - face_x.signum() * r, 0.0, 0.0)),
+                ),
+                None => (ColliderBuilder::cuboid(he.x, he.y, he.z), Pose::IDENTITY),
+            };
             let handle = world.insert_collider(
-                ColliderBuilder::cuboid(he.x, he.y, he.z)
-                    .position(c.pose)
-                    .density(0.0)
-                    .friction(1.0)
-                    .collision_groups(groups)
-                    .build(),
+                shape.position(offset * c.pose * local).density(0.0).friction(1.0).collision_groups(groups).build(),
                 Some(body),
             );
             if let Some(index) = c.pad {
                 let (cells_x, cells_y) = pad_cells(index);
-                // The sensing face is the one facing the palm centre: −x on fingers, +x on the
-                // thumb (URDF convention). Pads are mounted on the flexion side of the link.
-                let face_x = if c.pose.translation.x < 0.0 { -he.x } else { he.x };
                 let geometry = PadGeometry {
                     cells_x,
                     cells_y,
                     face_x,
                     pitch_x: 2.0 * he.y / cells_x as f32,
                     pitch_y: 2.0 * he.z / cells_y as f32,
+                    curvature_radius,
                 };
                 while pads.len() <= index {
-                    pads.push(Pad { collider: ColliderHandle::invalid(), geometry, force_accum: 0.0 });
+                    pads.push(Pad { collider: ColliderHandle::invalid(), geometry, frame: Pose::IDENTITY, force_accum: 0.0 });
                 }
-                pads[index] = Pad { collider: handle, geometry, force_accum: 0.0 };
+                pads[index] = Pad { collider: handle, geometry, frame: local.inverse(), force_accum: 0.0 };
             }
         }
     }
@@ -193,12 +315,11 @@ impl SimWorld {
 
     /// World pose of pad `index`'s collider.
     pub fn pad_pose(&self, index: usize) -> Option<Pose> {
-        self.pads.get(index).and_then(|p| self.world.colliders.get(p.collider)).map(|c| *c.position())
+        let pad = self.pads.get(index)?;
+        self.world.colliders.get(pad.collider).map(|c| *c.position() * pad.frame)
     }
 
-    fn spawn_object(&mut self, food: &FoodSample) {
-        let (Some(left), Some(right)) = (self.pad_pose(5), self.pad_pose(1)) else { return };
-        let centre = (left.translation + right.translation) * 0.5;
+    fn spawn_object(&mut self, food: &FoodSample, centre: Vector) {
         let FoodShape::Cylinder { radius_m, length_m } = food.shape;
         // Rapier's cylinder axis is y; lay it along the world x axis, across the pinch.
         let rotation = Rotation::from_rotation_z(-std::f32::consts::FRAC_PI_2);
@@ -239,9 +360,8 @@ impl SimWorld {
         for s in &mut self.servos {
             let mode = joints[FIRMWARE_TO_THESIS[s.firmware_axis]];
             if mode == JointMode::HOLD && s.mode != JointMode::HOLD {
-                if let Some(l) = self.world.multibody_joints.get(s.handle).and_then(|(mb, id)| mb.link(id)) {
-                    s.reference = l.joint.coords()[3].clamp(s.lower, s.upper);
-                }
+                let (q, _) = joint_angle(&self.world, s);
+                s.reference = q.clamp(s.lower, s.upper);
             }
             s.mode = mode;
         }
@@ -252,18 +372,22 @@ impl SimWorld {
         let dt = self.world.integration_parameters.dt;
         let k = self.settings.servo_stiffness_nm_per_rad as f32;
         let d = self.settings.servo_damping_nms_per_rad as f32;
+        let k_hold = self.settings.holding_stiffness_nm_per_rad as f32;
+        let tau_hold = self.settings.holding_torque_nm as f32;
         self.pads.iter_mut().for_each(|p| p.force_accum = 0.0);
         for _ in 0..self.substeps {
             for s in &mut self.servos {
-                let Some((mb, link)) = self.world.multibody_joints.get_mut(s.handle) else { continue };
-                let Some(l) = mb.link_mut(link) else { continue };
-                let q = l.joint.coords()[3];
+                let (q, _) = joint_angle(&self.world, s);
+                // A joint told to stay put holds like the SDH's self-locking gears: stiffer and
+                // with the holding torque, so a finger is not folded back by its own distal
+                // motor's reaction.
+                let (k, max_torque) = if s.mode == JointMode::HOLD { (k_hold, tau_hold.max(s.max_torque)) } else { (k, s.max_torque) };
                 let (target_vel, reference) = match s.mode {
                     JointMode::Velocity { velocity_rad_s, .. } => {
                         let v = (velocity_rad_s as f32).clamp(-s.max_velocity, s.max_velocity);
                         // Anti-windup: the reference never runs further ahead of the joint than
                         // the torque limit can pull it.
-                        let lead = s.max_torque / k;
+                        let lead = max_torque / k;
                         let r = (s.reference + v * dt).clamp(q - lead, q + lead).clamp(s.lower, s.upper);
                         (v, r)
                     }
@@ -276,7 +400,10 @@ impl SimWorld {
                     }
                 };
                 s.reference = reference;
-                l.joint.data.set_motor(JointAxis::AngX, reference, target_vel, k, d);
+                if let Some(j) = self.world.impulse_joints.get_mut(s.handle, true) {
+                    j.data.set_motor(JointAxis::AngX, reference - s.q_offset, target_vel, k, d);
+                    j.data.set_motor_max_force(JointAxis::AngX, max_torque);
+                }
             }
             self.world.step();
             self.steps += 1;
@@ -298,13 +425,13 @@ impl SimWorld {
         let mut q = [0.0; NUM_JOINTS];
         let mut v = [0.0; NUM_JOINTS];
         for s in &self.servos {
-            if let Some((mb, link)) = self.world.multibody_joints.get(s.handle) {
-                if let Some(l) = mb.link(link) {
-                    let t = FIRMWARE_TO_THESIS[s.firmware_axis];
-                    q[t] = f64::from(l.joint.coords()[3]);
-                    v[t] = f64::from(mb.joint_velocity(l)[0]);
-                }
-            }
+            let t = FIRMWARE_TO_THESIS[s.firmware_axis];
+            let (angle, rate) = joint_angle(&self.world, s);
+            q[t] = f64::from(angle);
+            v[t] = f64::from(rate);
+        }
+        for &(axis, angle) in &self.locked {
+            q[FIRMWARE_TO_THESIS[axis]] = f64::from(angle);
         }
         (q, v)
     }
@@ -314,7 +441,7 @@ impl SimWorld {
         let skin = (self.settings.pad_skin_mm * 1e-3) as f32;
         let object = self.object.and_then(|(_, c)| self.world.colliders.get(c)).map(|c| (c.shape(), *c.position()));
         for (i, pad) in self.pads.iter().enumerate().take(NUM_PADS) {
-            let Some(pose) = self.world.colliders.get(pad.collider).map(|c| *c.position()) else { continue };
+            let Some(pose) = self.world.colliders.get(pad.collider).map(|c| *c.position() * pad.frame) else { continue };
             match object {
                 Some((shape, obj_pose)) if pad.force_accum > 0.0 => {
                     texel_forces(&pad.geometry, &pose, shape, &obj_pose, pad.force_accum, skin, &mut self.texel_scratch);
