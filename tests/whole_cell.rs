@@ -44,12 +44,26 @@ fn same_scene_and_seed_give_the_same_episodes_csv() {
     assert_ne!(other.records[0].scale, 0.0);
 }
 
+/// One episode of the real cell with a constant desired force at a fixed scale.
+fn episode_at(s: &Arc<Scene>, b: &BackendInstaller, scale: f64, force_n: f64) -> liftcell_core::cell::EpisodeRecord {
+    use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, resolve_food_spec, run_cell};
+    let food = lettuce();
+    let spec = resolve_food_spec(food.as_ref(), s);
+    let feed = FoodFeed { food, spec, fixed_scale: Some(scale) };
+    let mut app = build_cell(s.clone(), feed, ForcePolicy::Fixed { force_n }, 0, 1, 0, b);
+    run_cell(&mut app, |_| {}).remove(0)
+}
+
 #[test]
 fn a_generous_force_holds_and_a_feeble_one_drops() {
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
-    let m = measure_min_force(&s, lettuce(), 0.9, 0.25, false, b.as_ref()).unwrap();
-    assert!(m.min_force_n > 1.0 && m.min_force_n < 25.0, "{m:?}");
+    let weak = episode_at(&s, b.as_ref(), 1.0, 2.0);
+    assert!(!weak.success, "2 N held a 0.9 kg lettuce: {weak:?}");
+    let strong = episode_at(&s, b.as_ref(), 1.0, 25.0);
+    assert!(strong.success, "25 N dropped it: {strong:?}");
+    // The force controller tracks the desired force while holding.
+    assert!((strong.mean_force_n - 25.0).abs() < 5.0, "mean grasp force {} N", strong.mean_force_n);
 }
 
 #[test]

@@ -4,13 +4,13 @@
 //! `s ~ Normal(0.9, 0.1)` (lengths × s, mass × s³; SPEC §7). It does not give the base size or
 //! mass; the values here are chosen so that
 //! * the visual features fall inside the learner's ranges (thesis table 7-2):
-//!   `l_a = 140·s` mm ∈ [100, 150] and `w_a = 60·s` mm ∈ [30, 80] for s ∈ [0.72, 1.07]
-//!   (±1.7σ), and
-//! * the minimal holding force spans a good part of the 1.5–30 N action range:
-//!   with 0.42 kg at s = 1 (density 1.06 g/cm³, a dense head) and a wet-leaf friction
-//!   coefficient of 0.2 against the pads' silicone, `m·g/(2μ)` runs from ≈ 3.5 N (s = 0.7)
-//!   to ≈ 13.7 N (s = 1.1), before the pads' tilt is accounted for (see the README).
+//!   `l_a = 140·s` mm ∈ [100, 150] and `w_a = 70·s` mm ∈ [30, 80] for s ∈ [0.72, 1.07], and
+//! * the friction-limited holding force `m·g/(2μ)` spans a good part of the 1.5–30 N action
+//!   range: 0.9 kg at s = 1 and μ = 0.5 (a dry head against the pads' silicone) give
+//!   1.9 N at s = 0.6, 8.8 N at s = 1 and 15.3 N at s = 1.2.
 //!
+//! 0.9 kg is heavier than a real head of this size (1.7 g/cm³): a real-density head would
+//! need less than 5 N everywhere, too little to exercise the force range the thesis uses.
 //! Draws are clamped to s ∈ [0.6, 1.25] so an extreme draw still fits the open hand.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
