@@ -30,5 +30,6 @@ pub mod food;
 pub mod hand;
 pub mod learn;
 pub mod scene;
+pub mod vision;
 
 pub use error::{CellError, SceneError, SceneIssue};

@@ -1,0 +1,81 @@
+//! Depth images (16-bit, millimetres, 0 = no reading) and pinhole intrinsics.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Pinhole camera intrinsics, pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Intrinsics {
+    /// Focal length along x, px.
+    pub fx: f64,
+    /// Focal length along y, px.
+    pub fy: f64,
+    /// Principal point x, px.
+    pub cx: f64,
+    /// Principal point y, px.
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    /// The 3D point (mm, camera frame) of pixel `(u, v)` at z-depth `z_mm`.
+    pub fn deproject(&self, u: f64, v: f64, z_mm: f64) -> [f64; 3] {
+        [(u - self.cx) * z_mm / self.fx, (v - self.cy) * z_mm / self.fy, z_mm]
+    }
+
+    /// Parses `fx,fy,cx,cy`.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let v: Vec<f64> = text
+            .split(',')
+            .map(|p| p.trim().parse::<f64>().map_err(|e| format!("`{p}` is not a number: {e}")))
+            .collect::<Result<_, _>>()?;
+        match v.as_slice() {
+            &[fx, fy, cx, cy] if fx > 0.0 && fy > 0.0 && cx.is_finite() && cy.is_finite() => Ok(Self { fx, fy, cx, cy }),
+            &[_, _, _, _] => Err("focal lengths must be positive and the principal point finite".into()),
+            _ => Err(format!("expected four numbers fx,fy,cx,cy, got {}", v.len())),
+        }
+    }
+}
+
+/// A depth image: z-depth in millimetres, row-major, 0 where the sensor has no reading.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DepthImage {
+    /// Width, px.
+    pub width: usize,
+    /// Height, px.
+    pub height: usize,
+    /// `height × width` depths, mm.
+    pub data: Vec<u16>,
+}
+
+impl DepthImage {
+    /// An image filled with `value`.
+    pub fn filled(width: usize, height: usize, value: u16) -> Self {
+        Self { width, height, data: vec![value; width * height] }
+    }
+
+    /// Depth at `(x, y)`, mm.
+    pub fn at(&self, x: usize, y: usize) -> u16 {
+        self.data[y * self.width + x]
+    }
+
+    /// Reads a 16-bit grayscale PNG (millimetres).
+    pub fn read_png(path: &Path) -> Result<Self, String> {
+        let img = image::ImageReader::open(path)
+            .map_err(|e| format!("{}: {e}", path.display()))?
+            .decode()
+            .map_err(|e| format!("{}: not a readable PNG: {e}", path.display()))?;
+        let luma = match img {
+            image::DynamicImage::ImageLuma16(l) => l,
+            other => return Err(format!("{}: expected a 16-bit grayscale depth PNG, got {:?}", path.display(), other.color())),
+        };
+        Ok(Self { width: luma.width() as usize, height: luma.height() as usize, data: luma.into_raw() })
+    }
+
+    /// Writes a 16-bit grayscale PNG (millimetres).
+    pub fn write_png(&self, path: &Path) -> Result<(), String> {
+        let img = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(self.width as u32, self.height as u32, self.data.clone())
+            .ok_or_else(|| "image size does not match its data".to_string())?;
+        img.save(path).map_err(|e| format!("{}: {e}", path.display()))
+    }
+}

@@ -1,0 +1,566 @@
+//! The depth pipeline itself.
+
+use super::depth::{DepthImage, Intrinsics};
+use image::{GrayImage, Luma, Rgb, RgbImage};
+use imageproc::contours::{BorderType, find_contours};
+use imageproc::morphology::{Mask, grayscale_dilate, grayscale_erode};
+use imageproc::region_labelling::{Connectivity, connected_components};
+use nalgebra::{Matrix2, SymmetricEigen};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Parameters of the pipeline (SPEC §3 defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VisionParams {
+    /// Keep difference pixels strictly above this, mm.
+    pub threshold_mm: u16,
+    /// Side of the square opening kernel, px.
+    pub kernel_px: u8,
+    /// Erosions, then as many dilations.
+    pub open_iterations: usize,
+    /// Smallest contour area kept, px².
+    pub min_area_px: f64,
+    /// Largest contour area kept, px².
+    pub max_area_px: f64,
+    /// Side of the median window for heights and depths, px.
+    pub median_window_px: usize,
+}
+
+impl Default for VisionParams {
+    fn default() -> Self {
+        Self { threshold_mm: 15, kernel_px: 2, open_iterations: 5, min_area_px: 500.0, max_area_px: 1e5, median_window_px: 5 }
+    }
+}
+
+/// Why no features came out. Each is an answer the episode handles, never a panic.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum VisionError {
+    /// An image has no pixels.
+    #[error("empty depth image")]
+    EmptyImage,
+    /// Reference and object images differ in size.
+    #[error("reference is {ref_w}×{ref_h} but the object image is {obj_w}×{obj_h}")]
+    SizeMismatch {
+        /// Reference width.
+        ref_w: usize,
+        /// Reference height.
+        ref_h: usize,
+        /// Object width.
+        obj_w: usize,
+        /// Object height.
+        obj_h: usize,
+    },
+    /// Nothing rises above the threshold.
+    #[error("no object: no pixel is more than the threshold closer than the reference")]
+    NoObject,
+    /// Every candidate touches the image border (it may be cut off).
+    #[error("the object touches the image border")]
+    TouchesBorder,
+    /// Every contour is below the area filter.
+    #[error("contour too small: largest area {area_px:.0} px² < {min_px:.0} px²")]
+    ContourTooSmall {
+        /// Largest area found.
+        area_px: f64,
+        /// The filter's minimum.
+        min_px: f64,
+    },
+    /// Every contour is above the area filter.
+    #[error("contour too large: area {area_px:.0} px² > {max_px:.0} px²")]
+    ContourTooLarge {
+        /// Smallest area found.
+        area_px: f64,
+        /// The filter's maximum.
+        max_px: f64,
+    },
+    /// The object's pixels have no valid depth to deproject with.
+    #[error("missing depth at the object centre")]
+    MissingDepth,
+}
+
+/// The features of one detected object (SPEC §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectFeatures {
+    /// Centre `a`, px.
+    pub center_px: [f64; 2],
+    /// Orientation of the principal axis in the image, rad, in (−π/2, π/2].
+    pub angle_rad: f64,
+    /// Length along the principal axis, mm.
+    pub l_a_mm: f64,
+    /// Width through `a`, mm.
+    pub w_a_mm: f64,
+    /// Width through `b`, mm.
+    pub w_b_mm: f64,
+    /// Width through `c`, mm.
+    pub w_c_mm: f64,
+    /// Height at `a` (5×5 median of the difference), mm.
+    pub h_a_mm: f64,
+    /// Height at `b`, mm.
+    pub h_b_mm: f64,
+    /// Height at `c`, mm.
+    pub h_c_mm: f64,
+    /// Contour area, px².
+    pub area_px: f64,
+    /// End points `p1`, `p2` and points `b`, `c`, px (for drawing).
+    #[serde(skip)]
+    pub points: [[f64; 2]; 4],
+}
+
+impl ObjectFeatures {
+    /// A feature by its SPEC §3 name (`l_a`, `w_a`, …), mm.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        Some(match name {
+            "l_a" => self.l_a_mm,
+            "w_a" => self.w_a_mm,
+            "w_b" => self.w_b_mm,
+            "w_c" => self.w_c_mm,
+            "h_a" => self.h_a_mm,
+            "h_b" => self.h_b_mm,
+            "h_c" => self.h_c_mm,
+            _ => return None,
+        })
+    }
+}
+
+/// Intermediate images of one run, for `--debug-dir`.
+struct Stages {
+    diff: Vec<u16>,
+    threshold: GrayImage,
+    opened: GrayImage,
+}
+
+/// Runs the whole pipeline; objects are returned largest first.
+pub fn detect(reference: &DepthImage, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<Vec<ObjectFeatures>, VisionError> {
+    run(reference, object, k, p).map(|(o, _)| o)
+}
+
+/// Runs the pipeline and writes each stage as a PNG into `dir` (difference, threshold,
+/// opening, and the contour with the axis and the points a, b, c drawn).
+pub fn write_debug_images(
+    reference: &DepthImage,
+    object: &DepthImage,
+    k: &Intrinsics,
+    p: &VisionParams,
+    dir: &Path,
+) -> Result<Result<Vec<ObjectFeatures>, VisionError>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    check_sizes(reference, object).map_err(|e| e.to_string())?;
+    let (w, h) = (reference.width as u32, reference.height as u32);
+    let stages = stage_images(reference, object, p);
+    let max = stages.diff.iter().copied().max().unwrap_or(1).max(1) as f64;
+    let diff = GrayImage::from_fn(w, h, |x, y| Luma([(stages.diff[(y * w + x) as usize] as f64 / max * 255.0) as u8]));
+    let save = |img: &dyn Fn(&Path) -> image::ImageResult<()>, name: &str| img(&dir.join(name)).map_err(|e| format!("{name}: {e}"));
+    save(&|path| diff.save(path), "1_difference.png")?;
+    save(&|path| stages.threshold.save(path), "2_threshold.png")?;
+    save(&|path| stages.opened.save(path), "3_opening.png")?;
+    let result = run(reference, object, k, p).map(|(o, _)| o);
+    let mut overlay = RgbImage::from_fn(w, h, |x, y| {
+        let v = if stages.opened.get_pixel(x, y)[0] > 0 { 90 } else { 0 };
+        Rgb([v, v, v])
+    });
+    for c in find_contours::<i32>(&stages.opened).iter().filter(|c| c.border_type == BorderType::Outer) {
+        for pt in &c.points {
+            overlay.put_pixel(pt.x as u32, pt.y as u32, Rgb([255, 40, 40]));
+        }
+    }
+    if let Ok(objects) = &result {
+        for o in objects {
+            let [p1, p2, b, c] = o.points;
+            draw_line(&mut overlay, p1, p2, Rgb([40, 200, 255]));
+            for (pt, colour) in [(o.center_px, Rgb([255, 255, 0])), (b, Rgb([0, 255, 0])), (c, Rgb([255, 0, 255]))] {
+                draw_dot(&mut overlay, pt, colour);
+            }
+        }
+    }
+    save(&|path| overlay.save(path), "4_contour.png")?;
+    Ok(result)
+}
+
+fn draw_line(img: &mut RgbImage, a: [f64; 2], b: [f64; 2], colour: Rgb<u8>) {
+    let n = ((b[0] - a[0]).abs().max((b[1] - a[1]).abs()).ceil() as usize).max(1);
+    for i in 0..=n {
+        let t = i as f64 / n as f64;
+        draw_px(img, a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), colour);
+    }
+}
+
+fn draw_dot(img: &mut RgbImage, c: [f64; 2], colour: Rgb<u8>) {
+    for dy in -1..=1 {
+        for dx in -1..=1 {
+            draw_px(img, c[0] + f64::from(dx), c[1] + f64::from(dy), colour);
+        }
+    }
+}
+
+fn draw_px(img: &mut RgbImage, x: f64, y: f64, colour: Rgb<u8>) {
+    let (x, y) = (x.round(), y.round());
+    if x >= 0.0 && y >= 0.0 && (x as u32) < img.width() && (y as u32) < img.height() {
+        img.put_pixel(x as u32, y as u32, colour);
+    }
+}
+
+fn check_sizes(r: &DepthImage, o: &DepthImage) -> Result<(), VisionError> {
+    if r.width == 0 || r.height == 0 || o.width == 0 || o.height == 0 || r.data.is_empty() || o.data.is_empty() {
+        return Err(VisionError::EmptyImage);
+    }
+    if r.width != o.width || r.height != o.height || r.data.len() != o.data.len() || r.data.len() != r.width * r.height {
+        return Err(VisionError::SizeMismatch { ref_w: r.width, ref_h: r.height, obj_w: o.width, obj_h: o.height });
+    }
+    Ok(())
+}
+
+/// Difference, threshold and the shift-free opening.
+fn stage_images(reference: &DepthImage, object: &DepthImage, p: &VisionParams) -> Stages {
+    let (w, h) = (reference.width, reference.height);
+    let diff: Vec<u16> = reference
+        .data
+        .iter()
+        .zip(&object.data)
+        .map(|(&r, &o)| if r > 0 && o > 0 { r.saturating_sub(o) } else { 0 })
+        .collect();
+    let threshold = GrayImage::from_fn(w as u32, h as u32, |x, y| Luma([if diff[y as usize * w + x as usize] > p.threshold_mm { 255 } else { 0 }]));
+    let opened = open_shift_free(&threshold, p.kernel_px.max(1), p.open_iterations);
+    Stages { diff, threshold, opened }
+}
+
+/// Opening with a k×k kernel, `iterations` erosions then `iterations` dilations. The
+/// erosion is anchored at the kernel's first corner and the dilation uses the reflected
+/// kernel (anchored at the opposite corner): that is the exact morphological opening
+/// `(A ⊖ B) ⊕ B`, so even kernels do not shift the blob. Only the bounding box of the
+/// foreground (plus a margin) is processed.
+fn open_shift_free(mask: &GrayImage, k: u8, iterations: usize) -> GrayImage {
+    let (w, h) = mask.dimensions();
+    let mut bbox: Option<(u32, u32, u32, u32)> = None;
+    for (x, y, px) in mask.enumerate_pixels() {
+        if px[0] > 0 {
+            bbox = Some(match bbox {
+                None => (x, y, x, y),
+                Some((x0, y0, x1, y1)) => (x0.min(x), y0.min(y), x1.max(x), y1.max(y)),
+            });
+        }
+    }
+    let Some((x0, y0, x1, y1)) = bbox else { return mask.clone() };
+    let margin = u32::from(k) * iterations as u32 + 2;
+    let (cx0, cy0) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
+    let (cx1, cy1) = ((x1 + margin).min(w - 1), (y1 + margin).min(h - 1));
+    let mut crop = image::imageops::crop_imm(mask, cx0, cy0, cx1 - cx0 + 1, cy1 - cy0 + 1).to_image();
+    let kernel = GrayImage::from_pixel(u32::from(k), u32::from(k), Luma([255]));
+    let erode_mask = Mask::from_image(&kernel, 0, 0);
+    let dilate_mask = Mask::from_image(&kernel, k - 1, k - 1);
+    for _ in 0..iterations {
+        crop = grayscale_erode(&crop, &erode_mask);
+    }
+    for _ in 0..iterations {
+        crop = grayscale_dilate(&crop, &dilate_mask);
+    }
+    let mut out = GrayImage::new(w, h);
+    image::imageops::replace(&mut out, &crop, i64::from(cx0), i64::from(cy0));
+    out
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
+}
+
+/// Median of the `side × side` window at `(x, y)`; `valid` filters the samples.
+fn window_median(data: &[u16], w: usize, h: usize, at: [f64; 2], side: usize, valid: impl Fn(u16) -> bool) -> Option<f64> {
+    let (cx, cy) = (at[0].round() as i64, at[1].round() as i64);
+    let r = (side / 2) as i64;
+    let mut v = Vec::with_capacity(side * side);
+    for y in (cy - r)..=(cy + r) {
+        for x in (cx - r)..=(cx + r) {
+            if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h {
+                let d = data[y as usize * w + x as usize];
+                if valid(d) {
+                    v.push(f64::from(d));
+                }
+            }
+        }
+    }
+    median(v)
+}
+
+fn run(reference: &DepthImage, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<(Vec<ObjectFeatures>, Stages), VisionError> {
+    check_sizes(reference, object)?;
+    let (w, h) = (reference.width, reference.height);
+    let stages = stage_images(reference, object, p);
+    if !stages.opened.pixels().any(|px| px[0] > 0) {
+        return Err(VisionError::NoObject);
+    }
+    let labels = connected_components(&stages.opened, Connectivity::Eight, Luma([0u8]));
+    let contours = find_contours::<i32>(&stages.opened);
+    let mut objects = Vec::new();
+    let (mut too_small, mut too_large, mut on_border) = (None::<f64>, None::<f64>, false);
+    // Per region (8-connected): pixel moments and whether it touches the border.
+    let n_labels = labels.pixels().map(|l| l[0]).max().unwrap_or(0) as usize;
+    let mut moments = vec![[0.0f64; 6]; n_labels + 1];
+    let mut touching = vec![false; n_labels + 1];
+    for (x, y, l) in labels.enumerate_pixels() {
+        let l = l[0] as usize;
+        if l == 0 {
+            continue;
+        }
+        let (fx, fy) = (f64::from(x), f64::from(y));
+        let m = &mut moments[l];
+        m[0] += 1.0;
+        m[1] += fx;
+        m[2] += fy;
+        m[3] += fx * fx;
+        m[4] += fy * fy;
+        m[5] += fx * fy;
+        touching[l] |= x == 0 || y == 0 || x as usize == w - 1 || y as usize == h - 1;
+    }
+    for label in 1..=n_labels as u32 {
+        if moments[label as usize][0] == 0.0 {
+            continue;
+        }
+        if touching[label as usize] {
+            on_border = true;
+            continue;
+        }
+        let Some(c) = contours
+            .iter()
+            .filter(|c| c.border_type == BorderType::Outer)
+            .find(|c| labels.get_pixel(c.points[0].x as u32, c.points[0].y as u32)[0] == label)
+        else {
+            continue;
+        };
+        let area = imageproc::geometry::contour_area(&c.points).abs();
+        if area < p.min_area_px {
+            too_small = Some(too_small.map_or(area, |a: f64| a.max(area)));
+            continue;
+        }
+        if area > p.max_area_px {
+            too_large = Some(too_large.map_or(area, |a: f64| a.min(area)));
+            continue;
+        }
+        let inside = |x: f64, y: f64| -> bool {
+            let (x, y) = (x.round(), y.round());
+            x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h && labels.get_pixel(x as u32, y as u32)[0] == label
+        };
+        let [n, sx, sy, sxx, syy, sxy] = moments[label as usize];
+        let a = [sx / n, sy / n];
+        let cov = Matrix2::new(sxx / n - a[0] * a[0], sxy / n - a[0] * a[1], sxy / n - a[0] * a[1], syy / n - a[1] * a[1]);
+        let eig = SymmetricEigen::new(cov);
+        let major = if eig.eigenvalues[0] >= eig.eigenvalues[1] { 0 } else { 1 };
+        let e1 = [eig.eigenvectors[(0, major)], eig.eigenvectors[(1, major)]];
+        let mut angle = e1[1].atan2(e1[0]);
+        if angle <= -std::f64::consts::FRAC_PI_2 {
+            angle += std::f64::consts::PI;
+        } else if angle > std::f64::consts::FRAC_PI_2 {
+            angle -= std::f64::consts::PI;
+        }
+        let dir = [angle.cos(), angle.sin()];
+        let perp = [-dir[1], dir[0]];
+        // Where the line from `from` along `d` leaves the region: midway between the last
+        // sample inside and the first outside (the pixel edge, to a quarter pixel).
+        let exit = |from: [f64; 2], d: [f64; 2]| -> [f64; 2] {
+            let step = 0.25;
+            let mut t = 0.0;
+            while inside(from[0] + (t + step) * d[0], from[1] + (t + step) * d[1]) && t < (w + h) as f64 {
+                t += step;
+            }
+            let t = t + 0.5 * step;
+            [from[0] + t * d[0], from[1] + t * d[1]]
+        };
+        let p1 = exit(a, dir);
+        let p2 = exit(a, [-dir[0], -dir[1]]);
+        let b = [((p1[0] + a[0]) / 2.0).round(), ((p1[1] + a[1]) / 2.0).round()];
+        let cpt = [((p2[0] + a[0]) / 2.0).round(), ((p2[1] + a[1]) / 2.0).round()];
+        let side = p.median_window_px.max(1);
+        let height = |at: [f64; 2]| window_median(&stages.diff, w, h, at, side, |d| d > p.threshold_mm).unwrap_or(0.0);
+        // The plane the outline is measured in: the object's own surface depth plus half its
+        // height above the support.
+        let mid_depth = |at: [f64; 2]| -> Option<f64> {
+            let surface = window_median(&object.data, w, h, at, side, |d| d > 0)?;
+            Some(surface + 0.5 * height(at))
+        };
+        let z_a = mid_depth(a).ok_or(VisionError::MissingDepth)?;
+        let dist = |u: [f64; 2], v: [f64; 2], z: f64| {
+            let (pu, pv) = (k.deproject(u[0], u[1], z), k.deproject(v[0], v[1], z));
+            ((pu[0] - pv[0]).powi(2) + (pu[1] - pv[1]).powi(2) + (pu[2] - pv[2]).powi(2)).sqrt()
+        };
+        let width = |at: [f64; 2]| {
+            let z = mid_depth(at).unwrap_or(z_a);
+            dist(exit(at, perp), exit(at, [-perp[0], -perp[1]]), z)
+        };
+        objects.push(ObjectFeatures {
+            center_px: a,
+            angle_rad: angle,
+            l_a_mm: dist(p1, p2, z_a),
+            w_a_mm: width(a),
+            w_b_mm: width(b),
+            w_c_mm: width(cpt),
+            h_a_mm: height(a),
+            h_b_mm: height(b),
+            h_c_mm: height(cpt),
+            area_px: area,
+            points: [p1, p2, b, cpt],
+        });
+    }
+    if objects.is_empty() {
+        return Err(if on_border {
+            VisionError::TouchesBorder
+        } else if let Some(a) = too_large {
+            VisionError::ContourTooLarge { area_px: a, max_px: p.max_area_px }
+        } else if let Some(a) = too_small {
+            VisionError::ContourTooSmall { area_px: a, min_px: p.min_area_px }
+        } else {
+            VisionError::NoObject
+        });
+    }
+    objects.sort_by(|x, y| y.area_px.total_cmp(&x.area_px));
+    Ok((objects, stages))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    const K: Intrinsics = Intrinsics { fx: 600.0, fy: 600.0, cx: 320.0, cy: 240.0 };
+    const TABLE: u16 = 1000;
+
+    /// A flat-topped object of `length × width` mm and `height` mm, centred at pixel `c`,
+    /// rotated by `angle`, drawn into `img` (the table at 1 m). Pixel sizes use the object's
+    /// mid-height plane, where the pipeline measures.
+    fn draw_box(img: &mut DepthImage, c: [f64; 2], angle: f64, length: f64, width: f64, height: f64) {
+        let z_mid = f64::from(TABLE) - height / 2.0;
+        let (hl, hw) = (0.5 * length * K.fx / z_mid, 0.5 * width * K.fx / z_mid);
+        let (ca, sa) = (angle.cos(), angle.sin());
+        for y in 0..img.height {
+            for x in 0..img.width {
+                let (dx, dy) = (x as f64 - c[0], y as f64 - c[1]);
+                let (u, v) = (dx * ca + dy * sa, -dx * sa + dy * ca);
+                if u.abs() <= hl && v.abs() <= hw {
+                    img.data[y * img.width + x] = TABLE - height as u16;
+                }
+            }
+        }
+    }
+
+    fn table() -> DepthImage {
+        DepthImage::filled(640, 480, TABLE)
+    }
+
+    #[test]
+    fn a_rotated_rectangle_gives_its_size_and_orientation() {
+        let reference = table();
+        let mut obj = table();
+        draw_box(&mut obj, [300.0, 250.0], 0.5, 140.0, 60.0, 40.0);
+        let found = detect(&reference, &obj, &K, &VisionParams::default()).unwrap();
+        assert_eq!(found.len(), 1);
+        let o = &found[0];
+        assert!((o.angle_rad - 0.5).abs() < 1f64.to_radians(), "angle {}", o.angle_rad);
+        assert!((o.l_a_mm - 140.0).abs() < 3.0, "l_a {}", o.l_a_mm);
+        assert!((o.w_a_mm - 60.0).abs() < 3.0, "w_a {}", o.w_a_mm);
+        assert!((o.w_b_mm - 60.0).abs() < 3.0 && (o.w_c_mm - 60.0).abs() < 3.0);
+        assert!((o.h_a_mm - 40.0).abs() < 1e-9 && (o.h_b_mm - 40.0).abs() < 1e-9);
+        assert!((o.center_px[0] - 300.0).abs() < 0.6 && (o.center_px[1] - 250.0).abs() < 0.6);
+    }
+
+    #[test]
+    fn the_opening_does_not_shift_the_blob() {
+        let reference = table();
+        let mut obj = table();
+        draw_box(&mut obj, [200.5, 150.5], 0.0, 120.0, 50.0, 30.0);
+        let p = VisionParams::default();
+        let stages = stage_images(&reference, &obj, &p);
+        let centroid = |img: &GrayImage| {
+            let (mut n, mut sx, mut sy) = (0.0, 0.0, 0.0);
+            for (x, y, px) in img.enumerate_pixels() {
+                if px[0] > 0 {
+                    n += 1.0;
+                    sx += f64::from(x);
+                    sy += f64::from(y);
+                }
+            }
+            (sx / n, sy / n, n)
+        };
+        let (tx, ty, tn) = centroid(&stages.threshold);
+        let (ox, oy, on) = centroid(&stages.opened);
+        assert!((tx - ox).abs() < 1e-9 && (ty - oy).abs() < 1e-9, "moved from ({tx}, {ty}) to ({ox}, {oy})");
+        assert_eq!(tn, on, "a rectangle is open already: the opening keeps every pixel");
+    }
+
+    #[test]
+    fn a_noisy_ellipse_is_measured_within_a_few_millimetres() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut reference = table();
+        let mut obj = table();
+        let (a_mm, b_mm, h) = (130.0, 55.0, 45.0);
+        let z_mid = f64::from(TABLE) - h / 2.0;
+        let (ra, rb) = (0.5 * a_mm * K.fx / z_mid, 0.5 * b_mm * K.fx / z_mid);
+        let (c, ang) = ([330.0, 230.0], -0.3f64);
+        for y in 0..480 {
+            for x in 0..640 {
+                let noise = |rng: &mut rand_chacha::ChaCha8Rng| rng.random_range(-3i32..=3);
+                reference.data[y * 640 + x] = (i32::from(TABLE) + noise(&mut rng)) as u16;
+                let (dx, dy) = (x as f64 - c[0], y as f64 - c[1]);
+                let (u, v) = (dx * ang.cos() + dy * ang.sin(), -dx * ang.sin() + dy * ang.cos());
+                let base = if (u / ra).powi(2) + (v / rb).powi(2) <= 1.0 { TABLE - h as u16 } else { TABLE };
+                obj.data[y * 640 + x] = (i32::from(base) + noise(&mut rng)) as u16;
+                if rng.random::<f64>() < 0.01 {
+                    obj.data[y * 640 + x] = 0; // missing readings
+                }
+            }
+        }
+        let o = &detect(&reference, &obj, &K, &VisionParams::default()).unwrap()[0];
+        assert!((o.angle_rad - ang).abs() < 2f64.to_radians(), "angle {}", o.angle_rad);
+        assert!((o.l_a_mm - a_mm).abs() < 4.0, "l_a {}", o.l_a_mm);
+        assert!((o.w_a_mm - b_mm).abs() < 4.0, "w_a {}", o.w_a_mm);
+        // Through b and c the ellipse is narrower: √(1 − ¼) of the width at the centre.
+        assert!((o.w_b_mm - b_mm * 0.75f64.sqrt()).abs() < 5.0, "w_b {}", o.w_b_mm);
+        assert!((o.h_a_mm - h).abs() < 3.0);
+    }
+
+    #[test]
+    fn two_objects_come_out_largest_first() {
+        let reference = table();
+        let mut obj = table();
+        draw_box(&mut obj, [150.0, 150.0], 0.2, 100.0, 40.0, 30.0);
+        draw_box(&mut obj, [450.0, 300.0], -1.0, 150.0, 70.0, 50.0);
+        let found = detect(&reference, &obj, &K, &VisionParams::default()).unwrap();
+        assert_eq!(found.len(), 2);
+        assert!(found[0].area_px > found[1].area_px);
+        assert!((found[0].l_a_mm - 150.0).abs() < 3.0 && (found[1].l_a_mm - 100.0).abs() < 3.0);
+    }
+
+    #[test]
+    fn failures_are_typed_answers() {
+        let reference = table();
+        let p = VisionParams::default();
+        assert_eq!(detect(&reference, &table(), &K, &p), Err(VisionError::NoObject));
+        let mut edge = table();
+        draw_box(&mut edge, [5.0, 240.0], 0.0, 120.0, 60.0, 40.0);
+        assert_eq!(detect(&reference, &edge, &K, &p), Err(VisionError::TouchesBorder));
+        let mut tiny = table();
+        draw_box(&mut tiny, [300.0, 200.0], 0.0, 25.0, 25.0, 40.0);
+        assert!(matches!(detect(&reference, &tiny, &K, &p), Err(VisionError::ContourTooSmall { .. })));
+        let mut huge = table();
+        draw_box(&mut huge, [320.0, 240.0], 0.0, 700.0, 500.0, 40.0);
+        assert!(matches!(detect(&reference, &huge, &K, &p), Err(VisionError::ContourTooLarge { .. }) | Err(VisionError::TouchesBorder)));
+        let small = DepthImage::filled(320, 240, TABLE);
+        assert!(matches!(detect(&reference, &small, &K, &p), Err(VisionError::SizeMismatch { .. })));
+        let empty = DepthImage { width: 0, height: 0, data: vec![] };
+        assert_eq!(detect(&empty, &empty, &K, &p), Err(VisionError::EmptyImage));
+        // No valid reference depth at all: nothing can be differenced.
+        let blind = DepthImage::filled(640, 480, 0);
+        let mut obj = table();
+        draw_box(&mut obj, [300.0, 250.0], 0.0, 140.0, 60.0, 40.0);
+        assert_eq!(detect(&blind, &obj, &K, &p), Err(VisionError::NoObject));
+    }
+
+    #[test]
+    fn intrinsics_parse_and_reject() {
+        assert_eq!(Intrinsics::parse("600, 600,320,240").unwrap(), K);
+        assert!(Intrinsics::parse("600,600,320").is_err());
+        assert!(Intrinsics::parse("0,600,320,240").is_err());
+        assert!(Intrinsics::parse("a,600,320,240").is_err());
+    }
+}
