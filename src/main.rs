@@ -74,6 +74,53 @@ enum Command {
         #[arg(long)]
         settle: bool,
     },
+    /// Run the vision pipeline on a reference and an object depth PNG (16-bit, mm).
+    Vision {
+        /// Depth image without the object.
+        #[arg(long)]
+        reference: PathBuf,
+        /// Depth image with the object.
+        #[arg(long)]
+        object: PathBuf,
+        /// fx,fy,cx,cy in pixels.
+        #[arg(long)]
+        intrinsics: String,
+        /// Write each stage as a PNG here.
+        #[arg(long)]
+        debug_dir: Option<PathBuf>,
+    },
+    /// Render the scene camera's reference and object depth frames for one object.
+    Render {
+        /// The scene file.
+        scene: PathBuf,
+        /// Output folder (reference.png, object.png, intrinsics.json, truth.json).
+        #[arg(long)]
+        out: PathBuf,
+        /// Object scale (default: the food's mean).
+        #[arg(long)]
+        scale: Option<f64>,
+        /// Seed of the noise and the object's pose on the support.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Measure the vision pipeline's error on simulated objects (scale ~ the food's
+    /// distribution) from the scene's camera; prints a JSON table.
+    VisionEval {
+        /// The scene file.
+        scene: PathBuf,
+        /// Objects to render.
+        #[arg(long, default_value_t = 200)]
+        objects: usize,
+        /// Camera model override: d435 | xtion.
+        #[arg(long)]
+        model: Option<String>,
+        /// Camera height above the support override, m.
+        #[arg(long)]
+        height: Option<f64>,
+        /// Seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// Validate a scene; problems print as file:line:col: message.
     Check {
         /// The scene file.
@@ -120,6 +167,66 @@ fn main() -> Result<()> {
             food_for(&s)?;
             liftcell_sim_rapier::SimRapierPlugin::from_scene(&s).with_context(|| format!("{}: hand.urdf", scene.display()))?;
             println!("{}: ok", scene.display());
+            Ok(())
+        }
+        Command::Vision { reference, object, intrinsics, debug_dir } => {
+            use liftcell_core::vision::{DepthImage, Intrinsics, VisionParams, detect, write_debug_images};
+            let k = Intrinsics::parse(&intrinsics).map_err(|e| anyhow::anyhow!("--intrinsics: {e}"))?;
+            let r = DepthImage::read_png(&reference).map_err(anyhow::Error::msg)?;
+            let o = DepthImage::read_png(&object).map_err(anyhow::Error::msg)?;
+            let p = VisionParams::default();
+            let result = match debug_dir {
+                Some(dir) => write_debug_images(&r, &o, &k, &p, &dir).map_err(anyhow::Error::msg)?,
+                None => detect(&r, &o, &k, &p),
+            };
+            match result {
+                Ok(objects) => {
+                    println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "objects": objects }))?);
+                    Ok(())
+                }
+                Err(e) => {
+                    println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "objects": [], "error": e.to_string() }))?);
+                    std::process::exit(1);
+                }
+            }
+        }
+        Command::Render { scene, out, scale, seed } => {
+            use rand::SeedableRng;
+            let s = load_scene(&scene);
+            let food = food_for(&s)?;
+            let spec = liftcell_core::cell::resolve_food_spec(food.as_ref(), &s);
+            let sample = liftcell_core::food::FoodSample::at_scale(&spec, scale.unwrap_or(spec.scale_mean));
+            let cam = liftcell_sim_rapier::camera::DepthCamera::new(&s.camera);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let (reference, object) = liftcell_sim_rapier::render_frames(&cam, &sample.shape, &mut rng);
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            reference.write_png(&out.join("reference.png")).map_err(anyhow::Error::msg)?;
+            object.write_png(&out.join("object.png")).map_err(anyhow::Error::msg)?;
+            let k = cam.intrinsics();
+            experiment::write_json_atomic(&out.join("intrinsics.json"), &k)?;
+            let truth = serde_json::json!({
+                "scale": sample.scale,
+                "l_a_mm": sample.ground_truth_feature_mm("l_a"),
+                "w_a_mm": sample.ground_truth_feature_mm("w_a"),
+            });
+            experiment::write_json_atomic(&out.join("truth.json"), &truth)?;
+            println!("wrote {0}/reference.png, {0}/object.png, {0}/intrinsics.json (--intrinsics {1},{2},{3},{4})", out.display(), k.fx, k.fy, k.cx, k.cy);
+            Ok(())
+        }
+        Command::VisionEval { scene, objects, model, height, seed } => {
+            let mut s = (*load_scene(&scene)).clone();
+            match model.as_deref() {
+                Some("d435") => s.camera.model = liftcell_core::scene::CameraModel::RealSenseD435,
+                Some("xtion") => s.camera.model = liftcell_core::scene::CameraModel::AsusXtion,
+                Some(other) => bail!("--model: expected d435 or xtion, got `{other}`"),
+                None => {}
+            }
+            if let Some(h) = height {
+                s.camera.position_m = vec![0.0, 0.0, h];
+            }
+            let food = food_for(&s)?;
+            let report = vision_eval(&s, food.as_ref(), objects, seed)?;
+            println!("{}", serde_json::to_string_pretty(&report)?);
             Ok(())
         }
         Command::Trace { scene, force, scale, settle } => {
@@ -240,4 +347,63 @@ fn main() -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// Renders `n` objects (scale from the food's distribution, random pose on the support) and
+/// compares the pipeline with the truth: median and 95th-percentile absolute errors.
+fn vision_eval(s: &Scene, food: &dyn FoodType, n: usize, seed: u64) -> Result<serde_json::Value> {
+    use liftcell_core::vision::{VisionParams, detect};
+    use liftcell_sim_rapier::camera::{DepthCamera, LyingCylinder};
+    use rand::{Rng, SeedableRng};
+    let spec = liftcell_core::cell::resolve_food_spec(food, s);
+    let cam = DepthCamera::new(&s.camera);
+    let k = cam.intrinsics();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let (mut el, mut ew, mut ea, mut failures) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut bias_l, mut bias_w) = (0.0, 0.0);
+    let params: VisionParams = s.camera.vision;
+    for _ in 0..n {
+        let sample = food.sample(&spec, &mut rng);
+        let reference = cam.render(None, &mut rng);
+        let (x, y) = (rng.random_range(-0.03..0.03), rng.random_range(-0.03..0.03));
+        let yaw: f64 = rng.random_range(-std::f64::consts::FRAC_PI_2..std::f64::consts::FRAC_PI_2);
+        let object = cam.render(Some(&LyingCylinder::on_support(&sample.shape, x, y, yaw)), &mut rng);
+        match detect(&reference, &object, &k, &params) {
+            Ok(found) => {
+                let o = &found[0];
+                let dl = o.l_a_mm - sample.ground_truth_feature_mm("l_a").unwrap_or(f64::NAN);
+                let dw = o.w_a_mm - sample.ground_truth_feature_mm("w_a").unwrap_or(f64::NAN);
+                bias_l += dl;
+                bias_w += dw;
+                el.push(dl.abs());
+                ew.push(dw.abs());
+                // Image angle of the world yaw: the camera looks straight down with image x
+                // along world x and image y along world −y.
+                let truth = -yaw;
+                let mut d = (o.angle_rad - truth).rem_euclid(std::f64::consts::PI);
+                if d > std::f64::consts::FRAC_PI_2 {
+                    d = std::f64::consts::PI - d;
+                }
+                ea.push(d.to_degrees());
+            }
+            Err(e) => failures.push(e.to_string()),
+        }
+    }
+    let stats = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| v.get(((v.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN);
+        serde_json::json!({ "median": q(0.5), "p95": q(0.95), "max": v.last().copied().unwrap_or(f64::NAN) })
+    };
+    Ok(serde_json::json!({
+        "camera": format!("{:?}", s.camera.model),
+        "camera_height_m": s.camera.position_m.get(2),
+        "objects": n,
+        "measured": el.len(),
+        "failures": failures,
+        "l_a_mean_error_mm": bias_l / el.len().max(1) as f64,
+        "w_a_mean_error_mm": bias_w / ew.len().max(1) as f64,
+        "l_a_abs_error_mm": stats(&mut el),
+        "w_a_abs_error_mm": stats(&mut ew),
+        "angle_abs_error_deg": stats(&mut ea),
+    }))
 }

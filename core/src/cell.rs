@@ -131,8 +131,46 @@ pub struct EpisodeState {
     force_ticks: u32,
     force_peak: f64,
     tilt_sum: f64,
+    /// The features are still to come from the camera (`features: Vision`).
+    pub features_pending: bool,
+    /// Consecutive draws the vision pipeline could not measure.
+    pub vision_failures: u32,
     /// True when every episode has been run.
     pub done: bool,
+}
+
+/// After this many consecutive vision failures the episode is counted as failed, so a
+/// broken camera cannot stall a run.
+pub const MAX_VISION_RETRIES: u32 = 20;
+
+/// The camera's depth frames of the current episode (filled by the backend at `Spawn`).
+#[derive(Component, Debug, Clone, Default)]
+pub struct DepthFrames {
+    /// Support without the object.
+    pub reference: crate::vision::DepthImage,
+    /// Support with the object.
+    pub object: crate::vision::DepthImage,
+    /// Intrinsics of both frames.
+    pub intrinsics: Option<crate::vision::Intrinsics>,
+    /// The episode generation these frames belong to.
+    pub generation: u64,
+}
+
+impl Default for crate::vision::DepthImage {
+    fn default() -> Self {
+        Self { width: 0, height: 0, data: Vec::new() }
+    }
+}
+
+/// An episode whose object the vision pipeline could not measure: redrawn, and logged here.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkippedEpisode {
+    /// Roll-out.
+    pub rollout: usize,
+    /// The episode index it would have had.
+    pub episode: usize,
+    /// The pipeline's answer.
+    pub reason: String,
 }
 
 /// One finished episode: a row of `episodes.csv`.
@@ -175,6 +213,8 @@ pub struct EpisodeRecord {
 pub struct EpisodeLog {
     /// The rows.
     pub records: Vec<EpisodeRecord>,
+    /// Draws skipped because vision failed.
+    pub skipped: Vec<SkippedEpisode>,
     /// Roll-out index written into each row.
     pub rollout: usize,
 }
@@ -276,7 +316,7 @@ pub fn build_cell(
     app.insert_resource(Clock { tick: 0, dt_s: 1.0 / rate })
         .insert_resource(RolloutRng::new(seed, rollout as u64))
         .insert_resource(EpisodeState { episodes, ..Default::default() })
-        .insert_resource(EpisodeLog { records: Vec::new(), rollout })
+        .insert_resource(EpisodeLog { records: Vec::new(), skipped: Vec::new(), rollout })
         .insert_resource(feed)
         .insert_resource(SceneConfig(scene.clone()));
     let world = app.world_mut();
@@ -290,13 +330,13 @@ pub fn build_cell(
         GraspController::default(),
     ));
     world.spawn(FoodObject::default());
-    world.spawn(Camera(scene.camera.clone()));
+    world.spawn((Camera(scene.camera.clone()), DepthFrames::default()));
     world.spawn(Learner(policy));
     app.add_systems(
         Tick,
         (
             encode_afferents.in_set(CellSystems::Perceive),
-            advance_phase.in_set(CellSystems::Judge),
+            (advance_phase, extract_features).chain().in_set(CellSystems::Judge),
             finish_episode.in_set(CellSystems::Learn),
             choose_force.in_set(CellSystems::Decide),
             compute_joint_commands.in_set(CellSystems::Control),
@@ -350,6 +390,7 @@ pub fn advance_phase(
 
 /// Learn: on the tick an episode is judged, the learner's terminal update and the log row.
 pub fn finish_episode(
+    scene: Res<SceneConfig>,
     mut episode: ResMut<EpisodeState>,
     mut log: ResMut<EpisodeLog>,
     hands: Query<(&GraspController, &Afferents), With<Hand>>,
@@ -358,9 +399,10 @@ pub fn finish_episode(
     let Ok((ctrl, aff)) = hands.single() else { return };
     let (true, Some(reason)) = (ctrl.just_ended, ctrl.outcome) else { return };
     let success = reason == EndReason::Held;
+    let scene_features = scene.0.learner.features.len();
     let learning = match learners.single_mut().map(|l| l.into_inner()) {
         Ok(Learner(ForcePolicy::Learn(l))) => match reason {
-            EndReason::NoContact => l.abort_episode(),
+            EndReason::NoContact | EndReason::VisionFailed => l.abort_episode(),
             _ => l.finish_episode(success, aff.disturbance_n),
         },
         _ => EpisodeLearning::default(),
@@ -371,7 +413,11 @@ pub fn finish_episode(
         episode: episode.index,
         food: sample.as_ref().map(|s| s.type_name.clone()).unwrap_or_default(),
         scale: sample.as_ref().map_or(0.0, |s| s.scale),
-        features: episode.features.clone(),
+        features: if episode.features.len() == scene_features {
+            episode.features.clone()
+        } else {
+            vec![f64::NAN; scene_features]
+        },
         initial_action: learning.initial_action,
         initial_force_n: episode.initial_force_n,
         success,
@@ -461,27 +507,24 @@ pub fn start_episode(
         Some(s) => FoodSample::at_scale(&feed.spec, s),
         None => feed.food.sample(&feed.spec, &mut rng.0),
     };
-    let features: Vec<f64> = match scene.0.features {
-        FeatureSource::GroundTruth => scene
-            .0
-            .learner
-            .features
-            .iter()
-            .map(|f| sample.ground_truth_feature_mm(&f.name).unwrap_or(f64::NAN))
-            .collect(),
+    let (features, pending) = match scene.0.features {
+        FeatureSource::GroundTruth => (
+            scene.0.learner.features.iter().map(|f| sample.ground_truth_feature_mm(&f.name).unwrap_or(f64::NAN)).collect(),
+            false,
+        ),
+        // The backend renders the frames at Spawn; `extract_features` measures them next tick.
+        FeatureSource::Vision => (Vec::new(), true),
     };
-    let initial = match learners.single_mut().as_deref_mut() {
-        Ok(Learner(ForcePolicy::Learn(l))) => {
-            l.begin_episode(&features, &mut rng.0).map(|a0| scene.0.learner.actions.force_n(a0))
-        }
-        Ok(Learner(ForcePolicy::Fixed { force_n })) => Some(*force_n),
-        Err(_) => None,
+    let initial = if pending {
+        None
+    } else {
+        begin_learning(&scene.0, &features, &mut learners, &mut rng)
     };
     let initial = clamp_force(initial.unwrap_or(0.0), feed.spec.max_grasp_force_n);
     if let Ok(mut obj) = objects.single_mut() {
         obj.sample = Some(sample.clone());
     }
-    let (index, episodes, generation) = (episode.index, episode.episodes, episode.generation);
+    let (index, episodes, generation, failures) = (episode.index, episode.episodes, episode.generation, episode.vision_failures);
     *episode = EpisodeState {
         index,
         episodes,
@@ -490,8 +533,75 @@ pub fn start_episode(
         features,
         desired_force_n: initial,
         initial_force_n: initial,
+        features_pending: pending,
+        vision_failures: failures,
         ..Default::default()
     };
     encoder.reset();
     ctrl.start();
+}
+
+/// The learner's outer pick for an episode's features; the initial desired force, N.
+fn begin_learning(scene: &Scene, features: &[f64], learners: &mut Query<&mut Learner>, rng: &mut RolloutRng) -> Option<f64> {
+    match learners.single_mut().as_deref_mut() {
+        Ok(Learner(ForcePolicy::Learn(l))) => l.begin_episode(features, &mut rng.0).map(|a0| scene.learner.actions.force_n(a0)),
+        Ok(Learner(ForcePolicy::Fixed { force_n })) => Some(*force_n),
+        Err(_) => None,
+    }
+}
+
+/// Judge: once per episode, the vision pipeline on the camera's frames gives the
+/// features and the learner picks the initial force. A failed measurement skips the draw
+/// (logged in [`EpisodeLog::skipped`]); after [`MAX_VISION_RETRIES`] in a row the episode is
+/// counted as failed.
+pub fn extract_features(
+    scene: Res<SceneConfig>,
+    feed: Res<FoodFeed>,
+    mut episode: ResMut<EpisodeState>,
+    mut log: ResMut<EpisodeLog>,
+    mut rng: ResMut<RolloutRng>,
+    cameras: Query<&DepthFrames>,
+    mut hands: Query<&mut GraspController, With<Hand>>,
+    mut learners: Query<&mut Learner>,
+) {
+    if !episode.features_pending {
+        return;
+    }
+    let Ok(frames) = cameras.single() else { return };
+    if frames.generation != episode.generation {
+        return;
+    }
+    episode.features_pending = false;
+    let measured = match frames.intrinsics {
+        Some(k) => crate::vision::detect(&frames.reference, &frames.object, &k, &scene.0.camera.vision),
+        None => Err(crate::vision::VisionError::EmptyImage),
+    };
+    let features: Result<Vec<f64>, String> = measured.map_err(|e| e.to_string()).and_then(|objects| {
+        let o = &objects[0];
+        scene.0.learner.features.iter().map(|f| o.get(&f.name).ok_or_else(|| format!("no feature `{}`", f.name))).collect()
+    });
+    match features {
+        Ok(features) => {
+            episode.vision_failures = 0;
+            let initial = begin_learning(&scene.0, &features, &mut learners, &mut rng);
+            let initial = clamp_force(initial.unwrap_or(0.0), feed.spec.max_grasp_force_n);
+            episode.features = features;
+            episode.desired_force_n = initial;
+            episode.initial_force_n = initial;
+        }
+        Err(reason) => {
+            episode.vision_failures += 1;
+            let rollout = log.rollout;
+            log.skipped.push(SkippedEpisode { rollout, episode: episode.index, reason: reason.clone() });
+            let Ok(mut ctrl) = hands.single_mut() else { return };
+            if episode.vision_failures >= MAX_VISION_RETRIES {
+                // Judged as failed: the row is written by `finish_episode` this tick.
+                episode.vision_failures = 0;
+                ctrl.fail(EndReason::VisionFailed);
+            } else {
+                // Redraw: back to idle, the next tick starts a new object.
+                ctrl.abandon();
+            }
+        }
+    }
 }

@@ -94,6 +94,8 @@ pub enum EndReason {
     NoContact,
     /// A non-finite sensor value or command: the hand was stopped.
     Fault,
+    /// The vision pipeline found no usable object, repeatedly.
+    VisionFailed,
 }
 
 impl EndReason {
@@ -104,6 +106,7 @@ impl EndReason {
             EndReason::Dropped => "dropped",
             EndReason::NoContact => "no_contact",
             EndReason::Fault => "fault",
+            EndReason::VisionFailed => "vision_failed",
         }
     }
 }
@@ -164,6 +167,16 @@ impl GraspController {
     /// Starts closing (a new episode).
     pub fn start(&mut self) {
         *self = Self { phase: Phase::Closing, ..Self::default() };
+    }
+
+    /// Ends the episode as failed now (the hand opens).
+    pub fn fail(&mut self, reason: EndReason) {
+        self.end(reason);
+    }
+
+    /// Drops the episode without a judgement: straight back to idle.
+    pub fn abandon(&mut self) {
+        *self = Self::default();
     }
 
     fn enter(&mut self, phase: Phase) {

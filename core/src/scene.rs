@@ -131,6 +131,8 @@ pub struct HandConfig {
 pub enum FeatureSource {
     /// The spawned object's true size (debugging; explicit, never a silent fallback).
     GroundTruth,
+    /// The vision pipeline on the camera's reference and object depth frames.
+    Vision,
 }
 
 /// Camera presets.
@@ -140,6 +142,57 @@ pub enum CameraModel {
     RealSenseD435,
     /// Asus Xtion, 640×480 (the real cell).
     AsusXtion,
+}
+
+/// What a depth sensor model delivers: image size, intrinsics, usable range and noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraSpec {
+    /// Image width, px.
+    pub width: usize,
+    /// Image height, px.
+    pub height: usize,
+    /// Intrinsics.
+    pub intrinsics: crate::vision::Intrinsics,
+    /// Nearest valid depth, m.
+    pub min_range_m: f64,
+    /// Farthest valid depth, m.
+    pub max_range_m: f64,
+    /// Depth noise standard deviation at 1 m, m; it grows with the distance squared.
+    pub noise_at_1m_m: f64,
+    /// Probability that a background pixel beside a foreground edge (more than 20 mm behind
+    /// its horizontal neighbour: the stereo occlusion shadow) reads 0.
+    pub edge_dropout: f64,
+}
+
+impl CameraModel {
+    /// The sensor's datasheet-level model.
+    pub fn spec(self) -> CameraSpec {
+        use crate::vision::Intrinsics;
+        match self {
+            // D435 depth at 640×480: ≈ 87°×58° field of view; RMS error ≈ 2 % at 4 m,
+            // i.e. ≈ 1.2 mm at 1 m for a z² law; minimum range 0.3 m.
+            CameraModel::RealSenseD435 => CameraSpec {
+                width: 640,
+                height: 480,
+                intrinsics: Intrinsics { fx: 385.0, fy: 385.0, cx: 320.0, cy: 240.0 },
+                min_range_m: 0.3,
+                max_range_m: 10.0,
+                noise_at_1m_m: 0.0012,
+                edge_dropout: 0.5,
+            },
+            // Asus Xtion (the real cell): 58°×45°, usable range 0.8–3.5 m (SPEC §7),
+            // structured-light noise ≈ 1.5 mm at 1 m growing with z².
+            CameraModel::AsusXtion => CameraSpec {
+                width: 640,
+                height: 480,
+                intrinsics: Intrinsics { fx: 570.3, fy: 570.3, cx: 319.5, cy: 239.5 },
+                min_range_m: 0.8,
+                max_range_m: 3.5,
+                noise_at_1m_m: 0.0015,
+                edge_dropout: 0.7,
+            },
+        }
+    }
 }
 
 /// The depth camera above the object's support.
@@ -152,6 +205,9 @@ pub struct CameraConfig {
     pub position_m: Vec<f64>,
     /// Point the optical axis goes through, m (x, y, z).
     pub look_at_m: Vec<f64>,
+    /// Vision pipeline parameters (SPEC §3 defaults).
+    #[serde(default)]
+    pub vision: crate::vision::VisionParams,
 }
 
 /// The food feed: which food type, and any of its spec overridden.

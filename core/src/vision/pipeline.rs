@@ -374,28 +374,42 @@ fn run(reference: &DepthImage, object: &DepthImage, k: &Intrinsics, p: &VisionPa
         let cpt = [((p2[0] + a[0]) / 2.0).round(), ((p2[1] + a[1]) / 2.0).round()];
         let side = p.median_window_px.max(1);
         let height = |at: [f64; 2]| window_median(&stages.diff, w, h, at, side, |d| d > p.threshold_mm).unwrap_or(0.0);
-        // The plane the outline is measured in: the object's own surface depth plus half its
-        // height above the support.
-        let mid_depth = |at: [f64; 2]| -> Option<f64> {
-            let surface = window_median(&object.data, w, h, at, side, |d| d > 0)?;
-            Some(surface + 0.5 * height(at))
+        // Each outline point is deprojected with the object's own depth next to it: the
+        // deepest valid depth of the region's pixels in a window 2 px inside the outline —
+        // the tangent of a curved flank, the top edge of a flat end. (The support's depth at
+        // the outline itself would inflate every length.)
+        let own_depth = |q: [f64; 2], outward: [f64; 2]| -> Option<f64> {
+            let c = [q[0] - 2.0 * outward[0], q[1] - 2.0 * outward[1]];
+            let r = (side / 2) as i64;
+            let mut v = Vec::with_capacity(side * side);
+            for y in (c[1].round() as i64 - r)..=(c[1].round() as i64 + r) {
+                for x in (c[0].round() as i64 - r)..=(c[0].round() as i64 + r) {
+                    if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h && labels.get_pixel(x as u32, y as u32)[0] == label {
+                        let d = object.data[y as usize * w + x as usize];
+                        if d > 0 {
+                            v.push(f64::from(d));
+                        }
+                    }
+                }
+            }
+            v.into_iter().reduce(f64::max)
         };
-        let z_a = mid_depth(a).ok_or(VisionError::MissingDepth)?;
-        let dist = |u: [f64; 2], v: [f64; 2], z: f64| {
-            let (pu, pv) = (k.deproject(u[0], u[1], z), k.deproject(v[0], v[1], z));
-            ((pu[0] - pv[0]).powi(2) + (pu[1] - pv[1]).powi(2) + (pu[2] - pv[2]).powi(2)).sqrt()
-        };
-        let width = |at: [f64; 2]| {
-            let z = mid_depth(at).unwrap_or(z_a);
-            dist(exit(at, perp), exit(at, [-perp[0], -perp[1]]), z)
+        let z_a = window_median(&object.data, w, h, a, side, |d| d > 0).ok_or(VisionError::MissingDepth)?;
+        let span = |from: [f64; 2], d: [f64; 2]| -> f64 {
+            let (q1, q2) = (exit(from, d), exit(from, [-d[0], -d[1]]));
+            let z1 = own_depth(q1, d).unwrap_or(z_a);
+            let z2 = own_depth(q2, [-d[0], -d[1]]).unwrap_or(z_a);
+            let (u, v) = (k.deproject(q1[0], q1[1], z1), k.deproject(q2[0], q2[1], z2));
+            // The lateral extent: the depth difference between the two ends is not length.
+            ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2)).sqrt()
         };
         objects.push(ObjectFeatures {
             center_px: a,
             angle_rad: angle,
-            l_a_mm: dist(p1, p2, z_a),
-            w_a_mm: width(a),
-            w_b_mm: width(b),
-            w_c_mm: width(cpt),
+            l_a_mm: span(a, dir),
+            w_a_mm: span(a, perp),
+            w_b_mm: span(b, perp),
+            w_c_mm: span(cpt, perp),
             h_a_mm: height(a),
             h_b_mm: height(b),
             h_c_mm: height(cpt),
@@ -426,12 +440,11 @@ mod tests {
     const K: Intrinsics = Intrinsics { fx: 600.0, fy: 600.0, cx: 320.0, cy: 240.0 };
     const TABLE: u16 = 1000;
 
-    /// A flat-topped object of `length × width` mm and `height` mm, centred at pixel `c`,
-    /// rotated by `angle`, drawn into `img` (the table at 1 m). Pixel sizes use the object's
-    /// mid-height plane, where the pipeline measures.
+    /// A box of `length × width × height` mm lying on the table (1 m away), centred at pixel
+    /// `c`, rotated by `angle`: seen from above its outline is its top face.
     fn draw_box(img: &mut DepthImage, c: [f64; 2], angle: f64, length: f64, width: f64, height: f64) {
-        let z_mid = f64::from(TABLE) - height / 2.0;
-        let (hl, hw) = (0.5 * length * K.fx / z_mid, 0.5 * width * K.fx / z_mid);
+        let z_top = f64::from(TABLE) - height;
+        let (hl, hw) = (0.5 * length * K.fx / z_top, 0.5 * width * K.fx / z_top);
         let (ca, sa) = (angle.cos(), angle.sin());
         for y in 0..img.height {
             for x in 0..img.width {
@@ -494,8 +507,9 @@ mod tests {
         let mut reference = table();
         let mut obj = table();
         let (a_mm, b_mm, h) = (130.0, 55.0, 45.0);
-        let z_mid = f64::from(TABLE) - h / 2.0;
-        let (ra, rb) = (0.5 * a_mm * K.fx / z_mid, 0.5 * b_mm * K.fx / z_mid);
+        // A flat-topped elliptic prism: its outline is the top face.
+        let z_top = f64::from(TABLE) - h;
+        let (ra, rb) = (0.5 * a_mm * K.fx / z_top, 0.5 * b_mm * K.fx / z_top);
         let (c, ang) = ([330.0, 230.0], -0.3f64);
         for y in 0..480 {
             for x in 0..640 {
@@ -528,7 +542,7 @@ mod tests {
         let found = detect(&reference, &obj, &K, &VisionParams::default()).unwrap();
         assert_eq!(found.len(), 2);
         assert!(found[0].area_px > found[1].area_px);
-        assert!((found[0].l_a_mm - 150.0).abs() < 3.0 && (found[1].l_a_mm - 100.0).abs() < 3.0);
+        assert!((found[0].l_a_mm - 150.0).abs() < 3.0 && (found[1].l_a_mm - 100.0).abs() < 3.0, "{} {}", found[0].l_a_mm, found[1].l_a_mm);
     }
 
     #[test]

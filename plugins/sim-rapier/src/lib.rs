@@ -13,13 +13,15 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod camera;
 pub mod model;
 pub mod sensing;
 pub mod world;
 
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
-use liftcell_core::cell::{CellSystems, EpisodeState, Hand, SceneConfig, Tick};
+use liftcell_core::cell::{CellSystems, DepthFrames, EpisodeState, Hand, RolloutRng, SceneConfig, Tick};
+use liftcell_core::scene::FeatureSource;
 use liftcell_core::control::GraspController;
 use liftcell_core::hand::{JointCommand, JointState, TactileFrame};
 use liftcell_core::scene::{BackendConfig, SimSettings};
@@ -54,13 +56,20 @@ pub struct SimBackend {
     pub world: Option<SimWorld>,
     built_generation: u64,
     settings: SimSettings,
+    camera: camera::DepthCamera,
 }
 
 impl Plugin for SimRapierPlugin {
     fn build(&self, app: &mut App) {
         let scene = app.world().resource::<SceneConfig>().0.clone();
         let BackendConfig::Sim(settings) = &scene.backend;
-        app.insert_resource(SimBackend { model: self.model.clone(), world: None, built_generation: 0, settings: settings.clone() });
+        app.insert_resource(SimBackend {
+            model: self.model.clone(),
+            world: None,
+            built_generation: 0,
+            settings: settings.clone(),
+            camera: camera::DepthCamera::new(&scene.camera),
+        });
         app.add_systems(
             Tick,
             (
@@ -100,8 +109,16 @@ pub fn step_physics(mut sim: ResMut<SimBackend>) {
     }
 }
 
-/// Spawn: a fresh world for each new episode.
-pub fn spawn_episode_world(scene: Res<SceneConfig>, episode: Res<EpisodeState>, mut sim: ResMut<SimBackend>) {
+/// Spawn: a fresh world for each new episode, and — when the learner reads vision — the
+/// camera's two frames of the object lying on its support (the thesis's protocol: reference
+/// frame, object in view, object frame, then the object goes into the hand).
+pub fn spawn_episode_world(
+    scene: Res<SceneConfig>,
+    episode: Res<EpisodeState>,
+    mut sim: ResMut<SimBackend>,
+    mut rng: ResMut<RolloutRng>,
+    mut cameras: Query<&mut DepthFrames>,
+) {
     if episode.generation == sim.built_generation {
         return;
     }
@@ -109,4 +126,22 @@ pub fn spawn_episode_world(scene: Res<SceneConfig>, episode: Res<EpisodeState>, 
     let world = SimWorld::build(&sim.model, &sim.settings, s.controller.rate_hz, &s.pregrasp(), episode.sample.as_ref());
     sim.world = Some(world);
     sim.built_generation = episode.generation;
+    if let (FeatureSource::Vision, Some(sample), Ok(mut frames)) = (s.features, episode.sample.as_ref(), cameras.single_mut()) {
+        let (reference, object) = render_frames(&sim.camera, &sample.shape, &mut rng.0);
+        *frames = DepthFrames { reference, object, intrinsics: Some(sim.camera.intrinsics()), generation: episode.generation };
+    }
+}
+
+/// The reference frame and the frame with the object lying on the support at a random spot
+/// (±3 cm) and yaw, both with the sensor's noise.
+pub fn render_frames(
+    cam: &camera::DepthCamera,
+    shape: &liftcell_core::food::FoodShape,
+    rng: &mut impl rand::Rng,
+) -> (liftcell_core::vision::DepthImage, liftcell_core::vision::DepthImage) {
+    let reference = cam.render(None, rng);
+    let (x, y) = (rng.random_range(-0.03..0.03), rng.random_range(-0.03..0.03));
+    let yaw = rng.random_range(-std::f64::consts::FRAC_PI_2..std::f64::consts::FRAC_PI_2);
+    let object = cam.render(Some(&camera::LyingCylinder::on_support(shape, x, y, yaw)), rng);
+    (reference, object)
 }
