@@ -83,6 +83,28 @@ fn main() {
         k += 1;
     });
 
+    // The simulated camera and the vision pipeline on one 640×480 pair.
+    let cam = liftcell_sim_rapier::camera::DepthCamera::new(&scene.camera);
+    let mut rng2 = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let lying = liftcell_sim_rapier::camera::LyingCylinder::on_support(&sample.shape, 0.01, -0.01, 0.4);
+    let render_ref = time(5, 10, || {
+        black_box(cam.render(None, &mut rng2));
+    });
+    let render_obj = time(5, 10, || {
+        black_box(cam.render(Some(&lying), &mut rng2));
+    });
+    let (reference, object) = liftcell_sim_rapier::render_frames(&cam, &sample.shape, &mut rng2);
+    let k = cam.intrinsics();
+    let vp = scene.camera.vision;
+    let vision = time(5, 20, || {
+        black_box(liftcell_core::vision::detect(&reference, &object, &k, &vp).ok());
+    });
+    let frames_dir = std::env::temp_dir().join("liftcell-bench-frames");
+    if std::fs::create_dir_all(&frames_dir).is_ok() {
+        let _ = reference.write_png(&frames_dir.join("reference.png"));
+        let _ = object.write_png(&frames_dir.join("object.png"));
+    }
+
     // A whole episode through the ECS cell (LIFT, held for the 5 s hold time).
     let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(&scene).expect("backend");
     let installer = move |app: &mut bevy_app::App| {
@@ -101,5 +123,8 @@ fn main() {
     println!("| learner tick, sparse traces (Q(λ) + ε-greedy) | {:.2} µs |", learn_sparse * 1e6);
     println!("| trace update, sparse (≤150 entries) | {:.2} µs |", sparse_t * 1e6);
     println!("| trace update, dense loop over {} entries | {:.0} µs |", entries, dense_t * 1e6);
+    println!("| camera render, reference frame (640×480, noise) | {:.2} ms |", render_ref * 1e3);
+    println!("| camera render, object frame (640×480, noise) | {:.2} ms |", render_obj * 1e3);
+    println!("| vision pipeline on a 640×480 pair | {:.2} ms |", vision * 1e3);
     println!("| 10 LIFT episodes, one roll-out, one thread | {:.2} s wall, {:.0} s simulated ({:.1}× real time) |", wall, result.simulated_s, result.simulated_s / wall);
 }

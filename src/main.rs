@@ -340,6 +340,7 @@ fn main() -> Result<()> {
             let wall = start.elapsed().as_secs_f64();
             let names: Vec<String> = s.learner.features.iter().map(|f| f.name.clone()).collect();
             experiment::write_episodes_csv(&out.join("episodes.csv"), &result, &names)?;
+            experiment::write_skipped_csv(&out.join("skipped.csv"), &result)?;
             let summary = experiment::summarise(&result, s.experiment.success_window, wall);
             experiment::write_json_atomic(&out.join("summary.json"), &summary)?;
             println!("{}", serde_json::to_string_pretty(&summary)?);

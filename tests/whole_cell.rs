@@ -83,20 +83,57 @@ fn min_force_of_a_rigid_cylinder_between_parallel_pads_is_m_g_over_2_mu() {
 }
 
 #[test]
-fn lift_learns_to_hold_with_less_force() {
-    // 2 roll-outs × 60 episodes of the real cell: later episodes must succeed at least as
-    // often as early ones while asking for clearly less force (LIFT's purpose).
+fn lift_learns_to_hold_more_often_with_a_higher_return() {
+    // 4 roll-outs × 100 episodes of the real cell (vision in the loop): the last 30 episodes
+    // succeed more often than the first 30 and earn a higher return (eq. 5-8: success, low
+    // force, low disturbance).
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
-    let r = run_rollouts(&s, lettuce(), Algorithm::Lift, 2, 60, 2019, b.as_ref(), &|_| {});
+    let r = run_rollouts(&s, lettuce(), Algorithm::Lift, 4, 100, 2019, b.as_ref(), &|_| {});
     let part = |lo: usize, hi: usize| {
         let x: Vec<_> = r.records.iter().filter(|e| e.episode >= lo && e.episode < hi).collect();
-        let success = x.iter().filter(|e| e.success).count() as f64 / x.len() as f64;
-        let force = x.iter().map(|e| e.initial_force_n).sum::<f64>() / x.len() as f64;
-        (success, force)
+        let n = x.len() as f64;
+        let success = x.iter().filter(|e| e.success).count() as f64 / n;
+        let j = x.iter().map(|e| e.learning.j).sum::<f64>() / n;
+        (success, j)
     };
-    let (early_success, early_force) = part(0, 20);
-    let (late_success, late_force) = part(40, 60);
-    assert!(late_success >= early_success, "success {early_success} → {late_success}");
-    assert!(late_force < early_force, "initial force {early_force} N → {late_force} N");
+    let (early_success, early_j) = part(0, 30);
+    let (late_success, late_j) = part(70, 100);
+    assert!(late_success > early_success, "success {early_success} → {late_success}");
+    assert!(late_j > early_j, "return {early_j} → {late_j}");
+}
+
+#[test]
+fn vision_in_the_loop_measures_the_true_size() {
+    let s = scene("lettuce_fast.ron");
+    assert_eq!(s.features, liftcell_core::scene::FeatureSource::Vision);
+    let b = backend(&s);
+    let r = run_rollouts(&s, lettuce(), Algorithm::Lift, 1, 4, 5, b.as_ref(), &|_| {});
+    for e in &r.records {
+        let (l, w) = (140.0 * e.scale, 70.0 * e.scale);
+        assert!((e.features[0] - l).abs() < 3.0, "l_a {} vs {l}", e.features[0]);
+        assert!((e.features[1] - w).abs() < 3.0, "w_a {} vs {w}", e.features[1]);
+    }
+}
+
+#[test]
+fn an_object_out_of_view_is_skipped_then_failed_without_a_panic() {
+    let mut s = (*scene("lettuce_fast.ron")).clone();
+    // The camera looks at an empty patch of floor two metres away.
+    s.camera.position_m = vec![2.0, 0.0, 0.5];
+    s.camera.look_at_m = vec![2.0, 0.0, 0.0];
+    let s = Arc::new(s);
+    let b = backend(&s);
+    use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, resolve_food_spec};
+    use liftcell_core::learn::{GraspLearner, LearnerConfig};
+    let food = lettuce();
+    let feed = FoodFeed { spec: resolve_food_spec(food.as_ref(), &s), food, fixed_scale: None };
+    let policy = ForcePolicy::Learn(GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift)));
+    let mut app = build_cell(s.clone(), feed, policy, 0, 1, 0, b.as_ref());
+    let records = liftcell_core::cell::run_cell(&mut app, |_| {});
+    assert_eq!(records.len(), 1);
+    assert_eq!(records[0].reason, liftcell_core::control::EndReason::VisionFailed);
+    let log = app.world().resource::<liftcell_core::cell::EpisodeLog>();
+    assert_eq!(log.skipped.len(), liftcell_core::cell::MAX_VISION_RETRIES as usize);
+    assert!(log.skipped[0].reason.contains("no object"), "{}", log.skipped[0].reason);
 }

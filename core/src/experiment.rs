@@ -29,6 +29,8 @@ pub struct RunResult {
     pub seed: u64,
     /// Simulated (cell) seconds over all roll-outs.
     pub simulated_s: f64,
+    /// Draws skipped because vision could not measure the object.
+    pub skipped: Vec<crate::cell::SkippedEpisode>,
 }
 
 /// Runs `rollouts` independent roll-outs of `episodes` episodes with `algorithm`.
@@ -47,7 +49,7 @@ pub fn run_rollouts(
     let spec = resolve_food_spec(food.as_ref(), scene);
     let mut learner_config = scene.learner.clone();
     learner_config.algorithm = algorithm;
-    let per_rollout: Vec<(Vec<EpisodeRecord>, f64)> = (0..rollouts)
+    let per_rollout: Vec<(Vec<EpisodeRecord>, f64, Vec<crate::cell::SkippedEpisode>)> = (0..rollouts)
         .into_par_iter()
         .map(|r| {
             let feed = FoodFeed { food: food.clone(), spec: spec.clone(), fixed_scale: None };
@@ -55,18 +57,18 @@ pub fn run_rollouts(
             let mut app = build_cell(scene.clone(), feed, policy, r, episodes, seed, backend);
             let records = run_cell(&mut app, |_| progress(r));
             let simulated = app.world().resource::<Clock>().time_s();
-            (records, simulated)
+            let skipped = std::mem::take(&mut app.world_mut().resource_mut::<crate::cell::EpisodeLog>().skipped);
+            (records, simulated, skipped)
         })
         .collect();
-    let simulated_s = per_rollout.iter().map(|(_, s)| s).sum();
-    RunResult {
-        algorithm,
-        records: per_rollout.into_iter().flat_map(|(r, _)| r).collect(),
-        rollouts,
-        episodes,
-        seed,
-        simulated_s,
+    let simulated_s = per_rollout.iter().map(|(_, s, _)| s).sum();
+    let mut records = Vec::new();
+    let mut skipped = Vec::new();
+    for (r, _, k) in per_rollout {
+        records.extend(r);
+        skipped.extend(k);
     }
+    RunResult { algorithm, records, rollouts, episodes, seed, simulated_s, skipped }
 }
 
 /// The answer of a minimal-force measurement.
@@ -115,6 +117,8 @@ pub fn measure_min_force(
     backend: &BackendInstaller,
 ) -> Result<MinForce, CellError> {
     let mut scene = scene.clone();
+    // A constant force needs no features: skip rendering and measuring them.
+    scene.features = crate::scene::FeatureSource::GroundTruth;
     if quasi_static {
         scene.controller.load_release = LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
     }
@@ -240,6 +244,8 @@ pub struct Summary {
     pub success_last_window: MeanStd,
     /// Mean grasp force / minimal holding force, successful episodes of the last window.
     pub force_over_minimum: MeanStd,
+    /// Draws skipped because vision could not measure the object (see `skipped.csv`).
+    pub skipped_episodes: usize,
     /// Wall-clock seconds of the run.
     pub wall_s: f64,
     /// Simulated seconds over all roll-outs.
@@ -302,6 +308,7 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
         success_first_window: first,
         success_best_window: best,
         success_last_window: last,
+        skipped_episodes: result.skipped.len(),
         force_over_minimum: if ratios.is_empty() { MeanStd { mean: f64::NAN, std: f64::NAN } } else { MeanStd::of(&ratios) },
         wall_s,
         simulated_s: result.simulated_s,
@@ -352,6 +359,17 @@ pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[Stri
     w.flush().map_err(io)
 }
 
+/// Writes `skipped.csv`: the draws the vision pipeline could not measure, and why.
+pub fn write_skipped_csv(path: &Path, result: &RunResult) -> Result<(), CellError> {
+    let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+    let mut w = csv::Writer::from_path(path).map_err(|e| io(e.into()))?;
+    w.write_record(["rollout", "episode", "reason"]).map_err(|e| io(e.into()))?;
+    for k in &result.skipped {
+        w.write_record([k.rollout.to_string(), k.episode.to_string(), k.reason.clone()]).map_err(|e| io(e.into()))?;
+    }
+    w.flush().map_err(io)
+}
+
 /// Writes any serialisable value as pretty JSON, atomically (temp file + rename), so a crash
 /// never leaves half a results file.
 pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), CellError> {
@@ -397,7 +415,7 @@ mod tests {
         for e in 0..10 {
             records.push(record(1, e, e >= 7));
         }
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0 };
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, skipped: vec![] };
         let s = summarise(&result, 3, 0.0);
         assert_eq!(s.success_first_window.mean, 0.0);
         assert_eq!(s.success_last_window.mean, 1.0);

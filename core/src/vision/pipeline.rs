@@ -289,22 +289,36 @@ fn run(reference: &DepthImage, object: &DepthImage, k: &Intrinsics, p: &VisionPa
     check_sizes(reference, object)?;
     let (w, h) = (reference.width, reference.height);
     let stages = stage_images(reference, object, p);
-    if !stages.opened.pixels().any(|px| px[0] > 0) {
-        return Err(VisionError::NoObject);
+    // Label and trace only the foreground's bounding box (plus a pixel): the rest is empty.
+    let mut bbox: Option<(u32, u32, u32, u32)> = None;
+    for (x, y, px) in stages.opened.enumerate_pixels() {
+        if px[0] > 0 {
+            bbox = Some(bbox.map_or((x, y, x, y), |(x0, y0, x1, y1)| (x0.min(x), y0.min(y), x1.max(x), y1.max(y))));
+        }
     }
-    let labels = connected_components(&stages.opened, Connectivity::Eight, Luma([0u8]));
-    let contours = find_contours::<i32>(&stages.opened);
+    let Some((x0, y0, x1, y1)) = bbox else { return Err(VisionError::NoObject) };
+    let (ox, oy) = (x0.saturating_sub(1), y0.saturating_sub(1));
+    let (ex, ey) = ((x1 + 1).min(w as u32 - 1), (y1 + 1).min(h as u32 - 1));
+    let crop = image::imageops::crop_imm(&stages.opened, ox, oy, ex - ox + 1, ey - oy + 1).to_image();
+    let labels = connected_components(&crop, Connectivity::Eight, Luma([0u8]));
+    let contours = find_contours::<i32>(&crop);
+    // Label at a global pixel (0 outside the box).
+    let label_at = |x: i64, y: i64| -> u32 {
+        let (cx, cy) = (x - i64::from(ox), y - i64::from(oy));
+        if cx >= 0 && cy >= 0 && (cx as u32) < labels.width() && (cy as u32) < labels.height() { labels.get_pixel(cx as u32, cy as u32)[0] } else { 0 }
+    };
     let mut objects = Vec::new();
     let (mut too_small, mut too_large, mut on_border) = (None::<f64>, None::<f64>, false);
     // Per region (8-connected): pixel moments and whether it touches the border.
     let n_labels = labels.pixels().map(|l| l[0]).max().unwrap_or(0) as usize;
     let mut moments = vec![[0.0f64; 6]; n_labels + 1];
     let mut touching = vec![false; n_labels + 1];
-    for (x, y, l) in labels.enumerate_pixels() {
+    for (cx, cy, l) in labels.enumerate_pixels() {
         let l = l[0] as usize;
         if l == 0 {
             continue;
         }
+        let (x, y) = (cx + ox, cy + oy);
         let (fx, fy) = (f64::from(x), f64::from(y));
         let m = &mut moments[l];
         m[0] += 1.0;
@@ -339,10 +353,7 @@ fn run(reference: &DepthImage, object: &DepthImage, k: &Intrinsics, p: &VisionPa
             too_large = Some(too_large.map_or(area, |a: f64| a.min(area)));
             continue;
         }
-        let inside = |x: f64, y: f64| -> bool {
-            let (x, y) = (x.round(), y.round());
-            x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h && labels.get_pixel(x as u32, y as u32)[0] == label
-        };
+        let inside = |x: f64, y: f64| -> bool { label_at(x.round() as i64, y.round() as i64) == label };
         let [n, sx, sy, sxx, syy, sxy] = moments[label as usize];
         let a = [sx / n, sy / n];
         let cov = Matrix2::new(sxx / n - a[0] * a[0], sxy / n - a[0] * a[1], sxy / n - a[0] * a[1], syy / n - a[1] * a[1]);
@@ -384,7 +395,7 @@ fn run(reference: &DepthImage, object: &DepthImage, k: &Intrinsics, p: &VisionPa
             let mut v = Vec::with_capacity(side * side);
             for y in (c[1].round() as i64 - r)..=(c[1].round() as i64 + r) {
                 for x in (c[0].round() as i64 - r)..=(c[0].round() as i64 + r) {
-                    if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h && labels.get_pixel(x as u32, y as u32)[0] == label {
+                    if label_at(x, y) == label {
                         let d = object.data[y as usize * w + x as usize];
                         if d > 0 {
                             v.push(f64::from(d));

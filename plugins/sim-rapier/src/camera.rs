@@ -12,7 +12,6 @@ use liftcell_core::food::FoodShape;
 use liftcell_core::scene::{CameraConfig, CameraSpec};
 use liftcell_core::vision::{DepthImage, Intrinsics};
 use rand::Rng;
-use rand_distr::{Distribution, StandardNormal};
 
 type V3 = [f64; 3];
 
@@ -81,6 +80,16 @@ impl LyingCylinder {
     }
 }
 
+/// A standard-normal draw from one 64-bit word: the sum of four 16-bit uniforms
+/// (Irwin–Hall), centred and scaled to unit variance. Close enough to Gaussian for sensor
+/// noise, and several times cheaper per pixel than an exact sampler.
+fn unit_normal(rng: &mut impl Rng) -> f64 {
+    let x = rng.next_u64();
+    let sum = (x & 0xFFFF) + ((x >> 16) & 0xFFFF) + ((x >> 32) & 0xFFFF) + (x >> 48);
+    // Four U(0, 1): mean 2, variance 4/12.
+    (sum as f64 / 65536.0 - 2.0) * 3f64.sqrt()
+}
+
 /// A pinhole depth camera at a pose.
 #[derive(Debug, Clone)]
 pub struct DepthCamera {
@@ -88,6 +97,8 @@ pub struct DepthCamera {
     origin: V3,
     /// Camera axes in the world: x right, y down, z along the optical axis.
     axes: [V3; 3],
+    /// The support plane's exact z-depth per pixel: it never changes, so it is computed once.
+    plane: Vec<f64>,
 }
 
 impl DepthCamera {
@@ -99,7 +110,19 @@ impl DepthCamera {
         let hint = if dot(z, [0.0, 1.0, 0.0]).abs() < 0.99 { [0.0, 1.0, 0.0] } else { [1.0, 0.0, 0.0] };
         let x = norm(cross(z, hint));
         let y = cross(z, x);
-        Self { spec: config.model.spec(), origin, axes: [x, y, z] }
+        let mut cam = Self { spec: config.model.spec(), origin, axes: [x, y, z], plane: Vec::new() };
+        let (w, h) = (cam.spec.width, cam.spec.height);
+        let mut plane = vec![f64::INFINITY; w * h];
+        for v in 0..h {
+            for u in 0..w {
+                let d = cam.ray(u as f64, v as f64);
+                if d[2] < -1e-12 {
+                    plane[v * w + u] = -cam.origin[2] / d[2];
+                }
+            }
+        }
+        cam.plane = plane;
+        cam
     }
 
     /// Intrinsics of the frames.
@@ -126,15 +149,7 @@ impl DepthCamera {
     /// Noise-free z-depths (m) of the support plane `z = 0` and, if given, the object.
     pub fn render_exact(&self, object: Option<&LyingCylinder>) -> Vec<f64> {
         let (w, h) = (self.spec.width, self.spec.height);
-        let mut depth = vec![f64::INFINITY; w * h];
-        for v in 0..h {
-            for u in 0..w {
-                let d = self.ray(u as f64, v as f64);
-                if d[2] < -1e-12 {
-                    depth[v * w + u] = -self.origin[2] / d[2];
-                }
-            }
-        }
+        let mut depth = self.plane.clone();
         if let Some(c) = object {
             // Only the object's projected bounding box can change.
             let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
@@ -182,8 +197,7 @@ impl DepthCamera {
             if !(z >= s.min_range_m && z <= s.max_range_m) {
                 continue;
             }
-            let n: f64 = StandardNormal.sample(rng);
-            let mm = ((z + n * s.noise_at_1m_m * z * z) * 1000.0).round();
+            let mm = ((z + unit_normal(rng) * s.noise_at_1m_m * z * z) * 1000.0).round();
             out.data[i] = mm.clamp(1.0, f64::from(u16::MAX)) as u16;
         }
         // Depth edges: a stereo sensor loses the background pixels its second view cannot see
