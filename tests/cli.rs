@@ -1,0 +1,76 @@
+//! The command line as a user calls it.
+
+use std::path::Path;
+use std::process::Command;
+
+fn liftcell() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_liftcell"))
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn render_then_vision_recovers_the_object() {
+    let dir = std::env::temp_dir().join(format!("liftcell-cli-{}", std::process::id()));
+    let out = liftcell()
+        .args(["render", "scenes/lettuce_sim.ron", "--scale", "1.0", "--seed", "4", "--out"])
+        .arg(&dir)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let k: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("intrinsics.json")).unwrap()).unwrap();
+    let intrinsics = format!("{},{},{},{}", k["fx"], k["fy"], k["cx"], k["cy"]);
+    let debug = dir.join("debug");
+    let out = liftcell()
+        .arg("vision")
+        .arg("--reference")
+        .arg(dir.join("reference.png"))
+        .arg("--object")
+        .arg(dir.join("object.png"))
+        .args(["--intrinsics", &intrinsics, "--debug-dir"])
+        .arg(&debug)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let o = &v["objects"][0];
+    assert!((o["l_a_mm"].as_f64().unwrap() - 140.0).abs() < 3.0, "{o}");
+    assert!((o["w_a_mm"].as_f64().unwrap() - 70.0).abs() < 3.0, "{o}");
+    for stage in ["1_difference.png", "2_threshold.png", "3_opening.png", "4_contour.png"] {
+        assert!(debug.join(stage).is_file(), "missing {stage}");
+    }
+    // The same pair the wrong way round has no object: an answer, not a crash.
+    let out = liftcell()
+        .arg("vision")
+        .arg("--reference")
+        .arg(dir.join("object.png"))
+        .arg("--object")
+        .arg(dir.join("object.png"))
+        .args(["--intrinsics", &intrinsics])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["error"].as_str().unwrap().contains("no object"), "{v}");
+}
+
+#[test]
+fn check_reports_located_errors_and_exits_2() {
+    let out = liftcell().args(["check", "tests/scenes/broken/negative_mass.ron"]).current_dir(root()).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.starts_with("tests/scenes/broken/negative_mass.ron:"), "{err}");
+    assert!(err.contains("food.mass_kg: must be positive"), "{err}");
+    let ok = liftcell().args(["check", "scenes/lettuce_sim.ron"]).current_dir(root()).output().unwrap();
+    assert!(ok.status.success());
+}
+
+#[test]
+fn bad_intrinsics_are_refused_with_a_message() {
+    let out = liftcell().args(["vision", "--reference", "a.png", "--object", "b.png", "--intrinsics", "1,2,3"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--intrinsics"), "{}", String::from_utf8_lossy(&out.stderr));
+}
