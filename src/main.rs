@@ -5,7 +5,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use liftcell_core::cell::BackendInstaller;
-use liftcell_core::experiment::{self, MinForceTable};
+use liftcell_core::experiment;
 use liftcell_core::food::{FoodRegistry, FoodType};
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::Scene;
@@ -41,9 +41,6 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "results")]
         out: PathBuf,
-        /// Skip measuring the minimal holding force table (min_force_n stays empty).
-        #[arg(long)]
-        no_min_force: bool,
     },
     /// Bisect the smallest constant desired force that holds the scene's object.
     MinForce {
@@ -287,7 +284,7 @@ fn main() -> Result<()> {
             println!("{}", serde_json::to_string_pretty(&out)?);
             Ok(())
         }
-        Command::Run { scene, algorithm, rollouts, episodes, seed, out, no_min_force } => {
+        Command::Run { scene, algorithm, rollouts, episodes, seed, out } => {
             let s = load_scene(&scene);
             let algorithm = match algorithm {
                 Some(name) => match Algorithm::from_cli_name(&name) {
@@ -307,17 +304,6 @@ fn main() -> Result<()> {
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let start = Instant::now();
 
-            let table = if no_min_force {
-                None
-            } else {
-                eprintln!("measuring the minimal holding force over the scale range …");
-                let spec = liftcell_core::cell::resolve_food_spec(food.as_ref(), &s);
-                let scales: Vec<f64> = (0..7).map(|i| spec.scale_min + (spec.scale_max - spec.scale_min) * i as f64 / 6.0).collect();
-                let t = MinForceTable::measure(&s, food.clone(), &scales, 0.1, backend.as_ref());
-                experiment::write_json_atomic(&out.join("min_force.json"), &t)?;
-                Some(t)
-            };
-
             let multi = MultiProgress::new();
             let style = ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} episodes {elapsed_precise} eta {eta}")
                 .unwrap_or_else(|_| ProgressStyle::default_bar())
@@ -330,13 +316,8 @@ fn main() -> Result<()> {
                     b
                 })
                 .collect();
-            let mut result = experiment::run_rollouts(&s, food, algorithm, rollouts, episodes, seed, backend.as_ref(), &|r| bars[r].inc(1));
+            let result = experiment::run_rollouts(&s, food, algorithm, rollouts, episodes, seed, backend.as_ref(), &|r| bars[r].inc(1));
             bars.iter().for_each(ProgressBar::finish);
-            if let Some(t) = &table {
-                for r in &mut result.records {
-                    r.min_force_n = t.at(r.scale);
-                }
-            }
             let wall = start.elapsed().as_secs_f64();
             let names: Vec<String> = s.learner.features.iter().map(|f| f.name.clone()).collect();
             experiment::write_episodes_csv(&out.join("episodes.csv"), &result, &names)?;

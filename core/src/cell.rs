@@ -200,7 +200,9 @@ pub struct EpisodeRecord {
     pub mean_force_n: f64,
     /// Peak grasp force while holding, N.
     pub peak_force_n: f64,
-    /// Minimal holding force of this object, N (filled by the experiment runner).
+    /// Minimal holding force of this object as it was held, N: the friction limit
+    /// `m·g / (2·(μ·cos φ + sin φ))` at the measured pad tilt φ (see [`friction_limit_n`]);
+    /// `None` when the object was never loaded.
     pub min_force_n: Option<f64>,
     /// Mean tilt of the distal pads while loaded, rad: `((θ3+θ4) + (θ5+θ6))/2`, the
     /// distal links' flexion from the finger axis; positive = fingertips converge (the
@@ -249,6 +251,14 @@ pub enum ForcePolicy {
 /// The learner entity's component.
 #[derive(Component, Debug, Clone)]
 pub struct Learner(pub ForcePolicy);
+
+/// The smallest normal force per pad that holds a mass `m` against gravity by friction
+/// between two pads tilted by `φ` (positive: the fingertips converge and cradle the object):
+/// `m·g / (2·(μ·cos φ + sin φ))`; with parallel pads the textbook `m·g/(2μ)`.
+pub fn friction_limit_n(mass_kg: f64, friction: f64, tilt_rad: f64, gravity_m_s2: f64) -> f64 {
+    let k = friction * tilt_rad.cos() + tilt_rad.sin();
+    if k > 1e-9 { mass_kg * gravity_m_s2 / (2.0 * k) } else { f64::INFINITY }
+}
 
 /// Installs a backend into a cell's app (adds its systems to `Sense`, `Act`, `Step`, `Spawn`).
 pub type BackendInstaller = dyn Fn(&mut App) + Send + Sync;
@@ -408,6 +418,9 @@ pub fn finish_episode(
         _ => EpisodeLearning::default(),
     };
     let sample = episode.sample.clone();
+    let tilt = if episode.force_ticks > 0 { episode.tilt_sum / f64::from(episode.force_ticks) } else { 0.0 };
+    let crate::scene::BackendConfig::Sim(sim) = &scene.0.backend;
+    let min_force_n = sample.as_ref().filter(|_| episode.force_ticks > 0).map(|s| friction_limit_n(s.mass_kg, s.friction, tilt, sim.gravity_m_s2));
     let record = EpisodeRecord {
         rollout: log.rollout,
         episode: episode.index,
@@ -424,9 +437,9 @@ pub fn finish_episode(
         reason,
         mean_force_n: if episode.force_ticks > 0 { episode.force_sum / f64::from(episode.force_ticks) } else { 0.0 },
         peak_force_n: episode.force_peak,
-        pad_tilt_rad: if episode.force_ticks > 0 { episode.tilt_sum / f64::from(episode.force_ticks) } else { 0.0 },
+        pad_tilt_rad: tilt,
         learning,
-        min_force_n: None,
+        min_force_n,
     };
     log.records.push(record);
     episode.index += 1;
@@ -603,5 +616,20 @@ pub fn extract_features(
                 ctrl.abandon();
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::friction_limit_n;
+
+    #[test]
+    fn the_friction_limit_is_m_g_over_2_mu_between_parallel_pads() {
+        assert!((friction_limit_n(0.6, 0.5, 0.0, 9.81) - 5.886).abs() < 1e-12);
+        // A cradle (fingertips converging) needs less, diverging pads need more.
+        assert!(friction_limit_n(0.6, 0.5, 0.2, 9.81) < 5.886);
+        assert!(friction_limit_n(0.6, 0.5, -0.2, 9.81) > 5.886);
+        // Pads diverging past the friction angle cannot hold at all.
+        assert!(friction_limit_n(0.6, 0.5, -0.5, 9.81).is_infinite());
     }
 }

@@ -93,8 +93,7 @@ impl MinForce {
     /// The static friction limit for these pads: `m·g / (2·(μ·cos φ + sin φ))`, φ the pad
     /// tilt; with parallel pads (φ = 0) it is the textbook `m·g/(2μ)`.
     pub fn static_estimate_n(&self, gravity_m_s2: f64) -> f64 {
-        let phi = self.pad_tilt_rad;
-        self.mass_kg * gravity_m_s2 / (2.0 * (self.friction * phi.cos() + phi.sin()))
+        crate::cell::friction_limit_n(self.mass_kg, self.friction, self.pad_tilt_rad, gravity_m_s2)
     }
 }
 
