@@ -8,14 +8,14 @@
 //! |---|---|---|
 //! | `Sense` | backend | fill [`JointState`] and [`TactileFrame`] from the hand |
 //! | `Perceive` | core | afferents: SA-I `F_g`, FA-I `F̃_g`, pad contact |
-//! | `Judge` | core | advance the phase machine; success / failure |
+//! | `Judge` | core | advance the phase machine; success / failure; once per episode, the vision pipeline on the frames |
 //! | `Learn` | core | at an episode's end: terminal backup, outer update, log the row |
 //! | `Decide` | core | the learner re-picks the desired force (holding ticks) |
 //! | `Control` | core | joint commands for the phase, through the safety clamp |
 //! | `Act` | backend | send the commands (sim: motor targets; real hand: the wire) |
 //! | `Step` | backend | advance time by one tick (sim: physics sub-steps) |
 //! | `Episode` | core | start the next episode when the hand is back at pre-grasp |
-//! | `Spawn` | backend | put the new episode's object in place |
+//! | `Spawn` | backend | put the new episode's object in place; with `features: Vision`, fill the camera's [`DepthFrames`] |
 //!
 //! # The backend contract
 //! A backend has one job: turn [`JointCommand`]s into motion and fill the same sensor

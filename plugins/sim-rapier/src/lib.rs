@@ -1,5 +1,6 @@
-//! liftcell-sim-rapier: the simulation backend — the SDH as a rapier3d articulation with
-//! texel contact sensors, and the thesis's placing protocol.
+//! liftcell-sim-rapier: the simulation backend — the SDH as a rapier3d articulation (rigid
+//! bodies and impulse joints) with texel contact sensors, a simulated depth camera, and the
+//! thesis's placing protocol.
 //!
 //! # Contract (the same for every backend, see `liftcell_core::cell`)
 //! * `Sense`: fill the hand's `JointState` (thesis order, rad) and `TactileFrame` (six pads,
@@ -7,7 +8,8 @@
 //! * `Act`: take the hand's `JointCommand` (velocity or position per thesis joint).
 //! * `Step`: advance the physics by one control tick (several sub-steps).
 //! * `Spawn`: when `EpisodeState::generation` changes, build the episode's world: the hand at
-//!   the pre-grasp posture, the object between the distal pads, weightless.
+//!   the pre-grasp posture, the object between the distal pads, weightless; and, with
+//!   `features: Vision`, fill the camera's `DepthFrames` (reference and object frames).
 //! * The placing protocol (SPEC §7): gravity comes on for the object when the controller says
 //!   the load is released (`GraspController::load_released`).
 #![forbid(unsafe_code)]
