@@ -91,6 +91,22 @@ fn unit_normal(rng: &mut impl Rng) -> f64 {
 }
 
 /// A pinhole depth camera at a pose.
+///
+/// ```
+/// use liftcell_core::food::FoodShape;
+/// use liftcell_core::scene::{CameraConfig, CameraModel};
+/// use liftcell_sim_rapier::camera::{DepthCamera, LyingCylinder};
+/// let cam = DepthCamera::new(&CameraConfig {
+///     model: CameraModel::RealSenseD435,
+///     position_m: vec![0.0, 0.0, 0.5],
+///     look_at_m: vec![0.0, 0.0, 0.0],
+///     vision: Default::default(),
+/// });
+/// let lettuce = LyingCylinder::on_support(&FoodShape::Cylinder { radius_m: 0.035, length_m: 0.14 }, 0.0, 0.0, 0.0);
+/// let depth = cam.render_exact(Some(&lettuce));
+/// // The principal point looks at the top of the lettuce: 0.5 m − 70 mm.
+/// assert!((depth[240 * 640 + 320] - 0.43).abs() < 1e-6);
+/// ```
 #[derive(Debug, Clone)]
 pub struct DepthCamera {
     spec: CameraSpec,
