@@ -169,19 +169,21 @@ impl CameraModel {
     pub fn spec(self) -> CameraSpec {
         use crate::vision::Intrinsics;
         match self {
-            // D435 depth at 640×480: ≈ 87°×58° field of view; RMS error ≈ 2 % at 4 m,
-            // i.e. ≈ 1.2 mm at 1 m for a z² law; minimum range 0.3 m.
+            // D435 depth at 640×480: ≈ 87°×58° field of view, minimum range 0.3 m. Stereo
+            // RMS error z²·σ_sub/(f·B) with Intel's typical sub-pixel error 0.08 px,
+            // f = 385 px and the 50 mm baseline: 4.2 mm at 1 m.
             CameraModel::RealSenseD435 => CameraSpec {
                 width: 640,
                 height: 480,
                 intrinsics: Intrinsics { fx: 385.0, fy: 385.0, cx: 320.0, cy: 240.0 },
                 min_range_m: 0.3,
                 max_range_m: 10.0,
-                noise_at_1m_m: 0.0012,
+                noise_at_1m_m: 0.0042,
                 edge_dropout: 0.5,
             },
-            // Asus Xtion (the real cell): 58°×45°, usable range 0.8–3.5 m (SPEC §7),
-            // structured-light noise ≈ 1.5 mm at 1 m growing with z².
+            // Asus Xtion (the real cell): 58°×45°, usable range 0.8–3.5 m (SPEC §7).
+            // Structured light like the Kinect v1, whose random error grows from a few mm
+            // at 1 m to ≈ 4 cm at 5 m (Khoshelham & Elberink 2012): ≈ 1.5 mm·z².
             CameraModel::AsusXtion => CameraSpec {
                 width: 640,
                 height: 480,
