@@ -322,10 +322,11 @@ fn main() -> Result<()> {
             let names: Vec<String> = s.learner.features.iter().map(|f| f.name.clone()).collect();
             experiment::write_episodes_csv(&out.join("episodes.csv"), &result, &names)?;
             experiment::write_skipped_csv(&out.join("skipped.csv"), &result)?;
+            experiment::write_success_plot(&out.join("success.svg"), &result, s.experiment.success_window)?;
             let summary = experiment::summarise(&result, s.experiment.success_window, wall);
             experiment::write_json_atomic(&out.join("summary.json"), &summary)?;
             println!("{}", serde_json::to_string_pretty(&summary)?);
-            eprintln!("wrote {}/episodes.csv and {}/summary.json", out.display(), out.display());
+            eprintln!("wrote {0}/episodes.csv, {0}/summary.json, {0}/skipped.csv and {0}/success.svg", out.display());
             Ok(())
         }
     }

@@ -369,6 +369,45 @@ pub fn write_skipped_csv(path: &Path, result: &RunResult) -> Result<(), CellErro
     w.flush().map_err(io)
 }
 
+/// Writes `success.svg`: the moving-average success rate over episodes, mean over roll-outs
+/// with a ±1 standard-deviation band, and the thesis's figure of merit for comparison.
+pub fn write_success_plot(path: &Path, result: &RunResult, window: usize) -> Result<(), CellError> {
+    use plotters::prelude::*;
+    let window = window.min(result.episodes).max(1);
+    let curves = success_curves(result, window);
+    let stats: Vec<(f64, f64, f64)> = (0..result.episodes)
+        .map(|e| {
+            let m = MeanStd::of(&curves.iter().map(|c| c[e]).collect::<Vec<_>>());
+            (e as f64, m.mean, m.std)
+        })
+        .collect();
+    let draw = || -> Result<(), Box<dyn std::error::Error>> {
+        let root = SVGBackend::new(path, (800, 480)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("{}: {window}-episode success, {} roll-outs", result.algorithm.cli_name(), result.rollouts), ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .build_cartesian_2d(0f64..result.episodes as f64, 0f64..1.02f64)?;
+        chart.configure_mesh().x_desc("episode").y_desc("success rate").draw()?;
+        let band: Vec<(f64, f64)> = stats
+            .iter()
+            .map(|&(e, m, s)| (e, (m + s).min(1.0)))
+            .chain(stats.iter().rev().map(|&(e, m, s)| (e, (m - s).max(0.0))))
+            .collect();
+        chart.draw_series(std::iter::once(Polygon::new(band, BLUE.mix(0.2).filled())))?;
+        chart
+            .draw_series(LineSeries::new(stats.iter().map(|&(e, m, _)| (e, m)), BLUE.stroke_width(2)))?
+            .label("mean ± std over roll-outs")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        root.present()?;
+        Ok(())
+    };
+    draw().map_err(|e| CellError::Io { path: path.to_owned(), source: std::io::Error::other(e.to_string()) })
+}
+
 /// Writes any serialisable value as pretty JSON, atomically (temp file + rename), so a crash
 /// never leaves half a results file.
 pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), CellError> {
