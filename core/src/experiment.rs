@@ -157,41 +157,6 @@ pub fn measure_min_force(
     Ok(MinForce { min_force_n: hi, mass_kg: sample.mass_kg, friction: sample.friction, scale, pad_tilt_rad, trials })
 }
 
-/// Minimal holding force over a range of scales, measured once and interpolated linearly.
-#[derive(Debug, Clone, Serialize)]
-pub struct MinForceTable {
-    /// `(scale, min_force_n)`, ascending in scale.
-    pub points: Vec<(f64, f64)>,
-}
-
-impl MinForceTable {
-    /// Measures the table at `scales` (in parallel) under the scene's own protocol.
-    pub fn measure(scene: &Scene, food: Arc<dyn FoodType>, scales: &[f64], resolution_n: f64, backend: &BackendInstaller) -> Self {
-        let mut points: Vec<(f64, f64)> = scales
-            .par_iter()
-            .filter_map(|&s| measure_min_force(scene, food.clone(), s, resolution_n, false, backend).ok().map(|m| (s, m.min_force_n)))
-            .collect();
-        points.sort_by(|a, b| a.0.total_cmp(&b.0));
-        Self { points }
-    }
-
-    /// The interpolated minimal force at `scale` (clamped to the measured range).
-    pub fn at(&self, scale: f64) -> Option<f64> {
-        let p = &self.points;
-        let first = p.first()?;
-        if scale <= first.0 {
-            return Some(first.1);
-        }
-        for w in p.windows(2) {
-            if scale <= w[1].0 {
-                let t = (scale - w[0].0) / (w[1].0 - w[0].0);
-                return Some(w[0].1 + t * (w[1].1 - w[0].1));
-            }
-        }
-        p.last().map(|l| l.1)
-    }
-}
-
 /// Mean and standard deviation (population) of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MeanStd {
@@ -462,13 +427,5 @@ mod tests {
         assert!((s.force_over_minimum.mean - 2.0).abs() < 1e-12);
         let c = success_curves(&result, 3);
         assert!((c[0][6] - 2.0 / 3.0).abs() < 1e-12);
-    }
-
-    #[test]
-    fn min_force_table_interpolates() {
-        let t = MinForceTable { points: vec![(0.8, 2.0), (1.0, 4.0)] };
-        assert_eq!(t.at(0.5), Some(2.0));
-        assert!((t.at(0.9).unwrap() - 3.0).abs() < 1e-12);
-        assert_eq!(t.at(2.0), Some(4.0));
     }
 }

@@ -29,13 +29,6 @@ impl FoodShape {
             FoodShape::Cylinder { radius_m, length_m } => FoodShape::Cylinder { radius_m: radius_m * s, length_m: length_m * s },
         }
     }
-
-    /// Volume, m³.
-    pub fn volume_m3(&self) -> f64 {
-        match *self {
-            FoodShape::Cylinder { radius_m, length_m } => std::f64::consts::PI * radius_m * radius_m * length_m,
-        }
-    }
 }
 
 /// Everything the cell needs to know about one kind of produce.

@@ -131,7 +131,8 @@ struct Stages {
 
 /// Runs the whole pipeline; objects are returned largest first.
 pub fn detect(reference: &DepthImage, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<Vec<ObjectFeatures>, VisionError> {
-    run(reference, object, k, p).map(|(o, _)| o)
+    check_sizes(reference, object)?;
+    measure(&stage_images(reference, object, p), object, k, p)
 }
 
 /// Runs the pipeline and writes each stage as a PNG into `dir` (difference, threshold,
@@ -153,7 +154,7 @@ pub fn write_debug_images(
     save(&|path| diff.save(path), "1_difference.png")?;
     save(&|path| stages.threshold.save(path), "2_threshold.png")?;
     save(&|path| stages.opened.save(path), "3_opening.png")?;
-    let result = run(reference, object, k, p).map(|(o, _)| o);
+    let result = measure(&stages, object, k, p);
     let mut overlay = RgbImage::from_fn(w, h, |x, y| {
         let v = if stages.opened.get_pixel(x, y)[0] > 0 { 90 } else { 0 };
         Rgb([v, v, v])
@@ -285,10 +286,9 @@ fn window_median(data: &[u16], w: usize, h: usize, at: [f64; 2], side: usize, va
     median(v)
 }
 
-fn run(reference: &DepthImage, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<(Vec<ObjectFeatures>, Stages), VisionError> {
-    check_sizes(reference, object)?;
-    let (w, h) = (reference.width, reference.height);
-    let stages = stage_images(reference, object, p);
+/// Contours, region statistics and features from the stages (sizes already checked).
+fn measure(stages: &Stages, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<Vec<ObjectFeatures>, VisionError> {
+    let (w, h) = (object.width, object.height);
     // Label and trace only the foreground's bounding box (plus a pixel): the rest is empty.
     let mut bbox: Option<(u32, u32, u32, u32)> = None;
     for (x, y, px) in stages.opened.enumerate_pixels() {
@@ -440,7 +440,7 @@ fn run(reference: &DepthImage, object: &DepthImage, k: &Intrinsics, p: &VisionPa
         });
     }
     objects.sort_by(|x, y| y.area_px.total_cmp(&x.area_px));
-    Ok((objects, stages))
+    Ok(objects)
 }
 
 #[cfg(test)]

@@ -33,7 +33,8 @@ pub fn palm_pose() -> Pose {
     Pose::from_parts(Vector::new(0.0, 0.0, 0.5), Rotation::from_rotation_x(std::f32::consts::PI))
 }
 
-/// World pose of every link for joint angles `q` (thesis order, rad).
+/// World pose of every link for joint angles `q` (thesis order, rad):
+/// `child = parent · origin · R_axis(q)`, angles clamped to the joint limits.
 fn link_poses(model: &HandModel, q: &[f64; NUM_JOINTS]) -> Vec<Pose> {
     let mut poses: Vec<Pose> = Vec::with_capacity(model.links.len());
     for link in &model.links {
@@ -134,8 +135,6 @@ pub struct SimWorld {
     substeps: usize,
     gravity_on: bool,
     texel_scratch: Vec<f64>,
-    /// Sub-steps run since the world was built.
-    pub steps: u64,
 }
 
 impl SimWorld {
@@ -153,23 +152,17 @@ impl SimWorld {
         let distal_radius = settings.distal_pad_radius_mm.map(|r| (r * 1e-3) as f32);
 
         let mut bodies: Vec<RigidBodyHandle> = Vec::with_capacity(model.links.len());
-        let mut poses: Vec<Pose> = Vec::with_capacity(model.links.len());
+        // Forward kinematics at the pre-grasp posture.
+        let poses = link_poses(model, pregrasp);
         // Pose of each link's frame in the frame of the body that carries it (a locked link
         // rides on its parent's body).
         let mut offsets: Vec<Pose> = Vec::with_capacity(model.links.len());
         let mut servos = Vec::new();
         let mut locked = Vec::new();
         let mut pads = Vec::new();
-        for link in &model.links {
-            // Forward kinematics at the pre-grasp posture: child = parent · origin · R_axis(q).
-            let (pose, q0) = match (link.parent, &link.joint) {
-                (Some(parent), Some(j)) => {
-                    let q0 = (pregrasp[FIRMWARE_TO_THESIS[j.firmware_axis]] as f32).clamp(j.lower, j.upper);
-                    (poses[parent] * j.origin * Pose::from_rotation(Rotation::from_axis_angle(j.axis, q0)), q0)
-                }
-                _ => (palm_pose(), 0.0),
-            };
-            poses.push(pose);
+        for (index, link) in model.links.iter().enumerate() {
+            let pose = poses[index];
+            let q0 = link.joint.as_ref().map_or(0.0, |j| (pregrasp[FIRMWARE_TO_THESIS[j.firmware_axis]] as f32).clamp(j.lower, j.upper));
             let lock = settings.lock_idle_joints
                 && link.joint.as_ref().is_some_and(|j| !PINCH_THESIS_JOINTS.contains(&FIRMWARE_TO_THESIS[j.firmware_axis]));
             if let (true, Some(parent), Some(j)) = (lock, link.parent, &link.joint) {
@@ -236,7 +229,6 @@ impl SimWorld {
             substeps,
             gravity_on: false,
             texel_scratch: Vec::new(),
-            steps: 0,
         };
         sim.sync_collider_poses();
         if let Some(food) = food {
@@ -406,7 +398,6 @@ impl SimWorld {
                 }
             }
             self.world.step();
-            self.steps += 1;
             if let Some((_, obj)) = self.object {
                 for p in &mut self.pads {
                     if let Some(pair) = self.world.narrow_phase.contact_pair(p.collider, obj) {
