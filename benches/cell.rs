@@ -35,7 +35,9 @@ fn time<F: FnMut()>(reps: usize, iters: usize, mut f: F) -> f64 {
 
 fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let scene = Scene::load(&root.join("scenes/lettuce_sim.ron")).expect("scene");
+    let mut registry = liftcell_core::food::FoodRegistry::new();
+    registry.register(std::sync::Arc::new(liftcell_food_lettuce::Lettuce));
+    let (scene, feed) = Scene::load_with_feed(&root.join("scenes/lettuce_sim.ron"), &mut registry).expect("scene");
     let liftcell_core::scene::BackendConfig::Sim(settings) = &scene.backend;
     let model = HandModel::from_urdf(&scene.urdf_path()).expect("urdf");
     let spec = liftcell_food_lettuce::Lettuce.spec();
@@ -86,7 +88,7 @@ fn main() {
     // The simulated camera and the vision pipeline on one 640×480 pair.
     let cam = liftcell_sim_rapier::camera::DepthCamera::new(&scene.camera);
     let mut rng2 = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-    let lying = liftcell_sim_rapier::camera::LyingCylinder::on_support(&sample.shape, 0.01, -0.01, 0.4);
+    let lying = liftcell_sim_rapier::camera::LyingObject::on_support(&sample.shape, 0.01, -0.01, 0.4);
     let render_ref = time(5, 10, || {
         black_box(cam.render(None, &mut rng2));
     });
@@ -95,7 +97,7 @@ fn main() {
     });
     let (reference, object) = liftcell_sim_rapier::render_frames(&cam, &sample.shape, &mut rng2);
     let k = cam.intrinsics();
-    let vp = scene.camera.vision;
+    let vp = spec.vision;
     let vision = time(5, 20, || {
         black_box(liftcell_core::vision::detect(&reference, &object, &k, &vp).ok());
     });
@@ -112,7 +114,7 @@ fn main() {
     };
     let s = std::sync::Arc::new(scene.clone());
     let t = Instant::now();
-    let result = liftcell_core::experiment::run_rollouts(&s, std::sync::Arc::new(liftcell_food_lettuce::Lettuce), Algorithm::Lift, 1, 10, 3, &installer, &|_| {});
+    let result = liftcell_core::experiment::run_rollouts(&s, &feed, Algorithm::Lift, 1, 10, 3, &installer, &|_| {});
     let wall = t.elapsed().as_secs_f64();
 
     println!("| figure | value |");

@@ -6,9 +6,9 @@ use clap::{Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use liftcell_core::cell::BackendInstaller;
 use liftcell_core::experiment;
-use liftcell_core::food::{FoodRegistry, FoodType};
+use liftcell_core::food::{FoodOrigin, FoodRegistry};
 use liftcell_core::learn::Algorithm;
-use liftcell_core::scene::Scene;
+use liftcell_core::scene::{FeedType, Scene};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -46,6 +46,9 @@ enum Command {
     MinForce {
         /// The scene file.
         scene: PathBuf,
+        /// Which of the feed's food types (default: the first).
+        #[arg(long)]
+        food: Option<String>,
         /// Object scale (default: the food's mean scale).
         #[arg(long)]
         scale: Option<f64>,
@@ -61,6 +64,9 @@ enum Command {
     Trace {
         /// The scene file.
         scene: PathBuf,
+        /// Which of the feed's food types (default: the first).
+        #[arg(long)]
+        food: Option<String>,
         /// Desired grasp force, N.
         #[arg(long, default_value_t = 10.0)]
         force: f64,
@@ -90,6 +96,9 @@ enum Command {
     Render {
         /// The scene file.
         scene: PathBuf,
+        /// Which of the feed's food types (default: the first).
+        #[arg(long)]
+        food: Option<String>,
         /// Output folder (reference.png, object.png, intrinsics.json, truth.json).
         #[arg(long)]
         out: PathBuf,
@@ -105,6 +114,9 @@ enum Command {
     VisionEval {
         /// The scene file.
         scene: PathBuf,
+        /// Which of the feed's food types (default: the first).
+        #[arg(long)]
+        food: Option<String>,
         /// Objects to render.
         #[arg(long, default_value_t = 200)]
         objects: usize,
@@ -118,23 +130,39 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
-    /// Validate a scene; problems print as file:line:col: message.
+    /// Validate a scene (its includes, values, food types and plugins); problems print as
+    /// file:line:col: message, all at once, with exit status 2.
     Check {
         /// The scene file.
         scene: PathBuf,
+        /// Also print the composed scene and each food type's resolved spec (RON).
+        #[arg(long)]
+        print: bool,
+    },
+    /// List the food types: compiled in, and run-time plugins found beside the executable,
+    /// in LIFTCELL_PLUGIN_PATH, in --dir, or named by a scene.
+    Plugins {
+        /// Also load the plugins this scene lists.
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// More folders to look for plugin libraries in.
+        #[arg(long)]
+        dir: Vec<PathBuf>,
     },
 }
 
 fn registry() -> FoodRegistry {
     let mut r = FoodRegistry::new();
     r.register(Arc::new(liftcell_food_lettuce::Lettuce));
+    r.register(Arc::new(liftcell_food_courgette::Courgette));
     r
 }
 
-/// Loads a scene; on failure prints every problem and exits with status 2.
-fn load_scene(path: &Path) -> Arc<Scene> {
-    match Scene::load(path) {
-        Ok(s) => Arc::new(s),
+/// Loads a scene and resolves its feed (loading its plugins); on failure prints every
+/// problem and exits with status 2.
+fn load_scene(path: &Path) -> (Arc<Scene>, Vec<FeedType>) {
+    match Scene::load_with_feed(path, &mut registry()) {
+        Ok((s, feed)) => (Arc::new(s), feed),
         Err(e) => {
             eprintln!("{e}");
             std::process::exit(2);
@@ -142,11 +170,14 @@ fn load_scene(path: &Path) -> Arc<Scene> {
     }
 }
 
-fn food_for(scene: &Scene) -> Result<Arc<dyn FoodType>> {
-    let reg = registry();
-    reg.get(&scene.food.food_type).with_context(|| {
-        format!("{}: unknown food type `{}` (known: {})", scene.source.display(), scene.food.food_type, reg.names().join(", "))
-    })
+/// The feed type named `--food` (default: the first).
+fn pick_food(scene: &Scene, feed: &[FeedType], name: Option<&str>) -> Result<FeedType> {
+    match name {
+        None => feed.first().cloned().with_context(|| format!("{}: the feed is empty", scene.source.display())),
+        Some(n) => feed.iter().find(|t| t.spec.name == n).cloned().with_context(|| {
+            format!("--food: the scene feeds {}, not `{n}`", feed.iter().map(|t| t.spec.name.as_str()).collect::<Vec<_>>().join(", "))
+        }),
+    }
 }
 
 fn backend_for(scene: &Scene) -> Result<Box<BackendInstaller>> {
@@ -159,11 +190,67 @@ fn backend_for(scene: &Scene) -> Result<Box<BackendInstaller>> {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Check { scene } => {
-            let s = load_scene(&scene);
-            food_for(&s)?;
-            liftcell_sim_rapier::SimRapierPlugin::from_scene(&s).with_context(|| format!("{}: hand.urdf", scene.display()))?;
-            println!("{}: ok", scene.display());
+        Command::Check { scene, print } => {
+            let (s, feed) = load_scene(&scene);
+            if let Err(e) = liftcell_sim_rapier::SimRapierPlugin::from_scene(&s) {
+                let issue = s.issue_at("hand.urdf", format!("hand.urdf: {e}"));
+                eprintln!("{issue}");
+                std::process::exit(2);
+            }
+            if print {
+                println!("// composed from: {}", s.composed.files().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
+                println!("{}", s.composed.text);
+                for t in &feed {
+                    let spec = ron::ser::to_string_pretty(&t.spec, ron::ser::PrettyConfig::default())?;
+                    println!("// food type `{}` {} as resolved:\n{spec}", t.spec.name, t.food.version());
+                }
+            }
+            let types: Vec<String> = feed.iter().map(|t| format!("{} {}", t.spec.name, t.food.version())).collect();
+            println!("{}: ok ({})", scene.display(), types.join(", "));
+            Ok(())
+        }
+        Command::Plugins { scene, dir } => {
+            let mut reg = registry();
+            let mut refused = Vec::new();
+            let mut dirs = liftcell_core::scene::plugin_dirs();
+            dirs.extend(dir);
+            let suffix = std::env::consts::DLL_SUFFIX;
+            let mut seen = std::collections::BTreeSet::new();
+            for d in &dirs {
+                let Ok(entries) = std::fs::read_dir(d) else { continue };
+                let mut files: Vec<PathBuf> = entries
+                    .filter_map(|e| e.ok().map(|e| e.path()))
+                    .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().contains("liftcell") && n.to_string_lossy().ends_with(suffix)))
+                    .collect();
+                files.sort();
+                // The same library in two folders (target/release and its deps/) counts once.
+                files.retain(|f| seen.insert(f.file_name().map(|n| n.to_owned())));
+                for f in files {
+                    if let Err(e) = reg.load_plugin(&f) {
+                        refused.push(e);
+                    }
+                }
+            }
+            if let Some(scene) = scene {
+                let (_, _) = match Scene::load_with_feed(&scene, &mut reg) {
+                    Ok(x) => x,
+                    Err(e) => {
+                        eprintln!("{e}");
+                        std::process::exit(2);
+                    }
+                };
+            }
+            println!("{:<14} {:<9} {}", "food type", "version", "from");
+            for (food, origin) in reg.entries() {
+                let from = match origin {
+                    FoodOrigin::CompiledIn => "compiled in".to_owned(),
+                    FoodOrigin::Plugin(p) => p.display().to_string(),
+                };
+                println!("{:<14} {:<9} {from}", food.name(), food.version());
+            }
+            for r in refused {
+                println!("refused: {r}");
+            }
             Ok(())
         }
         Command::Vision { reference, object, intrinsics, debug_dir } => {
@@ -187,12 +274,12 @@ fn main() -> Result<()> {
                 }
             }
         }
-        Command::Render { scene, out, scale, seed } => {
+        Command::Render { scene, food, out, scale, seed } => {
             use rand::SeedableRng;
-            let s = load_scene(&scene);
-            let food = food_for(&s)?;
-            let spec = liftcell_core::cell::resolve_food_spec(food.as_ref(), &s);
-            let sample = liftcell_core::food::FoodSample::at_scale(&spec, scale.unwrap_or(spec.scale_mean));
+            let (s, feed) = load_scene(&scene);
+            let food = pick_food(&s, &feed, food.as_deref())?;
+            let spec = &food.spec;
+            let sample = liftcell_core::food::FoodSample::at_scale(spec, scale.unwrap_or(spec.scale.mean));
             let cam = liftcell_sim_rapier::camera::DepthCamera::new(&s.camera);
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             let (reference, object) = liftcell_sim_rapier::render_frames(&cam, &sample.shape, &mut rng);
@@ -202,6 +289,7 @@ fn main() -> Result<()> {
             let k = cam.intrinsics();
             experiment::write_json_atomic(&out.join("intrinsics.json"), &k)?;
             let truth = serde_json::json!({
+                "food": sample.type_name,
                 "scale": sample.scale,
                 "l_a_mm": sample.ground_truth_feature_mm("l_a"),
                 "w_a_mm": sample.ground_truth_feature_mm("w_a"),
@@ -210,8 +298,10 @@ fn main() -> Result<()> {
             println!("wrote {0}/reference.png, {0}/object.png, {0}/intrinsics.json (--intrinsics {1},{2},{3},{4})", out.display(), k.fx, k.fy, k.cx, k.cy);
             Ok(())
         }
-        Command::VisionEval { scene, objects, model, height, seed } => {
-            let mut s = (*load_scene(&scene)).clone();
+        Command::VisionEval { scene, food, objects, model, height, seed } => {
+            let (s, feed) = load_scene(&scene);
+            let food = pick_food(&s, &feed, food.as_deref())?;
+            let mut s = (*s).clone();
             match model.as_deref() {
                 Some("d435") => s.camera.model = liftcell_core::scene::CameraModel::RealSenseD435,
                 Some("xtion") => s.camera.model = liftcell_core::scene::CameraModel::AsusXtion,
@@ -221,24 +311,23 @@ fn main() -> Result<()> {
             if let Some(h) = height {
                 s.camera.position_m = vec![0.0, 0.0, h];
             }
-            let food = food_for(&s)?;
-            let report = vision_eval(&s, food.as_ref(), objects, seed)?;
+            let report = vision_eval(&s, &food, objects, seed)?;
             println!("{}", serde_json::to_string_pretty(&report)?);
             Ok(())
         }
-        Command::Trace { scene, force, scale, settle } => {
-            let mut s = (*load_scene(&scene)).clone();
+        Command::Trace { scene, food, force, scale, settle } => {
+            let (s, feed) = load_scene(&scene);
+            let food = pick_food(&s, &feed, food.as_deref())?;
+            let mut s = (*s).clone();
             if settle {
                 s.controller.load_release = liftcell_core::control::LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
             }
             let s = Arc::new(s);
-            let food = food_for(&s)?;
-            let spec = liftcell_core::cell::resolve_food_spec(food.as_ref(), &s);
-            let scale = scale.unwrap_or(spec.scale_mean);
-            let feed = liftcell_core::cell::FoodFeed { food, spec, fixed_scale: Some(scale) };
+            let scale = scale.unwrap_or(food.spec.scale.mean);
+            let feed = liftcell_core::cell::FoodFeed::fixed(vec![food], 0, scale);
             let backend = backend_for(&s)?;
             let policy = liftcell_core::cell::ForcePolicy::Fixed { force_n: force };
-            let mut app = liftcell_core::cell::build_cell(s.clone(), feed, policy, 0, 1, 0, backend.as_ref());
+            let mut app = liftcell_core::cell::build_cell(s.clone(), feed, vec![policy], 0, 1, 0, backend.as_ref());
             println!("tick,phase,loaded,f_des,f_g,f_dist,left_n,right_n,left_contact,right_contact,q3,q4,q5,q6,obj_x,obj_y,obj_z,tilt_deg");
             let mut q = app.world_mut().query::<(&liftcell_core::control::GraspController, &liftcell_core::afferents::Afferents, &liftcell_core::hand::JointState)>();
             for tick in 0..2000 {
@@ -262,16 +351,16 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
-        Command::MinForce { scene, scale, resolution, settled } => {
-            let s = load_scene(&scene);
-            let food = food_for(&s)?;
-            let spec = liftcell_core::cell::resolve_food_spec(food.as_ref(), &s);
-            let scale = scale.unwrap_or(spec.scale_mean);
+        Command::MinForce { scene, food, scale, resolution, settled } => {
+            let (s, feed) = load_scene(&scene);
+            let food = pick_food(&s, &feed, food.as_deref())?;
+            let scale = scale.unwrap_or(food.spec.scale.mean);
             let backend = backend_for(&s)?;
-            let m = experiment::measure_min_force(&s, food, scale, resolution, settled, backend.as_ref())?;
+            let m = experiment::measure_min_force(&s, &food, scale, resolution, settled, backend.as_ref())?;
             let liftcell_core::scene::BackendConfig::Sim(sim) = &s.backend;
             let g = sim.gravity_m_s2;
             let out = serde_json::json!({
+                "food": food.spec.name,
                 "min_force_n": m.min_force_n,
                 "mass_kg": m.mass_kg,
                 "friction": m.friction,
@@ -285,7 +374,7 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::Run { scene, algorithm, rollouts, episodes, seed, out } => {
-            let s = load_scene(&scene);
+            let (s, feed) = load_scene(&scene);
             let algorithm = match algorithm {
                 Some(name) => match Algorithm::from_cli_name(&name) {
                     Some(a) => a,
@@ -299,7 +388,6 @@ fn main() -> Result<()> {
             if rollouts == 0 || episodes == 0 {
                 bail!("--rollouts and --episodes must be at least 1");
             }
-            let food = food_for(&s)?;
             let backend = backend_for(&s)?;
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let start = Instant::now();
@@ -316,11 +404,17 @@ fn main() -> Result<()> {
                     b
                 })
                 .collect();
-            let result = experiment::run_rollouts(&s, food, algorithm, rollouts, episodes, seed, backend.as_ref(), &|r| bars[r].inc(1));
+            let result = experiment::run_rollouts(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &|r| bars[r].inc(1));
             bars.iter().for_each(ProgressBar::finish);
             let wall = start.elapsed().as_secs_f64();
-            let names: Vec<String> = s.learner.features.iter().map(|f| f.name.clone()).collect();
-            experiment::write_episodes_csv(&out.join("episodes.csv"), &result, &names)?;
+            let features_of: Vec<Vec<String>> = feed.iter().map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).collect();
+            let mut names: Vec<String> = Vec::new();
+            for n in features_of.iter().flatten() {
+                if !names.contains(n) {
+                    names.push(n.clone());
+                }
+            }
+            experiment::write_episodes_csv(&out.join("episodes.csv"), &result, &names, &features_of)?;
             experiment::write_skipped_csv(&out.join("skipped.csv"), &result)?;
             experiment::write_success_plot(&out.join("success.svg"), &result, s.experiment.success_window)?;
             let summary = experiment::summarise(&result, s.experiment.success_window, wall);
@@ -334,23 +428,23 @@ fn main() -> Result<()> {
 
 /// Renders `n` objects (scale from the food's distribution, random pose on the support) and
 /// compares the pipeline with the truth: median and 95th-percentile absolute errors.
-fn vision_eval(s: &Scene, food: &dyn FoodType, n: usize, seed: u64) -> Result<serde_json::Value> {
+fn vision_eval(s: &Scene, food: &FeedType, n: usize, seed: u64) -> Result<serde_json::Value> {
     use liftcell_core::vision::{VisionParams, detect};
-    use liftcell_sim_rapier::camera::{DepthCamera, LyingCylinder};
+    use liftcell_sim_rapier::camera::{DepthCamera, LyingObject};
     use rand::{Rng, SeedableRng};
-    let spec = liftcell_core::cell::resolve_food_spec(food, s);
+    let spec = &food.spec;
     let cam = DepthCamera::new(&s.camera);
     let k = cam.intrinsics();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let (mut el, mut ew, mut ea, mut failures) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut bias_l, mut bias_w) = (0.0, 0.0);
-    let params: VisionParams = s.camera.vision;
+    let params: VisionParams = spec.vision;
     for _ in 0..n {
-        let sample = food.sample(&spec, &mut rng);
+        let sample = food.food.sample(spec, &mut rng);
         let reference = cam.render(None, &mut rng);
         let (x, y) = (rng.random_range(-0.03..0.03), rng.random_range(-0.03..0.03));
         let yaw: f64 = rng.random_range(-std::f64::consts::FRAC_PI_2..std::f64::consts::FRAC_PI_2);
-        let object = cam.render(Some(&LyingCylinder::on_support(&sample.shape, x, y, yaw)), &mut rng);
+        let object = cam.render(Some(&LyingObject::on_support(&sample.shape, x, y, yaw)), &mut rng);
         match detect(&reference, &object, &k, &params) {
             Ok(found) => {
                 let o = &found[0];
@@ -378,6 +472,7 @@ fn vision_eval(s: &Scene, food: &dyn FoodType, n: usize, seed: u64) -> Result<se
         serde_json::json!({ "median": q(0.5), "p95": q(0.95), "max": v.last().copied().unwrap_or(f64::NAN) })
     };
     Ok(serde_json::json!({
+        "food": spec.name,
         "camera": format!("{:?}", s.camera.model),
         "camera_height_m": s.camera.position_m.get(2),
         "objects": n,

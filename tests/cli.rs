@@ -63,7 +63,7 @@ fn check_reports_located_errors_and_exits_2() {
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.starts_with("tests/scenes/broken/negative_mass.ron:"), "{err}");
-    assert!(err.contains("food.mass_kg: must be positive"), "{err}");
+    assert!(err.contains("food.types[0].mass: mass must be positive"), "{err}");
     let ok = liftcell().args(["check", "scenes/lettuce_sim.ron"]).current_dir(root()).output().unwrap();
     assert!(ok.status.success());
 }

@@ -1,58 +1,98 @@
 //! The broken-scene suite: every malformed scene in `tests/scenes/broken/` must be refused
-//! with `file:line:col: message`, the message containing the text in its `.expect` file, and
-//! the reported line must be the one that holds the problem. Nothing may panic.
+//! with exactly the first error line in its `.expect` file (`file:line:col: message`, paths
+//! relative to that folder; `*` matches any text, for paths that differ between machines).
+//! Nothing may panic. `LIFTCELL_BLESS=1 cargo test --test scenes_check` rewrites the
+//! `.expect` files from the current output (review the diff before committing).
 
+use liftcell_core::food::FoodRegistry;
 use liftcell_core::scene::Scene;
 use std::path::Path;
+use std::sync::Arc;
+
+fn registry() -> FoodRegistry {
+    let mut r = FoodRegistry::new();
+    r.register(Arc::new(liftcell_food_lettuce::Lettuce));
+    r.register(Arc::new(liftcell_food_courgette::Courgette));
+    r
+}
+
+/// `pattern` with `*` wildcards matches `text` exactly.
+fn matches(pattern: &str, text: &str) -> bool {
+    let parts: Vec<&str> = pattern.split('*').collect();
+    if parts.len() == 1 {
+        return pattern == text;
+    }
+    let (first, last) = (parts[0], parts[parts.len() - 1]);
+    if !text.starts_with(first) || !text.ends_with(last) || text.len() < first.len() + last.len() {
+        return false;
+    }
+    let mut rest = &text[first.len()..text.len() - last.len()];
+    for p in &parts[1..parts.len() - 1] {
+        match rest.find(p) {
+            Some(i) => rest = &rest[i + p.len()..],
+            None => return false,
+        }
+    }
+    true
+}
 
 #[test]
-fn every_broken_scene_is_refused_with_its_location() {
+fn every_broken_scene_is_refused_with_its_exact_error_line() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/broken");
+    let bless = std::env::var_os("LIFTCELL_BLESS").is_some();
     let mut checked = 0;
-    for entry in std::fs::read_dir(&dir).unwrap() {
-        let path = entry.unwrap().path();
+    let mut entries: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    entries.sort();
+    let prefix = format!("{}/", dir.display());
+    let mut failures = Vec::new();
+    for path in entries {
         if path.extension().is_none_or(|e| e != "ron") {
             continue;
         }
-        let expect = std::fs::read_to_string(path.with_extension("expect")).unwrap();
-        let expect = expect.trim();
-        let err = Scene::load(&path).expect_err(&format!("{} must be refused", path.display()));
-        let text = err.to_string();
-        let first = text.lines().next().unwrap();
-        let prefix = format!("{}:", path.display());
-        assert!(first.starts_with(&prefix), "{first}");
-        let rest = &first[prefix.len()..];
-        let mut parts = rest.splitn(3, ':');
-        let line: usize = parts.next().unwrap().parse().unwrap_or_else(|_| panic!("no line in {first}"));
-        let col: usize = parts.next().unwrap().parse().unwrap_or_else(|_| panic!("no column in {first}"));
-        assert!(line >= 1 && col >= 1);
-        assert!(text.contains(expect), "{}: expected `{expect}` in:\n{text}", path.display());
-        // Value errors name a field path; the reported line must hold that field.
-        if let Some((field, _)) = parts.next().unwrap().trim().split_once(": ") {
-            if field.contains('.') && !field.contains(' ') {
-                let key = field.rsplit('.').next().unwrap();
-                let source = std::fs::read_to_string(&path).unwrap();
-                let at = source.lines().nth(line - 1).unwrap_or_default();
-                assert!(at.contains(key), "{}: line {line} `{at}` does not hold `{key}`", path.display());
+        let err = match Scene::load_with_feed(&path, &mut registry()) {
+            Ok(_) => {
+                failures.push(format!("{} was accepted", path.display()));
+                continue;
             }
+            Err(e) => e,
+        };
+        let text = err.to_string();
+        let first = text.lines().next().unwrap().replace(&prefix, "");
+        let expect_path = path.with_extension("expect");
+        if bless {
+            let keep = std::fs::read_to_string(&expect_path).ok().filter(|old| old.contains('*') && matches(old.trim(), &first));
+            std::fs::write(&expect_path, keep.unwrap_or_else(|| first.clone() + "\n")).unwrap();
+        }
+        let expect = std::fs::read_to_string(&expect_path).unwrap_or_else(|_| panic!("no {}", expect_path.display()));
+        if !matches(expect.trim(), &first) {
+            failures.push(format!("{}:\n  expected {}\n  got      {first}", path.display(), expect.trim()));
         }
         checked += 1;
     }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
     assert!(checked >= 15, "only {checked} broken scenes");
 }
 
 #[test]
 fn several_problems_are_reported_together() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/lettuce_fast.ron");
-    let text = std::fs::read_to_string(&path).unwrap().replace("epsilon: 0.9,", "epsilon: 1.9,").replace("gamma: 0.99,", "gamma: -1.0,");
-    let err = Scene::from_str_at(&text, &path).unwrap_err();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/broken/two_problems.ron");
+    let err = Scene::load_with_feed(&path, &mut registry()).unwrap_err();
     assert_eq!(err.issues.len(), 2, "{err}");
+    assert!(err.issues.iter().all(|i| i.file == path), "{err}");
 }
 
 #[test]
-fn the_shipped_scene_is_valid() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/lettuce_sim.ron");
-    let scene = Scene::load(&path).unwrap();
-    assert_eq!(scene.learner.actions.n, 20);
+fn the_shipped_scenes_are_valid() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let (scene, feed) = Scene::load_with_feed(&root.join("scenes/lettuce_sim.ron"), &mut registry()).unwrap();
+    assert_eq!(feed[0].learner.actions.n, 20);
+    assert_eq!(feed[0].learner.features[0].bins.bins, 10);
     assert_eq!(scene.experiment.rollouts, 10);
+    // The URDF named in the shared cell resolves against the cell file, not the scene.
+    assert!(scene.urdf_path().is_file(), "{}", scene.urdf_path().display());
+    let (scene, feed) = Scene::load_with_feed(&root.join("scenes/courgette_sim.ron"), &mut registry()).unwrap();
+    assert_eq!((scene.experiment.rollouts, scene.experiment.episodes, scene.experiment.success_window), (3, 50, 10));
+    assert_eq!((feed[0].learner.actions.n, feed[0].learner.q0_init, feed[0].learner.epsilon0), (10, 10.0, 1.0));
+    // Overridden field by field: the rest of the shared cell's learner is kept.
+    assert_eq!((feed[0].learner.alpha0, feed[0].learner.gamma), (0.4, 0.99));
 }

@@ -3,14 +3,25 @@
 
 use liftcell_core::cell::BackendInstaller;
 use liftcell_core::experiment::{measure_min_force, run_rollouts, write_episodes_csv};
-use liftcell_core::food::FoodType;
 use liftcell_core::learn::Algorithm;
-use liftcell_core::scene::Scene;
+use liftcell_core::scene::{FeedType, Scene};
 use std::path::Path;
 use std::sync::Arc;
 
+fn registry() -> liftcell_core::food::FoodRegistry {
+    let mut r = liftcell_core::food::FoodRegistry::new();
+    r.register(Arc::new(liftcell_food_lettuce::Lettuce));
+    r.register(Arc::new(liftcell_food_courgette::Courgette));
+    r
+}
+
 fn scene(name: &str) -> Arc<Scene> {
     Arc::new(Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes").join(name)).unwrap())
+}
+
+/// The scene's resolved feed.
+fn feed(s: &Scene) -> Vec<FeedType> {
+    s.resolve_feed(&mut registry()).unwrap()
 }
 
 fn backend(scene: &Scene) -> Box<BackendInstaller> {
@@ -20,37 +31,32 @@ fn backend(scene: &Scene) -> Box<BackendInstaller> {
     })
 }
 
-fn lettuce() -> Arc<dyn FoodType> {
-    Arc::new(liftcell_food_lettuce::Lettuce)
-}
-
 #[test]
 fn same_scene_and_seed_give_the_same_episodes_csv() {
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
     let dir = std::env::temp_dir().join(format!("liftcell-det-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let names: Vec<String> = s.learner.features.iter().map(|f| f.name.clone()).collect();
+    let f = feed(&s);
+    let names: Vec<String> = f[0].learner.features.iter().map(|f| f.name.clone()).collect();
     let mut files = Vec::new();
     for run in 0..2 {
-        let r = run_rollouts(&s, lettuce(), Algorithm::Lift, 2, 3, 11, b.as_ref(), &|_| {});
+        let r = run_rollouts(&s, &f, Algorithm::Lift, 2, 3, 11, b.as_ref(), &|_| {});
         assert_eq!(r.records.len(), 6);
         let path = dir.join(format!("episodes-{run}.csv"));
-        write_episodes_csv(&path, &r, &names).unwrap();
+        write_episodes_csv(&path, &r, &names, std::slice::from_ref(&names)).unwrap();
         files.push(std::fs::read(&path).unwrap());
     }
     assert_eq!(files[0], files[1]);
-    let other = run_rollouts(&s, lettuce(), Algorithm::Lift, 1, 3, 12, b.as_ref(), &|_| {});
+    let other = run_rollouts(&s, &f, Algorithm::Lift, 1, 3, 12, b.as_ref(), &|_| {});
     assert_ne!(other.records[0].scale, 0.0);
 }
 
 /// One episode of the real cell with a constant desired force at a fixed scale.
 fn episode_at(s: &Arc<Scene>, b: &BackendInstaller, scale: f64, force_n: f64) -> liftcell_core::cell::EpisodeRecord {
-    use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, resolve_food_spec, run_cell};
-    let food = lettuce();
-    let spec = resolve_food_spec(food.as_ref(), s);
-    let feed = FoodFeed { food, spec, fixed_scale: Some(scale) };
-    let mut app = build_cell(s.clone(), feed, ForcePolicy::Fixed { force_n }, 0, 1, 0, b);
+    use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, run_cell};
+    let feed = FoodFeed::fixed(feed(s), 0, scale);
+    let mut app = build_cell(s.clone(), feed, vec![ForcePolicy::Fixed { force_n }], 0, 1, 0, b);
     run_cell(&mut app, |_| {}).remove(0)
 }
 
@@ -73,7 +79,7 @@ fn min_force_of_a_rigid_cylinder_between_parallel_pads_is_m_g_over_2_mu() {
     // pure friction and the minimal normal force per pad is m·g/(2μ).
     let s = scene("parallel_pads.ron");
     let b = backend(&s);
-    let m = measure_min_force(&s, lettuce(), 1.0, 0.05, true, b.as_ref()).unwrap();
+    let m = measure_min_force(&s, &feed(&s)[0], 1.0, 0.05, true, b.as_ref()).unwrap();
     assert!(m.pad_tilt_rad.abs() < 3f64.to_radians(), "the pads were not parallel: {:.1}°", m.pad_tilt_rad.to_degrees());
     let expected = m.mass_kg * 9.81 / (2.0 * m.friction);
     assert!((m.min_force_n - expected).abs() <= 0.10 * expected, "measured {} N, m·g/(2μ) = {expected} N", m.min_force_n);
@@ -89,7 +95,7 @@ fn lift_learns_to_hold_more_often_with_a_higher_return() {
     // force, low disturbance).
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
-    let r = run_rollouts(&s, lettuce(), Algorithm::Lift, 4, 100, 2019, b.as_ref(), &|_| {});
+    let r = run_rollouts(&s, &feed(&s), Algorithm::Lift, 4, 100, 2019, b.as_ref(), &|_| {});
     let part = |lo: usize, hi: usize| {
         let x: Vec<_> = r.records.iter().filter(|e| e.episode >= lo && e.episode < hi).collect();
         let n = x.len() as f64;
@@ -108,7 +114,7 @@ fn vision_in_the_loop_measures_the_true_size() {
     let s = scene("lettuce_fast.ron");
     assert_eq!(s.features, liftcell_core::scene::FeatureSource::Vision);
     let b = backend(&s);
-    let r = run_rollouts(&s, lettuce(), Algorithm::Lift, 1, 4, 5, b.as_ref(), &|_| {});
+    let r = run_rollouts(&s, &feed(&s), Algorithm::Lift, 1, 4, 5, b.as_ref(), &|_| {});
     for e in &r.records {
         let (l, w) = (140.0 * e.scale, 70.0 * e.scale);
         assert!((e.features[0] - l).abs() < 3.0, "l_a {} vs {l}", e.features[0]);
@@ -124,12 +130,11 @@ fn an_object_out_of_view_is_skipped_then_failed_without_a_panic() {
     s.camera.look_at_m = vec![2.0, 0.0, 0.0];
     let s = Arc::new(s);
     let b = backend(&s);
-    use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, resolve_food_spec};
+    use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell};
     use liftcell_core::learn::{GraspLearner, LearnerConfig};
-    let food = lettuce();
-    let feed = FoodFeed { spec: resolve_food_spec(food.as_ref(), &s), food, fixed_scale: None };
+    let feed = FoodFeed::new(feed(&s), s.food.order);
     let policy = ForcePolicy::Learn(GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift)));
-    let mut app = build_cell(s.clone(), feed, policy, 0, 1, 0, b.as_ref());
+    let mut app = build_cell(s.clone(), feed, vec![policy], 0, 1, 0, b.as_ref());
     let records = liftcell_core::cell::run_cell(&mut app, |_| {});
     assert_eq!(records.len(), 1);
     assert_eq!(records[0].reason, liftcell_core::control::EndReason::VisionFailed);

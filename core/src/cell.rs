@@ -26,10 +26,11 @@
 
 use crate::afferents::{AfferentEncoder, Afferents};
 use crate::control::{EndReason, GraspController, Phase, clamp_force};
-use crate::food::{FoodSample, FoodSpec, FoodType};
+use crate::food::FoodSample;
 use crate::hand::{Finger, JointCommand, JointState, PadPart, TactileFrame, pad_index};
 use crate::learn::{EpisodeLearning, GraspLearner};
-use crate::scene::{CameraConfig, FeatureSource, Scene};
+use crate::learn::LearnerConfig;
+use crate::scene::{CameraConfig, FeatureSource, FeedOrder, FeedType, Scene};
 use bevy_app::App;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SystemSet};
@@ -70,15 +71,65 @@ pub enum CellSystems {
 #[derive(Resource, Clone)]
 pub struct SceneConfig(pub Arc<Scene>);
 
-/// The food feed: the type, its resolved spec, and an optional fixed scale (min-force runs).
-#[derive(Resource, Clone)]
+/// The food feed: the resolved types, how the next is picked, and an optional fixed object
+/// (min-force runs: type index and scale).
+#[derive(Resource, Clone, Debug)]
 pub struct FoodFeed {
-    /// The food-type plugin.
-    pub food: Arc<dyn FoodType>,
-    /// Its spec with the scene's overrides applied.
-    pub spec: FoodSpec,
-    /// Use this scale instead of drawing one.
-    pub fixed_scale: Option<f64>,
+    /// The types, in scene order.
+    pub types: Vec<FeedType>,
+    /// How the next type is picked.
+    pub order: FeedOrder,
+    /// Use this type and scale instead of drawing.
+    pub fixed: Option<(usize, f64)>,
+}
+
+impl FoodFeed {
+    /// The scene's feed.
+    pub fn new(types: Vec<FeedType>, order: FeedOrder) -> Self {
+        Self { types, order, fixed: None }
+    }
+
+    /// Always type `index` at scale `scale`.
+    pub fn fixed(types: Vec<FeedType>, index: usize, scale: f64) -> Self {
+        Self { types, order: FeedOrder::Cycle, fixed: Some((index, scale)) }
+    }
+
+    /// The learner configuration of type `index`.
+    pub fn learner(&self, index: usize) -> &LearnerConfig {
+        &self.types[index.min(self.types.len() - 1)].learner
+    }
+
+    /// Type `index`.
+    pub fn get(&self, index: usize) -> &FeedType {
+        &self.types[index.min(self.types.len() - 1)]
+    }
+
+    /// Draws the next object. A single-type feed draws nothing for the type, so its random
+    /// stream is that of the object alone.
+    fn draw(&self, episode: usize, rng: &mut dyn rand::RngCore) -> FoodSample {
+        if let Some((i, s)) = self.fixed {
+            let mut sample = FoodSample::at_scale(&self.get(i).spec, s);
+            sample.type_index = i;
+            return sample;
+        }
+        let index = match (self.types.len(), self.order) {
+            (1, _) => 0,
+            (n, FeedOrder::Cycle) => episode % n,
+            (n, FeedOrder::Random) => {
+                use rand::Rng;
+                let total: f64 = self.types.iter().map(|t| t.weight).sum();
+                let mut x = rng.random::<f64>() * total;
+                self.types.iter().position(|t| {
+                    x -= t.weight;
+                    x < 0.0
+                }).unwrap_or(n - 1)
+            }
+        };
+        let t = &self.types[index];
+        let mut sample = t.food.sample(&t.spec, rng);
+        sample.type_index = index;
+        sample
+    }
 }
 
 /// Simulated (or wall) time of the cell.
@@ -131,6 +182,8 @@ pub struct EpisodeState {
     force_ticks: u32,
     force_peak: f64,
     tilt_sum: f64,
+    /// Highest texel pressure on any pad so far this episode, kPa.
+    pub peak_pressure_kpa: f64,
     /// The features are still to come from the camera (`features: Vision`).
     pub features_pending: bool,
     /// Consecutive draws the vision pipeline could not measure.
@@ -182,6 +235,8 @@ pub struct EpisodeRecord {
     pub episode: usize,
     /// Food type.
     pub food: String,
+    /// Index of the food type in the feed.
+    pub food_index: usize,
     /// Scale of the object.
     pub scale: f64,
     /// Visual features (mm), learner order.
@@ -204,6 +259,10 @@ pub struct EpisodeRecord {
     /// `m·g / (2·(μ·cos φ + sin φ))` at the measured pad tilt φ (see [`friction_limit_n`]);
     /// `None` when the object was never loaded.
     pub min_force_n: Option<f64>,
+    /// Highest texel pressure on any pad during the episode, kPa.
+    pub peak_pressure_kpa: f64,
+    /// The peak pressure passed the food's damage threshold.
+    pub damaged: bool,
     /// Mean tilt of the distal pads while loaded, rad: `((θ3+θ4) + (θ5+θ6))/2`, the
     /// distal links' flexion from the finger axis; positive = fingertips converge (the
     /// pads cradle the object), 0 = pads parallel to gravity.
@@ -236,7 +295,7 @@ pub struct FoodObject {
 #[derive(Component, Debug, Clone)]
 pub struct Camera(pub CameraConfig);
 
-/// What chooses the desired grasp force.
+/// What chooses the desired grasp force (one per food type of the feed).
 #[derive(Debug, Clone)]
 pub enum ForcePolicy {
     /// A learner (LIFT or a baseline).
@@ -248,9 +307,18 @@ pub enum ForcePolicy {
     },
 }
 
-/// The learner entity's component.
+/// The learner entity's component: one policy per food type of the feed, so a mixed cell
+/// keeps one pair of value functions per type.
 #[derive(Component, Debug, Clone)]
-pub struct Learner(pub ForcePolicy);
+pub struct Learner(pub Vec<ForcePolicy>);
+
+impl Learner {
+    /// The policy of food type `index`.
+    pub fn policy_mut(&mut self, index: usize) -> Option<&mut ForcePolicy> {
+        let n = self.0.len();
+        self.0.get_mut(index.min(n.saturating_sub(1)))
+    }
+}
 
 /// The smallest normal force per pad that holds a mass `m` against gravity by friction
 /// between two pads tilted by `φ` (positive: the fingertips converge and cradle the object):
@@ -263,41 +331,12 @@ pub fn friction_limit_n(mass_kg: f64, friction: f64, tilt_rad: f64, gravity_m_s2
 /// Installs a backend into a cell's app (adds its systems to `Sense`, `Act`, `Step`, `Spawn`).
 pub type BackendInstaller = dyn Fn(&mut App) + Send + Sync;
 
-/// Applies a scene's overrides to a food type's default spec.
-pub fn resolve_food_spec(food: &dyn FoodType, scene: &Scene) -> FoodSpec {
-    let mut spec = food.spec();
-    let o = &scene.food;
-    if let Some(v) = o.mass_kg {
-        spec.mass_kg = v;
-    }
-    if let Some(v) = o.friction {
-        spec.friction = v;
-    }
-    let crate::food::FoodShape::Cylinder { radius_m, length_m } = &mut spec.shape;
-    if let Some(v) = o.radius_mm {
-        *radius_m = v * 1e-3;
-    }
-    if let Some(v) = o.length_mm {
-        *length_m = v * 1e-3;
-    }
-    if let Some(v) = o.scale_mean {
-        spec.scale_mean = v;
-    }
-    if let Some(v) = o.scale_std {
-        spec.scale_std = v;
-    }
-    if let Some(v) = o.max_grasp_force_n {
-        spec.max_grasp_force_n = v;
-    }
-    spec
-}
-
 /// Builds one roll-out's cell: resources, the hand, object, camera and learner entities, the
 /// core systems in their sets, and the backend. `app.update()` then runs one tick.
 pub fn build_cell(
     scene: Arc<Scene>,
     feed: FoodFeed,
-    policy: ForcePolicy,
+    policies: Vec<ForcePolicy>,
     rollout: usize,
     episodes: usize,
     seed: u64,
@@ -341,11 +380,11 @@ pub fn build_cell(
     ));
     world.spawn(FoodObject::default());
     world.spawn((Camera(scene.camera.clone()), DepthFrames::default()));
-    world.spawn(Learner(policy));
+    world.spawn(Learner(policies));
     app.add_systems(
         Tick,
         (
-            encode_afferents.in_set(CellSystems::Perceive),
+            (encode_afferents, track_pressure).in_set(CellSystems::Perceive),
             (advance_phase, extract_features).chain().in_set(CellSystems::Judge),
             finish_episode.in_set(CellSystems::Learn),
             choose_force.in_set(CellSystems::Decide),
@@ -387,6 +426,16 @@ pub fn encode_afferents(
     }
 }
 
+/// Perceive: the highest texel pressure of the episode (damage accounting).
+pub fn track_pressure(scene: Res<SceneConfig>, mut episode: ResMut<EpisodeState>, hands: Query<&TactileFrame, With<Hand>>) {
+    let Ok(frame) = hands.single() else { return };
+    let peak = frame.pads.iter().flat_map(|p| p.iter()).copied().max().unwrap_or(0);
+    let kpa = f64::from(peak) * scene.0.hand.pads.pressure_pa_per_count * 1e-3;
+    if kpa > episode.peak_pressure_kpa {
+        episode.peak_pressure_kpa = kpa;
+    }
+}
+
 /// Judge: one tick of the phase machine.
 pub fn advance_phase(
     scene: Res<SceneConfig>,
@@ -401,6 +450,7 @@ pub fn advance_phase(
 /// Learn: on the tick an episode is judged, the learner's terminal update and the log row.
 pub fn finish_episode(
     scene: Res<SceneConfig>,
+    feed: Res<FoodFeed>,
     mut episode: ResMut<EpisodeState>,
     mut log: ResMut<EpisodeLog>,
     hands: Query<(&GraspController, &Afferents), With<Hand>>,
@@ -409,9 +459,10 @@ pub fn finish_episode(
     let Ok((ctrl, aff)) = hands.single() else { return };
     let (true, Some(reason)) = (ctrl.just_ended, ctrl.outcome) else { return };
     let success = reason == EndReason::Held;
-    let scene_features = scene.0.learner.features.len();
-    let learning = match learners.single_mut().map(|l| l.into_inner()) {
-        Ok(Learner(ForcePolicy::Learn(l))) => match reason {
+    let type_index = episode.sample.as_ref().map_or(0, |s| s.type_index);
+    let scene_features = feed.learner(type_index).features.len();
+    let learning = match learners.single_mut().ok().and_then(|l| l.into_inner().policy_mut(type_index)) {
+        Some(ForcePolicy::Learn(l)) => match reason {
             EndReason::NoContact | EndReason::VisionFailed => l.abort_episode(),
             _ => l.finish_episode(success, aff.disturbance_n),
         },
@@ -425,6 +476,7 @@ pub fn finish_episode(
         rollout: log.rollout,
         episode: episode.index,
         food: sample.as_ref().map(|s| s.type_name.clone()).unwrap_or_default(),
+        food_index: type_index,
         scale: sample.as_ref().map_or(0.0, |s| s.scale),
         features: if episode.features.len() == scene_features {
             episode.features.clone()
@@ -438,6 +490,8 @@ pub fn finish_episode(
         mean_force_n: if episode.force_ticks > 0 { episode.force_sum / f64::from(episode.force_ticks) } else { 0.0 },
         peak_force_n: episode.force_peak,
         pad_tilt_rad: tilt,
+        peak_pressure_kpa: episode.peak_pressure_kpa,
+        damaged: sample.as_ref().is_some_and(|s| episode.peak_pressure_kpa > s.damage_pressure_kpa),
         learning,
         min_force_n,
     };
@@ -447,7 +501,6 @@ pub fn finish_episode(
 
 /// Decide: the learner re-picks the desired force every holding tick.
 pub fn choose_force(
-    scene: Res<SceneConfig>,
     feed: Res<FoodFeed>,
     mut episode: ResMut<EpisodeState>,
     mut rng: ResMut<RolloutRng>,
@@ -459,15 +512,17 @@ pub fn choose_force(
         return;
     }
     let Ok(mut learner) = learners.single_mut() else { return };
-    let force = match &mut learner.0 {
+    let type_index = episode.sample.as_ref().map_or(0, |s| s.type_index);
+    let Some(policy) = learner.policy_mut(type_index) else { return };
+    let force = match policy {
         ForcePolicy::Learn(l) => {
             let a = l.step(aff.grasp_force_n, aff.disturbance_n, &mut rng.0);
-            scene.0.learner.actions.force_n(a)
+            l.config().actions.force_n(a)
         }
         ForcePolicy::Fixed { force_n } => *force_n,
     };
-    let force = clamp_force(force, feed.spec.max_grasp_force_n);
-    if ctrl.just_gripped && matches!(learner.0, ForcePolicy::Learn(ref l) if l.config().algorithm == crate::learn::Algorithm::FlatQLambda) {
+    let force = clamp_force(force, feed.get(type_index).spec.max_grasp_force_n);
+    if ctrl.just_gripped && matches!(policy, ForcePolicy::Learn(l) if l.config().algorithm == crate::learn::Algorithm::FlatQLambda) {
         episode.initial_force_n = force;
     }
     episode.desired_force_n = force;
@@ -516,13 +571,10 @@ pub fn start_episode(
         episode.done = true;
         return;
     }
-    let sample = match feed.fixed_scale {
-        Some(s) => FoodSample::at_scale(&feed.spec, s),
-        None => feed.food.sample(&feed.spec, &mut rng.0),
-    };
+    let sample = feed.draw(episode.index, &mut rng.0);
     let (features, pending) = match scene.0.features {
         FeatureSource::GroundTruth => (
-            scene.0.learner.features.iter().map(|f| sample.ground_truth_feature_mm(&f.name).unwrap_or(f64::NAN)).collect(),
+            feed.learner(sample.type_index).features.iter().map(|f| sample.ground_truth_feature_mm(&f.name).unwrap_or(f64::NAN)).collect(),
             false,
         ),
         // The backend renders the frames at Spawn; `extract_features` measures them next tick.
@@ -531,9 +583,9 @@ pub fn start_episode(
     let initial = if pending {
         None
     } else {
-        begin_learning(&scene.0, &features, &mut learners, &mut rng)
+        begin_learning(sample.type_index, &features, &mut learners, &mut rng)
     };
-    let initial = clamp_force(initial.unwrap_or(0.0), feed.spec.max_grasp_force_n);
+    let initial = clamp_force(initial.unwrap_or(0.0), feed.get(sample.type_index).spec.max_grasp_force_n);
     if let Ok(mut obj) = objects.single_mut() {
         obj.sample = Some(sample.clone());
     }
@@ -555,11 +607,14 @@ pub fn start_episode(
 }
 
 /// The learner's outer pick for an episode's features; the initial desired force, N.
-fn begin_learning(scene: &Scene, features: &[f64], learners: &mut Query<&mut Learner>, rng: &mut RolloutRng) -> Option<f64> {
-    match learners.single_mut().as_deref_mut() {
-        Ok(Learner(ForcePolicy::Learn(l))) => l.begin_episode(features, &mut rng.0).map(|a0| scene.learner.actions.force_n(a0)),
-        Ok(Learner(ForcePolicy::Fixed { force_n })) => Some(*force_n),
-        Err(_) => None,
+fn begin_learning(type_index: usize, features: &[f64], learners: &mut Query<&mut Learner>, rng: &mut RolloutRng) -> Option<f64> {
+    let mut learner = learners.single_mut().ok()?;
+    match learner.policy_mut(type_index)? {
+        ForcePolicy::Learn(l) => {
+            let a0 = l.begin_episode(features, &mut rng.0)?;
+            Some(l.config().actions.force_n(a0))
+        }
+        ForcePolicy::Fixed { force_n } => Some(*force_n),
     }
 }
 
@@ -568,7 +623,6 @@ fn begin_learning(scene: &Scene, features: &[f64], learners: &mut Query<&mut Lea
 /// (logged in [`EpisodeLog::skipped`]); after [`MAX_VISION_RETRIES`] in a row the episode is
 /// counted as failed.
 pub fn extract_features(
-    scene: Res<SceneConfig>,
     feed: Res<FoodFeed>,
     mut episode: ResMut<EpisodeState>,
     mut log: ResMut<EpisodeLog>,
@@ -585,19 +639,21 @@ pub fn extract_features(
         return;
     }
     episode.features_pending = false;
+    let type_index = episode.sample.as_ref().map_or(0, |s| s.type_index);
+    let food = feed.get(type_index);
     let measured = match frames.intrinsics {
-        Some(k) => crate::vision::detect(&frames.reference, &frames.object, &k, &scene.0.camera.vision),
+        Some(k) => crate::vision::detect(&frames.reference, &frames.object, &k, &food.spec.vision),
         None => Err(crate::vision::VisionError::EmptyImage),
     };
     let features: Result<Vec<f64>, String> = measured.map_err(|e| e.to_string()).and_then(|objects| {
         let o = &objects[0];
-        scene.0.learner.features.iter().map(|f| o.get(&f.name).ok_or_else(|| format!("no feature `{}`", f.name))).collect()
+        food.learner.features.iter().map(|f| o.get(&f.name).ok_or_else(|| format!("no feature `{}`", f.name))).collect()
     });
     match features {
         Ok(features) => {
             episode.vision_failures = 0;
-            let initial = begin_learning(&scene.0, &features, &mut learners, &mut rng);
-            let initial = clamp_force(initial.unwrap_or(0.0), feed.spec.max_grasp_force_n);
+            let initial = begin_learning(type_index, &features, &mut learners, &mut rng);
+            let initial = clamp_force(initial.unwrap_or(0.0), food.spec.max_grasp_force_n);
             episode.features = features;
             episode.desired_force_n = initial;
             episode.initial_force_n = initial;

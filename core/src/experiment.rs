@@ -3,12 +3,11 @@
 //! Each roll-out is its own cell (its own world, learner and random stream), so roll-outs run
 //! on as many threads as rayon has and the results do not depend on how many that is.
 
-use crate::cell::{BackendInstaller, Clock, EpisodeRecord, FoodFeed, ForcePolicy, build_cell, resolve_food_spec, run_cell};
+use crate::cell::{BackendInstaller, Clock, EpisodeRecord, FoodFeed, ForcePolicy, build_cell, run_cell};
 use crate::control::LoadRelease;
 use crate::error::CellError;
-use crate::food::FoodType;
 use crate::learn::{Algorithm, GraspLearner};
-use crate::scene::Scene;
+use crate::scene::{FeedType, Scene};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
@@ -31,6 +30,8 @@ pub struct RunResult {
     pub simulated_s: f64,
     /// Draws skipped because vision could not measure the object.
     pub skipped: Vec<crate::cell::SkippedEpisode>,
+    /// Food type names of the feed, in feed order.
+    pub food_types: Vec<String>,
 }
 
 /// Runs `rollouts` independent roll-outs of `episodes` episodes with `algorithm`.
@@ -38,7 +39,7 @@ pub struct RunResult {
 #[allow(clippy::too_many_arguments)]
 pub fn run_rollouts(
     scene: &Arc<Scene>,
-    food: Arc<dyn FoodType>,
+    feed: &[FeedType],
     algorithm: Algorithm,
     rollouts: usize,
     episodes: usize,
@@ -46,15 +47,16 @@ pub fn run_rollouts(
     backend: &BackendInstaller,
     progress: &(dyn Fn(usize) + Sync),
 ) -> RunResult {
-    let spec = resolve_food_spec(food.as_ref(), scene);
-    let mut learner_config = scene.learner.clone();
-    learner_config.algorithm = algorithm;
+    let mut types = feed.to_vec();
+    for t in &mut types {
+        t.learner.algorithm = algorithm;
+    }
     let per_rollout: Vec<(Vec<EpisodeRecord>, f64, Vec<crate::cell::SkippedEpisode>)> = (0..rollouts)
         .into_par_iter()
         .map(|r| {
-            let feed = FoodFeed { food: food.clone(), spec: spec.clone(), fixed_scale: None };
-            let policy = ForcePolicy::Learn(GraspLearner::new(learner_config.clone()));
-            let mut app = build_cell(scene.clone(), feed, policy, r, episodes, seed, backend);
+            let policies = types.iter().map(|t| ForcePolicy::Learn(GraspLearner::new(t.learner.clone()))).collect();
+            let feed = FoodFeed::new(types.clone(), scene.food.order);
+            let mut app = build_cell(scene.clone(), feed, policies, r, episodes, seed, backend);
             let records = run_cell(&mut app, |_| progress(r));
             let simulated = app.world().resource::<Clock>().time_s();
             let skipped = std::mem::take(&mut app.world_mut().resource_mut::<crate::cell::EpisodeLog>().skipped);
@@ -68,7 +70,8 @@ pub fn run_rollouts(
         records.extend(r);
         skipped.extend(k);
     }
-    RunResult { algorithm, records, rollouts, episodes, seed, simulated_s, skipped }
+    let food_types = feed.iter().map(|t| t.spec.name.clone()).collect();
+    RunResult { algorithm, records, rollouts, episodes, seed, simulated_s, skipped, food_types }
 }
 
 /// The answer of a minimal-force measurement.
@@ -99,7 +102,8 @@ impl MinForce {
 
 /// Holds or drops: one episode with a constant desired force at a fixed scale.
 fn holds(scene: &Arc<Scene>, feed: &FoodFeed, force_n: f64, backend: &BackendInstaller) -> Option<EpisodeRecord> {
-    let mut app = build_cell(scene.clone(), feed.clone(), ForcePolicy::Fixed { force_n }, 0, 1, 0, backend);
+    let policies = vec![ForcePolicy::Fixed { force_n }; feed.types.len()];
+    let mut app = build_cell(scene.clone(), feed.clone(), policies, 0, 1, 0, backend);
     run_cell(&mut app, |_| {}).into_iter().next().filter(|r| r.success)
 }
 
@@ -109,7 +113,7 @@ fn holds(scene: &Arc<Scene>, feed: &FoodFeed, force_n: f64, backend: &BackendIns
 /// own protocol is used (what the learner faces: the thesis releases the load at contact).
 pub fn measure_min_force(
     scene: &Scene,
-    food: Arc<dyn FoodType>,
+    food: &FeedType,
     scale: f64,
     resolution_n: f64,
     quasi_static: bool,
@@ -122,9 +126,9 @@ pub fn measure_min_force(
         scene.controller.load_release = LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
     }
     let scene = Arc::new(scene);
-    let spec = resolve_food_spec(food.as_ref(), &scene);
+    let spec = food.spec.clone();
     let sample = crate::food::FoodSample::at_scale(&spec, scale);
-    let feed = FoodFeed { food, spec: spec.clone(), fixed_scale: Some(scale) };
+    let feed = FoodFeed::fixed(vec![food.clone()], 0, scale);
     // Holding is an interval of forces, not a half-line: squeezed too hard, a round object is
     // pushed out of a pinch whose fingertips converge. Find a holding force by stepping down
     // from the food's maximum, then bisect the interval's lower edge.
@@ -208,43 +212,79 @@ pub struct Summary {
     pub success_last_window: MeanStd,
     /// Mean grasp force / minimal holding force, successful episodes of the last window.
     pub force_over_minimum: MeanStd,
+    /// Share of all episodes whose peak pad pressure passed the food's damage threshold.
+    pub damage_rate: f64,
+    /// The same over the last window.
+    pub damage_rate_last_window: f64,
     /// Draws skipped because vision could not measure the object (see `skipped.csv`).
     pub skipped_episodes: usize,
     /// Wall-clock seconds of the run.
     pub wall_s: f64,
     /// Simulated seconds over all roll-outs.
     pub simulated_s: f64,
+    /// The same figures per food type, over each type's own sequence of objects (the `k`-th
+    /// lettuce of a roll-out, …). One entry for a single-type feed.
+    pub per_type: Vec<TypeSummary>,
+}
+
+/// Success and force figures of one food type of the feed.
+#[derive(Debug, Clone, Serialize)]
+pub struct TypeSummary {
+    /// Food type.
+    pub food: String,
+    /// Objects of this type per roll-out (mean).
+    pub objects_per_rollout: f64,
+    /// Moving-average window used (the run's, or fewer if a roll-out saw fewer objects).
+    pub success_window: usize,
+    /// Success over the first window of this type's objects.
+    pub success_first_window: MeanStd,
+    /// Best moving-average success; `episode` counts this type's objects.
+    pub success_best_window: BestWindow,
+    /// Success over the last window.
+    pub success_last_window: MeanStd,
+    /// Mean grasp force / minimal holding force, successful objects of the last window.
+    pub force_over_minimum: MeanStd,
+    /// Share of this type's objects that were damaged.
+    pub damage_rate: f64,
+}
+
+/// Moving averages of one roll-out's 0/1 sequence: entry `e` is the mean over the `window`
+/// values ending at `e` (fewer before `e = window − 1`).
+fn moving_average(s: &[f64], window: usize) -> Vec<f64> {
+    (0..s.len())
+        .map(|e| {
+            let from = (e + 1).saturating_sub(window);
+            s[from..=e].iter().sum::<f64>() / (e + 1 - from) as f64
+        })
+        .collect()
 }
 
 /// Per-roll-out success moving averages: `curves[r][e]` = mean success over the `window`
 /// episodes ending at `e` (defined from `e = window − 1`; earlier entries use what exists).
 pub fn success_curves(result: &RunResult, window: usize) -> Vec<Vec<f64>> {
+    sequences(result, None).iter().map(|seq| moving_average(&seq.iter().map(|x| f64::from(u8::from(x.success))).collect::<Vec<_>>(), window)).collect()
+}
+
+/// Each roll-out's records in order, optionally only one food type's.
+fn sequences<'a>(result: &'a RunResult, food: Option<&str>) -> Vec<Vec<&'a EpisodeRecord>> {
     (0..result.rollouts)
-        .map(|r| {
-            let s: Vec<f64> = result
-                .records
-                .iter()
-                .filter(|x| x.rollout == r)
-                .map(|x| if x.success { 1.0 } else { 0.0 })
-                .collect();
-            (0..s.len())
-                .map(|e| {
-                    let from = (e + 1).saturating_sub(window);
-                    s[from..=e].iter().sum::<f64>() / (e + 1 - from) as f64
-                })
-                .collect()
-        })
+        .map(|r| result.records.iter().filter(|x| x.rollout == r && food.is_none_or(|f| x.food == f)).collect())
         .collect()
 }
 
-/// Computes the summary of a run.
-pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
-    let window = window.min(result.episodes).max(1);
-    let curves = success_curves(result, window);
+/// First, best and last window, force ratio over the last window, and damage rates (all,
+/// last window) of per-roll-out sequences, all of length ≥ `window` ≥ 1.
+fn window_figures(seqs: &[Vec<&EpisodeRecord>], window: usize) -> (MeanStd, BestWindow, MeanStd, MeanStd, f64, f64) {
+    let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
+    let nan = MeanStd { mean: f64::NAN, std: f64::NAN };
+    if len == 0 || window == 0 {
+        return (nan, BestWindow { mean: f64::NAN, std: f64::NAN, episode: 0 }, nan, nan, f64::NAN, f64::NAN);
+    }
+    let curves: Vec<Vec<f64>> = seqs.iter().map(|s| moving_average(&s.iter().map(|x| f64::from(u8::from(x.success))).collect::<Vec<_>>(), window)).collect();
     let at = |e: usize| MeanStd::of(&curves.iter().map(|c| c[e]).collect::<Vec<_>>());
     let first = at(window - 1);
-    let last = at(result.episodes - 1);
-    let best = (window - 1..result.episodes)
+    let last = at(len - 1);
+    let best = (window - 1..len)
         .map(|e| (e, at(e)))
         .fold(None::<(usize, MeanStd)>, |acc, (e, m)| match acc {
             Some((_, b)) if b.mean >= m.mean => acc,
@@ -252,15 +292,45 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
         })
         .map(|(e, m)| BestWindow { mean: m.mean, std: m.std, episode: e })
         .unwrap_or(BestWindow { mean: 0.0, std: 0.0, episode: 0 });
-    let ratios: Vec<f64> = (0..result.rollouts)
-        .filter_map(|r| {
-            let v: Vec<f64> = result
-                .records
-                .iter()
-                .filter(|x| x.rollout == r && x.success && x.episode + window >= result.episodes)
-                .filter_map(|x| x.min_force_n.map(|m| x.mean_force_n / m))
-                .collect();
+    let ratios: Vec<f64> = seqs
+        .iter()
+        .filter_map(|s| {
+            let v: Vec<f64> = s[len - window..len].iter().filter(|x| x.success).filter_map(|x| x.min_force_n.map(|m| x.mean_force_n / m)).collect();
             (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        })
+        .collect();
+    let force = if ratios.is_empty() { nan } else { MeanStd::of(&ratios) };
+    let rate = |xs: &mut dyn Iterator<Item = &&EpisodeRecord>| {
+        let (n, d) = xs.fold((0usize, 0usize), |(n, d), x| (n + 1, d + usize::from(x.damaged)));
+        if n == 0 { f64::NAN } else { d as f64 / n as f64 }
+    };
+    let damage = rate(&mut seqs.iter().flatten());
+    let damage_last = rate(&mut seqs.iter().flat_map(|s| s[len - window..len].iter()));
+    (first, best, last, force, damage, damage_last)
+}
+
+/// Computes the summary of a run.
+pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
+    let window = window.min(result.episodes).max(1);
+    let (first, best, last, force, damage, damage_last) = window_figures(&sequences(result, None), window);
+    let per_type = result
+        .food_types
+        .iter()
+        .map(|food| {
+            let seqs = sequences(result, Some(food));
+            let shortest = seqs.iter().map(Vec::len).min().unwrap_or(0);
+            let w = window.min(shortest);
+            let (first, best, last, force, damage, _) = window_figures(&seqs, w);
+            TypeSummary {
+                food: food.clone(),
+                objects_per_rollout: seqs.iter().map(Vec::len).sum::<usize>() as f64 / seqs.len().max(1) as f64,
+                success_window: w,
+                success_first_window: first,
+                success_best_window: best,
+                success_last_window: last,
+                force_over_minimum: force,
+                damage_rate: damage,
+            }
         })
         .collect();
     Summary {
@@ -273,15 +343,20 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
         success_best_window: best,
         success_last_window: last,
         skipped_episodes: result.skipped.len(),
-        force_over_minimum: if ratios.is_empty() { MeanStd { mean: f64::NAN, std: f64::NAN } } else { MeanStd::of(&ratios) },
+        force_over_minimum: force,
+        damage_rate: damage,
+        damage_rate_last_window: damage_last,
         wall_s,
         simulated_s: result.simulated_s,
+        per_type,
     }
 }
 
 /// Writes `episodes.csv` (one row per roll-out × episode; fixed number formatting, so the
 /// same scene and seed give the same bytes).
-pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[String]) -> Result<(), CellError> {
+/// `feature_names` are the columns (the union over the feed's types); each row fills the
+/// features its type's learner uses (`features_of[food_index]`) and leaves the rest empty.
+pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[String], features_of: &[Vec<String>]) -> Result<(), CellError> {
     let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
     let mut w = csv::Writer::from_path(path).map_err(|e| io(e.into()))?;
     let mut header: Vec<String> = ["algorithm", "rollout", "episode", "food", "scale"].map(String::from).to_vec();
@@ -289,7 +364,7 @@ pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[Stri
     header.extend(
         [
             "initial_action", "initial_force_n", "success", "reason", "r0", "J", "J_force", "J_disturbance",
-            "mean_force_n", "peak_force_n", "min_force_n", "force_over_minimum",
+            "mean_force_n", "peak_force_n", "min_force_n", "force_over_minimum", "peak_pressure_kpa", "damaged",
         ]
         .map(String::from),
     );
@@ -302,7 +377,10 @@ pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[Stri
             r.food.clone(),
             format!("{:.6}", r.scale),
         ];
-        row.extend(r.features.iter().map(|f| format!("{f:.3}")));
+        let own = features_of.get(r.food_index).map(Vec::as_slice).unwrap_or_default();
+        row.extend(feature_names.iter().map(|name| {
+            own.iter().position(|n| n == name).and_then(|i| r.features.get(i)).map(|f| format!("{f:.3}")).unwrap_or_default()
+        }));
         let l = &r.learning;
         row.extend([
             r.initial_action.to_string(),
@@ -317,6 +395,8 @@ pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[Stri
             format!("{:.4}", r.peak_force_n),
             r.min_force_n.map(|m| format!("{m:.4}")).unwrap_or_default(),
             r.min_force_n.filter(|_| r.success).map(|m| format!("{:.4}", r.mean_force_n / m)).unwrap_or_default(),
+            format!("{:.2}", r.peak_pressure_kpa),
+            u8::from(r.damaged).to_string(),
         ]);
         w.write_record(&row).map_err(|e| io(e.into()))?;
     }
@@ -394,6 +474,7 @@ mod tests {
             rollout,
             episode,
             food: "x".into(),
+            food_index: 0,
             scale: 1.0,
             features: vec![],
             initial_action: 0,
@@ -405,6 +486,8 @@ mod tests {
             peak_force_n: 5.0,
             min_force_n: Some(2.0),
             pad_tilt_rad: 0.0,
+            peak_pressure_kpa: if success { 10.0 } else { 80.0 },
+            damaged: !success,
         }
     }
 
@@ -418,7 +501,7 @@ mod tests {
         for e in 0..10 {
             records.push(record(1, e, e >= 7));
         }
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, skipped: vec![] };
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["x".into()] };
         let s = summarise(&result, 3, 0.0);
         assert_eq!(s.success_first_window.mean, 0.0);
         assert_eq!(s.success_last_window.mean, 1.0);
@@ -427,5 +510,28 @@ mod tests {
         assert!((s.force_over_minimum.mean - 2.0).abs() < 1e-12);
         let c = success_curves(&result, 3);
         assert!((c[0][6] - 2.0 / 3.0).abs() < 1e-12);
+        assert!((s.damage_rate - 12.0 / 20.0).abs() < 1e-12);
+        assert_eq!(s.damage_rate_last_window, 0.0);
+        assert_eq!(s.per_type.len(), 1);
+        assert_eq!(s.per_type[0].success_best_window.episode, 9);
+    }
+
+    #[test]
+    fn each_food_type_is_summarised_over_its_own_objects() {
+        // Alternating types; type "b" always succeeds, "a" only from its 3rd object.
+        let mut records = Vec::new();
+        for e in 0..12 {
+            let mut r = record(0, e, e % 2 == 1 || e >= 4);
+            r.food = if e % 2 == 0 { "a".into() } else { "b".into() };
+            r.food_index = e % 2;
+            records.push(r);
+        }
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 12, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["a".into(), "b".into()] };
+        let s = summarise(&result, 2, 0.0);
+        let (a, b) = (&s.per_type[0], &s.per_type[1]);
+        assert_eq!((a.food.as_str(), a.objects_per_rollout), ("a", 6.0));
+        assert_eq!(a.success_first_window.mean, 0.0);
+        assert_eq!(a.success_best_window.episode, 3, "a's 3rd and 4th objects");
+        assert_eq!(b.success_first_window.mean, 1.0);
     }
 }

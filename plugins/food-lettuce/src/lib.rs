@@ -12,10 +12,15 @@
 //! 0.9 kg is heavier than a real head of this size (1.7 g/cm³): a real-density head would
 //! need less than 5 N everywhere, too little to exercise the force range the thesis uses.
 //! Draws are clamped to s ∈ [0.6, 1.25] so an extreme draw still fits the open hand.
+//!
+//! Flesh: a whole head gives a few millimetres under a firm pinch (stiffness 4 kN/m, an
+//! assumed value of the right order for a compact head); outer leaves bruise at a pad
+//! pressure of about 60 kPa (assumed; lettuce is among the most easily damaged produce).
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-use liftcell_core::food::{FoodShape, FoodSpec, FoodType};
+use liftcell_core::food::{Compliance, FoodLearning, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
+use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins};
 
 /// The lettuce food type.
 #[derive(Debug, Clone, Copy, Default)]
@@ -34,13 +39,23 @@ impl FoodType for Lettuce {
         FoodSpec {
             name: "lettuce".into(),
             shape: FoodShape::Cylinder { radius_m: 0.035, length_m: 0.140 },
-            mass_kg: 0.9,
+            mass: Mass::Kg(0.9),
             friction: 0.5,
-            scale_mean: 0.9,
-            scale_std: 0.1,
-            scale_min: 0.6,
-            scale_max: 1.25,
+            scale: ScaleDistribution { mean: 0.9, std: 0.1, min: 0.6, max: 1.25 },
+            compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
+            damage_pressure_kpa: 60.0,
             max_grasp_force_n: 30.0,
+            // Thesis tables 7-2 and 7-3, simulation.
+            learning: FoodLearning {
+                actions: ActionSpace { n: 20, min_n: 1.5, max_n: 30.0 },
+                features: vec![
+                    FeatureBins { name: "l_a".into(), bins: Discretiser { min: 100.0, max: 150.0, bins: 10 } },
+                    FeatureBins { name: "w_a".into(), bins: Discretiser { min: 30.0, max: 80.0, bins: 10 } },
+                ],
+                grasp_force: Discretiser { min: 0.0, max: 30.0, bins: 10 },
+                disturbance: Discretiser { min: 0.0, max: 30.0, bins: 10 },
+            },
+            vision: Default::default(),
         }
     }
 }
@@ -53,6 +68,7 @@ mod tests {
     #[test]
     fn features_of_typical_lettuces_fall_in_the_thesis_ranges() {
         let spec = Lettuce.spec();
+        assert!(spec.check("food").is_empty(), "{:?}", spec.check("food"));
         for s in [0.75, 0.9, 1.05] {
             let x = FoodSample::at_scale(&spec, s);
             let l = x.ground_truth_feature_mm("l_a").unwrap();

@@ -29,55 +29,90 @@ fn norm(a: V3) -> V3 {
     [a[0] / l, a[1] / l, a[2] / l]
 }
 
-/// A lying cylinder on the support: centre, unit axis, radius and half length (m).
+/// A food object lying on the support: centre, unit length axis (horizontal) and shape.
 #[derive(Debug, Clone, Copy)]
-pub struct LyingCylinder {
+pub struct LyingObject {
     /// Centre, m (world).
     pub centre: V3,
-    /// Unit axis direction (horizontal).
+    /// Unit direction of the object's length (horizontal).
     pub axis: V3,
-    /// Radius, m.
-    pub radius: f64,
-    /// Half length, m.
-    pub half_length: f64,
+    /// The object's shape (scaled).
+    pub shape: FoodShape,
 }
 
-impl LyingCylinder {
+impl LyingObject {
     /// The food object lying on the support plane `z = 0` at `(x, y)` with yaw `yaw`.
     pub fn on_support(shape: &FoodShape, x: f64, y: f64, yaw: f64) -> Self {
-        let FoodShape::Cylinder { radius_m, length_m } = *shape;
-        Self { centre: [x, y, radius_m], axis: [yaw.cos(), yaw.sin(), 0.0], radius: radius_m, half_length: 0.5 * length_m }
+        let [_, _, height] = shape.extents_m();
+        Self { centre: [x, y, 0.5 * height], axis: [yaw.cos(), yaw.sin(), 0.0], shape: *shape }
     }
 
-    /// Smallest ray parameter `t > 0` where `o + t·d` meets the (capped) cylinder.
-    fn intersect(&self, o: V3, d: V3) -> Option<f64> {
-        let oc = sub(o, self.centre);
-        let (da, oa) = (dot(d, self.axis), dot(oc, self.axis));
-        let dp = sub(d, [self.axis[0] * da, self.axis[1] * da, self.axis[2] * da]);
-        let op = sub(oc, [self.axis[0] * oa, self.axis[1] * oa, self.axis[2] * oa]);
-        let (a, b, c) = (dot(dp, dp), 2.0 * dot(dp, op), dot(op, op) - self.radius * self.radius);
-        let mut best = f64::INFINITY;
-        let disc = b * b - 4.0 * a * c;
-        if a > 1e-12 && disc >= 0.0 {
-            let t = (-b - disc.sqrt()) / (2.0 * a);
-            if t > 0.0 && (oa + t * da).abs() <= self.half_length {
-                best = t;
-            }
-        }
-        // End caps.
-        if da.abs() > 1e-12 {
-            for s in [-1.0, 1.0] {
-                let t = (s * self.half_length - oa) / da;
-                if t > 0.0 && t < best {
-                    let p = sub([oc[0] + t * d[0], oc[1] + t * d[1], oc[2] + t * d[2]], [self.axis[0] * s * self.half_length, self.axis[1] * s * self.half_length, self.axis[2] * s * self.half_length]);
-                    if dot(p, p) <= self.radius * self.radius {
-                        best = t;
-                    }
-                }
-            }
-        }
-        best.is_finite().then_some(best)
+    /// The object's frame: length axis, the horizontal across it, up.
+    fn frame(&self) -> [V3; 3] {
+        [self.axis, cross([0.0, 0.0, 1.0], self.axis), [0.0, 0.0, 1.0]]
     }
+
+    /// Half extents along the object's frame, m.
+    fn half_extents(&self) -> V3 {
+        let [l, w, h] = self.shape.extents_m();
+        [0.5 * l, 0.5 * w, 0.5 * h]
+    }
+
+    /// Smallest ray parameter `t > 0` where `o + t·d` meets the object.
+    fn intersect(&self, o: V3, d: V3) -> Option<f64> {
+        let f = self.frame();
+        let oc = sub(o, self.centre);
+        // The ray in the object's frame (x along the length).
+        let o = [dot(oc, f[0]), dot(oc, f[1]), dot(oc, f[2])];
+        let d = [dot(d, f[0]), dot(d, f[1]), dot(d, f[2])];
+        let t = match self.shape {
+            FoodShape::Cylinder { radius_m, length_m } => {
+                let side = side_hit(o, d, radius_m, 0.5 * length_m);
+                let caps = [-1.0, 1.0].into_iter().filter_map(|s| {
+                    if d[0].abs() < 1e-12 {
+                        return None;
+                    }
+                    let t = (s * 0.5 * length_m - o[0]) / d[0];
+                    let (y, z) = (o[1] + t * d[1], o[2] + t * d[2]);
+                    (t > 0.0 && y * y + z * z <= radius_m * radius_m).then_some(t)
+                });
+                side.into_iter().chain(caps).reduce(f64::min)
+            }
+            FoodShape::Capsule { radius_m, length_m } => {
+                let h = (0.5 * length_m - radius_m).max(0.0);
+                let side = side_hit(o, d, radius_m, h);
+                let ends = [-h, h].into_iter().filter_map(|x| sphere_hit(sub(o, [x, 0.0, 0.0]), d, radius_m));
+                side.into_iter().chain(ends).reduce(f64::min)
+            }
+            FoodShape::Ellipsoid { .. } => {
+                let [a, b, c] = self.half_extents();
+                sphere_hit([o[0] / a, o[1] / b, o[2] / c], [d[0] / a, d[1] / b, d[2] / c], 1.0)
+            }
+        };
+        t.filter(|t| t.is_finite())
+    }
+}
+
+/// The side of a cylinder of radius `r` along x, `|x| ≤ half_length`: the entry `t > 0`.
+fn side_hit(o: V3, d: V3, r: f64, half_length: f64) -> Option<f64> {
+    let (a, b, c) = (d[1] * d[1] + d[2] * d[2], 2.0 * (o[1] * d[1] + o[2] * d[2]), o[1] * o[1] + o[2] * o[2] - r * r);
+    let disc = b * b - 4.0 * a * c;
+    if a <= 1e-12 || disc < 0.0 {
+        return None;
+    }
+    let t = (-b - disc.sqrt()) / (2.0 * a);
+    (t > 0.0 && (o[0] + t * d[0]).abs() <= half_length).then_some(t)
+}
+
+/// A sphere of radius `r` at the origin: the entry `t > 0`.
+fn sphere_hit(o: V3, d: V3, r: f64) -> Option<f64> {
+    let (a, b, c) = (dot(d, d), 2.0 * dot(o, d), dot(o, o) - r * r);
+    let disc = b * b - 4.0 * a * c;
+    if a <= 1e-12 || disc < 0.0 {
+        return None;
+    }
+    let t = (-b - disc.sqrt()) / (2.0 * a);
+    (t > 0.0).then_some(t)
 }
 
 /// A standard-normal draw from one 64-bit word: the sum of four 16-bit uniforms
@@ -95,14 +130,13 @@ fn unit_normal(rng: &mut impl Rng) -> f64 {
 /// ```
 /// use liftcell_core::food::FoodShape;
 /// use liftcell_core::scene::{CameraConfig, CameraModel};
-/// use liftcell_sim_rapier::camera::{DepthCamera, LyingCylinder};
+/// use liftcell_sim_rapier::camera::{DepthCamera, LyingObject};
 /// let cam = DepthCamera::new(&CameraConfig {
 ///     model: CameraModel::RealSenseD435,
 ///     position_m: vec![0.0, 0.0, 0.5],
 ///     look_at_m: vec![0.0, 0.0, 0.0],
-///     vision: Default::default(),
 /// });
-/// let lettuce = LyingCylinder::on_support(&FoodShape::Cylinder { radius_m: 0.035, length_m: 0.14 }, 0.0, 0.0, 0.0);
+/// let lettuce = LyingObject::on_support(&FoodShape::Cylinder { radius_m: 0.035, length_m: 0.14 }, 0.0, 0.0, 0.0);
 /// let depth = cam.render_exact(Some(&lettuce));
 /// // The principal point looks at the top of the lettuce: 0.5 m − 70 mm.
 /// assert!((depth[240 * 640 + 320] - 0.43).abs() < 1e-6);
@@ -163,20 +197,21 @@ impl DepthCamera {
     }
 
     /// Noise-free z-depths (m) of the support plane `z = 0` and, if given, the object.
-    pub fn render_exact(&self, object: Option<&LyingCylinder>) -> Vec<f64> {
+    pub fn render_exact(&self, object: Option<&LyingObject>) -> Vec<f64> {
         let (w, h) = (self.spec.width, self.spec.height);
         let mut depth = self.plane.clone();
         if let Some(c) = object {
             // Only the object's projected bounding box can change.
             let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-            let r = c.radius;
+            let [hl, hw, hh] = c.half_extents();
+            let f = c.frame();
             for sx in [-1.0, 1.0] {
                 for sy in [-1.0, 1.0] {
                     for sz in [-1.0, 1.0] {
                         let p = [
-                            c.centre[0] + sx * (c.half_length * c.axis[0].abs() + r),
-                            c.centre[1] + sy * (c.half_length * c.axis[1].abs() + r),
-                            c.centre[2] + sz * r,
+                            c.centre[0] + sx * hl * f[0][0] + sy * hw * f[1][0] + sz * hh * f[2][0],
+                            c.centre[1] + sx * hl * f[0][1] + sy * hw * f[1][1] + sz * hh * f[2][1],
+                            c.centre[2] + sx * hl * f[0][2] + sy * hw * f[1][2] + sz * hh * f[2][2],
                         ];
                         if let Some([pu, pv]) = self.project(p) {
                             u0 = u0.min(pu);
@@ -203,7 +238,7 @@ impl DepthCamera {
     }
 
     /// A noisy 16-bit frame (mm) as the sensor would deliver it.
-    pub fn render(&self, object: Option<&LyingCylinder>, rng: &mut impl Rng) -> DepthImage {
+    pub fn render(&self, object: Option<&LyingObject>, rng: &mut impl Rng) -> DepthImage {
         let exact = self.render_exact(object);
         let (w, h) = (self.spec.width, self.spec.height);
         let s = &self.spec;
@@ -239,7 +274,7 @@ mod tests {
     use rand::SeedableRng;
 
     fn camera(model: CameraModel, height: f64) -> DepthCamera {
-        DepthCamera::new(&CameraConfig { model, position_m: vec![0.0, 0.0, height], look_at_m: vec![0.0, 0.0, 0.0], vision: Default::default() })
+        DepthCamera::new(&CameraConfig { model, position_m: vec![0.0, 0.0, height], look_at_m: vec![0.0, 0.0, 0.0] })
     }
 
     #[test]
@@ -252,7 +287,7 @@ mod tests {
     #[test]
     fn a_lying_cylinder_rises_by_its_diameter_at_its_top() {
         let c = camera(CameraModel::RealSenseD435, 0.6);
-        let cyl = LyingCylinder::on_support(&FoodShape::Cylinder { radius_m: 0.03, length_m: 0.14 }, 0.0, 0.0, 0.3);
+        let cyl = LyingObject::on_support(&FoodShape::Cylinder { radius_m: 0.03, length_m: 0.14 }, 0.0, 0.0, 0.3);
         let d = c.render_exact(Some(&cyl));
         let centre = d[240 * 640 + 320];
         assert!((centre - 0.54).abs() < 1e-6, "top of the cylinder at {centre}");
@@ -260,6 +295,26 @@ mod tests {
         let covered = d.iter().filter(|&&z| z < 0.6 - 1e-6).count() as f64;
         let expected = (385.0 * 0.14 / 0.57) * (385.0 * 0.06 / 0.57);
         assert!((covered - expected).abs() < 0.1 * expected, "{covered} px vs {expected}");
+    }
+
+    #[test]
+    fn capsules_and_ellipsoids_show_their_outline_and_height() {
+        let c = camera(CameraModel::RealSenseD435, 0.6);
+        let covered = |shape: FoodShape| {
+            let d = c.render_exact(Some(&LyingObject::on_support(&shape, 0.0, 0.0, 0.0)));
+            (d.iter().filter(|&&z| z < 0.6 - 1e-6).count() as f64, d[240 * 640 + 320])
+        };
+        let (cyl, _) = covered(FoodShape::Cylinder { radius_m: 0.03, length_m: 0.14 });
+        let (cap, top) = covered(FoodShape::Capsule { radius_m: 0.03, length_m: 0.14 });
+        assert!((top - 0.54).abs() < 1e-6, "capsule top at {top}");
+        // The rounded ends lose about 9 % of the outline (two r × 2r corners become half discs;
+        // the cylinder also shows some of its flat ends in perspective).
+        assert!(cap < cyl && cap > 0.85 * cyl, "{cap} vs {cyl}");
+        let (ell, top) = covered(FoodShape::Ellipsoid { length_m: 0.14, width_m: 0.06, height_m: 0.05 });
+        assert!((top - 0.55).abs() < 1e-6, "ellipsoid top at {top}");
+        // An ellipse covers π/4 of its bounding rectangle (seen from about its centre depth).
+        let expected = std::f64::consts::FRAC_PI_4 * (385.0 * 0.14 / 0.575) * (385.0 * 0.06 / 0.575);
+        assert!((ell - expected).abs() < 0.08 * expected, "{ell} vs {expected}");
     }
 
     #[test]

@@ -144,6 +144,6 @@ pub fn render_frames(
     let reference = cam.render(None, rng);
     let (x, y) = (rng.random_range(-0.03..0.03), rng.random_range(-0.03..0.03));
     let yaw = rng.random_range(-std::f64::consts::FRAC_PI_2..std::f64::consts::FRAC_PI_2);
-    let object = cam.render(Some(&camera::LyingCylinder::on_support(shape, x, y, yaw)), rng);
+    let object = cam.render(Some(&camera::LyingObject::on_support(shape, x, y, yaw)), rng);
     (reference, object)
 }

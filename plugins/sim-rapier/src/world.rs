@@ -135,6 +135,8 @@ pub struct SimWorld {
     substeps: usize,
     gravity_on: bool,
     texel_scratch: Vec<f64>,
+    /// The object's flesh compliance (widens the texel patch as it gives).
+    object_compliance: Option<liftcell_core::food::Compliance>,
 }
 
 impl SimWorld {
@@ -229,13 +231,14 @@ impl SimWorld {
             substeps,
             gravity_on: false,
             texel_scratch: Vec::new(),
+            object_compliance: None,
         };
         sim.sync_collider_poses();
         if let Some(food) = food {
-            let FoodShape::Cylinder { radius_m, .. } = food.shape;
+            let [_, width, _] = food.shape.extents_m();
             let pinch = match settings.placement {
                 Placement::OpenHand => None,
-                Placement::PinchPoint => pinch_point(model, pregrasp, radius_m as f32),
+                Placement::PinchPoint => pinch_point(model, pregrasp, (0.5 * width) as f32),
             };
             let centre = pinch.unwrap_or_else(|| {
                 let (l, r) = (sim.pad_pose(5).map_or(Vector::ZERO, |p| p.translation), sim.pad_pose(1).map_or(Vector::ZERO, |p| p.translation));
@@ -312,14 +315,35 @@ impl SimWorld {
     }
 
     fn spawn_object(&mut self, food: &FoodSample, centre: Vector) {
-        let FoodShape::Cylinder { radius_m, length_m } = food.shape;
-        // Rapier's cylinder axis is y; lay it along the world x axis, across the pinch.
+        // The body's y axis is the object's length, laid along the world x axis (across the
+        // pinch); body −x is the object's width (the pinch direction), z is up.
         let rotation = Rotation::from_rotation_z(-std::f32::consts::FRAC_PI_2);
         let body = self.world.insert_body(
             RigidBodyBuilder::dynamic().pose(Pose::from_parts(centre, rotation)).gravity_scale(0.0).can_sleep(false).linear_damping(0.0),
         );
+        let shape = match food.shape {
+            FoodShape::Cylinder { radius_m, length_m } => ColliderBuilder::cylinder(0.5 * length_m as f32, radius_m as f32),
+            FoodShape::Capsule { radius_m, length_m } => {
+                ColliderBuilder::capsule_y((0.5 * length_m - radius_m).max(0.0) as f32, radius_m as f32)
+            }
+            FoodShape::Ellipsoid { length_m, width_m, height_m } => {
+                // rapier has no ellipsoid: the convex hull of 12 × 24 points on its surface.
+                let (a, b, c) = (0.5 * length_m as f32, 0.5 * width_m as f32, 0.5 * height_m as f32);
+                let mut points = vec![Vector::new(0.0, a, 0.0), Vector::new(0.0, -a, 0.0)];
+                for i in 1..12 {
+                    let polar = std::f32::consts::PI * i as f32 / 12.0;
+                    for j in 0..24 {
+                        let azimuth = std::f32::consts::TAU * j as f32 / 24.0;
+                        points.push(Vector::new(b * polar.sin() * azimuth.cos(), a * polar.cos(), c * polar.sin() * azimuth.sin()));
+                    }
+                }
+                ColliderBuilder::convex_hull(&points).unwrap_or_else(|| ColliderBuilder::ball(b.min(c)))
+            }
+        };
+        self.object_compliance = Some(food.compliance);
+        self.world.integration_parameters.contact_softness.damping_ratio = food.compliance.damping_ratio as f32;
         let collider = self.world.insert_collider(
-            ColliderBuilder::cylinder(0.5 * length_m as f32, radius_m as f32)
+            shape
                 .mass(food.mass_kg as f32)
                 .friction(food.friction as f32)
                 .friction_combine_rule(CoefficientCombineRule::Min)
@@ -427,15 +451,20 @@ impl SimWorld {
         (q, v)
     }
 
-    /// The six pads' raw texels from the last tick's contact forces.
+    /// The six pads' raw texels from the last tick's contact forces. The solver treats the
+    /// object as rigid; its flesh gives `F/k` under a pad force `F` (stiffness `k` of the
+    /// food), which adds to the pad skin over which pressure spreads: a soft food under a
+    /// firm pinch lights a wider patch, with a lower peak pressure.
     pub fn read_texels(&mut self, cal: &PadCalibration, out: &mut [Vec<u16>; NUM_PADS]) {
-        let skin = (self.settings.pad_skin_mm * 1e-3) as f32;
+        let skin = self.settings.pad_skin_mm * 1e-3;
+        let stiffness = self.object_compliance.map_or(f64::INFINITY, |c| c.stiffness_n_per_m);
         let object = self.object.and_then(|(_, c)| self.world.colliders.get(c)).map(|c| (c.shape(), *c.position()));
         for (i, pad) in self.pads.iter().enumerate().take(NUM_PADS) {
             let Some(pose) = self.world.colliders.get(pad.collider).map(|c| *c.position() * pad.frame) else { continue };
             match object {
                 Some((shape, obj_pose)) if pad.force_accum > 0.0 => {
-                    texel_forces(&pad.geometry, &pose, shape, &obj_pose, pad.force_accum, skin, &mut self.texel_scratch);
+                    let give = (pad.force_accum / stiffness).min(0.02);
+                    texel_forces(&pad.geometry, &pose, shape, &obj_pose, pad.force_accum, (skin + give) as f32, &mut self.texel_scratch);
                     to_raw(&self.texel_scratch, cal, &mut out[i]);
                 }
                 _ => out[i].iter_mut().for_each(|v| *v = 0),
@@ -469,7 +498,6 @@ impl SimWorld {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use liftcell_core::food::FoodSpec;
     use liftcell_core::hand::JointMode;
 
     const PRE: [f64; 7] = [1.5707963, -1.5707963, 0.0, -0.7853982, 0.5235988, -0.7853982, 0.5235988];
@@ -479,18 +507,16 @@ mod tests {
     }
 
     fn lettuce() -> FoodSample {
-        let spec = FoodSpec {
-            name: "cyl".into(),
+        FoodSample {
+            type_name: "cyl".into(),
+            type_index: 0,
+            scale: 1.0,
             shape: FoodShape::Cylinder { radius_m: 0.035, length_m: 0.14 },
             mass_kg: 0.5,
             friction: 0.5,
-            scale_mean: 1.0,
-            scale_std: 0.0,
-            scale_min: 1.0,
-            scale_max: 1.0,
-            max_grasp_force_n: 30.0,
-        };
-        FoodSample::at_scale(&spec, 1.0)
+            compliance: liftcell_core::food::Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
+            damage_pressure_kpa: 60.0,
+        }
     }
 
     #[test]

@@ -3,7 +3,10 @@
 //! A scene is validated completely before anything runs: syntax and type errors come from the
 //! RON parser with their position, and every value check afterwards is located in the file by
 //! the path of its field, so each problem prints as `file:line:col: what is wrong, what was
-//! expected`. Paths inside a scene (the URDF) resolve relative to the scene file.
+//! expected`. A scene may include other scene files and override their fields
+//! ([`compose`]); paths inside a fragment (the URDF, plugins) resolve relative to the file that
+//! wrote them. Food types are checked against the registry with [`Scene::resolve_feed`],
+//! which loads the run-time plugins the scene lists.
 //!
 //! ```
 //! let scene = liftcell_core::scene::Scene::from_str_at(
@@ -13,13 +16,19 @@
 //! assert_eq!(scene.experiment.episodes, 300);
 //! ```
 
+pub mod compose;
+
 use crate::afferents::AfferentOptions;
 use crate::control::{ControllerConfig, LoadRelease};
 use crate::error::{SceneError, SceneIssue};
+use crate::food::{Compliance, FoodLearning, FoodRegistry, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
 use crate::hand::{NUM_JOINTS, PadCalibration};
-use crate::learn::{Discretiser, LearnerConfig};
+use crate::learn::{Algorithm, LearnerConfig, TraceCut};
+use crate::vision::VisionParams;
+use compose::Composed;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Where the simulation puts each episode's object (SPEC §7: "placed between the open
 /// fingers").
@@ -207,39 +216,189 @@ pub struct CameraConfig {
     pub position_m: Vec<f64>,
     /// Point the optical axis goes through, m (x, y, z).
     pub look_at_m: Vec<f64>,
-    /// Vision pipeline parameters (SPEC §3 defaults).
-    #[serde(default)]
-    pub vision: crate::vision::VisionParams,
 }
 
-/// The food feed: which food type, and any of its spec overridden.
+/// How the feed picks the next object's type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum FeedOrder {
+    /// At random, in proportion to each type's weight (a mixed conveyor).
+    #[default]
+    Random,
+    /// Each type in turn (a sorted conveyor).
+    Cycle,
+}
+
+/// One food type of the feed, with any of its spec overridden.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
-pub struct FoodConfig {
+pub struct FeedEntry {
     /// Registered food type name.
     #[serde(rename = "type")]
     pub food_type: String,
-    /// Override: mass at scale 1, kg.
+    /// Relative frequency with `order: Random`.
+    #[serde(default = "one")]
+    pub weight: f64,
+    /// Override: shape and base size.
     #[serde(default)]
-    pub mass_kg: Option<f64>,
+    pub shape: Option<FoodShape>,
+    /// Override: mass or density.
+    #[serde(default)]
+    pub mass: Option<Mass>,
     /// Override: friction coefficient.
     #[serde(default)]
     pub friction: Option<f64>,
-    /// Override: cylinder radius at scale 1, mm.
+    /// Override: size distribution.
     #[serde(default)]
-    pub radius_mm: Option<f64>,
-    /// Override: cylinder length at scale 1, mm.
+    pub scale: Option<ScaleDistribution>,
+    /// Override: flesh compliance.
     #[serde(default)]
-    pub length_mm: Option<f64>,
-    /// Override: mean of the scale distribution.
+    pub compliance: Option<Compliance>,
+    /// Override: damage threshold, kPa.
     #[serde(default)]
-    pub scale_mean: Option<f64>,
-    /// Override: standard deviation of the scale distribution.
-    #[serde(default)]
-    pub scale_std: Option<f64>,
+    pub damage_pressure_kpa: Option<f64>,
     /// Override: largest grasp force ever commanded, N.
     #[serde(default)]
     pub max_grasp_force_n: Option<f64>,
+    /// Override: the learner's ranges for this type.
+    #[serde(default)]
+    pub learning: Option<FoodLearning>,
+    /// Override: vision settings for this type.
+    #[serde(default)]
+    pub vision: Option<VisionParams>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl FeedEntry {
+    /// The type's spec with this entry's overrides.
+    pub fn apply(&self, mut spec: FoodSpec) -> FoodSpec {
+        if let Some(v) = self.shape {
+            spec.shape = v;
+        }
+        if let Some(v) = self.mass {
+            spec.mass = v;
+        }
+        if let Some(v) = self.friction {
+            spec.friction = v;
+        }
+        if let Some(v) = self.scale {
+            spec.scale = v;
+        }
+        if let Some(v) = self.compliance {
+            spec.compliance = v;
+        }
+        if let Some(v) = self.damage_pressure_kpa {
+            spec.damage_pressure_kpa = v;
+        }
+        if let Some(v) = self.max_grasp_force_n {
+            spec.max_grasp_force_n = v;
+        }
+        if let Some(v) = &self.learning {
+            spec.learning = v.clone();
+        }
+        if let Some(v) = self.vision {
+            spec.vision = v;
+        }
+        spec
+    }
+}
+
+/// The food feed: run-time plugins to load and the types objects are drawn from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct FeedConfig {
+    /// Run-time food plugins (`cdylib`s): a path relative to the scene file, or a bare library
+    /// name (`liftcell_food_bell_pepper`) looked up beside the `liftcell` executable and in
+    /// `LIFTCELL_PLUGIN_PATH`.
+    #[serde(default)]
+    pub plugins: Vec<PathBuf>,
+    /// The food types, each with its overrides.
+    pub types: Vec<FeedEntry>,
+    /// How the next type is picked.
+    #[serde(default)]
+    pub order: FeedOrder,
+}
+
+/// The learner's algorithm and parameters (thesis table 7-4). The discretisation ranges come
+/// from each food type ([`FoodLearning`]), so a mixed cell learns one pair of value functions
+/// per type.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnerSettings {
+    /// Which algorithm.
+    pub algorithm: Algorithm,
+    /// Extra actions above the initial one the inner loop may take (`n_adapt`).
+    pub n_adapt: usize,
+    /// Outer learning rate α0.
+    pub alpha0: f64,
+    /// Inner learning rate α.
+    pub alpha: f64,
+    /// Per-episode learning-rate decay `c_α`.
+    pub c_alpha: f64,
+    /// Outer greedy probability ε0.
+    pub epsilon0: f64,
+    /// Inner greedy probability ε.
+    pub epsilon: f64,
+    /// Per-episode decay `c_ε` of `1 − ε`.
+    pub c_epsilon: f64,
+    /// Discount γ.
+    pub gamma: f64,
+    /// Trace decay λ.
+    pub lambda: f64,
+    /// Initial value of every outer entry.
+    pub q0_init: f64,
+    /// Initial value of every inner entry.
+    pub q_init: f64,
+    /// Trace cutting after exploration.
+    #[serde(default)]
+    pub trace_cut: TraceCut,
+}
+
+impl LearnerSettings {
+    /// The full learner configuration for one food type's ranges.
+    pub fn for_food(&self, l: &FoodLearning) -> LearnerConfig {
+        LearnerConfig {
+            algorithm: self.algorithm,
+            actions: l.actions,
+            n_adapt: self.n_adapt,
+            features: l.features.clone(),
+            grasp_force: l.grasp_force,
+            disturbance: l.disturbance,
+            alpha0: self.alpha0,
+            alpha: self.alpha,
+            c_alpha: self.c_alpha,
+            epsilon0: self.epsilon0,
+            epsilon: self.epsilon,
+            c_epsilon: self.c_epsilon,
+            gamma: self.gamma,
+            lambda: self.lambda,
+            q0_init: self.q0_init,
+            q_init: self.q_init,
+            trace_cut: self.trace_cut,
+        }
+    }
+}
+
+/// One food type of a resolved feed: the plugin, its spec with the scene's overrides, and
+/// the learner configuration for it.
+#[derive(Clone)]
+pub struct FeedType {
+    /// The type's plugin.
+    pub food: Arc<dyn FoodType>,
+    /// The spec, overrides applied.
+    pub spec: FoodSpec,
+    /// Relative frequency.
+    pub weight: f64,
+    /// The learner for this type.
+    pub learner: LearnerConfig,
+}
+
+impl std::fmt::Debug for FeedType {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FeedType").field("spec", &self.spec).field("weight", &self.weight).finish()
+    }
 }
 
 /// The experiment's size.
@@ -257,7 +416,7 @@ pub struct ExperimentConfig {
 }
 
 /// One cell and its experiment.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
     /// A name for reports.
@@ -269,7 +428,7 @@ pub struct Scene {
     /// The camera.
     pub camera: CameraConfig,
     /// The food feed.
-    pub food: FoodConfig,
+    pub food: FeedConfig,
     /// Where visual features come from.
     pub features: FeatureSource,
     /// The grasp controller.
@@ -278,48 +437,131 @@ pub struct Scene {
     #[serde(default)]
     pub afferents: AfferentOptions,
     /// The learner.
-    pub learner: LearnerConfig,
+    pub learner: LearnerSettings,
     /// The experiment.
     pub experiment: ExperimentConfig,
     /// The scene file this was read from (set by the loader, not written in the file).
     #[serde(skip)]
     pub source: PathBuf,
+    /// The composed document, for locating fields in their files.
+    #[serde(skip)]
+    pub composed: Arc<Composed>,
 }
 
 impl Scene {
-    /// Reads and validates a scene file.
+    /// Reads, composes and checks a scene file (everything but the food types, which need a
+    /// registry: see [`Scene::load_with_feed`]).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
-            issues: vec![SceneIssue { file: path.to_owned(), line: 1, col: 1, message: format!("cannot read scene: {e}") }],
-        })?;
-        Self::from_str_at(&text, path)
+        let composed = Composed::load(path).map_err(|issues| SceneError { issues })?;
+        Self::from_composed(composed, path)
     }
 
-    /// Parses and validates scene text that lives at `path` (for relative paths and messages).
+    /// Parses and checks scene text that lives at `path` (for includes, relative paths and
+    /// messages).
     pub fn from_str_at(text: &str, path: &Path) -> Result<Scene, SceneError> {
-        let mut scene: Scene = ron::Options::default().from_str(text).map_err(|e| SceneError {
-            issues: vec![SceneIssue {
-                file: path.to_owned(),
-                line: e.span.start.line.max(1),
-                col: e.span.start.col.max(1),
-                message: describe_ron_error(&e.code),
-            }],
-        })?;
-        scene.source = path.to_owned();
-        let issues: Vec<SceneIssue> = scene
-            .check()
-            .into_iter()
-            .map(|(field, message)| {
-                let (line, col) = locate(text, &field);
-                SceneIssue { file: path.to_owned(), line, col, message: format!("{field}: {message}") }
-            })
-            .collect();
+        let composed = Composed::from_str_at(text, path).map_err(|issues| SceneError { issues })?;
+        Self::from_composed(composed, path)
+    }
+
+    /// Reads and checks a scene and resolves its feed against `registry` (loading the
+    /// plugins it lists): every problem of the file and of its food types, reported together.
+    pub fn load_with_feed(path: &Path, registry: &mut FoodRegistry) -> Result<(Scene, Vec<FeedType>), SceneError> {
+        let composed = Composed::load(path).map_err(|issues| SceneError { issues })?;
+        let scene = Self::parse(composed, path)?;
+        let mut issues = scene.value_issues();
+        let feed = scene.resolve_feed_issues(registry, &mut issues);
+        if issues.is_empty() { Ok((scene, feed)) } else { Err(SceneError { issues }) }
+    }
+
+    fn from_composed(composed: Composed, path: &Path) -> Result<Scene, SceneError> {
+        let scene = Self::parse(composed, path)?;
+        let issues = scene.value_issues();
         if issues.is_empty() { Ok(scene) } else { Err(SceneError { issues }) }
     }
 
-    /// The URDF path resolved against the scene file's folder.
+    fn parse(composed: Composed, path: &Path) -> Result<Scene, SceneError> {
+        let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        let mut scene: Scene = options.from_str(&composed.text).map_err(|e| {
+            let (line, col) = (e.span.start.line.max(1), e.span.start.col.max(1));
+            let (file, l, c) = composed.position_of_line_col(line, col);
+            let message = describe_ron_error(&e.code);
+            // Type errors name the field they are in; unknown/missing-field errors say it.
+            let message = match (&e.code, composed.field_at_line_col(line, col)) {
+                (ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } | ron::Error::DuplicateStructField { .. }, _) | (_, None) => message,
+                (_, Some(field)) => format!("{field}: {message}"),
+            };
+            SceneError { issues: vec![SceneIssue { file, line: l, col: c, message }] }
+        })?;
+        scene.source = path.to_owned();
+        // Paths resolve against the fragment that wrote them.
+        scene.hand.urdf = resolve(composed.origin_of("hand.urdf"), &scene.hand.urdf);
+        let plugin_origin = composed.origin_of("food.plugins").to_owned();
+        for p in &mut scene.food.plugins {
+            if p.components().count() > 1 || p.extension().is_some() {
+                *p = resolve(&plugin_origin, p);
+            }
+        }
+        scene.composed = Arc::new(composed);
+        Ok(scene)
+    }
+
+    fn value_issues(&self) -> Vec<SceneIssue> {
+        self.check().into_iter().map(|(field, message)| self.issue_at(&field, format!("{field}: {message}"))).collect()
+    }
+
+    /// An issue located at a field of the scene.
+    pub fn issue_at(&self, field: &str, message: String) -> SceneIssue {
+        let (file, line, col) = self.composed.locate(field);
+        SceneIssue { file, line, col, message }
+    }
+
+    /// Loads the scene's plugins into `registry` and resolves every feed entry: the type's
+    /// spec with the entry's overrides, checked, and its learner configuration.
+    pub fn resolve_feed(&self, registry: &mut FoodRegistry) -> Result<Vec<FeedType>, SceneError> {
+        let mut issues = Vec::new();
+        let feed = self.resolve_feed_issues(registry, &mut issues);
+        if issues.is_empty() { Ok(feed) } else { Err(SceneError { issues }) }
+    }
+
+    fn resolve_feed_issues(&self, registry: &mut FoodRegistry, issues: &mut Vec<SceneIssue>) -> Vec<FeedType> {
+        for plugin in &self.food.plugins {
+            match find_plugin(plugin) {
+                Ok(path) => {
+                    if let Err(e) = registry.load_plugin(&path) {
+                        issues.push(self.issue_at("food.plugins", format!("food.plugins: {e}")));
+                    }
+                }
+                Err(e) => issues.push(self.issue_at("food.plugins", format!("food.plugins: {e}"))),
+            }
+        }
+        let mut feed = Vec::new();
+        for (i, entry) in self.food.types.iter().enumerate() {
+            let Some(food) = registry.get(&entry.food_type) else {
+                issues.push(self.issue_at(
+                    "food.types",
+                    format!("food.types[{i}]: unknown food type `{}`, registered: {}", entry.food_type, registry.names().join(", ")),
+                ));
+                continue;
+            };
+            let spec = entry.apply(food.spec());
+            for (field, message) in spec.check(&format!("food.types[{i}]")) {
+                issues.push(self.issue_at(&field, format!("{field}: {message} (type `{}`)", entry.food_type)));
+            }
+            let learner = self.learner.for_food(&spec.learning);
+            if learner.n_inner_entries() > 50_000_000 {
+                issues.push(self.issue_at(
+                    "food.types",
+                    format!("food.types[{i}]: the inner table would have {} entries; at most 50,000,000", learner.n_inner_entries()),
+                ));
+            }
+            feed.push(FeedType { food, spec, weight: entry.weight, learner });
+        }
+        feed
+    }
+
+    /// The URDF path (resolved against the file that named it).
     pub fn urdf_path(&self) -> PathBuf {
-        resolve(&self.source, &self.hand.urdf)
+        self.hand.urdf.clone()
     }
 
     /// The pre-grasp posture as a joint vector (validated to hold seven finite angles).
@@ -369,7 +611,7 @@ impl Scene {
 
         let urdf = self.urdf_path();
         if !urdf.is_file() {
-            bad("hand.urdf", format!("no URDF file at {} (paths are relative to the scene file)", urdf.display()));
+            bad("hand.urdf", format!("no URDF file at {} (paths are relative to the file that names them)", urdf.display()));
         }
         if self.hand.pregrasp_rad.len() != NUM_JOINTS {
             bad("hand.pregrasp_rad", format!("expected {NUM_JOINTS} joint angles (thesis order θ0…θ6), got {}", self.hand.pregrasp_rad.len()));
@@ -416,61 +658,19 @@ impl Scene {
             }
         }
 
-        let f = &self.food;
-        for (name, v) in [
-            ("food.mass_kg", f.mass_kg),
-            ("food.radius_mm", f.radius_mm),
-            ("food.length_mm", f.length_mm),
-            ("food.scale_mean", f.scale_mean),
-            ("food.max_grasp_force_n", f.max_grasp_force_n),
-        ] {
-            if let Some(v) = v.filter(|v| !positive(*v)) {
-                bad(name, format!("must be positive, got {v}"));
-            }
+        if self.food.types.is_empty() {
+            bad("food.types", "the feed needs at least one food type".into());
         }
-        for (name, v) in [("food.friction", f.friction), ("food.scale_std", f.scale_std)] {
-            if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
-                bad(name, format!("must be ≥ 0, got {v}"));
+        for (i, t) in self.food.types.iter().enumerate() {
+            if !(t.weight.is_finite() && t.weight > 0.0) {
+                bad(&format!("food.types[{i}].weight"), format!("must be positive, got {}", t.weight));
+            }
+            if self.food.types[..i].iter().any(|u| u.food_type == t.food_type) {
+                bad(&format!("food.types[{i}]"), format!("`{}` is listed twice", t.food_type));
             }
         }
 
         let l = &self.learner;
-        if l.actions.n < 2 {
-            bad("learner.actions.n", format!("needs at least 2 actions, got {}", l.actions.n));
-        }
-        if !(l.actions.min_n.is_finite() && l.actions.max_n.is_finite() && l.actions.min_n >= 0.0 && l.actions.min_n < l.actions.max_n) {
-            bad("learner.actions", format!("force range must satisfy 0 ≤ min_n < max_n, got [{}, {}]", l.actions.min_n, l.actions.max_n));
-        }
-        if let Some(max) = f.max_grasp_force_n {
-            if l.actions.max_n > max {
-                bad("learner.actions.max_n", format!("{} N exceeds the food's max_grasp_force_n ({max} N)", l.actions.max_n));
-            }
-        }
-        let bins_issue = |d: &Discretiser| -> Option<String> {
-            if d.bins == 0 {
-                Some("a discretisation needs at least 1 bin".into())
-            } else if !(d.min.is_finite() && d.max.is_finite() && d.min < d.max) {
-                Some(format!("range must satisfy min < max, got [{}, {}]", d.min, d.max))
-            } else {
-                None
-            }
-        };
-        for (field, d) in [("learner.grasp_force", &l.grasp_force), ("learner.disturbance", &l.disturbance)] {
-            if let Some(msg) = bins_issue(d) {
-                bad(field, msg);
-            }
-        }
-        if l.features.is_empty() {
-            bad("learner.features", "needs at least one visual feature".into());
-        }
-        for ft in &l.features {
-            if let Some(msg) = bins_issue(&ft.bins) {
-                bad("learner.features", format!("feature `{}`: {msg}", ft.name));
-            }
-            if !["l_a", "w_a", "w_b", "w_c", "h_a", "h_b", "h_c"].contains(&ft.name.as_str()) {
-                bad("learner.features", format!("unknown feature `{}`, expected one of l_a, w_a, w_b, w_c, h_a, h_b, h_c", ft.name));
-            }
-        }
         for (name, v, lo, hi) in [
             ("learner.alpha0", l.alpha0, 0.0, 1.0),
             ("learner.alpha", l.alpha, 0.0, 1.0),
@@ -484,9 +684,6 @@ impl Scene {
             if !(v.is_finite() && v >= lo && v <= hi) {
                 bad(name, format!("must be in [{lo}, {hi}], got {v}"));
             }
-        }
-        if l.n_inner_entries() > 50_000_000 {
-            bad("learner", format!("the inner table would have {} entries; at most 50,000,000", l.n_inner_entries()));
         }
 
         let e = &self.experiment;
@@ -519,6 +716,10 @@ fn describe_ron_error(code: &ron::Error) -> String {
             outer.as_ref().map(|o| format!(" in `{o}`")).unwrap_or_default(),
             expected.join(", ")
         ),
+        ron::Error::ExpectedFloat => "expected a number (e.g. 5.0)".into(),
+        ron::Error::ExpectedInteger => "expected a whole number (e.g. 300)".into(),
+        ron::Error::ExpectedString => "expected a string in double quotes".into(),
+        ron::Error::ExpectedBoolean => "expected true or false".into(),
         ron::Error::MissingStructField { field, outer } => format!(
             "missing field `{field}`{}",
             outer.as_ref().map(|o| format!(" in `{o}`")).unwrap_or_default()
@@ -527,53 +728,44 @@ fn describe_ron_error(code: &ron::Error) -> String {
     }
 }
 
-/// Finds the line and column of a dotted field path (`learner.actions.max_n`) in RON text:
-/// each segment is searched for as `name:` after the previous one. Falls back to the deepest
-/// segment found, then to the top of the file.
-fn locate(text: &str, path: &str) -> (usize, usize) {
-    let mut from = 0;
-    for segment in path.split('.') {
-        match find_key(&text[from..], segment) {
-            Some(at) => from += at,
-            None => break,
+/// The folders searched for plugins named without a path: beside the running executable and
+/// in its `deps/` (cargo's layout: `cargo build` puts plugins beside the executable, `cargo
+/// test` leaves them in `deps/`), then each folder of `LIFTCELL_PLUGIN_PATH`.
+pub fn plugin_dirs() -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = Vec::new();
+    if let Some(dir) = std::env::current_exe().ok().and_then(|e| e.parent().map(Path::to_owned)) {
+        if dir.ends_with("deps") {
+            dirs.extend(dir.parent().map(Path::to_owned));
+            dirs.push(dir);
+        } else {
+            dirs.push(dir.clone());
+            dirs.push(dir.join("deps"));
         }
     }
-    let before = &text[..from];
-    let line = before.matches('\n').count() + 1;
-    let col = before.rfind('\n').map_or(from, |nl| from - nl - 1) + 1;
-    (line, col)
+    if let Some(paths) = std::env::var_os("LIFTCELL_PLUGIN_PATH") {
+        dirs.extend(std::env::split_paths(&paths));
+    }
+    dirs
 }
 
-fn find_key(text: &str, key: &str) -> Option<usize> {
-    let bytes = text.as_bytes();
-    let mut start = 0;
-    while let Some(pos) = text[start..].find(key) {
-        let at = start + pos;
-        let end = at + key.len();
-        let boundary_before = at == 0 || !(bytes[at - 1].is_ascii_alphanumeric() || bytes[at - 1] == b'_');
-        let rest = text[end..].trim_start();
-        let is_key = rest.starts_with(':') && !rest.starts_with("::");
-        if boundary_before && is_key {
-            return Some(at);
-        }
-        start = end;
+/// Finds a run-time plugin: a path (relative ones already resolved against the scene), or a
+/// bare library name looked up beside the running executable (and in its `deps/`), then in
+/// each folder of `LIFTCELL_PLUGIN_PATH`, with the platform's file name (`libNAME.so`,
+/// `NAME.dll`, …).
+pub fn find_plugin(entry: &Path) -> Result<PathBuf, String> {
+    let is_name = entry.components().count() == 1 && entry.extension().is_none();
+    if !is_name {
+        return if entry.is_file() { Ok(entry.to_owned()) } else { Err(format!("no plugin file at {}", entry.display())) };
     }
-    None
+    let file = liftcell_food_abi::plugin_file_name(&entry.to_string_lossy());
+    let dirs = plugin_dirs();
+    dirs.iter().map(|d| d.join(&file)).find(|p| p.is_file()).ok_or_else(|| {
+        format!(
+            "plugin `{}` not found: no {file} in {}; build it with `cargo build --release -p {}` or set LIFTCELL_PLUGIN_PATH",
+            entry.display(),
+            dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "),
+            entry.to_string_lossy().replace('_', "-")
+        )
+    })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn locate_finds_nested_fields() {
-        let text = "Scene(\n  learner: (\n    actions: (n: 20, min_n: 1.5, max_n: 30.0),\n  ),\n)";
-        assert_eq!(locate(text, "learner.actions.max_n"), (3, 34));
-        assert_eq!(locate(text, "learner"), (2, 3));
-    }
-
-    #[test]
-    fn keys_need_a_word_boundary() {
-        assert_eq!(find_key("alpha0: 1, alpha: 2", "alpha"), Some(11));
-    }
-}
