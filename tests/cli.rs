@@ -74,3 +74,26 @@ fn bad_intrinsics_are_refused_with_a_message() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--intrinsics"), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+#[test]
+fn plugins_lists_compiled_in_and_loadable_food_types() {
+    let out = liftcell().arg("plugins").output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    for line in ["lettuce", "courgette"] {
+        assert!(text.lines().any(|l| l.starts_with(line) && l.contains("compiled in")), "{line} missing in:\n{text}");
+    }
+    assert!(text.lines().any(|l| l.starts_with("bell-pepper") && l.contains("liftcell_food_bell_pepper")), "{text}");
+    assert!(text.lines().any(|l| l.starts_with("refused:") && l.contains("ABI version 2")), "{text}");
+}
+
+#[test]
+fn check_print_shows_the_composed_scene_and_the_resolved_food() {
+    let out = liftcell().args(["check", "--print", "scenes/courgette_sim.ron"]).current_dir(root()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("cells/sdh_sim.ron"), "{text}");
+    assert!(text.contains("model: AsusXtion"), "{text}");
+    assert!(text.contains("food type `courgette`"), "{text}");
+    assert!(text.trim_end().ends_with("scenes/courgette_sim.ron: ok (courgette 0.1.0)"), "{text}");
+}

@@ -9,11 +9,14 @@
 //! which loads the run-time plugins the scene lists.
 //!
 //! ```
+//! // A scene that includes the shipped lettuce experiment and shortens it.
+//! let here = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/short.ron"));
 //! let scene = liftcell_core::scene::Scene::from_str_at(
-//!     include_str!("../../scenes/lettuce_sim.ron"),
-//!     std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/lettuce_sim.ron")),
+//!     r#"Scene(include: ["lettuce_sim.ron"], experiment: (episodes: 20), controller: (hold_s: 3.0))"#,
+//!     here,
 //! ).unwrap();
-//! assert_eq!(scene.experiment.episodes, 300);
+//! assert_eq!((scene.experiment.episodes, scene.experiment.rollouts), (20, 10));
+//! assert_eq!((scene.controller.hold_s, scene.controller.rate_hz), (3.0, 30.0));
 //! ```
 
 pub mod compose;

@@ -1,0 +1,109 @@
+//! Food types from the outside: the bell pepper loaded from its `cdylib` at run time, a plugin
+//! built against another ABI refused, a mixed feed learning one value-function pair per type.
+
+use liftcell_core::cell::BackendInstaller;
+use liftcell_core::experiment::{run_rollouts, summarise};
+use liftcell_core::food::{FoodRegistry, FoodShape, Mass};
+use liftcell_core::learn::Algorithm;
+use liftcell_core::scene::{Scene, find_plugin};
+use std::path::Path;
+use std::sync::Arc;
+
+fn registry() -> FoodRegistry {
+    let mut r = FoodRegistry::new();
+    r.register(Arc::new(liftcell_food_lettuce::Lettuce));
+    r.register(Arc::new(liftcell_food_courgette::Courgette));
+    r
+}
+
+#[test]
+fn the_bell_pepper_loads_from_its_shared_library() {
+    let path = find_plugin(Path::new("liftcell_food_bell_pepper")).expect("the bell-pepper plugin is built with the workspace");
+    let mut reg = registry();
+    assert_eq!(reg.load_plugin(&path).unwrap(), "bell-pepper");
+    let pepper = reg.get("bell-pepper").unwrap();
+    assert_eq!(pepper.version(), env!("CARGO_PKG_VERSION"));
+    let spec = pepper.spec();
+    assert_eq!(spec.shape, FoodShape::Ellipsoid { length_m: 0.095, width_m: 0.080, height_m: 0.080 });
+    assert_eq!(spec.mass, Mass::Kg(0.170));
+    assert_eq!(spec.learning.actions.n, 10);
+    assert_eq!(spec.learning.features.iter().map(|f| f.name.as_str()).collect::<Vec<_>>(), ["l_a", "w_a"]);
+    assert!(spec.check("pepper").is_empty());
+    // Loading twice is harmless (the library stays mapped; the type is replaced by itself).
+    assert_eq!(reg.load_plugin(&path).unwrap(), "bell-pepper");
+    assert_eq!(reg.names(), ["lettuce", "courgette", "bell-pepper"]);
+}
+
+#[test]
+fn a_plugin_built_against_another_abi_is_refused_with_both_versions() {
+    let path = find_plugin(Path::new("liftcell_test_food_wrong_abi")).expect("the fixture is built with the workspace");
+    let err = registry().load_plugin(&path).unwrap_err();
+    assert!(err.contains("food ABI version 2") && err.contains("speaks version 1"), "{err}");
+}
+
+#[test]
+fn files_that_are_not_plugins_are_refused_without_a_panic() {
+    let dir = std::env::temp_dir().join(format!("liftcell-plugins-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let garbage = dir.join(liftcell_food_abi::plugin_file_name("garbage"));
+    std::fs::write(&garbage, b"not a shared library").unwrap();
+    let err = registry().load_plugin(&garbage).unwrap_err();
+    assert!(err.contains("cannot load food plugin"), "{err}");
+    assert!(registry().load_plugin(&dir.join("missing.so")).is_err());
+}
+
+#[test]
+fn a_descriptor_with_bad_values_is_refused_field_by_field() {
+    use liftcell_food_abi::{FixedStr, FoodDescriptor, SHAPE_CAPSULE};
+    let d = FoodDescriptor {
+        name: FixedStr::new("odd"),
+        shape: SHAPE_CAPSULE,
+        length_m: 0.2,
+        width_m: 0.05,
+        height_m: 0.05,
+        mass_kg: -1.0,
+        friction: 0.5,
+        ..FoodDescriptor::TEMPLATE
+    };
+    let err = liftcell_core::food::PluginFoodType::from_descriptor(&d, Path::new("odd.so")).unwrap_err();
+    for field in ["descriptor.mass", "descriptor.learning.actions.n", "descriptor.max_grasp_force_n"] {
+        assert!(err.contains(field), "{field} not named in: {err}");
+    }
+    let bad_shape = FoodDescriptor { shape: 9, ..d };
+    assert!(liftcell_core::food::PluginFoodType::from_descriptor(&bad_shape, Path::new("odd.so")).unwrap_err().contains("unknown shape family 9"));
+}
+
+fn backend(scene: &Scene) -> Box<BackendInstaller> {
+    let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(scene).unwrap();
+    Box::new(move |app: &mut bevy_app::App| {
+        app.add_plugins(plugin.clone());
+    })
+}
+
+#[test]
+fn a_mixed_feed_keeps_one_learner_per_type_and_summarises_each() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mixed_sim.ron");
+    let (scene, feed) = Scene::load_with_feed(&path, &mut registry()).unwrap();
+    assert_eq!(feed.iter().map(|t| t.spec.name.as_str()).collect::<Vec<_>>(), ["lettuce", "courgette", "bell-pepper"]);
+    // Each type brings its own ranges: the courgette learns over the thesis's real-world table.
+    assert_eq!((feed[0].learner.actions.n, feed[1].learner.actions.n, feed[2].learner.actions.n), (20, 10, 10));
+    let scene = Arc::new(scene);
+    let r = run_rollouts(&scene, &feed, Algorithm::Lift, 1, 9, 7, backend(&scene).as_ref(), &|_| {});
+    let types: std::collections::BTreeSet<&str> = r.records.iter().map(|e| e.food.as_str()).collect();
+    assert_eq!(types.len(), 3, "nine random draws should see all three types: {types:?}");
+    for e in &r.records {
+        // Vision measured each object near its true length (lettuce 140·s, courgette
+        // 215–250 mm, pepper 95·s mm).
+        let expected = match e.food.as_str() {
+            "lettuce" => 140.0 * e.scale,
+            "courgette" => 235.0 * e.scale,
+            _ => 95.0 * e.scale,
+        };
+        assert!((e.features[0] - expected).abs() < 6.0, "{}: l_a {} vs {expected}", e.food, e.features[0]);
+        assert_eq!(e.food_index, feed.iter().position(|t| t.spec.name == e.food).unwrap());
+    }
+    let s = summarise(&r, 3, 0.0);
+    assert_eq!(s.per_type.len(), 3);
+    let total: f64 = s.per_type.iter().map(|t| t.objects_per_rollout).sum();
+    assert_eq!(total, 9.0);
+}
