@@ -38,7 +38,7 @@ fn main() {
     let mut registry = liftcell_core::food::FoodRegistry::new();
     registry.register(std::sync::Arc::new(liftcell_food_lettuce::Lettuce));
     let (scene, feed) = Scene::load_with_feed(&root.join("scenes/lettuce_sim.ron"), &mut registry).expect("scene");
-    let liftcell_core::scene::BackendConfig::Sim(settings) = &scene.backend;
+    let liftcell_core::scene::BackendConfig::Sim(settings) = &scene.backend else { panic!("lettuce_sim.ron selects the simulation") };
     let model = HandModel::from_urdf(&scene.urdf_path()).expect("urdf");
     let spec = liftcell_food_lettuce::Lettuce.spec();
     let sample = liftcell_core::food::FoodSample::at_scale(&spec, 1.0);

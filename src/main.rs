@@ -139,6 +139,52 @@ enum Command {
         #[arg(long)]
         print: bool,
     },
+    /// Emulate the SDH2 hand controller and the DSACON32m tactile controller on 127.0.0.1,
+    /// byte for byte, with the simulation of SCENE (a `Sim` scene) as physics.
+    SdhEmulator {
+        /// A simulation scene (its hand, pads and physics are the emulated hardware).
+        #[arg(long)]
+        scene: PathBuf,
+        /// Hand-controller port (the real one listens on 23).
+        #[arg(long, default_value_t = 2323)]
+        port_hand: u16,
+        /// Tactile-controller port (the real one listens on 13000).
+        #[arg(long, default_value_t = 13000)]
+        port_tactile: u16,
+        /// World port (JSON lines: place objects, inject faults, status).
+        #[arg(long, default_value_t = 2324)]
+        port_world: u16,
+        /// Advance the physics one tick per velocity command instead of in real time.
+        #[arg(long)]
+        lockstep: bool,
+        /// Fault: probability of dropping one byte of a hand reply.
+        #[arg(long, default_value_t = 0.0)]
+        drop_bytes: f64,
+        /// Fault: probability of corrupting a tactile frame's CRC.
+        #[arg(long, default_value_t = 0.0)]
+        corrupt_crc: f64,
+        /// Fault: delay every hand reply, ms.
+        #[arg(long, default_value_t = 0)]
+        delay_ms: u64,
+        /// Fault: stop answering after N hand commands (for --stall-ms).
+        #[arg(long)]
+        stall_after: Option<u64>,
+        /// Fault: length of the stall, ms.
+        #[arg(long, default_value_t = 1000)]
+        stall_ms: u64,
+        /// Fault: close the hand connection after N commands.
+        #[arg(long)]
+        disconnect_after: Option<u64>,
+        /// Fault: over-temperature (motion commands answer E29).
+        #[arg(long)]
+        over_temperature: bool,
+        /// Fault: this firmware axis is blocked.
+        #[arg(long)]
+        blocked_axis: Option<usize>,
+        /// Seed of the fault draws.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// List the food types: compiled in, and run-time plugins found beside the executable,
     /// in LIFTCELL_PLUGIN_PATH, in --dir, or named by a scene.
     Plugins {
@@ -181,10 +227,20 @@ fn pick_food(scene: &Scene, feed: &[FeedType], name: Option<&str>) -> Result<Fee
 }
 
 fn backend_for(scene: &Scene) -> Result<Box<BackendInstaller>> {
-    let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(scene).context("building the simulation backend")?;
-    Ok(Box::new(move |app: &mut bevy_app::App| {
-        app.add_plugins(plugin.clone());
-    }))
+    match &scene.backend {
+        liftcell_core::scene::BackendConfig::Sim(_) => {
+            let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(scene).context("building the simulation backend")?;
+            Ok(Box::new(move |app: &mut bevy_app::App| {
+                app.add_plugins(plugin.clone());
+            }))
+        }
+        liftcell_core::scene::BackendConfig::Sdh(_) => {
+            let plugin = liftcell_sdh::SdhPlugin::from_scene(scene).map_err(anyhow::Error::msg)?;
+            Ok(Box::new(move |app: &mut bevy_app::App| {
+                app.add_plugins(plugin.clone());
+            }))
+        }
+    }
 }
 
 fn main() -> Result<()> {
@@ -192,7 +248,8 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Check { scene, print } => {
             let (s, feed) = load_scene(&scene);
-            if let Err(e) = liftcell_sim_rapier::SimRapierPlugin::from_scene(&s) {
+            let sim = matches!(s.backend, liftcell_core::scene::BackendConfig::Sim(_));
+            if let (true, Err(e)) = (sim, liftcell_sim_rapier::SimRapierPlugin::from_scene(&s)) {
                 let issue = s.issue_at("hand.urdf", format!("hand.urdf: {e}"));
                 eprintln!("{issue}");
                 std::process::exit(2);
@@ -207,6 +264,48 @@ fn main() -> Result<()> {
             }
             let types: Vec<String> = feed.iter().map(|t| format!("{} {}", t.spec.name, t.food.version())).collect();
             println!("{}: ok ({})", scene.display(), types.join(", "));
+            Ok(())
+        }
+        Command::SdhEmulator {
+            scene,
+            port_hand,
+            port_tactile,
+            port_world,
+            lockstep,
+            drop_bytes,
+            corrupt_crc,
+            delay_ms,
+            stall_after,
+            stall_ms,
+            disconnect_after,
+            over_temperature,
+            blocked_axis,
+            seed,
+        } => {
+            use liftcell_sdh::emulator::{Emulator, EmulatorConfig, Faults};
+            let (s, _) = load_scene(&scene);
+            let faults = Faults {
+                drop_byte_probability: drop_bytes,
+                corrupt_crc_probability: corrupt_crc,
+                delay_ms,
+                stall_after,
+                stall_ms,
+                disconnect_after,
+                over_temperature,
+                blocked_axis,
+            };
+            let emu = Emulator::start(EmulatorConfig { scene: s, hand_port: port_hand, tactile_port: port_tactile, world_port: port_world, lockstep, faults, seed })
+                .map_err(anyhow::Error::msg)?;
+            println!(
+                "sdh-emulator: hand 127.0.0.1:{}, tactile 127.0.0.1:{}, world 127.0.0.1:{} ({})",
+                emu.hand_port,
+                emu.tactile_port,
+                emu.world_port,
+                if lockstep { "lockstep" } else { "real time" }
+            );
+            use std::io::Write as _;
+            let _ = std::io::stdout().flush();
+            emu.wait();
             Ok(())
         }
         Command::Plugins { scene, dir } => {
@@ -357,8 +456,7 @@ fn main() -> Result<()> {
             let scale = scale.unwrap_or(food.spec.scale.mean);
             let backend = backend_for(&s)?;
             let m = experiment::measure_min_force(&s, &food, scale, resolution, settled, backend.as_ref())?;
-            let liftcell_core::scene::BackendConfig::Sim(sim) = &s.backend;
-            let g = sim.gravity_m_s2;
+            let g = s.backend.gravity_m_s2();
             let out = serde_json::json!({
                 "food": food.spec.name,
                 "min_force_n": m.min_force_n,
@@ -417,10 +515,21 @@ fn main() -> Result<()> {
             experiment::write_episodes_csv(&out.join("episodes.csv"), &result, &names, &features_of)?;
             experiment::write_skipped_csv(&out.join("skipped.csv"), &result)?;
             experiment::write_success_plot(&out.join("success.svg"), &result, s.experiment.success_window)?;
+            let by_type = feed.len() > 1;
+            if by_type {
+                experiment::write_success_by_type_plot(&out.join("success_by_type.svg"), &result, s.experiment.success_window)?;
+            }
             let summary = experiment::summarise(&result, s.experiment.success_window, wall);
             experiment::write_json_atomic(&out.join("summary.json"), &summary)?;
             println!("{}", serde_json::to_string_pretty(&summary)?);
-            eprintln!("wrote {0}/episodes.csv, {0}/summary.json, {0}/skipped.csv and {0}/success.svg", out.display());
+            for (r, why) in &result.stopped {
+                eprintln!("roll-out {r} stopped early: {why}");
+            }
+            eprintln!(
+                "wrote {0}/episodes.csv, {0}/summary.json, {0}/skipped.csv and {0}/success.svg{1}",
+                out.display(),
+                if by_type { format!(" and {}/success_by_type.svg", out.display()) } else { String::new() }
+            );
             Ok(())
         }
     }

@@ -67,6 +67,12 @@ pub enum CellSystems {
     Spawn,
 }
 
+/// A backend that lost its hardware (link gone, no replies, a controller fault) says so
+/// here, in `Sense`: the cell fails the running episode ([`EndReason::LinkLost`]), starts no
+/// new one, and ends the run with what it has (records, learner state).
+#[derive(Resource, Debug, Clone, Default)]
+pub struct BackendFault(pub Option<String>);
+
 /// The scene this cell runs.
 #[derive(Resource, Clone)]
 pub struct SceneConfig(pub Arc<Scene>);
@@ -278,6 +284,8 @@ pub struct EpisodeLog {
     pub skipped: Vec<SkippedEpisode>,
     /// Roll-out index written into each row.
     pub rollout: usize,
+    /// Why the run stopped early (a backend fault), if it did.
+    pub stopped: Option<String>,
 }
 
 /// Marks the hand entity.
@@ -365,8 +373,9 @@ pub fn build_cell(
     app.insert_resource(Clock { tick: 0, dt_s: 1.0 / rate })
         .insert_resource(RolloutRng::new(seed, rollout as u64))
         .insert_resource(EpisodeState { episodes, ..Default::default() })
-        .insert_resource(EpisodeLog { records: Vec::new(), skipped: Vec::new(), rollout })
+        .insert_resource(EpisodeLog { records: Vec::new(), skipped: Vec::new(), rollout, stopped: None })
         .insert_resource(feed)
+        .insert_resource(BackendFault::default())
         .insert_resource(SceneConfig(scene.clone()));
     let world = app.world_mut();
     world.spawn((
@@ -440,9 +449,19 @@ pub fn track_pressure(scene: Res<SceneConfig>, mut episode: ResMut<EpisodeState>
 pub fn advance_phase(
     scene: Res<SceneConfig>,
     episode: Res<EpisodeState>,
+    fault: Res<BackendFault>,
     mut hands: Query<(&mut GraspController, &Afferents, &JointState), With<Hand>>,
 ) {
     for (mut ctrl, aff, joints) in &mut hands {
+        if fault.0.is_some() {
+            match ctrl.phase {
+                Phase::Closing | Phase::Holding => ctrl.fail(EndReason::LinkLost),
+                // The hand cannot open without its link: the episode is over.
+                Phase::Opening => ctrl.abandon(),
+                Phase::Idle => {}
+            }
+            continue;
+        }
         ctrl.advance(&scene.0.controller, aff, joints, &scene.0.pregrasp(), episode.desired_force_n);
     }
 }
@@ -470,8 +489,8 @@ pub fn finish_episode(
     };
     let sample = episode.sample.clone();
     let tilt = if episode.force_ticks > 0 { episode.tilt_sum / f64::from(episode.force_ticks) } else { 0.0 };
-    let crate::scene::BackendConfig::Sim(sim) = &scene.0.backend;
-    let min_force_n = sample.as_ref().filter(|_| episode.force_ticks > 0).map(|s| friction_limit_n(s.mass_kg, s.friction, tilt, sim.gravity_m_s2));
+    let gravity = scene.0.backend.gravity_m_s2();
+    let min_force_n = sample.as_ref().filter(|_| episode.force_ticks > 0).map(|s| friction_limit_n(s.mass_kg, s.friction, tilt, gravity));
     let record = EpisodeRecord {
         rollout: log.rollout,
         episode: episode.index,
@@ -557,6 +576,8 @@ pub fn advance_clock(mut clock: ResMut<Clock>) {
 pub fn start_episode(
     scene: Res<SceneConfig>,
     feed: Res<FoodFeed>,
+    fault: Res<BackendFault>,
+    mut log: ResMut<EpisodeLog>,
     mut episode: ResMut<EpisodeState>,
     mut rng: ResMut<RolloutRng>,
     mut hands: Query<(&mut GraspController, &mut AfferentEncoder), With<Hand>>,
@@ -568,6 +589,11 @@ pub fn start_episode(
         return;
     }
     if episode.index >= episode.episodes {
+        episode.done = true;
+        return;
+    }
+    if let Some(reason) = &fault.0 {
+        log.stopped = Some(reason.clone());
         episode.done = true;
         return;
     }

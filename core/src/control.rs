@@ -96,6 +96,9 @@ pub enum EndReason {
     Fault,
     /// The vision pipeline found no usable object, repeatedly.
     VisionFailed,
+    /// The link to the hardware failed (lost connection, no replies): the hand was stopped
+    /// and the run ends after this episode.
+    LinkLost,
 }
 
 impl EndReason {
@@ -107,6 +110,7 @@ impl EndReason {
             EndReason::NoContact => "no_contact",
             EndReason::Fault => "fault",
             EndReason::VisionFailed => "vision_failed",
+            EndReason::LinkLost => "link_lost",
         }
     }
 }

@@ -32,6 +32,8 @@ pub struct RunResult {
     pub skipped: Vec<crate::cell::SkippedEpisode>,
     /// Food type names of the feed, in feed order.
     pub food_types: Vec<String>,
+    /// Roll-outs a backend fault stopped early, with the reason.
+    pub stopped: Vec<(usize, String)>,
 }
 
 /// Runs `rollouts` independent roll-outs of `episodes` episodes with `algorithm`.
@@ -51,27 +53,48 @@ pub fn run_rollouts(
     for t in &mut types {
         t.learner.algorithm = algorithm;
     }
-    let per_rollout: Vec<(Vec<EpisodeRecord>, f64, Vec<crate::cell::SkippedEpisode>)> = (0..rollouts)
-        .into_par_iter()
-        .map(|r| {
-            let policies = types.iter().map(|t| ForcePolicy::Learn(GraspLearner::new(t.learner.clone()))).collect();
-            let feed = FoodFeed::new(types.clone(), scene.food.order);
-            let mut app = build_cell(scene.clone(), feed, policies, r, episodes, seed, backend);
-            let records = run_cell(&mut app, |_| progress(r));
-            let simulated = app.world().resource::<Clock>().time_s();
-            let skipped = std::mem::take(&mut app.world_mut().resource_mut::<crate::cell::EpisodeLog>().skipped);
-            (records, simulated, skipped)
-        })
-        .collect();
-    let simulated_s = per_rollout.iter().map(|(_, s, _)| s).sum();
+    let one = |r: usize| {
+        let policies = types.iter().map(|t| ForcePolicy::Learn(GraspLearner::new(t.learner.clone()))).collect();
+        let feed = FoodFeed::new(types.clone(), scene.food.order);
+        let mut app = build_cell(scene.clone(), feed, policies, r, episodes, seed, backend);
+        let records = run_cell(&mut app, |_| progress(r));
+        let simulated = app.world().resource::<Clock>().time_s();
+        let mut log = app.world_mut().resource_mut::<crate::cell::EpisodeLog>();
+        let skipped = std::mem::take(&mut log.skipped);
+        let stopped = log.stopped.take();
+        (records, simulated, skipped, stopped)
+    };
+    // One real hand serves one roll-out at a time, and a fault ends the study (reconnecting
+    // is the user's explicit decision); simulated roll-outs run in parallel.
+    let hardware = matches!(scene.backend, crate::scene::BackendConfig::Sdh(_));
+    let per_rollout: Vec<(Vec<EpisodeRecord>, f64, Vec<crate::cell::SkippedEpisode>, Option<String>)> = if hardware {
+        let mut out = Vec::new();
+        for r in 0..rollouts {
+            let result = one(r);
+            let stop = result.3.is_some();
+            out.push(result);
+            if stop {
+                break;
+            }
+        }
+        out
+    } else {
+        (0..rollouts).into_par_iter().map(one).collect()
+    };
+    let simulated_s = per_rollout.iter().map(|(_, s, _, _)| s).sum();
+    let rollouts = per_rollout.len();
     let mut records = Vec::new();
     let mut skipped = Vec::new();
-    for (r, _, k) in per_rollout {
+    let mut stopped = Vec::new();
+    for (i, (r, _, k, why)) in per_rollout.into_iter().enumerate() {
         records.extend(r);
         skipped.extend(k);
+        if let Some(why) = why {
+            stopped.push((i, why));
+        }
     }
     let food_types = feed.iter().map(|t| t.spec.name.clone()).collect();
-    RunResult { algorithm, records, rollouts, episodes, seed, simulated_s, skipped, food_types }
+    RunResult { algorithm, records, rollouts, episodes, seed, simulated_s, skipped, food_types, stopped }
 }
 
 /// The answer of a minimal-force measurement.
@@ -222,6 +245,8 @@ pub struct Summary {
     pub wall_s: f64,
     /// Simulated seconds over all roll-outs.
     pub simulated_s: f64,
+    /// Roll-outs stopped early by a backend fault (link lost), with the reason.
+    pub stopped: Vec<(usize, String)>,
     /// The same figures per food type, over each type's own sequence of objects (the `k`-th
     /// lettuce of a roll-out, …). One entry for a single-type feed.
     pub per_type: Vec<TypeSummary>,
@@ -280,6 +305,8 @@ fn window_figures(seqs: &[Vec<&EpisodeRecord>], window: usize) -> (MeanStd, Best
     if len == 0 || window == 0 {
         return (nan, BestWindow { mean: f64::NAN, std: f64::NAN, episode: 0 }, nan, nan, f64::NAN, f64::NAN);
     }
+    // A roll-out stopped early by a fault may hold fewer episodes than the window.
+    let window = window.min(len);
     let curves: Vec<Vec<f64>> = seqs.iter().map(|s| moving_average(&s.iter().map(|x| f64::from(u8::from(x.success))).collect::<Vec<_>>(), window)).collect();
     let at = |e: usize| MeanStd::of(&curves.iter().map(|c| c[e]).collect::<Vec<_>>());
     let first = at(window - 1);
@@ -348,6 +375,7 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
         damage_rate_last_window: damage_last,
         wall_s,
         simulated_s: result.simulated_s,
+        stopped: result.stopped.clone(),
         per_type,
     }
 }
@@ -453,6 +481,59 @@ pub fn write_success_plot(path: &Path, result: &RunResult, window: usize) -> Res
     draw().map_err(|e| CellError::Io { path: path.to_owned(), source: std::io::Error::other(e.to_string()) })
 }
 
+/// Writes `success_by_type.svg` for a mixed feed: each food type's moving-average success
+/// over its own sequence of objects (the `k`-th lettuce of each roll-out, …), mean ± std over
+/// roll-outs, one colour per type.
+pub fn write_success_by_type_plot(path: &Path, result: &RunResult, window: usize) -> Result<(), CellError> {
+    use plotters::prelude::*;
+    let curves: Vec<(String, Vec<(f64, f64, f64)>)> = result
+        .food_types
+        .iter()
+        .map(|food| {
+            let seqs = sequences(result, Some(food));
+            let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
+            let w = window.min(len).max(1);
+            let per: Vec<Vec<f64>> = seqs.iter().map(|s| moving_average(&s.iter().map(|x| f64::from(u8::from(x.success))).collect::<Vec<_>>(), w)).collect();
+            let stats = (0..len)
+                .map(|k| {
+                    let m = MeanStd::of(&per.iter().map(|c| c[k]).collect::<Vec<_>>());
+                    (k as f64, m.mean, m.std)
+                })
+                .collect();
+            (food.clone(), stats)
+        })
+        .collect();
+    let longest = curves.iter().map(|(_, c)| c.len()).max().unwrap_or(1).max(2);
+    let draw = || -> Result<(), Box<dyn std::error::Error>> {
+        let root = SVGBackend::new(path, (800, 480)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("{}: success per food type ({window}-object window), {} roll-outs", result.algorithm.cli_name(), result.rollouts), ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .build_cartesian_2d(0f64..longest as f64, 0f64..1.02f64)?;
+        chart.configure_mesh().x_desc("objects of the type").y_desc("success rate").draw()?;
+        for (i, (food, stats)) in curves.iter().enumerate() {
+            let colour = Palette99::pick(i).to_rgba();
+            let band: Vec<(f64, f64)> = stats
+                .iter()
+                .map(|&(e, m, s)| (e, (m + s).min(1.0)))
+                .chain(stats.iter().rev().map(|&(e, m, s)| (e, (m - s).max(0.0))))
+                .collect();
+            chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15).filled())))?;
+            chart
+                .draw_series(LineSeries::new(stats.iter().map(|&(e, m, _)| (e, m)), colour.stroke_width(2)))?
+                .label(food.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+        }
+        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        root.present()?;
+        Ok(())
+    };
+    draw().map_err(|e| CellError::Io { path: path.to_owned(), source: std::io::Error::other(e.to_string()) })
+}
+
 /// Writes any serialisable value as pretty JSON, atomically (temp file + rename), so a crash
 /// never leaves half a results file.
 pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), CellError> {
@@ -501,7 +582,7 @@ mod tests {
         for e in 0..10 {
             records.push(record(1, e, e >= 7));
         }
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["x".into()] };
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["x".into()], stopped: vec![] };
         let s = summarise(&result, 3, 0.0);
         assert_eq!(s.success_first_window.mean, 0.0);
         assert_eq!(s.success_last_window.mean, 1.0);
@@ -526,7 +607,7 @@ mod tests {
             r.food_index = e % 2;
             records.push(r);
         }
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 12, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["a".into(), "b".into()] };
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 12, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["a".into(), "b".into()], stopped: vec![] };
         let s = summarise(&result, 2, 0.0);
         let (a, b) = (&s.per_type[0], &s.per_type[1]);
         assert_eq!((a.food.as_str(), a.objects_per_rollout), ("a", 6.0));

@@ -36,12 +36,14 @@ use world::SimWorld;
 #[derive(Clone)]
 pub struct SimRapierPlugin {
     model: Arc<HandModel>,
+    settings: SimSettings,
 }
 
 impl SimRapierPlugin {
-    /// Reads the hand model named by the scene.
+    /// Reads the hand model named by the scene (whose backend must be `Sim`).
     pub fn from_scene(scene: &liftcell_core::scene::Scene) -> Result<Self, model::ModelError> {
-        Ok(Self { model: Arc::new(HandModel::from_urdf(&scene.urdf_path())?) })
+        let BackendConfig::Sim(settings) = &scene.backend else { return Err(model::ModelError::NotSimulation) };
+        Ok(Self { model: Arc::new(HandModel::from_urdf(&scene.urdf_path())?), settings: settings.clone() })
     }
 
     /// The parsed hand model.
@@ -64,12 +66,11 @@ pub struct SimBackend {
 impl Plugin for SimRapierPlugin {
     fn build(&self, app: &mut App) {
         let scene = app.world().resource::<SceneConfig>().0.clone();
-        let BackendConfig::Sim(settings) = &scene.backend;
         app.insert_resource(SimBackend {
             model: self.model.clone(),
             world: None,
             built_generation: 0,
-            settings: settings.clone(),
+            settings: self.settings.clone(),
             camera: camera::DepthCamera::new(&scene.camera),
         });
         app.add_systems(

@@ -1,0 +1,1001 @@
+//! A wire-level emulator of the SDH2 hand controller and the DSACON32m tactile controller,
+//! with the rapier simulation as its physics.
+//!
+//! Three TCP listeners on 127.0.0.1: the hand port speaks the SDH2's ASCII and binary
+//! protocols, the tactile port the DSACON32m's framed protocol with push mode, and a world
+//! port (JSON lines, emulator-only) where a test harness or the cell's `Operator::Emulator`
+//! places each episode's object, injects faults and reads the emulator's status.
+//!
+//! Timing: in real-time mode a physics thread advances one control tick every 1/30 s of wall
+//! time; with `lockstep` the physics advances one tick each time the host sets the target
+//! velocities (`v`, binary V or TVAV), so a learning run goes as fast as both sides can.
+//! Like the real hand, the emulated one powers every axis off when its connection closes.
+//!
+//! Faults (from the command line or the world port): dropped reply bytes, corrupted tactile
+//! CRCs, delayed replies, a stall, a disconnect after N commands, over-temperature (E29 on
+//! motion commands), a blocked axis.
+
+use crate::dsa_wire::{self, ControllerInfo, FrameDecoder, FullFrame, MatrixInfo, Packet, SensorInfo, id};
+use crate::errors::{AxisState, ErrorCode};
+use crate::safety::ANGLE_LIMITS_DEG;
+use crate::sdh_wire::{BinaryRequest, BinaryResponse, LineBuffer, NUM_AXES, code};
+use liftcell_core::food::{Compliance, FoodSample, FoodShape};
+use liftcell_core::hand::{Finger, JointMode, NUM_JOINTS, NUM_PADS, PadCalibration, PadPart, TactileFrame, firmware_deg_to_thesis_rad, pad_cells, pad_index, thesis_rad_to_firmware_deg};
+use liftcell_core::scene::{Scene, SimSettings};
+use liftcell_sim_rapier::model::HandModel;
+use liftcell_sim_rapier::world::SimWorld;
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// The firmware version the emulator reports.
+pub const FIRMWARE: &str = "0.0.3.2-emulated";
+/// Velocity limits the emulated firmware reports (`vlim`), °/s.
+pub const VLIM: [f64; NUM_AXES] = [80.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0];
+/// Acceleration limits (`alim`), °/s².
+pub const ALIM: [f64; NUM_AXES] = [5000.0, 400.0, 1500.0, 400.0, 1500.0, 400.0, 1500.0];
+/// Default target velocity of a pose move, °/s.
+pub const POSE_VELOCITY: f64 = 40.0;
+
+/// Faults to inject.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Faults {
+    /// Probability that one byte of a hand reply is dropped.
+    pub drop_byte_probability: f64,
+    /// Probability that a tactile frame's CRC is corrupted.
+    pub corrupt_crc_probability: f64,
+    /// Delay before every hand reply, ms.
+    pub delay_ms: u64,
+    /// After this many hand commands, stop answering for `stall_ms` (once).
+    pub stall_after: Option<u64>,
+    /// Length of the stall, ms.
+    pub stall_ms: u64,
+    /// After this many hand commands, close the connection.
+    pub disconnect_after: Option<u64>,
+    /// Motion commands answer E29 and `temp` reads hot.
+    pub over_temperature: bool,
+    /// This firmware axis is mechanically blocked.
+    pub blocked_axis: Option<usize>,
+}
+
+/// The emulator's configuration.
+#[derive(Debug, Clone)]
+pub struct EmulatorConfig {
+    /// A simulation scene: its `Sim` backend settings, hand and pad calibration are the
+    /// emulated hardware.
+    pub scene: Arc<Scene>,
+    /// Hand port (0 = any free port).
+    pub hand_port: u16,
+    /// Tactile port (0 = any free port).
+    pub tactile_port: u16,
+    /// World port (0 = any free port).
+    pub world_port: u16,
+    /// Lockstep timing (see the module docs).
+    pub lockstep: bool,
+    /// Faults from the start.
+    pub faults: Faults,
+    /// Seed of the fault generator.
+    pub seed: u64,
+}
+
+/// An object to place between the fingers (world port).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlaceObject {
+    /// Food type name.
+    pub food: String,
+    /// Shape (scaled).
+    pub shape: FoodShape,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Friction coefficient.
+    pub friction: f64,
+    /// Flesh compliance.
+    pub compliance: Compliance,
+    /// Damage threshold, kPa.
+    pub damage_pressure_kpa: f64,
+}
+
+impl PlaceObject {
+    /// From a drawn sample.
+    pub fn of(s: &FoodSample) -> Self {
+        Self {
+            food: s.type_name.clone(),
+            shape: s.shape,
+            mass_kg: s.mass_kg,
+            friction: s.friction,
+            compliance: s.compliance,
+            damage_pressure_kpa: s.damage_pressure_kpa,
+        }
+    }
+
+    fn sample(&self) -> FoodSample {
+        FoodSample {
+            type_name: self.food.clone(),
+            type_index: 0,
+            scale: 1.0,
+            shape: self.shape,
+            mass_kg: self.mass_kg,
+            friction: self.friction,
+            compliance: self.compliance,
+            damage_pressure_kpa: self.damage_pressure_kpa,
+        }
+    }
+}
+
+/// A world-port request (one JSON object per line).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WorldRequest {
+    /// Place an object between the open fingers (the hand is reset to the pre-grasp).
+    Place(PlaceObject),
+    /// Replace the fault set.
+    Fault(Faults),
+    /// Report the status.
+    Status,
+}
+
+/// The emulator's status (world port).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Status {
+    /// Physics ticks run.
+    pub ticks: u64,
+    /// Axis power.
+    pub power: [bool; NUM_AXES],
+    /// Target velocities, °/s.
+    pub target_velocity_deg_s: [f64; NUM_AXES],
+    /// Measured angles, degrees.
+    pub position_deg: [f64; NUM_AXES],
+    /// A host is connected to the hand port.
+    pub connected: bool,
+    /// Milliseconds since the last hand command.
+    pub since_last_command_ms: u64,
+    /// Events with their time since start, s.
+    pub events: Vec<(f64, String)>,
+}
+
+struct Hand {
+    world: SimWorld,
+    model: Arc<HandModel>,
+    settings: SimSettings,
+    pregrasp: [f64; NUM_JOINTS],
+    rate_hz: f64,
+    cal: PadCalibration,
+    power: [bool; NUM_AXES],
+    controller: u8,
+    target_v: [f64; NUM_AXES],
+    target_a: [f64; NUM_AXES],
+    ref_v: [f64; NUM_AXES],
+    target_p: [f64; NUM_AXES],
+    pose_move: bool,
+    ilim: [f64; NUM_AXES],
+    ticks: u64,
+    texels: TactileFrame,
+    faults: Faults,
+    commands: u64,
+    stalled: bool,
+    last_command: Instant,
+    connected: bool,
+    events: Vec<(f64, String)>,
+    start: Instant,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl Hand {
+    fn event(&mut self, what: impl Into<String>) {
+        let t = self.start.elapsed().as_secs_f64();
+        self.events.push((t, what.into()));
+        if self.events.len() > 1000 {
+            self.events.remove(0);
+        }
+    }
+
+    fn positions_deg(&self) -> [f64; NUM_AXES] {
+        thesis_rad_to_firmware_deg(&self.world.joint_state().0)
+    }
+
+    fn velocities_deg(&self) -> [f64; NUM_AXES] {
+        thesis_rad_to_firmware_deg(&self.world.joint_state().1)
+    }
+
+    fn states(&self) -> [f64; NUM_AXES] {
+        std::array::from_fn(|a| {
+            let s = if !self.power[a] {
+                AxisState::Disabled
+            } else if self.faults.blocked_axis == Some(a) {
+                AxisState::CwBlocked
+            } else if self.pose_move {
+                AxisState::Positioning
+            } else if self.ref_v[a] != 0.0 {
+                AxisState::SpeedMode
+            } else {
+                AxisState::Idle
+            };
+            f64::from(s.code())
+        })
+    }
+
+    fn place(&mut self, obj: &PlaceObject) {
+        self.world = SimWorld::build(&self.model, &self.settings, self.rate_hz, &self.pregrasp, Some(&obj.sample()));
+        self.ref_v = [0.0; NUM_AXES];
+        self.target_v = [0.0; NUM_AXES];
+        self.event(format!("placed {} ({:.3} kg)", obj.food, obj.mass_kg));
+    }
+
+    /// One control tick of physics.
+    fn step(&mut self) {
+        let dt = 1.0 / self.rate_hz;
+        let q = self.positions_deg();
+        let mut v_fw = [0.0; NUM_AXES];
+        for a in 0..NUM_AXES {
+            let target = if self.pose_move {
+                let err = self.target_p[a] - q[a];
+                (err / dt).clamp(-POSE_VELOCITY, POSE_VELOCITY)
+            } else {
+                self.target_v[a]
+            };
+            self.ref_v[a] = if self.controller == 2 {
+                let step = self.target_a[a].abs() * dt;
+                self.ref_v[a] + (target - self.ref_v[a]).clamp(-step, step)
+            } else {
+                target
+            };
+            let blocked = self.faults.blocked_axis == Some(a);
+            v_fw[a] = if self.power[a] && !blocked { self.ref_v[a] } else { 0.0 };
+        }
+        if self.pose_move && (0..NUM_AXES).all(|a| (self.target_p[a] - q[a]).abs() < 0.5) {
+            self.pose_move = false;
+        }
+        let v_thesis = firmware_deg_to_thesis_rad(&v_fw);
+        let cmd: [JointMode; NUM_JOINTS] = std::array::from_fn(|j| JointMode::Velocity { velocity_rad_s: v_thesis[j], acceleration_rad_s2: None });
+        self.world.command(&cmd);
+        self.world.step_tick();
+        self.world.read_texels(&self.cal, &mut self.texels.pads);
+        // The cell's support is taken away once both fingertips hold the object.
+        let touching = |p: usize| self.cal.in_contact(&self.texels.pads[p]);
+        if touching(pad_index(Finger::F1, PadPart::Distal)) && touching(pad_index(Finger::F3, PadPart::Distal)) {
+            self.world.set_gravity(true);
+        }
+        self.ticks += 1;
+    }
+
+    fn timestamp_ms(&self) -> u32 {
+        (self.ticks as f64 * 1000.0 / self.rate_hz).round() as u32
+    }
+
+    fn frame(&self) -> FullFrame {
+        FullFrame { timestamp_ms: self.timestamp_ms(), pads: self.texels.pads.clone() }
+    }
+
+    fn disconnect(&mut self) {
+        self.power = [false; NUM_AXES];
+        self.target_v = [0.0; NUM_AXES];
+        self.ref_v = [0.0; NUM_AXES];
+        self.connected = false;
+        self.event("connection closed: velocity zero, power off");
+    }
+
+    fn status(&self) -> Status {
+        Status {
+            ticks: self.ticks,
+            power: self.power,
+            target_velocity_deg_s: self.target_v,
+            position_deg: self.positions_deg(),
+            connected: self.connected,
+            since_last_command_ms: self.last_command.elapsed().as_millis() as u64,
+            events: self.events.clone(),
+        }
+    }
+}
+
+struct Shared {
+    hand: Mutex<Hand>,
+    ticked: Condvar,
+    quit: AtomicBool,
+    lockstep: bool,
+}
+
+impl Shared {
+    fn lock(&self) -> MutexGuard<'_, Hand> {
+        // A panicking thread cannot leave the hand worse than stopped: recover the data.
+        self.hand.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+/// A running emulator.
+pub struct Emulator {
+    shared: Arc<Shared>,
+    /// The hand port it listens on.
+    pub hand_port: u16,
+    /// The tactile port.
+    pub tactile_port: u16,
+    /// The world port.
+    pub world_port: u16,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+fn listen(port: u16) -> std::io::Result<TcpListener> {
+    let l = TcpListener::bind(("127.0.0.1", port))?;
+    l.set_nonblocking(true)?;
+    Ok(l)
+}
+
+impl Emulator {
+    /// Starts the emulator's threads.
+    pub fn start(config: EmulatorConfig) -> Result<Self, String> {
+        let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(&config.scene).map_err(|e| format!("emulator scene: {e}"))?;
+        let liftcell_core::scene::BackendConfig::Sim(settings) = &config.scene.backend else {
+            return Err("the emulator needs a scene with a `Sim(…)` backend for its physics".into());
+        };
+        let model = Arc::new(plugin.model().clone());
+        let pregrasp = config.scene.pregrasp();
+        let rate_hz = config.scene.controller.rate_hz;
+        let world = SimWorld::build(&model, settings, rate_hz, &pregrasp, None);
+        let now = Instant::now();
+        let mut hand = Hand {
+            world,
+            model,
+            settings: settings.clone(),
+            pregrasp,
+            rate_hz,
+            cal: config.scene.hand.pads,
+            power: [false; NUM_AXES],
+            controller: 1,
+            target_v: [0.0; NUM_AXES],
+            target_a: [100.0; NUM_AXES],
+            ref_v: [0.0; NUM_AXES],
+            target_p: [0.0; NUM_AXES],
+            pose_move: false,
+            ilim: [0.5; NUM_AXES],
+            ticks: 0,
+            texels: TactileFrame::default(),
+            faults: config.faults.clone(),
+            commands: 0,
+            stalled: false,
+            last_command: now,
+            connected: false,
+            events: Vec::new(),
+            start: now,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(config.seed),
+        };
+        hand.target_p = hand.positions_deg();
+        let shared = Arc::new(Shared { hand: Mutex::new(hand), ticked: Condvar::new(), quit: AtomicBool::new(false), lockstep: config.lockstep });
+        let (lh, lt, lw) = (
+            listen(config.hand_port).map_err(|e| format!("hand port {}: {e}", config.hand_port))?,
+            listen(config.tactile_port).map_err(|e| format!("tactile port {}: {e}", config.tactile_port))?,
+            listen(config.world_port).map_err(|e| format!("world port {}: {e}", config.world_port))?,
+        );
+        let port = |l: &TcpListener| l.local_addr().map(|a| a.port()).unwrap_or(0);
+        let (hand_port, tactile_port, world_port) = (port(&lh), port(&lt), port(&lw));
+        let mut threads = Vec::new();
+        let s = shared.clone();
+        threads.push(std::thread::spawn(move || accept_loop(lh, s, serve_hand)));
+        let s = shared.clone();
+        threads.push(std::thread::spawn(move || accept_loop(lt, s, serve_tactile)));
+        let s = shared.clone();
+        threads.push(std::thread::spawn(move || accept_loop(lw, s, serve_world)));
+        if !config.lockstep {
+            let s = shared.clone();
+            threads.push(std::thread::spawn(move || {
+                let period = Duration::from_secs_f64(1.0 / rate_hz);
+                let mut next = Instant::now() + period;
+                while !s.quit.load(Ordering::Relaxed) {
+                    let now = Instant::now();
+                    if now < next {
+                        std::thread::sleep(next - now);
+                    }
+                    next += period;
+                    s.lock().step();
+                    s.ticked.notify_all();
+                }
+            }));
+        }
+        Ok(Self { shared, hand_port, tactile_port, world_port, threads })
+    }
+
+    /// The current status.
+    pub fn status(&self) -> Status {
+        self.shared.lock().status()
+    }
+
+    /// Replaces the fault set.
+    pub fn set_faults(&self, faults: Faults) {
+        self.shared.lock().faults = faults;
+    }
+
+    /// Places an object.
+    pub fn place(&self, obj: &PlaceObject) {
+        self.shared.lock().place(obj);
+    }
+
+    /// Stops every thread.
+    pub fn stop(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        self.shared.quit.store(true, Ordering::Relaxed);
+        self.shared.ticked.notify_all();
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+
+    /// Runs until the process is killed (the CLI).
+    pub fn wait(self) {
+        while !self.shared.quit.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+}
+
+impl Drop for Emulator {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+fn accept_loop(listener: TcpListener, shared: Arc<Shared>, serve: fn(TcpStream, Arc<Shared>)) {
+    let mut workers: Vec<std::thread::JoinHandle<()>> = Vec::new();
+    while !shared.quit.load(Ordering::Relaxed) {
+        match listener.accept() {
+            Ok((stream, _)) => {
+                let _ = stream.set_nonblocking(false);
+                let _ = stream.set_nodelay(true);
+                let _ = stream.set_read_timeout(Some(Duration::from_millis(20)));
+                let s = shared.clone();
+                workers.push(std::thread::spawn(move || serve(stream, s)));
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(5)),
+        }
+        workers.retain(|w| !w.is_finished());
+    }
+    for w in workers {
+        let _ = w.join();
+    }
+}
+
+fn read_some(stream: &mut TcpStream, buf: &mut [u8]) -> Option<usize> {
+    match stream.read(buf) {
+        Ok(0) => None,
+        Ok(n) => Some(n),
+        Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut | std::io::ErrorKind::Interrupted) => Some(0),
+        Err(_) => None,
+    }
+}
+
+// ------------------------------------------------------------------ hand port
+
+enum Reply {
+    Bytes(Vec<u8>),
+    Close,
+}
+
+fn serve_hand(mut stream: TcpStream, shared: Arc<Shared>) {
+    {
+        let mut h = shared.lock();
+        h.connected = true;
+        h.stalled = false;
+        h.commands = 0;
+        h.event("host connected");
+    }
+    let mut lines = LineBuffer::default();
+    let mut buf = [0u8; 1024];
+    'conn: while !shared.quit.load(Ordering::Relaxed) {
+        let Some(n) = read_some(&mut stream, &mut buf) else { break };
+        lines.push(&buf[..n]);
+        loop {
+            let pending = lines.pending();
+            if pending.is_empty() {
+                break;
+            }
+            let reply = if pending[0] >= 0x80 {
+                match BinaryRequest::decode(pending, false) {
+                    Ok(Some((req, used))) => {
+                        lines.take(used);
+                        handle_binary(&shared, &req)
+                    }
+                    Ok(None) => break,
+                    Err(_) => {
+                        // Unknown code or bad length: drop the byte and answer nothing, as a
+                        // confused controller would; the host re-synchronises.
+                        lines.take(1);
+                        continue;
+                    }
+                }
+            } else {
+                match lines.next_line() {
+                    Some(line) => handle_ascii(&shared, line.trim()),
+                    None => break,
+                }
+            };
+            match reply {
+                Reply::Close => break 'conn,
+                Reply::Bytes(b) if b.is_empty() => {}
+                Reply::Bytes(mut b) => {
+                    let (delay, drop_byte) = {
+                        let mut h = shared.lock();
+                        let p = h.faults.drop_byte_probability;
+                        let drop = p > 0.0 && h.rng.random::<f64>() < p;
+                        let at = if drop { Some(h.rng.random_range(0..b.len())) } else { None };
+                        (h.faults.delay_ms, at)
+                    };
+                    if let Some(i) = drop_byte {
+                        b.remove(i);
+                    }
+                    if delay > 0 {
+                        std::thread::sleep(Duration::from_millis(delay));
+                    }
+                    if stream.write_all(&b).is_err() {
+                        break 'conn;
+                    }
+                }
+            }
+        }
+    }
+    let _ = stream.shutdown(std::net::Shutdown::Both);
+    shared.lock().disconnect();
+    shared.ticked.notify_all();
+}
+
+/// Bookkeeping of every command: counts, stall and disconnect faults. `Err` = close now.
+fn count_command(shared: &Shared) -> Result<(), ()> {
+    let stall = {
+        let mut h = shared.lock();
+        h.commands += 1;
+        h.last_command = Instant::now();
+        if h.faults.disconnect_after.is_some_and(|n| h.commands > n) {
+            h.event("fault: disconnect");
+            return Err(());
+        }
+        let stall = h.faults.stall_after.is_some_and(|n| h.commands > n) && !h.stalled;
+        if stall {
+            h.stalled = true;
+            h.event("fault: stall");
+        }
+        stall.then_some(h.faults.stall_ms)
+    };
+    if let Some(ms) = stall {
+        std::thread::sleep(Duration::from_millis(ms));
+    }
+    Ok(())
+}
+
+fn is_motion(name: &str) -> bool {
+    matches!(name, "v" | "p" | "m" | "a" | "tpap" | "tvav")
+}
+
+/// Applies a set command to the hand; returns the echoed values or an error code.
+fn apply_set(shared: &Shared, name: &str, values: &[f64; NUM_AXES]) -> Result<[f64; NUM_AXES], ErrorCode> {
+    let mut step = false;
+    let out = {
+        let mut h = shared.lock();
+        if h.faults.over_temperature && is_motion(name) {
+            return Err(ErrorCode::OVER_TEMPERATURE);
+        }
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(ErrorCode::INVALID_PARAMETER);
+        }
+        match name {
+            "v" | "tvav" => {
+                for a in 0..NUM_AXES {
+                    if values[a].abs() > VLIM[a] + 1e-6 {
+                        return Err(ErrorCode::RANGE);
+                    }
+                }
+                h.target_v = *values;
+                h.pose_move = false;
+                step = shared.lockstep;
+                if name == "tvav" { h.velocities_deg() } else { h.target_v }
+            }
+            "a" => {
+                for a in 0..NUM_AXES {
+                    if values[a].abs() > ALIM[a] + 1e-6 {
+                        return Err(ErrorCode::RANGE);
+                    }
+                }
+                h.target_a = *values;
+                *values
+            }
+            "p" | "tpap" => {
+                for a in 0..NUM_AXES {
+                    let (lo, hi) = ANGLE_LIMITS_DEG[a];
+                    if values[a] < lo - 1e-6 || values[a] > hi + 1e-6 {
+                        return Err(ErrorCode::RANGE);
+                    }
+                }
+                h.target_p = *values;
+                if name == "tpap" {
+                    h.pose_move = true;
+                    h.positions_deg()
+                } else {
+                    *values
+                }
+            }
+            "power" => {
+                let on = values.map(|v| v != 0.0);
+                if on != h.power {
+                    let what = if on.iter().all(|&x| x) { "power on".to_owned() } else if on.iter().all(|&x| !x) { "power off".to_owned() } else { format!("power {on:?}") };
+                    h.event(what);
+                }
+                h.power = on;
+                if !on.iter().any(|&x| x) {
+                    h.target_v = [0.0; NUM_AXES];
+                    h.ref_v = [0.0; NUM_AXES];
+                }
+                values.map(|v| if v != 0.0 { 1.0 } else { 0.0 })
+            }
+            "ilim" | "igrip" | "ihold" => {
+                if values.iter().any(|v| !(0.0..=1.0).contains(v)) {
+                    return Err(ErrorCode::RANGE);
+                }
+                h.ilim = *values;
+                *values
+            }
+            _ => return Err(ErrorCode::UNKNOWN_COMMAND),
+        }
+    };
+    if step {
+        let v_zero = out.iter().all(|&v| v == 0.0);
+        {
+            let mut h = shared.lock();
+            h.step();
+            if v_zero && h.events.last().is_none_or(|e| e.1 != "velocity zero") {
+                h.event("velocity zero");
+            }
+        }
+        shared.ticked.notify_all();
+    } else if name == "v" && out.iter().all(|&v| v == 0.0) {
+        let mut h = shared.lock();
+        if h.events.last().is_none_or(|e| e.1 != "velocity zero") {
+            h.event("velocity zero");
+        }
+    }
+    Ok(out)
+}
+
+fn get_values(h: &Hand, name: &str) -> Option<[f64; NUM_AXES]> {
+    Some(match name {
+        "pos" => h.positions_deg(),
+        "vel" => h.velocities_deg(),
+        "rvel" => h.ref_v,
+        "state" => h.states(),
+        "p" => h.target_p,
+        "v" => h.target_v,
+        "a" => h.target_a,
+        "power" => h.power.map(|p| if p { 1.0 } else { 0.0 }),
+        "ilim" | "igrip" | "ihold" => h.ilim,
+        "vlim" => VLIM,
+        "alim" => ALIM,
+        "p_min" => ANGLE_LIMITS_DEG.map(|l| l.0),
+        "p_max" => ANGLE_LIMITS_DEG.map(|l| l.1),
+        _ => return None,
+    })
+}
+
+fn format_values(name: &str, v: &[f64]) -> String {
+    let list: Vec<String> = v.iter().map(|x| format!("{x:.3}")).collect();
+    format!("{}={}\r\n", name.to_ascii_uppercase(), list.join(","))
+}
+
+fn handle_ascii(shared: &Shared, line: &str) -> Reply {
+    if line.is_empty() {
+        return Reply::Bytes(Vec::new());
+    }
+    if count_command(shared).is_err() {
+        return Reply::Close;
+    }
+    let err = |c: ErrorCode| Reply::Bytes(format!("E{}\r\n", c.0).into_bytes());
+    let text = |s: String| Reply::Bytes(s.into_bytes());
+    let (head, body) = match line.split_once('=') {
+        Some((h, b)) => (h.trim(), Some(b.trim())),
+        None => (line, None),
+    };
+    let (name, axis) = match head.split_once('(') {
+        Some((n, rest)) => match rest.strip_suffix(')').and_then(|i| i.trim().parse::<usize>().ok()) {
+            Some(i) if i < NUM_AXES => (n.trim().to_ascii_lowercase(), Some(i)),
+            Some(_) => return err(ErrorCode::INDEX_OUT_OF_BOUNDS),
+            None => return err(ErrorCode::COMMAND_FORMAT),
+        },
+        None => (head.to_ascii_lowercase(), None),
+    };
+    match (name.as_str(), body) {
+        ("ver", None) => text(format!("VER={FIRMWARE}\r\n")),
+        ("ver_date", None) => text("VER_DATE=emulated\r\n".into()),
+        ("id" | "sn", None) => text(format!("{}=4242\r\n", name.to_ascii_uppercase())),
+        ("numaxis", None) => text("NUMAXIS=7\r\n".into()),
+        ("temp", None) => {
+            let t = if shared.lock().faults.over_temperature { 75.0 } else { 38.0 };
+            text(format_values("temp", &[t; 9]))
+        }
+        ("con", None) => text(format!("CON={}\r\n", shared.lock().controller)),
+        ("con", Some(b)) => match b.parse::<u8>() {
+            Ok(c @ 0..=2) => {
+                shared.lock().controller = c;
+                text(format!("CON={c}\r\n"))
+            }
+            Ok(_) => err(ErrorCode::RANGE),
+            Err(_) => err(ErrorCode::COMMAND_FORMAT),
+        },
+        ("vp", Some(b)) => match b.parse::<u8>() {
+            Ok(v @ 0..=1) => text(format!("VP={v}\r\n")),
+            _ => err(ErrorCode::RANGE),
+        },
+        ("m", None) => {
+            let mut h = shared.lock();
+            if h.faults.over_temperature {
+                return err(ErrorCode::OVER_TEMPERATURE);
+            }
+            h.pose_move = true;
+            let q = h.positions_deg();
+            let t = (0..NUM_AXES).map(|a| (h.target_p[a] - q[a]).abs() / POSE_VELOCITY).fold(0.0, f64::max);
+            text(format!("M={t:.2}s\r\n"))
+        }
+        ("stop", None) => {
+            let mut h = shared.lock();
+            h.pose_move = false;
+            h.target_v = [0.0; NUM_AXES];
+            text("STOP\r\n".into())
+        }
+        (n, None) => match get_values(&shared.lock(), n) {
+            Some(v) => match axis {
+                Some(i) => text(format!("{}({i})={:.3}\r\n", n.to_ascii_uppercase(), v[i])),
+                None => text(format_values(n, &v)),
+            },
+            None => err(ErrorCode::UNKNOWN_COMMAND),
+        },
+        (n, Some(b)) => {
+            let parsed: Result<Vec<f64>, _> = b.split(',').map(|x| x.trim().parse::<f64>()).collect();
+            let Ok(vals) = parsed else { return err(ErrorCode::COMMAND_FORMAT) };
+            let mut all = match get_values(&shared.lock(), n) {
+                Some(v) => v,
+                None => return err(ErrorCode::UNKNOWN_COMMAND),
+            };
+            match (axis, vals.len()) {
+                (Some(i), 1) => all[i] = vals[0],
+                (None, NUM_AXES) => all.copy_from_slice(&vals),
+                (None, k) if k < NUM_AXES => return err(ErrorCode::NOT_ENOUGH_PARAMETERS),
+                _ => return err(ErrorCode::COMMAND_FORMAT),
+            }
+            match apply_set(shared, n, &all) {
+                Ok(v) => match axis {
+                    Some(i) => text(format!("{}({i})={:.3}\r\n", n.to_ascii_uppercase(), v[i])),
+                    None => text(format_values(n, &v)),
+                },
+                Err(c) => err(c),
+            }
+        }
+    }
+}
+
+fn handle_binary(shared: &Shared, req: &BinaryRequest) -> Reply {
+    if count_command(shared).is_err() {
+        return Reply::Close;
+    }
+    let name = code::name(req.code).unwrap_or("");
+    let respond = |status: ErrorCode, values: [f64; NUM_AXES]| {
+        Reply::Bytes(BinaryResponse { code: req.code, n_valid: NUM_AXES as u8, status, values: values.map(|v| v as f32) }.encode(false))
+    };
+    match (req.code, req.values) {
+        (code::M, _) => {
+            let mut h = shared.lock();
+            if h.faults.over_temperature {
+                return respond(ErrorCode::OVER_TEMPERATURE, [0.0; NUM_AXES]);
+            }
+            h.pose_move = true;
+            respond(ErrorCode::SUCCESS, [0.0; NUM_AXES])
+        }
+        (code::STOP, _) => {
+            let mut h = shared.lock();
+            h.pose_move = false;
+            h.target_v = [0.0; NUM_AXES];
+            respond(ErrorCode::SUCCESS, [0.0; NUM_AXES])
+        }
+        (code::CON, Some(v)) => {
+            let c = v[0].round();
+            if !(0.0..=2.0).contains(&c) {
+                return respond(ErrorCode::RANGE, [0.0; NUM_AXES]);
+            }
+            shared.lock().controller = c as u8;
+            respond(ErrorCode::SUCCESS, [f64::from(c); NUM_AXES])
+        }
+        (code::VP, Some(_)) => respond(ErrorCode::SUCCESS, [0.0; NUM_AXES]),
+        (_, Some(v)) => {
+            let vals = v.map(f64::from);
+            match apply_set(shared, name, &vals) {
+                Ok(out) => respond(ErrorCode::SUCCESS, out),
+                Err(c) => respond(c, [0.0; NUM_AXES]),
+            }
+        }
+        (_, None) => match get_values(&shared.lock(), name) {
+            Some(v) => respond(ErrorCode::SUCCESS, v),
+            None => respond(ErrorCode::UNKNOWN_COMMAND, [0.0; NUM_AXES]),
+        },
+    }
+}
+
+// ------------------------------------------------------------------ tactile port
+
+fn matrix_info(m: usize, cal: &PadCalibration) -> MatrixInfo {
+    let (x, y) = pad_cells(m);
+    MatrixInfo {
+        error: 0,
+        texel_width_mm: cal.texel_width_mm as f32,
+        texel_height_mm: cal.texel_height_mm as f32,
+        cells_x: x as u16,
+        cells_y: y as u16,
+        uid: [0x4C, 0x43, 0, 0, 0, m as u8],
+        hw_revision: 1,
+        centre: [0.0; 3],
+        theta: [0.0; 3],
+        full_scale: u32::from(dsa_wire::TEXEL_MAX),
+        features: 0,
+    }
+}
+
+fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
+    // Requests are rare once frames are pushed: poll for them briefly, then push.
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(1)));
+    // What the controller prints after power-up; the host's decoder must skip it.
+    let _ = stream.write_all(b"\x1b[5n\x1b[5n\x1b[5n");
+    let mut decoder = FrameDecoder::default();
+    let mut buf = [0u8; 1024];
+    let (mut acquiring, mut rle, mut rate) = (false, true, 0u16);
+    let mut last_sent_tick = u64::MAX;
+    let mut next_push = Instant::now();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    while !shared.quit.load(Ordering::Relaxed) {
+        let Some(n) = read_some(&mut stream, &mut buf) else { break };
+        decoder.push(&buf[..n]);
+        while let Some(p) = decoder.next_packet() {
+            let cal = shared.lock().cal;
+            let reply = match p.id {
+                id::CONTROLLER_INFO => Some(Packet::new(id::CONTROLLER_INFO, ControllerInfo { error: 0, serial: 4242, hw_version: 1, sw_version: 0x0302, status: 0, features: 1, senscon: 2, interface: 1, can_baud: 1_000_000, can_id: 0x2A }.encode())),
+                id::SENSOR_INFO => Some(Packet::new(id::SENSOR_INFO, SensorInfo { error: 0, matrices: NUM_PADS as u16, generated_by: 0, hw_revision: 1, serial: 4242, features: 0 }.encode())),
+                id::MATRIX_INFO => match p.payload.first().map(|&m| usize::from(m)) {
+                    Some(m) if m < NUM_PADS => Some(Packet::new(id::MATRIX_INFO, matrix_info(m, &cal).encode())),
+                    _ => Some(Packet::new(id::MATRIX_INFO, {
+                        let mut e = vec![0u8; 52];
+                        e[0] = 1;
+                        e
+                    })),
+                },
+                id::CONFIGURE_ACQUISITION => {
+                    let f = p.payload.first().copied().unwrap_or(0);
+                    rate = p.payload.get(1..3).map_or(0, |r| u16::from_le_bytes([r[0], r[1]]));
+                    rle = f & dsa_wire::flags::RLE != 0;
+                    acquiring = f & dsa_wire::flags::ACQUIRE != 0;
+                    let single = acquiring && (rate == 0 || f & dsa_wire::flags::SINGLE_SHOT != 0);
+                    let ack = Packet::new(id::CONFIGURE_ACQUISITION, vec![0, 0]).encode();
+                    if stream.write_all(&ack).is_err() {
+                        return;
+                    }
+                    if single {
+                        acquiring = false;
+                        let frame = shared.lock().frame();
+                        if stream.write_all(&Packet::new(id::FULL_FRAME, frame.encode(rle)).encode()).is_err() {
+                            return;
+                        }
+                    }
+                    None
+                }
+                id::LOOP => Some(Packet::new(id::LOOP, p.payload.clone())),
+                _ => Some(Packet::new(p.id, vec![0x01, 0x00])),
+            };
+            if let Some(r) = reply {
+                if stream.write_all(&r.encode()).is_err() {
+                    return;
+                }
+            }
+        }
+        if !acquiring || rate == 0 {
+            continue;
+        }
+        // Push mode: in lockstep one frame per physics tick, else at the requested rate.
+        let frame = if shared.lockstep {
+            let h = shared.lock();
+            let h = if h.ticks == last_sent_tick {
+                shared.ticked.wait_timeout(h, Duration::from_millis(20)).map(|(g, _)| g).unwrap_or_else(|p| p.into_inner().0)
+            } else {
+                h
+            };
+            if h.ticks == last_sent_tick {
+                continue;
+            }
+            last_sent_tick = h.ticks;
+            h.frame()
+        } else {
+            if Instant::now() < next_push {
+                continue;
+            }
+            next_push += Duration::from_secs_f64(1.0 / f64::from(rate));
+            shared.lock().frame()
+        };
+        let mut bytes = Packet::new(id::FULL_FRAME, frame.encode(rle)).encode();
+        let p = shared.lock().faults.corrupt_crc_probability;
+        if p > 0.0 && rng.random::<f64>() < p {
+            let last = bytes.len() - 1;
+            bytes[last] ^= 0x5A;
+        }
+        if stream.write_all(&bytes).is_err() {
+            return;
+        }
+    }
+}
+
+// ------------------------------------------------------------------ world port
+
+fn serve_world(mut stream: TcpStream, shared: Arc<Shared>) {
+    let mut lines = LineBuffer::default();
+    let mut buf = [0u8; 4096];
+    while !shared.quit.load(Ordering::Relaxed) {
+        let Some(n) = read_some(&mut stream, &mut buf) else { return };
+        lines.push(&buf[..n]);
+        while let Some(line) = lines.next_line() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let reply = match serde_json::from_str::<WorldRequest>(&line) {
+                Ok(WorldRequest::Place(obj)) => {
+                    shared.lock().place(&obj);
+                    serde_json::json!({ "ok": true })
+                }
+                Ok(WorldRequest::Fault(f)) => {
+                    let mut h = shared.lock();
+                    h.event(format!("faults set: {f:?}"));
+                    h.stalled = false;
+                    h.faults = f;
+                    serde_json::json!({ "ok": true })
+                }
+                Ok(WorldRequest::Status) => serde_json::to_value(shared.lock().status()).unwrap_or_default(),
+                Err(e) => serde_json::json!({ "ok": false, "error": e.to_string() }),
+            };
+            if stream.write_all(format!("{reply}\n").as_bytes()).is_err() {
+                return;
+            }
+        }
+    }
+}
+
+/// A client of the world port (the cell's emulator operator, tests).
+pub struct WorldClient {
+    stream: TcpStream,
+    lines: LineBuffer,
+}
+
+impl WorldClient {
+    /// Connects to the world port on 127.0.0.1.
+    pub fn connect(port: u16, timeout: Duration) -> std::io::Result<Self> {
+        let stream = TcpStream::connect_timeout(&std::net::SocketAddr::from(([127, 0, 0, 1], port)), timeout)?;
+        stream.set_read_timeout(Some(timeout))?;
+        stream.set_nodelay(true)?;
+        Ok(Self { stream, lines: LineBuffer::default() })
+    }
+
+    /// One request, one JSON reply.
+    pub fn call(&mut self, req: &WorldRequest) -> std::io::Result<serde_json::Value> {
+        let text = serde_json::to_string(req).map_err(std::io::Error::other)?;
+        self.stream.write_all(format!("{text}\n").as_bytes())?;
+        let mut buf = [0u8; 8192];
+        loop {
+            if let Some(line) = self.lines.next_line() {
+                return serde_json::from_str(&line).map_err(std::io::Error::other);
+            }
+            let n = self.stream.read(&mut buf)?;
+            if n == 0 {
+                return Err(std::io::Error::new(std::io::ErrorKind::ConnectionAborted, "emulator closed the world port"));
+            }
+            self.lines.push(&buf[..n]);
+        }
+    }
+
+    /// The emulator's status.
+    pub fn status(&mut self) -> std::io::Result<Status> {
+        let v = self.call(&WorldRequest::Status)?;
+        serde_json::from_value(v).map_err(std::io::Error::other)
+    }
+}

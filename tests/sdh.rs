@@ -1,0 +1,304 @@
+//! The real-hand drivers against the wire-level emulator: every command and reply form, the
+//! tactile controller's packets and push mode, split and merged TCP reads, faults (link loss,
+//! dead-man, corrupted frames, dropped bytes, delays, over-temperature, a blocked axis) and the
+//! thesis's real-world protocol running end to end through the cell.
+
+use liftcell_core::cell::BackendInstaller;
+use liftcell_core::experiment::run_rollouts;
+use liftcell_core::learn::Algorithm;
+use liftcell_core::scene::{BackendConfig, Endpoint, FeedType, Operator, Scene, SdhProtocol};
+use liftcell_sdh::emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
+use liftcell_sdh::errors::ErrorCode;
+use liftcell_sdh::hand::{HandClient, HandError};
+use liftcell_sdh::sdh_wire::AsciiLine;
+use liftcell_sdh::tactile::TactileClient;
+use std::io::{Read, Write};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+fn registry() -> liftcell_core::food::FoodRegistry {
+    let mut r = liftcell_core::food::FoodRegistry::new();
+    r.register(Arc::new(liftcell_food_lettuce::Lettuce));
+    r.register(Arc::new(liftcell_food_courgette::Courgette));
+    r
+}
+
+fn scene(name: &str) -> (Scene, Vec<FeedType>) {
+    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name), &mut registry()).unwrap()
+}
+
+fn emulator(lockstep: bool, faults: Faults) -> Emulator {
+    let (sim, _) = scene("courgette_sim.ron");
+    Emulator::start(EmulatorConfig { scene: Arc::new(sim), hand_port: 0, tactile_port: 0, world_port: 0, lockstep, faults, seed: 3 }).unwrap()
+}
+
+fn tcp(port: u16) -> Endpoint {
+    Endpoint::Tcp { host: "127.0.0.1".into(), port }
+}
+
+const T: Duration = Duration::from_millis(500);
+
+#[test]
+fn every_ascii_command_form_and_error_is_answered() {
+    let emu = emulator(false, Faults::default());
+    let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Ascii, T).unwrap();
+    assert!(h.firmware.contains("emulated"), "{}", h.firmware);
+    assert_eq!(h.ascii_exchange("numaxis").unwrap(), AsciiLine::Reply { name: "NUMAXIS".into(), axis: None, values: vec![7.0] });
+    let pos = h.get("pos").unwrap();
+    assert!((pos[0] - 90.0).abs() < 0.5 && (pos[1] + 45.0).abs() < 0.5, "pre-grasp in firmware degrees: {pos:?}");
+    // Set one, read one, set all.
+    h.ascii_exchange("p(3)=12.5").unwrap();
+    assert_eq!(h.ascii_exchange("p(3)").unwrap(), AsciiLine::Reply { name: "P".into(), axis: Some(3), values: vec![12.5] });
+    assert_eq!(h.set("v", &[0.0, 5.0, 0.0, 0.0, 0.0, -5.0, 0.0]).unwrap()[1], 5.0);
+    assert_eq!(h.get("vlim").unwrap()[0], 80.0);
+    // Errors: unknown command, range, not enough parameters, index out of bounds.
+    let code = |r: Result<AsciiLine, HandError>| match r {
+        Err(HandError::Controller { code, .. }) => code,
+        other => panic!("expected a controller error, got {other:?}"),
+    };
+    assert_eq!(code(h.ascii_exchange("frobnicate")), ErrorCode::UNKNOWN_COMMAND);
+    assert_eq!(code(h.ascii_exchange("p(1)=170")), ErrorCode::RANGE);
+    assert_eq!(code(h.ascii_exchange("v=1,2")), ErrorCode::NOT_ENOUGH_PARAMETERS);
+    assert_eq!(code(h.ascii_exchange("p(9)")), ErrorCode::INDEX_OUT_OF_BOUNDS);
+    assert_eq!(code(h.ascii_exchange("con=7")), ErrorCode::RANGE);
+    // Scalars and moves.
+    assert!(matches!(h.ascii_exchange("con=2").unwrap(), AsciiLine::Reply { ref name, ref values, .. } if name == "CON" && values == &[2.0]));
+    assert!(matches!(h.ascii_exchange("m").unwrap(), AsciiLine::Reply { ref name, .. } if name == "M"));
+    assert!(matches!(h.ascii_exchange("stop").unwrap(), AsciiLine::Reply { ref name, .. } if name == "STOP"));
+    assert_eq!(h.get("temp").is_err(), true, "temp has 9 values, not 7");
+    h.power(true).unwrap();
+    assert_eq!(h.get("power").unwrap(), [1.0; 7]);
+    h.close();
+}
+
+#[test]
+fn the_binary_protocol_moves_the_emulated_hand() {
+    let emu = emulator(false, Faults::default());
+    let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Binary, T).unwrap();
+    h.power(true).unwrap();
+    let before = h.get("pos").unwrap();
+    // Close finger 0's proximal joint (firmware axis 1) for a while.
+    let mut v = [0.0; 7];
+    v[1] = 20.0;
+    assert_eq!(h.set("v", &v).unwrap()[1], 20.0);
+    std::thread::sleep(Duration::from_millis(400));
+    let after = h.get("pos").unwrap();
+    assert!(after[1] > before[1] + 2.0, "axis 1 moved {} → {}", before[1], after[1]);
+    assert!(h.get("vel").unwrap()[1] > 5.0);
+    assert_eq!(h.get("state").unwrap()[1], 2.0, "speed mode");
+    // Range errors come back in the status byte.
+    assert!(matches!(h.set("v", &[500.0; 7]), Err(HandError::Controller { code: ErrorCode::RANGE, .. })));
+    h.set("v", &[0.0; 7]).unwrap();
+    h.close();
+}
+
+#[test]
+fn split_and_merged_tcp_reads_are_handled_by_the_emulator() {
+    let emu = emulator(false, Faults::default());
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", emu.hand_port)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    // One command byte by byte, then two commands in one write.
+    for b in b"numaxis\r\n" {
+        s.write_all(&[*b]).unwrap();
+        s.flush().unwrap();
+    }
+    s.write_all(b"ver\r\nnumaxis\r\n").unwrap();
+    let mut got = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while got.iter().filter(|&&b| b == b'\n').count() < 3 && Instant::now() < deadline {
+        let mut buf = [0u8; 256];
+        let n = s.read(&mut buf).unwrap();
+        got.extend_from_slice(&buf[..n]);
+    }
+    let text = String::from_utf8(got).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0].trim(), "NUMAXIS=7");
+    assert!(lines[1].starts_with("VER="));
+    assert_eq!(lines[2].trim(), "NUMAXIS=7");
+}
+
+#[test]
+fn the_tactile_controller_answers_its_info_packets_and_pushes_frames() {
+    let emu = emulator(false, Faults::default());
+    let mut t = TactileClient::connect(&tcp(emu.tactile_port), T).unwrap();
+    let c = t.controller_info().unwrap();
+    assert_eq!(c.error, 0);
+    t.check_layout().unwrap();
+    assert_eq!(t.matrix_info(1).unwrap().cells_y, 13);
+    t.start_push(30).unwrap();
+    let first = t.frame_after(None).unwrap().timestamp_ms;
+    let second = t.frame_after(Some(first)).unwrap();
+    assert!(second.timestamp_ms > first);
+    assert_eq!(second.pads.iter().map(Vec::len).sum::<usize>(), 486);
+    t.stop();
+}
+
+#[test]
+fn corrupted_tactile_frames_are_counted_and_dropped() {
+    let emu = emulator(false, Faults { corrupt_crc_probability: 0.5, ..Faults::default() });
+    let mut t = TactileClient::connect(&tcp(emu.tactile_port), T).unwrap();
+    t.start_push(60).unwrap();
+    let mut last = None;
+    for _ in 0..20 {
+        last = Some(t.frame_after(last).unwrap().timestamp_ms);
+    }
+    assert!(t.crc_errors() > 0, "no corrupted frame was seen");
+    assert!(t.frames >= 20);
+}
+
+#[test]
+fn dropped_bytes_and_delays_are_survived_by_retries() {
+    let emu = emulator(false, Faults { drop_byte_probability: 0.2, delay_ms: 5, ..Faults::default() });
+    let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Binary, Duration::from_millis(100)).unwrap();
+    let mut ok = 0;
+    for _ in 0..40 {
+        if h.get("pos").is_ok() {
+            ok += 1;
+        }
+    }
+    assert!(ok >= 38, "only {ok}/40 reads survived");
+    assert!(h.stats.retries > 0 && h.stats.resyncs > 0, "{:?}", h.stats);
+}
+
+#[test]
+fn after_link_loss_the_hand_stops_at_once_and_powers_off() {
+    let emu = emulator(false, Faults::default());
+    let mut world = WorldClient::connect(emu.world_port, T).unwrap();
+    let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Binary, T).unwrap();
+    h.power(true).unwrap();
+    let mut v = [0.0; 7];
+    v[1] = 10.0;
+    h.set("v", &v).unwrap();
+    assert!(world.status().unwrap().power.iter().all(|&p| p));
+    // The link drops mid-grasp.
+    drop(h);
+    let lost = Instant::now();
+    loop {
+        let s = world.status().unwrap();
+        if s.target_velocity_deg_s.iter().all(|&v| v == 0.0) && s.power.iter().all(|&p| !p) {
+            break;
+        }
+        assert!(lost.elapsed() < Duration::from_millis(100), "still moving 100 ms after link loss: {s:?}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn a_silent_control_loop_is_stopped_by_the_dead_man_then_powered_off() {
+    use liftcell_sdh::safety::{DeadMan, Stopper};
+    let emu = emulator(false, Faults::default());
+    let mut world = WorldClient::connect(emu.world_port, T).unwrap();
+    let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Ascii, T).unwrap();
+    h.power(true).unwrap();
+    struct S(liftcell_sdh::link::Link);
+    impl Stopper for S {
+        fn stop(&mut self) {
+            let _ = self.0.send(b"v=0,0,0,0,0,0,0\r\n");
+        }
+        fn power_off(&mut self) {
+            let _ = self.0.send(b"power=0,0,0,0,0,0,0\r\n");
+        }
+    }
+    let dm = DeadMan::start(Duration::from_millis(100), Duration::from_millis(200), S(h.clone_link().unwrap()));
+    let mut v = [0.0; 7];
+    v[1] = 10.0;
+    h.set("v", &v).unwrap();
+    dm.feed();
+    let silent = Instant::now();
+    // The loop falls silent: velocity zero after ~100 ms, power off ~200 ms later.
+    let (mut stopped, mut off) = (None, None);
+    while off.is_none() && silent.elapsed() < Duration::from_secs(3) {
+        let s = world.status().unwrap();
+        if stopped.is_none() && s.target_velocity_deg_s.iter().all(|&x| x == 0.0) {
+            stopped = Some(silent.elapsed());
+        }
+        if s.power.iter().all(|&p| !p) {
+            off = Some(silent.elapsed());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let (stopped, off) = (stopped.expect("never stopped"), off.expect("never powered off"));
+    assert!(stopped >= Duration::from_millis(90) && stopped < Duration::from_millis(400), "stopped after {stopped:?}");
+    assert!(off >= Duration::from_millis(290) && off < Duration::from_millis(800), "powered off after {off:?}");
+}
+
+/// The real-world scene pointed at an in-process emulator.
+fn real_scene(emu: &Emulator, timeout_ms: u64) -> (Arc<Scene>, Vec<FeedType>) {
+    let (mut s, feed) = scene("courgette_real.ron");
+    let BackendConfig::Sdh(sdh) = &mut s.backend else { panic!("courgette_real.ron selects the SDH") };
+    sdh.hand = tcp(emu.hand_port);
+    sdh.tactile = tcp(emu.tactile_port);
+    sdh.operator = Operator::Emulator { port: emu.world_port };
+    sdh.reply_timeout_ms = timeout_ms;
+    (Arc::new(s), feed)
+}
+
+fn sdh_backend(s: &Scene) -> Box<BackendInstaller> {
+    let plugin = liftcell_sdh::SdhPlugin::from_scene(s).unwrap();
+    Box::new(move |app: &mut bevy_app::App| {
+        app.add_plugins(plugin.clone());
+    })
+}
+
+#[test]
+fn the_real_world_protocol_runs_end_to_end_against_the_emulator() {
+    let emu = emulator(true, Faults::default());
+    let (s, feed) = real_scene(&emu, 500);
+    let r = run_rollouts(&s, &feed, Algorithm::Lift, 1, 6, 2019, sdh_backend(&s).as_ref(), &|_| {});
+    assert!(r.stopped.is_empty(), "{:?}", r.stopped);
+    assert_eq!(r.records.len(), 6);
+    assert!(r.records.iter().filter(|e| e.success).count() >= 4, "{:?}", r.records.iter().map(|e| e.reason).collect::<Vec<_>>());
+    // The emulator saw the cell's commands: the hand moved and is powered off at the end.
+    let st = WorldClient::connect(emu.world_port, T).unwrap().status().unwrap();
+    assert!(st.ticks > 100);
+    assert!(st.events.iter().any(|e| e.1.starts_with("placed courgette")));
+}
+
+#[test]
+fn a_link_lost_mid_run_ends_the_run_with_a_failed_episode_and_the_records_kept() {
+    // The hand connection closes after 900 commands (a few episodes in).
+    let emu = emulator(true, Faults { disconnect_after: Some(900), ..Faults::default() });
+    let (s, feed) = real_scene(&emu, 200);
+    let start = Instant::now();
+    let r = run_rollouts(&s, &feed, Algorithm::Lift, 2, 50, 2019, sdh_backend(&s).as_ref(), &|_| {});
+    assert!(start.elapsed() < Duration::from_secs(60), "the run hung");
+    assert_eq!(r.stopped.len(), 1, "the fault stops the study");
+    assert!(r.stopped[0].1.contains("hand"), "{:?}", r.stopped);
+    let last = r.records.last().expect("the episodes before the fault are kept");
+    assert_eq!(last.reason, liftcell_core::control::EndReason::LinkLost);
+    assert!(r.records.len() > 1 && r.records.len() < 50);
+    let st = WorldClient::connect(emu.world_port, T).unwrap().status().unwrap();
+    assert!(st.power.iter().all(|&p| !p));
+}
+
+#[test]
+fn over_temperature_and_a_blocked_axis_are_answers_not_panics() {
+    let emu = emulator(true, Faults { over_temperature: true, ..Faults::default() });
+    let (s, feed) = real_scene(&emu, 200);
+    let r = run_rollouts(&s, &feed, Algorithm::Lift, 1, 3, 1, sdh_backend(&s).as_ref(), &|_| {});
+    assert_eq!(r.stopped.len(), 1);
+    assert!(r.stopped[0].1.contains("E29"), "{:?}", r.stopped);
+
+    // Finger 0's proximal axis (thesis F1) blocked: the fingers never meet the object.
+    let emu = emulator(true, Faults { blocked_axis: Some(1), ..Faults::default() });
+    let (s, feed) = real_scene(&emu, 200);
+    let r = run_rollouts(&s, &feed, Algorithm::Lift, 1, 2, 1, sdh_backend(&s).as_ref(), &|_| {});
+    assert!(r.stopped.is_empty());
+    assert!(r.records.iter().all(|e| !e.success), "{:?}", r.records.iter().map(|e| e.reason).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_missing_hand_is_a_reported_fault() {
+    // Nothing listens on this port.
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let (mut s, feed) = scene("courgette_real.ron");
+    if let BackendConfig::Sdh(sdh) = &mut s.backend {
+        sdh.hand = tcp(port);
+        sdh.reply_timeout_ms = 100;
+    }
+    let s = Arc::new(s);
+    let r = run_rollouts(&s, &feed, Algorithm::Lift, 3, 5, 1, sdh_backend(&s).as_ref(), &|_| {});
+    assert!(r.records.len() <= 1);
+    assert!(r.stopped[0].1.contains("cannot start the SDH backend"), "{:?}", r.stopped);
+}
