@@ -302,3 +302,22 @@ fn a_missing_hand_is_a_reported_fault() {
     assert!(r.records.len() <= 1);
     assert!(r.stopped[0].1.contains("cannot start the SDH backend"), "{:?}", r.stopped);
 }
+
+#[test]
+fn every_controller_type_and_both_protocols_drive_the_cell() {
+    use liftcell_core::scene::SdhController;
+    for (protocol, controller) in [(SdhProtocol::Ascii, SdhController::Pose), (SdhProtocol::Ascii, SdhController::Velocity), (SdhProtocol::Binary, SdhController::Velocity)] {
+        let emu = emulator(true, Faults::default());
+        let (s, feed) = real_scene(&emu, 500);
+        let mut s = (*s).clone();
+        if let BackendConfig::Sdh(sdh) = &mut s.backend {
+            sdh.protocol = protocol;
+            sdh.controller = controller;
+        }
+        let s = Arc::new(s);
+        let r = run_rollouts(&s, &feed, Algorithm::Lift, 1, 2, 5, sdh_backend(&s).as_ref(), &|_| {});
+        assert!(r.stopped.is_empty(), "{protocol:?}/{controller:?}: {:?}", r.stopped);
+        assert_eq!(r.records.len(), 2);
+        assert!(r.records.iter().any(|e| e.success), "{protocol:?}/{controller:?}: {:?}", r.records.iter().map(|e| e.reason).collect::<Vec<_>>());
+    }
+}

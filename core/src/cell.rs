@@ -73,6 +73,14 @@ pub enum CellSystems {
 #[derive(Resource, Debug, Clone, Default)]
 pub struct BackendFault(pub Option<String>);
 
+/// The highest pressure on the food this tick, kPa, when the backend can tell (the
+/// simulation knows the food's own contact patch); otherwise the cell uses the texels.
+#[derive(Component, Debug, Clone, Copy, Default)]
+pub struct FoodPressure {
+    /// Peak pressure, kPa.
+    pub peak_kpa: Option<f64>,
+}
+
 /// The scene this cell runs.
 #[derive(Resource, Clone)]
 pub struct SceneConfig(pub Arc<Scene>);
@@ -188,8 +196,10 @@ pub struct EpisodeState {
     force_ticks: u32,
     force_peak: f64,
     tilt_sum: f64,
-    /// Highest texel pressure on any pad so far this episode, kPa.
+    /// Highest pressure on the food sustained for [`PRESSURE_TICKS`] ticks so far this
+    /// episode, kPa.
     pub peak_pressure_kpa: f64,
+    recent_pressure: [f64; PRESSURE_TICKS],
     /// The features are still to come from the camera (`features: Vision`).
     pub features_pending: bool,
     /// Consecutive draws the vision pipeline could not measure.
@@ -197,6 +207,10 @@ pub struct EpisodeState {
     /// True when every episode has been run.
     pub done: bool,
 }
+
+/// Ticks (0.1 s at 30 Hz) a pressure must last to count for damage: a one-tick spike (the
+/// closing impact, a contact on the very edge of a pad) does not bruise.
+pub const PRESSURE_TICKS: usize = 3;
 
 /// After this many consecutive vision failures the episode is counted as failed, so a
 /// broken camera cannot stall a run.
@@ -265,7 +279,7 @@ pub struct EpisodeRecord {
     /// `m·g / (2·(μ·cos φ + sin φ))` at the measured pad tilt φ (see [`friction_limit_n`]);
     /// `None` when the object was never loaded.
     pub min_force_n: Option<f64>,
-    /// Highest texel pressure on any pad during the episode, kPa.
+    /// Highest pressure on the food sustained for 0.1 s during the episode, kPa.
     pub peak_pressure_kpa: f64,
     /// The peak pressure passed the food's damage threshold.
     pub damaged: bool,
@@ -386,6 +400,7 @@ pub fn build_cell(
         Afferents::default(),
         AfferentEncoder::new(&scene.afferents, rate),
         GraspController::default(),
+        FoodPressure::default(),
     ));
     world.spawn(FoodObject::default());
     world.spawn((Camera(scene.camera.clone()), DepthFrames::default()));
@@ -435,13 +450,17 @@ pub fn encode_afferents(
     }
 }
 
-/// Perceive: the highest texel pressure of the episode (damage accounting).
-pub fn track_pressure(scene: Res<SceneConfig>, mut episode: ResMut<EpisodeState>, hands: Query<&TactileFrame, With<Hand>>) {
-    let Ok(frame) = hands.single() else { return };
+/// Perceive: the highest pressure on the food of the episode (damage accounting): the
+/// backend's [`FoodPressure`] if it has one, else the highest texel.
+pub fn track_pressure(scene: Res<SceneConfig>, mut episode: ResMut<EpisodeState>, hands: Query<(&TactileFrame, &FoodPressure), With<Hand>>) {
+    let Ok((frame, food)) = hands.single() else { return };
     let peak = frame.pads.iter().flat_map(|p| p.iter()).copied().max().unwrap_or(0);
-    let kpa = f64::from(peak) * scene.0.hand.pads.pressure_pa_per_count * 1e-3;
-    if kpa > episode.peak_pressure_kpa {
-        episode.peak_pressure_kpa = kpa;
+    let kpa = food.peak_kpa.unwrap_or(f64::from(peak) * scene.0.hand.pads.pressure_pa_per_count * 1e-3);
+    episode.recent_pressure.rotate_left(1);
+    episode.recent_pressure[PRESSURE_TICKS - 1] = kpa;
+    let sustained = episode.recent_pressure.iter().copied().fold(f64::INFINITY, f64::min);
+    if sustained > episode.peak_pressure_kpa {
+        episode.peak_pressure_kpa = sustained;
     }
 }
 

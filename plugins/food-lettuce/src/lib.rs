@@ -14,8 +14,10 @@
 //! Draws are clamped to s ∈ [0.6, 1.25] so an extreme draw still fits the open hand.
 //!
 //! Flesh: a whole head gives a few millimetres under a firm pinch (stiffness 4 kN/m, an
-//! assumed value of the right order for a compact head); outer leaves bruise at a pad
-//! pressure of about 60 kPa (assumed; lettuce is among the most easily damaged produce).
+//! assumed value of the right order for a compact head). Bruising above 40 kPa sustained for
+//! 0.1 s: an assumed threshold (lettuce is among the most easily damaged produce) placed so
+//! that, in this simulation, squeezing with the top quarter of the 1.5–30 N range bruises and
+//! the lower half does not (sustained peak ≈ 24 kPa at 8 N, 35 kPa at 15 N, 47 kPa at 22 N).
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
@@ -43,7 +45,7 @@ impl FoodType for Lettuce {
             friction: 0.5,
             scale: ScaleDistribution { mean: 0.9, std: 0.1, min: 0.6, max: 1.25 },
             compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
-            damage_pressure_kpa: 60.0,
+            damage_pressure_kpa: 40.0,
             max_grasp_force_n: 30.0,
             // Thesis tables 7-2 and 7-3, simulation.
             learning: FoodLearning {

@@ -262,6 +262,7 @@ pub fn act(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, han
     }
     let gain = backend.settings.position_gain_per_s;
     let controller = backend.settings.controller;
+    let dt = 1.0 / backend.rate_hz;
     let Some(d) = backend.driver().as_mut() else { return };
     let Ok(cmd) = hands.single() else { return };
     let (v, a) = firmware_commands(&cmd.joints, &d.position_deg, gain, &d.limits.acceleration_deg_s2);
@@ -276,10 +277,22 @@ pub fn act(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, han
     };
     d.dead_man.feed();
     let sent = (|| -> Result<(), HandError> {
-        if controller == SdhController::VelocityAcceleration {
-            d.hand.set("a", &a)?;
+        match controller {
+            SdhController::VelocityAcceleration => {
+                d.hand.set("a", &a)?;
+                d.hand.set("v", &v)?;
+            }
+            SdhController::Velocity => {
+                d.hand.set("v", &v)?;
+            }
+            // The pose controller moves to targets: one tick of the velocity ahead.
+            SdhController::Pose => {
+                let ahead: [f64; NUM_AXES] = std::array::from_fn(|i| d.position_deg[i] + v[i] * dt);
+                let target = d.limits.clamp_angles(&ahead).unwrap_or(d.position_deg);
+                d.hand.set("p", &target)?;
+                d.hand.move_to_targets()?;
+            }
         }
-        d.hand.set("v", &v)?;
         Ok(())
     })();
     if let Err(e) = sent {

@@ -658,6 +658,15 @@ fn apply_set(shared: &Shared, name: &str, values: &[f64; NUM_AXES]) -> Result<[f
     Ok(out)
 }
 
+/// In lockstep, a pose move (`m`) of the pose controller advances the physics one tick, as
+/// a velocity command does for the velocity controllers.
+fn lockstep_move(shared: &Shared) {
+    if shared.lockstep {
+        shared.lock().step();
+        shared.ticked.notify_all();
+    }
+}
+
 fn get_values(h: &Hand, name: &str) -> Option<[f64; NUM_AXES]> {
     Some(match name {
         "pos" => h.positions_deg(),
@@ -726,13 +735,16 @@ fn handle_ascii(shared: &Shared, line: &str) -> Reply {
             _ => err(ErrorCode::RANGE),
         },
         ("m", None) => {
-            let mut h = shared.lock();
-            if h.faults.over_temperature {
-                return err(ErrorCode::OVER_TEMPERATURE);
-            }
-            h.pose_move = true;
-            let q = h.positions_deg();
-            let t = (0..NUM_AXES).map(|a| (h.target_p[a] - q[a]).abs() / POSE_VELOCITY).fold(0.0, f64::max);
+            let t = {
+                let mut h = shared.lock();
+                if h.faults.over_temperature {
+                    return err(ErrorCode::OVER_TEMPERATURE);
+                }
+                h.pose_move = true;
+                let q = h.positions_deg();
+                (0..NUM_AXES).map(|a| (h.target_p[a] - q[a]).abs() / POSE_VELOCITY).fold(0.0, f64::max)
+            };
+            lockstep_move(shared);
             text(format!("M={t:.2}s\r\n"))
         }
         ("stop", None) => {
@@ -782,11 +794,14 @@ fn handle_binary(shared: &Shared, req: &BinaryRequest) -> Reply {
     };
     match (req.code, req.values) {
         (code::M, _) => {
-            let mut h = shared.lock();
-            if h.faults.over_temperature {
-                return respond(ErrorCode::OVER_TEMPERATURE, [0.0; NUM_AXES]);
+            {
+                let mut h = shared.lock();
+                if h.faults.over_temperature {
+                    return respond(ErrorCode::OVER_TEMPERATURE, [0.0; NUM_AXES]);
+                }
+                h.pose_move = true;
             }
-            h.pose_move = true;
+            lockstep_move(shared);
             respond(ErrorCode::SUCCESS, [0.0; NUM_AXES])
         }
         (code::STOP, _) => {

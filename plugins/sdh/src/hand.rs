@@ -280,6 +280,14 @@ impl HandClient {
         self.ascii_exchange(sdh_wire::ascii_set_scalar("con", n).trim_end()).map(|_| ())
     }
 
+    /// Starts a move to the target angles (`m`).
+    pub fn move_to_targets(&mut self) -> Result<(), HandError> {
+        match self.protocol {
+            SdhProtocol::Binary => self.binary_exchange(&BinaryRequest::scalar(code::M, 0.0)).map(|_| ()),
+            SdhProtocol::Ascii => self.ascii_exchange("m").map(|_| ()),
+        }
+    }
+
     /// Powers axes on or off.
     pub fn power(&mut self, on: bool) -> Result<(), HandError> {
         self.set("power", &[if on { 1.0 } else { 0.0 }; NUM_AXES]).map(|_| ())

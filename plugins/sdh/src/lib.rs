@@ -1,6 +1,6 @@
 //! liftcell-sdh: the real SCHUNK SDH2 hand and its DSACON32m tactile controller.
 //!
-//! * [`crc`], [`sdh_wire`], [`dsa_wire`], [`errors`]: the wire formats of SDH_PROTOCOL.md,
+//! * [`crc`], [`sdh_wire`], [`dsa_wire`], [`errors`] (from `liftcell-sdh-wire`): the wire formats of SDH_PROTOCOL.md,
 //!   both directions, with streaming decoders (split and merged reads) and every number a
 //!   named constant.
 //! * [`link`]: TCP (`TCP_NODELAY`) and RS232 (115200 8N1) byte links with timeouts.
@@ -16,14 +16,23 @@
 #![warn(missing_docs)]
 
 pub mod backend;
-pub mod crc;
-pub mod dsa_wire;
 pub mod emulator;
-pub mod errors;
 pub mod hand;
 pub mod link;
 pub mod safety;
-pub mod sdh_wire;
 pub mod tactile;
+
+pub use liftcell_sdh_wire::{crc, dsa_wire, errors, sdh_wire};
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_wire_crate_and_the_core_agree_on_the_pad_layout() {
+        for m in 0..liftcell_core::hand::NUM_PADS {
+            assert_eq!(crate::dsa_wire::pad_cells(m), liftcell_core::hand::pad_cells(m));
+        }
+        assert_eq!(crate::dsa_wire::NUM_PADS, liftcell_core::hand::NUM_PADS);
+    }
+}
 
 pub use backend::SdhPlugin;

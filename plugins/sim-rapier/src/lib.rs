@@ -22,7 +22,7 @@ pub mod world;
 
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
-use liftcell_core::cell::{CellSystems, DepthFrames, EpisodeState, Hand, RolloutRng, SceneConfig, Tick};
+use liftcell_core::cell::{CellSystems, DepthFrames, EpisodeState, FoodPressure, Hand, RolloutRng, SceneConfig, Tick};
 use liftcell_core::scene::FeatureSource;
 use liftcell_core::control::GraspController;
 use liftcell_core::hand::{JointCommand, JointState, TactileFrame};
@@ -86,13 +86,18 @@ impl Plugin for SimRapierPlugin {
 }
 
 /// Sense: joint state and raw texels from the physics.
-pub fn sense_hand(scene: Res<SceneConfig>, mut sim: ResMut<SimBackend>, mut hands: Query<(&mut JointState, &mut TactileFrame), With<Hand>>) {
+pub fn sense_hand(
+    scene: Res<SceneConfig>,
+    mut sim: ResMut<SimBackend>,
+    mut hands: Query<(&mut JointState, &mut TactileFrame, &mut FoodPressure), With<Hand>>,
+) {
     let Some(world) = sim.world.as_mut() else { return };
-    for (mut joints, mut frame) in &mut hands {
+    for (mut joints, mut frame, mut pressure) in &mut hands {
         let (q, v) = world.joint_state();
         joints.position_rad = q;
         joints.velocity_rad_s = v;
         world.read_texels(&scene.0.hand.pads, &mut frame.pads);
+        pressure.peak_kpa = Some(world.food_peak_pressure_kpa(&scene.0.hand.pads));
     }
 }
 

@@ -451,25 +451,43 @@ impl SimWorld {
         (q, v)
     }
 
-    /// The six pads' raw texels from the last tick's contact forces. The solver treats the
-    /// object as rigid; its flesh gives `F/k` under a pad force `F` (stiffness `k` of the
-    /// food), which adds to the pad skin over which pressure spreads: a soft food under a
-    /// firm pinch lights a wider patch, with a lower peak pressure.
+    /// The six pads' raw texels from the last tick's contact forces.
     pub fn read_texels(&mut self, cal: &PadCalibration, out: &mut [Vec<u16>; NUM_PADS]) {
-        let skin = self.settings.pad_skin_mm * 1e-3;
-        let stiffness = self.object_compliance.map_or(f64::INFINITY, |c| c.stiffness_n_per_m);
+        let skin = (self.settings.pad_skin_mm * 1e-3) as f32;
         let object = self.object.and_then(|(_, c)| self.world.colliders.get(c)).map(|c| (c.shape(), *c.position()));
         for (i, pad) in self.pads.iter().enumerate().take(NUM_PADS) {
             let Some(pose) = self.world.colliders.get(pad.collider).map(|c| *c.position() * pad.frame) else { continue };
             match object {
                 Some((shape, obj_pose)) if pad.force_accum > 0.0 => {
-                    let give = (pad.force_accum / stiffness).min(0.02);
-                    texel_forces(&pad.geometry, &pose, shape, &obj_pose, pad.force_accum, (skin + give) as f32, &mut self.texel_scratch);
+                    texel_forces(&pad.geometry, &pose, shape, &obj_pose, pad.force_accum, skin, &mut self.texel_scratch);
                     to_raw(&self.texel_scratch, cal, &mut out[i]);
                 }
                 _ => out[i].iter_mut().for_each(|v| *v = 0),
             }
         }
+    }
+
+    /// The highest pressure the pads put on the food over the last tick, kPa. The solver
+    /// treats the object as rigid; its flesh gives `F/k` under a pad force `F` (stiffness
+    /// `k`), so the food carries the load over the pad's skin widened by that give — a soft
+    /// food under a firm pinch spreads the load wider, with a lower peak. This is what bruises
+    /// it; the texels report the pad's own, unwidened reading.
+    pub fn food_peak_pressure_kpa(&mut self, cal: &PadCalibration) -> f64 {
+        let skin = self.settings.pad_skin_mm * 1e-3;
+        let stiffness = self.object_compliance.map_or(f64::INFINITY, |c| c.stiffness_n_per_m);
+        let object = self.object.and_then(|(_, c)| self.world.colliders.get(c)).map(|c| (c.shape(), *c.position()));
+        let Some((shape, obj_pose)) = object else { return 0.0 };
+        let mut peak: f64 = 0.0;
+        for pad in self.pads.iter().take(NUM_PADS) {
+            if !(pad.force_accum > 0.0) {
+                continue;
+            }
+            let Some(pose) = self.world.colliders.get(pad.collider).map(|c| *c.position() * pad.frame) else { continue };
+            let give = (pad.force_accum / stiffness).min(0.02);
+            texel_forces(&pad.geometry, &pose, shape, &obj_pose, pad.force_accum, (skin + give) as f32, &mut self.texel_scratch);
+            peak = peak.max(self.texel_scratch.iter().copied().fold(0.0, f64::max));
+        }
+        peak / cal.texel_area_m2() * 1e-3
     }
 
     /// The physical normal force on pad `index` over the last tick, N.

@@ -4,7 +4,14 @@
 //! `AA AA AA` preamble, and counts (then drops) frames whose CRC is wrong.
 
 use crate::crc;
-use liftcell_core::hand::{NUM_PADS, pad_cells};
+/// Number of tactile matrices (pads) on the SDH.
+pub const NUM_PADS: usize = 6;
+
+/// Texel grid `(cells_x, cells_y)` of matrix `m` (= finger·2 + part): proximal 6×14, distal
+/// 6×13 (SDH_PROTOCOL §2).
+pub const fn pad_cells(m: usize) -> (usize, usize) {
+    if m % 2 == 0 { (6, 14) } else { (6, 13) }
+}
 
 /// The preamble of every frame.
 pub const PREAMBLE: [u8; 3] = [0xAA, 0xAA, 0xAA];
