@@ -519,6 +519,7 @@ fn main() -> Result<()> {
             }
             experiment::write_episodes_csv(&out.join("episodes.csv"), &result, &names, &features_of)?;
             experiment::write_skipped_csv(&out.join("skipped.csv"), &result)?;
+            experiment::write_learners(&out.join("learners"), &result)?;
             experiment::write_success_plot(&out.join("success.svg"), &result, s.experiment.success_window)?;
             let by_type = feed.len() > 1;
             if by_type {
@@ -531,7 +532,7 @@ fn main() -> Result<()> {
                 eprintln!("roll-out {r} stopped early: {why}");
             }
             eprintln!(
-                "wrote {0}/episodes.csv, {0}/summary.json, {0}/skipped.csv and {0}/success.svg{1}",
+                "wrote {0}/episodes.csv, {0}/summary.json, {0}/skipped.csv, {0}/learners/ and {0}/success.svg{1}",
                 out.display(),
                 if by_type { format!(" and {}/success_by_type.svg", out.display()) } else { String::new() }
             );

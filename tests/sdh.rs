@@ -270,6 +270,10 @@ fn a_link_lost_mid_run_ends_the_run_with_a_failed_episode_and_the_records_kept()
     assert!(r.records.len() > 1 && r.records.len() < 50);
     let st = WorldClient::connect(emu.world_port, T).unwrap().status().unwrap();
     assert!(st.power.iter().all(|&p| !p));
+    // The learner of the stopped roll-out is kept, with what it learned.
+    assert_eq!(r.learners.len(), 1);
+    let saved = serde_json::to_value(&r.learners[0][0]).unwrap();
+    assert!(saved["q0"]["entries"].as_array().is_some_and(|e| !e.is_empty()), "the outer table learned nothing?");
 }
 
 #[test]

@@ -34,6 +34,8 @@ pub struct RunResult {
     pub food_types: Vec<String>,
     /// Roll-outs a backend fault stopped early, with the reason.
     pub stopped: Vec<(usize, String)>,
+    /// Each roll-out's learners at the end (one per food type of the feed).
+    pub learners: Vec<Vec<GraspLearner>>,
 }
 
 /// Runs `rollouts` independent roll-outs of `episodes` episodes with `algorithm`.
@@ -59,15 +61,23 @@ pub fn run_rollouts(
         let mut app = build_cell(scene.clone(), feed, policies, r, episodes, seed, backend);
         let records = run_cell(&mut app, |_| progress(r));
         let simulated = app.world().resource::<Clock>().time_s();
+        let learners: Vec<GraspLearner> = app
+            .world_mut()
+            .query::<&crate::cell::Learner>()
+            .iter(app.world())
+            .next()
+            .map(|l| l.0.iter().filter_map(|p| if let ForcePolicy::Learn(g) = p { Some(g.clone()) } else { None }).collect())
+            .unwrap_or_default();
         let mut log = app.world_mut().resource_mut::<crate::cell::EpisodeLog>();
         let skipped = std::mem::take(&mut log.skipped);
         let stopped = log.stopped.take();
-        (records, simulated, skipped, stopped)
+        (records, simulated, skipped, stopped, learners)
     };
     // One real hand serves one roll-out at a time, and a fault ends the study (reconnecting
     // is the user's explicit decision); simulated roll-outs run in parallel.
     let hardware = matches!(scene.backend, crate::scene::BackendConfig::Sdh(_));
-    let per_rollout: Vec<(Vec<EpisodeRecord>, f64, Vec<crate::cell::SkippedEpisode>, Option<String>)> = if hardware {
+    type Rollout = (Vec<EpisodeRecord>, f64, Vec<crate::cell::SkippedEpisode>, Option<String>, Vec<GraspLearner>);
+    let per_rollout: Vec<Rollout> = if hardware {
         let mut out = Vec::new();
         for r in 0..rollouts {
             let result = one(r);
@@ -81,20 +91,22 @@ pub fn run_rollouts(
     } else {
         (0..rollouts).into_par_iter().map(one).collect()
     };
-    let simulated_s = per_rollout.iter().map(|(_, s, _, _)| s).sum();
+    let simulated_s = per_rollout.iter().map(|x| x.1).sum();
     let rollouts = per_rollout.len();
     let mut records = Vec::new();
     let mut skipped = Vec::new();
     let mut stopped = Vec::new();
-    for (i, (r, _, k, why)) in per_rollout.into_iter().enumerate() {
+    let mut learners = Vec::new();
+    for (i, (r, _, k, why, l)) in per_rollout.into_iter().enumerate() {
         records.extend(r);
         skipped.extend(k);
+        learners.push(l);
         if let Some(why) = why {
             stopped.push((i, why));
         }
     }
     let food_types = feed.iter().map(|t| t.spec.name.clone()).collect();
-    RunResult { algorithm, records, rollouts, episodes, seed, simulated_s, skipped, food_types, stopped }
+    RunResult { algorithm, records, rollouts, episodes, seed, simulated_s, skipped, food_types, stopped, learners }
 }
 
 /// The answer of a minimal-force measurement.
@@ -534,6 +546,27 @@ pub fn write_success_by_type_plot(path: &Path, result: &RunResult, window: usize
     draw().map_err(|e| CellError::Io { path: path.to_owned(), source: std::io::Error::other(e.to_string()) })
 }
 
+/// Writes each roll-out's final learners to `DIR/rollout-R.json` (`{"rollout", "algorithm",
+/// "types": [{"food", "learner"}]}`; tables sparse), atomically: what a study keeps even when
+/// a fault stopped it.
+pub fn write_learners(dir: &Path, result: &RunResult) -> Result<(), CellError> {
+    std::fs::create_dir_all(dir).map_err(|e| CellError::Io { path: dir.to_owned(), source: e })?;
+    for (r, learners) in result.learners.iter().enumerate() {
+        let types: Vec<serde_json::Value> = learners
+            .iter()
+            .zip(&result.food_types)
+            .map(|(l, food)| serde_json::json!({ "food": food, "learner": l }))
+            .collect();
+        let doc = serde_json::json!({ "rollout": r, "algorithm": result.algorithm.cli_name(), "types": types });
+        let text = serde_json::to_string(&doc).map_err(|e| CellError::Io { path: dir.to_owned(), source: std::io::Error::other(e) })?;
+        let path = dir.join(format!("rollout-{r}.json"));
+        let tmp = path.with_extension("json.tmp");
+        std::fs::write(&tmp, text).map_err(|e| CellError::Io { path: tmp.clone(), source: e })?;
+        std::fs::rename(&tmp, &path).map_err(|e| CellError::Io { path: path.clone(), source: e })?;
+    }
+    Ok(())
+}
+
 /// Writes any serialisable value as pretty JSON, atomically (temp file + rename), so a crash
 /// never leaves half a results file.
 pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), CellError> {
@@ -582,7 +615,7 @@ mod tests {
         for e in 0..10 {
             records.push(record(1, e, e >= 7));
         }
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["x".into()], stopped: vec![] };
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["x".into()], stopped: vec![], learners: vec![] };
         let s = summarise(&result, 3, 0.0);
         assert_eq!(s.success_first_window.mean, 0.0);
         assert_eq!(s.success_last_window.mean, 1.0);
@@ -607,7 +640,7 @@ mod tests {
             r.food_index = e % 2;
             records.push(r);
         }
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 12, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["a".into(), "b".into()], stopped: vec![] };
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 12, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["a".into(), "b".into()], stopped: vec![], learners: vec![] };
         let s = summarise(&result, 2, 0.0);
         let (a, b) = (&s.per_type[0], &s.per_type[1]);
         assert_eq!((a.food.as_str(), a.objects_per_rollout), ("a", 6.0));

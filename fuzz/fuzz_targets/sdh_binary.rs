@@ -9,10 +9,11 @@ fuzz_target!(|data: &[u8]| {
     for crc in [false, true] {
         if let Ok(Some((req, used))) = BinaryRequest::decode(data, crc) {
             assert!(used <= data.len());
-            if req.values.is_some() || req.n_valid == 0 {
-                let again = req.encode(crc);
-                assert_eq!(BinaryRequest::decode(&again, crc).ok().flatten().map(|x| x.0), Some(req));
-            }
+            // Re-encoding what decoded gives bytes that decode to the same bytes again
+            // (compared as bytes: NaN values are not equal to themselves).
+            let again = req.encode(crc);
+            let back = BinaryRequest::decode(&again, crc).ok().flatten().map(|x| x.0);
+            assert_eq!(back.map(|r| r.encode(crc)), Some(again));
         }
         if let Ok(Some((resp, used))) = BinaryResponse::decode(data, crc) {
             assert!(used <= data.len());

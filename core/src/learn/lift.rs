@@ -12,7 +12,7 @@ pub const OUTER_FAILURE_REWARD: f64 = -10.0;
 pub const INNER_FAILURE_REWARD: f64 = -1000.0;
 
 /// What the learner accumulated over one episode: the metrics of SPEC §8.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeLearning {
     /// Discretised outer state (flat index).
     pub outer_state: usize,
@@ -31,15 +31,17 @@ pub struct EpisodeLearning {
 }
 
 /// The pending transition: state and action of the previous tick.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 struct Pending {
     state: usize,
     action: usize,
     greedy: bool,
 }
 
-/// A LIFT learner (or one of its baselines) for one roll-out.
-#[derive(Debug, Clone)]
+/// A LIFT learner (or one of its baselines) for one roll-out. It serialises whole (tables
+/// sparsely, rates, greedy probabilities, the episode in progress), so it can be saved and
+/// picked up again.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct GraspLearner {
     config: LearnerConfig,
     q0: QTable,
@@ -265,6 +267,29 @@ impl GraspLearner {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_saved_learner_picks_up_where_it_left_off() {
+        use rand::SeedableRng;
+        let mut a = GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for e in 0..5 {
+            a.begin_episode(&[120.0 + e as f64, 50.0], &mut rng);
+            for k in 0..20 {
+                a.step(4.0 + f64::from(k % 5), f64::from(k % 3), &mut rng);
+            }
+            a.finish_episode(e % 2 == 0, 0.5);
+        }
+        let text = serde_json::to_string(&a).unwrap();
+        assert!(text.len() < 200_000, "sparse tables: {} bytes", text.len());
+        let mut b: GraspLearner = serde_json::from_str(&text).unwrap();
+        let (mut ra, mut rb) = (rng.clone(), rng);
+        assert_eq!(a.begin_episode(&[130.0, 60.0], &mut ra), b.begin_episode(&[130.0, 60.0], &mut rb));
+        for k in 0..30 {
+            assert_eq!(a.step(5.0 + f64::from(k % 4), 0.3, &mut ra), b.step(5.0 + f64::from(k % 4), 0.3, &mut rb));
+        }
+        assert_eq!(a.finish_episode(true, 0.1), b.finish_episode(true, 0.1));
+    }
+
     use super::*;
     use crate::learn::{Discretiser, FeatureBins};
     use rand::SeedableRng;

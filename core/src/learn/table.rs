@@ -6,10 +6,53 @@
 //! entry; it is kept as the reference the sparse one is tested against, and for the benchmark.
 
 /// A flat table of state-action values, `n_states × n_actions`, row-major by state.
+/// Serialised sparsely: the value most entries hold, and the entries that differ from it
+/// (a learner visits a few thousand of its 200,000 entries).
 #[derive(Debug, Clone, PartialEq)]
 pub struct QTable {
     values: Vec<f64>,
     n_actions: usize,
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SparseTable {
+    n_states: usize,
+    n_actions: usize,
+    /// The value of every entry not listed.
+    default: f64,
+    /// `(index, value)` of the entries that differ.
+    entries: Vec<(usize, f64)>,
+}
+
+impl serde::Serialize for QTable {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        // The most common value is the initial one of an unvisited entry.
+        let default = self.values.first().copied().unwrap_or(0.0);
+        let default = {
+            let mut counts: Vec<(u64, usize)> = Vec::new();
+            for v in self.values.iter().take(64).chain(std::iter::once(&default)) {
+                match counts.iter_mut().find(|(b, _)| *b == v.to_bits()) {
+                    Some(c) => c.1 += 1,
+                    None => counts.push((v.to_bits(), 1)),
+                }
+            }
+            counts.iter().max_by_key(|c| c.1).map_or(default, |c| f64::from_bits(c.0))
+        };
+        let entries = self.values.iter().enumerate().filter(|(_, v)| v.to_bits() != default.to_bits()).map(|(i, v)| (i, *v)).collect();
+        SparseTable { n_states: self.n_states(), n_actions: self.n_actions, default, entries }.serialize(s)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for QTable {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let t = SparseTable::deserialize(d)?;
+        let len = t.n_states.checked_mul(t.n_actions).filter(|&n| n <= 100_000_000 && t.n_actions > 0).ok_or_else(|| serde::de::Error::custom("table size out of range"))?;
+        let mut values = vec![t.default; len];
+        for (i, v) in t.entries {
+            *values.get_mut(i).ok_or_else(|| serde::de::Error::custom(format!("entry {i} outside a table of {len}")))? = v;
+        }
+        Ok(Self { values, n_actions: t.n_actions })
+    }
 }
 
 impl QTable {
@@ -76,7 +119,7 @@ pub trait Traces {
 }
 
 /// Traces stored as the list of visited entries (each once), in first-visit order.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct SparseTraces {
     entries: Vec<(usize, f64)>,
 }
