@@ -41,6 +41,13 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "results")]
         out: PathBuf,
+        /// Continue a run that was stopped or killed, from the checkpoints in DIR/checkpoints
+        /// (same scene, algorithm, seed and episode count).
+        #[arg(long)]
+        resume: bool,
+        /// Do not write the per-episode checkpoints.
+        #[arg(long)]
+        no_checkpoints: bool,
     },
     /// Bisect the smallest constant desired force that holds the scene's object.
     MinForce {
@@ -476,7 +483,7 @@ fn main() -> Result<()> {
             println!("{}", serde_json::to_string_pretty(&out)?);
             Ok(())
         }
-        Command::Run { scene, algorithm, rollouts, episodes, seed, out } => {
+        Command::Run { scene, algorithm, rollouts, episodes, seed, out, resume, no_checkpoints } => {
             let (s, feed) = load_scene(&scene);
             let algorithm = match algorithm {
                 Some(name) => match Algorithm::from_cli_name(&name) {
@@ -507,7 +514,20 @@ fn main() -> Result<()> {
                     b
                 })
                 .collect();
-            let result = experiment::run_rollouts(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &|r| bars[r].inc(1));
+            let progress = |r: usize| bars[r].inc(1);
+            let result = if no_checkpoints {
+                if resume {
+                    bail!("--resume needs the checkpoints that --no-checkpoints turns off");
+                }
+                experiment::run_rollouts(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &progress)
+            } else {
+                let dir = out.join("checkpoints");
+                if resume && !dir.is_dir() {
+                    bail!("--resume: no checkpoints in {} (run without --resume first)", dir.display());
+                }
+                let cp = experiment::Checkpoints { dir, resume };
+                experiment::run_rollouts_checkpointed(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &progress, &cp)?
+            };
             bars.iter().for_each(ProgressBar::finish);
             let wall = start.elapsed().as_secs_f64();
             let features_of: Vec<Vec<String>> = feed.iter().map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).collect();

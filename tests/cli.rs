@@ -97,3 +97,41 @@ fn check_print_shows_the_composed_scene_and_the_resolved_food() {
     assert!(text.contains("food type `courgette`"), "{text}");
     assert!(text.trim_end().ends_with("scenes/courgette_sim.ron: ok (courgette 0.1.0)"), "{text}");
 }
+
+/// Everything of `summary.json` but the wall-clock time.
+fn summary_without_wall(dir: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("wall_s");
+    v
+}
+
+#[test]
+fn a_run_killed_five_times_and_resumed_gives_the_uninterrupted_results() {
+    let base = std::env::temp_dir().join(format!("liftcell-resume-{}", std::process::id()));
+    let (whole, killed) = (base.join("whole"), base.join("killed"));
+    let _ = std::fs::remove_dir_all(&base);
+    let args = ["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "2", "--episodes", "6", "--seed", "5", "--out"];
+    let out = liftcell().args(args).arg(&whole).current_dir(root()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // SIGKILL at five moments (wherever they fall: mid-episode, mid-write, after the end),
+    // resuming each time, then a last resume to finish.
+    for (i, ms) in [120u64, 450, 260, 700, 330].into_iter().enumerate() {
+        let mut cmd = liftcell();
+        cmd.args(args).arg(&killed).current_dir(root()).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null());
+        if i > 0 {
+            cmd.arg("--resume");
+        }
+        let mut child = cmd.spawn().unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+    let out = liftcell().args(args).arg(&killed).arg("--resume").current_dir(root()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(std::fs::read(whole.join("episodes.csv")).unwrap(), std::fs::read(killed.join("episodes.csv")).unwrap());
+    assert_eq!(summary_without_wall(&whole), summary_without_wall(&killed));
+    // A checkpoint of another run is refused, not silently mixed in.
+    let out = liftcell().args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "2", "--episodes", "6", "--seed", "6", "--out"]).arg(&killed).arg("--resume").current_dir(root()).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("different run"), "{}", String::from_utf8_lossy(&out.stderr));
+}

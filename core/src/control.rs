@@ -85,6 +85,7 @@ impl ControllerConfig {
 
 /// Why an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum EndReason {
     /// Held for the whole hold time.
     Held,

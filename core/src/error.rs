@@ -66,6 +66,9 @@ pub enum CellError {
         /// The cause.
         source: std::io::Error,
     },
+    /// A checkpoint that cannot be used.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
     /// A bisection could not bracket the minimal force.
     #[error("min-force: {0}")]
     MinForce(String),

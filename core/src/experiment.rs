@@ -51,15 +51,126 @@ pub fn run_rollouts(
     backend: &BackendInstaller,
     progress: &(dyn Fn(usize) + Sync),
 ) -> RunResult {
+    run_rollouts_with(scene, feed, algorithm, rollouts, episodes, seed, backend, progress, None)
+}
+
+/// Where a run keeps its checkpoints, and whether it picks them up.
+#[derive(Debug, Clone)]
+pub struct Checkpoints {
+    /// Folder of `rollout-R.json` files.
+    pub dir: std::path::PathBuf,
+    /// Continue from the checkpoints found there (else start afresh and overwrite them).
+    pub resume: bool,
+}
+
+/// A checkpoint file: the run it belongs to and the roll-out's snapshot.
+#[derive(Serialize, serde::Deserialize)]
+struct CheckpointFile {
+    fingerprint: String,
+    rollout: usize,
+    snapshot: crate::cell::CellSnapshot,
+}
+
+/// What identifies a run: the composed scene text, algorithm, seed and episode count. A
+/// checkpoint of another run is never picked up.
+pub fn run_fingerprint(scene: &Scene, algorithm: Algorithm, seed: u64, episodes: usize) -> String {
+    // FNV-1a: stable across builds and platforms.
+    let mut h: u64 = 0xcbf29ce484222325;
+    let text = format!("{}\n{}\n{seed}\n{episodes}", scene.composed.text, algorithm.cli_name());
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    format!("{h:016x}")
+}
+
+fn write_checkpoint(path: &Path, file: &CheckpointFile) -> std::io::Result<()> {
+    let text = serde_json::to_string(file).map_err(std::io::Error::other)?;
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(&tmp, path)
+}
+
+fn read_checkpoint(path: &Path, fingerprint: &str, rollout: usize) -> Result<Option<crate::cell::CellSnapshot>, CellError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(CellError::Io { path: path.to_owned(), source: e }),
+    };
+    let file: CheckpointFile = serde_json::from_str(&text).map_err(|e| CellError::Checkpoint(format!("{}: unreadable checkpoint ({e})", path.display())))?;
+    if file.fingerprint != fingerprint || file.rollout != rollout {
+        return Err(CellError::Checkpoint(format!(
+            "{}: written by a different run (scene, algorithm, seed or episode count changed); remove it or choose another --out",
+            path.display()
+        )));
+    }
+    Ok(Some(file.snapshot))
+}
+
+/// [`run_rollouts`] with checkpoints: after every episode each roll-out's snapshot is written
+/// atomically (temp file + rename) to `checkpoints.dir`; with `resume` a roll-out continues
+/// from its snapshot, so a killed run finishes with the same results as an uninterrupted one.
+#[allow(clippy::too_many_arguments)]
+pub fn run_rollouts_checkpointed(
+    scene: &Arc<Scene>,
+    feed: &[FeedType],
+    algorithm: Algorithm,
+    rollouts: usize,
+    episodes: usize,
+    seed: u64,
+    backend: &BackendInstaller,
+    progress: &(dyn Fn(usize) + Sync),
+    checkpoints: &Checkpoints,
+) -> Result<RunResult, CellError> {
+    std::fs::create_dir_all(&checkpoints.dir).map_err(|e| CellError::Io { path: checkpoints.dir.clone(), source: e })?;
+    let fingerprint = run_fingerprint(scene, algorithm, seed, episodes);
+    let mut snaps = Vec::with_capacity(rollouts);
+    for r in 0..rollouts {
+        let path = checkpoints.dir.join(format!("rollout-{r}.json"));
+        snaps.push(if checkpoints.resume { read_checkpoint(&path, &fingerprint, r)? } else { None });
+    }
+    Ok(run_rollouts_with(scene, feed, algorithm, rollouts, episodes, seed, backend, progress, Some((checkpoints, &fingerprint, snaps))))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_rollouts_with(
+    scene: &Arc<Scene>,
+    feed: &[FeedType],
+    algorithm: Algorithm,
+    rollouts: usize,
+    episodes: usize,
+    seed: u64,
+    backend: &BackendInstaller,
+    progress: &(dyn Fn(usize) + Sync),
+    checkpoints: Option<(&Checkpoints, &str, Vec<Option<crate::cell::CellSnapshot>>)>,
+) -> RunResult {
     let mut types = feed.to_vec();
     for t in &mut types {
         t.learner.algorithm = algorithm;
     }
+    let warned = std::sync::atomic::AtomicBool::new(false);
     let one = |r: usize| {
         let policies = types.iter().map(|t| ForcePolicy::Learn(GraspLearner::new(t.learner.clone()))).collect();
         let feed = FoodFeed::new(types.clone(), scene.food.order);
         let mut app = build_cell(scene.clone(), feed, policies, r, episodes, seed, backend);
-        let records = run_cell(&mut app, |_| progress(r));
+        let records = match &checkpoints {
+            None => run_cell(&mut app, |_| progress(r)),
+            Some((cp, fingerprint, snaps)) => {
+                if let Some(snap) = snaps.get(r).and_then(Option::as_ref) {
+                    crate::cell::restore(&mut app, snap);
+                    (0..snap.records.len()).for_each(|_| progress(r));
+                }
+                let path = cp.dir.join(format!("rollout-{r}.json"));
+                crate::cell::run_cell_checkpointed(&mut app, |_| progress(r), |snap| {
+                    let file = CheckpointFile { fingerprint: (*fingerprint).to_owned(), rollout: r, snapshot: snap.clone() };
+                    if let Err(e) = write_checkpoint(&path, &file) {
+                        if !warned.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                            eprintln!("warning: cannot write checkpoint {}: {e} (the run goes on)", path.display());
+                        }
+                    }
+                })
+            }
+        };
         let simulated = app.world().resource::<Clock>().time_s();
         let learners: Vec<GraspLearner> = app
             .world_mut()

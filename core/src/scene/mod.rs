@@ -69,6 +69,11 @@ pub struct SimSettings {
     /// Torque a holding joint resists before it slips, N·m.
     #[serde(default = "default_holding_torque")]
     pub holding_torque_nm: f64,
+    /// Reflected rotor inertia of each joint's drive (the "armature"), kg·m², added to every
+    /// moving link: the SDH's geared motors make its joints far heavier than the links alone.
+    /// A heavier joint is slower to ring, so the solver needs fewer iterations.
+    #[serde(default)]
+    pub armature_kg_m2: f64,
     /// Fuse the joints a pinch never moves (base rotation, thumb) at their pre-grasp angle
     /// instead of simulating their servos: half the joint constraints, about twice as fast,
     /// but a stiffer hand (the base servos' compliance is gone), which changes the pinch.
@@ -108,6 +113,7 @@ impl Default for SimSettings {
             max_joint_torque_nm: 6.0,
             holding_stiffness_nm_per_rad: default_holding_stiffness(),
             holding_torque_nm: default_holding_torque(),
+            armature_kg_m2: 0.0,
             lock_idle_joints: false,
             placement: Placement::OpenHand,
             distal_pad_radius_mm: Some(60.0),

@@ -182,7 +182,11 @@ impl SimWorld {
                 builder
                     .pose(pose)
                     .can_sleep(false)
-                    .additional_mass_properties(MassProperties::new(link.com, link.mass.max(1e-3), link.inertia.max(Vector::splat(1e-7)))),
+                    .additional_mass_properties(MassProperties::new(
+                        link.com,
+                        link.mass.max(1e-3),
+                        link.inertia.max(Vector::splat(1e-7)) + Vector::splat(if link.parent.is_some() { settings.armature_kg_m2 as f32 } else { 0.0 }),
+                    )),
             );
             bodies.push(body);
             offsets.push(Pose::IDENTITY);
