@@ -49,6 +49,30 @@ enum Command {
         #[arg(long)]
         no_checkpoints: bool,
     },
+    /// Run a scene's study: several algorithms × the scene's roll-outs × episodes, each as
+    /// `run` would, then `report.md` and the thesis's figures (SVG and PNG) on shared axes.
+    Experiment {
+        /// The scene file (RON).
+        scene: PathBuf,
+        /// Comma-separated algorithms (default: lift,flat-qlambda,lift-no-assumptions,romano).
+        #[arg(long, default_value = "lift,flat-qlambda,lift-no-assumptions,romano")]
+        algorithms: String,
+        /// Roll-outs (default: the scene's).
+        #[arg(long)]
+        rollouts: Option<usize>,
+        /// Episodes per roll-out (default: the scene's).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Seed (default: the scene's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output folder.
+        #[arg(long, default_value = "results/experiment")]
+        out: PathBuf,
+        /// Continue a killed study from its checkpoints.
+        #[arg(long)]
+        resume: bool,
+    },
     /// Bisect the smallest constant desired force that holds the scene's object.
     MinForce {
         /// The scene file.
@@ -483,12 +507,59 @@ fn main() -> Result<()> {
             println!("{}", serde_json::to_string_pretty(&out)?);
             Ok(())
         }
+        Command::Experiment { scene, algorithms, rollouts, episodes, seed, out, resume } => {
+            let (s, feed) = load_scene(&scene);
+            let algorithms: Vec<Algorithm> = algorithms
+                .split(',')
+                .map(|n| Algorithm::from_cli_name(n.trim()).with_context(|| format!("--algorithms: unknown `{n}` (lift, flat-qlambda, lift-no-assumptions, romano)")))
+                .collect::<Result<_>>()?;
+            let rollouts = rollouts.unwrap_or(s.experiment.rollouts);
+            let episodes = episodes.unwrap_or(s.experiment.episodes);
+            let seed = seed.unwrap_or(s.experiment.seed);
+            if rollouts == 0 || episodes == 0 {
+                bail!("--rollouts and --episodes must be at least 1");
+            }
+            let backend = backend_for(&s)?;
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let multi = MultiProgress::new();
+            let style = ProgressStyle::with_template("{prefix:>22} [{bar:40}] {pos}/{len} episodes {elapsed_precise} eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> ");
+            let bars: Vec<ProgressBar> = algorithms
+                .iter()
+                .map(|a| {
+                    let b = multi.add(ProgressBar::new((rollouts * episodes) as u64));
+                    b.set_style(style.clone());
+                    b.set_prefix(a.cli_name().to_owned());
+                    b
+                })
+                .collect();
+            let mut results = Vec::new();
+            let mut summaries = Vec::new();
+            for (i, &algorithm) in algorithms.iter().enumerate() {
+                let dir = out.join(algorithm.cli_name());
+                std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+                let start = Instant::now();
+                let cp = experiment::Checkpoints { dir: dir.join("checkpoints"), resume: resume && dir.join("checkpoints").is_dir() };
+                let bar = &bars[i];
+                let result = experiment::run_rollouts_checkpointed(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &|_| bar.inc(1), &cp)?;
+                bar.finish();
+                let summary = write_run_outputs(&dir, &s, &feed, &result, start.elapsed().as_secs_f64())?;
+                summaries.push(summary);
+                results.push(result);
+            }
+            let figures = experiment::write_study_figures(&out, &results, s.experiment.success_window)?;
+            experiment::write_report(&out.join("report.md"), &s, &summaries, &figures)?;
+            println!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
+            eprintln!("wrote {0}/report.md, {0}/fig_*.svg|png and one folder per algorithm", out.display());
+            Ok(())
+        }
         Command::Run { scene, algorithm, rollouts, episodes, seed, out, resume, no_checkpoints } => {
             let (s, feed) = load_scene(&scene);
             let algorithm = match algorithm {
                 Some(name) => match Algorithm::from_cli_name(&name) {
                     Some(a) => a,
-                    None => bail!("unknown algorithm `{name}`: expected lift, flat-qlambda or lift-no-assumptions"),
+                    None => bail!("unknown algorithm `{name}`: expected lift, flat-qlambda, lift-no-assumptions or romano"),
                 },
                 None => s.learner.algorithm,
             };
@@ -530,23 +601,8 @@ fn main() -> Result<()> {
             };
             bars.iter().for_each(ProgressBar::finish);
             let wall = start.elapsed().as_secs_f64();
-            let features_of: Vec<Vec<String>> = feed.iter().map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).collect();
-            let mut names: Vec<String> = Vec::new();
-            for n in features_of.iter().flatten() {
-                if !names.contains(n) {
-                    names.push(n.clone());
-                }
-            }
-            experiment::write_episodes_csv(&out.join("episodes.csv"), &result, &names, &features_of)?;
-            experiment::write_skipped_csv(&out.join("skipped.csv"), &result)?;
-            experiment::write_learners(&out.join("learners"), &result)?;
-            experiment::write_success_plot(&out.join("success.svg"), &result, s.experiment.success_window)?;
             let by_type = feed.len() > 1;
-            if by_type {
-                experiment::write_success_by_type_plot(&out.join("success_by_type.svg"), &result, s.experiment.success_window)?;
-            }
-            let summary = experiment::summarise(&result, s.experiment.success_window, wall);
-            experiment::write_json_atomic(&out.join("summary.json"), &summary)?;
+            let summary = write_run_outputs(&out, &s, &feed, &result, wall)?;
             println!("{}", serde_json::to_string_pretty(&summary)?);
             for (r, why) in &result.stopped {
                 eprintln!("roll-out {r} stopped early: {why}");
@@ -559,6 +615,28 @@ fn main() -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// Writes a run's files into `out`: episodes.csv, skipped.csv, learners/, success.svg (and
+/// success_by_type.svg for a mixed feed), summary.json; returns the summary.
+fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &experiment::RunResult, wall: f64) -> Result<experiment::Summary> {
+    let features_of: Vec<Vec<String>> = feed.iter().map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).collect();
+    let mut names: Vec<String> = Vec::new();
+    for n in features_of.iter().flatten() {
+        if !names.contains(n) {
+            names.push(n.clone());
+        }
+    }
+    experiment::write_episodes_csv(&out.join("episodes.csv"), result, &names, &features_of)?;
+    experiment::write_skipped_csv(&out.join("skipped.csv"), result)?;
+    experiment::write_learners(&out.join("learners"), result)?;
+    experiment::write_success_plot(&out.join("success.svg"), result, s.experiment.success_window)?;
+    if feed.len() > 1 {
+        experiment::write_success_by_type_plot(&out.join("success_by_type.svg"), result, s.experiment.success_window)?;
+    }
+    let summary = experiment::summarise(result, s.experiment.success_window, wall);
+    experiment::write_json_atomic(&out.join("summary.json"), &summary)?;
+    Ok(summary)
 }
 
 /// Renders `n` objects (scale from the food's distribution, random pose on the support) and

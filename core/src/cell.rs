@@ -330,6 +330,45 @@ pub enum ForcePolicy {
         /// The force, N.
         force_n: f64,
     },
+    /// A Romano-style slip controller.
+    Romano(RomanoController),
+}
+
+/// A Romano-style grasp force controller (Romano et al. 2011, SDH_PROTOCOL §5): no learning;
+/// it starts each episode at `start_n` and multiplies the desired force by `k_slip` on every
+/// tick the FA-I signal exceeds `slip_fraction` of the grip force (slip), up to `max_n`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RomanoController {
+    /// Force at the start of each episode, N.
+    pub start_n: f64,
+    /// Factor the force is raised by on slip (KSLIP).
+    pub k_slip: f64,
+    /// Slip when F̃ exceeds this fraction of the grip force.
+    pub slip_fraction: f64,
+    /// Largest force, N.
+    pub max_n: f64,
+    /// The current desired force, N.
+    pub force_n: f64,
+}
+
+impl RomanoController {
+    /// KSLIP of the PR2 reimplementations (SDH_PROTOCOL §5).
+    pub const K_SLIP: f64 = 1.08;
+    /// The slip fraction of the PR2 reimplementations.
+    pub const SLIP_FRACTION: f64 = 0.01;
+
+    /// Starting at the lowest force of `actions`.
+    pub fn for_actions(actions: &crate::learn::ActionSpace) -> Self {
+        Self { start_n: actions.min_n, k_slip: Self::K_SLIP, slip_fraction: Self::SLIP_FRACTION, max_n: actions.max_n, force_n: actions.min_n }
+    }
+
+    /// One holding tick.
+    pub fn step(&mut self, grasp_force_n: f64, disturbance_n: f64) -> f64 {
+        if grasp_force_n > 0.0 && disturbance_n > self.slip_fraction * grasp_force_n {
+            self.force_n = (self.force_n * self.k_slip).min(self.max_n);
+        }
+        self.force_n
+    }
 }
 
 /// The learner entity's component: one policy per food type of the feed, so a mixed cell
@@ -637,6 +676,7 @@ pub fn choose_force(
             l.config().actions.force_n(a)
         }
         ForcePolicy::Fixed { force_n } => *force_n,
+        ForcePolicy::Romano(r) => r.step(aff.grasp_force_n, aff.disturbance_n),
     };
     let force = clamp_force(force, feed.get(type_index).spec.max_grasp_force_n);
     if ctrl.just_gripped && matches!(policy, ForcePolicy::Learn(l) if l.config().algorithm == crate::learn::Algorithm::FlatQLambda) {
@@ -744,6 +784,10 @@ fn begin_learning(type_index: usize, features: &[f64], learners: &mut Query<&mut
             Some(l.config().actions.force_n(a0))
         }
         ForcePolicy::Fixed { force_n } => Some(*force_n),
+        ForcePolicy::Romano(r) => {
+            r.force_n = r.start_n;
+            Some(r.start_n)
+        }
     }
 }
 

@@ -150,7 +150,13 @@ fn run_rollouts_with(
     }
     let warned = std::sync::atomic::AtomicBool::new(false);
     let one = |r: usize| {
-        let policies = types.iter().map(|t| ForcePolicy::Learn(GraspLearner::new(t.learner.clone()))).collect();
+        let policies = types
+            .iter()
+            .map(|t| match algorithm {
+                Algorithm::Romano => ForcePolicy::Romano(crate::cell::RomanoController::for_actions(&t.learner.actions)),
+                _ => ForcePolicy::Learn(GraspLearner::new(t.learner.clone())),
+            })
+            .collect();
         let feed = FoodFeed::new(types.clone(), scene.food.order);
         let mut app = build_cell(scene.clone(), feed, policies, r, episodes, seed, backend);
         let records = match &checkpoints {
@@ -577,6 +583,7 @@ pub fn write_success_plot(path: &Path, result: &RunResult, window: usize) -> Res
             (e as f64, m.mean, m.std)
         })
         .collect();
+    crate::plots::register_font();
     let draw = || -> Result<(), Box<dyn std::error::Error>> {
         let root = SVGBackend::new(path, (800, 480)).into_drawing_area();
         root.fill(&WHITE)?;
@@ -627,6 +634,7 @@ pub fn write_success_by_type_plot(path: &Path, result: &RunResult, window: usize
         })
         .collect();
     let longest = curves.iter().map(|(_, c)| c.len()).max().unwrap_or(1).max(2);
+    crate::plots::register_font();
     let draw = || -> Result<(), Box<dyn std::error::Error>> {
         let root = SVGBackend::new(path, (800, 480)).into_drawing_area();
         root.fill(&WHITE)?;
@@ -655,6 +663,161 @@ pub fn write_success_by_type_plot(path: &Path, result: &RunResult, window: usize
         Ok(())
     };
     draw().map_err(|e| CellError::Io { path: path.to_owned(), source: std::io::Error::other(e.to_string()) })
+}
+
+/// Per-episode curve of a metric: each roll-out's `window`-episode moving average, then mean
+/// and standard deviation over roll-outs at each episode: `(episode, mean, std)`.
+pub fn metric_curve(result: &RunResult, window: usize, metric: impl Fn(&EpisodeRecord) -> f64) -> Vec<(f64, f64, f64)> {
+    let seqs = sequences(result, None);
+    let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
+    let curves: Vec<Vec<f64>> = seqs.iter().map(|s| moving_average(&s.iter().map(|x| metric(x)).collect::<Vec<_>>(), window.max(1))).collect();
+    (0..len)
+        .map(|e| {
+            let m = MeanStd::of(&curves.iter().map(|c| c[e]).collect::<Vec<_>>());
+            (e as f64, m.mean, m.std)
+        })
+        .collect()
+}
+
+/// The thesis's figures 8-1 to 8-4 and the success curve for a study: `r0`, `J`, `J_force`,
+/// `J_disturbance` (learners only) and the moving-average success and applied/minimal force
+/// (every algorithm), mean ± std over roll-outs, all algorithms on shared axes; SVG and PNG.
+/// Returns the figure file stems written.
+pub fn write_study_figures(dir: &Path, results: &[RunResult], window: usize) -> Result<Vec<String>, CellError> {
+    type Metric = fn(&EpisodeRecord) -> f64;
+    let figures: [(&str, &str, &str, Option<(f64, f64)>, bool, Metric); 6] = [
+        ("success", "success rate (moving average)", "success", Some((0.0, 1.02)), false, |r| f64::from(u8::from(r.success))),
+        ("r0", "outer reward r0 (fig. 8-1)", "r0", None, true, |r| r.learning.r0),
+        ("J", "return J (fig. 8-2)", "J", None, true, |r| r.learning.j),
+        ("J_force", "force part of the return J_force (fig. 8-3)", "J_force", None, true, |r| r.learning.j_force),
+        ("J_disturbance", "disturbance part of the return J_disturbance (fig. 8-4)", "J_disturbance", None, true, |r| r.learning.j_disturbance),
+        ("force_over_minimum", "applied / minimal holding force (successful episodes)", "ratio", None, false, |r| {
+            r.min_force_n.filter(|_| r.success).map_or(f64::NAN, |m| r.mean_force_n / m)
+        }),
+    ];
+    let mut written = Vec::new();
+    for (name, title, y_label, range, learners_only, metric) in figures {
+        let series: Vec<crate::plots::Series> = results
+            .iter()
+            .filter(|r| !learners_only || r.algorithm.learns())
+            .map(|r| {
+                let mut points = metric_curve(r, window, metric);
+                if name == "force_over_minimum" {
+                    // NaN (failed episodes) would poison the average: average what is there.
+                    points = nan_aware_curve(r, window, metric);
+                }
+                crate::plots::Series { label: r.algorithm.cli_name().to_owned(), points }
+            })
+            .collect();
+        let title = format!("{title}, {window}-episode window");
+        crate::plots::write_chart(&dir.join(format!("fig_{name}")), &crate::plots::Chart { title: &title, x_label: "episode", y_label, y_range: range }, &series)?;
+        written.push(format!("fig_{name}"));
+    }
+    Ok(written)
+}
+
+fn nan_aware_curve(result: &RunResult, window: usize, metric: fn(&EpisodeRecord) -> f64) -> Vec<(f64, f64, f64)> {
+    let seqs = sequences(result, None);
+    let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
+    let curves: Vec<Vec<f64>> = seqs
+        .iter()
+        .map(|s| {
+            let v: Vec<f64> = s.iter().map(|x| metric(x)).collect();
+            (0..v.len())
+                .map(|e| {
+                    let from = (e + 1).saturating_sub(window.max(1));
+                    let ok: Vec<f64> = v[from..=e].iter().copied().filter(|x| x.is_finite()).collect();
+                    if ok.is_empty() { f64::NAN } else { ok.iter().sum::<f64>() / ok.len() as f64 }
+                })
+                .collect()
+        })
+        .collect();
+    (0..len)
+        .map(|e| {
+            let ok: Vec<f64> = curves.iter().map(|c| c[e]).filter(|x| x.is_finite()).collect();
+            if ok.is_empty() {
+                (e as f64, f64::NAN, f64::NAN)
+            } else {
+                let m = MeanStd::of(&ok);
+                (e as f64, m.mean, m.std)
+            }
+        })
+        .collect()
+}
+
+/// The thesis's simulation numbers (SPEC §8): first 30 episodes and best moving average, %.
+pub fn thesis_numbers(algorithm: Algorithm) -> Option<(&'static str, &'static str)> {
+    match algorithm {
+        Algorithm::Lift => Some(("67.7 ± 8.6 %", "96.3 ± 2.3 % (240–246)")),
+        Algorithm::FlatQLambda => Some(("43.3 ± 8.6 %", "52.3 ± 18.1 % (after 265)")),
+        Algorithm::LiftNoAssumptions => Some(("35.3 ± 11.8 %", "89.3 ± 5.3 % (after 273)")),
+        Algorithm::Romano => None,
+    }
+}
+
+/// Writes `report.md` for a study: the headline table next to the thesis's, the orderings the
+/// thesis found, and the figures.
+pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: &[String]) -> Result<(), CellError> {
+    let mut md = String::new();
+    md.push_str(&format!("# Study: {}\n\n", scene.name));
+    if let Some(s) = summaries.first() {
+        md.push_str(&format!("{} roll-outs × {} episodes, seed {}, {}-episode windows; mean ± std over roll-outs.\n\n", s.rollouts, s.episodes, s.seed, s.success_window));
+    }
+    md.push_str("| algorithm | first window | best window (ends at) | last window | applied/minimal force | damage (last window) | wall | thesis: first 30 | thesis: best |\n|---|---|---|---|---|---|---|---|---|\n");
+    for s in summaries {
+        let a = Algorithm::from_cli_name(&s.algorithm);
+        let (tf, tb) = a.and_then(thesis_numbers).unwrap_or(("–", "–"));
+        md.push_str(&format!(
+            "| {} | {:.3} ± {:.3} | {:.3} ± {:.3} ({}) | {:.3} ± {:.3} | {:.2} ± {:.2} | {:.3} | {:.0} s | {tf} | {tb} |\n",
+            s.algorithm,
+            s.success_first_window.mean,
+            s.success_first_window.std,
+            s.success_best_window.mean,
+            s.success_best_window.std,
+            s.success_best_window.episode,
+            s.success_last_window.mean,
+            s.success_last_window.std,
+            s.force_over_minimum.mean,
+            s.force_over_minimum.std,
+            s.damage_rate_last_window,
+            s.wall_s,
+        ));
+    }
+    let get = |name: &str| summaries.iter().find(|s| s.algorithm == name);
+    md.push_str("\n## The thesis's ordering\n\n");
+    if let (Some(l), Some(f)) = (get("lift"), get("flat-qlambda")) {
+        let ok = l.success_first_window.mean > f.success_first_window.mean;
+        md.push_str(&format!(
+            "* LIFT's first window above flat Q(λ)'s: **{}** ({:.3} vs {:.3})\n",
+            if ok { "yes" } else { "no" },
+            l.success_first_window.mean,
+            f.success_first_window.mean
+        ));
+    }
+    if let (Some(l), Some(n)) = (get("lift"), get("lift-no-assumptions")) {
+        let ok = l.success_best_window.mean > n.success_first_window.mean;
+        md.push_str(&format!(
+            "* LIFT's best window above LIFT-without-assumptions' first: **{}** ({:.3} vs {:.3})\n",
+            if ok { "yes" } else { "no" },
+            l.success_best_window.mean,
+            n.success_first_window.mean
+        ));
+    }
+    if let Some(l) = get("lift") {
+        md.push_str(&format!("* LIFT's best window ≥ 0.90: **{}** ({:.3})\n", if l.success_best_window.mean >= 0.90 { "yes" } else { "no" }, l.success_best_window.mean));
+    }
+    if let (Some(l), Some(r)) = (get("lift"), get("romano")) {
+        md.push_str(&format!(
+            "* Against the hand-tuned Romano controller: success in the last window {:.3} (LIFT) vs {:.3}, applied/minimal force {:.2} vs {:.2}\n",
+            l.success_last_window.mean, r.success_last_window.mean, l.force_over_minimum.mean, r.force_over_minimum.mean
+        ));
+    }
+    md.push_str("\n## Figures\n\n");
+    for f in figures {
+        md.push_str(&format!("![{f}]({f}.png)\n\n"));
+    }
+    md.push_str("Per algorithm, `ALGORITHM/` holds `episodes.csv`, `summary.json`, `skipped.csv`, the learners and `success.svg`.\n");
+    std::fs::write(path, md).map_err(|e| CellError::Io { path: path.to_owned(), source: e })
 }
 
 /// Writes each roll-out's final learners to `DIR/rollout-R.json` (`{"rollout", "algorithm",

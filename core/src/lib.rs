@@ -29,6 +29,7 @@ pub mod experiment;
 pub mod food;
 pub mod hand;
 pub mod learn;
+pub mod plots;
 pub mod scene;
 pub mod vision;
 

@@ -125,7 +125,8 @@ impl GraspLearner {
         self.episode = EpisodeLearning { outer_state: self.outer_index(&self.feature_bins), ..Default::default() };
         let n = self.config.actions.n;
         match self.config.algorithm {
-            Algorithm::FlatQLambda => {
+            // (A learner is never built for the Romano controller; if one is, it acts flat.)
+            Algorithm::FlatQLambda | Algorithm::Romano => {
                 self.range = (0, n - 1);
                 None
             }
@@ -208,7 +209,7 @@ impl GraspLearner {
                 let q = self.q0.get(s0, a0);
                 self.q0.set(s0, a0, q + self.alpha0 * (r0(a0) - q));
             }
-            Algorithm::FlatQLambda => {}
+            Algorithm::FlatQLambda | Algorithm::Romano => {}
         }
         self.decay();
         self.traces.clear();

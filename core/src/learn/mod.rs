@@ -28,23 +28,33 @@ pub enum Algorithm {
     FlatQLambda,
     /// LIFT whose outer loop updates only the visited `(s0, a0)`.
     LiftNoAssumptions,
+    /// Not a learner: a Romano-style hand-tuned controller (SDH_PROTOCOL §5) — start at the
+    /// lowest force, raise it by `KSLIP` whenever the FA-I signal says the object slips.
+    Romano,
 }
 
 impl Algorithm {
+    /// Every algorithm, the thesis's three first.
+    pub const ALL: [Algorithm; 4] = [Algorithm::Lift, Algorithm::FlatQLambda, Algorithm::LiftNoAssumptions, Algorithm::Romano];
+
+    /// True for the learners (the rest are fixed controllers).
+    pub fn learns(self) -> bool {
+        self != Algorithm::Romano
+    }
+
     /// The name used on the command line and in result files.
     pub fn cli_name(self) -> &'static str {
         match self {
             Algorithm::Lift => "lift",
             Algorithm::FlatQLambda => "flat-qlambda",
             Algorithm::LiftNoAssumptions => "lift-no-assumptions",
+            Algorithm::Romano => "romano",
         }
     }
 
     /// Parses a command-line name.
     pub fn from_cli_name(name: &str) -> Option<Self> {
-        [Algorithm::Lift, Algorithm::FlatQLambda, Algorithm::LiftNoAssumptions]
-            .into_iter()
-            .find(|a| a.cli_name() == name)
+        Self::ALL.into_iter().find(|a| a.cli_name() == name)
     }
 }
 
