@@ -48,6 +48,16 @@ enum Command {
         /// Do not write the per-episode checkpoints.
         #[arg(long)]
         no_checkpoints: bool,
+        /// Record every tick's sensor frames and commands into this folder (one roll-out),
+        /// for `liftcell replay`.
+        #[arg(long)]
+        record: Option<PathBuf>,
+    },
+    /// Re-run the controller and learner on a recording (`run --record`) and check that they
+    /// send the same commands; exit status 1 on any difference.
+    Replay {
+        /// The recording folder.
+        recording: PathBuf,
     },
     /// Run a scene's study: several algorithms × the scene's roll-outs × episodes, each as
     /// `run` would, then `report.md` and the thesis's figures (SVG and PNG) on shared axes.
@@ -554,7 +564,44 @@ fn main() -> Result<()> {
             eprintln!("wrote {0}/report.md, {0}/fig_*.svg|png and one folder per algorithm", out.display());
             Ok(())
         }
-        Command::Run { scene, algorithm, rollouts, episodes, seed, out, resume, no_checkpoints } => {
+        Command::Replay { recording } => {
+            use liftcell_core::record::{Replay, ReplayPlugin, read_recording};
+            let (meta, ticks) = read_recording(&recording).map_err(anyhow::Error::msg)?;
+            let (s, feed) = load_scene(&meta.scene);
+            let algorithm = Algorithm::from_cli_name(&meta.algorithm).with_context(|| format!("recording: unknown algorithm `{}`", meta.algorithm))?;
+            let n_ticks = ticks.len();
+            let plugin = ReplayPlugin::new(&recording, ticks);
+            let installer = move |app: &mut bevy_app::App| {
+                app.add_plugins(plugin.clone());
+            };
+            let mut types = feed.clone();
+            types.iter_mut().for_each(|t| t.learner.algorithm = algorithm);
+            let policies = types
+                .iter()
+                .map(|t| match algorithm {
+                    Algorithm::Romano => liftcell_core::cell::ForcePolicy::Romano(liftcell_core::cell::RomanoController::for_actions(&t.learner.actions)),
+                    _ => liftcell_core::cell::ForcePolicy::Learn(liftcell_core::learn::GraspLearner::new(t.learner.clone())),
+                })
+                .collect();
+            let cell_feed = liftcell_core::cell::FoodFeed::new(types, s.food.order);
+            let mut app = liftcell_core::cell::build_cell(s.clone(), cell_feed, policies, meta.rollout, meta.episodes, meta.seed, &installer);
+            let records = liftcell_core::cell::run_cell(&mut app, |_| {});
+            let r = app.world().resource::<Replay>();
+            let report = serde_json::json!({
+                "recorded_ticks": n_ticks,
+                "replayed_ticks": r.compared,
+                "episodes": records.iter().map(|e| serde_json::json!({ "episode": e.episode, "initial_action": e.initial_action, "features": e.features, "success": e.success })).collect::<Vec<_>>(),
+                "identical": r.mismatches.is_empty() && r.compared == n_ticks,
+                "mismatches": r.mismatches.len(),
+                "first_mismatches": r.mismatches.iter().take(5).collect::<Vec<_>>(),
+            });
+            println!("{}", serde_json::to_string_pretty(&report)?);
+            if !(r.mismatches.is_empty() && r.compared == n_ticks) {
+                std::process::exit(1);
+            }
+            Ok(())
+        }
+        Command::Run { scene, algorithm, rollouts, episodes, seed, out, resume, no_checkpoints, record } => {
             let (s, feed) = load_scene(&scene);
             let algorithm = match algorithm {
                 Some(name) => match Algorithm::from_cli_name(&name) {
@@ -569,7 +616,29 @@ fn main() -> Result<()> {
             if rollouts == 0 || episodes == 0 {
                 bail!("--rollouts and --episodes must be at least 1");
             }
-            let backend = backend_for(&s)?;
+            let mut backend = backend_for(&s)?;
+            if let Some(dir) = &record {
+                if rollouts != 1 {
+                    bail!("--record records one roll-out: add --rollouts 1");
+                }
+                let meta = liftcell_core::record::RecordingMeta {
+                    scene: std::fs::canonicalize(&scene).unwrap_or_else(|_| scene.clone()),
+                    algorithm: algorithm.cli_name().to_owned(),
+                    seed,
+                    rollout: 0,
+                    episodes,
+                };
+                let recorder = std::sync::Mutex::new(Some(
+                    liftcell_core::record::Recorder::create(dir, &meta).with_context(|| format!("creating the recording {}", dir.display()))?,
+                ));
+                let inner = backend;
+                backend = Box::new(move |app: &mut bevy_app::App| {
+                    inner(app);
+                    if let Some(r) = recorder.lock().ok().and_then(|mut r| r.take()) {
+                        liftcell_core::record::install_recorder(app, r);
+                    }
+                });
+            }
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let start = Instant::now();
 

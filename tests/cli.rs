@@ -135,3 +135,40 @@ fn a_run_killed_five_times_and_resumed_gives_the_uninterrupted_results() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("different run"), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+#[test]
+fn a_recording_replays_to_identical_commands_and_a_changed_one_does_not() {
+    let base = std::env::temp_dir().join(format!("liftcell-replay-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let rec = base.join("rec");
+    let out = liftcell()
+        .args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "2", "--out"])
+        .arg(base.join("run"))
+        .arg("--record")
+        .arg(&rec)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = liftcell().arg("replay").arg(&rec).current_dir(root()).output().unwrap();
+    assert!(out.status.success(), "{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["identical"], true);
+    assert!(v["replayed_ticks"].as_u64().unwrap() > 100);
+    // Change what the pads felt on one holding tick: the replayed commands must differ.
+    let ticks = std::fs::read_to_string(rec.join("ticks.jsonl")).unwrap();
+    let mut lines: Vec<String> = ticks.lines().map(String::from).collect();
+    let i = lines.iter().position(|l| l.contains("\"pads\":[[") && !l.contains("\"pads\":[[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0],[0,")).unwrap();
+    let mut t: serde_json::Value = serde_json::from_str(&lines[i]).unwrap();
+    for pad in t["pads"].as_array_mut().unwrap() {
+        for x in pad.as_array_mut().unwrap() {
+            *x = serde_json::json!(x.as_u64().unwrap() * 2);
+        }
+    }
+    lines[i] = t.to_string();
+    std::fs::write(rec.join("ticks.jsonl"), lines.join("\n") + "\n").unwrap();
+    let out = liftcell().arg("replay").arg(&rec).current_dir(root()).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["mismatches"].as_u64().unwrap() > 0, "{v}");
+}

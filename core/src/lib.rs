@@ -30,6 +30,7 @@ pub mod food;
 pub mod hand;
 pub mod learn;
 pub mod plots;
+pub mod record;
 pub mod scene;
 pub mod vision;
 

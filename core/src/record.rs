@@ -1,0 +1,273 @@
+//! Recording and replay: how a real-hand session is debugged.
+//!
+//! A recording is a folder: `meta.json` (scene, algorithm, seed, roll-out), `ticks.jsonl`
+//! (one line per control tick: the sensor frames the cell read — joint state, the six pads'
+//! raw texels — the commands it sent, and on the tick a new object was placed the roll-out
+//! generator's state after the backend drew from it) and `frames/` (the camera's depth
+//! frames of each object, 16-bit PNG).
+//!
+//! [`ReplayPlugin`] is a backend that feeds a recording back into a fresh cell: the same
+//! sensor frames in `Sense`, the same depth frames and generator state at `Spawn`, and in
+//! `Act` it compares the cell's commands with the recorded ones. With the same scene and
+//! seed the controller and the learner see exactly what they saw, so every command must come
+//! out the same; a difference is reported with its tick and joint.
+
+use crate::cell::{CellSystems, DepthFrames, EpisodeState, Hand, RolloutRng, Tick};
+use crate::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, NUM_PADS, TactileFrame};
+use crate::vision::{DepthImage, Intrinsics};
+use bevy_app::{App, Plugin};
+use bevy_ecs::prelude::*;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::io::{BufRead, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// What a recording was made of.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordingMeta {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// Algorithm (command-line name).
+    pub algorithm: String,
+    /// Seed.
+    pub seed: u64,
+    /// The recorded roll-out.
+    pub rollout: usize,
+    /// Episodes.
+    pub episodes: usize,
+}
+
+/// One recorded tick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TickRecord {
+    /// Clock tick.
+    pub tick: u64,
+    /// Joint angles, thesis order, rad.
+    pub position_rad: [f64; NUM_JOINTS],
+    /// Joint velocities, rad/s.
+    pub velocity_rad_s: [f64; NUM_JOINTS],
+    /// Raw texels of the six pads.
+    pub pads: Vec<Vec<u16>>,
+    /// The commands the cell sent this tick.
+    pub commands: [JointMode; NUM_JOINTS],
+    /// Episode generation after this tick.
+    pub generation: u64,
+    /// The generator's state after the backend's draws, on ticks a new object was placed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rng_after_spawn: Option<ChaCha8Rng>,
+    /// Intrinsics of the depth frames saved for this generation, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intrinsics: Option<Intrinsics>,
+}
+
+impl Serialize for JointMode {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match *self {
+            JointMode::Velocity { velocity_rad_s, acceleration_rad_s2 } => (0u8, velocity_rad_s, acceleration_rad_s2).serialize(s),
+            JointMode::Position { position_rad } => (1u8, position_rad, None::<f64>).serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for JointMode {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let (kind, a, b): (u8, f64, Option<f64>) = Deserialize::deserialize(d)?;
+        match kind {
+            0 => Ok(JointMode::Velocity { velocity_rad_s: a, acceleration_rad_s2: b }),
+            1 => Ok(JointMode::Position { position_rad: a }),
+            k => Err(serde::de::Error::custom(format!("unknown joint mode {k}"))),
+        }
+    }
+}
+
+/// The recorder (a resource of the recorded cell).
+#[derive(Resource)]
+pub struct Recorder {
+    dir: PathBuf,
+    ticks: BufWriter<std::fs::File>,
+    last_generation: u64,
+    /// The first write error, if any (the run goes on; the recording is then incomplete).
+    pub error: Option<String>,
+}
+
+impl Recorder {
+    /// Starts a recording in `dir` (created; an existing recording there is replaced).
+    pub fn create(dir: &Path, meta: &RecordingMeta) -> std::io::Result<Self> {
+        std::fs::create_dir_all(dir.join("frames"))?;
+        std::fs::write(dir.join("meta.json"), serde_json::to_string_pretty(meta).map_err(std::io::Error::other)?)?;
+        let ticks = BufWriter::new(std::fs::File::create(dir.join("ticks.jsonl"))?);
+        Ok(Self { dir: dir.to_owned(), ticks, last_generation: 0, error: None })
+    }
+
+    /// Flushes the tick log.
+    pub fn flush(&mut self) {
+        if let Err(e) = self.ticks.flush() {
+            self.error.get_or_insert(e.to_string());
+        }
+    }
+}
+
+/// Records the tick: runs after every other system of the tick.
+pub fn record_tick(
+    mut rec: ResMut<Recorder>,
+    clock: Res<crate::cell::Clock>,
+    episode: Res<EpisodeState>,
+    rng: Res<RolloutRng>,
+    hands: Query<(&JointState, &TactileFrame, &JointCommand), With<Hand>>,
+    cameras: Query<&DepthFrames>,
+) {
+    let Ok((joints, frame, cmd)) = hands.single() else { return };
+    let spawned = episode.generation != rec.last_generation;
+    let mut intrinsics = None;
+    if spawned {
+        rec.last_generation = episode.generation;
+        if let Some(f) = cameras.iter().find(|f| f.generation == episode.generation && f.intrinsics.is_some()) {
+            let base = rec.dir.join("frames").join(format!("gen-{}", episode.generation));
+            let saved = f.reference.write_png(&base.with_extension("reference.png")).and_then(|_| f.object.write_png(&base.with_extension("object.png")));
+            match saved {
+                Ok(()) => intrinsics = f.intrinsics,
+                Err(e) => {
+                    rec.error.get_or_insert(e);
+                }
+            }
+        }
+    }
+    let line = TickRecord {
+        tick: clock.tick,
+        position_rad: joints.position_rad,
+        velocity_rad_s: joints.velocity_rad_s,
+        pads: frame.pads.to_vec(),
+        commands: cmd.joints,
+        generation: episode.generation,
+        rng_after_spawn: spawned.then(|| rng.0.clone()),
+        intrinsics,
+    };
+    let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|t| writeln!(rec.ticks, "{t}").map_err(|e| e.to_string()));
+    if let Err(e) = written {
+        rec.error.get_or_insert(e);
+    }
+}
+
+/// Adds the recorder to a cell (its system runs after the whole tick).
+pub fn install_recorder(app: &mut App, recorder: Recorder) {
+    app.insert_resource(recorder);
+    app.add_systems(Tick, record_tick.after(CellSystems::Spawn));
+}
+
+/// Reads a recording's meta and ticks.
+pub fn read_recording(dir: &Path) -> Result<(RecordingMeta, Vec<TickRecord>), String> {
+    let meta: RecordingMeta = serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).map_err(|e| format!("{}: {e}", dir.join("meta.json").display()))?)
+        .map_err(|e| format!("{}: {e}", dir.join("meta.json").display()))?;
+    let file = std::fs::File::open(dir.join("ticks.jsonl")).map_err(|e| format!("{}: {e}", dir.join("ticks.jsonl").display()))?;
+    let mut ticks = Vec::new();
+    for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
+        let line = line.map_err(|e| format!("ticks.jsonl line {}: {e}", i + 1))?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        ticks.push(serde_json::from_str(&line).map_err(|e| format!("ticks.jsonl line {}: {e}", i + 1))?);
+    }
+    Ok((meta, ticks))
+}
+
+/// A difference between the replayed and the recorded commands.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Mismatch {
+    /// Tick.
+    pub tick: u64,
+    /// Thesis joint.
+    pub joint: usize,
+    /// Recorded.
+    pub recorded: String,
+    /// Replayed.
+    pub replayed: String,
+}
+
+/// The replay's state and verdict.
+#[derive(Resource, Debug, Default)]
+pub struct Replay {
+    dir: PathBuf,
+    ticks: Vec<TickRecord>,
+    next: usize,
+    /// Ticks compared.
+    pub compared: usize,
+    /// Every difference.
+    pub mismatches: Vec<Mismatch>,
+    /// Set when the recording ran out before the cell finished.
+    pub exhausted: bool,
+    started: bool,
+}
+
+/// The replay backend.
+#[derive(Clone)]
+pub struct ReplayPlugin {
+    dir: PathBuf,
+    ticks: std::sync::Arc<Vec<TickRecord>>,
+}
+
+impl ReplayPlugin {
+    /// Over a recording read with [`read_recording`].
+    pub fn new(dir: &Path, ticks: Vec<TickRecord>) -> Self {
+        Self { dir: dir.to_owned(), ticks: std::sync::Arc::new(ticks) }
+    }
+}
+
+impl Plugin for ReplayPlugin {
+    fn build(&self, app: &mut App) {
+        app.insert_resource(Replay { dir: self.dir.clone(), ticks: (*self.ticks).clone(), ..Default::default() });
+        app.add_systems(
+            Tick,
+            (
+                replay_sense.in_set(CellSystems::Sense),
+                replay_act.in_set(CellSystems::Act),
+                replay_spawn.in_set(CellSystems::Spawn),
+            ),
+        );
+    }
+}
+
+fn replay_sense(mut replay: ResMut<Replay>, mut episode: ResMut<EpisodeState>, mut hands: Query<(&mut JointState, &mut TactileFrame), With<Hand>>) {
+    // Every system of a tick reads the same recorded tick: advance once, at its start.
+    if replay.started {
+        replay.next += 1;
+    }
+    replay.started = true;
+    let Some(t) = replay.ticks.get(replay.next).cloned() else {
+        replay.exhausted = true;
+        episode.done = true;
+        return;
+    };
+    for (mut j, mut f) in &mut hands {
+        j.position_rad = t.position_rad;
+        j.velocity_rad_s = t.velocity_rad_s;
+        for (pad, texels) in f.pads.iter_mut().zip(t.pads.iter()).take(NUM_PADS) {
+            pad.clone_from(texels);
+        }
+    }
+}
+
+fn replay_act(mut replay: ResMut<Replay>, hands: Query<&JointCommand, With<Hand>>) {
+    let Some(t) = replay.ticks.get(replay.next) else { return };
+    let Ok(cmd) = hands.single() else { return };
+    let tick = t.tick;
+    let diffs: Vec<Mismatch> = (0..NUM_JOINTS)
+        .filter(|&j| cmd.joints[j] != t.commands[j])
+        .map(|j| Mismatch { tick, joint: j, recorded: format!("{:?}", t.commands[j]), replayed: format!("{:?}", cmd.joints[j]) })
+        .collect();
+    replay.mismatches.extend(diffs);
+    replay.compared += 1;
+}
+
+fn replay_spawn(replay: ResMut<Replay>, episode: Res<EpisodeState>, mut rng: ResMut<RolloutRng>, mut cameras: Query<&mut DepthFrames>) {
+    let Some(t) = replay.ticks.get(replay.next).cloned() else { return };
+    if let Some(state) = t.rng_after_spawn {
+        rng.0 = state;
+    }
+    if let (Some(k), Ok(mut frames)) = (t.intrinsics, cameras.single_mut()) {
+        let base = replay.dir.join("frames").join(format!("gen-{}", t.generation));
+        let read = |suffix: &str| DepthImage::read_png(&base.with_extension(suffix));
+        if let (Ok(reference), Ok(object)) = (read("reference.png"), read("object.png")) {
+            *frames = DepthFrames { reference, object, intrinsics: Some(k), generation: episode.generation };
+        }
+    }
+}
