@@ -257,23 +257,30 @@ fn the_real_world_protocol_runs_end_to_end_against_the_emulator() {
 
 #[test]
 fn a_link_lost_mid_run_ends_the_run_with_a_failed_episode_and_the_records_kept() {
-    // The hand connection closes after 900 commands (a few episodes in).
-    let emu = emulator(true, Faults { disconnect_after: Some(900), ..Faults::default() });
-    let (s, feed) = real_scene(&emu, 200);
-    let start = Instant::now();
-    let r = run_rollouts(&s, &feed, Algorithm::Lift, 2, 50, 2019, sdh_backend(&s).as_ref(), &|_| {});
-    assert!(start.elapsed() < Duration::from_secs(60), "the run hung");
-    assert_eq!(r.stopped.len(), 1, "the fault stops the study");
-    assert!(r.stopped[0].1.contains("hand"), "{:?}", r.stopped);
-    let last = r.records.last().expect("the episodes before the fault are kept");
-    assert_eq!(last.reason, liftcell_core::control::EndReason::LinkLost);
-    assert!(r.records.len() > 1 && r.records.len() < 50);
-    let st = WorldClient::connect(emu.world_port, T).unwrap().status().unwrap();
-    assert!(st.power.iter().all(|&p| !p));
-    // The learner of the stopped roll-out is kept, with what it learned.
-    assert_eq!(r.learners.len(), 1);
-    let saved = serde_json::to_value(&r.learners[0][0]).unwrap();
-    assert!(saved["q0"]["entries"].as_array().is_some_and(|e| !e.is_empty()), "the outer table learned nothing?");
+    // The hand connection closes after N commands (a few episodes in). Depending on N the loss
+    // falls mid-grasp (the episode fails as link_lost) or while the hand opens (the episode
+    // was already judged); over a handful of N both happen.
+    let mut mid_grasp = 0;
+    for n in [1500u64, 1580, 1660, 1740, 1820, 1900] {
+        let emu = emulator(true, Faults { disconnect_after: Some(n), ..Faults::default() });
+        let (s, feed) = real_scene(&emu, 200);
+        let start = Instant::now();
+        let r = run_rollouts(&s, &feed, Algorithm::Lift, 2, 50, 2019, sdh_backend(&s).as_ref(), &|_| {});
+        assert!(start.elapsed() < Duration::from_secs(60), "the run hung");
+        assert_eq!(r.stopped.len(), 1, "the fault stops the study");
+        assert!(r.stopped[0].1.contains("hand"), "{:?}", r.stopped);
+        assert!(r.records.len() > 1 && r.records.len() < 50, "the episodes before the fault are kept");
+        let last = r.records.last().unwrap();
+        mid_grasp += usize::from(last.reason == liftcell_core::control::EndReason::LinkLost);
+        assert!(r.records[..r.records.len() - 1].iter().all(|e| e.reason != liftcell_core::control::EndReason::LinkLost));
+        let st = WorldClient::connect(emu.world_port, T).unwrap().status().unwrap();
+        assert!(st.power.iter().all(|&p| !p));
+        // The learner of the stopped roll-out is kept, with what it learned.
+        assert_eq!(r.learners.len(), 1, "no second roll-out after the fault");
+        let saved = serde_json::to_value(&r.learners[0][0]).unwrap();
+        assert!(saved["q0"]["entries"].as_array().is_some_and(|e| !e.is_empty()), "the outer table learned nothing?");
+    }
+    assert!(mid_grasp >= 1, "no loss fell mid-grasp");
 }
 
 #[test]

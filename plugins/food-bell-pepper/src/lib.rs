@@ -8,9 +8,12 @@
 //! The numbers: a bell pepper lying on its side is close to an ellipsoid 95 mm long and
 //! 80 mm across, 170 g (a typical medium pepper; it is hollow, so lighter than its volume
 //! suggests). Sizes vary by `s ~ Normal(1.0, 0.08)`. Its waxy skin grips silicone less than a
-//! lettuce (μ = 0.45, assumed), so `m·g/(2μ)` is 1.2–3.2 N over the size range; the learner
-//! acts over 1.5–15 N. The wall gives little (stiffness 12 kN/m) and bruises above about
-//! 100 kPa (assumed values).
+//! lettuce (μ = 0.45, assumed), so `m·g/(2μ)` is 1.0–3.2 N over the size range. The learner
+//! acts over 1.5–8 N, and 8 N is the most ever commanded: a round, smooth, light object
+//! squeezed much harder is pushed up out of the converging fingertips (measured in this
+//! simulation: with a 1.5–15 N range LIFT's outer loop, which assumes more force never
+//! drops an object, ran away to 15 N and dropped 38 % of the peppers). The wall gives little
+//! (stiffness 12 kN/m) and bruises above about 100 kPa (assumed values).
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
@@ -33,12 +36,12 @@ pub const BELL_PEPPER: FoodDescriptor = FoodDescriptor {
     stiffness_n_per_m: 12_000.0,
     damping_ratio: 1.0,
     damage_pressure_kpa: 100.0,
-    max_grasp_force_n: 15.0,
+    max_grasp_force_n: 8.0,
     actions_n: 10,
     actions_min_n: 1.5,
-    actions_max_n: 15.0,
-    grasp_force: Bins { min: 0.0, max: 15.0, bins: 10 },
-    disturbance: Bins { min: 0.0, max: 5.0, bins: 5 },
+    actions_max_n: 8.0,
+    grasp_force: Bins { min: 0.0, max: 10.0, bins: 10 },
+    disturbance: Bins { min: 0.0, max: 3.0, bins: 5 },
     feature_count: 2,
     features: [
         Feature { name: FixedStr::new("l_a"), bins: Bins { min: 75.0, max: 115.0, bins: 4 } },
