@@ -24,7 +24,7 @@ fn the_bell_pepper_loads_from_its_shared_library() {
     let pepper = reg.get("bell-pepper").unwrap();
     assert_eq!(pepper.version(), env!("CARGO_PKG_VERSION"));
     let spec = pepper.spec();
-    assert_eq!(spec.shape, FoodShape::Ellipsoid { length_m: 0.095, width_m: 0.080, height_m: 0.080 });
+    assert_eq!(spec.shape, FoodShape::Cylinder { radius_m: 0.040, length_m: 0.095 });
     assert_eq!(spec.mass, Mass::Kg(0.170));
     assert_eq!(spec.learning.actions.n, 10);
     assert_eq!(spec.learning.features.iter().map(|f| f.name.as_str()).collect::<Vec<_>>(), ["l_a", "w_a"]);

@@ -5,25 +5,26 @@
 //! built `cdylib` when a scene lists it under `food.plugins`, checks the ABI version and every
 //! value, and from then on treats the pepper like any compiled-in food.
 //!
-//! The numbers: a bell pepper lying on its side is close to an ellipsoid 95 mm long and
-//! 80 mm across, 170 g (a typical medium pepper; it is hollow, so lighter than its volume
-//! suggests). Sizes vary by `s ~ Normal(1.0, 0.08)`. Its waxy skin grips silicone less than a
+//! The numbers: a blocky bell pepper lying on its side, 95 mm long and 80 mm across, 170 g (a
+//! typical medium pepper; it is hollow, so lighter than its volume suggests). Its four lobes
+//! make it a short cylinder more than an ellipsoid for a pinch; an ellipsoid (the convex hull
+//! the simulation has to use for one) rolls between the curved fingertip pads, so whether a
+//! constant 8 N held it changed from one scale to the next (measured), where the cylinder
+//! holds from 3 N on at every scale. Sizes vary by `s ~ Normal(1.0, 0.08)`. Its waxy skin grips silicone less than a
 //! lettuce (μ = 0.45, assumed), so `m·g/(2μ)` is 1.0–3.2 N over the size range. The learner
-//! acts over 1.5–8 N, and 8 N is the most ever commanded: a round, smooth, light object
-//! squeezed much harder is pushed up out of the converging fingertips (measured in this
-//! simulation: with a 1.5–15 N range LIFT's outer loop, which assumes more force never
-//! drops an object, ran away to 15 N and dropped 38 % of the peppers). The wall gives little
-//! (stiffness 12 kN/m) and bruises above about 100 kPa (assumed values).
+//! acts over 1.5–8 N, and 8 N is the most ever commanded: a light, delicate fruit never needs
+//! more. The wall gives little (stiffness 12 kN/m) and bruises above about 100 kPa (assumed
+//! values).
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-use liftcell_food_abi::{Bins, Feature, FixedStr, FoodDescriptor, SHAPE_ELLIPSOID, export_food};
+use liftcell_food_abi::{Bins, Feature, FixedStr, FoodDescriptor, SHAPE_CYLINDER, export_food};
 
 /// The bell pepper's descriptor.
 pub const BELL_PEPPER: FoodDescriptor = FoodDescriptor {
     name: FixedStr::new("bell-pepper"),
     version: FixedStr::new(env!("CARGO_PKG_VERSION")),
-    shape: SHAPE_ELLIPSOID,
+    shape: SHAPE_CYLINDER,
     length_m: 0.095,
     width_m: 0.080,
     height_m: 0.080,

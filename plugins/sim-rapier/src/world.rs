@@ -331,13 +331,13 @@ impl SimWorld {
                 ColliderBuilder::capsule_y((0.5 * length_m - radius_m).max(0.0) as f32, radius_m as f32)
             }
             FoodShape::Ellipsoid { length_m, width_m, height_m } => {
-                // rapier has no ellipsoid: the convex hull of 12 × 24 points on its surface.
+                // rapier has no ellipsoid: the convex hull of 24 × 48 points on its surface.
                 let (a, b, c) = (0.5 * length_m as f32, 0.5 * width_m as f32, 0.5 * height_m as f32);
                 let mut points = vec![Vector::new(0.0, a, 0.0), Vector::new(0.0, -a, 0.0)];
-                for i in 1..12 {
-                    let polar = std::f32::consts::PI * i as f32 / 12.0;
-                    for j in 0..24 {
-                        let azimuth = std::f32::consts::TAU * j as f32 / 24.0;
+                for i in 1..24 {
+                    let polar = std::f32::consts::PI * i as f32 / 24.0;
+                    for j in 0..48 {
+                        let azimuth = std::f32::consts::TAU * j as f32 / 48.0;
                         points.push(Vector::new(b * polar.sin() * azimuth.cos(), a * polar.cos(), c * polar.sin() * azimuth.sin()));
                     }
                 }
