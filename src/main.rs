@@ -677,6 +677,13 @@ fn main() -> Result<()> {
                 eprintln!("roll-out {r} stopped early: {why}");
             }
             eprintln!(
+                "success over the last {} episodes: {:.1} ± {:.1} %{}",
+                summary.success_window,
+                100.0 * summary.success_last_window.mean,
+                100.0 * summary.success_last_window.std,
+                s.experiment.reference.as_ref().map(|r| format!(" — reference: {r}")).unwrap_or_default()
+            );
+            eprintln!(
                 "wrote {0}/episodes.csv, {0}/summary.json, {0}/skipped.csv, {0}/learners/ and {0}/success.svg{1}",
                 out.display(),
                 if by_type { format!(" and {}/success_by_type.svg", out.display()) } else { String::new() }
@@ -703,7 +710,8 @@ fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &experime
     if feed.len() > 1 {
         experiment::write_success_by_type_plot(&out.join("success_by_type.svg"), result, s.experiment.success_window)?;
     }
-    let summary = experiment::summarise(result, s.experiment.success_window, wall);
+    let mut summary = experiment::summarise(result, s.experiment.success_window, wall);
+    summary.reference = s.experiment.reference.clone();
     experiment::write_json_atomic(&out.join("summary.json"), &summary)?;
     Ok(summary)
 }

@@ -172,3 +172,39 @@ fn a_recording_replays_to_identical_commands_and_a_changed_one_does_not() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["mismatches"].as_u64().unwrap() > 0, "{v}");
 }
+
+#[test]
+fn courgette_real_runs_end_to_end_against_the_emulator_started_here() {
+    use std::io::BufRead;
+    let free = || std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let (hand, tactile, world) = (free(), free(), free());
+    let mut emu = liftcell()
+        .args(["sdh-emulator", "--scene", "scenes/courgette_sim.ron", "--lockstep"])
+        .args(["--port-hand", &hand.to_string(), "--port-tactile", &tactile.to_string(), "--port-world", &world.to_string()])
+        .current_dir(root())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(emu.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    assert!(line.contains(&format!("127.0.0.1:{hand}")), "{line}");
+    let dir = std::env::temp_dir().join(format!("liftcell-real-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("real.ron");
+    std::fs::write(
+        &scene,
+        format!(
+            "Scene(include: [{:?}], backend: Sdh((hand: Tcp(host: \"127.0.0.1\", port: {hand}), tactile: Tcp(host: \"127.0.0.1\", port: {tactile}), operator: Emulator(port: {world}))))",
+            root().join("scenes/courgette_real.ron")
+        ),
+    )
+    .unwrap();
+    let out = liftcell().arg("run").arg(&scene).args(["--rollouts", "1", "--episodes", "3", "--out"]).arg(dir.join("out")).output().unwrap();
+    let _ = emu.kill();
+    let _ = emu.wait();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap()).unwrap();
+    assert_eq!(s["episodes"], 3);
+    assert!(s["stopped"].as_array().unwrap().is_empty(), "{s}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("reference: thesis, real world"));
+}

@@ -376,6 +376,8 @@ pub struct Summary {
     pub simulated_s: f64,
     /// Roll-outs stopped early by a backend fault (link lost), with the reason.
     pub stopped: Vec<(usize, String)>,
+    /// The published result the scene reproduces (`experiment.reference`), if it names one.
+    pub reference: Option<String>,
     /// The same figures per food type, over each type's own sequence of objects (the `k`-th
     /// lettuce of a roll-out, …). One entry for a single-type feed.
     pub per_type: Vec<TypeSummary>,
@@ -505,6 +507,7 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
         wall_s,
         simulated_s: result.simulated_s,
         stopped: result.stopped.clone(),
+        reference: None,
         per_type,
     }
 }
@@ -784,7 +787,10 @@ pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: 
         ));
     }
     let get = |name: &str| summaries.iter().find(|s| s.algorithm == name);
-    md.push_str("\n## The thesis's ordering\n\n");
+    if let Some(r) = &scene.experiment.reference {
+        md.push_str(&format!("\nReference for this scene: {r}\n"));
+    }
+    md.push_str("\nThe thesis columns are its simulation experiment (SPEC §8).\n\n## The thesis's ordering\n\n");
     if let (Some(l), Some(f)) = (get("lift"), get("flat-qlambda")) {
         let ok = l.success_first_window.mean > f.success_first_window.mean;
         md.push_str(&format!(

@@ -530,6 +530,9 @@ pub struct ExperimentConfig {
     pub seed: u64,
     /// Moving-average window of the success rate (SPEC §8: 30).
     pub success_window: usize,
+    /// The published result this experiment reproduces, printed next to the measured one.
+    #[serde(default)]
+    pub reference: Option<String>,
 }
 
 /// One cell and its experiment.
