@@ -64,8 +64,8 @@ enum Command {
     Experiment {
         /// The scene file (RON).
         scene: PathBuf,
-        /// Comma-separated algorithms (default: lift,flat-qlambda,lift-no-assumptions,romano).
-        #[arg(long, default_value = "lift,flat-qlambda,lift-no-assumptions,romano")]
+        /// Comma-separated algorithms (default: lift,flat-qlambda,lift-no-assumptions,lift-cmaes,romano).
+        #[arg(long, default_value = "lift,flat-qlambda,lift-no-assumptions,lift-cmaes,romano")]
         algorithms: String,
         /// Roll-outs (default: the scene's).
         #[arg(long)]
@@ -521,7 +521,7 @@ fn main() -> Result<()> {
             let (s, feed) = load_scene(&scene);
             let algorithms: Vec<Algorithm> = algorithms
                 .split(',')
-                .map(|n| Algorithm::from_cli_name(n.trim()).with_context(|| format!("--algorithms: unknown `{n}` (lift, flat-qlambda, lift-no-assumptions, romano)")))
+                .map(|n| Algorithm::from_cli_name(n.trim()).with_context(|| format!("--algorithms: unknown `{n}` (lift, flat-qlambda, lift-no-assumptions, lift-cmaes, romano)")))
                 .collect::<Result<_>>()?;
             let rollouts = rollouts.unwrap_or(s.experiment.rollouts);
             let episodes = episodes.unwrap_or(s.experiment.episodes);
@@ -606,7 +606,7 @@ fn main() -> Result<()> {
             let algorithm = match algorithm {
                 Some(name) => match Algorithm::from_cli_name(&name) {
                     Some(a) => a,
-                    None => bail!("unknown algorithm `{name}`: expected lift, flat-qlambda, lift-no-assumptions or romano"),
+                    None => bail!("unknown algorithm `{name}`: expected lift, flat-qlambda, lift-no-assumptions, lift-cmaes or romano"),
                 },
                 None => s.learner.algorithm,
             };

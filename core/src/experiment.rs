@@ -754,7 +754,7 @@ pub fn thesis_numbers(algorithm: Algorithm) -> Option<(&'static str, &'static st
         Algorithm::Lift => Some(("67.7 ± 8.6 %", "96.3 ± 2.3 % (240–246)")),
         Algorithm::FlatQLambda => Some(("43.3 ± 8.6 %", "52.3 ± 18.1 % (after 265)")),
         Algorithm::LiftNoAssumptions => Some(("35.3 ± 11.8 %", "89.3 ± 5.3 % (after 273)")),
-        Algorithm::Romano => None,
+        Algorithm::LiftCmaEs | Algorithm::Romano => None,
     }
 }
 

@@ -55,6 +55,12 @@ pub struct GraspLearner {
     range: (usize, usize),
     pending: Option<Pending>,
     episode: EpisodeLearning,
+    /// The CMA-ES outer loop of `LiftCmaEs`.
+    #[serde(default)]
+    cmaes: Option<super::CmaEs>,
+    /// Distance of the current CMA-ES candidate outside the action range.
+    #[serde(default)]
+    cmaes_overshoot: f64,
 }
 
 impl GraspLearner {
@@ -75,6 +81,14 @@ impl GraspLearner {
             range: (0, config.actions.n - 1),
             pending: None,
             episode: EpisodeLearning::default(),
+            // Weights of `a0 = w0 + Σ wᵢ·xᵢ` (action index units, features scaled to
+            // [−1, 1]): start at the middle action, a quarter of the range per step.
+            cmaes: (config.algorithm == Algorithm::LiftCmaEs).then(|| {
+                let mut mean = vec![0.0; config.features.len() + 1];
+                mean[0] = (config.actions.n - 1) as f64 / 2.0;
+                super::CmaEs::new(mean, (config.actions.n - 1) as f64 / 4.0)
+            }),
+            cmaes_overshoot: 0.0,
             config,
         }
     }
@@ -133,6 +147,24 @@ impl GraspLearner {
             Algorithm::Lift | Algorithm::LiftNoAssumptions => {
                 let row = self.q0.row(self.episode.outer_state);
                 let (a0, _) = epsilon_greedy(row, 0, n - 1, self.epsilon0, TieBreak::Middle, rng);
+                self.episode.initial_action = a0;
+                self.range = (a0, (a0 + self.config.n_adapt).min(n - 1));
+                Some(a0)
+            }
+            Algorithm::LiftCmaEs => {
+                let x: Vec<f64> = features
+                    .iter()
+                    .zip(&self.config.features)
+                    .map(|(&f, fb)| (2.0 * (f - fb.bins.min) / (fb.bins.max - fb.bins.min) - 1.0).clamp(-1.0, 1.0))
+                    .map(|v| if v.is_finite() { v } else { 0.0 })
+                    .collect();
+                let es = self.cmaes.get_or_insert_with(|| super::CmaEs::new(vec![(n - 1) as f64 / 2.0; x.len() + 1], (n - 1) as f64 / 4.0));
+                let w = es.ask(rng);
+                let a = w[0] + w[1..].iter().zip(&x).map(|(wi, xi)| wi * xi).sum::<f64>();
+                let a0 = if a.is_finite() { a.round().clamp(0.0, (n - 1) as f64) as usize } else { (n - 1) / 2 };
+                // How far the candidate asked outside the action range: penalised in its
+                // fitness, so the search stays where actions differ.
+                self.cmaes_overshoot = if a.is_finite() { (a - a.clamp(0.0, (n - 1) as f64)).abs() } else { 0.0 };
                 self.episode.initial_action = a0;
                 self.range = (a0, (a0 + self.config.n_adapt).min(n - 1));
                 Some(a0)
@@ -209,6 +241,12 @@ impl GraspLearner {
                 let q = self.q0.get(s0, a0);
                 self.q0.set(s0, a0, q + self.alpha0 * (r0(a0) - q));
             }
+            Algorithm::LiftCmaEs => {
+                let overshoot = self.cmaes_overshoot;
+                if let Some(es) = self.cmaes.as_mut() {
+                    es.tell(r0(a0) - overshoot);
+                }
+            }
             Algorithm::FlatQLambda | Algorithm::Romano => {}
         }
         self.decay();
@@ -221,6 +259,9 @@ impl GraspLearner {
     pub fn abort_episode(&mut self) -> EpisodeLearning {
         self.traces.clear();
         self.pending = None;
+        if let Some(es) = self.cmaes.as_mut() {
+            es.retract();
+        }
         std::mem::take(&mut self.episode)
     }
 
@@ -268,6 +309,32 @@ impl GraspLearner {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_cmaes_outer_loop_picks_from_its_candidates_and_survives_a_save() {
+        use rand::SeedableRng;
+        let mut config = LearnerConfig::thesis_simulation(Algorithm::LiftCmaEs);
+        config.n_adapt = 2;
+        let mut a = GraspLearner::new(config);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let mut seen = std::collections::BTreeSet::new();
+        for e in 0..30 {
+            let a0 = a.begin_episode(&[110.0 + e as f64, 50.0], &mut rng).expect("an initial action");
+            assert!(a0 < 20);
+            seen.insert(a0);
+            a.step(5.0, 0.2, &mut rng);
+            if e % 5 == 4 {
+                a.abort_episode();
+            } else {
+                a.finish_episode(a0 >= 4, 0.1);
+            }
+        }
+        assert!(seen.len() > 3, "the candidates explore: {seen:?}");
+        let text = serde_json::to_string(&a).unwrap();
+        let mut b: GraspLearner = serde_json::from_str(&text).unwrap();
+        let (mut ra, mut rb) = (rng.clone(), rng);
+        assert_eq!(a.begin_episode(&[130.0, 60.0], &mut ra), b.begin_episode(&[130.0, 60.0], &mut rb));
+    }
+
     #[test]
     fn a_saved_learner_picks_up_where_it_left_off() {
         use rand::SeedableRng;

@@ -7,11 +7,13 @@
 //! outer loop, any force every tick) and LIFT without the assumptions (the outer table updates
 //! only the visited entry).
 
+mod cmaes;
 mod lift;
 mod policy;
 mod space;
 mod table;
 
+pub use cmaes::CmaEs;
 pub use lift::{EpisodeLearning, GraspLearner};
 pub use policy::{TieBreak, epsilon_greedy, greedy};
 pub use space::{ActionSpace, Discretiser};
@@ -28,6 +30,10 @@ pub enum Algorithm {
     FlatQLambda,
     /// LIFT whose outer loop updates only the visited `(s0, a0)`.
     LiftNoAssumptions,
+    /// LIFT with a CMA-ES outer loop (thesis future work): the initial force is a linear
+    /// function of the visual features whose weights CMA-ES tunes, one candidate per episode
+    /// (fitness r0); the inner Q(λ) is LIFT's.
+    LiftCmaEs,
     /// Not a learner: a Romano-style hand-tuned controller (SDH_PROTOCOL §5) — start at the
     /// lowest force, raise it by `KSLIP` whenever the FA-I signal says the object slips.
     Romano,
@@ -35,7 +41,7 @@ pub enum Algorithm {
 
 impl Algorithm {
     /// Every algorithm, the thesis's three first.
-    pub const ALL: [Algorithm; 4] = [Algorithm::Lift, Algorithm::FlatQLambda, Algorithm::LiftNoAssumptions, Algorithm::Romano];
+    pub const ALL: [Algorithm; 5] = [Algorithm::Lift, Algorithm::FlatQLambda, Algorithm::LiftNoAssumptions, Algorithm::LiftCmaEs, Algorithm::Romano];
 
     /// True for the learners (the rest are fixed controllers).
     pub fn learns(self) -> bool {
@@ -48,6 +54,7 @@ impl Algorithm {
             Algorithm::Lift => "lift",
             Algorithm::FlatQLambda => "flat-qlambda",
             Algorithm::LiftNoAssumptions => "lift-no-assumptions",
+            Algorithm::LiftCmaEs => "lift-cmaes",
             Algorithm::Romano => "romano",
         }
     }
