@@ -766,7 +766,7 @@ pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: 
     if let Some(s) = summaries.first() {
         md.push_str(&format!("{} roll-outs × {} episodes, seed {}, {}-episode windows; mean ± std over roll-outs.\n\n", s.rollouts, s.episodes, s.seed, s.success_window));
     }
-    md.push_str("| algorithm | first window | best window (ends at) | last window | applied/minimal force | damage (last window) | wall | thesis: first 30 | thesis: best |\n|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| algorithm | first window | best window (ends at) | last window | applied/minimal force | damage (last window) | wall, this invocation | thesis: first 30 | thesis: best |\n|---|---|---|---|---|---|---|---|---|\n");
     for s in summaries {
         let a = Algorithm::from_cli_name(&s.algorithm);
         let (tf, tb) = a.and_then(thesis_numbers).unwrap_or(("–", "–"));
