@@ -576,13 +576,7 @@ fn main() -> Result<()> {
             };
             let mut types = feed.clone();
             types.iter_mut().for_each(|t| t.learner.algorithm = algorithm);
-            let policies = types
-                .iter()
-                .map(|t| match algorithm {
-                    Algorithm::Romano => liftcell_core::cell::ForcePolicy::Romano(liftcell_core::cell::RomanoController::for_actions(&t.learner.actions)),
-                    _ => liftcell_core::cell::ForcePolicy::Learn(liftcell_core::learn::GraspLearner::new(t.learner.clone())),
-                })
-                .collect();
+            let policies = experiment::fresh_policies(algorithm, &types);
             let cell_feed = liftcell_core::cell::FoodFeed::new(types, s.food.order);
             let mut app = liftcell_core::cell::build_cell(s.clone(), cell_feed, policies, meta.rollout, meta.episodes, meta.seed, &installer);
             let records = liftcell_core::cell::run_cell(&mut app, |_| {});

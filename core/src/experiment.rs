@@ -54,6 +54,22 @@ pub fn run_rollouts(
     run_rollouts_with(scene, feed, algorithm, rollouts, episodes, seed, backend, progress, None)
 }
 
+/// One fresh policy per food type of a feed for `algorithm`: a new learner over the type's
+/// ranges, or the Romano controller over its force range.
+pub fn fresh_policies(algorithm: Algorithm, types: &[FeedType]) -> Vec<ForcePolicy> {
+    types
+        .iter()
+        .map(|t| match algorithm {
+            Algorithm::Romano => ForcePolicy::Romano(crate::cell::RomanoController::for_actions(&t.learner.actions)),
+            _ => {
+                let mut config = t.learner.clone();
+                config.algorithm = algorithm;
+                ForcePolicy::Learn(GraspLearner::new(config))
+            }
+        })
+        .collect()
+}
+
 /// Where a run keeps its checkpoints, and whether it picks them up.
 #[derive(Debug, Clone)]
 pub struct Checkpoints {
@@ -150,13 +166,7 @@ fn run_rollouts_with(
     }
     let warned = std::sync::atomic::AtomicBool::new(false);
     let one = |r: usize| {
-        let policies = types
-            .iter()
-            .map(|t| match algorithm {
-                Algorithm::Romano => ForcePolicy::Romano(crate::cell::RomanoController::for_actions(&t.learner.actions)),
-                _ => ForcePolicy::Learn(GraspLearner::new(t.learner.clone())),
-            })
-            .collect();
+        let policies = fresh_policies(algorithm, &types);
         let feed = FoodFeed::new(types.clone(), scene.food.order);
         let mut app = build_cell(scene.clone(), feed, policies, r, episodes, seed, backend);
         let records = match &checkpoints {

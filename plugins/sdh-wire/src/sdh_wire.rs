@@ -268,6 +268,30 @@ pub struct BinaryResponse {
     pub values: [f32; NUM_AXES],
 }
 
+/// Appends the CRC of everything so far (RS232 framing).
+fn push_crc(out: &mut Vec<u8>) {
+    let c = crc::crc16(out);
+    out.extend_from_slice(&c.to_le_bytes());
+}
+
+/// The command code at the front of a binary message, once two bytes are there.
+fn leading_code(bytes: &[u8]) -> Result<Option<u8>, WireError> {
+    if bytes.len() < 2 {
+        return Ok(None);
+    }
+    match code::name(bytes[0]) {
+        Some(_) => Ok(Some(bytes[0])),
+        None => Err(WireError::UnknownCode(bytes[0])),
+    }
+}
+
+/// Checks the trailing CRC of a complete message of `total` bytes.
+fn check_crc(bytes: &[u8], total: usize) -> Result<(), WireError> {
+    let got = u16::from_le_bytes([bytes[total - 2], bytes[total - 1]]);
+    let computed = crc::crc16(&bytes[..total - 2]);
+    if got == computed { Ok(()) } else { Err(WireError::Crc { got, computed }) }
+}
+
 fn push_values(out: &mut Vec<u8>, values: &[f32; NUM_AXES]) {
     for v in values {
         out.extend_from_slice(&v.to_le_bytes());
@@ -304,8 +328,7 @@ impl BinaryRequest {
             push_values(&mut out, v);
         }
         if with_crc {
-            let c = crc::crc16(&out);
-            out.extend_from_slice(&c.to_le_bytes());
+            push_crc(&mut out);
         }
         out
     }
@@ -313,13 +336,7 @@ impl BinaryRequest {
     /// Decodes one request from the front of `bytes`: `Ok(Some((request, used)))`,
     /// `Ok(None)` when more bytes are needed.
     pub fn decode(bytes: &[u8], with_crc: bool) -> Result<Option<(Self, usize)>, WireError> {
-        if bytes.len() < 2 {
-            return Ok(None);
-        }
-        let code = bytes[0];
-        if code::name(code).is_none() {
-            return Err(WireError::UnknownCode(code));
-        }
+        let Some(code) = leading_code(bytes)? else { return Ok(None) };
         let n_data = bytes[1] as usize;
         let crc_len = if with_crc { 2 } else { 0 };
         let has_values = match n_data.checked_sub(crc_len) {
@@ -332,11 +349,7 @@ impl BinaryRequest {
             return Ok(None);
         }
         if with_crc {
-            let got = u16::from_le_bytes([bytes[total - 2], bytes[total - 1]]);
-            let computed = crc::crc16(&bytes[..total - 2]);
-            if got != computed {
-                return Err(WireError::Crc { got, computed });
-            }
+            check_crc(bytes, total)?;
         }
         let values = has_values.then(|| read_values(&bytes[3..3 + 4 * NUM_AXES]));
         Ok(Some((Self { code, values, n_valid: bytes[2] }, total)))
@@ -350,21 +363,14 @@ impl BinaryResponse {
         let mut out = vec![self.code, n as u8, self.n_valid, self.status.0];
         push_values(&mut out, &self.values);
         if with_crc {
-            let c = crc::crc16(&out);
-            out.extend_from_slice(&c.to_le_bytes());
+            push_crc(&mut out);
         }
         out
     }
 
     /// Decodes one response from the front of `bytes` (see [`BinaryRequest::decode`]).
     pub fn decode(bytes: &[u8], with_crc: bool) -> Result<Option<(Self, usize)>, WireError> {
-        if bytes.len() < 2 {
-            return Ok(None);
-        }
-        let code = bytes[0];
-        if code::name(code).is_none() {
-            return Err(WireError::UnknownCode(code));
-        }
+        let Some(code) = leading_code(bytes)? else { return Ok(None) };
         let expected = 2 + 4 * NUM_AXES + if with_crc { 2 } else { 0 };
         if bytes[1] as usize != expected {
             return Err(WireError::BadLength(bytes[1]));
@@ -374,11 +380,7 @@ impl BinaryResponse {
             return Ok(None);
         }
         if with_crc {
-            let got = u16::from_le_bytes([bytes[total - 2], bytes[total - 1]]);
-            let computed = crc::crc16(&bytes[..total - 2]);
-            if got != computed {
-                return Err(WireError::Crc { got, computed });
-            }
+            check_crc(bytes, total)?;
         }
         Ok(Some((Self { code, n_valid: bytes[2], status: ErrorCode(bytes[3]), values: read_values(&bytes[4..4 + 4 * NUM_AXES]) }, total)))
     }
