@@ -47,7 +47,13 @@ fn physics(c: &mut Criterion) {
     c.bench_function("physics tick (8 sub-steps × 16 iterations)", |b| b.iter(|| world.step_tick()));
     let cal = PadCalibration { ..scene.hand.pads };
     let mut frame = TactileFrame::default();
-    c.bench_function("texel sensing per tick (6 pads, 486 texels)", |b| b.iter(|| world.read_texels(&cal, black_box(&mut frame.pads))));
+    c.bench_function("texel sensing per tick (6 pads, 486 texels, + food-side pressure)", |b| {
+        b.iter(|| {
+            world.forget_sensing();
+            world.read_texels(&cal, black_box(&mut frame.pads));
+            black_box(world.food_peak_pressure_kpa(&cal))
+        })
+    });
     let mut enc = AfferentEncoder::new(&scene.afferents, scene.controller.rate_hz);
     let mut k = 0u32;
     c.bench_function("afferents per tick (SA-I, FA-I, contact)", |b| {

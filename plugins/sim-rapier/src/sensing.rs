@@ -55,27 +55,44 @@ pub fn texel_forces(
     skin_m: f32,
     out: &mut Vec<f64>,
 ) {
-    let n = pad.cells_x * pad.cells_y;
-    out.clear();
-    out.resize(n, 0.0);
-    if !(force_n > 0.0) {
-        return;
+    let mut distances = Vec::new();
+    if force_n > 0.0 {
+        texel_distances(pad, pad_pose, object, object_pose, &mut distances);
     }
-    let mut total = 0.0f64;
-    let mut nearest = (f32::INFINITY, 0usize);
+    spread_force(pad, &distances, force_n, skin_m, out);
+}
+
+/// Signed distance (m, negative inside) from every texel centre to the object's surface,
+/// row-major: the expensive part of texel sensing, computed once per pad and tick.
+pub fn texel_distances(pad: &PadGeometry, pad_pose: &Pose, object: &dyn Shape, object_pose: &Pose, out: &mut Vec<f32>) {
+    out.clear();
     for iy in 0..pad.cells_y {
         for ix in 0..pad.cells_x {
             let p = pad_pose.transform_point(pad.texel_centre(ix, iy));
             let proj = object.project_point(object_pose, p, true);
-            let d = if proj.is_inside { -(proj.point - p).length() } else { (proj.point - p).length() };
-            let i = iy * pad.cells_x + ix;
-            if d < nearest.0 {
-                nearest = (d, i);
-            }
-            let w = (skin_m - d).max(0.0) as f64;
-            out[i] = w;
-            total += w;
+            out.push(if proj.is_inside { -(proj.point - p).length() } else { (proj.point - p).length() });
         }
+    }
+}
+
+/// Spreads `force_n` over the texels within `skin_m` of the object (weights `skin − d`),
+/// given the [`texel_distances`]; see [`texel_forces`].
+pub fn spread_force(pad: &PadGeometry, distances: &[f32], force_n: f64, skin_m: f32, out: &mut Vec<f64>) {
+    let n = pad.cells_x * pad.cells_y;
+    out.clear();
+    out.resize(n, 0.0);
+    if !(force_n > 0.0) || distances.len() != n {
+        return;
+    }
+    let mut total = 0.0f64;
+    let mut nearest = (f32::INFINITY, 0usize);
+    for (i, &d) in distances.iter().enumerate() {
+        if d < nearest.0 {
+            nearest = (d, i);
+        }
+        let w = (skin_m - d).max(0.0) as f64;
+        out[i] = w;
+        total += w;
     }
     if total > 0.0 {
         let k = force_n / total;

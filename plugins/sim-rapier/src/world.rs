@@ -8,7 +8,7 @@
 //! a `MotorModel::ForceBased` position motor (stiffness, damping, torque limit) on the joint.
 
 use crate::model::{HandModel, LinkModel};
-use crate::sensing::{PadGeometry, texel_forces, to_raw};
+use crate::sensing::{PadGeometry, spread_force, texel_distances, to_raw};
 use liftcell_core::food::{FoodSample, FoodShape};
 use liftcell_core::hand::{FIRMWARE_TO_THESIS, JointMode, NUM_JOINTS, NUM_PADS, PadCalibration, pad_cells};
 use liftcell_core::scene::{Placement, SimSettings};
@@ -137,6 +137,11 @@ pub struct SimWorld {
     texel_scratch: Vec<f64>,
     /// The object's flesh compliance (widens the texel patch as it gives).
     object_compliance: Option<liftcell_core::food::Compliance>,
+    /// Texel-to-object distances of each pad, and the tick they were computed for: the pad
+    /// reading and the food-side pressure of one tick share them.
+    distances: Vec<Vec<f32>>,
+    distances_tick: Option<u64>,
+    ticks: u64,
 }
 
 impl SimWorld {
@@ -236,6 +241,9 @@ impl SimWorld {
             gravity_on: false,
             texel_scratch: Vec::new(),
             object_compliance: None,
+            distances: vec![Vec::new(); NUM_PADS],
+            distances_tick: None,
+            ticks: 0,
         };
         sim.sync_collider_poses();
         if let Some(food) = food {
@@ -437,6 +445,7 @@ impl SimWorld {
         }
         let n = self.substeps as f64;
         self.pads.iter_mut().for_each(|p| p.force_accum /= n);
+        self.ticks += 1;
     }
 
     /// Joint angles and velocities, thesis order.
@@ -455,18 +464,39 @@ impl SimWorld {
         (q, v)
     }
 
-    /// The six pads' raw texels from the last tick's contact forces.
-    pub fn read_texels(&mut self, cal: &PadCalibration, out: &mut [Vec<u16>; NUM_PADS]) {
-        let skin = (self.settings.pad_skin_mm * 1e-3) as f32;
+    /// Forgets this tick's texel-to-object distances, so the next reading computes them again
+    /// (benchmarks measure the whole per-tick cost with it).
+    pub fn forget_sensing(&mut self) {
+        self.distances_tick = None;
+    }
+
+    /// Texel-to-object distances of every loaded pad for the last tick (computed once).
+    fn update_distances(&mut self) {
+        if self.distances_tick == Some(self.ticks) {
+            return;
+        }
+        self.distances_tick = Some(self.ticks);
         let object = self.object.and_then(|(_, c)| self.world.colliders.get(c)).map(|c| (c.shape(), *c.position()));
         for (i, pad) in self.pads.iter().enumerate().take(NUM_PADS) {
+            let d = &mut self.distances[i];
+            d.clear();
             let Some(pose) = self.world.colliders.get(pad.collider).map(|c| *c.position() * pad.frame) else { continue };
-            match object {
-                Some((shape, obj_pose)) if pad.force_accum > 0.0 => {
-                    texel_forces(&pad.geometry, &pose, shape, &obj_pose, pad.force_accum, skin, &mut self.texel_scratch);
-                    to_raw(&self.texel_scratch, cal, &mut out[i]);
-                }
-                _ => out[i].iter_mut().for_each(|v| *v = 0),
+            if let (Some((shape, obj_pose)), true) = (object, pad.force_accum > 0.0) {
+                texel_distances(&pad.geometry, &pose, shape, &obj_pose, d);
+            }
+        }
+    }
+
+    /// The six pads' raw texels from the last tick's contact forces.
+    pub fn read_texels(&mut self, cal: &PadCalibration, out: &mut [Vec<u16>; NUM_PADS]) {
+        self.update_distances();
+        let skin = (self.settings.pad_skin_mm * 1e-3) as f32;
+        for (i, pad) in self.pads.iter().enumerate().take(NUM_PADS) {
+            if pad.force_accum > 0.0 && !self.distances[i].is_empty() {
+                spread_force(&pad.geometry, &self.distances[i], pad.force_accum, skin, &mut self.texel_scratch);
+                to_raw(&self.texel_scratch, cal, &mut out[i]);
+            } else {
+                out[i].iter_mut().for_each(|v| *v = 0);
             }
         }
     }
@@ -477,18 +507,16 @@ impl SimWorld {
     /// food under a firm pinch spreads the load wider, with a lower peak. This is what bruises
     /// it; the texels report the pad's own, unwidened reading.
     pub fn food_peak_pressure_kpa(&mut self, cal: &PadCalibration) -> f64 {
+        self.update_distances();
         let skin = self.settings.pad_skin_mm * 1e-3;
         let stiffness = self.object_compliance.map_or(f64::INFINITY, |c| c.stiffness_n_per_m);
-        let object = self.object.and_then(|(_, c)| self.world.colliders.get(c)).map(|c| (c.shape(), *c.position()));
-        let Some((shape, obj_pose)) = object else { return 0.0 };
         let mut peak: f64 = 0.0;
-        for pad in self.pads.iter().take(NUM_PADS) {
-            if !(pad.force_accum > 0.0) {
+        for (i, pad) in self.pads.iter().enumerate().take(NUM_PADS) {
+            if !(pad.force_accum > 0.0) || self.distances[i].is_empty() {
                 continue;
             }
-            let Some(pose) = self.world.colliders.get(pad.collider).map(|c| *c.position() * pad.frame) else { continue };
             let give = (pad.force_accum / stiffness).min(0.02);
-            texel_forces(&pad.geometry, &pose, shape, &obj_pose, pad.force_accum, (skin + give) as f32, &mut self.texel_scratch);
+            spread_force(&pad.geometry, &self.distances[i], pad.force_accum, (skin + give) as f32, &mut self.texel_scratch);
             peak = peak.max(self.texel_scratch.iter().copied().fold(0.0, f64::max));
         }
         peak / cal.texel_area_m2() * 1e-3
