@@ -158,7 +158,11 @@ fn a_recording_replays_to_identical_commands_and_a_changed_one_does_not() {
     // Change what the pads felt on one holding tick: the replayed commands must differ.
     let ticks = std::fs::read_to_string(rec.join("ticks.jsonl")).unwrap();
     let mut lines: Vec<String> = ticks.lines().map(String::from).collect();
-    let i = lines.iter().position(|l| l.contains("\"pads\":[[") && !l.contains("\"pads\":[[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0],[0,")).unwrap();
+    let pressed = |l: &str| {
+        let t: serde_json::Value = serde_json::from_str(l).unwrap();
+        t["pads"].as_array().is_some_and(|pads| pads.iter().flat_map(|p| p.as_array().unwrap()).any(|x| x.as_u64() != Some(0)))
+    };
+    let i = lines.iter().position(|l| pressed(l)).expect("no tick with a pressed pad");
     let mut t: serde_json::Value = serde_json::from_str(&lines[i]).unwrap();
     for pad in t["pads"].as_array_mut().unwrap() {
         for x in pad.as_array_mut().unwrap() {

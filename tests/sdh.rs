@@ -306,12 +306,18 @@ fn over_temperature_and_a_blocked_axis_are_answers_not_panics() {
     assert_eq!(r.stopped.len(), 1);
     assert!(r.stopped[0].1.contains("E29"), "{:?}", r.stopped);
 
-    // Finger 0's proximal axis (thesis F1) blocked: the fingers never meet the object.
+    // Finger 0's proximal axis (thesis F1) blocked: it stays where it is while the cell runs
+    // its episodes (the other finger may still press the object against it, an anvil): the
+    // episodes end with ordinary verdicts, nothing stops.
     let emu = emulator(true, Faults { blocked_axis: Some(1), ..Faults::default() });
     let (s, feed) = real_scene(&emu, 200);
     let r = run_rollouts(&s, &feed, Algorithm::Lift, 1, 2, 1, sdh_backend(&s).as_ref(), &|_| {});
-    assert!(r.stopped.is_empty());
-    assert!(r.records.iter().all(|e| !e.success), "{:?}", r.records.iter().map(|e| e.reason).collect::<Vec<_>>());
+    assert!(r.stopped.is_empty(), "{:?}", r.stopped);
+    assert_eq!(r.records.len(), 2);
+    let pregrasp = liftcell_core::hand::thesis_rad_to_firmware_deg(&std::array::from_fn(|j| s.hand.pregrasp_rad[j]));
+    let st = WorldClient::connect(emu.world_port, T).unwrap().status().unwrap();
+    assert!((st.position_deg[1] - pregrasp[1]).abs() < 0.5, "the blocked axis moved: {} vs {}", st.position_deg[1], pregrasp[1]);
+    assert!(st.events.iter().any(|(_, e)| e.contains("placed")), "{:?}", st.events);
 }
 
 #[test]

@@ -205,7 +205,7 @@ impl GraspLearner {
             }
         }
         let (lo, hi) = self.range;
-        let (a, greedy) = epsilon_greedy(self.q.row(s), lo, hi, self.epsilon, TieBreak::Random, rng);
+        let (a, greedy) = epsilon_greedy(self.q.row(s), lo, hi, self.epsilon, self.config.inner_ties.tie_break(), rng);
         if self.episode.ticks == 0 && self.pending.is_none() && self.config.algorithm == Algorithm::FlatQLambda {
             self.episode.initial_action = a;
         }

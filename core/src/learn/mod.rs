@@ -75,6 +75,32 @@ pub enum TraceCut {
     Watkins,
 }
 
+/// Which of the tied greedy actions the inner loop takes (the thesis names a rule only for
+/// the outer loop, "the middle of the tied set"; SPEC §6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum InnerTies {
+    /// The lowest tied force: what a first-maximum argmax returns. For LIFT the untouched
+    /// inner table then holds the outer loop's initial force and adapts from there; flat
+    /// Q(λ) starts at the bottom of the force range and works its way up.
+    #[default]
+    Lowest,
+    /// Uniformly at random among the tied actions.
+    Random,
+    /// The middle of the tied set, as the outer loop.
+    Middle,
+}
+
+impl InnerTies {
+    /// The policy's tie-break.
+    pub fn tie_break(self) -> TieBreak {
+        match self {
+            InnerTies::Lowest => TieBreak::Lowest,
+            InnerTies::Random => TieBreak::Random,
+            InnerTies::Middle => TieBreak::Middle,
+        }
+    }
+}
+
 /// One visual feature used as outer state, with its discretisation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -124,6 +150,9 @@ pub struct LearnerConfig {
     /// Trace cutting after exploration.
     #[serde(default)]
     pub trace_cut: TraceCut,
+    /// The inner loop's tie-break.
+    #[serde(default)]
+    pub inner_ties: InnerTies,
 }
 
 impl LearnerConfig {
@@ -160,6 +189,7 @@ impl LearnerConfig {
             q0_init: 1.0,
             q_init: 1.0,
             trace_cut: TraceCut::Never,
+            inner_ties: InnerTies::Lowest,
         }
     }
 }

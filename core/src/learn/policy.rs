@@ -11,6 +11,8 @@ pub enum TieBreak {
     Middle,
     /// Uniformly at random among the tied actions.
     Random,
+    /// The lowest tied action (a first-maximum argmax).
+    Lowest,
 }
 
 /// The greedy action among `values[lo..=hi]` (indices are absolute).
@@ -20,6 +22,7 @@ pub fn greedy(values: &[f64], lo: usize, hi: usize, tie: TieBreak, rng: &mut imp
     match tie {
         TieBreak::Middle => tied[(tied.len() - 1) / 2],
         TieBreak::Random => tied[rng.random_range(0..tied.len())],
+        TieBreak::Lowest => tied[0],
     }
 }
 

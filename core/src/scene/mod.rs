@@ -26,7 +26,7 @@ use crate::control::{ControllerConfig, LoadRelease};
 use crate::error::{SceneError, SceneIssue};
 use crate::food::{Compliance, FoodLearning, FoodRegistry, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
 use crate::hand::{NUM_JOINTS, PadCalibration};
-use crate::learn::{Algorithm, LearnerConfig, TraceCut};
+use crate::learn::{Algorithm, InnerTies, LearnerConfig, TraceCut};
 use crate::vision::VisionParams;
 use compose::Composed;
 use serde::{Deserialize, Serialize};
@@ -79,6 +79,16 @@ pub struct SimSettings {
     /// but a stiffer hand (the base servos' compliance is gone), which changes the pinch.
     #[serde(default)]
     pub lock_idle_joints: bool,
+    /// The solver's length scale, m (rapier's `length_unit`): its slop (0.5 % of it), contact
+    /// prediction distance (2 %) and corrective velocities scale with it. rapier is tuned for
+    /// metre-sized bodies; a hand pinching 5–15 cm food wants 0.1 m, where the solver lets a
+    /// pad sink at most 0.5 mm into the object before it pushes back.
+    #[serde(default = "default_length_unit")]
+    pub length_unit_m: f64,
+    /// Warm-start the joint constraints with last step's impulses (rapier's
+    /// `warmstart_joints`): the finger chains converge in fewer iterations.
+    #[serde(default)]
+    pub warmstart_joints: bool,
     /// Where the object is placed.
     #[serde(default)]
     pub placement: Placement,
@@ -102,6 +112,10 @@ fn default_holding_torque() -> f64 {
     20.0
 }
 
+fn default_length_unit() -> f64 {
+    0.1
+}
+
 impl Default for SimSettings {
     fn default() -> Self {
         Self {
@@ -115,6 +129,8 @@ impl Default for SimSettings {
             holding_torque_nm: default_holding_torque(),
             armature_kg_m2: 0.0,
             lock_idle_joints: false,
+            length_unit_m: default_length_unit(),
+            warmstart_joints: false,
             placement: Placement::OpenHand,
             distal_pad_radius_mm: Some(60.0),
             pad_skin_mm: 3.0,
@@ -471,6 +487,9 @@ pub struct LearnerSettings {
     /// Trace cutting after exploration.
     #[serde(default)]
     pub trace_cut: TraceCut,
+    /// Which tied action the inner loop takes: `Lowest` (default), `Random` or `Middle`.
+    #[serde(default)]
+    pub inner_ties: InnerTies,
 }
 
 impl LearnerSettings {
@@ -494,6 +513,7 @@ impl LearnerSettings {
             q0_init: self.q0_init,
             q_init: self.q_init,
             trace_cut: self.trace_cut,
+            inner_ties: self.inner_ties,
         }
     }
 }
@@ -817,6 +837,7 @@ fn check_sim(sim: &SimSettings, rate_hz: f64, bad: &mut impl FnMut(&str, String)
             ("backend.holding_stiffness_nm_per_rad", sim.holding_stiffness_nm_per_rad),
             ("backend.holding_torque_nm", sim.holding_torque_nm),
             ("backend.gravity_m_s2", sim.gravity_m_s2),
+            ("backend.length_unit_m", sim.length_unit_m),
         ] {
             if !positive(v) {
                 bad(name, format!("must be positive, got {v}"));

@@ -11,7 +11,7 @@
 use liftcell_core::food::FoodShape;
 use liftcell_core::scene::{CameraConfig, CameraSpec};
 use liftcell_core::vision::{DepthImage, Intrinsics};
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 
 type V3 = [f64; 3];
 
@@ -149,6 +149,8 @@ pub struct DepthCamera {
     axes: [V3; 3],
     /// The support plane's exact z-depth per pixel: it never changes, so it is computed once.
     plane: Vec<f64>,
+    /// Plane pixels more than 20 mm behind a horizontal neighbour (the horizon, if in view).
+    plane_edges: Vec<usize>,
 }
 
 impl DepthCamera {
@@ -160,7 +162,7 @@ impl DepthCamera {
         let hint = if dot(z, [0.0, 1.0, 0.0]).abs() < 0.99 { [0.0, 1.0, 0.0] } else { [1.0, 0.0, 0.0] };
         let x = norm(cross(z, hint));
         let y = cross(z, x);
-        let mut cam = Self { spec: config.model.spec(), origin, axes: [x, y, z], plane: Vec::new() };
+        let mut cam = Self { spec: config.model.spec(), origin, axes: [x, y, z], plane: Vec::new(), plane_edges: Vec::new() };
         let (w, h) = (cam.spec.width, cam.spec.height);
         let mut plane = vec![f64::INFINITY; w * h];
         for v in 0..h {
@@ -171,6 +173,10 @@ impl DepthCamera {
                 }
             }
         }
+        cam.plane_edges = (0..h)
+            .flat_map(|v| (1..w - 1).map(move |u| v * w + u))
+            .filter(|&i| plane[i - 1] < plane[i] - 0.02 || plane[i + 1] < plane[i] - 0.02)
+            .collect();
         cam.plane = plane;
         cam
     }
@@ -196,70 +202,130 @@ impl DepthCamera {
         (z > 1e-6).then(|| [k.cx + k.fx * x / z, k.cy + k.fy * y / z])
     }
 
-    /// Noise-free z-depths (m) of the support plane `z = 0` and, if given, the object.
-    pub fn render_exact(&self, object: Option<&LyingObject>) -> Vec<f64> {
+    /// The pixel box `(u0, v0, u1, v1)` (inclusive, one pixel of margin) that can show `c`.
+    fn object_box(&self, c: &LyingObject) -> Option<(usize, usize, usize, usize)> {
         let (w, h) = (self.spec.width, self.spec.height);
-        let mut depth = self.plane.clone();
-        if let Some(c) = object {
-            // Only the object's projected bounding box can change.
-            let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-            let [hl, hw, hh] = c.half_extents();
-            let f = c.frame();
-            for sx in [-1.0, 1.0] {
-                for sy in [-1.0, 1.0] {
-                    for sz in [-1.0, 1.0] {
-                        let p = [
-                            c.centre[0] + sx * hl * f[0][0] + sy * hw * f[1][0] + sz * hh * f[2][0],
-                            c.centre[1] + sx * hl * f[0][1] + sy * hw * f[1][1] + sz * hh * f[2][1],
-                            c.centre[2] + sx * hl * f[0][2] + sy * hw * f[1][2] + sz * hh * f[2][2],
-                        ];
-                        if let Some([pu, pv]) = self.project(p) {
-                            u0 = u0.min(pu);
-                            v0 = v0.min(pv);
-                            u1 = u1.max(pu);
-                            v1 = v1.max(pv);
-                        }
+        let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let [hl, hw, hh] = c.half_extents();
+        let f = c.frame();
+        for sx in [-1.0, 1.0] {
+            for sy in [-1.0, 1.0] {
+                for sz in [-1.0, 1.0] {
+                    let p = [
+                        c.centre[0] + sx * hl * f[0][0] + sy * hw * f[1][0] + sz * hh * f[2][0],
+                        c.centre[1] + sx * hl * f[0][1] + sy * hw * f[1][1] + sz * hh * f[2][1],
+                        c.centre[2] + sx * hl * f[0][2] + sy * hw * f[1][2] + sz * hh * f[2][2],
+                    ];
+                    if let Some([pu, pv]) = self.project(p) {
+                        u0 = u0.min(pu);
+                        v0 = v0.min(pv);
+                        u1 = u1.max(pu);
+                        v1 = v1.max(pv);
                     }
                 }
             }
-            let clamp = |x: f64, n: usize| (x.max(0.0) as usize).min(n - 1);
-            if u1 >= 0.0 && v1 >= 0.0 && u0 < w as f64 && v0 < h as f64 {
-                for v in clamp(v0.floor() - 1.0, h)..=clamp(v1.ceil() + 1.0, h) {
-                    for u in clamp(u0.floor() - 1.0, w)..=clamp(u1.ceil() + 1.0, w) {
-                        if let Some(t) = c.intersect(self.origin, self.ray(u as f64, v as f64)) {
-                            let i = v * w + u;
-                            depth[i] = depth[i].min(t);
-                        }
-                    }
-                }
+        }
+        let clamp = |x: f64, n: usize| (x.max(0.0) as usize).min(n - 1);
+        (u1 >= 0.0 && v1 >= 0.0 && u0 < w as f64 && v0 < h as f64)
+            .then(|| (clamp(u0.floor() - 1.0, w), clamp(v0.floor() - 1.0, h), clamp(u1.ceil() + 1.0, w), clamp(v1.ceil() + 1.0, h)))
+    }
+
+    /// Exact z-depths inside `bx` (row-major, the box's own width): the plane, with the object
+    /// in front of it where a ray meets it.
+    fn render_box(&self, c: &LyingObject, (u0, v0, u1, v1): (usize, usize, usize, usize)) -> Vec<f64> {
+        let (w, bw) = (self.spec.width, u1 - u0 + 1);
+        let mut out = Vec::with_capacity(bw * (v1 - v0 + 1));
+        for v in v0..=v1 {
+            for u in u0..=u1 {
+                let plane = self.plane[v * w + u];
+                out.push(c.intersect(self.origin, self.ray(u as f64, v as f64)).map_or(plane, |t| plane.min(t)));
+            }
+        }
+        out
+    }
+
+    /// Noise-free z-depths (m) of the support plane `z = 0` and, if given, the object.
+    pub fn render_exact(&self, object: Option<&LyingObject>) -> Vec<f64> {
+        let w = self.spec.width;
+        let mut depth = self.plane.clone();
+        if let Some((c, bx)) = object.and_then(|c| self.object_box(c).map(|b| (c, b))) {
+            let local = self.render_box(c, bx);
+            let (u0, v0, u1, v1) = bx;
+            let bw = u1 - u0 + 1;
+            for v in v0..=v1 {
+                depth[v * w + u0..=v * w + u1].copy_from_slice(&local[(v - v0) * bw..(v - v0 + 1) * bw]);
             }
         }
         depth
     }
 
     /// A noisy 16-bit frame (mm) as the sensor would deliver it.
+    ///
+    /// Only the object's box is ray-cast; the rest of the frame is the cached plane, so a frame
+    /// costs one pass of noise over the image plus the object's pixels.
     pub fn render(&self, object: Option<&LyingObject>, rng: &mut impl Rng) -> DepthImage {
-        let exact = self.render_exact(object);
+        // The frame's pixel noise comes from a fast generator seeded by one draw of the
+        // caller's: ChaCha8 per pixel was two thirds of a frame's cost. Still seeded, still
+        // reproducible.
+        let rng = &mut rand_pcg::Pcg64Mcg::seed_from_u64(rng.next_u64());
         let (w, h) = (self.spec.width, self.spec.height);
         let s = &self.spec;
-        let mut out = DepthImage::filled(w, h, 0);
-        for i in 0..w * h {
-            let z = exact[i];
-            if !(z >= s.min_range_m && z <= s.max_range_m) {
-                continue;
+        let boxed = object.and_then(|c| self.object_box(c).map(|b| (self.render_box(c, b), b)));
+        let (bu0, bv0, bu1, bv1) = boxed.as_ref().map_or((1, usize::MAX, 0, 0), |(_, b)| *b);
+        let exact = |u: usize, v: usize| -> f64 {
+            match &boxed {
+                Some((local, _)) if (bu0..=bu1).contains(&u) && (bv0..=bv1).contains(&v) => local[(v - bv0) * (bu1 - bu0 + 1) + (u - bu0)],
+                _ => self.plane[v * w + u],
             }
-            let mm = ((z + unit_normal(rng) * s.noise_at_1m_m * z * z) * 1000.0).round();
-            out.data[i] = mm.clamp(1.0, f64::from(u16::MAX)) as u16;
+        };
+        let mut out = DepthImage::filled(w, h, 0);
+        let bw = bu1.wrapping_sub(bu0).wrapping_add(1);
+        for v in 0..h {
+            let row = v * w;
+            let local_row = boxed.as_ref().filter(|_| (bv0..=bv1).contains(&v)).map(|(l, _)| &l[(v - bv0) * bw..(v - bv0 + 1) * bw]);
+            for u in 0..w {
+                let z = match local_row {
+                    Some(l) if u >= bu0 && u <= bu1 => l[u - bu0],
+                    _ => self.plane[row + u],
+                };
+                if z >= s.min_range_m && z <= s.max_range_m {
+                    // Depths are positive: adding ½ and truncating rounds (`f64::round` is a
+                    // libm call, a tenth of the frame's cost).
+                    let mm = (z + unit_normal(rng) * s.noise_at_1m_m * z * z) * 1000.0 + 0.5;
+                    out.data[row + u] = mm.clamp(1.0, f64::from(u16::MAX)) as u16;
+                }
+            }
         }
         // Depth edges: a stereo sensor loses the background pixels its second view cannot see
         // past a foreground edge (the occlusion shadow along the baseline, here the image x
         // axis): a pixel more than 20 mm behind its horizontal neighbour may read nothing.
+        // Edges lie where the plane itself jumps (precomputed) or inside the object's box.
+        let is_edge = |u: usize, v: usize| {
+            let z = exact(u, v);
+            exact(u - 1, v) < z - 0.02 || exact(u + 1, v) < z - 0.02
+        };
+        let (cu0, cu1) = (bu0.max(1), bu1.min(w - 2));
+        let mut edges = self.plane_edges.iter().copied().peekable();
         for v in 0..h {
-            for u in 1..w - 1 {
-                let z = exact[v * w + u];
-                let behind = exact[v * w + u - 1] < z - 0.02 || exact[v * w + u + 1] < z - 0.02;
-                if behind && rng.random::<f64>() < s.edge_dropout {
-                    out.data[v * w + u] = 0;
+            let row = v * w;
+            let boxed_row = (bv0..=bv1).contains(&v) && cu0 <= cu1;
+            // The plane's own edges left of the box, the box, then the plane's edges right of it.
+            while let Some(i) = edges.next_if(|&i| i < row + w && (!boxed_row || i - row < cu0)) {
+                if is_edge(i - row, v) && rng.random::<f64>() < s.edge_dropout {
+                    out.data[i] = 0;
+                }
+            }
+            if boxed_row {
+                for u in cu0..=cu1 {
+                    if is_edge(u, v) && rng.random::<f64>() < s.edge_dropout {
+                        out.data[row + u] = 0;
+                    }
+                }
+                while edges.next_if(|&i| i < row + w && i - row <= cu1).is_some() {}
+                while let Some(i) = edges.next_if(|&i| i < row + w) {
+                    if is_edge(i - row, v) && rng.random::<f64>() < s.edge_dropout {
+                        out.data[i] = 0;
+                    }
                 }
             }
         }

@@ -102,10 +102,29 @@ pub fn spread_force(pad: &PadGeometry, distances: &[f32], force_n: f64, skin_m: 
     }
 }
 
-/// Quantises per-texel forces to raw 12-bit values.
+/// Quantises per-texel forces to raw 12-bit values so that the counts add up to the pad's
+/// total (largest remainder): rounding each texel on its own loses up to half a count per
+/// loaded texel, which over a wide, lightly pressed patch is more than 1 % of the force.
 pub fn to_raw(forces: &[f64], cal: &PadCalibration, raw: &mut Vec<u16>) {
     raw.clear();
-    raw.extend(forces.iter().map(|&f| cal.force_to_raw(f)));
+    let per_count = cal.force_per_count_n();
+    let max = f64::from(liftcell_core::hand::TEXEL_MAX_RAW);
+    let counts: Vec<f64> = forces.iter().map(|&f| if f > 0.0 { (f / per_count).min(max) } else { 0.0 }).collect();
+    raw.extend(counts.iter().map(|c| c.floor() as u16));
+    let target = counts.iter().sum::<f64>().round() as i64;
+    let mut missing = target - raw.iter().map(|&r| i64::from(r)).sum::<i64>();
+    if missing > 0 {
+        let mut order: Vec<usize> = (0..counts.len()).filter(|&i| counts[i] < max).collect();
+        // Largest fractional part first; ties by index, so the result is deterministic.
+        order.sort_by(|&a, &b| (counts[b] - counts[b].floor()).total_cmp(&(counts[a] - counts[a].floor())).then(a.cmp(&b)));
+        for i in order {
+            if missing == 0 {
+                break;
+            }
+            raw[i] += 1;
+            missing -= 1;
+        }
+    }
 }
 
 #[cfg(test)]

@@ -154,6 +154,18 @@ impl SimWorld {
         let ip = &mut world.integration_parameters;
         ip.dt = (1.0 / settings.physics_hz) as f32;
         ip.num_solver_iterations = settings.solver_iterations;
+        // A sliding object must have its contacts found again every step: rapier's contact
+        // recycling keeps a pair's old contact points until the bodies have moved by several
+        // slops, and an object slipping along a pad then leans on a pad that is no longer
+        // under it (it slid off the fingertip and still hung there).
+        ip.contact_recycling = false;
+        ip.length_unit = settings.length_unit_m as f32;
+        ip.warmstart_joints = settings.warmstart_joints;
+        // Friction in both solver passes: with soft contacts the pads' squeeze is carried by the
+        // biased (penetration-correcting) pass, and friction solved only in the relax pass then
+        // holds a fraction of what μ·N should (a pinched cylinder crept upward out of the
+        // fingertips at 8 N; the parallel-pad minimum came out 8 % under m·g/(2μ)).
+        ip.friction_in_bias_pass = true;
         ip.contact_softness = SpringCoefficients { natural_frequency: settings.contact_natural_frequency_hz as f32, damping_ratio: 1.0 };
         let hand_groups = InteractionGroups::new(HAND_GROUP, OBJECT_GROUP, InteractionTestMode::And);
         let distal_radius = settings.distal_pad_radius_mm.map(|r| (r * 1e-3) as f32);
@@ -525,6 +537,21 @@ impl SimWorld {
     /// The physical normal force on pad `index` over the last tick, N.
     pub fn pad_force_n(&self, index: usize) -> f64 {
         self.pads.get(index).map_or(0.0, |p| p.force_accum)
+    }
+
+    /// Normal force on the object from hand colliders that are not pads (the link boxes), N,
+    /// over the last sub-step: a held object should touch the pads only.
+    pub fn non_pad_contact_n(&self) -> f64 {
+        let Some((_, obj)) = self.object else { return 0.0 };
+        let dt = self.world.integration_parameters.dt;
+        let is_pad = |c: ColliderHandle| self.pads.iter().any(|p| p.collider == c);
+        self.world
+            .narrow_phase
+            .contact_pairs_with(obj)
+            .filter(|pair| !is_pad(if pair.collider1 == obj { pair.collider2 } else { pair.collider1 }))
+            .flat_map(|pair| pair.manifolds().iter().flat_map(|m| m.points.iter()))
+            .map(|p| f64::from(p.data.impulse.max(0.0) / dt))
+            .sum()
     }
 
     /// The object's world position, m.
