@@ -44,7 +44,7 @@ fn squeezing_world(scene: &Scene) -> SimWorld {
 fn physics(c: &mut Criterion) {
     let (scene, _) = scene();
     let mut world = squeezing_world(&scene);
-    c.bench_function("physics tick (8 sub-steps × 16 iterations)", |b| b.iter(|| world.step_tick()));
+    c.bench_function("physics tick (the scene's settings: 4 steps × 8 solver sub-steps)", |b| b.iter(|| world.step_tick()));
     let cal = PadCalibration { ..scene.hand.pads };
     let mut frame = TactileFrame::default();
     c.bench_function("texel sensing per tick (6 pads, 486 texels, + food-side pressure)", |b| {
