@@ -109,21 +109,30 @@ pub fn to_raw(forces: &[f64], cal: &PadCalibration, raw: &mut Vec<u16>) {
     raw.clear();
     let per_count = cal.force_per_count_n();
     let max = f64::from(liftcell_core::hand::TEXEL_MAX_RAW);
-    let counts: Vec<f64> = forces.iter().map(|&f| if f > 0.0 { (f / per_count).min(max) } else { 0.0 }).collect();
-    raw.extend(counts.iter().map(|c| c.floor() as u16));
-    let target = counts.iter().sum::<f64>().round() as i64;
-    let mut missing = target - raw.iter().map(|&r| i64::from(r)).sum::<i64>();
-    if missing > 0 {
-        let mut order: Vec<usize> = (0..counts.len()).filter(|&i| counts[i] < max).collect();
-        // Largest fractional part first; ties by index, so the result is deterministic.
-        order.sort_by(|&a, &b| (counts[b] - counts[b].floor()).total_cmp(&(counts[a] - counts[a].floor())).then(a.cmp(&b)));
-        for i in order {
-            if missing == 0 {
-                break;
-            }
-            raw[i] += 1;
-            missing -= 1;
-        }
+    let count = |f: f64| if f > 0.0 { (f / per_count).min(max) } else { 0.0 };
+    raw.extend(forces.iter().map(|&f| count(f) as u16));
+    let target = forces.iter().map(|&f| count(f)).sum::<f64>().round() as usize;
+    let floors = raw.iter().map(|&r| usize::from(r)).sum::<usize>();
+    let missing = target.saturating_sub(floors);
+    if missing == 0 {
+        return;
+    }
+    // The `missing` texels with the largest fractional parts (ties by index) get one more.
+    // A pad has at most 84 texels: the sort keys live on the stack.
+    let mut keys = [(0.0f64, 0usize); 128];
+    let n = forces.len().min(keys.len());
+    for (i, k) in keys.iter_mut().enumerate().take(n) {
+        let c = count(forces[i]);
+        *k = (if c < max { c - c.floor() } else { -1.0 }, i);
+    }
+    let keys = &mut keys[..n];
+    let missing = missing.min(n);
+    let by_frac = |a: &(f64, usize), b: &(f64, usize)| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1));
+    if missing < n {
+        keys.select_nth_unstable_by(missing - 1, by_frac);
+    }
+    for &(_, i) in keys.iter().take(missing) {
+        raw[i] += 1;
     }
 }
 
