@@ -105,27 +105,37 @@ fn summary_without_wall(dir: &Path) -> serde_json::Value {
     v
 }
 
-#[test]
-fn a_run_killed_five_times_and_resumed_gives_the_uninterrupted_results() {
-    let base = std::env::temp_dir().join(format!("liftcell-resume-{}", std::process::id()));
-    let (whole, killed) = (base.join("whole"), base.join("killed"));
-    let _ = std::fs::remove_dir_all(&base);
-    let args = ["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "2", "--episodes", "6", "--seed", "5", "--out"];
-    let out = liftcell().args(args).arg(&whole).current_dir(root()).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    // SIGKILL at five moments (wherever they fall: mid-episode, mid-write, after the end),
-    // resuming each time, then a last resume to finish.
-    for (i, ms) in [120u64, 450, 260, 700, 330].into_iter().enumerate() {
+/// Runs `args` + `dir` five times, each killed with SIGKILL after the given delay (each
+/// after the first with `--resume`); returns how many kills hit a live process.
+fn kill_five_times(args: &[&str], dir: &Path, delays_ms: [u64; 5]) -> usize {
+    let mut interrupted = 0;
+    for (i, ms) in delays_ms.into_iter().enumerate() {
         let mut cmd = liftcell();
-        cmd.args(args).arg(&killed).current_dir(root()).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null());
+        cmd.args(args).arg(dir).current_dir(root()).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null());
         if i > 0 {
             cmd.arg("--resume");
         }
         let mut child = cmd.spawn().unwrap();
         std::thread::sleep(std::time::Duration::from_millis(ms));
+        interrupted += usize::from(child.try_wait().unwrap().is_none());
         let _ = child.kill();
         let _ = child.wait();
     }
+    interrupted
+}
+
+#[test]
+fn a_run_killed_five_times_and_resumed_gives_the_uninterrupted_results() {
+    let base = std::env::temp_dir().join(format!("liftcell-resume-{}", std::process::id()));
+    let (whole, killed) = (base.join("whole"), base.join("killed"));
+    let _ = std::fs::remove_dir_all(&base);
+    let args = ["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "2", "--episodes", "40", "--seed", "5", "--out"];
+    let out = liftcell().args(args).arg(&whole).current_dir(root()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // SIGKILL at five moments (wherever they fall: mid-episode, mid-write), resuming each
+    // time, then a last resume to finish.
+    let interrupted = kill_five_times(&args, &killed, [120, 450, 260, 700, 330]);
+    assert!(interrupted >= 3, "only {interrupted} of 5 kills hit a running process");
     let out = liftcell().args(args).arg(&killed).arg("--resume").current_dir(root()).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(std::fs::read(whole.join("episodes.csv")).unwrap(), std::fs::read(killed.join("episodes.csv")).unwrap());
@@ -134,6 +144,28 @@ fn a_run_killed_five_times_and_resumed_gives_the_uninterrupted_results() {
     let out = liftcell().args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "2", "--episodes", "6", "--seed", "6", "--out"]).arg(&killed).arg("--resume").current_dir(root()).output().unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("different run"), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn a_study_killed_five_times_and_resumed_gives_the_uninterrupted_results() {
+    let base = std::env::temp_dir().join(format!("liftcell-study-resume-{}", std::process::id()));
+    let (whole, killed) = (base.join("whole"), base.join("killed"));
+    let _ = std::fs::remove_dir_all(&base);
+    let args = [
+        "experiment", "tests/scenes/lettuce_fast.ron", "--algorithms", "lift,flat-qlambda,romano", "--rollouts", "2", "--episodes", "30", "--seed", "8", "--out",
+    ];
+    let out = liftcell().args(args).arg(&whole).current_dir(root()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let interrupted = kill_five_times(&args, &killed, [300, 650, 200, 900, 450]);
+    assert!(interrupted >= 3, "only {interrupted} of 5 kills hit a running study");
+    let out = liftcell().args(args).arg(&killed).arg("--resume").current_dir(root()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for algorithm in ["lift", "flat-qlambda", "romano"] {
+        let (a, b) = (whole.join(algorithm), killed.join(algorithm));
+        assert_eq!(std::fs::read(a.join("episodes.csv")).unwrap(), std::fs::read(b.join("episodes.csv")).unwrap(), "{algorithm}");
+        assert_eq!(summary_without_wall(&a), summary_without_wall(&b), "{algorithm}");
+    }
+    assert!(killed.join("report.md").is_file() && killed.join("fig_success.png").is_file());
 }
 
 #[test]
