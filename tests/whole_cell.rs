@@ -149,3 +149,33 @@ fn an_object_out_of_view_is_skipped_then_failed_without_a_panic() {
     assert_eq!(log.skipped.len(), liftcell_core::cell::MAX_VISION_RETRIES as usize);
     assert!(log.skipped[0].reason.contains("no object"), "{}", log.skipped[0].reason);
 }
+
+/// The slip bench: desired forces just below and just above the minimal holding force must
+/// drop and hold. Rigid cylinder between flat pads, load on once the force has settled, so
+/// the boundary is the friction law's m·g/(2μ) (4.29 N at s = 0.9): ±15 % of it.
+#[test]
+fn slip_bench_rigid_just_below_the_friction_limit_drops_and_just_above_holds() {
+    let mut s = (*scene("parallel_pads.ron")).clone();
+    s.controller.load_release = liftcell_core::control::LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
+    let s = Arc::new(s);
+    let b = backend(&s);
+    let f = &feed(&s)[0];
+    let sample = liftcell_core::food::FoodSample::at_scale(&f.spec, 0.9);
+    let (mass, limit) = (sample.mass_kg, sample.mass_kg * 9.81 / (2.0 * sample.friction));
+    let below = episode_at(&s, b.as_ref(), 0.9, 0.85 * limit);
+    assert!(!below.success, "{:.2} N held a {mass:.3} kg cylinder whose friction limit is {limit:.2} N", 0.85 * limit);
+    let above = episode_at(&s, b.as_ref(), 0.9, 1.15 * limit);
+    assert!(above.success, "{:.2} N dropped a {mass:.3} kg cylinder whose friction limit is {limit:.2} N: {above:?}", 1.15 * limit);
+}
+
+/// The slip bench under the thesis's protocol (curved fingertips, load on at first contact):
+/// around the bisected minimum of a heavy head.
+#[test]
+fn slip_bench_rigid_lettuce_around_its_bisected_minimum() {
+    let s = scene("lettuce_fast.ron");
+    let b = backend(&s);
+    let f = &feed(&s)[0];
+    let m = measure_min_force(&s, f, 1.05, 0.05, false, b.as_ref()).unwrap();
+    assert!(!episode_at(&s, b.as_ref(), 1.05, 0.85 * m.min_force_n).success, "0.85 × {} N held", m.min_force_n);
+    assert!(episode_at(&s, b.as_ref(), 1.05, 1.15 * m.min_force_n).success, "1.15 × {} N dropped", m.min_force_n);
+}

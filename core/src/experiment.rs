@@ -378,6 +378,9 @@ pub struct Summary {
     pub damage_rate: f64,
     /// The same over the last window.
     pub damage_rate_last_window: f64,
+    /// Applied / minimal force of every successful episode: how close to the least force
+    /// that holds the cell squeezes.
+    pub force_efficiency: ForceEfficiency,
     /// Draws skipped because vision could not measure the object (see `skipped.csv`).
     pub skipped_episodes: usize,
     /// Wall-clock seconds of the run.
@@ -391,6 +394,38 @@ pub struct Summary {
     /// The same figures per food type, over each type's own sequence of objects (the `k`-th
     /// lettuce of a roll-out, …). One entry for a single-type feed.
     pub per_type: Vec<TypeSummary>,
+}
+
+/// Applied force over the minimal holding force, pooled over the successful episodes of all
+/// roll-outs.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ForceEfficiency {
+    /// Mean ratio over every successful episode.
+    pub mean: f64,
+    /// Share of the successful episodes within 1.25× of their minimum.
+    pub within_1_25: f64,
+    /// The mean over the successful episodes of the last window.
+    pub last_window_mean: f64,
+    /// The share within 1.25× in the last window.
+    pub last_window_within_1_25: f64,
+}
+
+impl ForceEfficiency {
+    fn of(seqs: &[Vec<&EpisodeRecord>], window: usize) -> Self {
+        let figures = |xs: &mut dyn Iterator<Item = &&EpisodeRecord>| {
+            let ratios: Vec<f64> = xs.filter(|x| x.success).filter_map(|x| x.min_force_n.map(|m| x.mean_force_n / m)).collect();
+            if ratios.is_empty() {
+                return (f64::NAN, f64::NAN);
+            }
+            let n = ratios.len() as f64;
+            (ratios.iter().sum::<f64>() / n, ratios.iter().filter(|&&r| r <= 1.25).count() as f64 / n)
+        };
+        let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
+        let window = window.min(len);
+        let (mean, within_1_25) = figures(&mut seqs.iter().flatten());
+        let (last_window_mean, last_window_within_1_25) = figures(&mut seqs.iter().flat_map(|s| s[len - window..len].iter()));
+        Self { mean, within_1_25, last_window_mean, last_window_within_1_25 }
+    }
 }
 
 /// Success and force figures of one food type of the feed.
@@ -412,6 +447,8 @@ pub struct TypeSummary {
     pub force_over_minimum: MeanStd,
     /// Share of this type's objects that were damaged.
     pub damage_rate: f64,
+    /// Applied / minimal force of this type's successful objects.
+    pub force_efficiency: ForceEfficiency,
 }
 
 /// Moving averages of one roll-out's 0/1 sequence: entry `e` is the mean over the `window`
@@ -498,6 +535,7 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
                 success_last_window: last,
                 force_over_minimum: force,
                 damage_rate: damage,
+                force_efficiency: ForceEfficiency::of(&seqs, w),
             }
         })
         .collect();
@@ -514,6 +552,7 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
         force_over_minimum: force,
         damage_rate: damage,
         damage_rate_last_window: damage_last,
+        force_efficiency: ForceEfficiency::of(&sequences(result, None), window),
         wall_s,
         simulated_s: result.simulated_s,
         stopped: result.stopped.clone(),
@@ -918,6 +957,23 @@ mod tests {
         assert_eq!(s.damage_rate_last_window, 0.0);
         assert_eq!(s.per_type.len(), 1);
         assert_eq!(s.per_type[0].success_best_window.episode, 9);
+    }
+
+    #[test]
+    fn force_efficiency_pools_the_successful_episodes() {
+        // Successful episodes at 1.0×, 1.2×, 1.5× and 3.0× their minimum; a failure at 0.5×.
+        let records: Vec<EpisodeRecord> = [(1.0, true), (1.2, true), (0.5, false), (1.5, true), (3.0, true)]
+            .into_iter()
+            .enumerate()
+            .map(|(e, (ratio, ok))| EpisodeRecord { mean_force_n: 2.0 * ratio, ..record(0, e, ok) })
+            .collect();
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 5, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["x".into()], stopped: vec![], learners: vec![] };
+        let f = summarise(&result, 2, 0.0).force_efficiency;
+        assert!((f.mean - (1.0 + 1.2 + 1.5 + 3.0) / 4.0).abs() < 1e-12);
+        assert!((f.within_1_25 - 0.5).abs() < 1e-12);
+        // The last window (episodes 3, 4): 1.5× and 3.0×.
+        assert!((f.last_window_mean - 2.25).abs() < 1e-12);
+        assert_eq!(f.last_window_within_1_25, 0.0);
     }
 
     #[test]
