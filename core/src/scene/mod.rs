@@ -75,8 +75,8 @@ pub struct SimSettings {
     #[serde(default)]
     pub armature_kg_m2: f64,
     /// Fuse the joints a pinch never moves (base rotation, thumb) at their pre-grasp angle
-    /// instead of simulating their servos: half the joint constraints, about twice as fast,
-    /// but a stiffer hand (the base servos' compliance is gone), which changes the pinch.
+    /// instead of simulating their servos: half the joint constraints, about twice as fast; the
+    /// hand is then as stiff there as the SDH's self-locking gears (the default cell does this).
     #[serde(default)]
     pub lock_idle_joints: bool,
     /// The solver's length scale, m (rapier's `length_unit`): its slop (0.5 % of it), contact

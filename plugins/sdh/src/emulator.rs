@@ -853,10 +853,14 @@ fn matrix_info(m: usize, cal: &PadCalibration) -> MatrixInfo {
 }
 
 fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
-    // Requests are rare once frames are pushed: poll for them briefly, then push.
-    let _ = stream.set_read_timeout(Some(Duration::from_millis(1)));
+    // Requests are rare once frames are pushed: poll for them without blocking (a socket read
+    // timeout is rounded up to the kernel's tick, 4 ms here, which in lockstep delayed every
+    // frame by that much), then push; the waits are on the tick condvar or a short sleep.
+    if stream.set_nonblocking(true).is_err() {
+        return;
+    }
     // What the controller prints after power-up; the host's decoder must skip it.
-    let _ = stream.write_all(b"\x1b[5n\x1b[5n\x1b[5n");
+    let _ = write_nonblocking(&mut stream, b"\x1b[5n\x1b[5n\x1b[5n");
     let mut decoder = FrameDecoder::default();
     let mut buf = [0u8; 1024];
     let (mut acquiring, mut rle, mut rate) = (false, true, 0u16);
@@ -886,13 +890,13 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
                     acquiring = f & dsa_wire::flags::ACQUIRE != 0;
                     let single = acquiring && (rate == 0 || f & dsa_wire::flags::SINGLE_SHOT != 0);
                     let ack = Packet::new(id::CONFIGURE_ACQUISITION, vec![0, 0]).encode();
-                    if stream.write_all(&ack).is_err() {
+                    if write_nonblocking(&mut stream, &ack).is_err() {
                         return;
                     }
                     if single {
                         acquiring = false;
                         let frame = shared.lock().frame();
-                        if stream.write_all(&Packet::new(id::FULL_FRAME, frame.encode(rle)).encode()).is_err() {
+                        if write_nonblocking(&mut stream, &Packet::new(id::FULL_FRAME, frame.encode(rle)).encode()).is_err() {
                             return;
                         }
                     }
@@ -902,19 +906,20 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
                 _ => Some(Packet::new(p.id, vec![0x01, 0x00])),
             };
             if let Some(r) = reply {
-                if stream.write_all(&r.encode()).is_err() {
+                if write_nonblocking(&mut stream, &r.encode()).is_err() {
                     return;
                 }
             }
         }
         if !acquiring || rate == 0 {
+            std::thread::sleep(Duration::from_millis(1));
             continue;
         }
         // Push mode: in lockstep one frame per physics tick, else at the requested rate.
         let frame = if shared.lockstep {
             let h = shared.lock();
             let h = if h.ticks == last_sent_tick {
-                shared.ticked.wait_timeout(h, Duration::from_millis(20)).map(|(g, _)| g).unwrap_or_else(|p| p.into_inner().0)
+                shared.ticked.wait_timeout(h, Duration::from_millis(1)).map(|(g, _)| g).unwrap_or_else(|p| p.into_inner().0)
             } else {
                 h
             };
@@ -924,7 +929,9 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
             last_sent_tick = h.ticks;
             h.frame()
         } else {
-            if Instant::now() < next_push {
+            let now = Instant::now();
+            if now < next_push {
+                std::thread::sleep((next_push - now).min(Duration::from_millis(1)));
                 continue;
             }
             next_push += Duration::from_secs_f64(1.0 / f64::from(rate));
@@ -936,10 +943,30 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
             let last = bytes.len() - 1;
             bytes[last] ^= 0x5A;
         }
-        if stream.write_all(&bytes).is_err() {
+        if write_nonblocking(&mut stream, &bytes).is_err() {
             return;
         }
     }
+}
+
+/// `write_all` on a non-blocking socket: waits out a full send buffer (a slow reader) for up
+/// to two seconds before giving up on the connection.
+fn write_nonblocking(stream: &mut TcpStream, mut bytes: &[u8]) -> std::io::Result<()> {
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while !bytes.is_empty() {
+        match stream.write(bytes) {
+            Ok(0) => return Err(std::io::ErrorKind::WriteZero.into()),
+            Ok(n) => bytes = &bytes[n..],
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::Interrupted) => {
+                if Instant::now() >= deadline {
+                    return Err(std::io::ErrorKind::TimedOut.into());
+                }
+                std::thread::sleep(Duration::from_micros(100));
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
 }
 
 // ------------------------------------------------------------------ world port
