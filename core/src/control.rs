@@ -323,7 +323,8 @@ pub fn clamp_force(force_n: f64, max_force_n: f64) -> f64 {
 mod tests {
     use super::*;
 
-    const PRE: [f64; 7] = [1.5708, -1.5708, 0.0, -0.7854, 0.5236, -0.7854, 0.5236];
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, FRAC_PI_6};
+    const PRE: [f64; 7] = [FRAC_PI_2, -FRAC_PI_2, 0.0, -FRAC_PI_4, FRAC_PI_6, -FRAC_PI_4, FRAC_PI_6];
 
     fn touching(f: f64) -> Afferents {
         Afferents { grasp_force_n: f, left_force_n: f, right_force_n: f, left_contact: true, right_contact: true, ..Default::default() }

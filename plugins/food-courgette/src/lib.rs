@@ -20,6 +20,7 @@ use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins};
 use rand::Rng;
 
 /// The three courgettes: `(mass kg, length m, width m)`.
+#[allow(clippy::approx_constant)] // 0.318 kg is a courgette, not 1/π
 pub const COURGETTES: [(f64, f64, f64); 3] = [(0.259, 0.215, 0.045), (0.318, 0.235, 0.050), (0.428, 0.250, 0.055)];
 
 /// The courgette food type.

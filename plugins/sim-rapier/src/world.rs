@@ -577,7 +577,8 @@ mod tests {
     use super::*;
     use liftcell_core::hand::JointMode;
 
-    const PRE: [f64; 7] = [1.5707963, -1.5707963, 0.0, -0.7853982, 0.5235988, -0.7853982, 0.5235988];
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, FRAC_PI_6};
+    const PRE: [f64; 7] = [FRAC_PI_2, -FRAC_PI_2, 0.0, -FRAC_PI_4, FRAC_PI_6, -FRAC_PI_4, FRAC_PI_6];
 
     fn model() -> HandModel {
         HandModel::from_urdf(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/sdh/sdh.urdf"))).unwrap()
