@@ -380,7 +380,7 @@ fn main() -> Result<()> {
                     }
                 };
             }
-            println!("{:<14} {:<9} {}", "food type", "version", "from");
+            println!("{:<14} {:<9} from", "food type", "version");
             for (food, origin) in reg.entries() {
                 let from = match origin {
                     FoodOrigin::CompiledIn => "compiled in".to_owned(),

@@ -74,7 +74,7 @@ fn every_ascii_command_form_and_error_is_answered() {
     assert!(matches!(h.ascii_exchange("con=2").unwrap(), AsciiLine::Reply { ref name, ref values, .. } if name == "CON" && values == &[2.0]));
     assert!(matches!(h.ascii_exchange("m").unwrap(), AsciiLine::Reply { ref name, .. } if name == "M"));
     assert!(matches!(h.ascii_exchange("stop").unwrap(), AsciiLine::Reply { ref name, .. } if name == "STOP"));
-    assert_eq!(h.get("temp").is_err(), true, "temp has 9 values, not 7");
+    assert!(h.get("temp").is_err(), "temp has 9 values, not 7");
     h.power(true).unwrap();
     assert_eq!(h.get("power").unwrap(), [1.0; 7]);
     h.close();

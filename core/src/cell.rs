@@ -545,12 +545,11 @@ pub fn run_cell_checkpointed(app: &mut App, mut on_episode: impl FnMut(&EpisodeR
             on_episode(r);
         }
         seen = log.records.len();
-        if seen > saved || app.world().resource::<EpisodeState>().done {
-            if let Some(snap) = snapshot(app) {
+        if (seen > saved || app.world().resource::<EpisodeState>().done)
+            && let Some(snap) = snapshot(app) {
                 saved = snap.records.len();
                 checkpoint(&snap);
             }
-        }
     }
     std::mem::take(&mut app.world_mut().resource_mut::<EpisodeLog>().records)
 }

@@ -179,11 +179,10 @@ fn run_rollouts_with(
                 let path = cp.dir.join(format!("rollout-{r}.json"));
                 crate::cell::run_cell_checkpointed(&mut app, |_| progress(r), |snap| {
                     let file = CheckpointFile { fingerprint: (*fingerprint).to_owned(), rollout: r, snapshot: snap.clone() };
-                    if let Err(e) = write_checkpoint(&path, &file) {
-                        if !warned.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                    if let Err(e) = write_checkpoint(&path, &file)
+                        && !warned.swap(true, std::sync::atomic::Ordering::Relaxed) {
                             eprintln!("warning: cannot write checkpoint {}: {e} (the run goes on)", path.display());
                         }
-                    }
                 })
             }
         };

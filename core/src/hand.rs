@@ -112,7 +112,7 @@ pub const fn pad_index(finger: Finger, part: PadPart) -> usize {
 
 /// Texel grid of pad `index`: `(cells_x, cells_y)` = (across the finger, along the finger).
 pub const fn pad_cells(index: usize) -> (usize, usize) {
-    if index % 2 == 0 { (6, 14) } else { (6, 13) }
+    if index.is_multiple_of(2) { (6, 14) } else { (6, 13) }
 }
 
 /// Measured joint angles and velocities, thesis order, SI units. Filled by the backend.

@@ -118,11 +118,10 @@ impl FoodShape {
                 out.push((format!("{field}.{name}"), format!("{v} m is larger than any hand can hold; lengths are in metres")));
             }
         }
-        if let FoodShape::Capsule { radius_m, length_m } = *self {
-            if length_m < 2.0 * radius_m {
+        if let FoodShape::Capsule { radius_m, length_m } = *self
+            && length_m < 2.0 * radius_m {
                 out.push((format!("{field}.length_m"), format!("a capsule is at least its diameter long ({} m), got {length_m}", 2.0 * radius_m)));
             }
-        }
         out
     }
 }

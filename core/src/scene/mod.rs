@@ -768,11 +768,10 @@ impl Scene {
                 bad(name, format!("must be positive, got {v}"));
             }
         }
-        if let LoadRelease::AfterSettle { tolerance, ticks } = c.load_release {
-            if !positive(tolerance) || ticks == 0 {
+        if let LoadRelease::AfterSettle { tolerance, ticks } = c.load_release
+            && (!positive(tolerance) || ticks == 0) {
                 bad("controller.load_release", "AfterSettle needs tolerance > 0 and ticks ≥ 1".into());
             }
-        }
 
         if self.food.types.is_empty() {
             bad("food.types", "the feed needs at least one food type".into());

@@ -29,9 +29,9 @@ impl Intrinsics {
             .split(',')
             .map(|p| p.trim().parse::<f64>().map_err(|e| format!("`{p}` is not a number: {e}")))
             .collect::<Result<_, _>>()?;
-        match v.as_slice() {
-            &[fx, fy, cx, cy] if fx > 0.0 && fy > 0.0 && cx.is_finite() && cy.is_finite() => Ok(Self { fx, fy, cx, cy }),
-            &[_, _, _, _] => Err("focal lengths must be positive and the principal point finite".into()),
+        match *v.as_slice() {
+            [fx, fy, cx, cy] if fx > 0.0 && fy > 0.0 && cx.is_finite() && cy.is_finite() => Ok(Self { fx, fy, cx, cy }),
+            [_, _, _, _] => Err("focal lengths must be positive and the principal point finite".into()),
             _ => Err(format!("expected four numbers fx,fy,cx,cy, got {}", v.len())),
         }
     }

@@ -10,7 +10,7 @@ pub const NUM_PADS: usize = 6;
 /// Texel grid `(cells_x, cells_y)` of matrix `m` (= finger·2 + part): proximal 6×14, distal
 /// 6×13 (SDH_PROTOCOL §2).
 pub const fn pad_cells(m: usize) -> (usize, usize) {
-    if m % 2 == 0 { (6, 14) } else { (6, 13) }
+    if m.is_multiple_of(2) { (6, 14) } else { (6, 13) }
 }
 
 /// The preamble of every frame.
@@ -235,7 +235,7 @@ impl FullFrame {
 
     /// Decodes packet 0x00's payload.
     pub fn decode(payload: &[u8]) -> Result<Self, String> {
-        if payload.len() < 5 || (payload.len() - 5) % 2 != 0 {
+        if payload.len() < 5 || !(payload.len() - 5).is_multiple_of(2) {
             return Err(format!("full frame payload of {} bytes", payload.len()));
         }
         let timestamp_ms = u32::from_le_bytes([payload[0], payload[1], payload[2], payload[3]]);

@@ -905,11 +905,10 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
                 id::LOOP => Some(Packet::new(id::LOOP, p.payload.clone())),
                 _ => Some(Packet::new(p.id, vec![0x01, 0x00])),
             };
-            if let Some(r) = reply {
-                if write_nonblocking(&mut stream, &r.encode()).is_err() {
+            if let Some(r) = reply
+                && write_nonblocking(&mut stream, &r.encode()).is_err() {
                     return;
                 }
-            }
         }
         if !acquiring || rate == 0 {
             std::thread::sleep(Duration::from_millis(1));

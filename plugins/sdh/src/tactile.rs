@@ -63,12 +63,11 @@ impl TactileClient {
     }
 
     fn keep_frame(&mut self, p: &Packet) {
-        if p.id == id::FULL_FRAME {
-            if let Ok(f) = FullFrame::decode(&p.payload) {
+        if p.id == id::FULL_FRAME
+            && let Ok(f) = FullFrame::decode(&p.payload) {
                 self.frames += 1;
                 self.latest = Some(f);
             }
-        }
     }
 
     /// Sends a request and waits for the packet with the same id (frames arriving meanwhile

@@ -323,11 +323,10 @@ impl SimWorld {
         let w = &mut self.world;
         for (_, body) in w.bodies.iter() {
             for &ch in body.colliders() {
-                if let Some(c) = w.colliders.get_mut(ch) {
-                    if let Some(rel) = c.position_wrt_parent().copied() {
+                if let Some(c) = w.colliders.get_mut(ch)
+                    && let Some(rel) = c.position_wrt_parent().copied() {
                         c.set_position(*body.position() * rel);
                     }
-                }
             }
         }
     }
@@ -384,11 +383,10 @@ impl SimWorld {
             return;
         }
         self.gravity_on = on;
-        if let Some((b, _)) = self.object {
-            if let Some(body) = self.world.bodies.get_mut(b) {
+        if let Some((b, _)) = self.object
+            && let Some(body) = self.world.bodies.get_mut(b) {
                 body.set_gravity_scale(if on { 1.0 } else { 0.0 }, true);
             }
-        }
     }
 
     /// Takes this tick's commands (thesis order).
