@@ -15,9 +15,11 @@
 //!
 //! Flesh: a whole head gives a few millimetres under a firm pinch (stiffness 4 kN/m, an
 //! assumed value of the right order for a compact head). Bruising above 40 kPa sustained for
-//! 0.1 s: an assumed threshold (lettuce is among the most easily damaged produce) placed so
-//! that, in this simulation, squeezing with the top quarter of the 1.5–30 N range bruises and
-//! the lower half does not (sustained peak ≈ 24 kPa at 8 N, 35 kPa at 15 N, 47 kPa at 22 N).
+//! 0.1 s: an assumed threshold (lettuce is among the most easily damaged produce) placed,
+//! when it was set, so that squeezing with the top quarter of the 1.5–30 N range bruised
+//! (sustained peak ≈ 24 kPa at 8 N, 35 kPa at 15 N, 47 kPa at 22 N). With the thesis's
+//! pre-grasp the simulated pinch does not press a lettuce much harder than 8 N (README
+//! "Known gaps"), so few grasps bruise now (0.7 % of LIFT's last window).
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
