@@ -616,10 +616,11 @@ pub fn finish_episode(
     let success = reason == EndReason::Held;
     let type_index = episode.sample.as_ref().map_or(0, |s| s.type_index);
     let scene_features = feed.learner(type_index).features.len();
+    let damaged = episode.sample.as_ref().is_some_and(|s| episode.peak_pressure_kpa > s.damage_pressure_kpa);
     let learning = match learners.single_mut().ok().and_then(|l| l.into_inner().policy_mut(type_index)) {
         Some(ForcePolicy::Learn(l)) => match reason {
             EndReason::NoContact | EndReason::VisionFailed => l.abort_episode(),
-            _ => l.finish_episode(success, aff.disturbance_n),
+            _ => l.finish_episode(success, damaged, aff.disturbance_n),
         },
         _ => EpisodeLearning::default(),
     };
@@ -646,7 +647,7 @@ pub fn finish_episode(
         peak_force_n: episode.force_peak,
         pad_tilt_rad: tilt,
         peak_pressure_kpa: episode.peak_pressure_kpa,
-        damaged: sample.as_ref().is_some_and(|s| episode.peak_pressure_kpa > s.damage_pressure_kpa),
+        damaged,
         learning,
         min_force_n,
     };

@@ -58,6 +58,9 @@ pub struct TickRecord {
     /// Intrinsics of the depth frames saved for this generation, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub intrinsics: Option<Intrinsics>,
+    /// The backend's pressure on the food this tick, kPa (damage accounting), if it reports one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub food_kpa: Option<f64>,
 }
 
 impl Serialize for JointMode {
@@ -113,10 +116,10 @@ pub fn record_tick(
     clock: Res<crate::cell::Clock>,
     episode: Res<EpisodeState>,
     rng: Res<RolloutRng>,
-    hands: Query<(&JointState, &TactileFrame, &JointCommand), With<Hand>>,
+    hands: Query<(&JointState, &TactileFrame, &JointCommand, &crate::cell::FoodPressure), With<Hand>>,
     cameras: Query<&DepthFrames>,
 ) {
-    let Ok((joints, frame, cmd)) = hands.single() else { return };
+    let Ok((joints, frame, cmd, food)) = hands.single() else { return };
     let spawned = episode.generation != rec.last_generation;
     let mut intrinsics = None;
     if spawned {
@@ -141,6 +144,7 @@ pub fn record_tick(
         generation: episode.generation,
         rng_after_spawn: spawned.then(|| rng.0.clone()),
         intrinsics,
+        food_kpa: food.peak_kpa,
     };
     let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|t| writeln!(rec.ticks, "{t}").map_err(|e| e.to_string()));
     if let Err(e) = written {
@@ -226,7 +230,11 @@ impl Plugin for ReplayPlugin {
     }
 }
 
-fn replay_sense(mut replay: ResMut<Replay>, mut episode: ResMut<EpisodeState>, mut hands: Query<(&mut JointState, &mut TactileFrame), With<Hand>>) {
+fn replay_sense(
+    mut replay: ResMut<Replay>,
+    mut episode: ResMut<EpisodeState>,
+    mut hands: Query<(&mut JointState, &mut TactileFrame, &mut crate::cell::FoodPressure), With<Hand>>,
+) {
     // Every system of a tick reads the same recorded tick: advance once, at its start.
     if replay.started {
         replay.next += 1;
@@ -237,7 +245,8 @@ fn replay_sense(mut replay: ResMut<Replay>, mut episode: ResMut<EpisodeState>, m
         episode.done = true;
         return;
     };
-    for (mut j, mut f) in &mut hands {
+    for (mut j, mut f, mut food) in &mut hands {
+        food.peak_kpa = t.food_kpa;
         j.position_rad = t.position_rad;
         j.velocity_rad_s = t.velocity_rad_s;
         for (pad, texels) in f.pads.iter_mut().zip(t.pads.iter()).take(NUM_PADS) {

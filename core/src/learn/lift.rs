@@ -215,14 +215,17 @@ impl GraspLearner {
 
     /// Ends the episode: the terminal inner backup, the outer update (algorithm 1 or the
     /// plain bandit update), then the per-episode decays of ε and α. Returns the metrics.
-    pub fn finish_episode(&mut self, success: bool, disturbance_n: f64) -> EpisodeLearning {
+    /// `damaged` (the food was bruised) costs a held episode the configured
+    /// `damage_penalty` in both rewards.
+    pub fn finish_episode(&mut self, success: bool, damaged: bool, disturbance_n: f64) -> EpisodeLearning {
         let fd = self.config.disturbance.bin(disturbance_n);
+        let penalty = if success && damaged { self.config.damage_penalty } else { 0.0 };
         let reward = match (success, self.pending) {
             (true, Some(p)) => {
                 let (rf, rd) = self.tick_reward(p.action, fd);
                 self.episode.j_force += rf;
                 self.episode.j_disturbance += rd;
-                rf + rd
+                rf + rd - penalty
             }
             _ => INNER_FAILURE_REWARD,
         };
@@ -232,7 +235,9 @@ impl GraspLearner {
         }
         let a0 = self.episode.initial_action;
         let n = self.config.actions.n;
-        let r0 = |a: usize| if success { 1.0 - 0.5 * a as f64 / (n - 1) as f64 } else { OUTER_FAILURE_REWARD };
+        // A bruise at force a0 is a bruise at any higher force too, so the dominance update
+        // carries the penalty to every a ≥ a0 it touches.
+        let r0 = |a: usize| if success { 1.0 - 0.5 * a as f64 / (n - 1) as f64 - penalty } else { OUTER_FAILURE_REWARD };
         self.episode.r0 = r0(a0);
         match self.config.algorithm {
             Algorithm::Lift => self.update_outer_with_assumptions(success, a0, r0),
@@ -325,7 +330,7 @@ mod tests {
             if e % 5 == 4 {
                 a.abort_episode();
             } else {
-                a.finish_episode(a0 >= 4, 0.1);
+                a.finish_episode(a0 >= 4, false, 0.1);
             }
         }
         assert!(seen.len() > 3, "the candidates explore: {seen:?}");
@@ -345,7 +350,7 @@ mod tests {
             for k in 0..20 {
                 a.step(4.0 + f64::from(k % 5), f64::from(k % 3), &mut rng);
             }
-            a.finish_episode(e % 2 == 0, 0.5);
+            a.finish_episode(e % 2 == 0, false, 0.5);
         }
         let text = serde_json::to_string(&a).unwrap();
         assert!(text.len() < 200_000, "sparse tables: {} bytes", text.len());
@@ -355,7 +360,7 @@ mod tests {
         for k in 0..30 {
             assert_eq!(a.step(5.0 + f64::from(k % 4), 0.3, &mut ra), b.step(5.0 + f64::from(k % 4), 0.3, &mut rb));
         }
-        assert_eq!(a.finish_episode(true, 0.1), b.finish_episode(true, 0.1));
+        assert_eq!(a.finish_episode(true, false, 0.1), b.finish_episode(true, false, 0.1));
     }
 
     use super::*;
@@ -392,7 +397,7 @@ mod tests {
         let a0 = l.begin_episode(&[1.5, 0.5], &mut rng).unwrap(); // bins (1, 0)
         assert_eq!(a0, 2, "middle of five tied actions");
         let before = l.q0.clone();
-        l.finish_episode(false, 0.0);
+        l.finish_episode(false, false, 0.0);
         let mut expected = Vec::new();
         for x1 in 1..3 {
             for x2 in 0..3 {
@@ -413,7 +418,7 @@ mod tests {
         l.epsilon0 = 1.0;
         l.begin_episode(&[1.5, 2.5], &mut rng).unwrap(); // bins (1, 2), a0 = 2
         let before = l.q0.clone();
-        l.finish_episode(true, 0.0);
+        l.finish_episode(true, false, 0.0);
         let mut expected = Vec::new();
         for x1 in 0..=1 {
             for x2 in 0..=2 {
@@ -429,13 +434,34 @@ mod tests {
     }
 
     #[test]
+    fn a_damaged_success_costs_the_configured_penalty_and_an_undamaged_one_nothing() {
+        let run = |penalty: f64, damaged: bool| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+            let mut c = small(Algorithm::Lift);
+            c.damage_penalty = penalty;
+            let mut l = GraspLearner::new(c);
+            l.epsilon0 = 1.0;
+            l.begin_episode(&[1.5, 2.5], &mut rng).unwrap(); // a0 = 2
+            let m = l.finish_episode(true, damaged, 0.0);
+            (m.r0, l.q0.get(0, 4))
+        };
+        let (r0, q) = run(0.0, true);
+        assert!((r0 - (1.0 - 0.5 * 2.0 / 4.0)).abs() < 1e-12, "penalty off: the thesis's reward");
+        let (r0_p, q_p) = run(3.0, true);
+        assert!((r0_p - (r0 - 3.0)).abs() < 1e-12);
+        // The dominance update carries it to the higher forces: a = 4 moves toward 0.5 − 3.
+        assert!((q_p - (1.0 + 0.4 * (0.5 - 3.0 - 1.0))).abs() < 1e-12 && q_p < q);
+        assert_eq!(run(3.0, false), run(0.0, false));
+    }
+
+    #[test]
     fn without_assumptions_only_the_visited_entry_moves() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let mut l = GraspLearner::new(small(Algorithm::LiftNoAssumptions));
         l.epsilon0 = 1.0;
         l.begin_episode(&[1.5, 2.5], &mut rng).unwrap();
         let before = l.q0.clone();
-        l.finish_episode(false, 0.0);
+        l.finish_episode(false, false, 0.0);
         assert_eq!(changed(&before, &l.q0), vec![(5, 2)]);
     }
 
@@ -462,7 +488,7 @@ mod tests {
         }
         assert!(seen.iter().all(|&s| s));
         let before = l.q0.clone();
-        l.finish_episode(false, 0.0);
+        l.finish_episode(false, false, 0.0);
         assert_eq!(before, l.q0);
     }
 
@@ -473,7 +499,7 @@ mod tests {
         l.begin_episode(&[120.0, 50.0], &mut rng);
         let a = l.step(3.0, 0.0, &mut rng);
         let (s, _) = l.inner_state(3.0, 0.0);
-        let m = l.finish_episode(false, 0.0);
+        let m = l.finish_episode(false, false, 0.0);
         // δ = −1000 + γ·0 − 1; Q ← 1 + α·δ with α = 0.1.
         assert!((l.q.get(s, a) - (1.0 + 0.1 * (-1001.0))).abs() < 1e-9);
         assert_eq!(m.j, -1000.0);
@@ -487,7 +513,7 @@ mod tests {
         let mut l = GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift));
         l.begin_episode(&[120.0, 50.0], &mut rng);
         l.step(3.0, 0.0, &mut rng);
-        l.finish_episode(true, 0.0);
+        l.finish_episode(true, false, 0.0);
         let (e0, e, a0, a) = l.schedule();
         assert!((e0 - (1.0 - 0.99 * 0.1)).abs() < 1e-12);
         assert!((e - (1.0 - 0.99 * 0.1)).abs() < 1e-12);
@@ -502,7 +528,7 @@ mod tests {
         l.begin_episode(&[120.0, 50.0], &mut rng);
         let a1 = l.step(9.0, 0.0, &mut rng);
         let a2 = l.step(9.0, 6.5, &mut rng); // f̃ bin 2
-        let m = l.finish_episode(true, 0.0);
+        let m = l.finish_episode(true, false, 0.0);
         let r1 = 1.0 - 0.5 * (a1 as f64 / 19.0 + 2.0 / 9.0);
         let r2 = 1.0 - 0.5 * (a2 as f64 / 19.0);
         assert!((m.j - (r1 + r2)).abs() < 1e-12);

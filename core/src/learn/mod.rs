@@ -153,6 +153,10 @@ pub struct LearnerConfig {
     /// The inner loop's tie-break.
     #[serde(default)]
     pub inner_ties: InnerTies,
+    /// Subtracted from the outer reward and from the terminal inner reward of a successful
+    /// episode that damaged the food (0: the thesis's rewards, damage not seen by the learner).
+    #[serde(default)]
+    pub damage_penalty: f64,
 }
 
 impl LearnerConfig {
@@ -190,6 +194,7 @@ impl LearnerConfig {
             q_init: 1.0,
             trace_cut: TraceCut::Never,
             inner_ties: InnerTies::Lowest,
+            damage_penalty: 0.0,
         }
     }
 }

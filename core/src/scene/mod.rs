@@ -490,6 +490,10 @@ pub struct LearnerSettings {
     /// Which tied action the inner loop takes: `Lowest` (default), `Random` or `Middle`.
     #[serde(default)]
     pub inner_ties: InnerTies,
+    /// Reward penalty for a held but damaged object (outer reward and terminal inner reward;
+    /// 0 = off, the thesis's rewards).
+    #[serde(default)]
+    pub damage_penalty: f64,
 }
 
 impl LearnerSettings {
@@ -514,6 +518,7 @@ impl LearnerSettings {
             q_init: self.q_init,
             trace_cut: self.trace_cut,
             inner_ties: self.inner_ties,
+            damage_penalty: self.damage_penalty,
         }
     }
 }
@@ -799,6 +804,9 @@ impl Scene {
             if !(v.is_finite() && v >= lo && v <= hi) {
                 bad(name, format!("must be in [{lo}, {hi}], got {v}"));
             }
+        }
+        if !(l.damage_penalty.is_finite() && l.damage_penalty >= 0.0) {
+            bad("learner.damage_penalty", format!("must be ≥ 0 (0 = off), got {}", l.damage_penalty));
         }
 
         let e = &self.experiment;
