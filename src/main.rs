@@ -678,17 +678,17 @@ fn main() -> Result<()> {
                 s.experiment.reference.as_ref().map(|r| format!(" — reference: {r}")).unwrap_or_default()
             );
             eprintln!(
-                "wrote {0}/episodes.csv, {0}/summary.json, {0}/skipped.csv, {0}/learners/ and {0}/success.svg{1}",
+                "wrote {0}/episodes.csv, {0}/summary.json, {0}/skipped.csv, {0}/learners/ and {0}/success.svg|png{1}",
                 out.display(),
-                if by_type { format!(" and {}/success_by_type.svg", out.display()) } else { String::new() }
+                if by_type { format!(" and {}/success_by_type.svg|png", out.display()) } else { String::new() }
             );
             Ok(())
         }
     }
 }
 
-/// Writes a run's files into `out`: episodes.csv, skipped.csv, learners/, success.svg (and
-/// success_by_type.svg for a mixed feed), summary.json; returns the summary.
+/// Writes a run's files into `out`: episodes.csv, skipped.csv, learners/, success.svg/.png (and
+/// success_by_type.svg/.png for a mixed feed), summary.json; returns the summary.
 fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &experiment::RunResult, wall: f64) -> Result<experiment::Summary> {
     let features_of: Vec<Vec<String>> = feed.iter().map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).collect();
     let mut names: Vec<String> = Vec::new();
@@ -700,9 +700,9 @@ fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &experime
     experiment::write_episodes_csv(&out.join("episodes.csv"), result, &names, &features_of)?;
     experiment::write_skipped_csv(&out.join("skipped.csv"), result)?;
     experiment::write_learners(&out.join("learners"), result)?;
-    experiment::write_success_plot(&out.join("success.svg"), result, s.experiment.success_window)?;
+    experiment::write_success_plot(&out.join("success"), result, s.experiment.success_window)?;
     if feed.len() > 1 {
-        experiment::write_success_by_type_plot(&out.join("success_by_type.svg"), result, s.experiment.success_window)?;
+        experiment::write_success_by_type_plot(&out.join("success_by_type"), result, s.experiment.success_window)?;
     }
     let mut summary = experiment::summarise(result, s.experiment.success_window, wall);
     summary.reference = s.experiment.reference.clone();

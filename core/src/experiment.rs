@@ -622,52 +622,26 @@ pub fn write_skipped_csv(path: &Path, result: &RunResult) -> Result<(), CellErro
     w.flush().map_err(io)
 }
 
-/// Writes `success.svg`: the moving-average success rate over episodes, mean over roll-outs
-/// with a ±1 standard-deviation band, and the thesis's figure of merit for comparison.
-pub fn write_success_plot(path: &Path, result: &RunResult, window: usize) -> Result<(), CellError> {
-    use plotters::prelude::*;
-    let window = window.min(result.episodes).max(1);
+/// Writes `STEM.svg` and `STEM.png`: the moving-average success over episodes, mean ± std
+/// over roll-outs.
+pub fn write_success_plot(stem: &Path, result: &RunResult, window: usize) -> Result<(), CellError> {
     let curves = success_curves(result, window);
-    let stats: Vec<(f64, f64, f64)> = (0..result.episodes)
+    let points = (0..result.episodes)
         .map(|e| {
             let m = MeanStd::of(&curves.iter().map(|c| c[e]).collect::<Vec<_>>());
             (e as f64, m.mean, m.std)
         })
         .collect();
-    crate::plots::register_font();
-    let draw = || -> Result<(), Box<dyn std::error::Error>> {
-        let root = SVGBackend::new(path, (800, 480)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(format!("{}: {window}-episode success, {} roll-outs", result.algorithm.cli_name(), result.rollouts), ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(48)
-            .build_cartesian_2d(0f64..result.episodes as f64, 0f64..1.02f64)?;
-        chart.configure_mesh().x_desc("episode").y_desc("success rate").draw()?;
-        let band: Vec<(f64, f64)> = stats
-            .iter()
-            .map(|&(e, m, s)| (e, (m + s).min(1.0)))
-            .chain(stats.iter().rev().map(|&(e, m, s)| (e, (m - s).max(0.0))))
-            .collect();
-        chart.draw_series(std::iter::once(Polygon::new(band, BLUE.mix(0.2).filled())))?;
-        chart
-            .draw_series(LineSeries::new(stats.iter().map(|&(e, m, _)| (e, m)), BLUE.stroke_width(2)))?
-            .label("mean ± std over roll-outs")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
-        root.present()?;
-        Ok(())
-    };
-    draw().map_err(|e| CellError::Io { path: path.to_owned(), source: std::io::Error::other(e.to_string()) })
+    let title = format!("{}: {window}-episode success, {} roll-outs", result.algorithm.cli_name(), result.rollouts);
+    let series = [crate::plots::Series { label: "mean ± std over roll-outs".into(), points }];
+    crate::plots::write_chart(stem, &crate::plots::Chart { title: &title, x_label: "episode", y_label: "success rate", y_range: Some((0.0, 1.02)) }, &series)
 }
 
-/// Writes `success_by_type.svg` for a mixed feed: each food type's moving-average success
+/// Writes `STEM.svg` and `STEM.png` for a mixed feed: each food type's moving-average success
 /// over its own sequence of objects (the `k`-th lettuce of each roll-out, …), mean ± std over
 /// roll-outs, one colour per type.
-pub fn write_success_by_type_plot(path: &Path, result: &RunResult, window: usize) -> Result<(), CellError> {
-    use plotters::prelude::*;
-    let curves: Vec<(String, Vec<(f64, f64, f64)>)> = result
+pub fn write_success_by_type_plot(stem: &Path, result: &RunResult, window: usize) -> Result<(), CellError> {
+    let series: Vec<crate::plots::Series> = result
         .food_types
         .iter()
         .map(|food| {
@@ -675,45 +649,17 @@ pub fn write_success_by_type_plot(path: &Path, result: &RunResult, window: usize
             let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
             let w = window.min(len).max(1);
             let per: Vec<Vec<f64>> = seqs.iter().map(|s| moving_average(&s.iter().map(|x| f64::from(u8::from(x.success))).collect::<Vec<_>>(), w)).collect();
-            let stats = (0..len)
+            let points = (0..len)
                 .map(|k| {
                     let m = MeanStd::of(&per.iter().map(|c| c[k]).collect::<Vec<_>>());
                     (k as f64, m.mean, m.std)
                 })
                 .collect();
-            (food.clone(), stats)
+            crate::plots::Series { label: food.clone(), points }
         })
         .collect();
-    let longest = curves.iter().map(|(_, c)| c.len()).max().unwrap_or(1).max(2);
-    crate::plots::register_font();
-    let draw = || -> Result<(), Box<dyn std::error::Error>> {
-        let root = SVGBackend::new(path, (800, 480)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(format!("{}: success per food type ({window}-object window), {} roll-outs", result.algorithm.cli_name(), result.rollouts), ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(48)
-            .build_cartesian_2d(0f64..longest as f64, 0f64..1.02f64)?;
-        chart.configure_mesh().x_desc("objects of the type").y_desc("success rate").draw()?;
-        for (i, (food, stats)) in curves.iter().enumerate() {
-            let colour = Palette99::pick(i).to_rgba();
-            let band: Vec<(f64, f64)> = stats
-                .iter()
-                .map(|&(e, m, s)| (e, (m + s).min(1.0)))
-                .chain(stats.iter().rev().map(|&(e, m, s)| (e, (m - s).max(0.0))))
-                .collect();
-            chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15).filled())))?;
-            chart
-                .draw_series(LineSeries::new(stats.iter().map(|&(e, m, _)| (e, m)), colour.stroke_width(2)))?
-                .label(food.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
-        }
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
-        root.present()?;
-        Ok(())
-    };
-    draw().map_err(|e| CellError::Io { path: path.to_owned(), source: std::io::Error::other(e.to_string()) })
+    let title = format!("{}: success per food type ({window}-object window), {} roll-outs", result.algorithm.cli_name(), result.rollouts);
+    crate::plots::write_chart(stem, &crate::plots::Chart { title: &title, x_label: "objects of the type", y_label: "success rate", y_range: Some((0.0, 1.02)) }, &series)
 }
 
 /// Per-episode curve of a metric: each roll-out's `window`-episode moving average, then mean
@@ -870,7 +816,7 @@ pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: 
     for f in figures {
         md.push_str(&format!("![{f}]({f}.png)\n\n"));
     }
-    md.push_str("Per algorithm, `ALGORITHM/` holds `episodes.csv`, `summary.json`, `skipped.csv`, the learners and `success.svg`.\n");
+    md.push_str("Per algorithm, `ALGORITHM/` holds `episodes.csv`, `summary.json`, `skipped.csv`, the learners and `success.svg`/`.png`.\n");
     std::fs::write(path, md).map_err(|e| CellError::Io { path: path.to_owned(), source: e })
 }
 
