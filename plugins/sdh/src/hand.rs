@@ -10,6 +10,16 @@ use std::time::{Duration, Instant};
 /// Attempts per command (the vendor library's three retries).
 pub const ATTEMPTS: usize = 3;
 
+/// What a look at the received bytes found, for [`HandClient::exchange`].
+enum Parsed<T> {
+    /// The answer (a reply, or the controller's error).
+    Done(Result<T, HandError>),
+    /// Nothing complete yet: read more.
+    NeedMore,
+    /// Garbage or a wrong reply: resynchronise and send again.
+    Retry(String),
+}
+
 /// What went wrong talking to the hand.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum HandError {
@@ -131,35 +141,25 @@ impl HandClient {
         Ok(false)
     }
 
-    /// One ASCII command and its reply line (debug lines skipped), with retries.
-    pub fn ascii_exchange(&mut self, command: &str) -> Result<AsciiLine, HandError> {
-        let mut last_problem = String::new();
+    /// Sends `bytes` and parses what comes back until `parse` has an answer, resynchronising
+    /// and resending up to [`ATTEMPTS`] times when it asks for a retry or the reply is late.
+    fn exchange<T>(&mut self, command: &str, bytes: &[u8], mut parse: impl FnMut(&mut Self) -> Parsed<T>) -> Result<T, HandError> {
+        let mut last_problem = String::from("timeout");
         for attempt in 0..ATTEMPTS {
             if attempt > 0 {
                 self.stats.retries += 1;
                 self.resync()?;
             }
-            self.send(format!("{command}\r\n").as_bytes())?;
+            self.send(bytes)?;
             let deadline = Instant::now() + self.timeout;
-            // The reply names the command: `p(3)=…` → `P(3)=…`, `con=2` → `CON=2`.
-            let expected = command.split(['=', '(']).next().unwrap_or("").trim().to_ascii_uppercase();
             loop {
-                if let Some(line) = self.lines.next_line() {
-                    match sdh_wire::parse_ascii_line(&line) {
-                        Ok(AsciiLine::Debug(_)) => continue,
-                        Ok(AsciiLine::Error(code)) => return Err(HandError::Controller { command: command.to_owned(), code }),
-                        Ok(AsciiLine::Reply { ref name, .. } | AsciiLine::Text { ref name, .. }) if *name != expected => {
-                            // A late reply to an earlier command (or to the dead-man's stop).
-                            self.stats.bad_messages += 1;
-                            continue;
-                        }
-                        Ok(reply) => return Ok(reply),
-                        Err(e) => {
-                            self.stats.bad_messages += 1;
-                            last_problem = e.to_string();
-                            break;
-                        }
+                match parse(self) {
+                    Parsed::Done(result) => return result,
+                    Parsed::Retry(problem) => {
+                        last_problem = problem;
+                        break;
                     }
+                    Parsed::NeedMore => {}
                 }
                 if !self.fill(deadline)? {
                     last_problem = "timeout".into();
@@ -174,60 +174,61 @@ impl HandClient {
         }
     }
 
+    /// One ASCII command and its reply line (debug lines skipped), with retries.
+    pub fn ascii_exchange(&mut self, command: &str) -> Result<AsciiLine, HandError> {
+        // The reply names the command: `p(3)=…` → `P(3)=…`, `con=2` → `CON=2`.
+        let expected = command.split(['=', '(']).next().unwrap_or("").trim().to_ascii_uppercase();
+        self.exchange(command, format!("{command}\r\n").as_bytes(), |this| {
+            while let Some(line) = this.lines.next_line() {
+                match sdh_wire::parse_ascii_line(&line) {
+                    Ok(AsciiLine::Debug(_)) => {}
+                    Ok(AsciiLine::Error(code)) => return Parsed::Done(Err(HandError::Controller { command: command.to_owned(), code })),
+                    Ok(AsciiLine::Reply { ref name, .. } | AsciiLine::Text { ref name, .. }) if *name != expected => {
+                        // A late reply to an earlier command (or to the dead-man's stop).
+                        this.stats.bad_messages += 1;
+                    }
+                    Ok(reply) => return Parsed::Done(Ok(reply)),
+                    Err(e) => {
+                        this.stats.bad_messages += 1;
+                        return Parsed::Retry(e.to_string());
+                    }
+                }
+            }
+            Parsed::NeedMore
+        })
+    }
+
     /// One binary request and its response, with retries.
     pub fn binary_exchange(&mut self, req: &BinaryRequest) -> Result<BinaryResponse, HandError> {
         let with_crc = self.link.is_serial();
         let name = code::name(req.code).unwrap_or("?").to_owned();
-        let bytes = req.encode(with_crc);
-        let mut last_problem = String::from("timeout");
-        for attempt in 0..ATTEMPTS {
-            if attempt > 0 {
-                self.stats.retries += 1;
-                self.resync()?;
-            }
-            self.send(&bytes)?;
-            let deadline = Instant::now() + self.timeout;
-            loop {
-                match BinaryResponse::decode(self.lines.pending(), with_crc) {
-                    Ok(Some((resp, used))) => {
-                        self.lines.take(used);
-                        if resp.code != req.code {
-                            self.stats.bad_messages += 1;
-                            last_problem = format!("response to {:#04x} instead of {:#04x}", resp.code, req.code);
-                            break;
-                        }
-                        if resp.status != ErrorCode::SUCCESS {
-                            return Err(HandError::Controller { command: name, code: resp.status });
-                        }
-                        return Ok(resp);
+        self.exchange(&name, &req.encode(with_crc), |this| loop {
+            match BinaryResponse::decode(this.lines.pending(), with_crc) {
+                Ok(Some((resp, used))) => {
+                    this.lines.take(used);
+                    if resp.code != req.code {
+                        this.stats.bad_messages += 1;
+                        return Parsed::Retry(format!("response to {:#04x} instead of {:#04x}", resp.code, req.code));
                     }
-                    Ok(None) => {}
-                    Err(WireError::UnknownCode(b)) if b < 0x80 => {
-                        // Text where a binary response was due: an ASCII error line?
-                        if let Some(line) = self.lines.next_line() {
-                            if let Ok(AsciiLine::Error(code)) = sdh_wire::parse_ascii_line(&line) {
-                                return Err(HandError::Controller { command: name, code });
-                            }
-                            continue;
-                        }
+                    if resp.status != ErrorCode::SUCCESS {
+                        return Parsed::Done(Err(HandError::Controller { command: name.clone(), code: resp.status }));
                     }
-                    Err(e) => {
-                        self.stats.bad_messages += 1;
-                        last_problem = e.to_string();
-                        break;
+                    return Parsed::Done(Ok(resp));
+                }
+                Ok(None) => return Parsed::NeedMore,
+                Err(WireError::UnknownCode(b)) if b < 0x80 => {
+                    // Text where a binary response was due: an ASCII error line?
+                    let Some(line) = this.lines.next_line() else { return Parsed::NeedMore };
+                    if let Ok(AsciiLine::Error(code)) = sdh_wire::parse_ascii_line(&line) {
+                        return Parsed::Done(Err(HandError::Controller { command: name.clone(), code }));
                     }
                 }
-                if !self.fill(deadline)? {
-                    last_problem = "timeout".into();
-                    break;
+                Err(e) => {
+                    this.stats.bad_messages += 1;
+                    return Parsed::Retry(e.to_string());
                 }
             }
-        }
-        if last_problem == "timeout" {
-            Err(HandError::Timeout { command: name })
-        } else {
-            Err(HandError::Protocol { command: name, reason: last_problem })
-        }
+        })
     }
 
     fn values_of(command: &str, line: AsciiLine) -> Result<[f64; NUM_AXES], HandError> {
