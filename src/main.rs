@@ -2,7 +2,7 @@
 //! check scenes. Thin by design: everything it does lives in the library crates.
 
 use anyhow::{Context, Result, bail};
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use liftcell_core::cell::BackendInstaller;
 use liftcell_core::experiment;
@@ -20,24 +20,43 @@ struct Cli {
     command: Command,
 }
 
+/// How many roll-outs and episodes, and the seed: the scene's unless given.
+#[derive(Args)]
+struct StudySize {
+    /// Roll-outs (default: the scene's).
+    #[arg(long)]
+    rollouts: Option<usize>,
+    /// Episodes per roll-out (default: the scene's).
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Seed (default: the scene's).
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+impl StudySize {
+    /// `(rollouts, episodes, seed)` with the scene's defaults; refuses zero roll-outs or episodes.
+    fn resolve(&self, s: &liftcell_core::scene::Scene) -> Result<(usize, usize, u64)> {
+        let rollouts = self.rollouts.unwrap_or(s.experiment.rollouts);
+        let episodes = self.episodes.unwrap_or(s.experiment.episodes);
+        if rollouts == 0 || episodes == 0 {
+            bail!("--rollouts and --episodes must be at least 1");
+        }
+        Ok((rollouts, episodes, self.seed.unwrap_or(s.experiment.seed)))
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Run a scene's learning experiment; writes episodes.csv and summary.json.
     Run {
         /// The scene file (RON).
         scene: PathBuf,
-        /// lift | flat-qlambda | lift-no-assumptions (default: the scene's).
+        /// lift | flat-qlambda | lift-no-assumptions | lift-cmaes | romano (default: the scene's).
         #[arg(long)]
         algorithm: Option<String>,
-        /// Roll-outs (default: the scene's).
-        #[arg(long)]
-        rollouts: Option<usize>,
-        /// Episodes per roll-out (default: the scene's).
-        #[arg(long)]
-        episodes: Option<usize>,
-        /// Seed (default: the scene's).
-        #[arg(long)]
-        seed: Option<u64>,
+        #[command(flatten)]
+        size: StudySize,
         /// Output folder.
         #[arg(long, default_value = "results")]
         out: PathBuf,
@@ -67,15 +86,8 @@ enum Command {
         /// Comma-separated algorithms (default: lift,flat-qlambda,lift-no-assumptions,lift-cmaes,romano).
         #[arg(long, default_value = "lift,flat-qlambda,lift-no-assumptions,lift-cmaes,romano")]
         algorithms: String,
-        /// Roll-outs (default: the scene's).
-        #[arg(long)]
-        rollouts: Option<usize>,
-        /// Episodes per roll-out (default: the scene's).
-        #[arg(long)]
-        episodes: Option<usize>,
-        /// Seed (default: the scene's).
-        #[arg(long)]
-        seed: Option<u64>,
+        #[command(flatten)]
+        size: StudySize,
         /// Output folder.
         #[arg(long, default_value = "results/experiment")]
         out: PathBuf,
@@ -517,18 +529,13 @@ fn main() -> Result<()> {
             println!("{}", serde_json::to_string_pretty(&out)?);
             Ok(())
         }
-        Command::Experiment { scene, algorithms, rollouts, episodes, seed, out, resume } => {
+        Command::Experiment { scene, algorithms, size, out, resume } => {
             let (s, feed) = load_scene(&scene);
             let algorithms: Vec<Algorithm> = algorithms
                 .split(',')
                 .map(|n| Algorithm::from_cli_name(n.trim()).with_context(|| format!("--algorithms: unknown `{n}` (lift, flat-qlambda, lift-no-assumptions, lift-cmaes, romano)")))
                 .collect::<Result<_>>()?;
-            let rollouts = rollouts.unwrap_or(s.experiment.rollouts);
-            let episodes = episodes.unwrap_or(s.experiment.episodes);
-            let seed = seed.unwrap_or(s.experiment.seed);
-            if rollouts == 0 || episodes == 0 {
-                bail!("--rollouts and --episodes must be at least 1");
-            }
+            let (rollouts, episodes, seed) = size.resolve(&s)?;
             let backend = backend_for(&s)?;
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let multi = MultiProgress::new();
@@ -595,7 +602,7 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
-        Command::Run { scene, algorithm, rollouts, episodes, seed, out, resume, no_checkpoints, record } => {
+        Command::Run { scene, algorithm, size, out, resume, no_checkpoints, record } => {
             let (s, feed) = load_scene(&scene);
             let algorithm = match algorithm {
                 Some(name) => match Algorithm::from_cli_name(&name) {
@@ -604,12 +611,7 @@ fn main() -> Result<()> {
                 },
                 None => s.learner.algorithm,
             };
-            let rollouts = rollouts.unwrap_or(s.experiment.rollouts);
-            let episodes = episodes.unwrap_or(s.experiment.episodes);
-            let seed = seed.unwrap_or(s.experiment.seed);
-            if rollouts == 0 || episodes == 0 {
-                bail!("--rollouts and --episodes must be at least 1");
-            }
+            let (rollouts, episodes, seed) = size.resolve(&s)?;
             let mut backend = backend_for(&s)?;
             if let Some(dir) = &record {
                 if rollouts != 1 {
