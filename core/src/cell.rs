@@ -546,10 +546,11 @@ pub fn run_cell_checkpointed(app: &mut App, mut on_episode: impl FnMut(&EpisodeR
         }
         seen = log.records.len();
         if (seen > saved || app.world().resource::<EpisodeState>().done)
-            && let Some(snap) = snapshot(app) {
-                saved = snap.records.len();
-                checkpoint(&snap);
-            }
+            && let Some(snap) = snapshot(app)
+        {
+            saved = snap.records.len();
+            checkpoint(&snap);
+        }
     }
     std::mem::take(&mut app.world_mut().resource_mut::<EpisodeLog>().records)
 }

@@ -496,13 +496,14 @@ impl Parser<'_> {
         }
         // A newtype wrapper around one struct (`Sim((…))`, `Some((…))`) can merge its inside.
         if let (Some(name), true) = (name, b.get(first) == Some(&b'(') || (b.get(first).is_some_and(|c| c.is_ascii_alphabetic())))
-            && let Ok((inner, end)) = self.value(first) {
-                let close = self.skip(end);
-                let trailing = if b.get(close) == Some(&b',') { self.skip(close + 1) } else { close };
-                if b.get(trailing) == Some(&b')') && matches!(inner, Node::Struct { .. } | Node::Wrapped { .. }) {
-                    return Ok((Node::Wrapped { name, inner: Box::new(inner) }, trailing + 1));
-                }
+            && let Ok((inner, end)) = self.value(first)
+        {
+            let close = self.skip(end);
+            let trailing = if b.get(close) == Some(&b',') { self.skip(close + 1) } else { close };
+            if b.get(trailing) == Some(&b')') && matches!(inner, Node::Struct { .. } | Node::Wrapped { .. }) {
+                return Ok((Node::Wrapped { name, inner: Box::new(inner) }, trailing + 1));
             }
+        }
         let end = self.balanced(open)?;
         Ok((whole(end), end))
     }

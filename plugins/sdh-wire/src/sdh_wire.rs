@@ -157,9 +157,10 @@ pub fn parse_ascii_line(line: &str) -> Result<AsciiLine, WireError> {
         return Ok(AsciiLine::Debug(rest.to_owned()));
     }
     if let Some(n) = line.strip_prefix('E')
-        && let Ok(code) = n.parse::<u8>() {
-            return Ok(AsciiLine::Error(ErrorCode(code)));
-        }
+        && let Ok(code) = n.parse::<u8>()
+    {
+        return Ok(AsciiLine::Error(ErrorCode(code)));
+    }
     let malformed = || WireError::Malformed(line.chars().take(80).collect());
     let (head, body) = match line.split_once('=') {
         Some((h, b)) => (h.trim(), Some(b.trim())),

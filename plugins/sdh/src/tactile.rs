@@ -64,10 +64,11 @@ impl TactileClient {
 
     fn keep_frame(&mut self, p: &Packet) {
         if p.id == id::FULL_FRAME
-            && let Ok(f) = FullFrame::decode(&p.payload) {
-                self.frames += 1;
-                self.latest = Some(f);
-            }
+            && let Ok(f) = FullFrame::decode(&p.payload)
+        {
+            self.frames += 1;
+            self.latest = Some(f);
+        }
     }
 
     /// Sends a request and waits for the packet with the same id (frames arriving meanwhile

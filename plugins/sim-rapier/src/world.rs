@@ -324,9 +324,10 @@ impl SimWorld {
         for (_, body) in w.bodies.iter() {
             for &ch in body.colliders() {
                 if let Some(c) = w.colliders.get_mut(ch)
-                    && let Some(rel) = c.position_wrt_parent().copied() {
-                        c.set_position(*body.position() * rel);
-                    }
+                    && let Some(rel) = c.position_wrt_parent().copied()
+                {
+                    c.set_position(*body.position() * rel);
+                }
             }
         }
     }
@@ -384,9 +385,10 @@ impl SimWorld {
         }
         self.gravity_on = on;
         if let Some((b, _)) = self.object
-            && let Some(body) = self.world.bodies.get_mut(b) {
-                body.set_gravity_scale(if on { 1.0 } else { 0.0 }, true);
-            }
+            && let Some(body) = self.world.bodies.get_mut(b)
+        {
+            body.set_gravity_scale(if on { 1.0 } else { 0.0 }, true);
+        }
     }
 
     /// Takes this tick's commands (thesis order).
