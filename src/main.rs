@@ -480,7 +480,7 @@ fn main() -> Result<()> {
             let backend = backend_for(&s)?;
             let policy = liftcell_core::cell::ForcePolicy::Fixed { force_n: force };
             let mut app = liftcell_core::cell::build_cell(s.clone(), feed, vec![policy], 0, 1, 0, backend.as_ref());
-            println!("tick,phase,loaded,f_des,f_g,f_dist,left_n,right_n,left_contact,right_contact,q3,q4,q5,q6,obj_x,obj_y,obj_z,tilt_deg,food_kpa,non_pad_n");
+            println!("tick,phase,loaded,f_des,f_g,f_dist,left_n,right_n,left_contact,right_contact,q3,q4,q5,q6,obj_x,obj_y,obj_z,tilt_deg,food_kpa,non_pad_n,plastic_mm3");
             let mut q = app.world_mut().query::<(
                 &liftcell_core::control::GraspController,
                 &liftcell_core::afferents::Afferents,
@@ -491,16 +491,17 @@ fn main() -> Result<()> {
                 app.update();
                 let w = app.world_mut();
                 let (c, a, j, fp) = q.single(w)?;
-                let (c, a, j, kpa) = (c.clone(), a.clone(), j.clone(), fp.peak_kpa.unwrap_or(f64::NAN));
+                let (c, a, j, kpa, plastic) = (c.clone(), a.clone(), j.clone(), fp.peak_kpa.unwrap_or(f64::NAN), fp.plastic_mm3);
                 let des = w.resource::<liftcell_core::cell::EpisodeState>().desired_force_n;
                 let sim = w.resource::<liftcell_sim_rapier::SimBackend>();
                 let (pos, tilt, other) = sim.world.as_ref().map(|x| (x.object_position(), x.distal_pad_tilt_rad(), x.non_pad_contact_n())).unwrap_or((None, None, 0.0));
                 let p = pos.map(|p| [p.x, p.y, p.z]).unwrap_or([f32::NAN; 3]);
                 println!(
-                    "{tick},{:?},{},{des:.3},{:.3},{:.3},{:.3},{:.3},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.2},{kpa:.1},{other:.3}",
+                    "{tick},{:?},{},{des:.3},{:.3},{:.3},{:.3},{:.3},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.2},{kpa:.1},{other:.3},{}",
                     c.phase, c.load_released, a.grasp_force_n, a.disturbance_n, a.left_force_n, a.right_force_n,
                     a.left_contact, a.right_contact, j.position_rad[3], j.position_rad[4], j.position_rad[5], j.position_rad[6],
-                    p[0], p[1], p[2], tilt.unwrap_or(f64::NAN).to_degrees()
+                    p[0], p[1], p[2], tilt.unwrap_or(f64::NAN).to_degrees(),
+                    plastic.map(|v| format!("{v:.1}")).unwrap_or_default()
                 );
                 if w.resource::<liftcell_core::cell::EpisodeState>().done {
                     break;

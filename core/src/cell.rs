@@ -79,6 +79,9 @@ pub struct BackendFault(pub Option<String>);
 pub struct FoodPressure {
     /// Peak pressure, kPa.
     pub peak_kpa: Option<f64>,
+    /// Volume of the food's tissue that has yielded so far this episode, mm³ (a deformable
+    /// food in simulation; `None` where the backend cannot know it).
+    pub plastic_mm3: Option<f64>,
 }
 
 /// The scene this cell runs.
@@ -200,6 +203,8 @@ pub struct EpisodeState {
     /// episode, kPa.
     pub peak_pressure_kpa: f64,
     recent_pressure: [f64; PRESSURE_TICKS],
+    /// Yielded tissue so far this episode, mm³ (backends that model it).
+    pub plastic_mm3: Option<f64>,
     /// The features are still to come from the camera (`features: Vision`).
     pub features_pending: bool,
     /// Consecutive draws the vision pipeline could not measure.
@@ -286,6 +291,13 @@ pub struct EpisodeRecord {
     pub peak_pressure_kpa: f64,
     /// The peak pressure passed the food's damage threshold.
     pub damaged: bool,
+    /// Volume of tissue that yielded, mm³ (a deformable food; `None` for a rigid one).
+    #[serde(default)]
+    pub plastic_volume_mm3: Option<f64>,
+    /// Bruised: a deformable food's yielded volume passed its `bruise_volume_mm3`; a rigid
+    /// food's pressure passed its damage threshold (= `damaged`).
+    #[serde(default)]
+    pub bruised: bool,
     /// Mean tilt of the distal pads while loaded, rad: `((θ3+θ4) + (θ5+θ6))/2`, the
     /// distal links' flexion from the finger axis; positive = fingertips converge (the
     /// pads cradle the object), 0 = pads parallel to gravity.
@@ -580,6 +592,9 @@ pub fn track_pressure(scene: Res<SceneConfig>, mut episode: ResMut<EpisodeState>
     if sustained > episode.peak_pressure_kpa {
         episode.peak_pressure_kpa = sustained;
     }
+    if let Some(v) = food.plastic_mm3 {
+        episode.plastic_mm3 = Some(episode.plastic_mm3.map_or(v, |p| p.max(v)));
+    }
 }
 
 /// Judge: one tick of the phase machine.
@@ -618,10 +633,16 @@ pub fn finish_episode(
     let type_index = episode.sample.as_ref().map_or(0, |s| s.type_index);
     let scene_features = feed.learner(type_index).features.len();
     let damaged = episode.sample.as_ref().is_some_and(|s| episode.peak_pressure_kpa > s.damage_pressure_kpa);
+    // A deformable food is bruised when its yielded tissue passes the type's threshold; a
+    // rigid one when the pressure rule says it is damaged.
+    let bruised = match (episode.plastic_mm3, episode.sample.as_ref().and_then(|s| s.soft)) {
+        (Some(v), Some(t)) => v > t.bruise_volume_mm3,
+        _ => damaged,
+    };
     let learning = match learners.single_mut().ok().and_then(|l| l.into_inner().policy_mut(type_index)) {
         Some(ForcePolicy::Learn(l)) => match reason {
             EndReason::NoContact | EndReason::VisionFailed => l.abort_episode(),
-            _ => l.finish_episode(success, damaged, aff.disturbance_n),
+            _ => l.finish_episode(success, bruised, aff.disturbance_n),
         },
         _ => EpisodeLearning::default(),
     };
@@ -649,6 +670,8 @@ pub fn finish_episode(
         pad_tilt_rad: tilt,
         peak_pressure_kpa: episode.peak_pressure_kpa,
         damaged,
+        plastic_volume_mm3: episode.plastic_mm3,
+        bruised,
         learning,
         min_force_n,
     };

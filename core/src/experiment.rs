@@ -377,6 +377,11 @@ pub struct Summary {
     pub damage_rate: f64,
     /// The same over the last window.
     pub damage_rate_last_window: f64,
+    /// Share of all episodes that bruised the food (a deformable food: yielded tissue past
+    /// its `bruise_volume_mm3`; a rigid one: as `damage_rate`).
+    pub bruise_rate: f64,
+    /// The same over the last window.
+    pub bruise_rate_last_window: f64,
     /// Applied / minimal force of every successful episode: how close to the least force
     /// that holds the cell squeezes.
     pub force_efficiency: ForceEfficiency,
@@ -446,6 +451,10 @@ pub struct TypeSummary {
     pub force_over_minimum: MeanStd,
     /// Share of this type's objects that were damaged.
     pub damage_rate: f64,
+    /// Share of this type's objects that were bruised.
+    pub bruise_rate: f64,
+    /// The same over the last window.
+    pub bruise_rate_last_window: f64,
     /// Applied / minimal force of this type's successful objects.
     pub force_efficiency: ForceEfficiency,
 }
@@ -476,11 +485,12 @@ fn sequences<'a>(result: &'a RunResult, food: Option<&str>) -> Vec<Vec<&'a Episo
 
 /// First, best and last window, force ratio over the last window, and damage rates (all,
 /// last window) of per-roll-out sequences, all of length ≥ `window` ≥ 1.
-fn window_figures(seqs: &[Vec<&EpisodeRecord>], window: usize) -> (MeanStd, BestWindow, MeanStd, MeanStd, f64, f64) {
+fn window_figures(seqs: &[Vec<&EpisodeRecord>], window: usize) -> (MeanStd, BestWindow, MeanStd, MeanStd, Rates) {
     let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
     let nan = MeanStd { mean: f64::NAN, std: f64::NAN };
     if len == 0 || window == 0 {
-        return (nan, BestWindow { mean: f64::NAN, std: f64::NAN, episode: 0 }, nan, nan, f64::NAN, f64::NAN);
+        let r = Rates { damage: f64::NAN, damage_last: f64::NAN, bruise: f64::NAN, bruise_last: f64::NAN };
+        return (nan, BestWindow { mean: f64::NAN, std: f64::NAN, episode: 0 }, nan, nan, r);
     }
     // A roll-out stopped early by a fault may hold fewer episodes than the window.
     let window = window.min(len);
@@ -504,19 +514,31 @@ fn window_figures(seqs: &[Vec<&EpisodeRecord>], window: usize) -> (MeanStd, Best
         })
         .collect();
     let force = if ratios.is_empty() { nan } else { MeanStd::of(&ratios) };
-    let rate = |xs: &mut dyn Iterator<Item = &&EpisodeRecord>| {
-        let (n, d) = xs.fold((0usize, 0usize), |(n, d), x| (n + 1, d + usize::from(x.damaged)));
+    let rate = |xs: &mut dyn Iterator<Item = &&EpisodeRecord>, of: fn(&EpisodeRecord) -> bool| {
+        let (n, d) = xs.fold((0usize, 0usize), |(n, d), x| (n + 1, d + usize::from(of(x))));
         if n == 0 { f64::NAN } else { d as f64 / n as f64 }
     };
-    let damage = rate(&mut seqs.iter().flatten());
-    let damage_last = rate(&mut seqs.iter().flat_map(|s| s[len - window..len].iter()));
-    (first, best, last, force, damage, damage_last)
+    let damage = Rates {
+        damage: rate(&mut seqs.iter().flatten(), |x| x.damaged),
+        damage_last: rate(&mut seqs.iter().flat_map(|s| s[len - window..len].iter()), |x| x.damaged),
+        bruise: rate(&mut seqs.iter().flatten(), |x| x.bruised),
+        bruise_last: rate(&mut seqs.iter().flat_map(|s| s[len - window..len].iter()), |x| x.bruised),
+    };
+    (first, best, last, force, damage)
+}
+
+/// Damage and bruise shares: all episodes and the last window.
+struct Rates {
+    damage: f64,
+    damage_last: f64,
+    bruise: f64,
+    bruise_last: f64,
 }
 
 /// Computes the summary of a run.
 pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
     let window = window.min(result.episodes).max(1);
-    let (first, best, last, force, damage, damage_last) = window_figures(&sequences(result, None), window);
+    let (first, best, last, force, rates) = window_figures(&sequences(result, None), window);
     let per_type = result
         .food_types
         .iter()
@@ -524,7 +546,7 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
             let seqs = sequences(result, Some(food));
             let shortest = seqs.iter().map(Vec::len).min().unwrap_or(0);
             let w = window.min(shortest);
-            let (first, best, last, force, damage, _) = window_figures(&seqs, w);
+            let (first, best, last, force, rates) = window_figures(&seqs, w);
             TypeSummary {
                 food: food.clone(),
                 objects_per_rollout: seqs.iter().map(Vec::len).sum::<usize>() as f64 / seqs.len().max(1) as f64,
@@ -533,7 +555,9 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
                 success_best_window: best,
                 success_last_window: last,
                 force_over_minimum: force,
-                damage_rate: damage,
+                damage_rate: rates.damage,
+                bruise_rate: rates.bruise,
+                bruise_rate_last_window: rates.bruise_last,
                 force_efficiency: ForceEfficiency::of(&seqs, w),
             }
         })
@@ -549,8 +573,10 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
         success_last_window: last,
         skipped_episodes: result.skipped.len(),
         force_over_minimum: force,
-        damage_rate: damage,
-        damage_rate_last_window: damage_last,
+        damage_rate: rates.damage,
+        damage_rate_last_window: rates.damage_last,
+        bruise_rate: rates.bruise,
+        bruise_rate_last_window: rates.bruise_last,
         force_efficiency: ForceEfficiency::of(&sequences(result, None), window),
         wall_s,
         simulated_s: result.simulated_s,
@@ -573,6 +599,7 @@ pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[Stri
         [
             "initial_action", "initial_force_n", "success", "reason", "r0", "J", "J_force", "J_disturbance",
             "mean_force_n", "peak_force_n", "min_force_n", "force_over_minimum", "peak_pressure_kpa", "damaged",
+            "plastic_volume_mm3", "bruised",
         ]
         .map(String::from),
     );
@@ -605,6 +632,8 @@ pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[Stri
             r.min_force_n.filter(|_| r.success).map(|m| format!("{:.4}", r.mean_force_n / m)).unwrap_or_default(),
             format!("{:.2}", r.peak_pressure_kpa),
             u8::from(r.damaged).to_string(),
+            r.plastic_volume_mm3.map(|v| format!("{v:.1}")).unwrap_or_default(),
+            u8::from(r.bruised).to_string(),
         ]);
         w.write_record(&row).map_err(|e| io(e.into()))?;
     }

@@ -61,6 +61,9 @@ pub struct TickRecord {
     /// The backend's pressure on the food this tick, kPa (damage accounting), if it reports one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub food_kpa: Option<f64>,
+    /// The backend's yielded food volume, mm³ (deformable food).
+    #[serde(default)]
+    pub food_plastic_mm3: Option<f64>,
 }
 
 impl Serialize for JointMode {
@@ -145,6 +148,7 @@ pub fn record_tick(
         rng_after_spawn: spawned.then(|| rng.0.clone()),
         intrinsics,
         food_kpa: food.peak_kpa,
+        food_plastic_mm3: food.plastic_mm3,
     };
     let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|t| writeln!(rec.ticks, "{t}").map_err(|e| e.to_string()));
     if let Err(e) = written {
@@ -247,6 +251,7 @@ fn replay_sense(
     };
     for (mut j, mut f, mut food) in &mut hands {
         food.peak_kpa = t.food_kpa;
+        food.plastic_mm3 = t.food_plastic_mm3;
         j.position_rad = t.position_rad;
         j.velocity_rad_s = t.velocity_rad_s;
         for (pad, texels) in f.pads.iter_mut().zip(t.pads.iter()).take(NUM_PADS) {

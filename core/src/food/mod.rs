@@ -183,6 +183,65 @@ pub struct Compliance {
     pub damping_ratio: f64,
 }
 
+/// Which body the simulation gives the food.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum BodyKind {
+    /// A rigid body: the fast default; the flesh's give is the [`Compliance`] spring.
+    #[default]
+    Rigid,
+    /// A deformable body: a coarse linear finite-element mesh of the food's shape with the
+    /// type's [`SoftBody`] tissue, which the pads indent and which yields (bruises).
+    Soft,
+}
+
+/// The tissue of a deformable food: elastic constants, plastic yield and the bruise
+/// threshold, and the size of its finite-element cells.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SoftBody {
+    /// Young's modulus of the flesh, kPa (produce firmness literature: ~100 kPa for soft
+    /// leafy heads to a few MPa for firm fruit flesh).
+    pub young_modulus_kpa: f64,
+    /// Poisson's ratio, in [0, 0.49].
+    pub poisson_ratio: f64,
+    /// Von Mises stress past which the tissue yields (is damaged), kPa.
+    pub yield_stress_kpa: f64,
+    /// Volume of yielded tissue above which the object counts as bruised, mm³ (at any size).
+    pub bruise_volume_mm3: f64,
+    /// Edge of the finite-element cells at scale 1, mm.
+    #[serde(default = "default_cell_mm")]
+    pub cell_mm: f64,
+}
+
+fn default_cell_mm() -> f64 {
+    10.0
+}
+
+impl SoftBody {
+    /// `(field, message)` for every value that is not usable, fields under `prefix`.
+    pub fn check(&self, prefix: &str) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        let mut bad = |field: &str, msg: String| out.push((format!("{prefix}.{field}"), msg));
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(self.young_modulus_kpa) || self.young_modulus_kpa > 1e6 {
+            bad("young_modulus_kpa", format!("must be in (0, 1e6] kPa (food is softer than 1 GPa), got {}", self.young_modulus_kpa));
+        }
+        if !(self.poisson_ratio.is_finite() && (0.0..=0.49).contains(&self.poisson_ratio)) {
+            bad("poisson_ratio", format!("must be in [0, 0.49] (0.5 is incompressible, which linear elements lock on), got {}", self.poisson_ratio));
+        }
+        if !positive(self.yield_stress_kpa) {
+            bad("yield_stress_kpa", format!("must be positive, got {}", self.yield_stress_kpa));
+        }
+        if !(self.bruise_volume_mm3.is_finite() && self.bruise_volume_mm3 >= 0.0) {
+            bad("bruise_volume_mm3", format!("must be ≥ 0, got {}", self.bruise_volume_mm3));
+        }
+        if !(self.cell_mm.is_finite() && (2.0..=50.0).contains(&self.cell_mm)) {
+            bad("cell_mm", format!("must be in [2, 50] mm, got {}", self.cell_mm));
+        }
+        out
+    }
+}
+
 /// The ranges one food type's learner discretises (thesis tables 7-2 and 7-3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -215,6 +274,12 @@ pub struct FoodSpec {
     pub compliance: Compliance,
     /// Pad pressure above which the food is damaged (bruised), kPa.
     pub damage_pressure_kpa: f64,
+    /// Which body the simulation gives it (rigid unless a scene says `body: Some(Soft)`).
+    #[serde(default)]
+    pub body: BodyKind,
+    /// Its tissue as a deformable body (`None`: the type has no soft model).
+    #[serde(default)]
+    pub soft: Option<SoftBody>,
     /// The largest grasp force ever commanded for this food, N (SPEC §5 safety).
     pub max_grasp_force_n: f64,
     /// Its learner's ranges.
@@ -259,9 +324,15 @@ impl FoodSpec {
         if !positive(self.damage_pressure_kpa) {
             bad("damage_pressure_kpa", format!("must be positive, got {}", self.damage_pressure_kpa));
         }
+        let soft_issues = match (self.body, &self.soft) {
+            (BodyKind::Soft, None) => vec![(format!("{prefix}.body"), format!("`Soft` needs the tissue: food type `{}` has no soft model; give one with `soft: Some((young_modulus_kpa: …, poisson_ratio: …, yield_stress_kpa: …, bruise_volume_mm3: …))`", self.name))],
+            (_, Some(soft)) => soft.check(&format!("{prefix}.soft")),
+            _ => Vec::new(),
+        };
         if !positive(self.max_grasp_force_n) {
             bad("max_grasp_force_n", format!("must be positive, got {}", self.max_grasp_force_n));
         }
+        out.extend(soft_issues);
         out.extend(check_learning(&self.learning, &format!("{prefix}.learning")));
         if self.learning.actions.max_n > self.max_grasp_force_n {
             out.push((
@@ -331,6 +402,8 @@ pub struct FoodSample {
     pub compliance: Compliance,
     /// Damage threshold, kPa.
     pub damage_pressure_kpa: f64,
+    /// The tissue, when the object is a deformable body.
+    pub soft: Option<SoftBody>,
 }
 
 impl FoodSample {
@@ -346,6 +419,7 @@ impl FoodSample {
             friction: spec.friction,
             compliance: spec.compliance,
             damage_pressure_kpa: spec.damage_pressure_kpa,
+            soft: spec.soft.filter(|_| spec.body == BodyKind::Soft),
         }
     }
 

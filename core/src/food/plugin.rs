@@ -1,7 +1,7 @@
 //! Food types loaded at run time: a `liftcell-food-abi` descriptor turned into a
 //! [`FoodSpec`] and checked like a compiled-in one.
 
-use super::{Compliance, FoodLearning, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
+use super::{BodyKind, Compliance, FoodLearning, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
 use crate::learn::{ActionSpace, Discretiser, FeatureBins};
 use crate::vision::VisionParams;
 use liftcell_food_abi as abi;
@@ -60,6 +60,10 @@ impl PluginFoodType {
             scale: ScaleDistribution { mean: d.scale_mean, std: d.scale_std, min: d.scale_min, max: d.scale_max },
             compliance: Compliance { stiffness_n_per_m: d.stiffness_n_per_m, damping_ratio: d.damping_ratio },
             damage_pressure_kpa: d.damage_pressure_kpa,
+            // The C ABI (version 1) carries no tissue: a run-time type is rigid unless a scene
+            // gives it one (`soft: Some(…)` in its feed entry).
+            body: BodyKind::Rigid,
+            soft: None,
             max_grasp_force_n: d.max_grasp_force_n,
             learning: FoodLearning {
                 actions: ActionSpace { n: d.actions_n as usize, min_n: d.actions_min_n, max_n: d.actions_max_n },

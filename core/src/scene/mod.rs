@@ -24,7 +24,7 @@ pub mod compose;
 use crate::afferents::AfferentOptions;
 use crate::control::{ControllerConfig, LoadRelease};
 use crate::error::{SceneError, SceneIssue};
-use crate::food::{Compliance, FoodLearning, FoodRegistry, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
+use crate::food::{BodyKind, Compliance, FoodLearning, FoodRegistry, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
 use crate::hand::{NUM_JOINTS, PadCalibration};
 use crate::learn::{Algorithm, InnerTies, LearnerConfig, TraceCut};
 use crate::vision::VisionParams;
@@ -389,6 +389,12 @@ pub struct FeedEntry {
     /// Override: damage threshold, kPa.
     #[serde(default)]
     pub damage_pressure_kpa: Option<f64>,
+    /// Override: rigid or deformable body (`Some(Soft)` needs the type's tissue, or `soft`).
+    #[serde(default)]
+    pub body: Option<BodyKind>,
+    /// Override: the tissue of the deformable body.
+    #[serde(default)]
+    pub soft: Option<SoftBody>,
     /// Override: largest grasp force ever commanded, N.
     #[serde(default)]
     pub max_grasp_force_n: Option<f64>,
@@ -424,6 +430,12 @@ impl FeedEntry {
         }
         if let Some(v) = self.damage_pressure_kpa {
             spec.damage_pressure_kpa = v;
+        }
+        if let Some(v) = self.body {
+            spec.body = v;
+        }
+        if let Some(v) = self.soft {
+            spec.soft = Some(v);
         }
         if let Some(v) = self.max_grasp_force_n {
             spec.max_grasp_force_n = v;

@@ -15,13 +15,20 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-use liftcell_core::food::{Compliance, FoodLearning, FoodSample, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
+use liftcell_core::food::{BodyKind, Compliance, SoftBody, FoodLearning, FoodSample, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
 use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins};
 use rand::Rng;
 
 /// The three courgettes: `(mass kg, length m, width m)`.
 #[allow(clippy::approx_constant)] // 0.318 kg is a courgette, not 1/π
 pub const COURGETTES: [(f64, f64, f64); 3] = [(0.259, 0.215, 0.045), (0.318, 0.235, 0.050), (0.428, 0.250, 0.055)];
+
+/// Courgette flesh as a deformable body (`body: Some(Soft)` in a scene's feed entry): firm
+/// flesh of the order of the low-MPa moduli reported for cucumber and potato parenchyma
+/// (Mohsenin, *Physical Properties of Plant and Animal Materials*, 1986), a nearly
+/// incompressible tissue (ν = 0.35), yield at 250 kPa von Mises (assumed), bruised past
+/// 0.2 cm³ of yielded flesh (assumed).
+pub const SOFT: SoftBody = SoftBody { young_modulus_kpa: 2000.0, poisson_ratio: 0.35, yield_stress_kpa: 250.0, bruise_volume_mm3: 200.0, cell_mm: 10.0 };
 
 /// The courgette food type.
 #[derive(Debug, Clone, Copy, Default)]
@@ -47,6 +54,8 @@ impl FoodType for Courgette {
             scale: ScaleDistribution { mean: 1.0, std: 0.0, min: 0.9, max: 1.1 },
             compliance: Compliance { stiffness_n_per_m: 20_000.0, damping_ratio: 1.0 },
             damage_pressure_kpa: 150.0,
+            body: BodyKind::Rigid,
+            soft: Some(SOFT),
             max_grasp_force_n: 15.0,
             // Thesis tables 7-2 and 7-3, real world.
             learning: FoodLearning {

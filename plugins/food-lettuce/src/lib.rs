@@ -23,8 +23,11 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-use liftcell_core::food::{Compliance, FoodLearning, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
+use liftcell_core::food::{BodyKind, Compliance, SoftBody, FoodLearning, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
 use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins};
+
+/// A lettuce head as a deformable body (`body: Some(Soft)` in a scene's feed entry).
+pub const SOFT: SoftBody = SoftBody { young_modulus_kpa: 150.0, poisson_ratio: 0.25, yield_stress_kpa: 20.0, bruise_volume_mm3: 500.0, cell_mm: 10.0 };
 
 /// The lettuce food type.
 #[derive(Debug, Clone, Copy, Default)]
@@ -48,6 +51,8 @@ impl FoodType for Lettuce {
             scale: ScaleDistribution { mean: 0.9, std: 0.1, min: 0.6, max: 1.25 },
             compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
             damage_pressure_kpa: 40.0,
+            body: BodyKind::Rigid,
+            soft: Some(SOFT),
             max_grasp_force_n: 30.0,
             // Thesis tables 7-2 and 7-3, simulation.
             learning: FoodLearning {

@@ -98,6 +98,9 @@ pub struct PlaceObject {
     pub compliance: Compliance,
     /// Damage threshold, kPa.
     pub damage_pressure_kpa: f64,
+    /// The tissue of a deformable object (absent: rigid).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub soft: Option<liftcell_core::food::SoftBody>,
 }
 
 impl PlaceObject {
@@ -110,6 +113,7 @@ impl PlaceObject {
             friction: s.friction,
             compliance: s.compliance,
             damage_pressure_kpa: s.damage_pressure_kpa,
+            soft: s.soft,
         }
     }
 
@@ -123,6 +127,7 @@ impl PlaceObject {
             friction: self.friction,
             compliance: self.compliance,
             damage_pressure_kpa: self.damage_pressure_kpa,
+            soft: self.soft,
         }
     }
 }

@@ -18,6 +18,7 @@
 pub mod camera;
 pub mod model;
 pub mod sensing;
+pub mod soft;
 pub mod world;
 
 use bevy_app::{App, Plugin};
@@ -98,6 +99,7 @@ pub fn sense_hand(
         joints.velocity_rad_s = v;
         world.read_texels(&scene.0.hand.pads, &mut frame.pads);
         pressure.peak_kpa = Some(world.food_peak_pressure_kpa(&scene.0.hand.pads));
+        pressure.plastic_mm3 = world.soft().map(|s| s.plastic_volume_mm3());
     }
 }
 

@@ -9,6 +9,7 @@
 
 use crate::model::{HandModel, LinkModel};
 use crate::sensing::{PadGeometry, spread_force, texel_distances, to_raw};
+use crate::soft::{PadContact, SoftFood};
 use liftcell_core::food::{FoodSample, FoodShape};
 use liftcell_core::hand::{FIRMWARE_TO_THESIS, JointMode, NUM_JOINTS, NUM_PADS, PadCalibration, pad_cells};
 use liftcell_core::scene::{Placement, SimSettings};
@@ -20,7 +21,7 @@ use rapier3d::dynamics::CoefficientCombineRule;
 use rapier3d::geometry::{ColliderBuilder, ColliderHandle, Group, InteractionGroups, InteractionTestMode};
 use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::parry::mass_properties::MassProperties;
-use rapier3d::pipeline::PhysicsWorld;
+use rapier3d::pipeline::{ActiveHooks, ContactModificationContext, PhysicsHooks, PhysicsWorld};
 
 const HAND_GROUP: Group = Group::GROUP_1;
 /// The joints a pinch grasp moves (thesis θ3…θ6); the others only hold the pre-grasp posture.
@@ -123,6 +124,28 @@ struct Pad {
     force_accum: f64,
 }
 
+/// Lets each pad sink into a deformable object's rigid collider by the pad's indentation.
+struct IndentHook {
+    object: ColliderHandle,
+    pads: [(ColliderHandle, f32); NUM_PADS],
+}
+
+impl PhysicsHooks for IndentHook {
+    fn modify_solver_contacts(&self, ctx: &mut ContactModificationContext) {
+        let other = if ctx.collider1 == self.object {
+            ctx.collider2
+        } else if ctx.collider2 == self.object {
+            ctx.collider1
+        } else {
+            return;
+        };
+        let Some(&(_, offset)) = self.pads.iter().find(|(c, _)| *c == other) else { return };
+        if let Some(rigid) = ctx.rigid_mut() {
+            rigid.solver_contacts.iter_mut().for_each(|c| c.dist += offset);
+        }
+    }
+}
+
 /// The physics of one episode.
 pub struct SimWorld {
     world: PhysicsWorld,
@@ -142,6 +165,9 @@ pub struct SimWorld {
     distances: Vec<Vec<f32>>,
     distances_tick: Option<u64>,
     ticks: u64,
+    /// The object's finite-element body, when it is deformable.
+    soft: Option<SoftFood>,
+    soft_error: Option<String>,
 }
 
 impl SimWorld {
@@ -256,6 +282,8 @@ impl SimWorld {
             distances: vec![Vec::new(); NUM_PADS],
             distances_tick: None,
             ticks: 0,
+            soft: None,
+            soft_error: None,
         };
         sim.sync_collider_poses();
         if let Some(food) = food {
@@ -365,6 +393,18 @@ impl SimWorld {
             }
         };
         self.object_compliance = Some(food.compliance);
+        // A deformable food: its mesh (built once per shape) and the hook that lets the pads
+        // indent it. A mesh that cannot be built leaves the object rigid (reported by
+        // `soft_error`).
+        self.soft = None;
+        self.soft_error = None;
+        if let Some(tissue) = &food.soft {
+            match SoftFood::new(&food.shape.scaled(1.0 / food.scale), tissue, food.scale) {
+                Ok(s) => self.soft = Some(s),
+                Err(e) => self.soft_error = Some(e),
+            }
+        }
+        let shape = if self.soft.is_some() { shape.active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS) } else { shape };
         self.world.integration_parameters.contact_softness.damping_ratio = food.compliance.damping_ratio as f32;
         let collider = self.world.insert_collider(
             shape
@@ -445,19 +485,64 @@ impl SimWorld {
                     j.data.set_motor_max_force(JointAxis::AngX, max_torque);
                 }
             }
-            self.world.step();
+            match (&self.soft, self.object) {
+                (Some(soft), Some((_, obj))) => {
+                    let mut pads = [(ColliderHandle::invalid(), 0.0f32); NUM_PADS];
+                    for (i, p) in self.pads.iter().enumerate().take(NUM_PADS) {
+                        pads[i] = (p.collider, soft.offset_m[i] as f32);
+                    }
+                    self.world.step_with_events(&IndentHook { object: obj, pads }, &());
+                }
+                _ => self.world.step(),
+            }
+            let mut step_force = [0.0f64; NUM_PADS];
             if let Some((_, obj)) = self.object {
-                for p in &mut self.pads {
+                for (i, p) in self.pads.iter_mut().enumerate() {
                     if let Some(pair) = self.world.narrow_phase.contact_pair(p.collider, obj) {
                         let impulse: f32 = pair.solver_manifolds().iter().flat_map(|m| m.points.iter()).map(|c| c.data.impulse).sum();
-                        p.force_accum += f64::from(impulse.max(0.0) / dt);
+                        let f = f64::from(impulse.max(0.0) / dt);
+                        p.force_accum += f;
+                        if i < NUM_PADS {
+                            step_force[i] = f;
+                        }
                     }
                 }
             }
+            self.solve_soft(&step_force);
         }
         let n = self.substeps as f64;
         self.pads.iter_mut().for_each(|p| p.force_accum /= n);
+        if let Some(soft) = &mut self.soft {
+            soft.account_damage();
+        }
         self.ticks += 1;
+    }
+
+    /// The deformable object's contact problem at the pads' new poses, and the offsets for
+    /// the next step from the forces the solver transmitted in this one.
+    fn solve_soft(&mut self, step_force: &[f64; NUM_PADS]) {
+        let (Some(soft), Some((_, obj))) = (self.soft.as_mut(), self.object) else { return };
+        let Some(object_pose) = self.world.colliders.get(obj).map(|c| *c.position()) else { return };
+        let mut contacts: Vec<PadContact<'_>> = Vec::with_capacity(NUM_PADS);
+        for (i, p) in self.pads.iter().enumerate().take(NUM_PADS) {
+            let near = step_force[i] > 0.0 || soft.offset_m[i] > 0.0 || self.world.narrow_phase.contact_pair(p.collider, obj).is_some();
+            if let (true, Some(c)) = (near, self.world.colliders.get(p.collider)) {
+                let bound = c.shape().compute_local_bounding_sphere();
+                contacts.push(PadContact { index: i, shape: c.shape(), pose: *c.position(), bound_m: bound.center.length() + bound.radius });
+            }
+        }
+        soft.solve(&object_pose, &contacts);
+        soft.update_offsets(step_force);
+    }
+
+    /// The deformable object's state (`None` for a rigid one).
+    pub fn soft(&self) -> Option<&SoftFood> {
+        self.soft.as_ref()
+    }
+
+    /// Why the object is rigid although its food asked for a soft body, if it is.
+    pub fn soft_error(&self) -> Option<&str> {
+        self.soft_error.as_deref()
     }
 
     /// Joint angles and velocities, thesis order.
@@ -503,9 +588,16 @@ impl SimWorld {
     pub fn read_texels(&mut self, cal: &PadCalibration, out: &mut [Vec<u16>; NUM_PADS]) {
         self.update_distances();
         let skin = (self.settings.pad_skin_mm * 1e-3) as f32;
+        let object_pose = self.object.and_then(|(_, c)| self.world.colliders.get(c)).map(|c| *c.position());
         for (i, pad) in self.pads.iter().enumerate().take(NUM_PADS) {
             if pad.force_accum > 0.0 && !self.distances[i].is_empty() {
-                spread_force(&pad.geometry, &self.distances[i], pad.force_accum, skin, &mut self.texel_scratch);
+                let soft_spread = match (&self.soft, object_pose, self.world.colliders.get(pad.collider)) {
+                    (Some(soft), Some(obj), Some(c)) => soft_texels(soft, &obj, i, &pad.geometry, &(*c.position() * pad.frame), pad.force_accum, &mut self.texel_scratch),
+                    _ => false,
+                };
+                if !soft_spread {
+                    spread_force(&pad.geometry, &self.distances[i], pad.force_accum, skin, &mut self.texel_scratch);
+                }
                 to_raw(&self.texel_scratch, cal, &mut out[i]);
             } else {
                 out[i].iter_mut().for_each(|v| *v = 0);
@@ -519,6 +611,9 @@ impl SimWorld {
     /// food under a firm pinch spreads the load wider, with a lower peak. This is what bruises
     /// it; the texels report the pad's own, unwidened reading.
     pub fn food_peak_pressure_kpa(&mut self, cal: &PadCalibration) -> f64 {
+        if let Some(soft) = &self.soft {
+            return soft.peak_pressure_kpa();
+        }
         self.update_distances();
         let skin = self.settings.pad_skin_mm * 1e-3;
         let stiffness = self.object_compliance.map_or(f64::INFINITY, |c| c.stiffness_n_per_m);
@@ -572,6 +667,29 @@ impl SimWorld {
     }
 }
 
+/// Per-texel forces of pad `index` from the deformable object's contact pressure: the mesh's
+/// nodal pressure interpolated at every texel centre, times the texel's area, scaled so the
+/// texels sum to the pad's contact force. `false` if no texel lies under a pressed node
+/// (the caller then spreads the force geometrically).
+fn soft_texels(soft: &SoftFood, object_pose: &Pose, index: usize, pad: &PadGeometry, pad_pose: &Pose, force_n: f64, out: &mut Vec<f64>) -> bool {
+    out.clear();
+    let area = f64::from(pad.pitch_x * pad.pitch_y);
+    for iy in 0..pad.cells_y {
+        for ix in 0..pad.cells_x {
+            let p = pad_pose.transform_point(pad.texel_centre(ix, iy));
+            out.push(soft.pressure_at(object_pose, index, p) * area);
+        }
+    }
+    let total: f64 = out.iter().sum();
+    if total > 0.0 {
+        let k = force_n / total;
+        out.iter_mut().for_each(|v| *v *= k);
+        true
+    } else {
+        false
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -594,6 +712,7 @@ mod tests {
             friction: 0.5,
             compliance: liftcell_core::food::Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
             damage_pressure_kpa: 60.0,
+            soft: None,
         }
     }
 
@@ -641,6 +760,53 @@ mod tests {
             }
         }
         assert!(checked > 10, "the fingers never squeezed the object ({checked} loaded samples)");
+    }
+
+    #[test]
+    fn a_soft_object_is_indented_and_its_texels_add_up_to_the_contact_force() {
+        let cal = PadCalibration::default();
+        let tissue = liftcell_core::food::SoftBody { young_modulus_kpa: 150.0, poisson_ratio: 0.25, yield_stress_kpa: 20.0, bruise_volume_mm3: 500.0, cell_mm: 10.0 };
+        let food = FoodSample { soft: Some(tissue), ..lettuce() };
+        let mut w = SimWorld::build(&model(), &SimSettings::default(), 30.0, &PRE, Some(&food));
+        assert!(w.soft().is_some(), "{:?}", w.soft_error());
+        let mut cmd = [JointMode::HOLD; 7];
+        for (j, q) in PRE.iter().enumerate() {
+            cmd[j] = JointMode::Position { position_rad: *q };
+        }
+        let close = JointMode::Velocity { velocity_rad_s: 0.4, acceleration_rad_s2: None };
+        cmd[3] = close;
+        cmd[5] = close;
+        cmd[4] = JointMode::HOLD;
+        cmd[6] = JointMode::HOLD;
+        let mut frame: [Vec<u16>; 6] = TactileFrameBuf::default().0;
+        // (pad force, loaded texels, indentation, mesh push-back) of every loaded sample.
+        let mut samples = Vec::new();
+        for _ in 0..120 {
+            w.command(&cmd);
+            w.step_tick();
+            w.read_texels(&cal, &mut frame);
+            for pad in [1, 5] {
+                let physical = w.pad_force_n(pad);
+                if physical > 1.0 {
+                    let from_texels = cal.pad_force_n(&frame[pad]);
+                    assert!((from_texels - physical).abs() <= 0.01 * physical, "pad {pad}: texels {from_texels} N vs contact {physical} N");
+                    let soft = w.soft().unwrap();
+                    samples.push((physical, frame[pad].iter().filter(|&&v| v > 0).count(), soft.offset_m[pad], soft.fem_force_n(pad)));
+                }
+            }
+        }
+        assert!(samples.len() > 20, "the fingers never squeezed the object ({} loaded samples)", samples.len());
+        // The mesh pushes back with the force the solver transmits (the last 20 samples: a
+        // steady squeeze), and the pads sink into the food.
+        let tail = &samples[samples.len() - 20..];
+        let (solver, mesh): (f64, f64) = tail.iter().fold((0.0, 0.0), |(a, b), s| (a + s.0, b + s.3));
+        assert!((mesh - solver).abs() <= 0.05 * solver, "mesh {mesh} N vs solver {solver} N over the steady squeeze");
+        assert!(tail.iter().all(|s| s.2 > 0.5e-3), "the pads did not indent the food: {tail:?}");
+        // The patch widens as the food gives.
+        let light = samples.iter().filter(|s| s.0 < 3.0).map(|s| s.1).min();
+        let firm = samples.iter().filter(|s| s.0 > 5.0).map(|s| s.1).max();
+        let (Some(light), Some(firm)) = (light, firm) else { panic!("no light and firm samples: {samples:?}") };
+        assert!(firm > light, "loaded texels: {light} under a light touch, {firm} under a firm one");
     }
 
     struct TactileFrameBuf([Vec<u16>; 6]);
