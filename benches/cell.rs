@@ -17,9 +17,13 @@ use std::path::Path;
 use std::sync::Arc;
 
 fn scene() -> (Scene, Vec<liftcell_core::scene::FeedType>) {
+    scene_file("scenes/lettuce_sim.ron")
+}
+
+fn scene_file(path: &str) -> (Scene, Vec<liftcell_core::scene::FeedType>) {
     let mut registry = liftcell_core::food::FoodRegistry::new();
     registry.register(Arc::new(liftcell_food_lettuce::Lettuce));
-    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/lettuce_sim.ron"), &mut registry).expect("scene")
+    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join(path), &mut registry).expect("scene")
 }
 
 /// A world squeezing a lettuce, as in the holding phase.
@@ -116,21 +120,28 @@ fn camera_and_vision(c: &mut Criterion) {
 }
 
 fn episode(c: &mut Criterion) {
-    let (scene, feed) = scene();
-    let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(&scene).expect("backend");
-    let installer = move |app: &mut bevy_app::App| {
-        app.add_plugins(plugin.clone());
-    };
-    let s = Arc::new(scene);
     let mut g = c.benchmark_group("cell");
     g.sample_size(10);
-    g.bench_function("one LIFT episode through the ECS cell (vision, physics, learner)", |b| {
-        b.iter_batched(
-            || (),
-            |_| black_box(liftcell_core::experiment::run_rollouts(&s, &feed, Algorithm::Lift, 1, 1, 3, &installer, &|_| {})),
-            BatchSize::PerIteration,
-        )
-    });
+    // The same first episode (seed 3) with the rigid head and with the deformable one (its
+    // mesh is built once per process, before the measurement).
+    for (name, path) in [
+        ("one LIFT episode through the ECS cell (vision, physics, learner)", "scenes/lettuce_sim.ron"),
+        ("one LIFT episode, soft-body lettuce (finite-element contact and damage)", "scenes/lettuce_soft.ron"),
+    ] {
+        let (scene, feed) = scene_file(path);
+        let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(&scene).expect("backend");
+        let installer = move |app: &mut bevy_app::App| {
+            app.add_plugins(plugin.clone());
+        };
+        let s = Arc::new(scene);
+        g.bench_function(name, |b| {
+            b.iter_batched(
+                || (),
+                |_| black_box(liftcell_core::experiment::run_rollouts(&s, &feed, Algorithm::Lift, 1, 1, 3, &installer, &|_| {})),
+                BatchSize::PerIteration,
+            )
+        });
+    }
     g.finish();
 }
 

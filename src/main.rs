@@ -113,6 +113,26 @@ enum Command {
         #[arg(long)]
         settled: bool,
     },
+    /// Hold objects drawn from the food's size distribution with constant desired forces and
+    /// report, per force, how many were held and how many bruised (JSON): the damage model
+    /// against the force.
+    ForceSweep {
+        /// The scene file.
+        scene: PathBuf,
+        /// Which of the feed's food types (default: the first).
+        #[arg(long)]
+        food: Option<String>,
+        /// Comma-separated desired forces, N (default: the bottom, middle and top of the
+        /// food's action range).
+        #[arg(long)]
+        forces: Option<String>,
+        /// Objects per force.
+        #[arg(long, default_value_t = 40)]
+        objects: usize,
+        /// Seed of the size draws.
+        #[arg(long, default_value_t = 2019)]
+        seed: u64,
+    },
     /// Print one episode tick by tick (constant desired force) as CSV: for debugging a cell.
     Trace {
         /// The scene file.
@@ -507,6 +527,58 @@ fn main() -> Result<()> {
                     break;
                 }
             }
+            Ok(())
+        }
+        Command::ForceSweep { scene, food, forces, objects, seed } => {
+            use rand::SeedableRng;
+            use rayon::prelude::*;
+            let (s, feed) = load_scene(&scene);
+            let food = pick_food(&s, &feed, food.as_deref())?;
+            let actions = &food.spec.learning.actions;
+            let forces: Vec<f64> = match forces {
+                Some(list) => list
+                    .split(',')
+                    .map(|f| f.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v >= 0.0).with_context(|| format!("--forces: `{f}` is not a force in N")))
+                    .collect::<Result<_>>()?,
+                None => vec![actions.min_n, 0.5 * (actions.min_n + actions.max_n), actions.max_n],
+            };
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let scales: Vec<f64> = (0..objects).map(|_| food.spec.scale.draw(&mut rng)).collect();
+            let backend = backend_for(&s)?;
+            let bar = ProgressBar::new((forces.len() * objects) as u64);
+            let jobs: Vec<(f64, f64)> = forces.iter().flat_map(|&f| scales.iter().map(move |&sc| (f, sc))).collect();
+            let records: Vec<liftcell_core::cell::EpisodeRecord> = jobs
+                .par_iter()
+                .map(|&(force, scale)| {
+                    let feed = liftcell_core::cell::FoodFeed::fixed(vec![food.clone()], 0, scale);
+                    let policy = liftcell_core::cell::ForcePolicy::Fixed { force_n: force };
+                    let mut app = liftcell_core::cell::build_cell(s.clone(), feed, vec![policy], 0, 1, 0, backend.as_ref());
+                    let r = liftcell_core::cell::run_cell(&mut app, |_| {}).remove(0);
+                    bar.inc(1);
+                    r
+                })
+                .collect();
+            bar.finish_and_clear();
+            let rows: Vec<serde_json::Value> = forces
+                .iter()
+                .enumerate()
+                .map(|(i, &force)| {
+                    let rs = &records[i * objects..(i + 1) * objects];
+                    let n = rs.len().max(1) as f64;
+                    let share = |p: &dyn Fn(&liftcell_core::cell::EpisodeRecord) -> bool| rs.iter().filter(|r| p(r)).count() as f64 / n;
+                    serde_json::json!({
+                        "desired_force_n": force,
+                        "objects": rs.len(),
+                        "held": share(&|r| r.success),
+                        "bruised": share(&|r| r.bruised),
+                        "damaged": share(&|r| r.damaged),
+                        "mean_plastic_volume_mm3": rs.iter().filter_map(|r| r.plastic_volume_mm3).sum::<f64>() / n,
+                        "mean_applied_force_n": rs.iter().map(|r| r.mean_force_n).sum::<f64>() / n,
+                        "mean_peak_pressure_kpa": rs.iter().map(|r| r.peak_pressure_kpa).sum::<f64>() / n,
+                    })
+                })
+                .collect();
+            println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "food": food.spec.name, "scales": scales, "forces": rows }))?);
             Ok(())
         }
         Command::MinForce { scene, food, scale, resolution, settled } => {

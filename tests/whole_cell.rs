@@ -179,3 +179,47 @@ fn slip_bench_rigid_lettuce_around_its_bisected_minimum() {
     assert!(!episode_at(&s, b.as_ref(), 1.05, 0.85 * m.min_force_n).success, "0.85 × {} N held", m.min_force_n);
     assert!(episode_at(&s, b.as_ref(), 1.05, 1.15 * m.min_force_n).success, "1.15 × {} N dropped", m.min_force_n);
 }
+
+/// The slip bench for a deformable object: the parallel-pad cylinder as a finite-element body.
+/// Between (near-)parallel pads holding is still friction: the boundary is the friction limit
+/// at the pads' measured tilt, and ±15 % of it must drop and hold.
+#[test]
+fn slip_bench_soft_just_below_the_friction_limit_drops_and_just_above_holds() {
+    let mut s = (*scene("parallel_pads_soft.ron")).clone();
+    s.controller.load_release = liftcell_core::control::LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
+    let s = Arc::new(s);
+    let b = backend(&s);
+    let f = &feed(&s)[0];
+    let sample = liftcell_core::food::FoodSample::at_scale(&f.spec, 0.9);
+    assert!(sample.soft.is_some(), "the scene's food is not deformable");
+    // The bisected minimum sits at the friction limit of the pads' tilt there.
+    let m = measure_min_force(&s, f, 0.9, 0.05, true, b.as_ref()).unwrap();
+    let limit = m.static_estimate_n(9.81);
+    assert!((m.min_force_n - limit).abs() <= 0.10 * limit, "bisected {} N, friction limit {limit} N at {:.1}°", m.min_force_n, m.pad_tilt_rad.to_degrees());
+    let below = episode_at(&s, b.as_ref(), 0.9, 0.85 * limit);
+    assert!(!below.success, "{:.2} N held a soft cylinder whose friction limit is {limit:.2} N", 0.85 * limit);
+    let above = episode_at(&s, b.as_ref(), 0.9, 1.15 * limit);
+    assert!(above.success, "{:.2} N dropped a soft cylinder whose friction limit is {limit:.2} N: {above:?}", 1.15 * limit);
+    assert!(above.plastic_volume_mm3.is_some(), "the episode did not account the soft body's damage");
+}
+
+/// A deformable lettuce: squeezing with the top of the action range bruises most heads, the
+/// force a head needs bruises few, and the yielded volume is what decides.
+#[test]
+fn a_soft_lettuce_bruises_when_squeezed_hard_and_not_when_held_gently() {
+    let s = Arc::new(Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/lettuce_soft.ron")).unwrap());
+    let b = backend(&s);
+    let top = feed(&s)[0].spec.learning.actions.max_n;
+    let scales = [0.8, 0.85, 0.9, 0.95];
+    let hard: Vec<_> = scales.iter().map(|&sc| episode_at(&s, b.as_ref(), sc, top)).collect();
+    let gentle: Vec<_> = scales.iter().map(|&sc| episode_at(&s, b.as_ref(), sc, 6.0)).collect();
+    let bruised = |v: &[liftcell_core::cell::EpisodeRecord]| v.iter().filter(|r| r.bruised).count();
+    assert!(hard.iter().chain(&gentle).all(|r| r.plastic_volume_mm3.is_some()));
+    assert!(gentle.iter().all(|r| r.success), "6 N dropped a head: {gentle:?}");
+    assert!(bruised(&hard) * 2 >= hard.len(), "{top} N bruised {} of {}: {hard:?}", bruised(&hard), hard.len());
+    assert!(bruised(&gentle) <= 1, "6 N bruised {} of {}: {gentle:?}", bruised(&gentle), gentle.len());
+    for r in hard.iter().chain(&gentle) {
+        let threshold = liftcell_food_lettuce::SOFT.bruise_volume_mm3;
+        assert_eq!(r.bruised, r.plastic_volume_mm3.unwrap() > threshold, "{r:?}");
+    }
+}

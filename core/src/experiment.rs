@@ -907,6 +907,9 @@ mod tests {
             pad_tilt_rad: 0.0,
             peak_pressure_kpa: if success { 10.0 } else { 80.0 },
             damaged: !success,
+            // Bruised: the last episode of each roll-out and every fourth before it.
+            plastic_volume_mm3: Some(if episode % 4 == 1 || episode == 9 { 900.0 } else { 0.0 }),
+            bruised: episode % 4 == 1 || episode == 9,
         }
     }
 
@@ -931,7 +934,11 @@ mod tests {
         assert!((c[0][6] - 2.0 / 3.0).abs() < 1e-12);
         assert!((s.damage_rate - 12.0 / 20.0).abs() < 1e-12);
         assert_eq!(s.damage_rate_last_window, 0.0);
+        // Episodes 1, 5, 9 of each roll-out bruised: 6 of 20, and 1 of the 3 in each last window.
+        assert!((s.bruise_rate - 6.0 / 20.0).abs() < 1e-12);
+        assert!((s.bruise_rate_last_window - 1.0 / 3.0).abs() < 1e-12);
         assert_eq!(s.per_type.len(), 1);
+        assert!((s.per_type[0].bruise_rate - 6.0 / 20.0).abs() < 1e-12);
         assert_eq!(s.per_type[0].success_best_window.episode, 9);
     }
 
