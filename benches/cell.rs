@@ -26,6 +26,16 @@ fn scene_file(path: &str) -> (Scene, Vec<liftcell_core::scene::FeedType>) {
     Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join(path), &mut registry).expect("scene")
 }
 
+/// `path` with every food of its feed given `body`.
+fn scene_with_body(path: &str, body: liftcell_core::food::BodyKind) -> (Scene, Vec<liftcell_core::scene::FeedType>) {
+    let mut registry = liftcell_core::food::FoodRegistry::new();
+    registry.register(Arc::new(liftcell_food_lettuce::Lettuce));
+    let mut scene = Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(path)).expect("scene");
+    scene.food.types.iter_mut().for_each(|t| t.body = Some(body));
+    let feed = scene.resolve_feed(&mut registry).expect("feed");
+    (scene, feed)
+}
+
 /// A world squeezing a lettuce, as in the holding phase.
 fn squeezing_world(scene: &Scene) -> SimWorld {
     let liftcell_core::scene::BackendConfig::Sim(settings) = &scene.backend else { panic!("lettuce_sim.ron selects the simulation") };
@@ -122,13 +132,15 @@ fn camera_and_vision(c: &mut Criterion) {
 fn episode(c: &mut Criterion) {
     let mut g = c.benchmark_group("cell");
     g.sample_size(10);
-    // The same first episode (seed 3) with the rigid head and with the deformable one (its
-    // mesh is built once per process, before the measurement).
-    for (name, path) in [
-        ("one LIFT episode through the ECS cell (vision, physics, learner)", "scenes/lettuce_sim.ron"),
-        ("one LIFT episode, soft-body lettuce (finite-element contact and damage)", "scenes/lettuce_soft.ron"),
+    // The thesis's cell, and the soft scene's cell (with the drives' armature) once with a
+    // rigid head and once with the deformable one (its mesh is built once per process, before
+    // the measurement); the same first episode (seed 3) each time.
+    use liftcell_core::food::BodyKind;
+    for (name, (scene, feed)) in [
+        ("one LIFT episode through the ECS cell (vision, physics, learner)", scene_file("scenes/lettuce_sim.ron")),
+        ("one LIFT episode, lettuce_soft cell, rigid head", scene_with_body("scenes/lettuce_soft.ron", BodyKind::Rigid)),
+        ("one LIFT episode, lettuce_soft cell, soft-body head (finite-element contact and damage)", scene_with_body("scenes/lettuce_soft.ron", BodyKind::Soft)),
     ] {
-        let (scene, feed) = scene_file(path);
         let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(&scene).expect("backend");
         let installer = move |app: &mut bevy_app::App| {
             app.add_plugins(plugin.clone());

@@ -218,6 +218,9 @@ fn a_soft_lettuce_bruises_when_squeezed_hard_and_not_when_held_gently() {
     assert!(gentle.iter().all(|r| r.success), "6 N dropped a head: {gentle:?}");
     assert!(bruised(&hard) * 2 >= hard.len(), "{top} N bruised {} of {}: {hard:?}", bruised(&hard), hard.len());
     assert!(bruised(&gentle) <= 1, "6 N bruised {} of {}: {gentle:?}", bruised(&gentle), gentle.len());
+    // The pinch squeezes harder when asked to (the scene's drives carry their armature).
+    let mean = |v: &[liftcell_core::cell::EpisodeRecord]| v.iter().map(|r| r.mean_force_n).sum::<f64>() / v.len() as f64;
+    assert!(mean(&hard) > 1.5 * mean(&gentle), "grasp force {} N at {top} N desired, {} N at 6 N", mean(&hard), mean(&gentle));
     for r in hard.iter().chain(&gentle) {
         let threshold = liftcell_food_lettuce::SOFT.bruise_volume_mm3;
         assert_eq!(r.bruised, r.plastic_volume_mm3.unwrap() > threshold, "{r:?}");

@@ -27,7 +27,7 @@ use liftcell_core::food::{BodyKind, Compliance, SoftBody, FoodLearning, FoodShap
 use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins};
 
 /// A lettuce head as a deformable body (`body: Some(Soft)` in a scene's feed entry).
-pub const SOFT: SoftBody = SoftBody { young_modulus_kpa: 150.0, poisson_ratio: 0.25, yield_stress_kpa: 20.0, bruise_volume_mm3: 500.0, cell_mm: 10.0 };
+pub const SOFT: SoftBody = SoftBody { young_modulus_kpa: 150.0, poisson_ratio: 0.25, yield_stress_kpa: 20.0, bruise_volume_mm3: 5000.0, cell_mm: 10.0 };
 
 /// The lettuce food type.
 #[derive(Debug, Clone, Copy, Default)]
