@@ -789,12 +789,12 @@ pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: 
     if let Some(s) = summaries.first() {
         md.push_str(&format!("{} roll-outs × {} episodes, seed {}, {}-episode windows; mean ± std over roll-outs.\n\n", s.rollouts, s.episodes, s.seed, s.success_window));
     }
-    md.push_str("| algorithm | first window | best window (ends at) | last window | applied/minimal force | within 1.25× of the minimum (all / last window) | damage (last window) | wall, this invocation | thesis: first 30 | thesis: best |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| algorithm | first window | best window (ends at) | last window | applied/minimal force | within 1.25× of the minimum (all / last window) | damage (last window) | bruised (last window) | wall, this invocation | thesis: first 30 | thesis: best |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for s in summaries {
         let a = Algorithm::from_cli_name(&s.algorithm);
         let (tf, tb) = a.and_then(thesis_numbers).unwrap_or(("–", "–"));
         md.push_str(&format!(
-            "| {} | {:.3} ± {:.3} | {:.3} ± {:.3} ({}) | {:.3} ± {:.3} | {:.2} ± {:.2} | {:.0} % / {:.0} % | {:.3} | {:.0} s | {tf} | {tb} |\n",
+            "| {} | {:.3} ± {:.3} | {:.3} ± {:.3} ({}) | {:.3} ± {:.3} | {:.2} ± {:.2} | {:.0} % / {:.0} % | {:.3} | {:.3} | {:.0} s | {tf} | {tb} |\n",
             s.algorithm,
             s.success_first_window.mean,
             s.success_first_window.std,
@@ -808,6 +808,7 @@ pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: 
             100.0 * s.force_efficiency.within_1_25,
             100.0 * s.force_efficiency.last_window_within_1_25,
             s.damage_rate_last_window,
+            s.bruise_rate_last_window,
             s.wall_s,
         ));
     }

@@ -789,6 +789,27 @@ mod tests {
     }
 
     #[test]
+    fn every_shape_family_meshes_and_condenses() {
+        let soft = lettuce().1;
+        for shape in [
+            FoodShape::Capsule { radius_m: 0.025, length_m: 0.235 },
+            FoodShape::Ellipsoid { length_m: 0.095, width_m: 0.08, height_m: 0.07 },
+            FoodShape::Cylinder { radius_m: 0.04, length_m: 0.095 },
+        ] {
+            let m = SoftModel::build(&shape, soft.poisson_ratio, soft.cell_mm * 1e-3).unwrap_or_else(|e| panic!("{shape:?}: {e}"));
+            let n = m.len();
+            assert!(n > 50, "{shape:?}: {n} candidate nodes");
+            assert!((0..n).all(|i| m.compliance[i * n + i] > 0.0 && m.areas[i] > 0.0), "{shape:?}");
+            // The zone's nodes lie on the shape's surface.
+            for p in &m.nodes {
+                let (w, h) = shape.section_at(p[0]);
+                let r = (2.0 * p[1] / w).powi(2) + (2.0 * p[2] / h).powi(2);
+                assert!((r - 1.0).abs() < 1e-6, "{shape:?}: node {p:?} off the surface ({r})");
+            }
+        }
+    }
+
+    #[test]
     fn a_deeper_press_widens_the_contact_stiffens_and_yields_tissue() {
         use rapier3d::parry::shape::Cuboid;
         let (shape, soft) = lettuce();
