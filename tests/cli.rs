@@ -244,3 +244,24 @@ fn courgette_real_runs_end_to_end_against_the_emulator_started_here() {
     assert!(s["stopped"].as_array().unwrap().is_empty(), "{s}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("reference: thesis, real world"));
 }
+
+#[test]
+fn force_sweep_reports_held_and_bruised_shares_per_force() {
+    let out = liftcell()
+        .args(["force-sweep", "scenes/lettuce_soft.ron", "--forces", "6,30", "--objects", "3", "--seed", "5"])
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v["forces"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(v["scales"].as_array().unwrap().len(), 3);
+    let bruised = |i: usize| rows[i]["bruised"].as_f64().unwrap();
+    assert!(bruised(1) > bruised(0), "30 N bruised no more than 6 N: {v}");
+    assert!(rows[1]["mean_plastic_volume_mm3"].as_f64().unwrap() > 0.0);
+    // A force that is not a number is refused with the offending value.
+    let bad = liftcell().args(["force-sweep", "scenes/lettuce_soft.ron", "--forces", "6,lots"]).current_dir(root()).output().unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("`lots`"), "{}", String::from_utf8_lossy(&bad.stderr));
+}
