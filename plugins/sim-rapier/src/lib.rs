@@ -23,7 +23,7 @@ pub mod world;
 
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
-use liftcell_core::cell::{CellSystems, DepthFrames, EpisodeState, FoodPressure, Hand, RolloutRng, SceneConfig, Tick};
+use liftcell_core::cell::{BackendFault, CellSystems, DepthFrames, EpisodeState, FoodPressure, Hand, RolloutRng, SceneConfig, Tick};
 use liftcell_core::scene::FeatureSource;
 use liftcell_core::control::GraspController;
 use liftcell_core::hand::{JointCommand, JointState, TactileFrame};
@@ -128,12 +128,19 @@ pub fn spawn_episode_world(
     mut sim: ResMut<SimBackend>,
     mut rng: ResMut<RolloutRng>,
     mut cameras: Query<&mut DepthFrames>,
+    mut fault: ResMut<BackendFault>,
 ) {
     if episode.generation == sim.built_generation {
         return;
     }
     let s = &scene.0;
     let world = SimWorld::build(&sim.model, &sim.settings, s.controller.rate_hz, &s.pregrasp(), episode.sample.as_ref());
+    // A soft food whose mesh cannot be built is not silently simulated rigid: the study stops
+    // with the reason (records and learners so far are kept, `summary.json` `stopped`).
+    if let Some(e) = world.soft_error() {
+        let food = episode.sample.as_ref().map_or("", |f| f.type_name.as_str());
+        fault.0 = Some(format!("the soft body of `{food}` could not be built: {e}"));
+    }
     sim.world = Some(world);
     sim.built_generation = episode.generation;
     if let (FeatureSource::Vision, Some(sample), Ok(mut frames)) = (s.features, episode.sample.as_ref(), cameras.single_mut()) {
