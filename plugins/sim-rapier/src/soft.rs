@@ -89,9 +89,12 @@ pub struct SoftModel {
 }
 
 type CacheKey = (u64, u64, u64, u64, u64, u8);
+type Cache = Mutex<Vec<(CacheKey, Arc<SoftModel>)>>;
+/// An active set, its forces and the factor of its compliance block.
+type ActiveSolution = (Vec<usize>, DVector<f64>, nalgebra::Cholesky<f64, nalgebra::Dyn>);
 
-fn cache() -> &'static Mutex<Vec<(CacheKey, Arc<SoftModel>)>> {
-    static CACHE: OnceLock<Mutex<Vec<(CacheKey, Arc<SoftModel>)>>> = OnceLock::new();
+fn cache() -> &'static Cache {
+    static CACHE: OnceLock<Cache> = OnceLock::new();
     CACHE.get_or_init(|| Mutex::new(Vec::new()))
 }
 
@@ -589,7 +592,7 @@ impl SoftFood {
         }
         // Active set: start with the penetrating nodes.
         let mut active: Vec<usize> = set.iter().copied().filter(|&i| self.penetration[i] > 0.0).collect();
-        let mut solution: Option<(Vec<usize>, DVector<f64>, nalgebra::Cholesky<f64, nalgebra::Dyn>)> = None;
+        let mut solution: Option<ActiveSolution> = None;
         for _ in 0..4 * set.len() + 8 {
             if active.is_empty() {
                 solution = None;
