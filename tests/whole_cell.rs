@@ -150,14 +150,20 @@ fn an_object_out_of_view_is_skipped_then_failed_without_a_panic() {
     assert!(log.skipped[0].reason.contains("no object"), "{}", log.skipped[0].reason);
 }
 
+/// `s` with the load released only once the grasp force has settled (the friction limit of
+/// the grasp, not the closing impact, decides).
+fn settled(s: Arc<Scene>) -> Arc<Scene> {
+    let mut s = (*s).clone();
+    s.controller.load_release = liftcell_core::control::LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
+    Arc::new(s)
+}
+
 /// The slip bench: desired forces just below and just above the minimal holding force must
 /// drop and hold. Rigid cylinder between flat pads, load on once the force has settled, so
 /// the boundary is the friction law's m·g/(2μ) (4.29 N at s = 0.9): ±15 % of it.
 #[test]
 fn slip_bench_rigid_just_below_the_friction_limit_drops_and_just_above_holds() {
-    let mut s = (*scene("parallel_pads.ron")).clone();
-    s.controller.load_release = liftcell_core::control::LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
-    let s = Arc::new(s);
+    let s = settled(scene("parallel_pads.ron"));
     let b = backend(&s);
     let f = &feed(&s)[0];
     let sample = liftcell_core::food::FoodSample::at_scale(&f.spec, 0.9);
@@ -185,9 +191,7 @@ fn slip_bench_rigid_lettuce_around_its_bisected_minimum() {
 /// at the pads' measured tilt, and ±15 % of it must drop and hold.
 #[test]
 fn slip_bench_soft_just_below_the_friction_limit_drops_and_just_above_holds() {
-    let mut s = (*scene("parallel_pads_soft.ron")).clone();
-    s.controller.load_release = liftcell_core::control::LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
-    let s = Arc::new(s);
+    let s = settled(scene("parallel_pads_soft.ron"));
     let b = backend(&s);
     let f = &feed(&s)[0];
     let sample = liftcell_core::food::FoodSample::at_scale(&f.spec, 0.9);

@@ -734,15 +734,7 @@ mod tests {
     fn raw_texels_add_up_to_the_physical_pad_force() {
         let cal = PadCalibration::default();
         let mut w = SimWorld::build(&model(), &SimSettings::default(), 30.0, &PRE, Some(&lettuce()));
-        let mut cmd = [JointMode::HOLD; 7];
-        for (j, q) in PRE.iter().enumerate() {
-            cmd[j] = JointMode::Position { position_rad: *q };
-        }
-        let close = JointMode::Velocity { velocity_rad_s: 0.4, acceleration_rad_s2: None };
-        cmd[3] = close;
-        cmd[5] = close;
-        cmd[4] = JointMode::HOLD;
-        cmd[6] = JointMode::HOLD;
+        let cmd = closing_command();
         let mut frame: [Vec<u16>; 6] = TactileFrameBuf::default().0;
         let mut checked = 0;
         for _ in 0..120 {
@@ -769,15 +761,7 @@ mod tests {
         let food = FoodSample { soft: Some(tissue), ..lettuce() };
         let mut w = SimWorld::build(&model(), &SimSettings::default(), 30.0, &PRE, Some(&food));
         assert!(w.soft().is_some(), "{:?}", w.soft_error());
-        let mut cmd = [JointMode::HOLD; 7];
-        for (j, q) in PRE.iter().enumerate() {
-            cmd[j] = JointMode::Position { position_rad: *q };
-        }
-        let close = JointMode::Velocity { velocity_rad_s: 0.4, acceleration_rad_s2: None };
-        cmd[3] = close;
-        cmd[5] = close;
-        cmd[4] = JointMode::HOLD;
-        cmd[6] = JointMode::HOLD;
+        let cmd = closing_command();
         let mut frame: [Vec<u16>; 6] = TactileFrameBuf::default().0;
         // (pad force, loaded texels, indentation, mesh push-back) of every loaded sample.
         let mut samples = Vec::new();
@@ -807,6 +791,18 @@ mod tests {
         let firm = samples.iter().filter(|s| s.0 > 5.0).map(|s| s.1).max();
         let (Some(light), Some(firm)) = (light, firm) else { panic!("no light and firm samples: {samples:?}") };
         assert!(firm > light, "loaded texels: {light} under a light touch, {firm} under a firm one");
+    }
+
+    /// The closing phase's command: the proximal joints close at 0.4 rad/s, the distal ones
+    /// hold, the rest stay at the pre-grasp.
+    fn closing_command() -> [JointMode; 7] {
+        let mut cmd: [JointMode; 7] = std::array::from_fn(|j| JointMode::Position { position_rad: PRE[j] });
+        let close = JointMode::Velocity { velocity_rad_s: 0.4, acceleration_rad_s2: None };
+        cmd[3] = close;
+        cmd[5] = close;
+        cmd[4] = JointMode::HOLD;
+        cmd[6] = JointMode::HOLD;
+        cmd
     }
 
     struct TactileFrameBuf([Vec<u16>; 6]);
