@@ -394,8 +394,8 @@ impl SimWorld {
         };
         self.object_compliance = Some(food.compliance);
         // A deformable food: its mesh (built once per shape) and the hook that lets the pads
-        // indent it. A mesh that cannot be built leaves the object rigid (reported by
-        // `soft_error`).
+        // indent it. A mesh that cannot be built is reported by `soft_error` (the backend then
+        // stops the study with it).
         self.soft = None;
         self.soft_error = None;
         if let Some(tissue) = &food.soft {
