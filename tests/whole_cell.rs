@@ -158,6 +158,16 @@ fn settled(s: Arc<Scene>) -> Arc<Scene> {
     Arc::new(s)
 }
 
+/// The slip bench's verdict: 0.85 × `limit` drops `what` at `scale` and 1.15 × holds it;
+/// returns the held episode.
+fn drops_below_and_holds_above(s: &Arc<Scene>, b: &BackendInstaller, scale: f64, limit: f64, what: &str) -> liftcell_core::cell::EpisodeRecord {
+    let below = episode_at(s, b, scale, 0.85 * limit);
+    assert!(!below.success, "{:.2} N held {what} whose minimal force is {limit:.2} N", 0.85 * limit);
+    let above = episode_at(s, b, scale, 1.15 * limit);
+    assert!(above.success, "{:.2} N dropped {what} whose minimal force is {limit:.2} N: {above:?}", 1.15 * limit);
+    above
+}
+
 /// The slip bench: desired forces just below and just above the minimal holding force must
 /// drop and hold. Rigid cylinder between flat pads, load on once the force has settled, so
 /// the boundary is the friction law's m·g/(2μ) (4.29 N at s = 0.9): ±15 % of it.
@@ -168,10 +178,7 @@ fn slip_bench_rigid_just_below_the_friction_limit_drops_and_just_above_holds() {
     let f = &feed(&s)[0];
     let sample = liftcell_core::food::FoodSample::at_scale(&f.spec, 0.9);
     let (mass, limit) = (sample.mass_kg, sample.mass_kg * 9.81 / (2.0 * sample.friction));
-    let below = episode_at(&s, b.as_ref(), 0.9, 0.85 * limit);
-    assert!(!below.success, "{:.2} N held a {mass:.3} kg cylinder whose friction limit is {limit:.2} N", 0.85 * limit);
-    let above = episode_at(&s, b.as_ref(), 0.9, 1.15 * limit);
-    assert!(above.success, "{:.2} N dropped a {mass:.3} kg cylinder whose friction limit is {limit:.2} N: {above:?}", 1.15 * limit);
+    drops_below_and_holds_above(&s, b.as_ref(), 0.9, limit, &format!("a {mass:.3} kg cylinder"));
 }
 
 /// The slip bench under the thesis's protocol (curved fingertips, load on at first contact):
@@ -182,8 +189,7 @@ fn slip_bench_rigid_lettuce_around_its_bisected_minimum() {
     let b = backend(&s);
     let f = &feed(&s)[0];
     let m = measure_min_force(&s, f, 1.05, 0.05, false, b.as_ref()).unwrap();
-    assert!(!episode_at(&s, b.as_ref(), 1.05, 0.85 * m.min_force_n).success, "0.85 × {} N held", m.min_force_n);
-    assert!(episode_at(&s, b.as_ref(), 1.05, 1.15 * m.min_force_n).success, "1.15 × {} N dropped", m.min_force_n);
+    drops_below_and_holds_above(&s, b.as_ref(), 1.05, m.min_force_n, "a lettuce of s = 1.05");
 }
 
 /// The slip bench for a deformable object: the parallel-pad cylinder as a finite-element body.
@@ -200,10 +206,7 @@ fn slip_bench_soft_just_below_the_friction_limit_drops_and_just_above_holds() {
     let m = measure_min_force(&s, f, 0.9, 0.05, true, b.as_ref()).unwrap();
     let limit = m.static_estimate_n(9.81);
     assert!((m.min_force_n - limit).abs() <= 0.10 * limit, "bisected {} N, friction limit {limit} N at {:.1}°", m.min_force_n, m.pad_tilt_rad.to_degrees());
-    let below = episode_at(&s, b.as_ref(), 0.9, 0.85 * limit);
-    assert!(!below.success, "{:.2} N held a soft cylinder whose friction limit is {limit:.2} N", 0.85 * limit);
-    let above = episode_at(&s, b.as_ref(), 0.9, 1.15 * limit);
-    assert!(above.success, "{:.2} N dropped a soft cylinder whose friction limit is {limit:.2} N: {above:?}", 1.15 * limit);
+    let above = drops_below_and_holds_above(&s, b.as_ref(), 0.9, limit, "a soft cylinder");
     assert!(above.plastic_volume_mm3.is_some(), "the episode did not account the soft body's damage");
 }
 

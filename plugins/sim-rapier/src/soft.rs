@@ -489,6 +489,8 @@ pub struct SoftFood {
     modulus_pa: f64,
     yield_pa: f64,
     bruise_m3: f64,
+    /// The deepest indentation a pad is allowed: 30 % of the zone's largest semi-axis, m.
+    max_offset_m: f64,
     /// Penetration each pad is allowed into the rigid collider (the indentation), m.
     pub offset_m: [f64; NUM_PADS],
     /// Nodal contact forces of the last solve, N.
@@ -518,12 +520,14 @@ impl SoftFood {
         let model = SoftModel::shared(base, soft)?;
         let n = model.len();
         let cells = model.cell_volumes.len();
+        let max_offset_m = 0.3 * model.nodes.iter().map(|p| p[1].abs().max(p[2].abs())).fold(0.0, f64::max) * scale;
         Ok(Self {
             model,
             scale,
             modulus_pa: soft.young_modulus_kpa * 1e3,
             yield_pa: soft.yield_stress_kpa * 1e3,
             bruise_m3: soft.bruise_volume_mm3 * 1e-9,
+            max_offset_m,
             offset_m: [0.0; NUM_PADS],
             forces: vec![0.0; n],
             owner: vec![usize::MAX; n],
@@ -665,12 +669,11 @@ impl SoftFood {
     /// Moves each pad's offset toward the indentation at which the mesh pushes back with the
     /// force the solver transmitted, `solver_n[pad]` (N).
     pub fn update_offsets(&mut self, solver_n: &[f64]) {
-        let max_offset = 0.3 * self.model.nodes.iter().map(|p| p[1].abs().max(p[2].abs())).fold(0.0, f64::max) * self.scale;
         for pad in 0..NUM_PADS {
             let target = solver_n.get(pad).copied().unwrap_or(0.0);
             let k = self.pad_stiffness[pad];
             let step = if k > 0.0 { RELAX * (target - self.fem_force[pad]) / k } else { -RELAX * self.offset_m[pad] };
-            self.offset_m[pad] = (self.offset_m[pad] + step).clamp(0.0, max_offset);
+            self.offset_m[pad] = (self.offset_m[pad] + step).clamp(0.0, self.max_offset_m);
         }
     }
 

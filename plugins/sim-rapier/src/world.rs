@@ -732,53 +732,27 @@ mod tests {
 
     #[test]
     fn raw_texels_add_up_to_the_physical_pad_force() {
-        let cal = PadCalibration::default();
         let mut w = SimWorld::build(&model(), &SimSettings::default(), 30.0, &PRE, Some(&lettuce()));
-        let cmd = closing_command();
-        let mut frame: [Vec<u16>; 6] = TactileFrameBuf::default().0;
         let mut checked = 0;
-        for _ in 0..120 {
-            w.command(&cmd);
-            w.step_tick();
-            w.read_texels(&cal, &mut frame);
-            for pad in [1, 5] {
-                let physical = w.pad_force_n(pad);
-                if physical > 1.0 {
-                    let from_texels = cal.pad_force_n(&frame[pad]);
-                    assert!((from_texels - physical).abs() <= 0.01 * physical, "pad {pad}: texels {from_texels} N vs contact {physical} N");
-                    assert!(frame[pad].iter().filter(|&&v| v > 0).count() >= 2, "a patch, not a point");
-                    checked += 1;
-                }
-            }
-        }
+        squeeze_checking_texels(&mut w, |_, _, raw| {
+            assert!(raw.iter().filter(|&&v| v > 0).count() >= 2, "a patch, not a point");
+            checked += 1;
+        });
         assert!(checked > 10, "the fingers never squeezed the object ({checked} loaded samples)");
     }
 
     #[test]
     fn a_soft_object_is_indented_and_its_texels_add_up_to_the_contact_force() {
-        let cal = PadCalibration::default();
         let tissue = liftcell_core::food::SoftBody { young_modulus_kpa: 150.0, poisson_ratio: 0.25, yield_stress_kpa: 20.0, bruise_volume_mm3: 500.0, cell_mm: 10.0 };
         let food = FoodSample { soft: Some(tissue), ..lettuce() };
         let mut w = SimWorld::build(&model(), &SimSettings::default(), 30.0, &PRE, Some(&food));
         assert!(w.soft().is_some(), "{:?}", w.soft_error());
-        let cmd = closing_command();
-        let mut frame: [Vec<u16>; 6] = TactileFrameBuf::default().0;
         // (pad force, loaded texels, indentation, mesh push-back) of every loaded sample.
         let mut samples = Vec::new();
-        for _ in 0..120 {
-            w.command(&cmd);
-            w.step_tick();
-            w.read_texels(&cal, &mut frame);
-            for pad in [1, 5] {
-                let physical = w.pad_force_n(pad);
-                if physical > 1.0 {
-                    let from_texels = cal.pad_force_n(&frame[pad]);
-                    assert!((from_texels - physical).abs() <= 0.01 * physical, "pad {pad}: texels {from_texels} N vs contact {physical} N");
-                    let soft = w.soft().unwrap();
-                    samples.push((physical, frame[pad].iter().filter(|&&v| v > 0).count(), soft.offset_m[pad], soft.fem_force_n(pad)));
-                }
-            }
-        }
+        squeeze_checking_texels(&mut w, |w, pad, raw| {
+            let soft = w.soft().unwrap();
+            samples.push((w.pad_force_n(pad), raw.iter().filter(|&&v| v > 0).count(), soft.offset_m[pad], soft.fem_force_n(pad)));
+        });
         assert!(samples.len() > 20, "the fingers never squeezed the object ({} loaded samples)", samples.len());
         // The mesh pushes back with the force the solver transmits (the last 20 samples: a
         // steady squeeze), and the pads sink into the food.
@@ -803,6 +777,28 @@ mod tests {
         cmd[4] = JointMode::HOLD;
         cmd[6] = JointMode::HOLD;
         cmd
+    }
+
+    /// Closes the fingers on the object for 120 ticks; every tick a distal pad carries more
+    /// than 1 N its raw texels must add up to its contact force within 1 %, and `loaded` sees
+    /// the world, the pad and its raw texels.
+    fn squeeze_checking_texels(w: &mut SimWorld, mut loaded: impl FnMut(&SimWorld, usize, &[u16])) {
+        let cal = PadCalibration::default();
+        let cmd = closing_command();
+        let mut frame: [Vec<u16>; 6] = TactileFrameBuf::default().0;
+        for _ in 0..120 {
+            w.command(&cmd);
+            w.step_tick();
+            w.read_texels(&cal, &mut frame);
+            for pad in [1, 5] {
+                let physical = w.pad_force_n(pad);
+                if physical > 1.0 {
+                    let from_texels = cal.pad_force_n(&frame[pad]);
+                    assert!((from_texels - physical).abs() <= 0.01 * physical, "pad {pad}: texels {from_texels} N vs contact {physical} N");
+                    loaded(w, pad, &frame[pad]);
+                }
+            }
+        }
     }
 
     struct TactileFrameBuf([Vec<u16>; 6]);
