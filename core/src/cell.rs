@@ -88,6 +88,20 @@ pub struct FoodPressure {
 #[derive(Resource, Clone)]
 pub struct SceneConfig(pub Arc<Scene>);
 
+/// The hand's kinematics, read from the scene's URDF when the controller needs them
+/// ([`Preshape::ParallelPads`](crate::control::Preshape::ParallelPads)).
+#[derive(Resource, Clone, Default)]
+pub struct PinchKinematics(pub Option<Arc<crate::kinematics::HandKinematics>>);
+
+impl PinchKinematics {
+    /// The distal angle at which the pinch's pads meet an object `width_mm` wide parallel,
+    /// when the scene asks for that preshape and the width is within reach.
+    pub fn closing_distal_rad(&self, scene: &Scene, width_mm: Option<f64>) -> Option<f64> {
+        let k = self.0.as_ref()?;
+        k.parallel_pinch(&scene.pregrasp(), width_mm? * 1e-3).map(|p| p.distal_rad)
+    }
+}
+
 /// The food feed: the resolved types, how the next is picked, and an optional fixed object
 /// (min-force runs: type index and scale).
 #[derive(Resource, Clone, Debug)]
@@ -445,6 +459,11 @@ pub fn build_cell(
         .insert_resource(feed)
         .insert_resource(BackendFault::default())
         .insert_resource(SceneConfig(scene.clone()));
+    // `check` has read the URDF; a scene that cannot be read here keeps the thesis's law.
+    let kinematics = (scene.controller.preshape == crate::control::Preshape::ParallelPads)
+        .then(|| crate::kinematics::HandKinematics::from_urdf(&scene.urdf_path()).ok().map(Arc::new))
+        .flatten();
+    app.insert_resource(PinchKinematics(kinematics));
     let world = app.world_mut();
     world.spawn((
         Hand,
@@ -691,6 +710,12 @@ pub fn choose_force(
     if ctrl.phase != Phase::Holding {
         return;
     }
+    episode.force_peak = episode.force_peak.max(aff.grasp_force_n);
+    // The force is chosen on the tick the pads grip and on every tick the object is loaded;
+    // while a settled release waits for the squeeze to reach the chosen force, it stays.
+    if !(ctrl.just_gripped || ctrl.load_released) {
+        return;
+    }
     let Ok(mut learner) = learners.single_mut() else { return };
     let type_index = episode.sample.as_ref().map_or(0, |s| s.type_index);
     let Some(policy) = learner.policy_mut(type_index) else { return };
@@ -714,7 +739,6 @@ pub fn choose_force(
         episode.force_ticks += 1;
         episode.tilt_sum += 0.5 * (q[joint::F1_PROXIMAL] + q[joint::F1_DISTAL] + q[joint::F3_PROXIMAL] + q[joint::F3_DISTAL]);
     }
-    episode.force_peak = episode.force_peak.max(aff.grasp_force_n);
 }
 
 /// Control: joint commands for the current phase (safety-clamped inside).
@@ -737,6 +761,7 @@ pub fn advance_clock(mut clock: ResMut<Clock>) {
 /// learner pick the initial force; then start closing.
 pub fn start_episode(
     scene: Res<SceneConfig>,
+    kinematics: Res<PinchKinematics>,
     feed: Res<FoodFeed>,
     fault: Res<BackendFault>,
     mut log: ResMut<EpisodeLog>,
@@ -779,6 +804,7 @@ pub fn start_episode(
         begin_learning(sample.type_index, &features, &mut learners, &mut rng)
     };
     let initial = clamp_force(initial.unwrap_or(0.0), feed.get(sample.type_index).spec.max_grasp_force_n);
+    let closing_distal = if pending { None } else { kinematics.closing_distal_rad(&scene.0, sample.ground_truth_feature_mm("w_a")) };
     if let Ok(mut obj) = objects.single_mut() {
         obj.sample = Some(sample.clone());
     }
@@ -797,6 +823,7 @@ pub fn start_episode(
     };
     encoder.reset();
     ctrl.start();
+    ctrl.closing_distal_rad = closing_distal;
 }
 
 /// The learner's outer pick for an episode's features; the initial desired force, N.
@@ -820,6 +847,8 @@ fn begin_learning(type_index: usize, features: &[f64], learners: &mut Query<&mut
 /// (logged in [`EpisodeLog::skipped`]); after [`MAX_VISION_RETRIES`] in a row the episode is
 /// counted as failed.
 pub fn extract_features(
+    scene: Res<SceneConfig>,
+    kinematics: Res<PinchKinematics>,
     feed: Res<FoodFeed>,
     mut episode: ResMut<EpisodeState>,
     mut log: ResMut<EpisodeLog>,
@@ -842,12 +871,17 @@ pub fn extract_features(
         Some(k) => crate::vision::detect(&frames.reference, &frames.object, &k, &food.spec.vision),
         None => Err(crate::vision::VisionError::EmptyImage),
     };
+    let mut width_mm = None;
     let features: Result<Vec<f64>, String> = measured.map_err(|e| e.to_string()).and_then(|objects| {
         let o = &objects[0];
+        width_mm = o.get("w_a");
         food.learner.features.iter().map(|f| o.get(&f.name).ok_or_else(|| format!("no feature `{}`", f.name))).collect()
     });
     match features {
         Ok(features) => {
+            if let Ok(mut ctrl) = hands.single_mut() {
+                ctrl.closing_distal_rad = kinematics.closing_distal_rad(&scene.0, width_mm);
+            }
             episode.vision_failures = 0;
             let initial = begin_learning(type_index, &features, &mut learners, &mut rng);
             let initial = clamp_force(initial.unwrap_or(0.0), food.spec.max_grasp_force_n);

@@ -22,6 +22,21 @@ pub enum LoadRelease {
     },
 }
 
+/// How the distal joints are set while the proximal joints close (thesis eq. 4-8 moves only
+/// the proximal joints).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Preshape {
+    /// The thesis's law: the distal joints stay at the pre-grasp angle θ(0) while closing.
+    #[default]
+    Thesis,
+    /// While the proximal joints close, the distal joints go to the angle at which the
+    /// fingertip pads meet an object of the *measured* width parallel (the hand's URDF
+    /// kinematics, [`crate::kinematics::HandKinematics::parallel_pinch`]); a width out of reach
+    /// falls back to the thesis's law. The cell knows the width before closing (vision or
+    /// the operator's feed), as a real cell does.
+    ParallelPads,
+}
+
 /// Controller parameters (thesis table 7-1 and the end rules of SPEC §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -55,6 +70,9 @@ pub struct ControllerConfig {
     /// When the load comes on.
     #[serde(default)]
     pub load_release: LoadRelease,
+    /// How the distal joints are set while closing.
+    #[serde(default)]
+    pub preshape: Preshape,
 }
 
 impl ControllerConfig {
@@ -74,6 +92,7 @@ impl ControllerConfig {
             opening_timeout_s: 1.5,
             max_joint_velocity_rad_s: 1.4,
             load_release: LoadRelease::AtContact,
+            preshape: Preshape::Thesis,
         }
     }
 
@@ -150,6 +169,9 @@ pub struct GraspController {
     pub just_ended: bool,
     /// Set on the tick holding starts (cleared next tick).
     pub just_gripped: bool,
+    /// The distal angle (rad) the distal joints go to while closing ([`Preshape::ParallelPads`]);
+    /// `None` holds them at the pre-grasp angle (the thesis's law).
+    pub closing_distal_rad: Option<f64>,
 }
 
 impl Default for GraspController {
@@ -164,6 +186,7 @@ impl Default for GraspController {
             outcome: None,
             just_ended: false,
             just_gripped: false,
+            closing_distal_rad: None,
         }
     }
 }
@@ -282,8 +305,9 @@ impl GraspController {
                 let v = JointMode::Velocity { velocity_rad_s: config.v_close_rad_s, acceleration_rad_s2: None };
                 cmd.joints[joint::F1_PROXIMAL] = v;
                 cmd.joints[joint::F3_PROXIMAL] = v;
-                cmd.joints[joint::F1_DISTAL] = JointMode::HOLD;
-                cmd.joints[joint::F3_DISTAL] = JointMode::HOLD;
+                let distal = self.closing_distal_rad.map_or(JointMode::HOLD, |position_rad| JointMode::Position { position_rad });
+                cmd.joints[joint::F1_DISTAL] = distal;
+                cmd.joints[joint::F3_DISTAL] = distal;
             }
             Phase::Holding => {
                 let delta = desired_force_n - afferents.grasp_force_n;
@@ -348,6 +372,21 @@ mod tests {
                 JointMode::Position { .. } => assert!(!expected_closing),
             }
         }
+    }
+
+    #[test]
+    fn a_parallel_preshape_sets_the_distal_joints_while_closing() {
+        let cfg = ControllerConfig::thesis_simulation();
+        let mut c = GraspController::default();
+        c.start();
+        c.closing_distal_rad = Some(0.17);
+        let cmd = c.commands(&cfg, &Afferents::default(), 10.0, &PRE);
+        assert_eq!(cmd.joints[joint::F1_DISTAL], JointMode::Position { position_rad: 0.17 });
+        assert_eq!(cmd.joints[joint::F3_DISTAL], JointMode::Position { position_rad: 0.17 });
+        assert_eq!(cmd.joints[joint::F1_PROXIMAL], JointMode::Velocity { velocity_rad_s: 0.4, acceleration_rad_s2: None });
+        // Holding: the force loop on the distal joints, as without a preshape.
+        c.advance(&cfg, &touching(1.0), &state_at(PRE), &PRE, 10.0);
+        assert!(matches!(c.commands(&cfg, &touching(6.0), 10.0, &PRE).joints[joint::F1_DISTAL], JointMode::Velocity { .. }));
     }
 
     #[test]

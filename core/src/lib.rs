@@ -28,6 +28,7 @@ pub mod error;
 pub mod experiment;
 pub mod food;
 pub mod hand;
+pub mod kinematics;
 pub mod learn;
 pub mod plots;
 pub mod record;

@@ -41,8 +41,12 @@ pub enum Placement {
     #[default]
     OpenHand,
     /// Midway between the distal pad centres where the closing fingers will meet an object
-    /// of this width.
+    /// of this width (the proximal joints swept closed from the pre-grasp posture).
     PinchPoint,
+    /// Midway between the distal pad faces in the posture where the pads are parallel and the
+    /// object's width apart: where a hand closing with `controller.preshape: ParallelPads`
+    /// meets it (the real cell's support puts the object there).
+    ParallelPinch,
 }
 
 /// Settings of the rapier simulation backend.
@@ -71,8 +75,10 @@ pub struct SimSettings {
     pub holding_torque_nm: f64,
     /// Reflected rotor inertia of each joint's drive (the "armature"), kg·m², added to every
     /// moving link: the SDH's geared motors make its joints far heavier than the links alone.
-    /// A heavier joint is slower to ring, so the solver needs fewer iterations.
-    #[serde(default)]
+    /// A heavier joint is slower to ring, so the solver needs fewer iterations. Without it
+    /// the light URDF links cannot carry the motors' torque through a pinch of a heavy
+    /// object: the grip saturates near 8 N whatever is asked (README "The simulated hand").
+    #[serde(default = "default_armature")]
     pub armature_kg_m2: f64,
     /// Fuse the joints a pinch never moves (base rotation, thumb) at their pre-grasp angle
     /// instead of simulating their servos: half the joint constraints, about twice as fast; the
@@ -112,6 +118,12 @@ fn default_holding_torque() -> f64 {
     20.0
 }
 
+/// 0.001 kg·m²: the order of the SDH drives' reflected rotor inertia (a small DC motor's
+/// rotor through its high-ratio gear); 0.0005–0.005 give the same grip (measured).
+fn default_armature() -> f64 {
+    0.001
+}
+
 fn default_length_unit() -> f64 {
     0.1
 }
@@ -127,7 +139,7 @@ impl Default for SimSettings {
             max_joint_torque_nm: 6.0,
             holding_stiffness_nm_per_rad: default_holding_stiffness(),
             holding_torque_nm: default_holding_torque(),
-            armature_kg_m2: 0.0,
+            armature_kg_m2: default_armature(),
             lock_idle_joints: false,
             length_unit_m: default_length_unit(),
             warmstart_joints: false,
@@ -789,6 +801,18 @@ impl Scene {
             && (!positive(tolerance) || ticks == 0) {
                 bad("controller.load_release", "AfterSettle needs tolerance > 0 and ticks ≥ 1".into());
             }
+        if c.preshape == crate::control::Preshape::ParallelPads
+            && urdf.is_file()
+            && let Err(e) = crate::kinematics::HandKinematics::from_urdf(&urdf)
+        {
+            bad("controller.preshape", format!("ParallelPads needs the hand's kinematics: {e}"));
+        }
+        if let BackendConfig::Sim(sim) = &self.backend
+            && sim.placement == Placement::ParallelPinch
+            && c.preshape != crate::control::Preshape::ParallelPads
+        {
+            bad("backend.placement", "ParallelPinch places the object where parallel pads meet it: it needs `controller: (preshape: ParallelPads)`".into());
+        }
 
         if self.food.types.is_empty() {
             bad("food.types", "the feed needs at least one food type".into());

@@ -85,6 +85,9 @@ pub struct LinkModel {
 pub struct HandModel {
     /// Links; index 0 is the root (palm).
     pub links: Vec<LinkModel>,
+    /// The same URDF's kinematics as the cell sees them (the parallel pinch the placement
+    /// and the controller's preshape share).
+    pub kinematics: liftcell_core::kinematics::HandKinematics,
 }
 
 fn pose_of(p: &urdf_rs::Pose) -> Pose {
@@ -158,7 +161,8 @@ impl HandModel {
                 }
             }
         }
-        let model = Self { links };
+        let kinematics = liftcell_core::kinematics::HandKinematics::from_urdf(path).map_err(|e| conv(e.to_string()))?;
+        let model = Self { links, kinematics };
         for pad in 0..liftcell_core::hand::NUM_PADS {
             if !model.links.iter().any(|l| l.colliders.iter().any(|c| c.pad == Some(pad))) {
                 return Err(conv(format!("no pad link `pad_m{pad}`")));

@@ -291,6 +291,10 @@ impl SimWorld {
             let pinch = match settings.placement {
                 Placement::OpenHand => None,
                 Placement::PinchPoint => pinch_point(model, pregrasp, (0.5 * width) as f32),
+                Placement::ParallelPinch => model.kinematics.parallel_pinch(pregrasp, width).map(|p| {
+                    let [x, y, z] = p.centre_palm_m;
+                    palm_pose().transform_point(Vector::new(x as f32, y as f32, z as f32))
+                }),
             };
             let centre = pinch.unwrap_or_else(|| {
                 let (l, r) = (sim.pad_pose(5).map_or(Vector::ZERO, |p| p.translation), sim.pad_pose(1).map_or(Vector::ZERO, |p| p.translation));
