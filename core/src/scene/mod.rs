@@ -103,6 +103,15 @@ pub struct SimSettings {
     /// level as the distal link tilts, instead of wedging the object out of the pinch.
     #[serde(default)]
     pub distal_pad_radius_mm: Option<f64>,
+    /// The curved fingertip pad is domed (a spherical cap of `distal_pad_radius_mm`, curved
+    /// across the finger too) instead of a cylinder across the finger. A cylinder meets a
+    /// lying cylinder along a line whose contact points rapier picks at one end or the other
+    /// from step to step: the object then tips about the pinch axis and slips at forces up to
+    /// 20 % above its friction limit, and whether a force holds stops being monotone. A dome
+    /// touches it at one point on the pinch axis through the object's centre (measured:
+    /// README "The simulated hand").
+    #[serde(default)]
+    pub distal_pad_dome: bool,
     /// Width of the pad's elastic skin over which pressure spreads, mm: texels within this
     /// distance of the object surface share the contact force.
     pub pad_skin_mm: f64,
@@ -145,6 +154,7 @@ impl Default for SimSettings {
             warmstart_joints: false,
             placement: Placement::OpenHand,
             distal_pad_radius_mm: Some(60.0),
+            distal_pad_dome: true,
             pad_skin_mm: 3.0,
             gravity_m_s2: 9.81,
         }

@@ -47,7 +47,7 @@ impl FoodType for Lettuce {
             name: "lettuce".into(),
             shape: FoodShape::Cylinder { radius_m: 0.035, length_m: 0.140 },
             mass: Mass::Kg(0.9),
-            friction: 0.5,
+            friction: 0.245,
             scale: ScaleDistribution { mean: 0.9, std: 0.1, min: 0.6, max: 1.25 },
             compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
             damage_pressure_kpa: 40.0,

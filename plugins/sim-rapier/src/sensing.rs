@@ -28,6 +28,8 @@ pub struct PadGeometry {
     pub pitch_y: f32,
     /// Radius of a curved sensing face (a cylinder across the finger), m; `None` = flat.
     pub curvature_radius: Option<f32>,
+    /// The curved face is a spherical cap (it falls back across the finger too).
+    pub dome: bool,
 }
 
 impl PadGeometry {
@@ -36,7 +38,8 @@ impl PadGeometry {
         let y = (ix as f32 + 0.5) * self.pitch_x - 0.5 * self.cells_x as f32 * self.pitch_x;
         let z = (iy as f32 + 0.5) * self.pitch_y - 0.5 * self.cells_y as f32 * self.pitch_y;
         // On a curved face the surface falls back toward the link as |z| grows.
-        let sag = self.curvature_radius.map_or(0.0, |r| r - (r * r - z * z).max(0.0).sqrt());
+        let d2 = if self.dome { z * z + y * y } else { z * z };
+        let sag = self.curvature_radius.map_or(0.0, |r| r - (r * r - d2).max(0.0).sqrt());
         Vector::new(self.face_x - self.face_x.signum() * sag, y, z)
     }
 }
@@ -142,7 +145,7 @@ mod tests {
     use rapier3d::math::Rotation;
     use rapier3d::parry::shape::Cylinder;
 
-    const DISTAL: PadGeometry = PadGeometry { cells_x: 6, cells_y: 13, face_x: -0.001, pitch_x: 3.4e-3, pitch_y: 3.4e-3, curvature_radius: None };
+    const DISTAL: PadGeometry = PadGeometry { cells_x: 6, cells_y: 13, face_x: -0.001, pitch_x: 3.4e-3, pitch_y: 3.4e-3, curvature_radius: None, dome: false };
 
     /// A cylinder (axis along the pad's local y, i.e. across the finger) pressed `depth` into
     /// the pad face at height `z`.

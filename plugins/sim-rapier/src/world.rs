@@ -194,7 +194,7 @@ impl SimWorld {
         ip.friction_in_bias_pass = true;
         ip.contact_softness = SpringCoefficients { natural_frequency: settings.contact_natural_frequency_hz as f32, damping_ratio: 1.0 };
         let hand_groups = InteractionGroups::new(HAND_GROUP, OBJECT_GROUP, InteractionTestMode::And);
-        let distal_radius = settings.distal_pad_radius_mm.map(|r| (r * 1e-3) as f32);
+        let distal_radius = settings.distal_pad_radius_mm.map(|r| ((r * 1e-3) as f32, settings.distal_pad_dome));
 
         let mut bodies: Vec<RigidBodyHandle> = Vec::with_capacity(model.links.len());
         // Forward kinematics at the pre-grasp posture.
@@ -311,7 +311,7 @@ impl SimWorld {
         body: RigidBodyHandle,
         offset: Pose,
         groups: InteractionGroups,
-        distal_radius: Option<f32>,
+        distal_radius: Option<(f32, bool)>,
         pads: &mut Vec<Pad>,
     ) {
         for c in &link.colliders {
@@ -319,12 +319,15 @@ impl SimWorld {
             // The sensing face is the one facing the palm centre: −x on fingers, +x on the
             // thumb (URDF convention). Pads are mounted on the flexion side of the link.
             let face_x = if c.pose.translation.x < 0.0 { -he.x } else { he.x };
-            let curvature_radius = c.pad.filter(|i| i % 2 == 1).and(distal_radius);
-            let (shape, local) = match curvature_radius {
-                // A curved fingertip pad: a cylinder across the finger whose apex is the
-                // pad's face centre.
-                Some(r) => (
-                    ColliderBuilder::cylinder(he.y, r),
+            let curved = c.pad.filter(|i| i % 2 == 1).and(distal_radius);
+            let curvature_radius = curved.map(|(r, _)| r);
+            let dome = curved.is_some_and(|(_, d)| d);
+            let (shape, local) = match curved {
+                // A curved fingertip pad whose apex is the pad's face centre: a dome (a ball,
+                // of which only the cap within the pad's outline is ever touched) or a
+                // cylinder across the finger.
+                Some((r, dome)) => (
+                    if dome { ColliderBuilder::ball(r) } else { ColliderBuilder::cylinder(he.y, r) },
                     Pose::from_translation(Vector::new(face_x - face_x.signum() * r, 0.0, 0.0)),
                 ),
                 None => (ColliderBuilder::cuboid(he.x, he.y, he.z), Pose::IDENTITY),
@@ -342,6 +345,7 @@ impl SimWorld {
                     pitch_x: 2.0 * he.y / cells_x as f32,
                     pitch_y: 2.0 * he.z / cells_y as f32,
                     curvature_radius,
+                    dome,
                 };
                 while pads.len() <= index {
                     pads.push(Pad { collider: ColliderHandle::invalid(), geometry, frame: Pose::IDENTITY, force_accum: 0.0 });
