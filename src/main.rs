@@ -122,8 +122,8 @@ enum Command {
         /// Which of the feed's food types (default: the first).
         #[arg(long)]
         food: Option<String>,
-        /// Comma-separated desired forces, N (default: the bottom, middle and top of the
-        /// food's action range).
+        /// Comma-separated desired forces, N (default: the bottom, middle and top action of
+        /// the food's range; the middle one is where the outer loop starts).
         #[arg(long)]
         forces: Option<String>,
         /// Objects per force.
@@ -530,34 +530,19 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::ForceSweep { scene, food, forces, objects, seed } => {
-            use rand::SeedableRng;
-            use rayon::prelude::*;
             let (s, feed) = load_scene(&scene);
             let food = pick_food(&s, &feed, food.as_deref())?;
-            let actions = &food.spec.learning.actions;
             let forces: Vec<f64> = match forces {
                 Some(list) => list
                     .split(',')
                     .map(|f| f.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v >= 0.0).with_context(|| format!("--forces: `{f}` is not a force in N")))
                     .collect::<Result<_>>()?,
-                None => vec![actions.min_n, 0.5 * (actions.min_n + actions.max_n), actions.max_n],
+                None => experiment::sweep_forces(&food.spec.learning.actions),
             };
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let scales: Vec<f64> = (0..objects).map(|_| food.spec.scale.draw(&mut rng)).collect();
+            let scales = experiment::sweep_scales(&food, objects, seed);
             let backend = backend_for(&s)?;
             let bar = ProgressBar::new((forces.len() * objects) as u64);
-            let jobs: Vec<(f64, f64)> = forces.iter().flat_map(|&f| scales.iter().map(move |&sc| (f, sc))).collect();
-            let records: Vec<liftcell_core::cell::EpisodeRecord> = jobs
-                .par_iter()
-                .map(|&(force, scale)| {
-                    let feed = liftcell_core::cell::FoodFeed::fixed(vec![food.clone()], 0, scale);
-                    let policy = liftcell_core::cell::ForcePolicy::Fixed { force_n: force };
-                    let mut app = liftcell_core::cell::build_cell(s.clone(), feed, vec![policy], 0, 1, 0, backend.as_ref());
-                    let r = liftcell_core::cell::run_cell(&mut app, |_| {}).remove(0);
-                    bar.inc(1);
-                    r
-                })
-                .collect();
+            let records = experiment::force_sweep(&s, &food, &forces, &scales, backend.as_ref(), &|| bar.inc(1));
             bar.finish_and_clear();
             let rows: Vec<serde_json::Value> = forces
                 .iter()

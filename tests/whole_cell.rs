@@ -48,8 +48,11 @@ fn same_scene_and_seed_give_the_same_episodes_csv() {
         files.push(std::fs::read(&path).unwrap());
     }
     assert_eq!(files[0], files[1]);
-    let other = run_rollouts(&s, &f, Algorithm::Lift, 1, 3, 12, b.as_ref(), &|_| {});
-    assert_ne!(other.records[0].scale, 0.0);
+    // Another seed draws other heads.
+    let other = run_rollouts(&s, &f, Algorithm::Lift, 2, 3, 12, b.as_ref(), &|_| {});
+    let scales = |r: &liftcell_core::experiment::RunResult| r.records.iter().map(|e| e.scale).collect::<Vec<_>>();
+    let first = run_rollouts(&s, &f, Algorithm::Lift, 2, 3, 11, b.as_ref(), &|_| {});
+    assert_ne!(scales(&other), scales(&first));
 }
 
 /// One episode of the real cell with a constant desired force at a fixed scale.
@@ -60,30 +63,73 @@ fn episode_at(s: &Arc<Scene>, b: &BackendInstaller, scale: f64, force_n: f64) ->
     run_cell(&mut app, |_| {}).remove(0)
 }
 
+/// Issue 13, point 1: with the object held, the steady grip is the asked force (±10 % or
+/// ±0.3 N) for every action of the lettuce's range, at four sizes, through the whole cell.
 #[test]
-fn a_generous_force_holds_and_a_feeble_one_drops() {
+fn the_pads_apply_the_asked_force_over_the_action_range_at_four_sizes() {
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
-    // A 1.37 kg head (s = 1.15) needs m·g/(2μ) ≈ 13 N between parallel pads; 2 N drops it.
-    let weak = episode_at(&s, b.as_ref(), 1.15, 2.0);
-    assert!(!weak.success, "2 N held a 1.37 kg lettuce: {weak:?}");
-    let strong = episode_at(&s, b.as_ref(), 1.0, 25.0);
-    assert!(strong.success, "25 N dropped it: {strong:?}");
-    // The force controller tracks a desired force the pinch can reach.
-    let moderate = episode_at(&s, b.as_ref(), 1.0, 8.0);
-    assert!(moderate.success, "8 N dropped it: {moderate:?}");
-    assert!((moderate.mean_force_n - 8.0).abs() < 2.0, "mean grasp force {} N for 8 N desired", moderate.mean_force_n);
+    let f = &feed(&s)[0];
+    let actions = f.spec.learning.actions;
+    let forces: Vec<f64> = (0..actions.n).map(|k| actions.force_n(k)).collect();
+    for scale in [0.7, 0.9, 1.1, 1.2] {
+        let rows = liftcell_core::experiment::force_sweep(&s, f, &forces, &[scale], b.as_ref(), &|| {});
+        let held: Vec<_> = rows.iter().zip(&forces).filter(|(r, _)| r.success).collect();
+        // The top of the range holds every size, so the check is never empty.
+        assert!(rows.last().is_some_and(|r| r.success), "s = {scale}: the top action dropped the head");
+        for (r, &force) in held {
+            let tolerance = (0.1 * force).max(0.3);
+            assert!((r.mean_force_n - force).abs() <= tolerance, "s = {scale}: asked {force} N, the pads applied {:.2} N", r.mean_force_n);
+        }
+    }
+}
+
+/// Issue 13, point 2: force closure. No size holds itself: half the friction limit at the
+/// measured pad tilt drops the head, 1.2 × holds it (at s = 1.2 the top action, 30 N, is
+/// what the range allows), and the bisected minimum is within 10 % of the limit.
+#[test]
+fn force_closure_half_the_friction_limit_drops_and_more_than_the_limit_holds() {
+    let s = scene("lettuce_fast.ron");
+    let b = backend(&s);
+    let f = &feed(&s)[0];
+    let top = f.spec.learning.actions.max_n;
+    for scale in [0.7, 1.2] {
+        let m = measure_min_force(&s, f, scale, 0.1, false, b.as_ref()).unwrap();
+        let limit = m.static_estimate_n(9.81);
+        assert!(m.pad_tilt_rad.abs() < 3f64.to_radians(), "s = {scale}: the pads met it tilted by {:.1}°", m.pad_tilt_rad.to_degrees());
+        assert!((m.min_force_n - limit).abs() <= 0.10 * limit, "s = {scale}: bisected {:.2} N, friction limit {limit:.2} N at {:.2}°", m.min_force_n, m.pad_tilt_rad.to_degrees());
+        let half = episode_at(&s, b.as_ref(), scale, 0.5 * limit);
+        assert!(!half.success, "s = {scale}: half the friction limit ({:.2} N) held the head", 0.5 * limit);
+        let above = episode_at(&s, b.as_ref(), scale, (1.2 * limit).min(top));
+        assert!(above.success, "s = {scale}: {:.2} N dropped a head whose friction limit is {limit:.2} N", (1.2 * limit).min(top));
+    }
+}
+
+/// Issue 13, point 3: the benchmark lettuce is calibrated so the learner's choice matters:
+/// over 40 heads of the size distribution the lowest action holds < 10 %, the middle action
+/// (where the outer loop starts) 30–70 % and the top action ≥ 98 %. A plant that makes the
+/// task trivial again (a wedge, a self-holding pinch) fails here.
+#[test]
+fn the_benchmark_lettuce_is_held_by_force_bottom_rarely_middle_half_top_always() {
+    let s = scene("lettuce_fast.ron");
+    let b = backend(&s);
+    let f = &feed(&s)[0];
+    let forces = liftcell_core::experiment::sweep_forces(&f.spec.learning.actions);
+    let scales = liftcell_core::experiment::sweep_scales(f, 40, 2019);
+    let rows = liftcell_core::experiment::force_sweep(&s, f, &forces, &scales, b.as_ref(), &|| {});
+    let held = |i: usize| rows[i * scales.len()..(i + 1) * scales.len()].iter().filter(|r| r.success).count() as f64 / scales.len() as f64;
+    let (bottom, middle, top) = (held(0), held(1), held(2));
+    assert!(bottom < 0.10, "{} N held {bottom}", forces[0]);
+    assert!((0.30..=0.70).contains(&middle), "{} N held {middle}", forces[1]);
+    assert!(top >= 0.98, "{} N held {top}", forces[2]);
 }
 
 #[test]
 fn min_force_of_a_rigid_cylinder_between_parallel_pads_is_m_g_over_2_mu() {
-    // A cylinder wide enough that the distal pads meet it parallel to gravity: then holding is
+    // Flat pads that meet the cylinder parallel (the scene's parallel preshape): holding is
     // pure friction and the minimal normal force per pad is m·g/(2μ).
     let s = scene("parallel_pads.ron");
     let b = backend(&s);
-    // At the scene's own scale (s = 0.9, 0.44 kg, 112 mm across) the pads meet it within 3°
-    // of parallel. (At s = 1.0 they diverge by 1° and this solver, 120 Hz × 8 sub-steps, needs
-    // 1.3× the friction limit to stop the sudden load; README "Known gaps".)
     let m = measure_min_force(&s, &feed(&s)[0], 0.9, 0.05, true, b.as_ref()).unwrap();
     assert!(m.pad_tilt_rad.abs() < 3f64.to_radians(), "the pads were not parallel: {:.1}°", m.pad_tilt_rad.to_degrees());
     let expected = m.mass_kg * 9.81 / (2.0 * m.friction);
@@ -181,8 +227,8 @@ fn slip_bench_rigid_just_below_the_friction_limit_drops_and_just_above_holds() {
     drops_below_and_holds_above(&s, b.as_ref(), 0.9, limit, &format!("a {mass:.3} kg cylinder"));
 }
 
-/// The slip bench under the thesis's protocol (curved fingertips, load on at first contact):
-/// around the bisected minimum of a heavy head.
+/// The slip bench in the default cell (domed fingertips meeting the head parallel, load on
+/// once the grip has settled): around the bisected minimum of a heavy head.
 #[test]
 fn slip_bench_rigid_lettuce_around_its_bisected_minimum() {
     let s = scene("lettuce_fast.ron");

@@ -322,6 +322,37 @@ pub fn measure_min_force(
     Ok(MinForce { min_force_n: hi, mass_kg: sample.mass_kg, friction: sample.friction, scale, pad_tilt_rad, trials })
 }
 
+/// The forces a force sweep tries by default: the bottom, middle and top *action* of the
+/// food's range (the middle one is where the outer loop's tie rule starts, `(n − 1)/2`).
+pub fn sweep_forces(actions: &crate::learn::ActionSpace) -> Vec<f64> {
+    let n = actions.n.max(1);
+    vec![actions.force_n(0), actions.force_n((n - 1) / 2), actions.force_n(n - 1)]
+}
+
+/// `objects` scales drawn from the food's size distribution with `seed` (the same draw for
+/// every force of a sweep).
+pub fn sweep_scales(food: &FeedType, objects: usize, seed: u64) -> Vec<f64> {
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..objects).map(|_| food.spec.scale.draw(&mut rng)).collect()
+}
+
+/// One episode per (force, scale) with that constant desired force, in parallel; rows in
+/// `forces`-major order (`records[i·scales.len() + j]` is force `i`, scale `j`).
+pub fn force_sweep(scene: &Arc<Scene>, food: &FeedType, forces: &[f64], scales: &[f64], backend: &BackendInstaller, progress: &(dyn Fn() + Sync)) -> Vec<EpisodeRecord> {
+    let jobs: Vec<(f64, f64)> = forces.iter().flat_map(|&f| scales.iter().map(move |&sc| (f, sc))).collect();
+    jobs.par_iter()
+        .map(|&(force_n, scale)| {
+            let feed = FoodFeed::fixed(vec![food.clone()], 0, scale);
+            let mut app = build_cell(scene.clone(), feed, vec![ForcePolicy::Fixed { force_n }], 0, 1, 0, backend);
+            let r = run_cell(&mut app, |_| {}).into_iter().next();
+            progress();
+            r
+        })
+        .collect::<Option<Vec<_>>>()
+        .unwrap_or_default()
+}
+
 /// Mean and standard deviation (population) of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MeanStd {

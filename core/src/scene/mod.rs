@@ -57,6 +57,11 @@ pub struct SimSettings {
     pub physics_hz: f64,
     /// Velocity solver iterations per physics step.
     pub solver_iterations: usize,
+    /// Solver iterations of a step in which the object touches no part of the hand (the
+    /// fingers closing through air, opening after a drop): the joints alone converge in a
+    /// few, and a third of an episode's steps are such (capped by `solver_iterations`).
+    #[serde(default = "default_free_iterations")]
+    pub free_solver_iterations: usize,
     /// Natural frequency of the contact constraint, Hz (rapier's `contact_softness`):
     /// stiffer contacts sink less into the object.
     pub contact_natural_frequency_hz: f64,
@@ -123,6 +128,10 @@ fn default_holding_stiffness() -> f64 {
     600.0
 }
 
+fn default_free_iterations() -> usize {
+    2
+}
+
 fn default_holding_torque() -> f64 {
     20.0
 }
@@ -142,6 +151,7 @@ impl Default for SimSettings {
         Self {
             physics_hz: 240.0,
             solver_iterations: 16,
+            free_solver_iterations: default_free_iterations(),
             contact_natural_frequency_hz: 100.0,
             servo_stiffness_nm_per_rad: 150.0,
             servo_damping_nms_per_rad: 0.4,

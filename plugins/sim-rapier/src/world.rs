@@ -464,6 +464,12 @@ impl SimWorld {
         let tau_hold = self.settings.holding_torque_nm as f32;
         self.pads.iter_mut().for_each(|p| p.force_accum = 0.0);
         for _ in 0..self.substeps {
+            // Full solver iterations only while the object touches the hand (or is about to:
+            // rapier's predictive contacts appear ~2 mm before impact); a hand moving through
+            // air needs few.
+            let touching = self.object.is_some_and(|(_, obj)| self.world.narrow_phase.contact_pairs_with(obj).any(|p| p.has_any_active_contact()));
+            self.world.integration_parameters.num_solver_iterations =
+                if touching { self.settings.solver_iterations } else { self.settings.free_solver_iterations.clamp(1, self.settings.solver_iterations.max(1)) };
             for s in &mut self.servos {
                 let (q, _) = joint_angle(&self.world, s);
                 // A joint told to stay put holds like the SDH's self-locking gears: stiffer and
