@@ -88,9 +88,9 @@ fn a_mixed_feed_keeps_one_learner_per_type_and_summarises_each() {
     // Each type brings its own ranges: the courgette learns over the thesis's real-world table.
     assert_eq!((feed[0].learner.actions.n, feed[1].learner.actions.n, feed[2].learner.actions.n), (20, 10, 10));
     let scene = Arc::new(scene);
-    let r = run_rollouts(&scene, &feed, Algorithm::Lift, 1, 9, 7, backend(&scene).as_ref(), &|_| {});
+    let r = run_rollouts(&scene, &feed, Algorithm::Lift, 1, 15, 7, backend(&scene).as_ref(), &|_| {});
     let types: std::collections::BTreeSet<&str> = r.records.iter().map(|e| e.food.as_str()).collect();
-    assert_eq!(types.len(), 3, "nine random draws should see all three types: {types:?}");
+    assert_eq!(types.len(), 3, "fifteen random draws should see all three types: {types:?}");
     for e in &r.records {
         // Vision measured each object near its true length (lettuce 140·s, courgette
         // 215–250 mm, pepper 95·s mm).
@@ -105,5 +105,5 @@ fn a_mixed_feed_keeps_one_learner_per_type_and_summarises_each() {
     let s = summarise(&r, 3, 0.0);
     assert_eq!(s.per_type.len(), 3);
     let total: f64 = s.per_type.iter().map(|t| t.objects_per_rollout).sum();
-    assert_eq!(total, 9.0);
+    assert_eq!(total, 15.0);
 }

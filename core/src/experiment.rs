@@ -404,6 +404,8 @@ pub struct Summary {
     pub success_last_window: MeanStd,
     /// Mean grasp force / minimal holding force, successful episodes of the last window.
     pub force_over_minimum: MeanStd,
+    /// The same over the first window (learning should bring it down).
+    pub force_over_minimum_first_window: MeanStd,
     /// Share of all episodes whose peak pad pressure passed the food's damage threshold.
     pub damage_rate: f64,
     /// The same over the last window.
@@ -480,8 +482,12 @@ pub struct TypeSummary {
     pub success_last_window: MeanStd,
     /// Mean grasp force / minimal holding force, successful objects of the last window.
     pub force_over_minimum: MeanStd,
+    /// The same over the first window.
+    pub force_over_minimum_first_window: MeanStd,
     /// Share of this type's objects that were damaged.
     pub damage_rate: f64,
+    /// The same over the last window.
+    pub damage_rate_last_window: f64,
     /// Share of this type's objects that were bruised.
     pub bruise_rate: f64,
     /// The same over the last window.
@@ -490,21 +496,44 @@ pub struct TypeSummary {
     pub force_efficiency: ForceEfficiency,
 }
 
-/// Moving averages of one roll-out's 0/1 sequence: entry `e` is the mean over the `window`
-/// values ending at `e` (fewer before `e = window − 1`).
+/// The moving average of one roll-out's sequence: entry `e` is the mean of the finite values
+/// among the `window` ending at `e`; NaN where the window is not yet full (`e < window − 1`)
+/// or holds no finite value. A curve therefore starts at its first full window instead of
+/// showing a one-episode "average".
 fn moving_average(s: &[f64], window: usize) -> Vec<f64> {
+    let window = window.max(1);
     (0..s.len())
         .map(|e| {
-            let from = (e + 1).saturating_sub(window);
-            s[from..=e].iter().sum::<f64>() / (e + 1 - from) as f64
+            if e + 1 < window {
+                return f64::NAN;
+            }
+            let (sum, n) = s[e + 1 - window..=e].iter().filter(|x| x.is_finite()).fold((0.0, 0usize), |(a, n), x| (a + x, n + 1));
+            if n == 0 { f64::NAN } else { sum / n as f64 }
         })
         .collect()
 }
 
+/// Mean and standard deviation over roll-outs of per-roll-out curves at each index (finite
+/// values only; NaN where none is): `(index, mean, std)`.
+fn across_rollouts(curves: &[Vec<f64>]) -> Vec<(f64, f64, f64)> {
+    let len = curves.iter().map(Vec::len).min().unwrap_or(0);
+    (0..len)
+        .map(|e| {
+            let ok: Vec<f64> = curves.iter().map(|c| c[e]).filter(|x| x.is_finite()).collect();
+            let m = if ok.is_empty() { MeanStd { mean: f64::NAN, std: f64::NAN } } else { MeanStd::of(&ok) };
+            (e as f64, m.mean, m.std)
+        })
+        .collect()
+}
+
+fn success_of(x: &EpisodeRecord) -> f64 {
+    f64::from(u8::from(x.success))
+}
+
 /// Per-roll-out success moving averages: `curves[r][e]` = mean success over the `window`
-/// episodes ending at `e` (defined from `e = window − 1`; earlier entries use what exists).
+/// episodes ending at `e` (NaN before the first full window).
 pub fn success_curves(result: &RunResult, window: usize) -> Vec<Vec<f64>> {
-    sequences(result, None).iter().map(|seq| moving_average(&seq.iter().map(|x| f64::from(u8::from(x.success))).collect::<Vec<_>>(), window)).collect()
+    sequences(result, None).iter().map(|seq| moving_average(&seq.iter().map(|x| success_of(x)).collect::<Vec<_>>(), window)).collect()
 }
 
 /// Each roll-out's records in order, optionally only one food type's.
@@ -514,18 +543,29 @@ fn sequences<'a>(result: &'a RunResult, food: Option<&str>) -> Vec<Vec<&'a Episo
         .collect()
 }
 
-/// First, best and last window, force ratio over the last window, and damage rates (all,
-/// last window) of per-roll-out sequences, all of length ≥ `window` ≥ 1.
-fn window_figures(seqs: &[Vec<&EpisodeRecord>], window: usize) -> (MeanStd, BestWindow, MeanStd, MeanStd, Rates) {
+/// The window figures of per-roll-out sequences (see [`window_figures`]).
+struct WindowFigures {
+    first: MeanStd,
+    best: BestWindow,
+    last: MeanStd,
+    /// Applied/minimal force of the successful episodes of the first and the last window.
+    force_first: MeanStd,
+    force_last: MeanStd,
+    rates: Rates,
+}
+
+/// First, best and last window, force ratio over the first and last window, and damage rates
+/// (all, last window) of per-roll-out sequences, all of length ≥ `window` ≥ 1.
+fn window_figures(seqs: &[Vec<&EpisodeRecord>], window: usize) -> WindowFigures {
     let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
     let nan = MeanStd { mean: f64::NAN, std: f64::NAN };
     if len == 0 || window == 0 {
-        let r = Rates { damage: f64::NAN, damage_last: f64::NAN, bruise: f64::NAN, bruise_last: f64::NAN };
-        return (nan, BestWindow { mean: f64::NAN, std: f64::NAN, episode: 0 }, nan, nan, r);
+        let rates = Rates { damage: f64::NAN, damage_last: f64::NAN, bruise: f64::NAN, bruise_last: f64::NAN };
+        return WindowFigures { first: nan, best: BestWindow { mean: f64::NAN, std: f64::NAN, episode: 0 }, last: nan, force_first: nan, force_last: nan, rates };
     }
     // A roll-out stopped early by a fault may hold fewer episodes than the window.
     let window = window.min(len);
-    let curves: Vec<Vec<f64>> = seqs.iter().map(|s| moving_average(&s.iter().map(|x| f64::from(u8::from(x.success))).collect::<Vec<_>>(), window)).collect();
+    let curves: Vec<Vec<f64>> = seqs.iter().map(|s| moving_average(&s.iter().map(|x| success_of(x)).collect::<Vec<_>>(), window)).collect();
     let at = |e: usize| MeanStd::of(&curves.iter().map(|c| c[e]).collect::<Vec<_>>());
     let first = at(window - 1);
     let last = at(len - 1);
@@ -537,14 +577,16 @@ fn window_figures(seqs: &[Vec<&EpisodeRecord>], window: usize) -> (MeanStd, Best
         })
         .map(|(e, m)| BestWindow { mean: m.mean, std: m.std, episode: e })
         .unwrap_or(BestWindow { mean: 0.0, std: 0.0, episode: 0 });
-    let ratios: Vec<f64> = seqs
-        .iter()
-        .filter_map(|s| {
-            let v: Vec<f64> = s[len - window..len].iter().filter(|x| x.success).filter_map(|x| x.min_force_n.map(|m| x.mean_force_n / m)).collect();
-            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-        })
-        .collect();
-    let force = if ratios.is_empty() { nan } else { MeanStd::of(&ratios) };
+    let force = |range: std::ops::Range<usize>| {
+        let ratios: Vec<f64> = seqs
+            .iter()
+            .filter_map(|s| {
+                let v: Vec<f64> = s[range.clone()].iter().filter(|x| x.success).filter_map(|x| x.min_force_n.map(|m| x.mean_force_n / m)).collect();
+                (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+            })
+            .collect();
+        if ratios.is_empty() { nan } else { MeanStd::of(&ratios) }
+    };
     let rate = |xs: &mut dyn Iterator<Item = &&EpisodeRecord>, of: fn(&EpisodeRecord) -> bool| {
         let (n, d) = xs.fold((0usize, 0usize), |(n, d), x| (n + 1, d + usize::from(of(x))));
         if n == 0 { f64::NAN } else { d as f64 / n as f64 }
@@ -555,7 +597,7 @@ fn window_figures(seqs: &[Vec<&EpisodeRecord>], window: usize) -> (MeanStd, Best
         bruise: rate(&mut seqs.iter().flatten(), |x| x.bruised),
         bruise_last: rate(&mut seqs.iter().flat_map(|s| s[len - window..len].iter()), |x| x.bruised),
     };
-    (first, best, last, force, damage)
+    WindowFigures { first, best, last, force_first: force(0..window), force_last: force(len - window..len), rates: damage }
 }
 
 /// Damage and bruise shares: all episodes and the last window.
@@ -569,7 +611,7 @@ struct Rates {
 /// Computes the summary of a run.
 pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
     let window = window.min(result.episodes).max(1);
-    let (first, best, last, force, rates) = window_figures(&sequences(result, None), window);
+    let all = window_figures(&sequences(result, None), window);
     let per_type = result
         .food_types
         .iter()
@@ -577,18 +619,20 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
             let seqs = sequences(result, Some(food));
             let shortest = seqs.iter().map(Vec::len).min().unwrap_or(0);
             let w = window.min(shortest);
-            let (first, best, last, force, rates) = window_figures(&seqs, w);
+            let f = window_figures(&seqs, w);
             TypeSummary {
                 food: food.clone(),
                 objects_per_rollout: seqs.iter().map(Vec::len).sum::<usize>() as f64 / seqs.len().max(1) as f64,
                 success_window: w,
-                success_first_window: first,
-                success_best_window: best,
-                success_last_window: last,
-                force_over_minimum: force,
-                damage_rate: rates.damage,
-                bruise_rate: rates.bruise,
-                bruise_rate_last_window: rates.bruise_last,
+                success_first_window: f.first,
+                success_best_window: f.best,
+                success_last_window: f.last,
+                force_over_minimum: f.force_last,
+                force_over_minimum_first_window: f.force_first,
+                damage_rate: f.rates.damage,
+                damage_rate_last_window: f.rates.damage_last,
+                bruise_rate: f.rates.bruise,
+                bruise_rate_last_window: f.rates.bruise_last,
                 force_efficiency: ForceEfficiency::of(&seqs, w),
             }
         })
@@ -599,15 +643,16 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
         episodes: result.episodes,
         seed: result.seed,
         success_window: window,
-        success_first_window: first,
-        success_best_window: best,
-        success_last_window: last,
+        success_first_window: all.first,
+        success_best_window: all.best,
+        success_last_window: all.last,
         skipped_episodes: result.skipped.len(),
-        force_over_minimum: force,
-        damage_rate: rates.damage,
-        damage_rate_last_window: rates.damage_last,
-        bruise_rate: rates.bruise,
-        bruise_rate_last_window: rates.bruise_last,
+        force_over_minimum: all.force_last,
+        force_over_minimum_first_window: all.force_first,
+        damage_rate: all.rates.damage,
+        damage_rate_last_window: all.rates.damage_last,
+        bruise_rate: all.rates.bruise,
+        bruise_rate_last_window: all.rates.bruise_last,
         force_efficiency: ForceEfficiency::of(&sequences(result, None), window),
         wall_s,
         simulated_s: result.simulated_s,
@@ -685,13 +730,7 @@ pub fn write_skipped_csv(path: &Path, result: &RunResult) -> Result<(), CellErro
 /// Writes `STEM.svg` and `STEM.png`: the moving-average success over episodes, mean ± std
 /// over roll-outs.
 pub fn write_success_plot(stem: &Path, result: &RunResult, window: usize) -> Result<(), CellError> {
-    let curves = success_curves(result, window);
-    let points = (0..result.episodes)
-        .map(|e| {
-            let m = MeanStd::of(&curves.iter().map(|c| c[e]).collect::<Vec<_>>());
-            (e as f64, m.mean, m.std)
-        })
-        .collect();
+    let points = across_rollouts(&success_curves(result, window));
     let title = format!("{}: {window}-episode success, {} roll-outs", result.algorithm.cli_name(), result.rollouts);
     let series = [crate::plots::Series { label: "mean ± std over roll-outs".into(), points }];
     crate::plots::write_chart(stem, &crate::plots::Chart { title: &title, x_label: "episode", y_label: "success rate", y_range: Some((0.0, 1.02)) }, &series)
@@ -708,32 +747,21 @@ pub fn write_success_by_type_plot(stem: &Path, result: &RunResult, window: usize
             let seqs = sequences(result, Some(food));
             let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
             let w = window.min(len).max(1);
-            let per: Vec<Vec<f64>> = seqs.iter().map(|s| moving_average(&s.iter().map(|x| f64::from(u8::from(x.success))).collect::<Vec<_>>(), w)).collect();
-            let points = (0..len)
-                .map(|k| {
-                    let m = MeanStd::of(&per.iter().map(|c| c[k]).collect::<Vec<_>>());
-                    (k as f64, m.mean, m.std)
-                })
-                .collect();
-            crate::plots::Series { label: food.clone(), points }
+            let per: Vec<Vec<f64>> = seqs.iter().map(|s| moving_average(&s.iter().map(|x| success_of(x)).collect::<Vec<_>>(), w)).collect();
+            crate::plots::Series { label: food.clone(), points: across_rollouts(&per) }
         })
         .collect();
     let title = format!("{}: success per food type ({window}-object window), {} roll-outs", result.algorithm.cli_name(), result.rollouts);
     crate::plots::write_chart(stem, &crate::plots::Chart { title: &title, x_label: "objects of the type", y_label: "success rate", y_range: Some((0.0, 1.02)) }, &series)
 }
 
-/// Per-episode curve of a metric: each roll-out's `window`-episode moving average, then mean
-/// and standard deviation over roll-outs at each episode: `(episode, mean, std)`.
+/// Per-episode curve of a metric: each roll-out's `window`-episode moving average (NaN values,
+/// e.g. the force ratio of a failed episode, left out of the average), then mean and
+/// standard deviation over roll-outs at each episode: `(episode, mean, std)`, NaN before the
+/// first full window.
 pub fn metric_curve(result: &RunResult, window: usize, metric: impl Fn(&EpisodeRecord) -> f64) -> Vec<(f64, f64, f64)> {
-    let seqs = sequences(result, None);
-    let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
-    let curves: Vec<Vec<f64>> = seqs.iter().map(|s| moving_average(&s.iter().map(|x| metric(x)).collect::<Vec<_>>(), window.max(1))).collect();
-    (0..len)
-        .map(|e| {
-            let m = MeanStd::of(&curves.iter().map(|c| c[e]).collect::<Vec<_>>());
-            (e as f64, m.mean, m.std)
-        })
-        .collect()
+    let curves: Vec<Vec<f64>> = sequences(result, None).iter().map(|s| moving_average(&s.iter().map(|x| metric(x)).collect::<Vec<_>>(), window)).collect();
+    across_rollouts(&curves)
 }
 
 /// The thesis's figures 8-1 to 8-4 and the success curve for a study: `r0`, `J`, `J_force`,
@@ -757,49 +785,13 @@ pub fn write_study_figures(dir: &Path, results: &[RunResult], window: usize) -> 
         let series: Vec<crate::plots::Series> = results
             .iter()
             .filter(|r| !learners_only || r.algorithm.learns())
-            .map(|r| {
-                let mut points = metric_curve(r, window, metric);
-                if name == "force_over_minimum" {
-                    // NaN (failed episodes) would poison the average: average what is there.
-                    points = nan_aware_curve(r, window, metric);
-                }
-                crate::plots::Series { label: r.algorithm.cli_name().to_owned(), points }
-            })
+            .map(|r| crate::plots::Series { label: r.algorithm.cli_name().to_owned(), points: metric_curve(r, window, metric) })
             .collect();
         let title = format!("{title}, {window}-episode window");
         crate::plots::write_chart(&dir.join(format!("fig_{name}")), &crate::plots::Chart { title: &title, x_label: "episode", y_label, y_range: range }, &series)?;
         written.push(format!("fig_{name}"));
     }
     Ok(written)
-}
-
-fn nan_aware_curve(result: &RunResult, window: usize, metric: fn(&EpisodeRecord) -> f64) -> Vec<(f64, f64, f64)> {
-    let seqs = sequences(result, None);
-    let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
-    let curves: Vec<Vec<f64>> = seqs
-        .iter()
-        .map(|s| {
-            let v: Vec<f64> = s.iter().map(|x| metric(x)).collect();
-            (0..v.len())
-                .map(|e| {
-                    let from = (e + 1).saturating_sub(window.max(1));
-                    let ok: Vec<f64> = v[from..=e].iter().copied().filter(|x| x.is_finite()).collect();
-                    if ok.is_empty() { f64::NAN } else { ok.iter().sum::<f64>() / ok.len() as f64 }
-                })
-                .collect()
-        })
-        .collect();
-    (0..len)
-        .map(|e| {
-            let ok: Vec<f64> = curves.iter().map(|c| c[e]).filter(|x| x.is_finite()).collect();
-            if ok.is_empty() {
-                (e as f64, f64::NAN, f64::NAN)
-            } else {
-                let m = MeanStd::of(&ok);
-                (e as f64, m.mean, m.std)
-            }
-        })
-        .collect()
 }
 
 /// The thesis's simulation numbers (SPEC §8): first 30 episodes and best moving average, %.
@@ -820,12 +812,12 @@ pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: 
     if let Some(s) = summaries.first() {
         md.push_str(&format!("{} roll-outs × {} episodes, seed {}, {}-episode windows; mean ± std over roll-outs.\n\n", s.rollouts, s.episodes, s.seed, s.success_window));
     }
-    md.push_str("| algorithm | first window | best window (ends at) | last window | applied/minimal force | within 1.25× of the minimum (all / last window) | damage (last window) | bruised (last window) | wall, this invocation | thesis: first 30 | thesis: best |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| algorithm | first window | best window (ends at) | last window | applied/minimal force, first → last window | within 1.25× of the minimum (all / last window) | damage (last window) | bruised (last window) | wall, this invocation | thesis: first 30 | thesis: best |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for s in summaries {
         let a = Algorithm::from_cli_name(&s.algorithm);
         let (tf, tb) = a.and_then(thesis_numbers).unwrap_or(("–", "–"));
         md.push_str(&format!(
-            "| {} | {:.3} ± {:.3} | {:.3} ± {:.3} ({}) | {:.3} ± {:.3} | {:.2} ± {:.2} | {:.0} % / {:.0} % | {:.3} | {:.3} | {:.0} s | {tf} | {tb} |\n",
+            "| {} | {:.3} ± {:.3} | {:.3} ± {:.3} ({}) | {:.3} ± {:.3} | {:.2} → {:.2} ± {:.2} | {:.0} % / {:.0} % | {:.3} | {:.3} | {:.0} s | {tf} | {tb} |\n",
             s.algorithm,
             s.success_first_window.mean,
             s.success_first_window.std,
@@ -834,6 +826,7 @@ pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: 
             s.success_best_window.episode,
             s.success_last_window.mean,
             s.success_last_window.std,
+            s.force_over_minimum_first_window.mean,
             s.force_over_minimum.mean,
             s.force_over_minimum.std,
             100.0 * s.force_efficiency.within_1_25,

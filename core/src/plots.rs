@@ -44,6 +44,8 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart, series:
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
     root.fill(&WHITE).map_err(e)?;
     let x_max = series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).fold(1.0f64, f64::max);
+    // A moving average has no value before its first full window: draw only where it has.
+    let series: Vec<Series> = series.iter().map(|s| Series { label: s.label.clone(), points: s.points.iter().copied().filter(|p| p.1.is_finite()).collect() }).collect();
     let (y_lo, y_hi) = chart.y_range.unwrap_or_else(|| {
         let lo = series.iter().flat_map(|s| s.points.iter().map(|p| p.1 - p.2)).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
         let hi = series.iter().flat_map(|s| s.points.iter().map(|p| p.1 + p.2)).filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
@@ -56,8 +58,15 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart, series:
         .y_label_area_size(56)
         .build_cartesian_2d(0f64..x_max, y_lo..y_hi)
         .map_err(e)?;
-    c.configure_mesh().x_desc(chart.x_label).y_desc(chart.y_label).label_style(("sans-serif", 13)).draw().map_err(e)?;
-    for (i, s) in series.iter().enumerate() {
+    // Episodes are whole numbers: no "50.0" on the axis.
+    c.configure_mesh()
+        .x_desc(chart.x_label)
+        .y_desc(chart.y_label)
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(e)?;
+    for (i, s) in series.iter().enumerate().filter(|(_, s)| !s.points.is_empty()) {
         let colour = Palette99::pick(i).to_rgba();
         let band: Vec<(f64, f64)> = s
             .points

@@ -1,25 +1,34 @@
 //! liftcell-food-lettuce: the thesis's simulated lettuce as a compiled-in food-type plugin.
 //!
 //! The thesis models a lettuce for collision as a cylinder and scales it every episode by
-//! `s ~ Normal(0.9, 0.1)` (lengths × s, mass × s³; SPEC §7). It does not give the base size or
-//! mass; the values here are chosen so that
+//! `s ~ Normal(0.9, 0.1)` (lengths × s, mass × s³; docs/design.md §7). It does not give the
+//! base size, mass or friction; the values here are chosen so that
 //! * the visual features fall inside the learner's ranges (thesis table 7-2):
 //!   `l_a = 140·s` mm ∈ [100, 150] and `w_a = 70·s` mm ∈ [30, 80] for s ∈ [0.72, 1.07], and
-//! * the friction-limited holding force `m·g/(2μ)` spans a good part of the 1.5–30 N action
-//!   range: 0.9 kg at s = 1 and μ = 0.5 (a dry head against the pads' silicone) give
-//!   1.9 N at s = 0.6, 8.8 N at s = 1 and 15.3 N at s = 1.2.
+//! * **the force decides** (the benchmark's calibration): with the pads meeting the head
+//!   parallel, a head is held by friction alone when the grip reaches `m·g/(2μ)`, which for
+//!   0.9 kg at s = 1 and μ = 0.245 runs from 6.2 N (s = 0.7) over 13.1 N (s = 0.9) to
+//!   31 N (s = 1.2; the pads' slight convergence at that force brings the tilt-corrected limit
+//!   to 27 N, inside the range). Over the size distribution the lowest action (1.5 N) then
+//!   holds no head, the middle action (15 N, where the outer loop starts) about two in three
+//!   and the top action (30 N) practically all (`liftcell force-sweep scenes/lettuce_sim.ron
+//!   --objects 200`: 0 / 68.5 / 99.5 %; the thesis's own numbers imply such a spread: LIFT
+//!   without assumptions starts at the middle force and held 35 %). μ was set by that sweep:
+//!   0.26 holds 74.5 % at the middle action, 0.24 leaves the largest heads unholdable at 30 N.
 //!
-//! 0.9 kg is heavier than a real head of this size (1.7 g/cm³): a real-density head would
-//! need less than 5 N everywhere, too little to exercise the force range the thesis uses.
+//! μ = 0.245 is a wet, waxy leaf on the pads' silicone (a lubricated contact; dry produce on
+//! rubber reads 0.4–0.6). 0.9 kg is heavier than a real head of this size (1.7 g/cm³): with
+//! a real density (~0.6 g/cm³) the same spread would need μ ≈ 0.09, an ice-like contact. The
+//! two are one choice, the ratio `m/μ` that places the friction limits in the action range;
+//! the soft-body scene (`scenes/lettuce_soft.ron`) keeps μ = 0.5 so its heads have a
+//! bruise-free holding force.
 //! Draws are clamped to s ∈ [0.6, 1.25] so an extreme draw still fits the open hand.
 //!
 //! Flesh: a whole head gives a few millimetres under a firm pinch (stiffness 4 kN/m, an
 //! assumed value of the right order for a compact head). Bruising above 40 kPa sustained for
-//! 0.1 s: an assumed threshold (lettuce is among the most easily damaged produce) placed,
-//! when it was set, so that squeezing with the top quarter of the 1.5–30 N range bruised
-//! (sustained peak ≈ 24 kPa at 8 N, 35 kPa at 15 N, 47 kPa at 22 N). With the thesis's
-//! pre-grasp the simulated pinch does not press a lettuce much harder than 8 N (README
-//! "Known gaps"), so few grasps bruise now (0.7 % of LIFT's last window).
+//! 0.1 s: an assumed threshold (lettuce is among the most easily damaged produce), placed so
+//! that squeezing with the top quarter of the 1.5–30 N range bruises (sustained peak
+//! ≈ 24 kPa at 8 N, 35 kPa at 15 N, 47 kPa at 22 N).
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 

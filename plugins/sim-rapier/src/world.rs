@@ -759,7 +759,11 @@ mod tests {
     fn a_soft_object_is_indented_and_its_texels_add_up_to_the_contact_force() {
         let tissue = liftcell_core::food::SoftBody { young_modulus_kpa: 150.0, poisson_ratio: 0.25, yield_stress_kpa: 20.0, bruise_volume_mm3: 500.0, cell_mm: 10.0 };
         let food = FoodSample { soft: Some(tissue), ..lettuce() };
-        let mut w = SimWorld::build(&model(), &SimSettings::default(), 30.0, &PRE, Some(&food));
+        // A moderate steady squeeze (the closing servos' torque capped so the grip settles
+        // near 10 N per pad, the force a head is held with; at the full 6 N·m the armature-
+        // laden drives crush it with 40 N).
+        let settings = SimSettings { max_joint_torque_nm: 1.5, ..SimSettings::default() };
+        let mut w = SimWorld::build(&model(), &settings, 30.0, &PRE, Some(&food));
         assert!(w.soft().is_some(), "{:?}", w.soft_error());
         // (pad force, loaded texels, indentation, mesh push-back) of every loaded sample.
         let mut samples = Vec::new();
@@ -775,8 +779,8 @@ mod tests {
         assert!((mesh - solver).abs() <= 0.05 * solver, "mesh {mesh} N vs solver {solver} N over the steady squeeze");
         assert!(tail.iter().all(|s| s.2 > 0.5e-3), "the pads did not indent the food: {tail:?}");
         // The patch widens as the food gives.
-        let light = samples.iter().filter(|s| s.0 < 3.0).map(|s| s.1).min();
-        let firm = samples.iter().filter(|s| s.0 > 5.0).map(|s| s.1).max();
+        let light = samples.iter().filter(|s| s.0 < 5.0).map(|s| s.1).min();
+        let firm = samples.iter().filter(|s| s.0 > 10.0).map(|s| s.1).max();
         let (Some(light), Some(firm)) = (light, firm) else { panic!("no light and firm samples: {samples:?}") };
         assert!(firm > light, "loaded texels: {light} under a light touch, {firm} under a firm one");
     }
