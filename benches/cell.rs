@@ -132,9 +132,9 @@ fn camera_and_vision(c: &mut Criterion) {
 fn episode(c: &mut Criterion) {
     let mut g = c.benchmark_group("cell");
     g.sample_size(10);
-    // The thesis's cell, and the soft scene's cell (with the drives' armature) once with a
-    // rigid head and once with the deformable one (its mesh is built once per process, before
-    // the measurement); the same first episode (seed 3) each time.
+    // The default cell, and the soft scene's cell (μ = 0.5) once with a rigid head and once
+    // with the deformable one (its mesh is built once per process, before the measurement);
+    // the same first episode (seed 3) each time.
     use liftcell_core::food::BodyKind;
     for (name, (scene, feed)) in [
         ("one LIFT episode through the ECS cell (vision, physics, learner)", scene_file("scenes/lettuce_sim.ron")),

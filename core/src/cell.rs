@@ -383,9 +383,14 @@ impl RomanoController {
     /// The slip fraction of the PR2 reimplementations.
     pub const SLIP_FRACTION: f64 = 0.01;
 
-    /// Starting at the lowest force of `actions`.
+    /// Starting at the middle action of `actions` (where the learners' outer loop starts).
+    /// The PR2 controllers start low and raise the grip on slip while the object is still on
+    /// its support; here the object is lifted once the grip has settled, and a grip raised by
+    /// 8 % per 30 Hz tick cannot catch a head that is already falling (from the lowest force
+    /// the controller held none, measured), so it starts where the learners do.
     pub fn for_actions(actions: &crate::learn::ActionSpace) -> Self {
-        Self { start_n: actions.min_n, k_slip: Self::K_SLIP, slip_fraction: Self::SLIP_FRACTION, max_n: actions.max_n, force_n: actions.min_n }
+        let start = actions.force_n((actions.n.max(1) - 1) / 2);
+        Self { start_n: start, k_slip: Self::K_SLIP, slip_fraction: Self::SLIP_FRACTION, max_n: actions.max_n, force_n: start }
     }
 
     /// One holding tick.

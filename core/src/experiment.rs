@@ -794,7 +794,7 @@ pub fn write_study_figures(dir: &Path, results: &[RunResult], window: usize) -> 
     Ok(written)
 }
 
-/// The thesis's simulation numbers (SPEC §8): first 30 episodes and best moving average, %.
+/// The thesis's simulation numbers (docs/design.md §8): first 30 episodes and best moving average, %.
 pub fn thesis_numbers(algorithm: Algorithm) -> Option<(&'static str, &'static str)> {
     match algorithm {
         Algorithm::Lift => Some(("67.7 ± 8.6 %", "96.3 ± 2.3 % (240–246)")),
@@ -840,7 +840,7 @@ pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: 
     if let Some(r) = &scene.experiment.reference {
         md.push_str(&format!("\nReference for this scene: {r}\n"));
     }
-    md.push_str("\nThe thesis columns are its simulation experiment (SPEC §8).\n\n## The thesis's ordering\n\n");
+    md.push_str("\nThe thesis columns are its simulation experiment (docs/design.md §8).\n\n## The thesis's ordering\n\n");
     if let (Some(l), Some(f)) = (get("lift"), get("flat-qlambda")) {
         let ok = l.success_first_window.mean > f.success_first_window.mean;
         md.push_str(&format!(

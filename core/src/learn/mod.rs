@@ -34,8 +34,8 @@ pub enum Algorithm {
     /// function of the visual features whose weights CMA-ES tunes, one candidate per episode
     /// (fitness r0); the inner Q(λ) is LIFT's.
     LiftCmaEs,
-    /// Not a learner: a Romano-style hand-tuned controller (SDH_PROTOCOL §5) — start at the
-    /// lowest force, raise it by `KSLIP` whenever the FA-I signal says the object slips.
+    /// Not a learner: a Romano-style hand-tuned controller (Romano et al. 2011) — start at the
+    /// middle action, raise the force by `KSLIP` whenever the FA-I signal says the object slips.
     Romano,
 }
 
