@@ -71,6 +71,10 @@ enum Command {
         /// for `liftcell replay`.
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Replace the run in the output folder (and the recording in `--record`'s folder)
+        /// instead of refusing to touch them.
+        #[arg(long)]
+        force: bool,
     },
     /// Re-run the controller and learner on a recording (`run --record`) and check that they
     /// send the same commands; exit status 1 on any difference.
@@ -94,6 +98,9 @@ enum Command {
         /// Continue a killed study from its checkpoints.
         #[arg(long)]
         resume: bool,
+        /// Replace the study in the output folder instead of refusing to touch it.
+        #[arg(long)]
+        force: bool,
     },
     /// Bisect the smallest constant desired force that holds the scene's object.
     MinForce {
@@ -587,13 +594,17 @@ fn main() -> Result<()> {
             println!("{}", serde_json::to_string_pretty(&out)?);
             Ok(())
         }
-        Command::Experiment { scene, algorithms, size, out, resume } => {
+        Command::Experiment { scene, algorithms, size, out, resume, force } => {
             let (s, feed) = load_scene(&scene);
             let algorithms: Vec<Algorithm> = algorithms
                 .split(',')
                 .map(|n| Algorithm::from_cli_name(n.trim()).with_context(|| format!("--algorithms: unknown `{n}` (lift, flat-qlambda, lift-no-assumptions, lift-cmaes, romano)")))
                 .collect::<Result<_>>()?;
             let (rollouts, episodes, seed) = size.resolve(&s)?;
+            guard_output(&out, resume, force, "another study")?;
+            for a in &algorithms {
+                guard_output(&out.join(a.cli_name()), resume, force, "another study's run")?;
+            }
             let backend = backend_for(&s)?;
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let multi = MultiProgress::new();
@@ -623,8 +634,10 @@ fn main() -> Result<()> {
                 summaries.push(summary);
                 results.push(result);
             }
-            let figures = experiment::write_study_figures(&out, &results, s.experiment.success_window)?;
-            experiment::write_report(&out.join("report.md"), &s, &summaries, &figures)?;
+            experiment::write_staged(&out, |dir| {
+                let figures = experiment::write_study_figures(dir, &results, s.experiment.success_window)?;
+                experiment::write_report(&dir.join("report.md"), &s, &summaries, &figures)
+            })?;
             println!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
             eprintln!("wrote {0}/report.md, {0}/fig_*.svg|png and one folder per algorithm", out.display());
             Ok(())
@@ -632,6 +645,13 @@ fn main() -> Result<()> {
         Command::Replay { recording } => {
             use liftcell_core::record::{Replay, ReplayPlugin, read_recording};
             let (meta, ticks) = read_recording(&recording).map_err(anyhow::Error::msg)?;
+            // A check that cannot fail is no check: an empty or cut recording is reported as
+            // such, not as "identical".
+            if let Err(why) = liftcell_core::record::check_complete(&recording, ticks.len()) {
+                println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "recorded_ticks": ticks.len(), "identical": false, "complete": false, "error": why }))?);
+                eprintln!("{}: {why}", recording.display());
+                std::process::exit(1);
+            }
             let (s, feed) = load_scene(&meta.scene);
             let algorithm = Algorithm::from_cli_name(&meta.algorithm).with_context(|| format!("recording: unknown algorithm `{}`", meta.algorithm))?;
             let n_ticks = ticks.len();
@@ -646,21 +666,27 @@ fn main() -> Result<()> {
             let mut app = liftcell_core::cell::build_cell(s.clone(), cell_feed, policies, meta.rollout, meta.episodes, meta.seed, &installer);
             let records = liftcell_core::cell::run_cell(&mut app, |_| {});
             let r = app.world().resource::<Replay>();
+            let identical = r.mismatches.is_empty() && r.compared == n_ticks && r.missing_frames.is_empty();
             let report = serde_json::json!({
                 "recorded_ticks": n_ticks,
                 "replayed_ticks": r.compared,
+                "complete": r.missing_frames.is_empty(),
+                "missing_frames": r.missing_frames,
                 "episodes": records.iter().map(|e| serde_json::json!({ "episode": e.episode, "initial_action": e.initial_action, "features": e.features, "success": e.success })).collect::<Vec<_>>(),
-                "identical": r.mismatches.is_empty() && r.compared == n_ticks,
+                "identical": identical,
                 "mismatches": r.mismatches.len(),
                 "first_mismatches": r.mismatches.iter().take(5).collect::<Vec<_>>(),
             });
             println!("{}", serde_json::to_string_pretty(&report)?);
-            if !(r.mismatches.is_empty() && r.compared == n_ticks) {
+            if !r.missing_frames.is_empty() {
+                eprintln!("{}: recording incomplete: {} depth frame file(s) missing, first {}", recording.display(), r.missing_frames.len(), r.missing_frames[0]);
+            }
+            if !identical {
                 std::process::exit(1);
             }
             Ok(())
         }
-        Command::Run { scene, algorithm, size, out, resume, no_checkpoints, record } => {
+        Command::Run { scene, algorithm, size, out, resume, no_checkpoints, record, force } => {
             let (s, feed) = load_scene(&scene);
             let algorithm = match algorithm {
                 Some(name) => match Algorithm::from_cli_name(&name) {
@@ -670,10 +696,14 @@ fn main() -> Result<()> {
                 None => s.learner.algorithm,
             };
             let (rollouts, episodes, seed) = size.resolve(&s)?;
+            guard_output(&out, resume, force, "another run")?;
             let mut backend = backend_for(&s)?;
             if let Some(dir) = &record {
                 if rollouts != 1 {
                     bail!("--record records one roll-out: add --rollouts 1");
+                }
+                if dir.join("meta.json").exists() && !force {
+                    refuse(&format!("{} holds a recording: pass --force to replace it, or record into another folder", dir.display()));
                 }
                 let meta = liftcell_core::record::RecordingMeta {
                     scene: std::fs::canonicalize(&scene).unwrap_or_else(|_| scene.clone()),
@@ -757,17 +787,46 @@ fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &experime
             names.push(n.clone());
         }
     }
-    experiment::write_episodes_csv(&out.join("episodes.csv"), result, &names, &features_of)?;
-    experiment::write_skipped_csv(&out.join("skipped.csv"), result)?;
-    experiment::write_learners(&out.join("learners"), result)?;
-    experiment::write_success_plot(&out.join("success"), result, s.experiment.success_window)?;
-    if feed.len() > 1 {
-        experiment::write_success_by_type_plot(&out.join("success_by_type"), result, s.experiment.success_window)?;
+    // All or nothing: a write that fails (a full disk) leaves the folder's earlier files.
+    Ok(experiment::write_staged(out, |dir| {
+        experiment::write_episodes_csv(&dir.join("episodes.csv"), result, &names, &features_of)?;
+        experiment::write_skipped_csv(&dir.join("skipped.csv"), result)?;
+        experiment::write_learners(&dir.join("learners"), result)?;
+        experiment::write_success_plot(&dir.join("success"), result, s.experiment.success_window)?;
+        if feed.len() > 1 {
+            experiment::write_success_by_type_plot(&dir.join("success_by_type"), result, s.experiment.success_window)?;
+        }
+        let mut summary = experiment::summarise(result, s.experiment.success_window, wall);
+        summary.reference = s.experiment.reference.clone();
+        experiment::write_json_atomic(&dir.join("summary.json"), &summary)?;
+        Ok(summary)
+    })?)
+}
+
+/// Refuses (exit 2) to start a run in a folder that holds another run's results or
+/// checkpoints unless told to continue it (`--resume`) or to replace it (`--force`); with
+/// `--force` the old checkpoints go (the old results stay until the new ones replace them).
+fn guard_output(out: &Path, resume: bool, force: bool, what: &str) -> Result<()> {
+    if resume || !experiment::holds_a_run(out) {
+        return Ok(());
     }
-    let mut summary = experiment::summarise(result, s.experiment.success_window, wall);
-    summary.reference = s.experiment.reference.clone();
-    experiment::write_json_atomic(&out.join("summary.json"), &summary)?;
-    Ok(summary)
+    if !force {
+        refuse(&format!(
+            "{} holds {what} (summary.json, episodes.csv or checkpoints/): pass --resume to continue it, --force to replace it, or another --out",
+            out.display()
+        ));
+    }
+    let cp = out.join("checkpoints");
+    if cp.is_dir() {
+        std::fs::remove_dir_all(&cp).with_context(|| format!("removing {}", cp.display()))?;
+    }
+    Ok(())
+}
+
+/// Bad input: the message and exit status 2, nothing run.
+fn refuse(message: &str) -> ! {
+    eprintln!("error: {message}");
+    std::process::exit(2)
 }
 
 /// Renders `n` objects (scale from the food's distribution, random pose on the support) and

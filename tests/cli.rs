@@ -265,3 +265,118 @@ fn force_sweep_reports_held_and_bruised_shares_per_force() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("`lots`"), "{}", String::from_utf8_lossy(&bad.stderr));
 }
+
+/// Issue 18: a run never silently replaces another run's results, nor a recording.
+#[test]
+fn a_run_refuses_a_folder_holding_another_run_and_never_overwrites_a_recording() {
+    let base = std::env::temp_dir().join(format!("liftcell-guard-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let (out_dir, rec) = (base.join("run"), base.join("rec"));
+    let run = |seed: &str, extra: &[&str]| {
+        liftcell().args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "2", "--seed", seed, "--out"]).arg(&out_dir).args(extra).current_dir(root()).output().unwrap()
+    };
+    let first = run("3", &[]);
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    let kept = std::fs::read(out_dir.join("episodes.csv")).unwrap();
+    // Another run into the same folder: refused, exit 2, nothing touched.
+    let again = run("4", &[]);
+    assert_eq!(again.status.code(), Some(2), "{}", String::from_utf8_lossy(&again.stderr));
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("--resume") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read(out_dir.join("episodes.csv")).unwrap(), kept);
+    // Told to, it replaces the results whole.
+    let forced = run("4", &["--force"]);
+    assert!(forced.status.success(), "{}", String::from_utf8_lossy(&forced.stderr));
+    assert_ne!(std::fs::read(out_dir.join("episodes.csv")).unwrap(), kept);
+    assert!(!out_dir.join(".staging").exists(), "the staging folder was left behind");
+    // A recording is refused the same way.
+    let record = |force: bool| {
+        let mut c = liftcell();
+        c.args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "1", "--force", "--out"]).arg(base.join("rec-run")).arg("--record").arg(&rec);
+        if !force {
+            // `--force` above is for the output folder; without it the recording is guarded too.
+            c = liftcell();
+            c.args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "1", "--out"]).arg(base.join("rec-run-2")).arg("--record").arg(&rec);
+        }
+        c.current_dir(root()).output().unwrap()
+    };
+    assert!(record(true).status.success());
+    let ticks = std::fs::read(rec.join("ticks.jsonl")).unwrap();
+    let refused = record(false);
+    assert_eq!(refused.status.code(), Some(2), "{}", String::from_utf8_lossy(&refused.stderr));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("holds a recording"));
+    assert_eq!(std::fs::read(rec.join("ticks.jsonl")).unwrap(), ticks);
+}
+
+/// Issue 18: replay of an empty or cut recording, or one missing a depth frame, says the
+/// recording is incomplete instead of "identical".
+#[test]
+fn replay_of_an_empty_cut_or_frameless_recording_says_incomplete() {
+    let base = std::env::temp_dir().join(format!("liftcell-cut-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let rec = base.join("rec");
+    let out = liftcell()
+        .args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "1", "--out"])
+        .arg(base.join("run"))
+        .arg("--record")
+        .arg(&rec)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let full = std::fs::read_to_string(rec.join("ticks.jsonl")).unwrap();
+    let lines: Vec<&str> = full.lines().collect();
+    let replay = || liftcell().arg("replay").arg(&rec).current_dir(root()).output().unwrap();
+    assert!(replay().status.success());
+    for cut in [String::new(), lines[..lines.len() / 2].join("\n") + "\n"] {
+        std::fs::write(rec.join("ticks.jsonl"), &cut).unwrap();
+        let out = replay();
+        assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stdout));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["identical"], false);
+        assert!(String::from_utf8_lossy(&out.stderr).contains("recording incomplete"), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    std::fs::write(rec.join("ticks.jsonl"), &full).unwrap();
+    let frame = std::fs::read_dir(rec.join("frames")).unwrap().flatten().next().unwrap().path();
+    std::fs::remove_file(&frame).unwrap();
+    let out = replay();
+    assert_eq!(out.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["complete"], false, "{v}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("recording incomplete"));
+}
+
+/// Issue 18: `--resume` refuses checkpoints it would mix in wrongly: of more roll-outs than
+/// the run has, without learners, or with records out of order.
+#[test]
+fn resume_refuses_stale_or_inconsistent_checkpoints() {
+    let dir = std::env::temp_dir().join(format!("liftcell-stale-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = |rollouts: &str, resume: bool| {
+        let mut c = liftcell();
+        c.args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", rollouts, "--episodes", "3", "--seed", "2", "--out"]).arg(&dir);
+        if resume {
+            c.arg("--resume");
+        }
+        c.current_dir(root()).output().unwrap()
+    };
+    assert!(run("2", false).status.success());
+    let fewer = run("1", true);
+    assert!(!fewer.status.success());
+    assert!(String::from_utf8_lossy(&fewer.stderr).contains("--rollouts 2"), "{}", String::from_utf8_lossy(&fewer.stderr));
+    let path = dir.join("checkpoints/rollout-0.json");
+    let original: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let mut no_learner = original.clone();
+    no_learner["snapshot"]["policies"] = serde_json::json!([]);
+    std::fs::write(&path, no_learner.to_string()).unwrap();
+    let out = run("2", true);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no learner"), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut duplicated = original.clone();
+    let first = duplicated["snapshot"]["records"][0].clone();
+    duplicated["snapshot"]["records"][1] = first;
+    std::fs::write(&path, duplicated.to_string()).unwrap();
+    let out = run("2", true);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("inconsistent checkpoint"), "{}", String::from_utf8_lossy(&out.stderr));
+}

@@ -120,7 +120,27 @@ fn read_checkpoint(path: &Path, fingerprint: &str, rollout: usize) -> Result<Opt
             path.display()
         )));
     }
+    check_snapshot(&file.snapshot, path, rollout)?;
     Ok(Some(file.snapshot))
+}
+
+/// A checkpoint that parses may still not be a roll-out's state: records out of order,
+/// duplicated or of another roll-out, a count that disagrees with them, no learners. Such a
+/// snapshot would resume into wrong success rates, so it is refused with what is wrong.
+fn check_snapshot(snap: &crate::cell::CellSnapshot, path: &Path, rollout: usize) -> Result<(), CellError> {
+    let bad = |why: String| Err(CellError::Checkpoint(format!("{}: inconsistent checkpoint: {why}; remove it or run without --resume", path.display())));
+    if snap.policies.is_empty() {
+        return bad("it holds no learner (`policies` is empty)".into());
+    }
+    if snap.index != snap.records.len() {
+        return bad(format!("`index` is {} but it holds {} episode records", snap.index, snap.records.len()));
+    }
+    for (i, r) in snap.records.iter().enumerate() {
+        if r.episode != i || r.rollout != rollout {
+            return bad(format!("record {i} is episode {} of roll-out {} (expected episode {i} of roll-out {rollout})", r.episode, r.rollout));
+        }
+    }
+    Ok(())
 }
 
 /// [`run_rollouts`] with checkpoints: after every episode each roll-out's snapshot is written
@@ -140,6 +160,25 @@ pub fn run_rollouts_checkpointed(
 ) -> Result<RunResult, CellError> {
     std::fs::create_dir_all(&checkpoints.dir).map_err(|e| CellError::Io { path: checkpoints.dir.clone(), source: e })?;
     let fingerprint = run_fingerprint(scene, algorithm, seed, episodes);
+    if checkpoints.resume {
+        // Checkpoints of roll-outs this run would not continue: resuming with fewer roll-outs
+        // than the stopped run had would leave their results behind as if they belonged.
+        let beyond: Vec<usize> = std::fs::read_dir(&checkpoints.dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|e| e.file_name().to_str()?.strip_prefix("rollout-")?.strip_suffix(".json")?.parse::<usize>().ok())
+            .filter(|&r| r >= rollouts)
+            .collect();
+        if let Some(&max) = beyond.iter().max() {
+            return Err(CellError::Checkpoint(format!(
+                "{} holds checkpoints of {} roll-outs, this run has {rollouts}: resume with --rollouts {}",
+                checkpoints.dir.display(),
+                max + 1,
+                max + 1
+            )));
+        }
+    }
     let mut snaps = Vec::with_capacity(rollouts);
     for r in 0..rollouts {
         let path = checkpoints.dir.join(format!("rollout-{r}.json"));
@@ -903,8 +942,53 @@ pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), Cell
     let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
     let text = serde_json::to_string_pretty(value).map_err(|e| io(std::io::Error::other(e)))?;
     let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text + "\n").map_err(io)?;
+    if let Err(e) = std::fs::write(&tmp, text + "\n") {
+        // A full disk leaves no half-written temp file behind.
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io(e));
+    }
     std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// The folder a run's results are written into before they are moved into place.
+pub const STAGING_DIR: &str = ".staging";
+
+/// Writes a set of result files all or nothing: `write` fills a staging folder inside `out`,
+/// and only when it has written everything are its entries moved over their namesakes in
+/// `out` (a rename on one filesystem needs no space). If writing fails — a full disk, a
+/// write error — the staging folder is removed and every earlier file of `out` is as it was.
+pub fn write_staged<T>(out: &Path, write: impl FnOnce(&Path) -> Result<T, CellError>) -> Result<T, CellError> {
+    let staging = out.join(STAGING_DIR);
+    let io = |path: &Path, e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+    if staging.exists() {
+        std::fs::remove_dir_all(&staging).map_err(|e| io(&staging, e))?;
+    }
+    std::fs::create_dir_all(&staging).map_err(|e| io(&staging, e))?;
+    let value = match write(&staging) {
+        Ok(v) => v,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            return Err(e);
+        }
+    };
+    let entries: Vec<std::path::PathBuf> = std::fs::read_dir(&staging).map_err(|e| io(&staging, e))?.flatten().map(|e| e.path()).collect();
+    for from in entries {
+        let Some(name) = from.file_name() else { continue };
+        let to = out.join(name);
+        if from.is_dir() && to.is_dir() {
+            // A folder of results (the learners) is replaced whole: no stale file of an
+            // earlier run stays beside the new ones.
+            std::fs::remove_dir_all(&to).map_err(|e| io(&to, e))?;
+        }
+        std::fs::rename(&from, &to).map_err(|e| io(&to, e))?;
+    }
+    std::fs::remove_dir_all(&staging).map_err(|e| io(&staging, e))?;
+    Ok(value)
+}
+
+/// What marks a folder as holding a run's results.
+pub fn holds_a_run(dir: &Path) -> bool {
+    ["summary.json", "episodes.csv", "checkpoints", "report.md"].iter().any(|f| dir.join(f).exists())
 }
 
 #[cfg(test)]
@@ -912,6 +996,50 @@ mod tests {
     use super::*;
     use crate::control::EndReason;
     use crate::learn::EpisodeLearning;
+
+    /// Issue 18: a roll-out a fault stopped early holds fewer records than `episodes`; the
+    /// summary and every figure are still written (the panic "len is 1 but the index is 1").
+    #[test]
+    fn a_roll_out_stopped_early_still_gets_its_summary_and_figures() {
+        let mut records: Vec<EpisodeRecord> = (0..10).map(|e| record(0, e, e % 2 == 0)).collect();
+        records.push(record(1, 0, true));
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["x".into()], stopped: vec![(1, "link lost".into())], learners: vec![] };
+        let dir = std::env::temp_dir().join(format!("liftcell-stopped-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let s = summarise(&result, 3, 0.0);
+        assert_eq!(s.stopped.len(), 1);
+        write_success_plot(&dir.join("success"), &result, 3).unwrap();
+        write_study_figures(&dir, std::slice::from_ref(&result), 3).unwrap();
+        assert!(dir.join("success.png").is_file() && dir.join("fig_success.png").is_file());
+    }
+
+    /// Issue 18: staged results are all or nothing — a write that fails leaves every earlier
+    /// file as it was and no staging folder behind; one that succeeds replaces a results
+    /// folder whole (no stale file of an earlier run stays).
+    #[test]
+    fn staged_results_are_all_or_nothing() {
+        let out = std::env::temp_dir().join(format!("liftcell-staged-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        std::fs::create_dir_all(out.join("learners")).unwrap();
+        std::fs::write(out.join("summary.json"), "old").unwrap();
+        std::fs::write(out.join("learners/rollout-1.json"), "stale").unwrap();
+        let failed = write_staged(&out, |dir| {
+            std::fs::write(dir.join("summary.json"), "new").unwrap();
+            Err::<(), _>(CellError::Io { path: dir.join("episodes.csv"), source: std::io::Error::other("No space left on device") })
+        });
+        assert!(failed.is_err());
+        assert_eq!(std::fs::read_to_string(out.join("summary.json")).unwrap(), "old");
+        assert!(!out.join(STAGING_DIR).exists());
+        write_staged(&out, |dir| {
+            std::fs::write(dir.join("summary.json"), "new").unwrap();
+            std::fs::create_dir_all(dir.join("learners")).unwrap();
+            std::fs::write(dir.join("learners/rollout-0.json"), "fresh").map_err(|e| CellError::Io { path: dir.to_owned(), source: e })
+        })
+        .unwrap();
+        assert_eq!(std::fs::read_to_string(out.join("summary.json")).unwrap(), "new");
+        assert!(out.join("learners/rollout-0.json").is_file());
+        assert!(!out.join("learners/rollout-1.json").exists(), "a stale learner file stayed");
+    }
 
     fn record(rollout: usize, episode: usize, success: bool) -> EpisodeRecord {
         EpisodeRecord {

@@ -4,7 +4,9 @@
 //! (one line per control tick: the sensor frames the cell read — joint state, the six pads'
 //! raw texels — the commands it sent, and on the tick a new object was placed the roll-out
 //! generator's state after the backend drew from it) and `frames/` (the camera's depth
-//! frames of each object, 16-bit PNG).
+//! frames of each object, 16-bit PNG), and `end.json` once the recorded run has finished
+//! (the ticks and episodes it holds): a recording without it, or with fewer ticks than it
+//! names, is incomplete, and replay says so instead of comparing what is there.
 //!
 //! [`ReplayPlugin`] is a backend that feeds a recording back into a fresh cell: the same
 //! sensor frames in `Sense`, the same depth frames and generator state at `Spawn`, and in
@@ -92,8 +94,19 @@ pub struct Recorder {
     dir: PathBuf,
     ticks: BufWriter<std::fs::File>,
     last_generation: u64,
+    ticks_written: u64,
+    ended: bool,
     /// The first write error, if any (the run goes on; the recording is then incomplete).
     pub error: Option<String>,
+}
+
+/// The end marker of a finished recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordingEnd {
+    /// Ticks in `ticks.jsonl`.
+    pub ticks: u64,
+    /// Episodes the recorded run finished.
+    pub episodes: usize,
 }
 
 impl Recorder {
@@ -102,7 +115,9 @@ impl Recorder {
         std::fs::create_dir_all(dir.join("frames"))?;
         std::fs::write(dir.join("meta.json"), serde_json::to_string_pretty(meta).map_err(std::io::Error::other)?)?;
         let ticks = BufWriter::new(std::fs::File::create(dir.join("ticks.jsonl"))?);
-        Ok(Self { dir: dir.to_owned(), ticks, last_generation: 0, error: None })
+        // A new recording replaces an old one whole: no end marker of the old one survives.
+        let _ = std::fs::remove_file(dir.join("end.json"));
+        Ok(Self { dir: dir.to_owned(), ticks, last_generation: 0, ticks_written: 0, ended: false, error: None })
     }
 
     /// Flushes the tick log.
@@ -151,8 +166,23 @@ pub fn record_tick(
         food_plastic_mm3: food.plastic_mm3,
     };
     let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|t| writeln!(rec.ticks, "{t}").map_err(|e| e.to_string()));
-    if let Err(e) = written {
-        rec.error.get_or_insert(e);
+    match written {
+        Ok(()) => rec.ticks_written += 1,
+        Err(e) => {
+            rec.error.get_or_insert(e);
+        }
+    }
+    if episode.done && !rec.ended {
+        rec.ended = true;
+        rec.flush();
+        // Written only by a recording that got every tick down.
+        if rec.error.is_none() {
+            let end = RecordingEnd { ticks: rec.ticks_written, episodes: episode.index };
+            let path = rec.dir.join("end.json");
+            if let Err(e) = serde_json::to_string(&end).map_err(std::io::Error::other).and_then(|t| std::fs::write(&path, t)) {
+                rec.error.get_or_insert(format!("{}: {e}", path.display()));
+            }
+        }
     }
 }
 
@@ -160,6 +190,20 @@ pub fn record_tick(
 pub fn install_recorder(app: &mut App, recorder: Recorder) {
     app.insert_resource(recorder);
     app.add_systems(Tick, record_tick.after(CellSystems::Spawn));
+}
+
+/// Whether a recording is complete: its end marker is there and names as many ticks as
+/// `ticks.jsonl` holds. `Err` says what is missing.
+pub fn check_complete(dir: &Path, ticks: usize) -> Result<RecordingEnd, String> {
+    let path = dir.join("end.json");
+    let end: RecordingEnd = match std::fs::read_to_string(&path) {
+        Ok(t) => serde_json::from_str(&t).map_err(|e| format!("recording incomplete: {} is unreadable ({e})", path.display()))?,
+        Err(_) => return Err(format!("recording incomplete: no {} (the recorded run did not finish, or its files were cut)", path.display())),
+    };
+    if end.ticks as usize != ticks {
+        return Err(format!("recording incomplete: ticks.jsonl holds {ticks} ticks, the run recorded {}", end.ticks));
+    }
+    Ok(end)
 }
 
 /// Reads a recording's meta and ticks.
@@ -203,6 +247,8 @@ pub struct Replay {
     pub mismatches: Vec<Mismatch>,
     /// Set when the recording ran out before the cell finished.
     pub exhausted: bool,
+    /// Depth frames the recording names but does not hold.
+    pub missing_frames: Vec<String>,
     started: bool,
 }
 
@@ -272,7 +318,7 @@ fn replay_act(mut replay: ResMut<Replay>, hands: Query<&JointCommand, With<Hand>
     replay.compared += 1;
 }
 
-fn replay_spawn(replay: ResMut<Replay>, episode: Res<EpisodeState>, mut rng: ResMut<RolloutRng>, mut cameras: Query<&mut DepthFrames>) {
+fn replay_spawn(mut replay: ResMut<Replay>, episode: Res<EpisodeState>, mut rng: ResMut<RolloutRng>, mut cameras: Query<&mut DepthFrames>) {
     let Some(t) = replay.ticks.get(replay.next).cloned() else { return };
     if let Some(state) = t.rng_after_spawn {
         rng.0 = state;
@@ -280,8 +326,9 @@ fn replay_spawn(replay: ResMut<Replay>, episode: Res<EpisodeState>, mut rng: Res
     if let (Some(k), Ok(mut frames)) = (t.intrinsics, cameras.single_mut()) {
         let base = replay.dir.join("frames").join(format!("gen-{}", t.generation));
         let read = |suffix: &str| DepthImage::read_png(&base.with_extension(suffix));
-        if let (Ok(reference), Ok(object)) = (read("reference.png"), read("object.png")) {
-            *frames = DepthFrames { reference, object, intrinsics: Some(k), generation: episode.generation };
+        match (read("reference.png"), read("object.png")) {
+            (Ok(reference), Ok(object)) => *frames = DepthFrames { reference, object, intrinsics: Some(k), generation: episode.generation },
+            (Err(e), _) | (_, Err(e)) => replay.missing_frames.push(format!("gen-{}: {e}", t.generation)),
         }
     }
 }
