@@ -13,6 +13,21 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
+/// `println!` that a closed pipe (`liftcell trace … | head -1`) ends quietly with status 0
+/// instead of a panic, and any other write error ends with its message.
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout().lock(), $($t)*) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(0);
+            }
+            eprintln!("error: writing to standard output: {e}");
+            std::process::exit(1);
+        }
+    }};
+}
+
 #[derive(Parser)]
 #[command(name = "liftcell", version, about = "Robot cells that learn to grasp food with minimal force (LIFT)")]
 struct Cli {
@@ -37,10 +52,10 @@ struct StudySize {
 impl StudySize {
     /// `(rollouts, episodes, seed)` with the scene's defaults; refuses zero roll-outs or episodes.
     fn resolve(&self, s: &liftcell_core::scene::Scene) -> Result<(usize, usize, u64)> {
-        let rollouts = self.rollouts.unwrap_or(s.experiment.rollouts);
-        let episodes = self.episodes.unwrap_or(s.experiment.episodes);
-        if rollouts == 0 || episodes == 0 {
-            bail!("--rollouts and --episodes must be at least 1");
+        let rollouts = count_in("--rollouts", self.rollouts.unwrap_or(s.experiment.rollouts), liftcell_core::limits::ROLLOUTS);
+        let episodes = count_in("--episodes", self.episodes.unwrap_or(s.experiment.episodes), liftcell_core::limits::EPISODES);
+        if let Some(m) = liftcell_core::limits::check_study_size(rollouts as u64, episodes as u64) {
+            refuse(&m);
         }
         Ok((rollouts, episodes, self.seed.unwrap_or(s.experiment.seed)))
     }
@@ -275,12 +290,68 @@ enum Command {
         #[arg(long)]
         dir: Vec<PathBuf>,
     },
+    /// (Internal) load one plugin library in this process and say whether it loads: the
+    /// host runs it as a child before it loads an unknown library itself.
+    #[command(hide = true)]
+    ProbePlugin {
+        /// The library.
+        path: PathBuf,
+    },
+}
+
+/// How long a probed plugin may take to load before it is refused (10 s;
+/// `LIFTCELL_PLUGIN_PROBE_TIMEOUT_S` overrides it, e.g. for tests).
+fn probe_timeout() -> std::time::Duration {
+    let s = std::env::var("LIFTCELL_PLUGIN_PROBE_TIMEOUT_S").ok().and_then(|v| v.parse::<f64>().ok()).filter(|v| v.is_finite() && *v > 0.0).unwrap_or(10.0);
+    std::time::Duration::from_secs_f64(s.min(3600.0))
+}
+
+/// Loads `path` in a child process first: a library whose constructor or entry point aborts,
+/// crashes or loops takes the child down (or is killed after [`probe_timeout`]), not this
+/// process. What is protected: loading (constructors, the entry point, the descriptor's
+/// checks). What is not: a library that loads cleanly here is then trusted.
+fn probe_plugin(path: &Path) -> std::result::Result<(), String> {
+    use std::os::unix::process::ExitStatusExt;
+    let exe = std::env::current_exe().map_err(|e| format!("food plugin {}: cannot probe it ({e})", path.display()))?;
+    let mut child = std::process::Command::new(exe)
+        .arg("probe-plugin")
+        .arg(path)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("food plugin {}: cannot probe it ({e})", path.display()))?;
+    let start = std::time::Instant::now();
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break status,
+            Ok(None) if start.elapsed() > probe_timeout() => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(format!("food plugin {}: refused: loading it did not return within {:.1} s", path.display(), probe_timeout().as_secs_f64()));
+            }
+            Ok(None) => std::thread::sleep(std::time::Duration::from_millis(5)),
+            Err(e) => return Err(format!("food plugin {}: cannot probe it ({e})", path.display())),
+        }
+    };
+    let mut stderr = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        use std::io::Read as _;
+        let _ = e.read_to_string(&mut stderr);
+    }
+    match (status.code(), status.signal()) {
+        (Some(0), _) => Ok(()),
+        (_, Some(sig)) => Err(format!("food plugin {}: refused: loading it crashed the probe process (signal {sig})", path.display())),
+        (Some(_), _) if !stderr.trim().is_empty() => Err(stderr.trim().to_owned()),
+        (code, _) => Err(format!("food plugin {}: refused: loading it ended the probe process (exit status {code:?})", path.display())),
+    }
 }
 
 fn registry() -> FoodRegistry {
     let mut r = FoodRegistry::new();
     r.register(Arc::new(liftcell_food_lettuce::Lettuce));
     r.register(Arc::new(liftcell_food_courgette::Courgette));
+    r.set_probe(Arc::new(probe_plugin));
     r
 }
 
@@ -335,15 +406,15 @@ fn main() -> Result<()> {
                 std::process::exit(2);
             }
             if print {
-                println!("// composed from: {}", s.composed.files().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
-                println!("{}", s.composed.text);
+                out!("// composed from: {}", s.composed.files().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
+                out!("{}", s.composed.text);
                 for t in &feed {
                     let spec = ron::ser::to_string_pretty(&t.spec, ron::ser::PrettyConfig::default())?;
-                    println!("// food type `{}` {} as resolved:\n{spec}", t.spec.name, t.food.version());
+                    out!("// food type `{}` {} as resolved:\n{spec}", t.spec.name, t.food.version());
                 }
             }
             let types: Vec<String> = feed.iter().map(|t| format!("{} {}", t.spec.name, t.food.version())).collect();
-            println!("{}: ok ({})", scene.display(), types.join(", "));
+            out!("{}: ok ({})", scene.display(), types.join(", "));
             Ok(())
         }
         Command::SdhEmulator {
@@ -374,9 +445,19 @@ fn main() -> Result<()> {
                 over_temperature,
                 blocked_axis,
             };
+            if let Some((field, m)) = faults.check().into_iter().next() {
+                let flag = match field.as_str() {
+                    "faults.drop_byte_probability" => "--drop-bytes",
+                    "faults.corrupt_crc_probability" => "--corrupt-crc",
+                    "faults.blocked_axis" => "--blocked-axis",
+                    "faults.delay_ms" => "--delay-ms",
+                    _ => "--stall-ms",
+                };
+                refuse(&format!("{flag}: {m}"));
+            }
             let emu = Emulator::start(EmulatorConfig { scene: s, hand_port: port_hand, tactile_port: port_tactile, world_port: port_world, lockstep, faults, seed })
                 .map_err(anyhow::Error::msg)?;
-            println!(
+            out!(
                 "sdh-emulator: hand 127.0.0.1:{}, tactile 127.0.0.1:{}, world 127.0.0.1:{} ({})",
                 emu.hand_port,
                 emu.tactile_port,
@@ -387,6 +468,19 @@ fn main() -> Result<()> {
             let _ = std::io::stdout().flush();
             emu.wait();
             Ok(())
+        }
+        Command::ProbePlugin { path } => {
+            // The child side of `probe_plugin`: load without probing again.
+            let mut r = FoodRegistry::new();
+            r.register(Arc::new(liftcell_food_lettuce::Lettuce));
+            r.register(Arc::new(liftcell_food_courgette::Courgette));
+            match r.load_plugin(&path) {
+                Ok(_) => Ok(()),
+                Err(e) => {
+                    eprintln!("{e}");
+                    std::process::exit(3);
+                }
+            }
         }
         Command::Plugins { scene, dir } => {
             let mut reg = registry();
@@ -400,6 +494,8 @@ fn main() -> Result<()> {
                 let mut files: Vec<PathBuf> = entries
                     .filter_map(|e| e.ok().map(|e| e.path()))
                     .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().contains("liftcell") && n.to_string_lossy().ends_with(suffix)))
+                    // A FIFO or a device named like a library would block the loader.
+                    .filter(|p| p.is_file())
                     .collect();
                 files.sort();
                 // The same library in two folders (target/release and its deps/) counts once.
@@ -419,16 +515,16 @@ fn main() -> Result<()> {
                     }
                 };
             }
-            println!("{:<14} {:<9} from", "food type", "version");
+            out!("{:<14} {:<9} from", "food type", "version");
             for (food, origin) in reg.entries() {
                 let from = match origin {
                     FoodOrigin::CompiledIn => "compiled in".to_owned(),
                     FoodOrigin::Plugin(p) => p.display().to_string(),
                 };
-                println!("{:<14} {:<9} {from}", food.name(), food.version());
+                out!("{:<14} {:<9} {from}", food.name(), food.version());
             }
             for r in refused {
-                println!("refused: {r}");
+                out!("refused: {r}");
             }
             Ok(())
         }
@@ -444,11 +540,11 @@ fn main() -> Result<()> {
             };
             match result {
                 Ok(objects) => {
-                    println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "objects": objects }))?);
+                    out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "objects": objects }))?);
                     Ok(())
                 }
                 Err(e) => {
-                    println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "objects": [], "error": e.to_string() }))?);
+                    out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "objects": [], "error": e.to_string() }))?);
                     std::process::exit(1);
                 }
             }
@@ -458,7 +554,7 @@ fn main() -> Result<()> {
             let (s, feed) = load_scene(&scene);
             let food = pick_food(&s, &feed, food.as_deref())?;
             let spec = &food.spec;
-            let sample = liftcell_core::food::FoodSample::at_scale(spec, scale.unwrap_or(spec.scale.mean));
+            let sample = liftcell_core::food::FoodSample::at_scale(spec, flag_in("--scale", scale.unwrap_or(spec.scale.mean), liftcell_core::limits::SCALE));
             let cam = liftcell_sim_rapier::camera::DepthCamera::new(&s.camera);
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             let (reference, object) = liftcell_sim_rapier::render_frames(&cam, &sample.shape, &mut rng);
@@ -474,7 +570,7 @@ fn main() -> Result<()> {
                 "w_a_mm": sample.ground_truth_feature_mm("w_a"),
             });
             experiment::write_json_atomic(&out.join("truth.json"), &truth)?;
-            println!("wrote {0}/reference.png, {0}/object.png, {0}/intrinsics.json (--intrinsics {1},{2},{3},{4})", out.display(), k.fx, k.fy, k.cx, k.cy);
+            out!("wrote {0}/reference.png, {0}/object.png, {0}/intrinsics.json (--intrinsics {1},{2},{3},{4})", out.display(), k.fx, k.fy, k.cx, k.cy);
             Ok(())
         }
         Command::VisionEval { scene, food, objects, model, height, seed } => {
@@ -488,26 +584,31 @@ fn main() -> Result<()> {
                 None => {}
             }
             if let Some(h) = height {
-                s.camera.position_m = vec![0.0, 0.0, h];
+                s.camera.position_m = vec![0.0, 0.0, flag_in("--height", h, liftcell_core::limits::CAMERA_HEIGHT_M)];
             }
+            let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS);
             let report = vision_eval(&s, &food, objects, seed)?;
-            println!("{}", serde_json::to_string_pretty(&report)?);
+            out!("{}", serde_json::to_string_pretty(&report)?);
             Ok(())
         }
         Command::Trace { scene, food, force, scale, settle } => {
             let (s, feed) = load_scene(&scene);
+            if !matches!(s.backend, liftcell_core::scene::BackendConfig::Sim(_)) {
+                refuse(&format!("{}: trace reads the simulation's object and contacts; its backend is not `Sim(…)` (run it on a simulated scene)", scene.display()));
+            }
             let food = pick_food(&s, &feed, food.as_deref())?;
+            flag_in("--force", force, liftcell_core::limits::Range::new(0.0, food.spec.max_grasp_force_n, "N"));
             let mut s = (*s).clone();
             if settle {
                 s.controller.load_release = liftcell_core::control::LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
             }
             let s = Arc::new(s);
-            let scale = scale.unwrap_or(food.spec.scale.mean);
+            let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE);
             let feed = liftcell_core::cell::FoodFeed::fixed(vec![food], 0, scale);
             let backend = backend_for(&s)?;
             let policy = liftcell_core::cell::ForcePolicy::Fixed { force_n: force };
             let mut app = liftcell_core::cell::build_cell(s.clone(), feed, vec![policy], 0, 1, 0, backend.as_ref());
-            println!("tick,phase,loaded,f_des,f_g,f_dist,left_n,right_n,left_contact,right_contact,q3,q4,q5,q6,obj_x,obj_y,obj_z,tilt_deg,food_kpa,non_pad_n,plastic_mm3");
+            out!("tick,phase,loaded,f_des,f_g,f_dist,left_n,right_n,left_contact,right_contact,q3,q4,q5,q6,obj_x,obj_y,obj_z,tilt_deg,food_kpa,non_pad_n,plastic_mm3");
             let mut q = app.world_mut().query::<(
                 &liftcell_core::control::GraspController,
                 &liftcell_core::afferents::Afferents,
@@ -523,7 +624,7 @@ fn main() -> Result<()> {
                 let sim = w.resource::<liftcell_sim_rapier::SimBackend>();
                 let (pos, tilt, other) = sim.world.as_ref().map(|x| (x.object_position(), x.distal_pad_tilt_rad(), x.non_pad_contact_n())).unwrap_or((None, None, 0.0));
                 let p = pos.map(|p| [p.x, p.y, p.z]).unwrap_or([f32::NAN; 3]);
-                println!(
+                out!(
                     "{tick},{:?},{},{des:.3},{:.3},{:.3},{:.3},{:.3},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.2},{kpa:.1},{other:.3},{}",
                     c.phase, c.load_released, a.grasp_force_n, a.disturbance_n, a.left_force_n, a.right_force_n,
                     a.left_contact, a.right_contact, j.position_rad[3], j.position_rad[4], j.position_rad[5], j.position_rad[6],
@@ -546,6 +647,7 @@ fn main() -> Result<()> {
                     .collect::<Result<_>>()?,
                 None => experiment::sweep_forces(&food.spec.learning.actions),
             };
+            let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS);
             let scales = experiment::sweep_scales(&food, objects, seed);
             let backend = backend_for(&s)?;
             let bar = ProgressBar::new((forces.len() * objects) as u64);
@@ -570,13 +672,14 @@ fn main() -> Result<()> {
                     })
                 })
                 .collect();
-            println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "food": food.spec.name, "scales": scales, "forces": rows }))?);
+            out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "food": food.spec.name, "scales": scales, "forces": rows }))?);
             Ok(())
         }
         Command::MinForce { scene, food, scale, resolution, settled } => {
             let (s, feed) = load_scene(&scene);
             let food = pick_food(&s, &feed, food.as_deref())?;
-            let scale = scale.unwrap_or(food.spec.scale.mean);
+            let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE);
+            let resolution = flag_in("--resolution", resolution, liftcell_core::limits::RESOLUTION_N);
             let backend = backend_for(&s)?;
             let m = experiment::measure_min_force(&s, &food, scale, resolution, settled, backend.as_ref())?;
             let g = s.backend.gravity_m_s2();
@@ -591,7 +694,7 @@ fn main() -> Result<()> {
                 "static_estimate_n": m.static_estimate_n(g),
                 "trials": m.trials,
             });
-            println!("{}", serde_json::to_string_pretty(&out)?);
+            out!("{}", serde_json::to_string_pretty(&out)?);
             Ok(())
         }
         Command::Experiment { scene, algorithms, size, out, resume, force } => {
@@ -638,7 +741,7 @@ fn main() -> Result<()> {
                 let figures = experiment::write_study_figures(dir, &results, s.experiment.success_window)?;
                 experiment::write_report(&dir.join("report.md"), &s, &summaries, &figures)
             })?;
-            println!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
+            out!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
             eprintln!("wrote {0}/report.md, {0}/fig_*.svg|png and one folder per algorithm", out.display());
             Ok(())
         }
@@ -648,7 +751,7 @@ fn main() -> Result<()> {
             // A check that cannot fail is no check: an empty or cut recording is reported as
             // such, not as "identical".
             if let Err(why) = liftcell_core::record::check_complete(&recording, ticks.len()) {
-                println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "recorded_ticks": ticks.len(), "identical": false, "complete": false, "error": why }))?);
+                out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "recorded_ticks": ticks.len(), "identical": false, "complete": false, "error": why }))?);
                 eprintln!("{}: {why}", recording.display());
                 std::process::exit(1);
             }
@@ -677,7 +780,7 @@ fn main() -> Result<()> {
                 "mismatches": r.mismatches.len(),
                 "first_mismatches": r.mismatches.iter().take(5).collect::<Vec<_>>(),
             });
-            println!("{}", serde_json::to_string_pretty(&report)?);
+            out!("{}", serde_json::to_string_pretty(&report)?);
             if !r.missing_frames.is_empty() {
                 eprintln!("{}: recording incomplete: {} depth frame file(s) missing, first {}", recording.display(), r.missing_frames.len(), r.missing_frames[0]);
             }
@@ -756,7 +859,7 @@ fn main() -> Result<()> {
             let wall = start.elapsed().as_secs_f64();
             let by_type = feed.len() > 1;
             let summary = write_run_outputs(&out, &s, &feed, &result, wall)?;
-            println!("{}", serde_json::to_string_pretty(&summary)?);
+            out!("{}", serde_json::to_string_pretty(&summary)?);
             for (r, why) in &result.stopped {
                 eprintln!("roll-out {r} stopped early: {why}");
             }
@@ -821,6 +924,23 @@ fn guard_output(out: &Path, resume: bool, force: bool, what: &str) -> Result<()>
         std::fs::remove_dir_all(&cp).with_context(|| format!("removing {}", cp.display()))?;
     }
     Ok(())
+}
+
+/// A flag's value against its bound in `liftcell_core::limits`: refused (exit 2) with the
+/// flag's name and the range.
+fn flag_in(flag: &str, v: f64, range: liftcell_core::limits::Range) -> f64 {
+    if let Some(m) = range.check(v) {
+        refuse(&format!("{flag}: {m}"));
+    }
+    v
+}
+
+/// A count flag against its bound.
+fn count_in(flag: &str, v: usize, range: liftcell_core::limits::Range) -> usize {
+    if let Some(m) = range.check_count(v as u64) {
+        refuse(&format!("{flag}: {m}"));
+    }
+    v
 }
 
 /// Bad input: the message and exit status 2, nothing run.

@@ -107,3 +107,63 @@ fn a_mixed_feed_keeps_one_learner_per_type_and_summarises_each() {
     let total: f64 = s.per_type.iter().map(|t| t.objects_per_rollout).sum();
     assert_eq!(total, 15.0);
 }
+
+/// Issue 18: a plugin whose entry point aborts or never returns cannot take the host down:
+/// `liftcell plugins` probes unknown libraries in a child process with a time limit and
+/// refuses them with the reason; `check` of a scene naming one reports it and exits 2.
+#[test]
+fn a_plugin_that_aborts_or_hangs_is_refused_and_the_host_goes_on() {
+    let lib = find_plugin(Path::new("liftcell_test_food_crash")).expect("the fixture is built with the workspace");
+    let dir = lib.parent().unwrap().to_owned();
+    for (mode, reason) in [("abort", "crashed the probe process"), ("hang", "did not return within")] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_liftcell"))
+            .args(["plugins", "--dir"])
+            .arg(&dir)
+            .env("LIFTCELL_TEST_PLUGIN", mode)
+            .env("LIFTCELL_PLUGIN_PROBE_TIMEOUT_S", "1")
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{mode}: {}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+        assert!(text.contains("liftcell_test_food_crash") && text.contains(reason), "{mode}: {text}");
+        assert!(text.contains("lettuce"), "the compiled-in types are still listed: {text}");
+    }
+    let scene = std::env::temp_dir().join(format!("liftcell-crash-scene-{}.ron", std::process::id()));
+    std::fs::write(
+        &scene,
+        format!(
+            "Scene(include: [\"{}\"], name: \"crash\", food: (plugins: [\"{}\"], types: [(type: \"lettuce\")]))",
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/lettuce_sim.ron").display(),
+            lib.display()
+        ),
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_liftcell")).arg("check").arg(&scene).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("crashed the probe process"), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// Issue 18: a run-time plugin may not silently replace a compiled-in food type.
+#[test]
+fn a_plugin_may_not_shadow_a_compiled_in_type() {
+    #[derive(Debug)]
+    struct FakePepper;
+    impl liftcell_core::food::FoodType for FakePepper {
+        fn name(&self) -> &str {
+            "bell-pepper"
+        }
+        fn version(&self) -> &str {
+            "compiled"
+        }
+        fn spec(&self) -> liftcell_core::food::FoodSpec {
+            use liftcell_core::food::FoodType as _;
+            liftcell_food_lettuce::Lettuce.spec()
+        }
+    }
+    let mut reg = registry();
+    reg.register(Arc::new(FakePepper));
+    let path = find_plugin(Path::new("liftcell_food_bell_pepper")).unwrap();
+    let err = reg.load_plugin(&path).unwrap_err();
+    assert!(err.contains("would replace the compiled-in `bell-pepper`"), "{err}");
+    assert_eq!(reg.get("bell-pepper").unwrap().version(), "compiled");
+}

@@ -30,6 +30,7 @@ pub mod food;
 pub mod hand;
 pub mod kinematics;
 pub mod learn;
+pub mod limits;
 pub mod plots;
 pub mod record;
 pub mod scene;

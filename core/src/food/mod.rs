@@ -333,6 +333,32 @@ impl FoodSpec {
             bad("max_grasp_force_n", format!("must be positive, got {}", self.max_grasp_force_n));
         }
         out.extend(soft_issues);
+        if let Some(soft) = &self.soft
+            && soft.cell_mm.is_finite()
+            && soft.cell_mm > 0.0
+        {
+            let [l, w, h] = self.shape.extents_m();
+            let nodes = crate::limits::soft_nodes(l, w, h, soft.cell_mm);
+            if nodes > crate::limits::SOFT_NODES {
+                out.push((
+                    format!("{prefix}.soft.cell_mm"),
+                    format!("{} mm cells mesh this shape into {nodes} nodes; at most {} (time and memory grow faster than the node count: use larger cells)", soft.cell_mm, crate::limits::SOFT_NODES),
+                ));
+            }
+        }
+        let v = &self.vision;
+        for (field, m) in [
+            ("vision.open_iterations", crate::limits::OPEN_ITERATIONS.check_count(v.open_iterations as u64)),
+            ("vision.median_window_px", crate::limits::MEDIAN_WINDOW_PX.check_count(v.median_window_px as u64)),
+            ("vision.kernel_px", crate::limits::KERNEL_PX.check_count(u64::from(v.kernel_px))),
+        ] {
+            if let Some(m) = m {
+                out.push((format!("{prefix}.{field}"), m));
+            }
+        }
+        if !(v.min_area_px.is_finite() && v.max_area_px.is_finite() && 0.0 <= v.min_area_px && v.min_area_px < v.max_area_px) {
+            out.push((format!("{prefix}.vision"), format!("contour areas must satisfy 0 ≤ min_area_px < max_area_px, got [{}, {}]", v.min_area_px, v.max_area_px)));
+        }
         out.extend(check_learning(&self.learning, &format!("{prefix}.learning")));
         if self.learning.actions.max_n > self.max_grasp_force_n {
             out.push((
@@ -470,7 +496,12 @@ pub enum FoodOrigin {
 #[derive(Clone, Default)]
 pub struct FoodRegistry {
     types: Vec<(Arc<dyn FoodType>, FoodOrigin)>,
+    probe: Option<Arc<PluginProbe>>,
 }
+
+/// Runs an unknown library somewhere it cannot take the host down (the CLI: a child process
+/// with a time limit) before the host loads it; `Err` says why it is refused.
+pub type PluginProbe = dyn Fn(&Path) -> Result<(), String> + Send + Sync;
 
 impl FoodRegistry {
     /// An empty registry.
@@ -493,10 +524,31 @@ impl FoodRegistry {
     /// say what is wrong with the file (not a library, no entry point, another ABI version,
     /// invalid values), never panic.
     pub fn load_plugin(&mut self, path: &Path) -> Result<String, String> {
+        // A FIFO or a device would block the loader (dlopen reads it), a folder is no library.
+        match std::fs::metadata(path) {
+            Ok(m) if !m.is_file() => return Err(format!("food plugin {}: not a regular file", path.display())),
+            Err(e) => return Err(format!("food plugin {}: {e}", path.display())),
+            Ok(_) => {}
+        }
+        let already = self.types.iter().any(|(_, o)| matches!(o, FoodOrigin::Plugin(p) if p == path));
+        if !already && let Some(probe) = &self.probe {
+            probe(path)?;
+        }
         let food = PluginFoodType::load(path)?;
         let name = food.name().to_owned();
+        if self.types.iter().any(|(t, o)| t.name() == name && matches!(o, FoodOrigin::CompiledIn)) {
+            return Err(format!(
+                "food plugin {}: its type `{name}` would replace the compiled-in `{name}`; a plugin may not shadow a compiled-in type (rename the plugin's type)",
+                path.display()
+            ));
+        }
         self.insert(Arc::new(food), FoodOrigin::Plugin(path.to_owned()));
         Ok(name)
+    }
+
+    /// Probes every library before it is loaded for the first time (see [`PluginProbe`]).
+    pub fn set_probe(&mut self, probe: Arc<PluginProbe>) {
+        self.probe = Some(probe);
     }
 
     /// Looks a type up by name.

@@ -75,10 +75,23 @@ struct Span {
     end: usize,
 }
 
+/// Reads a scene file; a FIFO, a device or a folder is refused before it is opened (reading
+/// a FIFO would block for ever), and so is a file too large to be a scene.
+fn read_regular(path: &Path) -> std::io::Result<String> {
+    let m = std::fs::metadata(path)?;
+    if !m.is_file() {
+        return Err(std::io::Error::other("not a regular file"));
+    }
+    if m.len() > 16 << 20 {
+        return Err(std::io::Error::other(format!("{} bytes; a scene is at most 16 MiB", m.len())));
+    }
+    std::fs::read_to_string(path)
+}
+
 impl Composed {
     /// Reads `path` and everything it includes.
     pub fn load(path: &Path) -> Result<Self, Vec<SceneIssue>> {
-        let text = std::fs::read_to_string(path).map_err(|e| vec![issue(path, 1, 1, format!("cannot read scene: {e}"))])?;
+        let text = read_regular(path).map_err(|e| vec![issue(path, 1, 1, format!("cannot read scene: {e}"))])?;
         Self::from_str_at(&text, path)
     }
 
@@ -219,7 +232,7 @@ impl Composed {
         let mut merged: Option<Node> = None;
         for inc in includes {
             let target = super::resolve(path, Path::new(&inc));
-            let text = std::fs::read_to_string(&target).map_err(|e| {
+            let text = read_regular(&target).map_err(|e| {
                 vec![issue(path, kl, kc, format!("include: cannot read {} ({e}); paths are relative to the including file", target.display()))]
             })?;
             let node = self.fragment(text, &target, stack, Some((path, kl, kc)))?;

@@ -801,6 +801,19 @@ impl Scene {
         }
 
         let c = &self.controller;
+        if let Some(m) = crate::limits::CONTROL_RATE_HZ.check(c.rate_hz) {
+            bad("controller.rate_hz", m);
+        }
+        for (name, v) in [
+            ("controller.hold_s", c.hold_s),
+            ("controller.closing_timeout_s", c.closing_timeout_s),
+            ("controller.contact_lost_s", c.contact_lost_s),
+            ("controller.opening_timeout_s", c.opening_timeout_s),
+        ] {
+            if let Some(m) = crate::limits::DURATION_S.check(v) {
+                bad(name, m);
+            }
+        }
         for (name, v) in [
             ("controller.rate_hz", c.rate_hz),
             ("controller.v_close_rad_s", c.v_close_rad_s),
@@ -864,13 +877,24 @@ impl Scene {
         if !(l.damage_penalty.is_finite() && l.damage_penalty >= 0.0) {
             bad("learner.damage_penalty", format!("must be ≥ 0 (0 = off), got {}", l.damage_penalty));
         }
+        for (name, v) in [("learner.q0_init", l.q0_init), ("learner.q_init", l.q_init)] {
+            if let Some(m) = crate::limits::Q_INIT.check(v) {
+                bad(name, m);
+            }
+        }
+        if l.n_adapt > 1000 {
+            bad("learner.n_adapt", format!("must be within [0, 1000] actions (it is capped by the food's action count anyway), got {}", l.n_adapt));
+        }
 
         let e = &self.experiment;
-        if e.rollouts == 0 {
-            bad("experiment.rollouts", "must be at least 1".into());
+        if let Some(m) = crate::limits::ROLLOUTS.check_count(e.rollouts as u64) {
+            bad("experiment.rollouts", m);
         }
-        if e.episodes == 0 {
-            bad("experiment.episodes", "must be at least 1".into());
+        if let Some(m) = crate::limits::EPISODES.check_count(e.episodes as u64) {
+            bad("experiment.episodes", m);
+        }
+        if let Some(m) = crate::limits::check_study_size(e.rollouts as u64, e.episodes as u64) {
+            bad("experiment", m);
         }
         if e.success_window == 0 {
             bad("experiment.success_window", "must be at least 1".into());
@@ -882,16 +906,20 @@ impl Scene {
 /// Checks of the simulation backend's settings.
 fn check_sim(sim: &SimSettings, rate_hz: f64, bad: &mut impl FnMut(&str, String)) {
     let positive = |v: f64| v.is_finite() && v > 0.0;
-    if !positive(sim.physics_hz) {
-            bad("backend.physics_hz", format!("must be a positive rate in Hz, got {}", sim.physics_hz));
+    use crate::limits;
+    if let Some(m) = limits::PHYSICS_RATE_HZ.check(sim.physics_hz) {
+            bad("backend.physics_hz", m);
         } else if positive(rate_hz) {
             let ratio = sim.physics_hz / rate_hz;
             if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() < 1.0 {
                 bad("backend.physics_hz", format!("must be a whole multiple of controller.rate_hz ({}), got {}", rate_hz, sim.physics_hz));
             }
         }
-        if sim.solver_iterations == 0 {
-            bad("backend.solver_iterations", "must be at least 1".into());
+        if let Some(m) = limits::SOLVER_ITERATIONS.check_count(sim.solver_iterations as u64) {
+            bad("backend.solver_iterations", m);
+        }
+        if let Some(m) = limits::SOLVER_ITERATIONS.check_count(sim.free_solver_iterations as u64) {
+            bad("backend.free_solver_iterations", m);
         }
         for (name, v) in [
             ("backend.contact_natural_frequency_hz", sim.contact_natural_frequency_hz),

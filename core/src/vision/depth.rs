@@ -61,7 +61,16 @@ impl DepthImage {
 
     /// Reads a 16-bit grayscale PNG (millimetres).
     pub fn read_png(path: &Path) -> Result<Self, String> {
+        match std::fs::metadata(path) {
+            Ok(m) if !m.is_file() => return Err(format!("{}: not a regular file", path.display())),
+            Ok(m) if m.len() > 256 << 20 => return Err(format!("{}: {} bytes is too large for a depth image", path.display(), m.len())),
+            Err(e) => return Err(format!("{}: {e}", path.display())),
+            Ok(_) => {}
+        }
+        // By content, not by extension: a PNG named `.dat` is still a PNG.
         let img = image::ImageReader::open(path)
+            .map_err(|e| format!("{}: {e}", path.display()))?
+            .with_guessed_format()
             .map_err(|e| format!("{}: {e}", path.display()))?
             .decode()
             .map_err(|e| format!("{}: not a readable PNG: {e}", path.display()))?;

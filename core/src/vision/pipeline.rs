@@ -39,6 +39,17 @@ pub enum VisionError {
     /// An image has no pixels.
     #[error("empty depth image")]
     EmptyImage,
+    /// An image too small to hold an object (the opening and the contour search need an
+    /// interior).
+    #[error("depth image of {width}×{height} px is too small; at least {min}×{min}")]
+    TooSmall {
+        /// Width, px.
+        width: usize,
+        /// Height, px.
+        height: usize,
+        /// Smallest side accepted, px.
+        min: usize,
+    },
     /// Reference and object images differ in size.
     #[error("reference is {ref_w}×{ref_h} but the object image is {obj_w}×{obj_h}")]
     SizeMismatch {
@@ -206,6 +217,10 @@ fn check_sizes(r: &DepthImage, o: &DepthImage) -> Result<(), VisionError> {
     }
     if r.width != o.width || r.height != o.height || r.data.len() != o.data.len() || r.data.len() != r.width * r.height {
         return Err(VisionError::SizeMismatch { ref_w: r.width, ref_h: r.height, obj_w: o.width, obj_h: o.height });
+    }
+    let min = crate::limits::MIN_IMAGE_SIDE_PX as usize;
+    if r.width < min || r.height < min {
+        return Err(VisionError::TooSmall { width: r.width, height: r.height, min });
     }
     Ok(())
 }

@@ -230,6 +230,22 @@ macro_rules! export_food {
     };
 }
 
+/// [`export_food!`] whose entry point first evaluates `$before`: for test fixtures of a
+/// plugin that aborts, crashes or hangs while it is loaded (the host must survive it).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! export_food_after {
+    ($before:expr, $descriptor:expr) => {
+        /// The plugin's entry point (C ABI), after `$before`.
+        #[unsafe(no_mangle)]
+        pub extern "C" fn liftcell_food_descriptor() -> *const $crate::FoodDescriptor {
+            static DESCRIPTOR: $crate::FoodDescriptor = $descriptor;
+            $before;
+            &DESCRIPTOR as *const $crate::FoodDescriptor
+        }
+    };
+}
+
 #[cfg(feature = "host")]
 mod host;
 #[cfg(feature = "host")]

@@ -63,6 +63,34 @@ pub struct Faults {
     pub blocked_axis: Option<usize>,
 }
 
+impl Faults {
+    /// `(field, message)` for every value out of range.
+    pub fn check(&self) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        for (f, v) in [("drop_byte_probability", self.drop_byte_probability), ("corrupt_crc_probability", self.corrupt_crc_probability)] {
+            if let Some(m) = liftcell_core::limits::PROBABILITY.check(v) {
+                out.push((format!("faults.{f}"), m));
+            }
+        }
+        if let Some(a) = self.blocked_axis.filter(|&a| a >= NUM_AXES) {
+            out.push(("faults.blocked_axis".into(), format!("must be a firmware axis 0–{}, got {a}", NUM_AXES - 1)));
+        }
+        for (f, v) in [("delay_ms", self.delay_ms), ("stall_ms", self.stall_ms)] {
+            if v > 600_000 {
+                out.push((format!("faults.{f}"), format!("must be within [0, 600000] ms, got {v}")));
+            }
+        }
+        out
+    }
+}
+
+/// The longest world-port request, bytes (a place request is a few hundred).
+pub const MAX_WORLD_REQUEST: usize = 65_536;
+
+fn issues_reply(issues: &[(String, String)]) -> serde_json::Value {
+    serde_json::json!({ "ok": false, "error": issues.iter().map(|(f, m)| format!("{f}: {m}")).collect::<Vec<_>>().join("; ") })
+}
+
 /// The emulator's configuration.
 #[derive(Debug, Clone)]
 pub struct EmulatorConfig {
@@ -104,6 +132,33 @@ pub struct PlaceObject {
 }
 
 impl PlaceObject {
+    /// `(field, message)` for every value the simulation cannot use (the bounds of
+    /// `liftcell_core::limits`, as for a scene's food).
+    pub fn check(&self) -> Vec<(String, String)> {
+        let mut out = self.shape.check("place.shape");
+        let mut bad = |f: &str, m: String| out.push((format!("place.{f}"), m));
+        if !(self.mass_kg.is_finite() && self.mass_kg > 0.0 && self.mass_kg <= 100.0) {
+            bad("mass_kg", format!("must be within (0, 100] kg, got {}", self.mass_kg));
+        }
+        if !(self.friction.is_finite() && self.friction > 0.0 && self.friction <= 5.0) {
+            bad("friction", format!("must be within (0, 5], got {}", self.friction));
+        }
+        for (f, v) in [("compliance.stiffness_n_per_m", self.compliance.stiffness_n_per_m), ("compliance.damping_ratio", self.compliance.damping_ratio), ("damage_pressure_kpa", self.damage_pressure_kpa)] {
+            if !(v.is_finite() && v > 0.0) {
+                bad(f, format!("must be positive, got {v}"));
+            }
+        }
+        if let Some(soft) = &self.soft {
+            out.extend(soft.check("place.soft"));
+            let [l, w, h] = self.shape.extents_m();
+            let nodes = liftcell_core::limits::soft_nodes(l, w, h, soft.cell_mm);
+            if soft.cell_mm.is_finite() && soft.cell_mm > 0.0 && nodes > liftcell_core::limits::SOFT_NODES {
+                out.push(("place.soft.cell_mm".into(), format!("{} mm cells mesh this shape into {nodes} nodes; at most {}", soft.cell_mm, liftcell_core::limits::SOFT_NODES)));
+            }
+        }
+        out
+    }
+
     /// From a drawn sample.
     pub fn of(s: &FoodSample) -> Self {
         Self {
@@ -976,30 +1031,56 @@ fn write_nonblocking(stream: &mut TcpStream, mut bytes: &[u8]) -> std::io::Resul
 // ------------------------------------------------------------------ world port
 
 fn serve_world(mut stream: TcpStream, shared: Arc<Shared>) {
-    let mut lines = LineBuffer::default();
+    let mut pending: Vec<u8> = Vec::new();
+    // Set while the rest of an over-long request is skipped up to its newline.
+    let mut skipping = false;
     let mut buf = [0u8; 4096];
     while !shared.quit.load(Ordering::Relaxed) {
         let Some(n) = read_some(&mut stream, &mut buf) else { return };
-        lines.push(&buf[..n]);
-        while let Some(line) = lines.next_line() {
-            if line.trim().is_empty() {
+        pending.extend_from_slice(&buf[..n]);
+        let mut replies: Vec<serde_json::Value> = Vec::new();
+        while let Some(end) = pending.iter().position(|&b| b == b'\n') {
+            let raw: Vec<u8> = pending.drain(..=end).collect();
+            if std::mem::take(&mut skipping) || raw.len() > MAX_WORLD_REQUEST {
+                replies.push(serde_json::json!({ "ok": false, "error": format!("request longer than {MAX_WORLD_REQUEST} bytes") }));
                 continue;
             }
-            let reply = match serde_json::from_str::<WorldRequest>(&line) {
+            let line = String::from_utf8_lossy(&raw).trim().to_owned();
+            if line.is_empty() {
+                continue;
+            }
+            replies.push(match serde_json::from_str::<WorldRequest>(&line) {
                 Ok(WorldRequest::Place(obj)) => {
-                    shared.lock().place(&obj);
-                    serde_json::json!({ "ok": true })
+                    let issues = obj.check();
+                    if issues.is_empty() {
+                        shared.lock().place(&obj);
+                        serde_json::json!({ "ok": true })
+                    } else {
+                        issues_reply(&issues)
+                    }
                 }
                 Ok(WorldRequest::Fault(f)) => {
-                    let mut h = shared.lock();
-                    h.event(format!("faults set: {f:?}"));
-                    h.stalled = false;
-                    h.faults = f;
-                    serde_json::json!({ "ok": true })
+                    let issues = f.check();
+                    if issues.is_empty() {
+                        let mut h = shared.lock();
+                        h.event(format!("faults set: {f:?}"));
+                        h.stalled = false;
+                        h.faults = f;
+                        serde_json::json!({ "ok": true })
+                    } else {
+                        issues_reply(&issues)
+                    }
                 }
                 Ok(WorldRequest::Status) => serde_json::to_value(shared.lock().status()).unwrap_or_default(),
                 Err(e) => serde_json::json!({ "ok": false, "error": e.to_string() }),
-            };
+            });
+        }
+        if pending.len() > MAX_WORLD_REQUEST {
+            // No newline yet and already too long: answer once the request ends.
+            pending.clear();
+            skipping = true;
+        }
+        for reply in replies {
             if stream.write_all(format!("{reply}\n").as_bytes()).is_err() {
                 return;
             }

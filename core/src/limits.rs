@@ -1,0 +1,128 @@
+//! The bounds of every number that reaches the core — scene values, command-line flags,
+//! the emulator's world-port requests and run-time food-plugin descriptors alike — in one
+//! place, so a value is refused with the same range wherever it comes from.
+//!
+//! Bounds are what a machine can run: finite, positive where a zero or a negative has no
+//! meaning, and capped where a larger value would never return or would not fit in memory
+//! (a 1e308 Hz physics rate, 2³² solver iterations, a soft body meshed at 1 mm). Each check
+//! answers `None` or the message "must be …, got …" that the caller files under its field.
+
+/// A closed range with its unit, for messages.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    /// Smallest value allowed.
+    pub min: f64,
+    /// Largest value allowed.
+    pub max: f64,
+    /// Unit for the message ("Hz", "s", "" for none).
+    pub unit: &'static str,
+}
+
+impl Range {
+    /// `[min, max]` in `unit`.
+    pub const fn new(min: f64, max: f64, unit: &'static str) -> Self {
+        Self { min, max, unit }
+    }
+
+    /// `None` if `v` is finite and within the range, else what is wrong.
+    pub fn check(&self, v: f64) -> Option<String> {
+        if v.is_finite() && v >= self.min && v <= self.max {
+            return None;
+        }
+        let unit = if self.unit.is_empty() { String::new() } else { format!(" {}", self.unit) };
+        Some(format!("must be within [{}, {}]{unit}, got {}", self.min, self.max, show(v)))
+    }
+
+    /// The same for a count.
+    pub fn check_count(&self, v: u64) -> Option<String> {
+        if (v as f64) >= self.min && (v as f64) <= self.max {
+            return None;
+        }
+        let unit = if self.unit.is_empty() { String::new() } else { format!(" {}", self.unit) };
+        Some(format!("must be within [{}, {}]{unit}, got {v}", self.min, self.max))
+    }
+}
+
+/// A number as a person reads it: `1e308`, not three hundred digits.
+pub fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
+}
+
+/// Control rate, Hz.
+pub const CONTROL_RATE_HZ: Range = Range::new(1.0, 1000.0, "Hz");
+/// Physics rate, Hz.
+pub const PHYSICS_RATE_HZ: Range = Range::new(1.0, 20_000.0, "Hz");
+/// Solver iterations per physics step.
+pub const SOLVER_ITERATIONS: Range = Range::new(1.0, 256.0, "");
+/// Any duration of the controller (hold, closing, opening, contact lost), s.
+pub const DURATION_S: Range = Range::new(1e-3, 3600.0, "s");
+/// Opening iterations of the vision pipeline.
+pub const OPEN_ITERATIONS: Range = Range::new(0.0, 100.0, "");
+/// Median window of the vision pipeline, px.
+pub const MEDIAN_WINDOW_PX: Range = Range::new(1.0, 101.0, "px");
+/// Opening kernel, px.
+pub const KERNEL_PX: Range = Range::new(1.0, 31.0, "px");
+/// Initial table values.
+pub const Q_INIT: Range = Range::new(-1e6, 1e6, "");
+/// Roll-outs of a study.
+pub const ROLLOUTS: Range = Range::new(1.0, 1000.0, "");
+/// Episodes of a roll-out.
+pub const EPISODES: Range = Range::new(1.0, 1_000_000.0, "");
+/// Objects of a force sweep or a vision evaluation.
+pub const OBJECTS: Range = Range::new(1.0, 100_000.0, "");
+/// An object's scale factor.
+pub const SCALE: Range = Range::new(0.05, 20.0, "");
+/// A bisection's resolution, N.
+pub const RESOLUTION_N: Range = Range::new(1e-3, 10.0, "N");
+/// A camera height above the support, m.
+pub const CAMERA_HEIGHT_M: Range = Range::new(0.05, 20.0, "m");
+/// A probability.
+pub const PROBABILITY: Range = Range::new(0.0, 1.0, "");
+/// Finite-element nodes a soft body may have: its factorisation's time and memory grow
+/// faster than the node count (2 mm cells on a lettuce, ~97,000 nodes, asked for ~6 GB; 4 mm,
+/// ~13,000, took over a minute per episode); the lettuce's 10 mm mesh has 1,377.
+pub const SOFT_NODES: u64 = 5_000;
+/// Smallest depth image the vision pipeline accepts, px per side (the opening and the
+/// contour search need an interior).
+pub const MIN_IMAGE_SIDE_PX: u32 = 8;
+
+/// Record count a run may hold in memory: roll-outs × episodes.
+pub const RECORDS: u64 = 20_000_000;
+
+/// `None` if `rollouts × episodes` records fit ([`RECORDS`]), else what is wrong.
+pub fn check_study_size(rollouts: u64, episodes: u64) -> Option<String> {
+    let n = rollouts.saturating_mul(episodes);
+    (n > RECORDS).then(|| format!("{rollouts} roll-outs × {episodes} episodes = {n} episode records; at most {RECORDS} fit in memory"))
+}
+
+/// The nodes of the structured soft-body mesh of a `length × width × height` (m) object
+/// meshed at `cell_mm`: the count the mesher makes (an even number of cells, at least 4,
+/// along the length and across the larger of width and height).
+pub fn soft_nodes(length_m: f64, width_m: f64, height_m: f64, cell_mm: f64) -> u64 {
+    let even = |v: f64| {
+        let n = v.ceil().clamp(4.0, 1e9) as u64;
+        n + n % 2
+    };
+    let nx = even(length_m * 1e3 / cell_mm);
+    let n = even(width_m.max(height_m) * 1e3 / cell_mm);
+    (nx + 1).saturating_mul(n + 1).saturating_mul(n + 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_refuse_non_finite_and_out_of_range_values_with_the_range() {
+        assert_eq!(PHYSICS_RATE_HZ.check(120.0), None);
+        let msg = PHYSICS_RATE_HZ.check(1e308).unwrap();
+        assert!(msg.contains("[1, 20000] Hz") && msg.ends_with("got 1e308"), "{msg}");
+        assert!(DURATION_S.check(f64::NAN).is_some());
+        assert!(SOLVER_ITERATIONS.check_count(4_294_967_296).is_some());
+        assert!(check_study_size(u64::MAX, 300).is_some());
+        assert_eq!(check_study_size(10, 300), None);
+        // The shipped lettuce mesh is far below the cap; 2 mm cells are far above it.
+        assert_eq!(soft_nodes(0.14, 0.07, 0.07, 10.0), 17 * 9 * 9, "the lettuce's 16 × 8 × 8 cells");
+        assert!(soft_nodes(0.14, 0.07, 0.07, 2.0) > SOFT_NODES);
+    }
+}
