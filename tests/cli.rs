@@ -380,3 +380,94 @@ fn resume_refuses_stale_or_inconsistent_checkpoints() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("inconsistent checkpoint"), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+/// Issue 18: values `check` used to accept, and flags the commands used to take, that then
+/// panicked, never returned or allocated without bound: each is now refused with exit 2, the
+/// field or flag and the allowed range.
+#[test]
+fn extreme_values_and_flags_are_refused_with_their_range() {
+    let dir = std::env::temp_dir().join(format!("liftcell-extreme-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = root().join("scenes/lettuce_sim.ron");
+    let scene_rows = [
+        ("learner: (q0_init: NaN)", "learner.q0_init"),
+        ("learner: (n_adapt: 18446744073709551615)", "learner.n_adapt"),
+        ("backend: Sim((physics_hz: 1e308))", "backend.physics_hz"),
+        ("backend: Sim((solver_iterations: 4294967296))", "backend.solver_iterations"),
+        ("controller: (hold_s: 1e308)", "controller.hold_s"),
+        ("controller: (rate_hz: 1e-308)", "controller.rate_hz"),
+        ("experiment: (rollouts: 100000)", "experiment.rollouts"),
+        (
+            "food: (types: [(type: \"lettuce\", vision: (threshold_mm: 15, kernel_px: 2, open_iterations: 4294967296, min_area_px: 500.0, max_area_px: 100000.0, median_window_px: 5))])",
+            "vision.open_iterations",
+        ),
+        (
+            "food: (types: [(type: \"lettuce\", vision: (threshold_mm: 15, kernel_px: 2, open_iterations: 5, min_area_px: 500.0, max_area_px: 100000.0, median_window_px: 4294967296))])",
+            "vision.median_window_px",
+        ),
+        (
+            "food: (types: [(type: \"lettuce\", body: Some(Soft), soft: Some((young_modulus_kpa: 150.0, poisson_ratio: 0.25, yield_stress_kpa: 20.0, bruise_volume_mm3: 5000.0, cell_mm: 2.0)))])",
+            "soft.cell_mm",
+        ),
+    ];
+    for (i, (value, field)) in scene_rows.iter().enumerate() {
+        let path = dir.join(format!("row{i}.ron"));
+        std::fs::write(&path, format!("Scene(include: [\"{}\"], name: \"row\", {value})", base.display())).unwrap();
+        let out = liftcell().arg("check").arg(&path).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{value}: {err}");
+        assert!(err.contains(field) && (err.contains("must be within") || err.contains("at most")), "{value}: {err}");
+    }
+    let s = "scenes/lettuce_sim.ron";
+    let out_dir = dir.join("out");
+    let flag_rows: [(&[&str], &str); 12] = [
+        (&["trace", s, "--scale=-1"], "--scale"),
+        (&["trace", s, "--scale=-inf"], "--scale"),
+        (&["trace", s, "--scale", "0"], "--scale"),
+        (&["trace", s, "--scale", "NaN"], "--scale"),
+        (&["min-force", s, "--scale", "inf"], "--scale"),
+        (&["min-force", s, "--resolution=-1"], "--resolution"),
+        (&["vision-eval", s, "--height", "0"], "--height"),
+        (&["force-sweep", s, "--objects", "0"], "--objects"),
+        (&["force-sweep", s, "--objects", "1000000000000"], "--objects"),
+        (&["run", s, "--rollouts", "18446744073709551615", "--out", out_dir.to_str().unwrap()], "--rollouts"),
+        (&["sdh-emulator", "--scene", "scenes/courgette_sim.ron", "--drop-bytes", "nan"], "--drop-bytes"),
+        (&["sdh-emulator", "--scene", "scenes/courgette_sim.ron", "--blocked-axis", "100"], "--blocked-axis"),
+    ];
+    for (args, flag) in flag_rows {
+        let out = liftcell().args(args).current_dir(root()).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(flag), "{args:?}: {err}");
+    }
+    // A real-hand scene in `trace`, a FIFO as a scene: refused, not a panic or a hang.
+    let out = liftcell().args(["trace", "scenes/courgette_real.ron", "--force", "5"]).current_dir(root()).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let fifo = dir.join("fifo.ron");
+    let _ = std::fs::remove_file(&fifo);
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let out = liftcell().arg("check").arg(&fifo).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a regular file"));
+}
+
+/// Issue 18: `liftcell trace … | head -1` ends quietly when the pipe closes.
+#[test]
+fn a_closed_pipe_ends_trace_quietly() {
+    let mut child = liftcell()
+        .args(["trace", "scenes/lettuce_sim.ron", "--force", "10"])
+        .current_dir(root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        use std::io::Read as _;
+        let mut first = [0u8; 16];
+        child.stdout.as_mut().unwrap().read_exact(&mut first).unwrap();
+    }
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
+}

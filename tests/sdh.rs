@@ -354,3 +354,51 @@ fn every_controller_type_and_both_protocols_drive_the_cell() {
         assert!(r.records.iter().any(|e| e.success), "{protocol:?}/{controller:?}: {:?}", r.records.iter().map(|e| e.reason).collect::<Vec<_>>());
     }
 }
+
+/// Issue 18: the world port answers every bad request with an error and keeps serving: a
+/// negative radius, mass or friction, a mesh that would not fit in memory, `cell_mm: 0`, a
+/// fault out of range, a request longer than the limit.
+#[test]
+fn the_world_port_refuses_bad_requests_and_keeps_answering() {
+    use liftcell_core::food::{Compliance, FoodShape, SoftBody};
+    use liftcell_sdh::emulator::{PlaceObject, WorldRequest};
+    let emu = emulator(false, Faults::default());
+    let mut world = WorldClient::connect(emu.world_port, Duration::from_secs(5)).unwrap();
+    let good = PlaceObject {
+        food: "courgette".into(),
+        shape: FoodShape::Capsule { radius_m: 0.025, length_m: 0.235 },
+        mass_kg: 0.318,
+        friction: 0.6,
+        compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
+        damage_pressure_kpa: 60.0,
+        soft: None,
+    };
+    let tissue = SoftBody { young_modulus_kpa: 2000.0, poisson_ratio: 0.35, yield_stress_kpa: 250.0, bruise_volume_mm3: 200.0, cell_mm: 10.0 };
+    let bad = [
+        (PlaceObject { shape: FoodShape::Capsule { radius_m: -0.025, length_m: 0.235 }, ..good.clone() }, "radius_m"),
+        (PlaceObject { mass_kg: -1.0, ..good.clone() }, "mass_kg"),
+        (PlaceObject { friction: -0.5, ..good.clone() }, "friction"),
+        (PlaceObject { soft: Some(SoftBody { cell_mm: 1.0, ..tissue }), ..good.clone() }, "cell_mm"),
+        (PlaceObject { soft: Some(SoftBody { cell_mm: 0.0, ..tissue }), ..good.clone() }, "cell_mm"),
+    ];
+    for (obj, field) in bad {
+        let reply = world.call(&WorldRequest::Place(obj)).unwrap();
+        assert_eq!(reply["ok"], false, "{reply}");
+        assert!(reply["error"].as_str().unwrap().contains(field), "{reply}");
+    }
+    let reply = world.call(&WorldRequest::Fault(Faults { drop_byte_probability: f64::NAN, ..Faults::default() })).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(reply["ok"], false, "{reply}");
+    // An over-long line: answered, and the port still serves.
+    let mut raw = std::net::TcpStream::connect(("127.0.0.1", emu.world_port)).unwrap();
+    raw.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    raw.write_all(&vec![b'x'; 200_000]).unwrap();
+    raw.write_all(b"\n").unwrap();
+    let mut answer = Vec::new();
+    let mut byte = [0u8; 1];
+    while raw.read(&mut byte).unwrap() == 1 && byte[0] != b'\n' {
+        answer.push(byte[0]);
+    }
+    assert!(String::from_utf8_lossy(&answer).contains("longer than"), "{}", String::from_utf8_lossy(&answer));
+    assert_eq!(world.call(&WorldRequest::Place(good)).unwrap()["ok"], true);
+    assert!(world.status().is_ok());
+}
