@@ -656,6 +656,17 @@ impl Scene {
     /// plugins it lists): every problem of the file and of its food types, reported together.
     pub fn load_with_feed(path: &Path, registry: &mut FoodRegistry) -> Result<(Scene, Vec<FeedType>), SceneError> {
         let composed = Composed::load(path).map_err(|issues| SceneError { issues })?;
+        Self::composed_with_feed(composed, path, registry)
+    }
+
+    /// [`Scene::load_with_feed`] on scene text that lives at `path` (the scene-loader fuzz
+    /// target and its bounded run in the test suite feed it arbitrary text).
+    pub fn from_str_with_feed(text: &str, path: &Path, registry: &mut FoodRegistry) -> Result<(Scene, Vec<FeedType>), SceneError> {
+        let composed = Composed::from_str_at(text, path).map_err(|issues| SceneError { issues })?;
+        Self::composed_with_feed(composed, path, registry)
+    }
+
+    fn composed_with_feed(composed: Composed, path: &Path, registry: &mut FoodRegistry) -> Result<(Scene, Vec<FeedType>), SceneError> {
         let scene = Self::parse(composed, path)?;
         let mut issues = scene.value_issues();
         let feed = scene.resolve_feed_issues(registry, &mut issues);

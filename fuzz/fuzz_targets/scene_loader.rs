@@ -1,0 +1,16 @@
+//! The scene loader on arbitrary text: composition, parsing, every value check and the feed
+//! resolution answer with located issues or a scene — no panic, no hang. Includes resolve
+//! against the repository's `scenes/` folder, so the text may pull in the shipped cell.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use std::path::Path;
+use std::sync::Arc;
+
+fuzz_target!(|data: &[u8]| {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    let mut registry = liftcell_core::food::FoodRegistry::new();
+    registry.register(Arc::new(liftcell_food_lettuce::Lettuce));
+    let at = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/fuzz.ron"));
+    let _ = liftcell_core::scene::Scene::from_str_with_feed(text, at, &mut registry);
+});
