@@ -70,7 +70,7 @@ fn every_broken_scene_is_refused_with_its_exact_error_line() {
         checked += 1;
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
-    assert!(checked >= 15, "only {checked} broken scenes");
+    assert!(checked >= 35, "only {checked} broken scenes");
 }
 
 #[test]

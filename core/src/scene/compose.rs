@@ -156,6 +156,40 @@ impl Composed {
         self.fields.iter().filter(|f| f.composed <= offset).max_by_key(|f| f.composed).map(|f| f.path.as_str())
     }
 
+    /// The composed text from `(line, col)` on.
+    pub fn text_at_line_col(&self, line: usize, col: usize) -> &str {
+        let mut offset = 0;
+        for (i, l) in self.text.split_inclusive('\n').enumerate() {
+            if i + 1 == line {
+                offset += l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
+                break;
+            }
+            offset += l.len();
+        }
+        self.text.get(offset.min(self.text.len())..).unwrap_or("")
+    }
+
+    /// [`Composed::field_at_line_col`], descending into a list of structs written as the
+    /// field's value: `food.types[1].friction` rather than `food.types` for an error inside
+    /// the second feed entry.
+    pub fn field_path_at_line_col(&self, line: usize, col: usize) -> Option<String> {
+        let mut offset = 0;
+        for (i, l) in self.text.split_inclusive('\n').enumerate() {
+            if i + 1 == line {
+                offset += l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
+                break;
+            }
+            offset += l.len();
+        }
+        let f = self.fields.iter().filter(|f| f.composed <= offset).max_by_key(|f| f.composed)?;
+        let tail = self.text.get(f.composed..offset.min(self.text.len()))?;
+        Some(match list_entry_field(tail) {
+            Some((index, Some(field))) => format!("{}[{index}].{field}", f.path),
+            Some((index, None)) => format!("{}[{index}]", f.path),
+            None => f.path.clone(),
+        })
+    }
+
     /// Where a dotted field path (`learner.actions.max_n`) was written: the deepest defined
     /// prefix of the path, or the top of the scene file. List indices (`food.types[2].mass`)
     /// locate the list.
@@ -693,4 +727,47 @@ mod tests {
             assert!(r.is_err(), "{text:?} must be refused");
         }
     }
+}
+
+/// From `key: [ (a: 1, b: …` up to an offset: the index of the list entry the offset is in and
+/// the last field name written in that entry, if the key's value is a list.
+fn list_entry_field(tail: &str) -> Option<(usize, Option<String>)> {
+    let after_key = tail.find(':').map(|i| &tail[i + 1..])?;
+    let trimmed = after_key.trim_start();
+    let body = trimmed.strip_prefix('[')?;
+    let (mut depth, mut index, mut in_string, mut escaped) = (0i32, 0usize, false, false);
+    let mut ident = String::new();
+    let mut field: Option<String> = None;
+    for c in body.chars() {
+        if in_string {
+            match (escaped, c) {
+                (true, _) => escaped = false,
+                (false, '\\') => escaped = true,
+                (false, '"') => in_string = false,
+                _ => {}
+            }
+            continue;
+        }
+        match c {
+            '"' => in_string = true,
+            '(' | '[' | '{' => {
+                depth += 1;
+                ident.clear();
+            }
+            ')' | ']' | '}' => {
+                depth -= 1;
+                if depth < 0 {
+                    return None;
+                }
+            }
+            ',' if depth == 0 => {
+                index += 1;
+                field = None;
+            }
+            ':' if depth == 1 && !ident.is_empty() => field = Some(std::mem::take(&mut ident)),
+            c if c.is_alphanumeric() || c == '_' => ident.push(c),
+            _ => ident.clear(),
+        }
+    }
+    Some((index, field))
 }

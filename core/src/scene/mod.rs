@@ -684,9 +684,10 @@ impl Scene {
         let mut scene: Scene = options.from_str(&composed.text).map_err(|e| {
             let (line, col) = (e.span.start.line.max(1), e.span.start.col.max(1));
             let (file, l, c) = composed.position_of_line_col(line, col);
-            let message = describe_ron_error(&e.code);
+            // From one character before the stop: the sign of `-1`, the `1` of `1.5`.
+            let message = describe_ron_error(&e.code, composed.text_at_line_col(line, col.saturating_sub(1).max(1)));
             // Type errors name the field they are in; unknown/missing-field errors say it.
-            let message = match (&e.code, composed.field_at_line_col(line, col)) {
+            let message = match (&e.code, composed.field_path_at_line_col(line, col)) {
                 (ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } | ron::Error::DuplicateStructField { .. }, _) | (_, None) => message,
                 (_, Some(field)) => format!("{field}: {message}"),
             };
@@ -826,15 +827,10 @@ impl Scene {
             }
         }
         for (name, v) in [
-            ("controller.rate_hz", c.rate_hz),
             ("controller.v_close_rad_s", c.v_close_rad_s),
             ("controller.kv_open", c.kv_open),
             ("controller.kv_close", c.kv_close),
-            ("controller.contact_lost_s", c.contact_lost_s),
-            ("controller.hold_s", c.hold_s),
-            ("controller.closing_timeout_s", c.closing_timeout_s),
             ("controller.opening_tolerance_rad", c.opening_tolerance_rad),
-            ("controller.opening_timeout_s", c.opening_timeout_s),
             ("controller.max_joint_velocity_rad_s", c.max_joint_velocity_rad_s),
         ] {
             if !positive(v) {
@@ -1008,7 +1004,20 @@ pub fn resolve(file: &Path, relative: &Path) -> PathBuf {
     }
 }
 
-fn describe_ron_error(code: &ron::Error) -> String {
+fn describe_ron_error(code: &ron::Error, at: &str) -> String {
+    // What the parser met where it stopped, for the two messages RON words as syntax errors:
+    // a fraction in a whole-number field ("Expected comma" at the `.5` of `1.5`) and a
+    // negative or too large whole number ("Integer is out of bounds").
+    let number: String = at.chars().take_while(|c| c.is_ascii_digit() || matches!(c, '.' | '-' | '+' | 'e' | 'E')).collect();
+    match code {
+        ron::Error::ExpectedComma | ron::Error::ExpectedStructLikeEnd if number.contains('.') && number.len() > 1 => {
+            return format!("expected a whole number, got a fraction ({number}); write it without a decimal point");
+        }
+        ron::Error::IntegerOutOfBounds => {
+            return format!("whole number out of range{}: this field takes a whole number ≥ 0 (a count or a size cannot be negative) that fits its type", if number.is_empty() { String::new() } else { format!(" ({number})") });
+        }
+        _ => {}
+    }
     match code {
         ron::Error::NoSuchStructField { expected, found, outer } => format!(
             "unknown field `{found}`{}, expected one of: {}",

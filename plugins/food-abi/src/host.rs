@@ -90,7 +90,14 @@ pub fn load(path: &Path) -> Result<PluginFood, LoadError> {
     let path_buf = path.to_owned();
     // SAFETY: loading a library runs its initialisers; a liftcell plugin has none beyond
     // what rustc emits. This is the documented risk of any plugin system.
-    let library = unsafe { libloading::Library::new(path) }.map_err(|e| LoadError::Open { path: path_buf.clone(), reason: e.to_string() })?;
+    let library = unsafe { libloading::Library::new(path) }.map_err(|e| {
+        // libloading's message is "dlopen failed"; the loader's own reason is its source.
+        let reason = match std::error::Error::source(&e) {
+            Some(why) => format!("{e}: {why}"),
+            None => e.to_string(),
+        };
+        LoadError::Open { path: path_buf.clone(), reason }
+    })?;
     // Never unloaded: see the crate docs.
     let library: &'static libloading::Library = Box::leak(Box::new(library));
     // SAFETY: the symbol's type is the ABI's; a library exporting the name with another
