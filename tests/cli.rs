@@ -471,3 +471,56 @@ fn a_closed_pipe_ends_trace_quietly() {
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
 }
+
+/// Issue 18: a full disk. The output folder lives on a 1 MiB tmpfs that is filled up before
+/// a second run replaces the first: the second run fails, and every file of the first is as
+/// it was (no half-written `episodes.csv`, no staging folder or temp file left). Needs root
+/// to mount the tmpfs (the CI machine has it); where the mount is refused the test says so
+/// and `staged_results_are_all_or_nothing` (core) covers the same path with an injected error.
+#[test]
+fn a_full_disk_keeps_the_earlier_results_whole() {
+    let mnt = std::env::temp_dir().join(format!("liftcell-full-{}", std::process::id()));
+    std::fs::create_dir_all(&mnt).unwrap();
+    let mounted = Command::new("mount").args(["-t", "tmpfs", "-o", "size=1m", "tmpfs"]).arg(&mnt).status().is_ok_and(|s| s.success());
+    if !mounted {
+        eprintln!("a_full_disk_keeps_the_earlier_results_whole: cannot mount a tmpfs here (not root?); covered by the injected-error unit test");
+        return;
+    }
+    struct Unmount(std::path::PathBuf);
+    impl Drop for Unmount {
+        fn drop(&mut self) {
+            let _ = Command::new("umount").arg(&self.0).status();
+        }
+    }
+    let _guard = Unmount(mnt.clone());
+    let out_dir = mnt.join("run");
+    let run = |seed: &str, extra: &[&str]| {
+        liftcell()
+            .args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "2", "--no-checkpoints", "--seed", seed, "--out"])
+            .arg(&out_dir)
+            .args(extra)
+            .current_dir(root())
+            .output()
+            .unwrap()
+    };
+    let first = run("3", &[]);
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    let names = ["episodes.csv", "summary.json", "skipped.csv", "success.png", "success.svg"];
+    let before: Vec<Vec<u8>> = names.iter().map(|n| std::fs::read(out_dir.join(n)).unwrap()).collect();
+    // Fill the disk to the last byte.
+    let mut filler = std::fs::File::create(mnt.join("filler")).unwrap();
+    {
+        use std::io::Write as _;
+        let block = vec![0u8; 4096];
+        while filler.write_all(&block).is_ok() {}
+        while filler.write_all(&[0u8]).is_ok() {}
+    }
+    let second = run("4", &["--force"]);
+    assert_eq!(second.status.code(), Some(1), "the run into a full disk did not fail: {}", String::from_utf8_lossy(&second.stderr));
+    for (n, b) in names.iter().zip(&before) {
+        assert_eq!(&std::fs::read(out_dir.join(n)).unwrap(), b, "{n} changed");
+    }
+    assert!(!out_dir.join(".staging").exists(), "the staging folder was left on the full disk");
+    let leftovers: Vec<_> = std::fs::read_dir(&out_dir).unwrap().flatten().filter(|e| e.file_name().to_string_lossy().ends_with(".tmp")).collect();
+    assert!(leftovers.is_empty(), "temp files left: {leftovers:?}");
+}

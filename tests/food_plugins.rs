@@ -69,6 +69,10 @@ fn a_descriptor_with_bad_values_is_refused_field_by_field() {
     for field in ["descriptor.mass", "descriptor.learning.actions.n", "descriptor.max_grasp_force_n"] {
         assert!(err.contains(field), "{field} not named in: {err}");
     }
+    // Vision settings that used to overflow or never return (issue 18).
+    let huge = FoodDescriptor { vision_median_window_px: u32::MAX, vision_open_iterations: u32::MAX, ..d };
+    let err = liftcell_core::food::PluginFoodType::from_descriptor(&huge, Path::new("huge.so")).unwrap_err();
+    assert!(err.contains("vision.median_window_px") && err.contains("vision.open_iterations"), "{err}");
     let bad_shape = FoodDescriptor { shape: 9, ..d };
     assert!(liftcell_core::food::PluginFoodType::from_descriptor(&bad_shape, Path::new("odd.so")).unwrap_err().contains("unknown shape family 9"));
 }

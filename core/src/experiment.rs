@@ -103,7 +103,11 @@ pub fn run_fingerprint(scene: &Scene, algorithm: Algorithm, seed: u64, episodes:
 fn write_checkpoint(path: &Path, file: &CheckpointFile) -> std::io::Result<()> {
     let text = serde_json::to_string(file).map_err(std::io::Error::other)?;
     let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text)?;
+    if let Err(e) = std::fs::write(&tmp, text) {
+        // A full disk leaves no half-written temp file behind; the last good checkpoint stays.
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
     std::fs::rename(&tmp, path)
 }
 

@@ -103,8 +103,10 @@ pub fn soft_nodes(length_m: f64, width_m: f64, height_m: f64, cell_mm: f64) -> u
         let n = v.ceil().clamp(4.0, 1e9) as u64;
         n + n % 2
     };
-    let nx = even(length_m * 1e3 / cell_mm);
-    let n = even(width_m.max(height_m) * 1e3 / cell_mm);
+    // The same arithmetic as the mesher (`length / cell_m`), rounding included.
+    let cell_m = cell_mm * 1e-3;
+    let nx = even(length_m / cell_m);
+    let n = even(width_m.max(height_m) / cell_m);
     (nx + 1).saturating_mul(n + 1).saturating_mul(n + 1)
 }
 
