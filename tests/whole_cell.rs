@@ -275,3 +275,53 @@ fn a_soft_lettuce_bruises_when_squeezed_hard_and_not_when_held_gently() {
         assert_eq!(r.bruised, r.plastic_volume_mm3.unwrap() > threshold, "{r:?}");
     }
 }
+
+/// Issue 17: a fault teaches the learner nothing. An episode a lost link ends mid-hold is
+/// recorded as `link_lost`, its learner gets no outer update (the dominance update would
+/// have marked "too low" on every force up to the one taken), and the summary leaves it out
+/// of the success rates and counts it.
+#[test]
+fn a_faulted_episode_is_recorded_but_teaches_nothing() {
+    use liftcell_core::cell::{BackendFault, FoodFeed, ForcePolicy, Learner, build_cell, run_cell};
+    use liftcell_core::control::{EndReason, GraspController, Phase};
+    use liftcell_core::learn::GraspLearner;
+    let s = scene("lettuce_fast.ron");
+    let b = backend(&s);
+    let types = feed(&s);
+    let fresh = GraspLearner::new(types[0].learner.clone());
+    let policy = ForcePolicy::Learn(fresh.clone());
+    let mut app = build_cell(s.clone(), FoodFeed::new(types.clone(), s.food.order), vec![policy], 0, 2, 0, b.as_ref());
+    // Run into the hold, then pull the cable.
+    for _ in 0..400 {
+        app.update();
+        let w = app.world_mut();
+        let holding = w.query::<&GraspController>().iter(w).next().is_some_and(|c| c.phase == Phase::Holding && c.load_released);
+        if holding {
+            w.resource_mut::<BackendFault>().0 = Some("cable pulled (test)".into());
+            break;
+        }
+    }
+    let records = run_cell(&mut app, |_| {});
+    assert_eq!(records.len(), 1, "the fault ends the run after the episode");
+    assert_eq!(records[0].reason, EndReason::LinkLost);
+    let w = app.world_mut();
+    let learner = w.query::<&Learner>().iter(w).next().unwrap().0[0].clone();
+    let ForcePolicy::Learn(l) = learner else { panic!("not a learner") };
+    let (after, before) = (serde_json::to_value(&l).unwrap(), serde_json::to_value(&fresh).unwrap());
+    assert_eq!(after["q0"], before["q0"], "the outer table learned from a lost link");
+    let result = liftcell_core::experiment::RunResult {
+        algorithm: liftcell_core::learn::Algorithm::Lift,
+        records,
+        rollouts: 1,
+        episodes: 2,
+        seed: 0,
+        simulated_s: 1.0,
+        skipped: vec![],
+        food_types: vec!["lettuce".into()],
+        stopped: vec![(0, "cable pulled (test)".into())],
+        learners: vec![],
+    };
+    let summary = liftcell_core::experiment::summarise(&result, 1, 0.0);
+    assert_eq!(summary.faulted_episodes, 1);
+    assert!(summary.success_first_window.mean.is_nan(), "a faulted episode counted in the success rate: {:?}", summary.success_first_window);
+}

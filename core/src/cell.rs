@@ -664,7 +664,11 @@ pub fn finish_episode(
         _ => damaged,
     };
     let learning = match learners.single_mut().ok().and_then(|l| l.into_inner().policy_mut(type_index)) {
+        // A fault (a non-finite reading, a lost link) says nothing about the force: the
+        // episode is recorded with its reason and teaches the learner nothing — no terminal
+        // failure backup, no outer update ("this force was too low" from a pulled cable).
         Some(ForcePolicy::Learn(l)) => match reason {
+            r if r.is_fault() => l.abort_episode(),
             EndReason::NoContact | EndReason::VisionFailed => l.abort_episode(),
             _ => l.finish_episode(success, bruised, aff.disturbance_n),
         },

@@ -122,6 +122,12 @@ pub enum EndReason {
 }
 
 impl EndReason {
+    /// A fault of the hardware or its link, not an outcome of the grasp: such an episode is
+    /// recorded but teaches the learner nothing and is left out of the success rates.
+    pub fn is_fault(self) -> bool {
+        matches!(self, EndReason::Fault | EndReason::LinkLost)
+    }
+
     /// Lower-case name for result files.
     pub fn as_str(self) -> &'static str {
         match self {

@@ -463,6 +463,9 @@ pub struct Summary {
     pub force_efficiency: ForceEfficiency,
     /// Draws skipped because vision could not measure the object (see `skipped.csv`).
     pub skipped_episodes: usize,
+    /// Episodes a hardware fault ended (`fault`, `link_lost`): in `episodes.csv`, but left out
+    /// of learning and of every window and rate here.
+    pub faulted_episodes: usize,
     /// Wall-clock seconds of the run.
     pub wall_s: f64,
     /// Simulated seconds over all roll-outs.
@@ -579,10 +582,12 @@ pub fn success_curves(result: &RunResult, window: usize) -> Vec<Vec<f64>> {
     sequences(result, None).iter().map(|seq| moving_average(&seq.iter().map(|x| success_of(x)).collect::<Vec<_>>(), window)).collect()
 }
 
-/// Each roll-out's records in order, optionally only one food type's.
+/// Each roll-out's records in order, optionally only one food type's. Episodes a fault
+/// ended (a lost link, a non-finite reading) are left out: they are not outcomes of a grasp
+/// (`episodes.csv` keeps them with their reason; the summary counts them).
 fn sequences<'a>(result: &'a RunResult, food: Option<&str>) -> Vec<Vec<&'a EpisodeRecord>> {
     (0..result.rollouts)
-        .map(|r| result.records.iter().filter(|x| x.rollout == r && food.is_none_or(|f| x.food == f)).collect())
+        .map(|r| result.records.iter().filter(|x| x.rollout == r && !x.reason.is_fault() && food.is_none_or(|f| x.food == f)).collect())
         .collect()
 }
 
@@ -690,6 +695,7 @@ pub fn summarise(result: &RunResult, window: usize, wall_s: f64) -> Summary {
         success_best_window: all.best,
         success_last_window: all.last,
         skipped_episodes: result.skipped.len(),
+        faulted_episodes: result.records.iter().filter(|r| r.reason.is_fault()).count(),
         force_over_minimum: all.force_last,
         force_over_minimum_first_window: all.force_first,
         damage_rate: all.rates.damage,

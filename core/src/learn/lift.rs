@@ -200,12 +200,15 @@ impl GraspLearner {
             self.episode.j_force += rf;
             self.episode.j_disturbance += rd;
             self.backup(rf + rd, Some(s));
-            if self.config.trace_cut == TraceCut::Watkins && !p.greedy {
-                self.traces.clear();
-            }
         }
         let (lo, hi) = self.range;
         let (a, greedy) = epsilon_greedy(self.q.row(s), lo, hi, self.epsilon, self.config.inner_ties.tie_break(), rng);
+        // Watkins's Q(λ): an exploratory action starts a fresh trace. The backup just made
+        // (of the previous pair, into this state) used the traces as they were; the next
+        // backup, of this exploratory pair, must not reach the pairs before it.
+        if self.config.trace_cut == TraceCut::Watkins && !greedy {
+            self.traces.clear();
+        }
         if self.episode.ticks == 0 && self.pending.is_none() && self.config.algorithm == Algorithm::FlatQLambda {
             self.episode.initial_action = a;
         }
@@ -314,6 +317,36 @@ impl GraspLearner {
 
 #[cfg(test)]
 mod tests {
+    /// Watkins's cut comes on the tick the exploratory action is taken, not one tick later:
+    /// the backup of an exploratory pair reaches that pair alone, not the greedy pairs before it.
+    #[test]
+    fn watkins_cuts_the_traces_when_the_exploratory_action_is_taken() {
+        use rand::SeedableRng;
+        let mut config = LearnerConfig::thesis_simulation(Algorithm::Lift);
+        config.trace_cut = TraceCut::Watkins;
+        let mut l = GraspLearner::new(config);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        l.begin_episode(&[120.0, 60.0], &mut rng).unwrap();
+        // One best action in each state these ticks visit, so an exploring pick is below it.
+        let (lo, hi) = l.range;
+        let ticks = [(5.0, 0.2), (6.0, 0.3), (7.0, 0.4)];
+        for (f, d) in ticks {
+            let (s, _) = l.inner_state(f, d);
+            for a in lo..=hi {
+                l.q.set(s, a, if a == hi { 5.0 } else { 0.0 });
+            }
+        }
+        // Greedy, then exploratory, then greedy: ε is the probability of the greedy pick.
+        for ((f, d), epsilon) in ticks.into_iter().zip([1.0, 0.0, 1.0]) {
+            l.epsilon = epsilon;
+            l.step(f, d, &mut rng);
+        }
+        // The third tick backed up the exploratory pair with the trace cut when it was picked:
+        // only that pair's trace is left (a late cut backs it up with the greedy pair's trace
+        // still on, then clears everything).
+        assert_eq!(l.traces.len(), 1, "the exploratory pair's backup did not start from a fresh trace");
+    }
+
     #[test]
     fn the_cmaes_outer_loop_picks_from_its_candidates_and_survives_a_save() {
         use rand::SeedableRng;

@@ -47,7 +47,9 @@ pub fn epsilon_greedy(
     if a >= g {
         a += 1;
     }
-    (a, false)
+    // An exploratory pick that ties the maximum is a greedy action all the same (it matters to
+    // Watkins's cut, which only an action below the maximum should trigger).
+    (a, values[a] == values[g])
 }
 
 /// A tiny inline vector, so tie sets never allocate in the control loop.
@@ -92,6 +94,21 @@ mod smallvec {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn an_exploratory_pick_that_ties_the_maximum_is_labelled_greedy() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        // All tied: every pick is greedy, even from the exploring branch (ε = 0).
+        for _ in 0..20 {
+            assert!(epsilon_greedy(&[1.0, 1.0, 1.0], 0, 2, 0.0, TieBreak::Lowest, &mut rng).1);
+        }
+        // One best: the exploring branch picks a lower one and says so.
+        for _ in 0..20 {
+            let (a, greedy) = epsilon_greedy(&[0.0, 2.0, 0.0], 0, 2, 0.0, TieBreak::Lowest, &mut rng);
+            assert!(a != 1 && !greedy);
+        }
+    }
 
     #[test]
     fn ties_go_to_the_middle_of_the_tied_set() {
