@@ -72,6 +72,9 @@ fn every_ascii_command_form_and_error_is_answered() {
     assert_eq!(code(h.ascii_exchange("con=7")), ErrorCode::RANGE);
     // Scalars and moves.
     assert!(matches!(h.ascii_exchange("con=2").unwrap(), AsciiLine::Reply { ref name, ref values, .. } if name == "CON" && values == &[2.0]));
+    // A pose move with an axis asked to move at 0 °/s would never arrive: refused.
+    assert_eq!(code(h.ascii_exchange("m")), ErrorCode::RANGE);
+    h.set("v", &[0.0, 5.0, 0.0, 10.0, 0.0, -5.0, 0.0]).unwrap();
     assert!(matches!(h.ascii_exchange("m").unwrap(), AsciiLine::Reply { ref name, .. } if name == "M"));
     assert!(matches!(h.ascii_exchange("stop").unwrap(), AsciiLine::Reply { ref name, .. } if name == "STOP"));
     assert!(h.get("temp").is_err(), "temp has 9 values, not 7");
@@ -401,4 +404,62 @@ fn the_world_port_refuses_bad_requests_and_keeps_answering() {
     assert!(String::from_utf8_lossy(&answer).contains("longer than"), "{}", String::from_utf8_lossy(&answer));
     assert_eq!(world.call(&WorldRequest::Place(good)).unwrap()["ok"], true);
     assert!(world.status().is_ok());
+}
+
+/// Issue 17: the emulator behaves as the vendor's SDH library expects (its documented
+/// exchanges): `m` enables the axes itself and answers the move's duration from the
+/// commanded velocities, all axes ending together; a move cut by a power-off is not run by
+/// a later power-on; resting, unpowered axes read 0 °/s and no reference velocity stays
+/// behind; `vp`, `soc` and `soc_date` are answered; any push rate > 0 gives ~30 frames/s.
+#[test]
+fn the_emulator_answers_as_the_vendor_library_expects() {
+    let emu = emulator(false, Faults::default());
+    let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Ascii, T).unwrap();
+    h.ascii_exchange("con=0").unwrap();
+    h.power(false).unwrap();
+    let pos = h.get("pos").unwrap();
+    // Axis 1 (a pinch finger's proximal joint) 10° away at 5 °/s, axis 5 2° away at 10 °/s:
+    // 2 s, set by the slower.
+    let mut target = pos;
+    target[1] += 10.0;
+    target[5] += 2.0;
+    h.set("v", &[1.0, 5.0, 1.0, 1.0, 1.0, 10.0, 1.0]).unwrap();
+    h.set("p", &target).unwrap();
+    match h.ascii_exchange("m").unwrap() {
+        AsciiLine::Reply { name, values, .. } => {
+            assert_eq!(name, "M");
+            assert!((values[0] - 2.0).abs() < 0.02, "duration {values:?}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(h.get("power").unwrap(), [1.0; 7], "m enables every axis");
+    std::thread::sleep(Duration::from_millis(300));
+    // Power off mid-move: the move is over, nothing of it runs after power-on.
+    h.power(false).unwrap();
+    assert_eq!(h.get("vel").unwrap(), [0.0; 7], "unpowered axes rest");
+    assert_eq!(h.get("rvel").unwrap(), [0.0; 7], "no reference velocity left behind");
+    let stopped = h.get("pos").unwrap();
+    assert!(stopped[1] > pos[1] + 0.2 && stopped[1] < target[1] - 1.0, "axis 1 moved part of the way: {} → {}", pos[1], stopped[1]);
+    h.power(true).unwrap();
+    std::thread::sleep(Duration::from_millis(400));
+    let after = h.get("pos").unwrap();
+    assert!((after[1] - stopped[1]).abs() < 0.5, "a power-on ran the old move: {} → {}", stopped[1], after[1]);
+    // Queries the library makes.
+    assert_eq!(h.ascii_exchange("vp=0").unwrap(), AsciiLine::Reply { name: "VP".into(), axis: None, values: vec![0.0] });
+    assert_eq!(h.ascii_exchange("vp").unwrap(), AsciiLine::Reply { name: "VP".into(), axis: None, values: vec![0.0] });
+    assert!(h.ascii_exchange("soc").is_ok() && h.ascii_exchange("soc_date").is_ok());
+    h.close();
+    // Push mode at the vendor demos' rate word, 1: frames come at ~30 per second.
+    let mut t = TactileClient::connect(&tcp(emu.tactile_port), T).unwrap();
+    t.start_push(1).unwrap();
+    let start = Instant::now();
+    let (mut frames, mut last) = (0, None);
+    while start.elapsed() < Duration::from_millis(1000) {
+        if let Ok(f) = t.frame_after(last) {
+            last = Some(f.timestamp_ms);
+            frames += 1;
+        }
+    }
+    // Loose on a busy machine; the old reading of the word as a rate gave one frame.
+    assert!((8..=60).contains(&frames), "{frames} frames in 1 s at rate word 1");
 }

@@ -390,6 +390,23 @@ impl BinaryResponse {
 mod tests {
     use super::*;
 
+    /// Replies as the vendor's SDH library documents them for firmware ≥ 0.0.3.1 (its
+    /// `sdhserial` comments show the exchanges), and the older firmware's `@` lines before
+    /// them: the driver parses every one.
+    #[test]
+    fn replies_as_the_vendor_library_documents_them_parse() {
+        let reply = |l: &str| parse_ascii_line(l).unwrap();
+        assert_eq!(reply("M=4.51s\r\n"), AsciiLine::Reply { name: "M".into(), axis: None, values: vec![4.51] });
+        assert_eq!(reply("GET_DURATION=4.51"), AsciiLine::Reply { name: "GET_DURATION".into(), axis: None, values: vec![4.51] });
+        assert_eq!(reply("VP=0"), AsciiLine::Reply { name: "VP".into(), axis: None, values: vec![0.0] });
+        assert_eq!(reply("CON=1"), AsciiLine::Reply { name: "CON".into(), axis: None, values: vec![1.0] });
+        assert_eq!(reply("SELGRIP=0.0,1"), AsciiLine::Reply { name: "SELGRIP".into(), axis: None, values: vec![0.0, 1.0] });
+        assert_eq!(reply("GRIP=0.42,0.1"), AsciiLine::Reply { name: "GRIP".into(), axis: None, values: vec![0.42, 0.1] });
+        assert!(matches!(reply("@Enabling all axis"), AsciiLine::Debug(_)));
+        assert!(matches!(reply("@max distance=45.06, T=4.51s, num_points: 451"), AsciiLine::Debug(_)));
+        assert!(matches!(reply("SOC=emulated"), AsciiLine::Text { .. } | AsciiLine::Reply { .. }));
+    }
+
     #[test]
     fn ascii_replies_of_every_form_parse() {
         assert_eq!(

@@ -29,7 +29,14 @@ use liftcell_core::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, Tacti
 use liftcell_core::scene::{BackendConfig, Operator, Scene, SdhController, SdhProtocol, SdhSettings, Timing};
 use std::time::{Duration, Instant};
 
-/// Frames per second asked of the tactile controller in real time (the ROS driver's rate).
+/// Slowest speed a pose move is asked for, °/s: an axis with nothing to do still gets a
+/// speed, since the firmware times a move by its slowest axis.
+const MIN_POSE_SPEED_DEG_S: f64 = 1.0;
+
+/// The rate word sent to start the tactile push: the DSACON32m reads any value > 0 as "as
+/// fast as possible" (about 30 frames per second, the vendor library's documentation), so
+/// this is a request for push mode, not a rate; the backend never assumes more frames than
+/// arrive.
 pub const TACTILE_RATE: u16 = 30;
 
 /// The backend plugin. Connecting happens in the cell's first tick, so a missing hand is a
@@ -285,10 +292,15 @@ pub fn act(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, han
             SdhController::Velocity => {
                 d.hand.set("v", &v)?;
             }
-            // The pose controller moves to targets: one tick of the velocity ahead.
+            // The pose controller moves to targets: one tick of the velocity ahead. The
+            // firmware runs a pose move at the commanded velocities (`v`), all axes ending
+            // together, and enables the axes itself; so the speed that covers this tick's step
+            // is sent first (never 0 °/s: such an axis would never arrive), within the limits.
             SdhController::Pose => {
                 let ahead: [f64; NUM_AXES] = std::array::from_fn(|i| d.position_deg[i] + v[i] * dt);
                 let target = d.limits.clamp_angles(&ahead).unwrap_or(d.position_deg);
+                let speed: [f64; NUM_AXES] = std::array::from_fn(|i| ((target[i] - d.position_deg[i]).abs() / dt).clamp(MIN_POSE_SPEED_DEG_S, d.limits.velocity_deg_s[i].max(MIN_POSE_SPEED_DEG_S)));
+                d.hand.set("v", &speed)?;
                 d.hand.set("p", &target)?;
                 d.hand.move_to_targets()?;
             }

@@ -38,8 +38,9 @@ pub const FIRMWARE: &str = "0.0.3.2-emulated";
 pub const VLIM: [f64; NUM_AXES] = [80.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0];
 /// Acceleration limits (`alim`), °/s².
 pub const ALIM: [f64; NUM_AXES] = [5000.0, 400.0, 1500.0, 400.0, 1500.0, 400.0, 1500.0];
-/// Default target velocity of a pose move, °/s.
-pub const POSE_VELOCITY: f64 = 40.0;
+
+/// Frames per second the emulated DSACON32m pushes for any requested rate > 0.
+pub const PUSH_FPS: f64 = 30.0;
 
 /// Faults to inject.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -232,6 +233,10 @@ struct Hand {
     ref_v: [f64; NUM_AXES],
     target_p: [f64; NUM_AXES],
     pose_move: bool,
+    /// Per-axis speed of the running pose move, °/s (all axes end together).
+    move_v: [f64; NUM_AXES],
+    /// The velocity profile (`vp`): 0 sin², 1 ramp.
+    vp: u8,
     ilim: [f64; NUM_AXES],
     ticks: u64,
     texels: TactileFrame,
@@ -258,8 +263,11 @@ impl Hand {
         thesis_rad_to_firmware_deg(&self.world.joint_state().0)
     }
 
+    /// Measured velocities; an unpowered axis rests (the SDH's gears are self-locking), so
+    /// it reads 0 rather than the simulation's residual joint motion.
     fn velocities_deg(&self) -> [f64; NUM_AXES] {
-        thesis_rad_to_firmware_deg(&self.world.joint_state().1)
+        let v = thesis_rad_to_firmware_deg(&self.world.joint_state().1);
+        std::array::from_fn(|a| if self.power[a] { v[a] } else { 0.0 })
     }
 
     fn states(&self) -> [f64; NUM_AXES] {
@@ -279,6 +287,51 @@ impl Hand {
         })
     }
 
+    /// `m`, as the firmware does it: every axis is enabled, the move's duration is that of
+    /// the axis that takes longest at its commanded velocity (`v`), and every other axis is
+    /// slowed so all begin and end together. Returns the duration, s, or an error: an axis
+    /// asked to move at 0 °/s would never arrive (not in the vendor's documents; refused
+    /// here with a range error rather than run at a made-up speed).
+    fn begin_move(&mut self) -> Result<f64, ErrorCode> {
+        if self.faults.over_temperature {
+            return Err(ErrorCode::OVER_TEMPERATURE);
+        }
+        let q = self.positions_deg();
+        let mut t: f64 = 0.0;
+        for a in 0..NUM_AXES {
+            let d = (self.target_p[a] - q[a]).abs();
+            if d < 1e-6 {
+                continue;
+            }
+            let v = self.target_v[a].abs();
+            if v < 1e-9 {
+                return Err(ErrorCode::RANGE);
+            }
+            t = t.max(d / v);
+        }
+        if !self.power.iter().all(|&p| p) {
+            self.event("m: enabling all axes");
+        }
+        self.power = [true; NUM_AXES];
+        self.move_v = std::array::from_fn(|a| if t > 0.0 { (self.target_p[a] - q[a]).abs() / t } else { 0.0 });
+        self.pose_move = t > 0.0;
+        Ok(t)
+    }
+
+    /// Ends a pose move (reached, stopped, powered off): nothing of it is left to run later,
+    /// and no reference velocity of it stays behind.
+    fn end_move(&mut self) {
+        self.cancel_move();
+        self.ref_v = [0.0; NUM_AXES];
+    }
+
+    /// Drops a pose move without touching the reference velocity (a velocity command takes
+    /// over from the current motion).
+    fn cancel_move(&mut self) {
+        self.pose_move = false;
+        self.move_v = [0.0; NUM_AXES];
+    }
+
     fn place(&mut self, obj: &PlaceObject) {
         self.world = SimWorld::build(&self.model, &self.settings, self.rate_hz, &self.pregrasp, Some(&obj.sample()));
         self.ref_v = [0.0; NUM_AXES];
@@ -294,7 +347,10 @@ impl Hand {
         for a in 0..NUM_AXES {
             let target = if self.pose_move {
                 let err = self.target_p[a] - q[a];
-                (err / dt).clamp(-POSE_VELOCITY, POSE_VELOCITY)
+                (err / dt).clamp(-self.move_v[a], self.move_v[a])
+            } else if self.controller == 0 {
+                // The pose controller moves only on `m`: `v` is the speed of the next move.
+                0.0
             } else {
                 self.target_v[a]
             };
@@ -308,7 +364,8 @@ impl Hand {
             v_fw[a] = if self.power[a] && !blocked { self.ref_v[a] } else { 0.0 };
         }
         if self.pose_move && (0..NUM_AXES).all(|a| (self.target_p[a] - q[a]).abs() < 0.5) {
-            self.pose_move = false;
+            // Arrived (this tick still carries the last bit of the move).
+            self.cancel_move();
         }
         let v_thesis = firmware_deg_to_thesis_rad(&v_fw);
         let cmd: [JointMode; NUM_JOINTS] = std::array::from_fn(|j| JointMode::Velocity { velocity_rad_s: v_thesis[j], acceleration_rad_s2: None });
@@ -410,6 +467,8 @@ impl Emulator {
             ref_v: [0.0; NUM_AXES],
             target_p: [0.0; NUM_AXES],
             pose_move: false,
+            move_v: [0.0; NUM_AXES],
+            vp: 0,
             ilim: [0.5; NUM_AXES],
             ticks: 0,
             texels: TactileFrame::default(),
@@ -648,8 +707,14 @@ fn apply_set(shared: &Shared, name: &str, values: &[f64; NUM_AXES]) -> Result<[f
                     }
                 }
                 h.target_v = *values;
-                h.pose_move = false;
-                step = shared.lockstep;
+                // In velocity modes a velocity command is the motion (and ends a pose move);
+                // under the pose controller it is only the speed of the next `m`.
+                // In lockstep the motion command advances the physics one tick: `v` under the
+                // velocity controllers, `m` under the pose controller.
+                if h.controller != 0 {
+                    h.cancel_move();
+                    step = shared.lockstep;
+                }
                 if name == "tvav" { h.velocities_deg() } else { h.target_v }
             }
             "a" => {
@@ -668,13 +733,9 @@ fn apply_set(shared: &Shared, name: &str, values: &[f64; NUM_AXES]) -> Result<[f
                         return Err(ErrorCode::RANGE);
                     }
                 }
+                // Targets only: the move starts with `m` (tpap answers the actual angles).
                 h.target_p = *values;
-                if name == "tpap" {
-                    h.pose_move = true;
-                    h.positions_deg()
-                } else {
-                    *values
-                }
+                if name == "tpap" { h.positions_deg() } else { *values }
             }
             "power" => {
                 let on = values.map(|v| v != 0.0);
@@ -683,9 +744,12 @@ fn apply_set(shared: &Shared, name: &str, values: &[f64; NUM_AXES]) -> Result<[f
                     h.event(what);
                 }
                 h.power = on;
+                if !on.iter().all(|&x| x) {
+                    // A move cut by a power-off is over: a later power-on must not run it.
+                    h.end_move();
+                }
                 if !on.iter().any(|&x| x) {
                     h.target_v = [0.0; NUM_AXES];
-                    h.ref_v = [0.0; NUM_AXES];
                 }
                 values.map(|v| if v != 0.0 { 1.0 } else { 0.0 })
             }
@@ -791,28 +855,29 @@ fn handle_ascii(shared: &Shared, line: &str) -> Reply {
             Err(_) => err(ErrorCode::COMMAND_FORMAT),
         },
         ("vp", Some(b)) => match b.parse::<u8>() {
-            Ok(v @ 0..=1) => text(format!("VP={v}\r\n")),
+            Ok(v @ 0..=1) => {
+                shared.lock().vp = v;
+                text(format!("VP={v}\r\n"))
+            }
             _ => err(ErrorCode::RANGE),
         },
         ("m", None) => {
-            let t = {
-                let mut h = shared.lock();
-                if h.faults.over_temperature {
-                    return err(ErrorCode::OVER_TEMPERATURE);
-                }
-                h.pose_move = true;
-                let q = h.positions_deg();
-                (0..NUM_AXES).map(|a| (h.target_p[a] - q[a]).abs() / POSE_VELOCITY).fold(0.0, f64::max)
+            let t = match shared.lock().begin_move() {
+                Ok(t) => t,
+                Err(c) => return err(c),
             };
             lockstep_move(shared);
             text(format!("M={t:.2}s\r\n"))
         }
         ("stop", None) => {
             let mut h = shared.lock();
-            h.pose_move = false;
+            h.end_move();
             h.target_v = [0.0; NUM_AXES];
             text("STOP\r\n".into())
         }
+        ("vp", None) => text(format!("VP={}\r\n", shared.lock().vp)),
+        ("soc", None) => text("SOC=emulated\r\n".into()),
+        ("soc_date", None) => text("SOC_DATE=emulated\r\n".into()),
         (n, None) => match get_values(&shared.lock(), n) {
             Some(v) => match axis {
                 Some(i) => text(format!("{}({i})={:.3}\r\n", n.to_ascii_uppercase(), v[i])),
@@ -854,15 +919,12 @@ fn handle_binary(shared: &Shared, req: &BinaryRequest) -> Reply {
     };
     match (req.code, req.values) {
         (code::M, _) => {
-            {
-                let mut h = shared.lock();
-                if h.faults.over_temperature {
-                    return respond(ErrorCode::OVER_TEMPERATURE, [0.0; NUM_AXES]);
-                }
-                h.pose_move = true;
-            }
+            let t = match shared.lock().begin_move() {
+                Ok(t) => t,
+                Err(c) => return respond(c, [0.0; NUM_AXES]),
+            };
             lockstep_move(shared);
-            respond(ErrorCode::SUCCESS, [0.0; NUM_AXES])
+            respond(ErrorCode::SUCCESS, [t; NUM_AXES])
         }
         (code::STOP, _) => {
             let mut h = shared.lock();
@@ -993,7 +1055,9 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
                 std::thread::sleep((next_push - now).min(Duration::from_millis(1)));
                 continue;
             }
-            next_push += Duration::from_secs_f64(1.0 / f64::from(rate));
+            // The DSACON32m reads any rate > 0 as "as fast as possible", about 30 frames
+            // per second (the vendor library's documentation); the number is not a rate.
+            next_push += Duration::from_secs_f64(1.0 / PUSH_FPS);
             shared.lock().frame()
         };
         let mut bytes = Packet::new(id::FULL_FRAME, frame.encode(rle)).encode();

@@ -119,7 +119,9 @@ impl TactileClient {
         Ok(())
     }
 
-    /// Starts push mode at `rate` frames/s, RLE-encoded; returns the controller's error code.
+    /// Starts push mode, RLE-encoded. Any `rate` > 0 asks for frames as fast as the
+    /// controller can (about 30 per second); 0 would mean one frame. Errors carry the
+    /// controller's error code.
     pub fn start_push(&mut self, rate: u16) -> Result<(), TactileError> {
         let mut payload = vec![flags::ACQUIRE | flags::RLE];
         payload.extend_from_slice(&rate.to_le_bytes());
