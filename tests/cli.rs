@@ -168,20 +168,25 @@ fn a_study_killed_five_times_and_resumed_gives_the_uninterrupted_results() {
     assert!(killed.join("report.md").is_file() && killed.join("fig_success.png").is_file());
 }
 
+/// A one-roll-out run of the fast scene into `base/run`, recorded into `rec`.
+fn record_run(base: &Path, rec: &Path, episodes: usize) {
+    let out = liftcell()
+        .args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", &episodes.to_string(), "--out"])
+        .arg(base.join("run"))
+        .arg("--record")
+        .arg(rec)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
 #[test]
 fn a_recording_replays_to_identical_commands_and_a_changed_one_does_not() {
     let base = std::env::temp_dir().join(format!("liftcell-replay-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&base);
     let rec = base.join("rec");
-    let out = liftcell()
-        .args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "2", "--out"])
-        .arg(base.join("run"))
-        .arg("--record")
-        .arg(&rec)
-        .current_dir(root())
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    record_run(&base, &rec, 2);
     let out = liftcell().arg("replay").arg(&rec).current_dir(root()).output().unwrap();
     assert!(out.status.success(), "{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -315,15 +320,7 @@ fn replay_of_an_empty_cut_or_frameless_recording_says_incomplete() {
     let base = std::env::temp_dir().join(format!("liftcell-cut-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&base);
     let rec = base.join("rec");
-    let out = liftcell()
-        .args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "1", "--out"])
-        .arg(base.join("run"))
-        .arg("--record")
-        .arg(&rec)
-        .current_dir(root())
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    record_run(&base, &rec, 1);
     let full = std::fs::read_to_string(rec.join("ticks.jsonl")).unwrap();
     let lines: Vec<&str> = full.lines().collect();
     let replay = || liftcell().arg("replay").arg(&rec).current_dir(root()).output().unwrap();

@@ -26,20 +26,17 @@ impl Range {
 
     /// `None` if `v` is finite and within the range, else what is wrong.
     pub fn check(&self, v: f64) -> Option<String> {
-        if v.is_finite() && v >= self.min && v <= self.max {
-            return None;
-        }
-        let unit = if self.unit.is_empty() { String::new() } else { format!(" {}", self.unit) };
-        Some(format!("must be within [{}, {}]{unit}, got {}", self.min, self.max, show(v)))
+        (!(v.is_finite() && v >= self.min && v <= self.max)).then(|| self.refusal(&show(v)))
     }
 
-    /// The same for a count.
+    /// The same for a count (shown exactly, however large).
     pub fn check_count(&self, v: u64) -> Option<String> {
-        if (v as f64) >= self.min && (v as f64) <= self.max {
-            return None;
-        }
+        (!((v as f64) >= self.min && (v as f64) <= self.max)).then(|| self.refusal(&v.to_string()))
+    }
+
+    fn refusal(&self, got: &str) -> String {
         let unit = if self.unit.is_empty() { String::new() } else { format!(" {}", self.unit) };
-        Some(format!("must be within [{}, {}]{unit}, got {v}", self.min, self.max))
+        format!("must be within [{}, {}]{unit}, got {got}", self.min, self.max)
     }
 }
 

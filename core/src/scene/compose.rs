@@ -128,44 +128,34 @@ impl Composed {
         (file.clone(), line, col)
     }
 
-    /// The position of a composed-text line and column (what the RON parser reports).
-    pub fn position_of_line_col(&self, line: usize, col: usize) -> (PathBuf, usize, usize) {
+    /// The byte offset in the composed text of a line and column (RON columns count
+    /// characters); past the end, the text's length.
+    fn offset_of_line_col(&self, line: usize, col: usize) -> usize {
         let mut offset = 0;
         for (i, l) in self.text.split_inclusive('\n').enumerate() {
             if i + 1 == line {
-                // RON columns count characters.
-                offset += l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
-                return self.position(offset);
+                return offset + l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
             }
             offset += l.len();
         }
-        self.position(self.text.len().saturating_sub(1))
+        self.text.len()
+    }
+
+    /// The position of a composed-text line and column (what the RON parser reports).
+    pub fn position_of_line_col(&self, line: usize, col: usize) -> (PathBuf, usize, usize) {
+        self.position(self.offset_of_line_col(line, col).min(self.text.len().saturating_sub(1)))
     }
 
     /// The dotted path of the field whose value holds the composed-text line and column (what
     /// a RON error reports), if any.
     pub fn field_at_line_col(&self, line: usize, col: usize) -> Option<&str> {
-        let mut offset = 0;
-        for (i, l) in self.text.split_inclusive('\n').enumerate() {
-            if i + 1 == line {
-                offset += l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
-                break;
-            }
-            offset += l.len();
-        }
+        let offset = self.offset_of_line_col(line, col);
         self.fields.iter().filter(|f| f.composed <= offset).max_by_key(|f| f.composed).map(|f| f.path.as_str())
     }
 
     /// The composed text from `(line, col)` on.
     pub fn text_at_line_col(&self, line: usize, col: usize) -> &str {
-        let mut offset = 0;
-        for (i, l) in self.text.split_inclusive('\n').enumerate() {
-            if i + 1 == line {
-                offset += l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
-                break;
-            }
-            offset += l.len();
-        }
+        let offset = self.offset_of_line_col(line, col);
         self.text.get(offset.min(self.text.len())..).unwrap_or("")
     }
 
@@ -173,14 +163,7 @@ impl Composed {
     /// field's value: `food.types[1].friction` rather than `food.types` for an error inside
     /// the second feed entry.
     pub fn field_path_at_line_col(&self, line: usize, col: usize) -> Option<String> {
-        let mut offset = 0;
-        for (i, l) in self.text.split_inclusive('\n').enumerate() {
-            if i + 1 == line {
-                offset += l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
-                break;
-            }
-            offset += l.len();
-        }
+        let offset = self.offset_of_line_col(line, col);
         let f = self.fields.iter().filter(|f| f.composed <= offset).max_by_key(|f| f.composed)?;
         let tail = self.text.get(f.composed..offset.min(self.text.len()))?;
         Some(match list_entry_field(tail) {
