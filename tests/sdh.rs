@@ -463,3 +463,44 @@ fn the_emulator_answers_as_the_vendor_library_expects() {
     // Loose on a busy machine; the old reading of the word as a rate gave one frame.
     assert!((8..=60).contains(&frames), "{frames} frames in 1 s at rate word 1");
 }
+
+/// Issue 17: the tactile controller's matrix info carries its full scale as an f32, and the
+/// sensitivity and threshold commands answer with the lengths the vendor library reads.
+#[test]
+fn the_tactile_controller_answers_sensitivity_and_threshold_as_the_vendor_library_reads_them() {
+    use liftcell_sdh::dsa_wire::{Packet, SensitivityInfo, id};
+    let emu = emulator(false, Faults::default());
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", emu.tactile_port)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut ask = |pkt: Packet| -> Vec<u8> {
+        s.write_all(&pkt.encode()).unwrap();
+        // Past anything before the preamble (the boot's `ESC [5n`), then id, len(u16),
+        // payload and CRC.
+        let mut run = 0;
+        let mut b = [0u8; 1];
+        while run < 3 {
+            s.read_exact(&mut b).unwrap();
+            run = if b[0] == 0xAA { run + 1 } else { 0 };
+        }
+        let mut head = [0u8; 3];
+        s.read_exact(&mut head).unwrap();
+        assert_eq!(head[0], pkt.id);
+        let len = usize::from(u16::from_le_bytes([head[1], head[2]]));
+        let mut rest = vec![0u8; len + 2];
+        s.read_exact(&mut rest).unwrap();
+        rest.truncate(len);
+        rest
+    };
+    let info = ask(Packet::new(id::MATRIX_INFO, vec![1]));
+    assert_eq!(info.len(), 52);
+    assert_eq!(f32::from_le_bytes([info[47], info[48], info[49], info[50]]), 4095.0);
+    let sens = ask(Packet::new(id::GET_SENSITIVITY, vec![1]));
+    assert_eq!(sens.len(), 11);
+    let parsed = SensitivityInfo::decode(&sens).unwrap();
+    assert!(parsed.error == 0 && (0.0..=1.0).contains(&parsed.current), "{parsed:?}");
+    let mut set = vec![0u8, 1];
+    set.extend_from_slice(&0.7f32.to_le_bytes());
+    assert_eq!(ask(Packet::new(id::SET_SENSITIVITY, set)), vec![0, 0]);
+    assert_eq!(ask(Packet::new(id::GET_THRESHOLD, vec![1])).len(), 4);
+    assert_eq!(ask(Packet::new(id::SET_THRESHOLD, vec![0, 1, 10, 0])), vec![0, 0]);
+}

@@ -386,8 +386,10 @@ pub struct MatrixInfo {
     pub centre: [f32; 3],
     /// Matrix orientation, deg.
     pub theta: [f32; 3],
-    /// Full scale (meaning not confirmed).
-    pub full_scale: u32,
+    /// Full scale of a texel (4095 for the 12-bit pads), sent as an f32: the vendor's C++
+    /// library declares it a float (its Python library reads the same four bytes as an
+    /// unsigned integer; the two disagree, and the C++ one is what a host links).
+    pub full_scale: f32,
     /// Feature flags.
     pub features: u8,
 }
@@ -428,9 +430,44 @@ impl MatrixInfo {
             hw_revision: p[22],
             centre: [f(23), f(27), f(31)],
             theta: [f(35), f(39), f(43)],
-            full_scale: u32::from_le_bytes([p[47], p[48], p[49], p[50]]),
+            full_scale: f(47),
             features: p[51],
         })
+    }
+}
+
+/// The sensitivity of one matrix (reply to [`id::GET_SENSITIVITY`], 11 bytes).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensitivityInfo {
+    /// Error code.
+    pub error: u16,
+    /// Adjustment flags.
+    pub flags: u8,
+    /// The sensitivity set now, 0–1.
+    pub current: f32,
+    /// The factory sensitivity, 0–1.
+    pub factory: f32,
+}
+
+impl SensitivityInfo {
+    /// Payload bytes: error u16, flags u8, current f32, factory f32 (the vendor library's
+    /// `GetMatrixSensitivity` reads exactly these 11).
+    pub fn encode(&self) -> Vec<u8> {
+        let mut o = Vec::with_capacity(11);
+        o.extend_from_slice(&self.error.to_le_bytes());
+        o.push(self.flags);
+        o.extend_from_slice(&self.current.to_le_bytes());
+        o.extend_from_slice(&self.factory.to_le_bytes());
+        o
+    }
+
+    /// From payload bytes.
+    pub fn decode(p: &[u8]) -> Result<Self, String> {
+        if p.len() < 11 {
+            return Err(format!("sensitivity info of {} bytes, expected 11", p.len()));
+        }
+        let f = |i: usize| f32::from_le_bytes([p[i], p[i + 1], p[i + 2], p[i + 3]]);
+        Ok(Self { error: u16::from_le_bytes([p[0], p[1]]), flags: p[2], current: f(3), factory: f(7) })
     }
 }
 
@@ -440,6 +477,22 @@ pub const ROS_N_PER_MM2_PER_COUNT: f64 = 0.000473 / 592.1;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The layouts the vendor library reads (its `_ReadMatrixInfo` and
+    /// `GetMatrixSensitivity`): the full scale at bytes 47–50 as an f32, the sensitivity
+    /// reply's 11 bytes.
+    #[test]
+    fn matrix_info_and_sensitivity_bytes_are_as_the_vendor_library_reads_them() {
+        let m = MatrixInfo { error: 0, texel_width_mm: 3.4, texel_height_mm: 3.4, cells_x: 6, cells_y: 13, uid: [0; 6], hw_revision: 1, centre: [0.0; 3], theta: [0.0; 3], full_scale: 4095.0, features: 0 };
+        let bytes = m.encode();
+        assert_eq!(bytes.len(), 52);
+        assert_eq!(f32::from_le_bytes([bytes[47], bytes[48], bytes[49], bytes[50]]), 4095.0, "read as a float it is 4095, not 5.7e-42");
+        let s = SensitivityInfo { error: 0, flags: 0, current: 0.5, factory: 0.5 };
+        let b = s.encode();
+        assert_eq!(b.len(), 11);
+        assert_eq!(&b[3..7], &0.5f32.to_le_bytes());
+        assert_eq!(SensitivityInfo::decode(&b).unwrap(), s);
+    }
 
     #[test]
     fn frames_encode_to_the_vendor_bytes() {
@@ -508,7 +561,7 @@ mod tests {
         let s = SensorInfo { error: 0, matrices: 6, generated_by: 1, hw_revision: 2, serial: 99, features: 0 };
         assert_eq!(s.encode().len(), 12);
         assert_eq!(SensorInfo::decode(&s.encode()).unwrap(), s);
-        let m = MatrixInfo { error: 0, texel_width_mm: 3.4, texel_height_mm: 3.4, cells_x: 6, cells_y: 14, uid: [1, 2, 3, 4, 5, 6], hw_revision: 1, centre: [1.0, 2.0, 3.0], theta: [0.0, 90.0, 0.0], full_scale: 4095, features: 0 };
+        let m = MatrixInfo { error: 0, texel_width_mm: 3.4, texel_height_mm: 3.4, cells_x: 6, cells_y: 14, uid: [1, 2, 3, 4, 5, 6], hw_revision: 1, centre: [1.0, 2.0, 3.0], theta: [0.0, 90.0, 0.0], full_scale: 4095.0, features: 0 };
         assert_eq!(m.encode().len(), 52);
         assert_eq!(MatrixInfo::decode(&m.encode()).unwrap(), m);
     }

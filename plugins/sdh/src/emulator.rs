@@ -969,7 +969,7 @@ fn matrix_info(m: usize, cal: &PadCalibration) -> MatrixInfo {
         hw_revision: 1,
         centre: [0.0; 3],
         theta: [0.0; 3],
-        full_scale: u32::from(dsa_wire::TEXEL_MAX),
+        full_scale: f32::from(dsa_wire::TEXEL_MAX),
         features: 0,
     }
 }
@@ -1025,6 +1025,23 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
                     None
                 }
                 id::LOOP => Some(Packet::new(id::LOOP, p.payload.clone())),
+                // Sensitivity and threshold, as the vendor library sends and reads them:
+                // set = [flags, matrix, f32 | u16] answered by an error code; get = [matrix]
+                // answered by error u16, flags u8, current f32, factory f32 (11 bytes) or
+                // error u16, threshold u16.
+                id::SET_SENSITIVITY | id::SET_THRESHOLD => Some(Packet::new(p.id, {
+                    let ok = p.payload.len() >= if p.id == id::SET_SENSITIVITY { 6 } else { 4 } && usize::from(p.payload[1]) < NUM_PADS;
+                    // The same error word the matrix-info reply uses for a bad index.
+                    if ok { vec![0, 0] } else { vec![0x01, 0x00] }
+                })),
+                id::GET_SENSITIVITY => Some(Packet::new(id::GET_SENSITIVITY, match p.payload.first().map(|&m| usize::from(m)) {
+                    Some(m) if m < NUM_PADS => dsa_wire::SensitivityInfo { error: 0, flags: 0, current: 0.5, factory: 0.5 }.encode(),
+                    _ => dsa_wire::SensitivityInfo { error: 1, flags: 0, current: 0.0, factory: 0.0 }.encode(),
+                })),
+                id::GET_THRESHOLD => Some(Packet::new(id::GET_THRESHOLD, match p.payload.first().map(|&m| usize::from(m)) {
+                    Some(m) if m < NUM_PADS => vec![0, 0, 10, 0],
+                    _ => vec![0x01, 0, 0, 0],
+                })),
                 _ => Some(Packet::new(p.id, vec![0x01, 0x00])),
             };
             if let Some(r) = reply
