@@ -4,7 +4,7 @@
     pip install opencv-python-headless numpy
     python3 benches/opencv_pipeline.py /tmp/frames
 
-Times, on one thread, the image-processing steps of SPEC §3 as OpenCV does them:
+Times, on one thread, the image-processing steps of docs/design.md §3 as OpenCV does them:
 difference (invalid pixels give 0), threshold at 15 mm, opening 2x2 x 5, external contours
 with the area filter, moments (centre) and PCA of the blob. The axis/width marching and the
 deprojection (cheap, pure arithmetic) are left out, so OpenCV is favoured if anything.

@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!--
   SCHUNK Dexterous Hand (SDH2), simplified for liftcell: primitive (box) collision shapes with
-  the real dimensions and masses of SDH_PROTOCOL.md section 4 (proximal link 86.5 mm, distal
+  the real dimensions and masses of docs/sdh_protocol.md §4 (proximal link 86.5 mm, distal
   link 68.5 mm, finger bases 66 mm apart, knuckles at (0.01905, +-0.033, 0.0745), thumb base
   at (-0.03811, 0, 0.0745), proximal joints 16.5 mm above the knuckles).
 

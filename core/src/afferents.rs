@@ -1,4 +1,4 @@
-//! Imitated tactile afferents (SPEC §4, thesis 4-2).
+//! Imitated tactile afferents (docs/design.md §4, thesis 4-2).
 //!
 //! SA-I is the grasp force `F_g = (F_gl + F_gr)/2` from the two distal pads. FA-I is a
 //! first-order Butterworth high-pass (5 Hz) of each finger's force, discretised with the
@@ -61,7 +61,7 @@ impl HighPass {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AfferentOptions {
-    /// FA-I cut-off, Hz (SPEC §4: 5 Hz).
+    /// FA-I cut-off, Hz (docs/design.md §4: 5 Hz).
     #[serde(default = "default_fa1_cutoff")]
     pub fa1_cutoff_hz: f64,
     /// Compute SA-II: a slow (band-passed 0.8–5 Hz) trend of the total pad force, as in

@@ -360,7 +360,7 @@ pub enum ForcePolicy {
     Romano(RomanoController),
 }
 
-/// A Romano-style grasp force controller (Romano et al. 2011, SDH_PROTOCOL §5): no learning;
+/// A Romano-style grasp force controller (Romano et al. 2011): no learning;
 /// it starts each episode at `start_n` and multiplies the desired force by `k_slip` on every
 /// tick the FA-I signal exceeds `slip_fraction` of the grip force (slip), up to `max_n`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -378,7 +378,7 @@ pub struct RomanoController {
 }
 
 impl RomanoController {
-    /// KSLIP of the PR2 reimplementations (SDH_PROTOCOL §5).
+    /// KSLIP of the PR2 reimplementations (Romano et al. 2011).
     pub const K_SLIP: f64 = 1.08;
     /// The slip fraction of the PR2 reimplementations.
     pub const SLIP_FRACTION: f64 = 0.01;

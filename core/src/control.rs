@@ -1,4 +1,4 @@
-//! The grasp controller's action phases (SPEC §5, thesis 4-3): closing → lifting/holding →
+//! The grasp controller's action phases (docs/design.md §5, thesis 4-3): closing → lifting/holding →
 //! opening, the episode's end rules, and the safety clamps every command passes through.
 
 use crate::afferents::Afferents;
@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 /// When the load (gravity in simulation, the removed support box in the real cell) comes on.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub enum LoadRelease {
-    /// At the tick both distal pads touch (the thesis's protocol, SPEC §7).
+    /// At the tick both distal pads touch (the thesis's protocol, docs/design.md §7).
     #[default]
     AtContact,
     /// Once the grasp force has stayed within `tolerance` (a fraction) of the desired force
@@ -37,11 +37,11 @@ pub enum Preshape {
     ParallelPads,
 }
 
-/// Controller parameters (thesis table 7-1 and the end rules of SPEC §5).
+/// Controller parameters (thesis table 7-1 and the end rules of docs/design.md §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerConfig {
-    /// Control and sensing rate, Hz (SPEC §1: 30 Hz).
+    /// Control and sensing rate, Hz (docs/design.md §1: 30 Hz).
     pub rate_hz: f64,
     /// Closing velocity of the proximal joints, rad/s (VCLOSE).
     pub v_close_rad_s: f64,
@@ -295,7 +295,7 @@ impl GraspController {
         }
     }
 
-    /// The joint commands for this tick (SPEC §5), already through the safety clamp.
+    /// The joint commands for this tick (docs/design.md §5), already through the safety clamp.
     pub fn commands(
         &self,
         config: &ControllerConfig,

@@ -2,9 +2,9 @@
 //! tactile pads.
 //!
 //! Everything above a backend speaks the thesis's joint vector `θ = [θ0 … θ6]` in radians
-//! (SPEC §2). The SDH firmware numbers its axes differently and speaks degrees; the one and
+//! (docs/design.md §2). The SDH firmware numbers its axes differently and speaks degrees; the one and
 //! only translation between the two is [`THESIS_TO_FIRMWARE`], pinned by unit tests. Pads are
-//! kept in the DSACON32m matrix order (`finger·2 + part`, SDH_PROTOCOL §2) because that is the
+//! kept in the DSACON32m matrix order (`finger·2 + part`, docs/sdh_protocol.md §2) because that is the
 //! order in which both the real sensor and the simulation produce them.
 
 use bevy_ecs::prelude::*;
@@ -16,8 +16,8 @@ pub const NUM_PADS: usize = 6;
 
 /// Firmware axis for each thesis joint index: `THESIS_TO_FIRMWARE[thesis] = firmware`.
 ///
-/// Thesis (SPEC §2): θ0 base rotation of F1/F3; θ1, θ2 = F2 (thumb); θ3, θ4 = F1; θ5, θ6 = F3.
-/// Firmware (SDH_PROTOCOL §1): axis 0 base; 1, 2 = finger 0; 3, 4 = finger 1 (thumb);
+/// Thesis (docs/design.md §2): θ0 base rotation of F1/F3; θ1, θ2 = F2 (thumb); θ3, θ4 = F1; θ5, θ6 = F3.
+/// Firmware (docs/sdh_protocol.md §1): axis 0 base; 1, 2 = finger 0; 3, 4 = finger 1 (thumb);
 /// 5, 6 = finger 2. Thesis finger `Fi` is firmware finger `i − 1`.
 pub const THESIS_TO_FIRMWARE: [usize; NUM_JOINTS] = [0, 3, 4, 1, 2, 5, 6];
 
@@ -101,7 +101,7 @@ pub enum PadPart {
     Distal,
 }
 
-/// DSA matrix index of a pad: `finger·2 + part` (SDH_PROTOCOL §2).
+/// DSA matrix index of a pad: `finger·2 + part` (docs/sdh_protocol.md §2).
 pub const fn pad_index(finger: Finger, part: PadPart) -> usize {
     finger.firmware_index() * 2
         + match part {
@@ -197,11 +197,11 @@ pub const TEXEL_MAX_RAW: u16 = 4095;
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PadCalibration {
-    /// Texel edge length along the finger's width, mm (SDH_PROTOCOL §2 quotes 3.4 mm).
+    /// Texel edge length along the finger's width, mm (docs/sdh_protocol.md §2 quotes 3.4 mm).
     pub texel_width_mm: f64,
     /// Texel edge length along the finger, mm.
     pub texel_height_mm: f64,
-    /// Pressure of one raw count, Pa (linear calibration, SPEC §2).
+    /// Pressure of one raw count, Pa (linear calibration, docs/design.md §2).
     pub pressure_pa_per_count: f64,
     /// A pad is in contact when any texel exceeds this raw value (the thesis's "10 mV").
     pub contact_threshold_raw: u16,
@@ -250,7 +250,7 @@ mod tests {
 
     #[test]
     fn joint_index_mapping_matches_spec_table() {
-        // SPEC §2 / SDH_PROTOCOL §1, written out by hand on purpose.
+        // docs/design.md §2 / docs/sdh_protocol.md §1, written out by hand on purpose.
         assert_eq!(THESIS_TO_FIRMWARE[joint::BASE], 0);
         assert_eq!(THESIS_TO_FIRMWARE[joint::F2_PROXIMAL], 3); // thumb = firmware finger 1
         assert_eq!(THESIS_TO_FIRMWARE[joint::F2_DISTAL], 4);

@@ -280,7 +280,7 @@ pub struct FoodSpec {
     /// Its tissue as a deformable body (`None`: the type has no soft model).
     #[serde(default)]
     pub soft: Option<SoftBody>,
-    /// The largest grasp force ever commanded for this food, N (SPEC §5 safety).
+    /// The largest grasp force ever commanded for this food, N (docs/design.md §5 safety).
     pub max_grasp_force_n: f64,
     /// Its learner's ranges.
     pub learning: FoodLearning,
@@ -288,7 +288,7 @@ pub struct FoodSpec {
     pub vision: VisionParams,
 }
 
-/// The visual features the vision pipeline measures (SPEC §3), mm.
+/// The visual features the vision pipeline measures (docs/design.md §3), mm.
 pub const FEATURE_NAMES: [&str; 7] = ["l_a", "w_a", "w_b", "w_c", "h_a", "h_b", "h_c"];
 
 impl FoodSpec {
@@ -433,7 +433,7 @@ pub struct FoodSample {
 }
 
 impl FoodSample {
-    /// A sample of `spec` at scale `s`: lengths × s, mass × s³ (SPEC §7).
+    /// A sample of `spec` at scale `s`: lengths × s, mass × s³ (docs/design.md §7).
     pub fn at_scale(spec: &FoodSpec, s: f64) -> Self {
         let shape = spec.shape.scaled(s);
         Self {
@@ -451,7 +451,7 @@ impl FoodSample {
 
     /// The true value of a visual feature (mm), for `features: GroundTruth`: the object as
     /// the camera sees it from above, lengths along the axis, widths and heights of the
-    /// cross-sections at the centre `a` and half-way to each end (`b`, `c`, SPEC §3).
+    /// cross-sections at the centre `a` and half-way to each end (`b`, `c`, docs/design.md §3).
     pub fn ground_truth_feature_mm(&self, name: &str) -> Option<f64> {
         let [length, _, _] = self.shape.extents_m();
         let at = |x: f64| self.shape.section_at(x);

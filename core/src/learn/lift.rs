@@ -11,7 +11,7 @@ pub const OUTER_FAILURE_REWARD: f64 = -10.0;
 /// Reward of the failing tick for the inner loop (eq. 5-8).
 pub const INNER_FAILURE_REWARD: f64 = -1000.0;
 
-/// What the learner accumulated over one episode: the metrics of SPEC §8.
+/// What the learner accumulated over one episode: the metrics of docs/design.md §8.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeLearning {
     /// Discretised outer state (flat index).

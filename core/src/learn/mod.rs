@@ -1,4 +1,4 @@
-//! LIFT, the learner (SPEC §6, thesis chapter 5), and the thesis's two baselines.
+//! LIFT, the learner (docs/design.md §6, thesis chapter 5), and the thesis's two baselines.
 //!
 //! Two tabular value functions: the outer `Q0(s0, a0)` picks an initial desired grasp force
 //! from discretised visual features once per episode (a bandit, updated with algorithm 1's
@@ -68,7 +68,7 @@ impl Algorithm {
 /// Whether traces are cut after an exploratory action.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum TraceCut {
-    /// Never cut (what the thesis does, SPEC §6).
+    /// Never cut (what the thesis does, docs/design.md §6).
     #[default]
     Never,
     /// Watkins's Q(λ): zero every trace after a non-greedy action.
@@ -76,7 +76,7 @@ pub enum TraceCut {
 }
 
 /// Which of the tied greedy actions the inner loop takes (the thesis names a rule only for
-/// the outer loop, "the middle of the tied set"; SPEC §6).
+/// the outer loop, "the middle of the tied set"; docs/design.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum InnerTies {
     /// The lowest tied force: what a first-maximum argmax returns. For LIFT the untouched
@@ -105,7 +105,7 @@ impl InnerTies {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FeatureBins {
-    /// Feature name (`l_a`, `w_a`, … in mm, SPEC §3).
+    /// Feature name (`l_a`, `w_a`, … in mm, docs/design.md §3).
     pub name: String,
     /// Range and bins, in the feature's unit (mm).
     pub bins: Discretiser,

@@ -1,9 +1,9 @@
-//! Discretisation of continuous signals and the force action space (SPEC §6).
+//! Discretisation of continuous signals and the force action space (docs/design.md §6).
 
 use serde::{Deserialize, Serialize};
 
 /// Bins a value over `[min, max]` into `bins` bins:
-/// `clamp(floor((x − min)/(max − min)·n), 0, n−1)` (SPEC §6).
+/// `clamp(floor((x − min)/(max − min)·n), 0, n−1)` (docs/design.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Discretiser {

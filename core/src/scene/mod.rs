@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// Where the simulation puts each episode's object (SPEC §7: "placed between the open
+/// Where the simulation puts each episode's object (docs/design.md §7: "placed between the open
 /// fingers").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum Placement {
@@ -252,7 +252,7 @@ pub enum Operator {
     },
 }
 
-/// Settings of the real-hand backend (SDH_PROTOCOL.md).
+/// Settings of the real-hand backend (docs/sdh_protocol.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SdhSettings {
@@ -293,7 +293,7 @@ pub struct SdhSettings {
 pub struct HandConfig {
     /// URDF of the hand, relative to the scene file.
     pub urdf: PathBuf,
-    /// Pre-grasp posture θ(0), thesis order, rad (SPEC §2): seven angles.
+    /// Pre-grasp posture θ(0), thesis order, rad (docs/design.md §2): seven angles.
     pub pregrasp_rad: Vec<f64>,
     /// Texel calibration of the pads.
     #[serde(default)]
@@ -312,7 +312,7 @@ pub enum FeatureSource {
 /// Camera presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum CameraModel {
-    /// Intel RealSense D435, 640×480 depth (the simulated cell, SPEC §7).
+    /// Intel RealSense D435, 640×480 depth (the simulated cell, docs/design.md §7).
     RealSenseD435,
     /// Asus Xtion, 640×480 (the real cell).
     AsusXtion,
@@ -355,7 +355,7 @@ impl CameraModel {
                 noise_at_1m_m: 0.0042,
                 edge_dropout: 0.5,
             },
-            // Asus Xtion (the real cell): 58°×45°, usable range 0.8–3.5 m (SPEC §7).
+            // Asus Xtion (the real cell): 58°×45°, usable range 0.8–3.5 m (docs/design.md §7).
             // Structured light like the Kinect v1, whose random error grows from a few mm
             // at 1 m to ≈ 4 cm at 5 m (Khoshelham & Elberink 2012): ≈ 1.5 mm·z².
             CameraModel::AsusXtion => CameraSpec {
@@ -597,7 +597,7 @@ pub struct ExperimentConfig {
     pub episodes: usize,
     /// Base seed; roll-out `r` uses stream `r` of it.
     pub seed: u64,
-    /// Moving-average window of the success rate (SPEC §8: 30).
+    /// Moving-average window of the success rate (docs/design.md §8: 30).
     pub success_window: usize,
     /// The published result this experiment reproduces, printed next to the measured one.
     #[serde(default)]
@@ -953,7 +953,7 @@ fn check_sim(sim: &SimSettings, rate_hz: f64, bad: &mut impl FnMut(&str, String)
 
 }
 
-/// Checks of the real-hand backend's settings: limits inside the SDH's own (SDH_PROTOCOL §1).
+/// Checks of the real-hand backend's settings: limits inside the SDH's own (docs/sdh_protocol.md §1).
 fn check_sdh(sdh: &SdhSettings, bad: &mut impl FnMut(&str, String)) {
     for (name, e) in [("backend.hand", &sdh.hand), ("backend.tactile", &sdh.tactile)] {
         match e {

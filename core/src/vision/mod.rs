@@ -1,4 +1,4 @@
-//! The vision module (SPEC §3, thesis chapter 3): a reference and an object depth image in,
+//! The vision module (docs/design.md §3, thesis chapter 3): a reference and an object depth image in,
 //! object pose and size features out. Backend-agnostic: the simulated camera and a real
 //! RGB-D camera feed the same pipeline.
 //!

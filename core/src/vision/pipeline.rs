@@ -9,7 +9,7 @@ use nalgebra::{Matrix2, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Parameters of the pipeline (SPEC §3 defaults).
+/// Parameters of the pipeline (docs/design.md §3 defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VisionParams {
@@ -89,7 +89,7 @@ pub enum VisionError {
     MissingDepth,
 }
 
-/// The features of one detected object (SPEC §3).
+/// The features of one detected object (docs/design.md §3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObjectFeatures {
     /// Centre `a`, px.
@@ -118,7 +118,7 @@ pub struct ObjectFeatures {
 }
 
 impl ObjectFeatures {
-    /// A feature by its SPEC §3 name (`l_a`, `w_a`, …), mm.
+    /// A feature by its docs/design.md §3 name (`l_a`, `w_a`, …), mm.
     pub fn get(&self, name: &str) -> Option<f64> {
         Some(match name {
             "l_a" => self.l_a_mm,

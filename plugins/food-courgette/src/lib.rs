@@ -1,5 +1,5 @@
 //! liftcell-food-courgette: the three courgettes of the thesis's real-world experiment
-//! (SPEC §8) as a compiled-in food type.
+//! (docs/design.md §8) as a compiled-in food type.
 //!
 //! | courgette | mass | l_a | w_a |
 //! |---|---|---|---|

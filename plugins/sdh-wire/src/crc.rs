@@ -1,4 +1,4 @@
-//! The DSA CRC16 (SDH_PROTOCOL §2): the table of the MSB-first polynomial 0x1021, applied
+//! The DSA CRC16 (docs/sdh_protocol.md §2): the table of the MSB-first polynomial 0x1021, applied
 //! reflected (`crc = (crc >> 8) ^ T[(crc ^ byte) & 0xFF]`), initial value 0xFFFF, no final
 //! XOR. Not a textbook CRC-16; the SDH2's binary protocol uses the same one over RS232.
 

@@ -1,4 +1,4 @@
-//! The DSACON32m tactile controller's wire format (SDH_PROTOCOL §2): framing with the quirky
+//! The DSACON32m tactile controller's wire format (docs/sdh_protocol.md §2): framing with the quirky
 //! CRC16, the info packets, acquisition setup, and full frames with or without run-length
 //! encoding. [`FrameDecoder`] takes the byte stream in any pieces, re-synchronises on the
 //! `AA AA AA` preamble, and counts (then drops) frames whose CRC is wrong.
@@ -8,7 +8,7 @@ use crate::crc;
 pub const NUM_PADS: usize = 6;
 
 /// Texel grid `(cells_x, cells_y)` of matrix `m` (= finger·2 + part): proximal 6×14, distal
-/// 6×13 (SDH_PROTOCOL §2).
+/// 6×13 (docs/sdh_protocol.md §2).
 pub const fn pad_cells(m: usize) -> (usize, usize) {
     if m.is_multiple_of(2) { (6, 14) } else { (6, 13) }
 }
@@ -471,7 +471,7 @@ impl SensitivityInfo {
     }
 }
 
-/// The ROS driver's calibration (SDH_PROTOCOL §2): pressure in N/mm² per raw count.
+/// The ROS driver's calibration (docs/sdh_protocol.md §2): pressure in N/mm² per raw count.
 pub const ROS_N_PER_MM2_PER_COUNT: f64 = 0.000473 / 592.1;
 
 #[cfg(test)]

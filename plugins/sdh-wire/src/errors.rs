@@ -1,4 +1,4 @@
-//! Error codes and axis states of the SDH2 (SDH_PROTOCOL §1). ASCII `E<n>` replies and the
+//! Error codes and axis states of the SDH2 (docs/sdh_protocol.md §1). ASCII `E<n>` replies and the
 //! binary status byte share the codes.
 
 /// A controller error code (0–36).

@@ -1,4 +1,4 @@
-//! liftcell-sdh-wire: the wire formats of SDH_PROTOCOL.md, without I/O.
+//! liftcell-sdh-wire: the wire formats of docs/sdh_protocol.md, without I/O.
 //!
 //! [`crc`] (the DSA CRC16), [`errors`] (error codes and axis states), [`sdh_wire`] (the SDH2's
 //! ASCII and binary protocols) and [`dsa_wire`] (the DSACON32m's framing, packets and RLE).

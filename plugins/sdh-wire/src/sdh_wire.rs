@@ -1,4 +1,4 @@
-//! The SDH2 hand controller's wire formats (SDH_PROTOCOL §1): the ASCII line protocol and the
+//! The SDH2 hand controller's wire formats (docs/sdh_protocol.md §1): the ASCII line protocol and the
 //! binary protocol, both directions, with streaming decoders that accept any split or merge
 //! of the byte stream (TCP delivers no message boundaries).
 //!

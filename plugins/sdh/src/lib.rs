@@ -1,6 +1,6 @@
 //! liftcell-sdh: the real SCHUNK SDH2 hand and its DSACON32m tactile controller.
 //!
-//! * [`crc`], [`sdh_wire`], [`dsa_wire`], [`errors`] (from `liftcell-sdh-wire`): the wire formats of SDH_PROTOCOL.md,
+//! * [`crc`], [`sdh_wire`], [`dsa_wire`], [`errors`] (from `liftcell-sdh-wire`): the wire formats of docs/sdh_protocol.md,
 //!   both directions, with streaming decoders (split and merged reads) and every number a
 //!   named constant.
 //! * [`link`]: TCP (`TCP_NODELAY`) and RS232 (115200 8N1) byte links with timeouts.

@@ -1,4 +1,4 @@
-//! Safety of the real hand (SDH_PROTOCOL §3, SPEC §5): every command is clamped to the
+//! Safety of the real hand (docs/sdh_protocol.md §3, docs/design.md §5): every command is clamped to the
 //! configured joint, velocity and acceleration limits, a non-finite value never reaches a
 //! motor, and a dead-man timer stops the hand when the control loop falls silent.
 
@@ -6,7 +6,7 @@ use crate::sdh_wire::NUM_AXES;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// Joint angle limits per firmware axis, degrees (SDH_PROTOCOL §1).
+/// Joint angle limits per firmware axis, degrees (docs/sdh_protocol.md §1).
 pub const ANGLE_LIMITS_DEG: [(f64, f64); NUM_AXES] = [(0.0, 90.0), (-90.0, 90.0), (-90.0, 90.0), (-90.0, 90.0), (-90.0, 90.0), (-90.0, 90.0), (-90.0, 90.0)];
 
 /// The limits every command is clamped to, firmware axis order.

@@ -10,7 +10,7 @@
 //! * `Spawn`: when `EpisodeState::generation` changes, build the episode's world: the hand at
 //!   the pre-grasp posture, the object between the distal pads, weightless; and, with
 //!   `features: Vision`, fill the camera's `DepthFrames` (reference and object frames).
-//! * The placing protocol (SPEC §7): gravity comes on for the object when the controller says
+//! * The placing protocol (docs/design.md §7): gravity comes on for the object when the controller says
 //!   the load is released (`GraspController::load_released`).
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
