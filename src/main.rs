@@ -168,9 +168,10 @@ enum Command {
         /// Object scale (default: the food's mean scale).
         #[arg(long)]
         scale: Option<f64>,
-        /// Release the load only after the force settled (the min-force protocol).
+        /// Release the load only after the force settled (the min-force protocol; the default
+        /// cell does already). The same spelling as `min-force --settled`.
         #[arg(long)]
-        settle: bool,
+        settled: bool,
     },
     /// Run the vision pipeline on a reference and an object depth PNG (16-bit, mm).
     Vision {
@@ -591,7 +592,7 @@ fn main() -> Result<()> {
             out!("{}", serde_json::to_string_pretty(&report)?);
             Ok(())
         }
-        Command::Trace { scene, food, force, scale, settle } => {
+        Command::Trace { scene, food, force, scale, settled } => {
             let (s, feed) = load_scene(&scene);
             if !matches!(s.backend, liftcell_core::scene::BackendConfig::Sim(_)) {
                 refuse(&format!("{}: trace reads the simulation's object and contacts; its backend is not `Sim(…)` (run it on a simulated scene)", scene.display()));
@@ -599,7 +600,7 @@ fn main() -> Result<()> {
             let food = pick_food(&s, &feed, food.as_deref())?;
             flag_in("--force", force, liftcell_core::limits::Range::new(0.0, food.spec.max_grasp_force_n, "N"));
             let mut s = (*s).clone();
-            if settle {
+            if settled {
                 s.controller.load_release = liftcell_core::control::LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
             }
             let s = Arc::new(s);
