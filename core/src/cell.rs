@@ -466,7 +466,7 @@ pub fn build_cell(
         .insert_resource(SceneConfig(scene.clone()));
     // `check` has read the URDF; a scene that cannot be read here keeps the thesis's law.
     let kinematics = (scene.controller.preshape == crate::control::Preshape::ParallelPads)
-        .then(|| crate::kinematics::HandKinematics::from_urdf(&scene.urdf_path()).ok().map(Arc::new))
+        .then(|| crate::kinematics::HandKinematics::cached(&scene.urdf_path()).ok())
         .flatten();
     app.insert_resource(PinchKinematics(kinematics));
     let world = app.world_mut();
@@ -668,8 +668,7 @@ pub fn finish_episode(
         // episode is recorded with its reason and teaches the learner nothing — no terminal
         // failure backup, no outer update ("this force was too low" from a pulled cable).
         Some(ForcePolicy::Learn(l)) => match reason {
-            r if r.is_fault() => l.abort_episode(),
-            EndReason::NoContact | EndReason::VisionFailed => l.abort_episode(),
+            r if r.is_fault() || matches!(r, EndReason::NoContact | EndReason::VisionFailed) => l.abort_episode(),
             _ => l.finish_episode(success, bruised, aff.disturbance_n),
         },
         _ => EpisodeLearning::default(),

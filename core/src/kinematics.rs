@@ -21,7 +21,9 @@
 
 use crate::hand::{FIRMWARE_TO_THESIS, Finger, NUM_JOINTS, NUM_PADS, PadPart, joint, pad_index};
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
-use std::path::Path;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Errors reading the kinematics.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -94,6 +96,20 @@ impl HandKinematics {
         let shown = path.display().to_string();
         let robot = urdf_rs::read_file(path).map_err(|e| KinematicsError::Urdf { path: shown.clone(), message: e.to_string() })?;
         Self::from_robot(&robot, &shown)
+    }
+
+    /// [`HandKinematics::from_urdf`], read once per process and URDF path: every cell of a
+    /// study, a bisection or a force sweep builds with the same hand, and the simulation's
+    /// model shares it. A URDF that fails to read is not remembered.
+    pub fn cached(path: &Path) -> Result<Arc<Self>, KinematicsError> {
+        static CACHE: OnceLock<Mutex<HashMap<PathBuf, Arc<HandKinematics>>>> = OnceLock::new();
+        let cache = CACHE.get_or_init(Default::default);
+        if let Some(k) = cache.lock().unwrap_or_else(|p| p.into_inner()).get(path) {
+            return Ok(k.clone());
+        }
+        let k = Arc::new(Self::from_urdf(path)?);
+        cache.lock().unwrap_or_else(|p| p.into_inner()).insert(path.to_owned(), k.clone());
+        Ok(k)
     }
 
     fn from_robot(robot: &urdf_rs::Robot, shown: &str) -> Result<Self, KinematicsError> {

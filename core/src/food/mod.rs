@@ -218,6 +218,22 @@ fn default_cell_mm() -> f64 {
 }
 
 impl SoftBody {
+    /// `(field, message)` if meshing `shape` at this tissue's `cell_mm` would give more nodes
+    /// than [`crate::limits::SOFT_NODES`] (a scene's food and the emulator's `place` share it).
+    pub fn check_mesh(&self, shape: &FoodShape, prefix: &str) -> Option<(String, String)> {
+        if !(self.cell_mm.is_finite() && self.cell_mm > 0.0) {
+            return None;
+        }
+        let [l, w, h] = shape.extents_m();
+        let nodes = crate::limits::soft_nodes(l, w, h, self.cell_mm);
+        (nodes > crate::limits::SOFT_NODES).then(|| {
+            (
+                format!("{prefix}.cell_mm"),
+                format!("{} mm cells mesh this shape into {nodes} nodes; at most {} (time and memory grow faster than the node count: use larger cells)", self.cell_mm, crate::limits::SOFT_NODES),
+            )
+        })
+    }
+
     /// `(field, message)` for every value that is not usable, fields under `prefix`.
     pub fn check(&self, prefix: &str) -> Vec<(String, String)> {
         let mut out = Vec::new();
@@ -333,18 +349,8 @@ impl FoodSpec {
             bad("max_grasp_force_n", format!("must be positive, got {}", self.max_grasp_force_n));
         }
         out.extend(soft_issues);
-        if let Some(soft) = &self.soft
-            && soft.cell_mm.is_finite()
-            && soft.cell_mm > 0.0
-        {
-            let [l, w, h] = self.shape.extents_m();
-            let nodes = crate::limits::soft_nodes(l, w, h, soft.cell_mm);
-            if nodes > crate::limits::SOFT_NODES {
-                out.push((
-                    format!("{prefix}.soft.cell_mm"),
-                    format!("{} mm cells mesh this shape into {nodes} nodes; at most {} (time and memory grow faster than the node count: use larger cells)", soft.cell_mm, crate::limits::SOFT_NODES),
-                ));
-            }
+        if let Some(soft) = &self.soft {
+            out.extend(soft.check_mesh(&self.shape, &format!("{prefix}.soft")));
         }
         let v = &self.vision;
         for (field, m) in [

@@ -146,22 +146,16 @@ impl Composed {
         self.position(self.offset_of_line_col(line, col).min(self.text.len().saturating_sub(1)))
     }
 
-    /// The dotted path of the field whose value holds the composed-text line and column (what
-    /// a RON error reports), if any.
-    pub fn field_at_line_col(&self, line: usize, col: usize) -> Option<&str> {
-        let offset = self.offset_of_line_col(line, col);
-        self.fields.iter().filter(|f| f.composed <= offset).max_by_key(|f| f.composed).map(|f| f.path.as_str())
-    }
-
     /// The composed text from `(line, col)` on.
     pub fn text_at_line_col(&self, line: usize, col: usize) -> &str {
         let offset = self.offset_of_line_col(line, col);
         self.text.get(offset.min(self.text.len())..).unwrap_or("")
     }
 
-    /// [`Composed::field_at_line_col`], descending into a list of structs written as the
-    /// field's value: `food.types[1].friction` rather than `food.types` for an error inside
-    /// the second feed entry.
+    /// The dotted path of the field whose value holds the composed-text line and column (what
+    /// a RON error reports), if any, descending into a list of structs written as the field's
+    /// value: `food.types[1].friction` rather than `food.types` for an error inside the second
+    /// feed entry.
     pub fn field_path_at_line_col(&self, line: usize, col: usize) -> Option<String> {
         let offset = self.offset_of_line_col(line, col);
         let f = self.fields.iter().filter(|f| f.composed <= offset).max_by_key(|f| f.composed)?;

@@ -843,7 +843,7 @@ impl Scene {
             }
         if c.preshape == crate::control::Preshape::ParallelPads
             && urdf.is_file()
-            && let Err(e) = crate::kinematics::HandKinematics::from_urdf(&urdf)
+            && let Err(e) = crate::kinematics::HandKinematics::cached(&urdf)
         {
             bad("controller.preshape", format!("ParallelPads needs the hand's kinematics: {e}"));
         }

@@ -151,11 +151,7 @@ impl PlaceObject {
         }
         if let Some(soft) = &self.soft {
             out.extend(soft.check("place.soft"));
-            let [l, w, h] = self.shape.extents_m();
-            let nodes = liftcell_core::limits::soft_nodes(l, w, h, soft.cell_mm);
-            if soft.cell_mm.is_finite() && soft.cell_mm > 0.0 && nodes > liftcell_core::limits::SOFT_NODES {
-                out.push(("place.soft.cell_mm".into(), format!("{} mm cells mesh this shape into {nodes} nodes; at most {}", soft.cell_mm, liftcell_core::limits::SOFT_NODES)));
-            }
+            out.extend(soft.check_mesh(&self.shape, "place.soft"));
         }
         out
     }

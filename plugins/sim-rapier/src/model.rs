@@ -87,7 +87,7 @@ pub struct HandModel {
     pub links: Vec<LinkModel>,
     /// The same URDF's kinematics as the cell sees them (the parallel pinch the placement
     /// and the controller's preshape share).
-    pub kinematics: liftcell_core::kinematics::HandKinematics,
+    pub kinematics: std::sync::Arc<liftcell_core::kinematics::HandKinematics>,
 }
 
 fn pose_of(p: &urdf_rs::Pose) -> Pose {
@@ -161,7 +161,7 @@ impl HandModel {
                 }
             }
         }
-        let kinematics = liftcell_core::kinematics::HandKinematics::from_urdf(path).map_err(|e| conv(e.to_string()))?;
+        let kinematics = liftcell_core::kinematics::HandKinematics::cached(path).map_err(|e| conv(e.to_string()))?;
         let model = Self { links, kinematics };
         for pad in 0..liftcell_core::hand::NUM_PADS {
             if !model.links.iter().any(|l| l.colliders.iter().any(|c| c.pad == Some(pad))) {
