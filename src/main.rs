@@ -348,10 +348,17 @@ fn probe_plugin(path: &Path) -> std::result::Result<(), String> {
     }
 }
 
-fn registry() -> FoodRegistry {
+/// The compiled-in food types.
+fn compiled_in() -> FoodRegistry {
     let mut r = FoodRegistry::new();
     r.register(Arc::new(liftcell_food_lettuce::Lettuce));
     r.register(Arc::new(liftcell_food_courgette::Courgette));
+    r
+}
+
+/// The compiled-in food types, run-time plugins probed before they are loaded.
+fn registry() -> FoodRegistry {
+    let mut r = compiled_in();
     r.set_probe(Arc::new(probe_plugin));
     r
 }
@@ -472,10 +479,7 @@ fn main() -> Result<()> {
         }
         Command::ProbePlugin { path } => {
             // The child side of `probe_plugin`: load without probing again.
-            let mut r = FoodRegistry::new();
-            r.register(Arc::new(liftcell_food_lettuce::Lettuce));
-            r.register(Arc::new(liftcell_food_courgette::Courgette));
-            match r.load_plugin(&path) {
+            match compiled_in().load_plugin(&path) {
                 Ok(_) => Ok(()),
                 Err(e) => {
                     eprintln!("{e}");

@@ -75,6 +75,12 @@ pub const RESOLUTION_N: Range = Range::new(1e-3, 10.0, "N");
 pub const CAMERA_HEIGHT_M: Range = Range::new(0.05, 20.0, "m");
 /// A probability.
 pub const PROBABILITY: Range = Range::new(0.0, 1.0, "");
+/// An injected delay or stall of the emulator, ms.
+pub const FAULT_DELAY_MS: Range = Range::new(0.0, 600_000.0, "ms");
+/// An object's mass, kg (what the emulator's world port accepts).
+pub const MASS_KG: Range = Range::new(1e-6, 100.0, "kg");
+/// A friction coefficient.
+pub const FRICTION: Range = Range::new(1e-6, 5.0, "");
 /// Finite-element nodes a soft body may have: its factorisation's time and memory grow
 /// faster than the node count (2 mm cells on a lettuce, ~97,000 nodes, asked for ~6 GB; 4 mm,
 /// ~13,000, took over a minute per episode); the lettuce's 10 mm mesh has 1,377.

@@ -77,8 +77,8 @@ impl Faults {
             out.push(("faults.blocked_axis".into(), format!("must be a firmware axis 0–{}, got {a}", NUM_AXES - 1)));
         }
         for (f, v) in [("delay_ms", self.delay_ms), ("stall_ms", self.stall_ms)] {
-            if v > 600_000 {
-                out.push((format!("faults.{f}"), format!("must be within [0, 600000] ms, got {v}")));
+            if let Some(m) = liftcell_core::limits::FAULT_DELAY_MS.check_count(v) {
+                out.push((format!("faults.{f}"), m));
             }
         }
         out
@@ -138,11 +138,10 @@ impl PlaceObject {
     pub fn check(&self) -> Vec<(String, String)> {
         let mut out = self.shape.check("place.shape");
         let mut bad = |f: &str, m: String| out.push((format!("place.{f}"), m));
-        if !(self.mass_kg.is_finite() && self.mass_kg > 0.0 && self.mass_kg <= 100.0) {
-            bad("mass_kg", format!("must be within (0, 100] kg, got {}", self.mass_kg));
-        }
-        if !(self.friction.is_finite() && self.friction > 0.0 && self.friction <= 5.0) {
-            bad("friction", format!("must be within (0, 5], got {}", self.friction));
+        for (f, v, range) in [("mass_kg", self.mass_kg, liftcell_core::limits::MASS_KG), ("friction", self.friction, liftcell_core::limits::FRICTION)] {
+            if let Some(m) = range.check(v) {
+                bad(f, m);
+            }
         }
         for (f, v) in [("compliance.stiffness_n_per_m", self.compliance.stiffness_n_per_m), ("compliance.damping_ratio", self.compliance.damping_ratio), ("damage_pressure_kpa", self.damage_pressure_kpa)] {
             if !(v.is_finite() && v > 0.0) {
