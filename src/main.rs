@@ -238,9 +238,13 @@ enum Command {
     /// Emulate the SDH2 hand controller and the DSACON32m tactile controller on 127.0.0.1,
     /// byte for byte, with the simulation of SCENE (a `Sim` scene) as physics.
     SdhEmulator {
-        /// A simulation scene (its hand, pads and physics are the emulated hardware).
+        /// A simulation scene (its hand and physics are the emulated hardware).
         #[arg(long)]
         scene: PathBuf,
+        /// The emulated pads' pressure per raw count, Pa [default: the real DSA's 71.4, from
+        /// its 250 kPa range over ~3,500 counts]. The contact threshold keeps its pressure.
+        #[arg(long)]
+        pa_per_count: Option<f64>,
         /// Hand-controller port (the real one listens on 23).
         #[arg(long, default_value_t = 2323)]
         port_hand: u16,
@@ -427,6 +431,7 @@ fn main() -> Result<()> {
         }
         Command::SdhEmulator {
             scene,
+            pa_per_count,
             port_hand,
             port_tactile,
             port_world,
@@ -463,7 +468,14 @@ fn main() -> Result<()> {
                 };
                 refuse(&format!("{flag}: {m}"));
             }
-            let emu = Emulator::start(EmulatorConfig { scene: s, hand_port: port_hand, tactile_port: port_tactile, world_port: port_world, lockstep, faults, seed })
+            let mut pads = liftcell_core::hand::PadCalibration::DSA;
+            if let Some(pa) = pa_per_count {
+                if let Some(m) = liftcell_core::limits::PAD_PA_PER_COUNT.check(pa) {
+                    refuse(&format!("--pa-per-count: {m}"));
+                }
+                pads = pads.with_pa_per_count(pa);
+            }
+            let emu = Emulator::start(EmulatorConfig { scene: s, pads, hand_port: port_hand, tactile_port: port_tactile, world_port: port_world, lockstep, faults, seed })
                 .map_err(anyhow::Error::msg)?;
             out!(
                 "sdh-emulator: hand 127.0.0.1:{}, tactile 127.0.0.1:{}, world 127.0.0.1:{} ({})",

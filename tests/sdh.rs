@@ -30,7 +30,7 @@ fn scene(name: &str) -> (Scene, Vec<FeedType>) {
 
 fn emulator(lockstep: bool, faults: Faults) -> Emulator {
     let (sim, _) = scene("courgette_sim.ron");
-    Emulator::start(EmulatorConfig { scene: Arc::new(sim), hand_port: 0, tactile_port: 0, world_port: 0, lockstep, faults, seed: 3 }).unwrap()
+    Emulator::start(EmulatorConfig { scene: Arc::new(sim), pads: liftcell_core::hand::PadCalibration::DSA, hand_port: 0, tactile_port: 0, world_port: 0, lockstep, faults, seed: 3 }).unwrap()
 }
 
 fn tcp(port: u16) -> Endpoint {
@@ -503,4 +503,57 @@ fn the_tactile_controller_answers_sensitivity_and_threshold_as_the_vendor_librar
     assert_eq!(ask(Packet::new(id::SET_SENSITIVITY, set)), vec![0, 0]);
     assert_eq!(ask(Packet::new(id::GET_THRESHOLD, vec![1])).len(), 4);
     assert_eq!(ask(Packet::new(id::SET_THRESHOLD, vec![0, 1, 10, 0])), vec![0, 0]);
+}
+
+/// Issue 17, the pressure scale: the emulated pads send counts at the real DSA's 71.4 Pa per
+/// count, so a cell reading them with `PadCalibration::DSA` (as `courgette_real.ron` does)
+/// reads the force the simulation applies, and one reading them at the simulated cell's 400
+/// Pa per count would read 5.6 times too much.
+#[test]
+fn the_emulated_pads_send_counts_at_the_real_dsa_scale() {
+    use liftcell_core::food::{Compliance, FoodShape};
+    use liftcell_core::hand::{PadCalibration, pad_index, Finger, PadPart};
+    use liftcell_sdh::emulator::PlaceObject;
+    let _serial = serial();
+    let emu = emulator(false, Faults::default());
+    emu.place(&PlaceObject {
+        food: "courgette".into(),
+        shape: FoodShape::Capsule { radius_m: 0.025, length_m: 0.235 },
+        mass_kg: 0.318,
+        friction: 0.6,
+        compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
+        damage_pressure_kpa: 60.0,
+        soft: None,
+    });
+    let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Binary, T).unwrap();
+    let mut t = TactileClient::connect(&tcp(emu.tactile_port), T).unwrap();
+    t.start_push(1).unwrap();
+    h.power(true).unwrap();
+    // Close both pinch fingers' proximal joints until the pads squeeze the courgette.
+    let mut v = [0.0; 7];
+    v[1] = 20.0;
+    v[5] = 20.0;
+    h.set("v", &v).unwrap();
+    let dsa = PadCalibration::DSA;
+    let pads = [pad_index(Finger::F1, PadPart::Distal), pad_index(Finger::F3, PadPart::Distal)];
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let (read, truth) = loop {
+        assert!(Instant::now() < deadline, "the pads never squeezed: {:?}", emu.status().pad_force_n);
+        std::thread::sleep(Duration::from_millis(100));
+        h.set("v", &v).unwrap();
+        let truth: f64 = pads.iter().map(|&p| emu.status().pad_force_n[p]).sum();
+        // Real-time pacing, as the cell reads the pads on a real hand: the newest pushed frame.
+        let Some(frame) = t.latest().unwrap() else { continue };
+        let read: f64 = pads.iter().map(|&p| dsa.pad_force_n(&frame.pads[p])).sum();
+        if truth > 2.0 && read > 2.0 {
+            break (read, truth);
+        }
+    };
+    h.set("v", &[0.0; 7]).unwrap();
+    h.close();
+    t.stop();
+    eprintln!("pads read {read:.3} N, the simulation applies {truth:.3} N");
+    assert!((read / truth - 1.0).abs() < 0.05, "the DSA reading {read:.2} N of a {truth:.2} N squeeze");
+    let at_sim = read * PadCalibration::default().pressure_pa_per_count / dsa.pressure_pa_per_count;
+    assert!(at_sim > 4.0 * truth, "read at 400 Pa per count: {at_sim:.2} N");
 }

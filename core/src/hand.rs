@@ -193,6 +193,13 @@ impl Default for TactileFrame {
 /// Largest raw texel value (12 bit).
 pub const TEXEL_MAX_RAW: u16 = 4095;
 
+/// The DSA 9205 pad's measuring range, Pa (data sheet).
+pub const DSA_RANGE_PA: f64 = 250_000.0;
+
+/// The raw value a real DSA pad reads at the top of its measuring range (measured on a real
+/// SDH by the hand's ROS maintainers: "about 3500").
+pub const DSA_OUTPUT_RANGE_COUNTS: f64 = 3500.0;
+
 /// How raw texel values map to physics: texel size and the linear pressure calibration.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -214,6 +221,28 @@ impl Default for PadCalibration {
 }
 
 impl PadCalibration {
+    /// The real SDH2's DSA 9205 pads (docs/sdh_protocol.md §2, "Pressure scale"): a 250 kPa
+    /// measuring range (the pads' data sheet, as quoted by the SDH's ROS packages) over the
+    /// about 3,500 counts a real pad reads at full load, 71.4 Pa per count. The vendor
+    /// library's own constants (0.000473 N/mm² at 592.1 counts, fitted with its quadratic
+    /// force formula) imply 0.80 Pa per count times the calibration patch's texel count:
+    /// 67 Pa per count for a whole 84-texel pad, within 6 % of this. The contact threshold,
+    /// 45 counts, is the same 3.2 kPa as the simulated pads' 8 counts of 400 Pa.
+    pub const DSA: Self = Self {
+        texel_width_mm: 3.4,
+        texel_height_mm: 3.4,
+        pressure_pa_per_count: DSA_RANGE_PA / DSA_OUTPUT_RANGE_COUNTS,
+        contact_threshold_raw: 45,
+    };
+
+    /// This calibration at another pressure per count, its contact threshold kept at the same
+    /// pressure (at least one count).
+    pub fn with_pa_per_count(self, pressure_pa_per_count: f64) -> Self {
+        let threshold_pa = f64::from(self.contact_threshold_raw) * self.pressure_pa_per_count;
+        let raw = (threshold_pa / pressure_pa_per_count).round().clamp(1.0, f64::from(TEXEL_MAX_RAW));
+        Self { pressure_pa_per_count, contact_threshold_raw: raw as u16, ..self }
+    }
+
     /// Area of one texel, m².
     pub fn texel_area_m2(&self) -> f64 {
         self.texel_width_mm * self.texel_height_mm * 1e-6
@@ -303,5 +332,18 @@ mod tests {
         assert_eq!(cal.force_to_raw(1e9), TEXEL_MAX_RAW);
         let f = 100.0 * cal.force_per_count_n();
         assert_eq!(cal.force_to_raw(f), 100);
+    }
+
+    #[test]
+    fn the_dsa_calibration_reads_its_measuring_range_at_its_output_range() {
+        let dsa = PadCalibration::DSA;
+        // A texel loaded with the full 250 kPa reads the ~3,500 counts of a real pad.
+        assert_eq!(dsa.force_to_raw(DSA_RANGE_PA * dsa.texel_area_m2()), 3500);
+        // The same physical contact threshold as the simulated pads (3.2 kPa), within 1 %.
+        let sim = PadCalibration::default();
+        let kpa = |c: &PadCalibration| f64::from(c.contact_threshold_raw) * c.pressure_pa_per_count;
+        assert!((kpa(&dsa) / kpa(&sim) - 1.0).abs() < 0.01, "{} vs {} Pa", kpa(&dsa), kpa(&sim));
+        // A 30 N grip over a 4 x 4 texel patch stays below saturation.
+        assert!(dsa.force_to_raw(30.0 / 16.0) < TEXEL_MAX_RAW);
     }
 }

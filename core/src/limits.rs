@@ -45,6 +45,8 @@ pub fn show(v: f64) -> String {
     if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
 }
 
+/// Pressure of one raw texel count, Pa (a DSA pad reads 71.4).
+pub const PAD_PA_PER_COUNT: Range = Range::new(0.01, 100_000.0, "Pa");
 /// Control rate, Hz.
 pub const CONTROL_RATE_HZ: Range = Range::new(1.0, 1000.0, "Hz");
 /// Physics rate, Hz.

@@ -471,12 +471,38 @@ impl SensitivityInfo {
     }
 }
 
-/// The ROS driver's calibration (docs/sdh_protocol.md §2): pressure in N/mm² per raw count.
-pub const ROS_N_PER_MM2_PER_COUNT: f64 = 0.000473 / 592.1;
+/// The vendor library's default calibration (docs/sdh_protocol.md §2, "Pressure scale"):
+/// `calib_pressure` 0.000473 N/mm² at `calib_voltage` 592.1 counts, the ratio its own
+/// calibration routine writes for a known force F pressed onto n loaded texels of area A:
+/// F/(n²·A) over the mean count. The ROS driver uses the same ratio per texel.
+pub const VENDOR_N_PER_MM2_PER_COUNT: f64 = 0.000473 / 592.1;
+
+/// A pad's force as the vendor library computes it from a frame: the pressure of each loaded
+/// texel (`VENDOR_N_PER_MM2_PER_COUNT` per count) summed, times the loaded area (loaded texels
+/// × texel area). Quadratic in the patch: it reads the true force only on a patch the size of
+/// its calibration patch.
+pub fn vendor_pad_force_n(texels: &[u16], texel_area_mm2: f64) -> f64 {
+    let loaded = texels.iter().filter(|&&v| v > 0).count() as f64;
+    let pressure: f64 = texels.iter().map(|&v| f64::from(v) * VENDOR_N_PER_MM2_PER_COUNT).sum();
+    pressure * loaded * texel_area_mm2
+}
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_vendor_formula_is_quadratic_in_the_patch() {
+        // The vendor's own calibration: 10 N on 84 loaded texels of 3.4 mm reading a mean c.
+        let (n, area) = (84usize, 3.4 * 3.4);
+        let c = 10.0 / (n as f64 * area) / n as f64 / VENDOR_N_PER_MM2_PER_COUNT;
+        let patch = vec![c.round() as u16; n];
+        let f = vendor_pad_force_n(&patch, area);
+        assert!((f / 10.0 - 1.0).abs() < 0.01, "reads its calibration force on its calibration patch: {f}");
+        // The same pressure on half the texels: half the true force, a quarter in the formula.
+        let half = vendor_pad_force_n(&patch[..n / 2], area);
+        assert!((half / f - 0.25).abs() < 1e-3, "{half} vs {f}");
+    }
 
     /// The layouts the vendor library reads (its `_ReadMatrixInfo` and
     /// `GetMatrixSensitivity`): the full scale at bytes 47–50 as an f32, the sensitivity

@@ -95,9 +95,12 @@ fn issues_reply(issues: &[(String, String)]) -> serde_json::Value {
 /// The emulator's configuration.
 #[derive(Debug, Clone)]
 pub struct EmulatorConfig {
-    /// A simulation scene: its `Sim` backend settings, hand and pad calibration are the
-    /// emulated hardware.
+    /// A simulation scene: its `Sim` backend settings and hand are the emulated hardware.
     pub scene: Arc<Scene>,
+    /// The emulated tactile pads' calibration: how a simulated pressure becomes raw counts on
+    /// the wire. The real DSA's (`PadCalibration::DSA`) unless told otherwise; the scene's own
+    /// pad calibration is that of the *simulated* cell and is not used here.
+    pub pads: PadCalibration,
     /// Hand port (0 = any free port).
     pub hand_port: u16,
     /// Tactile port (0 = any free port).
@@ -212,6 +215,10 @@ pub struct Status {
     pub since_last_command_ms: u64,
     /// Events with their time since start, s.
     pub events: Vec<(f64, String)>,
+    /// The simulated normal force on each pad, N (the physics' own figure, not the sensor's
+    /// reading; pads in DSA matrix order).
+    #[serde(default)]
+    pub pad_force_n: [f64; NUM_PADS],
 }
 
 struct Hand {
@@ -400,6 +407,7 @@ impl Hand {
             connected: self.connected,
             since_last_command_ms: self.last_command.elapsed().as_millis() as u64,
             events: self.events.clone(),
+            pad_force_n: std::array::from_fn(|p| self.world.pad_force_n(p)),
         }
     }
 }
@@ -454,7 +462,7 @@ impl Emulator {
             settings: settings.clone(),
             pregrasp,
             rate_hz,
-            cal: config.scene.hand.pads,
+            cal: config.pads,
             power: [false; NUM_AXES],
             controller: 1,
             target_v: [0.0; NUM_AXES],

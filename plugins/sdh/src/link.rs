@@ -75,6 +75,31 @@ impl Link {
         }
     }
 
+    /// Reads what has already arrived, without waiting: `Ok(0)` when nothing is there.
+    pub fn read_available(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        match self {
+            Link::Tcp(s) => {
+                s.set_nonblocking(true)?;
+                let r = s.read(buf);
+                s.set_nonblocking(false)?;
+                match r {
+                    Ok(0) => Err(io::Error::new(io::ErrorKind::ConnectionAborted, "the controller closed the connection")),
+                    Ok(n) => Ok(n),
+                    Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted) => Ok(0),
+                    Err(e) => Err(e),
+                }
+            }
+            Link::Serial(p) => {
+                let waiting = p.bytes_to_read().map_err(|e| io::Error::other(e.to_string()))? as usize;
+                if waiting == 0 {
+                    return Ok(0);
+                }
+                let n = waiting.min(buf.len());
+                self.read_some(&mut buf[..n])
+            }
+        }
+    }
+
     /// Writes all of `bytes`.
     pub fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
         match self {

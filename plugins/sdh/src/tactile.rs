@@ -139,11 +139,19 @@ impl TactileClient {
         self.link.shutdown();
     }
 
-    /// Reads whatever frames have arrived and returns the latest (real-time pacing).
+    /// Reads whatever frames have arrived and returns the latest (real-time pacing). It reads
+    /// the link without waiting: everything the controller has pushed since the last call.
     pub fn latest(&mut self) -> Result<Option<&FullFrame>, TactileError> {
-        let now = Instant::now();
-        while let Some(p) = self.pump(now)? {
-            self.keep_frame(&p);
+        let mut buf = [0u8; 4096];
+        loop {
+            while let Some(p) = self.decoder.next_packet() {
+                self.keep_frame(&p);
+            }
+            let n = self.link.read_available(&mut buf).map_err(|e| TactileError::Link(e.to_string()))?;
+            if n == 0 {
+                break;
+            }
+            self.decoder.push(&buf[..n]);
         }
         Ok(self.latest.as_ref())
     }
@@ -163,5 +171,42 @@ impl TactileClient {
             }
         }
         self.latest.as_ref().ok_or_else(|| TactileError::Protocol("no frame".into()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    /// Real-time pacing reads the link: frames the controller pushed between two control ticks
+    /// are all taken, the newest kept, without waiting for one more.
+    #[test]
+    fn latest_takes_every_pushed_frame_without_waiting() {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        let mut t = TactileClient::connect(&Endpoint::Tcp { host: "127.0.0.1".into(), port }, Duration::from_secs(2)).unwrap();
+        let (mut controller, _) = listener.accept().unwrap();
+        assert!(t.latest().unwrap().is_none(), "nothing pushed yet");
+        let frame = |ms: u32| {
+            let mut f = FullFrame { timestamp_ms: ms, pads: std::array::from_fn(|i| vec![0; pad_cells(i).0 * pad_cells(i).1]) };
+            f.pads[1][7] = 3500;
+            Packet::new(id::FULL_FRAME, f.encode(true)).encode()
+        };
+        // The power-up noise, then two frames pushed before the host looks.
+        controller.write_all(b"\x1b[5n").unwrap();
+        controller.write_all(&[frame(33), frame(66)].concat()).unwrap();
+        controller.flush().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(2);
+        while t.frames < 2 {
+            assert!(Instant::now() < deadline, "frames pushed but never read");
+            t.latest().unwrap();
+        }
+        let f = t.latest().unwrap().unwrap();
+        assert_eq!((f.timestamp_ms, f.pads[1][7]), (66, 3500));
+        // Nothing new: the same frame, at once.
+        let start = Instant::now();
+        assert_eq!(t.latest().unwrap().unwrap().timestamp_ms, 66);
+        assert!(start.elapsed() < Duration::from_millis(500));
     }
 }
