@@ -630,7 +630,7 @@ fn main() -> Result<()> {
                 &liftcell_core::control::GraspController,
                 &liftcell_core::afferents::Afferents,
                 &liftcell_core::hand::JointState,
-                &liftcell_core::cell::FoodPressure,
+                &liftcell_core::backend::FoodPressure,
             )>();
             for tick in 0..2000 {
                 app.update();
@@ -763,7 +763,8 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::Replay { recording } => {
-            use liftcell_core::record::{Replay, ReplayPlugin, read_recording};
+            use liftcell_core::record::read_recording;
+            use liftcell_core::replay::{Replay, ReplayPlugin};
             let (meta, ticks) = read_recording(&recording).map_err(anyhow::Error::msg)?;
             // A check that cannot fail is no check: an empty or cut recording is reported as
             // such, not as "identical".

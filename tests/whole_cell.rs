@@ -282,7 +282,8 @@ fn a_soft_lettuce_bruises_when_squeezed_hard_and_not_when_held_gently() {
 /// of the success rates and counts it.
 #[test]
 fn a_faulted_episode_is_recorded_but_teaches_nothing() {
-    use liftcell_core::cell::{BackendFault, FoodFeed, ForcePolicy, Learner, build_cell, run_cell};
+    use liftcell_core::backend::BackendFault;
+    use liftcell_core::cell::{FoodFeed, ForcePolicy, Learner, build_cell, run_cell};
     use liftcell_core::control::{EndReason, GraspController, Phase};
     use liftcell_core::learn::GraspLearner;
     let s = scene("lettuce_fast.ron");

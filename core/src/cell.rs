@@ -18,13 +18,14 @@
 //! | `Spawn` | backend | put the new episode's object in place; with `features: Vision`, fill the camera's [`DepthFrames`] |
 //!
 //! # The backend contract
-//! A backend has one job: turn [`JointCommand`]s into motion and fill the same sensor
-//! components. It adds systems to `Sense`, `Act`, `Step` and `Spawn` only. It reads the hand's
-//! [`GraspController`] only for `load_released` (the simulation switches gravity on, the real
-//! cell's support is taken away) and [`EpisodeState::generation`] to know a new object is due
-//! ([`EpisodeState::sample`] describes it). Nothing above the backend knows which backend runs.
+//! Written once, in [`crate::backend`]: the sets a backend adds systems to (`Sense`, `Act`,
+//! `Step`, `Spawn`), what it reads ([`JointCommand`], the [`ObjectDue`] and [`Load`]
+//! messages) and what it writes ([`JointState`], [`TactileFrame`], and optionally
+//! [`FoodPressure`], [`DepthFrames`], [`BackendFault`]). Nothing above the backend knows
+//! which backend runs.
 
 use crate::afferents::{AfferentEncoder, Afferents};
+use crate::backend::{BackendFault, DepthFrames, FoodPressure, Load, ObjectDue};
 use crate::control::{EndReason, GraspController, Phase, clamp_force};
 use crate::food::FoodSample;
 use crate::hand::{Finger, JointCommand, JointState, PadPart, TactileFrame, pad_index};
@@ -65,23 +66,6 @@ pub enum CellSystems {
     Episode,
     /// Backend spawns the new object.
     Spawn,
-}
-
-/// A backend that lost its hardware (link gone, no replies, a controller fault) says so
-/// here, in `Sense`: the cell fails the running episode ([`EndReason::LinkLost`]), starts no
-/// new one, and ends the run with what it has (records, learner state).
-#[derive(Resource, Debug, Clone, Default)]
-pub struct BackendFault(pub Option<String>);
-
-/// The highest pressure on the food this tick, kPa, when the backend can tell (the
-/// simulation knows the food's own contact patch); otherwise the cell uses the texels.
-#[derive(Component, Debug, Clone, Copy, Default)]
-pub struct FoodPressure {
-    /// Peak pressure, kPa.
-    pub peak_kpa: Option<f64>,
-    /// Volume of the food's tissue that has yielded so far this episode, mm³ (a deformable
-    /// food in simulation; `None` where the backend cannot know it).
-    pub plastic_mm3: Option<f64>,
 }
 
 /// The scene this cell runs.
@@ -237,19 +221,6 @@ pub const PRESSURE_TICKS: usize = 3;
 /// After this many consecutive vision failures the episode is counted as failed, so a
 /// broken camera cannot stall a run.
 pub const MAX_VISION_RETRIES: u32 = 20;
-
-/// The camera's depth frames of the current episode (filled by the backend at `Spawn`).
-#[derive(Component, Debug, Clone, Default)]
-pub struct DepthFrames {
-    /// Support without the object.
-    pub reference: crate::vision::DepthImage,
-    /// Support with the object.
-    pub object: crate::vision::DepthImage,
-    /// Intrinsics of both frames.
-    pub intrinsics: Option<crate::vision::Intrinsics>,
-    /// The episode generation these frames belong to.
-    pub generation: u64,
-}
 
 impl Default for crate::vision::DepthImage {
     fn default() -> Self {
@@ -490,10 +461,11 @@ pub fn build_cell(
             (advance_phase, extract_features).chain().in_set(CellSystems::Judge),
             finish_episode.in_set(CellSystems::Learn),
             choose_force.in_set(CellSystems::Decide),
-            compute_joint_commands.in_set(CellSystems::Control),
+            (announce_load, compute_joint_commands).in_set(CellSystems::Control),
             (advance_clock, start_episode).chain().in_set(CellSystems::Episode),
         ),
     );
+    crate::backend::install_messages(&mut app);
     backend(&mut app);
     app
 }
@@ -749,6 +721,16 @@ pub fn choose_force(
     }
 }
 
+/// Control: tells the backend when the controller releases the load or takes it back
+/// ([`Load`], on the tick the state changes).
+pub fn announce_load(mut released: Local<bool>, hands: Query<&GraspController, With<Hand>>, mut load: MessageWriter<Load>) {
+    let Ok(ctrl) = hands.single() else { return };
+    if ctrl.load_released != *released {
+        *released = ctrl.load_released;
+        load.write(if ctrl.load_released { Load::Released } else { Load::Supported });
+    }
+}
+
 /// Control: joint commands for the current phase (safety-clamped inside).
 pub fn compute_joint_commands(
     scene: Res<SceneConfig>,
@@ -778,6 +760,7 @@ pub fn start_episode(
     mut hands: Query<(&mut GraspController, &mut AfferentEncoder), With<Hand>>,
     mut objects: Query<&mut FoodObject>,
     mut learners: Query<&mut Learner>,
+    mut due: MessageWriter<ObjectDue>,
 ) {
     let Ok((mut ctrl, mut encoder)) = hands.single_mut() else { return };
     if ctrl.phase != Phase::Idle || episode.done {
@@ -817,6 +800,7 @@ pub fn start_episode(
         obj.sample = Some(sample.clone());
     }
     let (index, episodes, generation, failures) = (episode.index, episode.episodes, episode.generation, episode.vision_failures);
+    due.write(ObjectDue { generation: generation + 1, episode: index, sample: sample.clone() });
     *episode = EpisodeState {
         index,
         episodes,

@@ -22,6 +22,7 @@
 #![warn(missing_docs)]
 
 pub mod afferents;
+pub mod backend;
 pub mod cell;
 pub mod control;
 pub mod error;
@@ -33,6 +34,7 @@ pub mod learn;
 pub mod limits;
 pub mod plots;
 pub mod record;
+pub mod replay;
 pub mod scene;
 pub mod vision;
 

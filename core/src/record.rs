@@ -8,16 +8,14 @@
 //! (the ticks and episodes it holds): a recording without it, or with fewer ticks than it
 //! names, is incomplete, and replay says so instead of comparing what is there.
 //!
-//! [`ReplayPlugin`] is a backend that feeds a recording back into a fresh cell: the same
-//! sensor frames in `Sense`, the same depth frames and generator state at `Spawn`, and in
-//! `Act` it compares the cell's commands with the recorded ones. With the same scene and
-//! seed the controller and the learner see exactly what they saw, so every command must come
-//! out the same; a difference is reported with its tick and joint.
+//! [`crate::replay::ReplayPlugin`] is the backend that feeds a recording back into a fresh cell.
 
-use crate::cell::{CellSystems, DepthFrames, EpisodeState, Hand, RolloutRng, Tick};
-use crate::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, NUM_PADS, TactileFrame};
-use crate::vision::{DepthImage, Intrinsics};
-use bevy_app::{App, Plugin};
+use crate::backend::{DepthFrames, FoodPressure};
+use crate::cell::{CellSystems, EpisodeState, Hand, RolloutRng, Tick};
+use crate::control::GraspController;
+use crate::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, TactileFrame};
+use crate::vision::Intrinsics;
+use bevy_app::App;
 use bevy_ecs::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -66,6 +64,10 @@ pub struct TickRecord {
     /// The backend's yielded food volume, mm³ (deformable food).
     #[serde(default)]
     pub food_plastic_mm3: Option<f64>,
+    /// Whether the load was released onto the grip after this tick (absent in recordings
+    /// made before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load_released: Option<bool>,
 }
 
 impl Serialize for JointMode {
@@ -134,10 +136,10 @@ pub fn record_tick(
     clock: Res<crate::cell::Clock>,
     episode: Res<EpisodeState>,
     rng: Res<RolloutRng>,
-    hands: Query<(&JointState, &TactileFrame, &JointCommand, &crate::cell::FoodPressure), With<Hand>>,
+    hands: Query<(&JointState, &TactileFrame, &JointCommand, &FoodPressure, &GraspController), With<Hand>>,
     cameras: Query<&DepthFrames>,
 ) {
-    let Ok((joints, frame, cmd, food)) = hands.single() else { return };
+    let Ok((joints, frame, cmd, food, ctrl)) = hands.single() else { return };
     let spawned = episode.generation != rec.last_generation;
     let mut intrinsics = None;
     if spawned {
@@ -164,6 +166,7 @@ pub fn record_tick(
         intrinsics,
         food_kpa: food.peak_kpa,
         food_plastic_mm3: food.plastic_mm3,
+        load_released: Some(ctrl.load_released),
     };
     let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|t| writeln!(rec.ticks, "{t}").map_err(|e| e.to_string()));
     match written {
@@ -220,115 +223,4 @@ pub fn read_recording(dir: &Path) -> Result<(RecordingMeta, Vec<TickRecord>), St
         ticks.push(serde_json::from_str(&line).map_err(|e| format!("ticks.jsonl line {}: {e}", i + 1))?);
     }
     Ok((meta, ticks))
-}
-
-/// A difference between the replayed and the recorded commands.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Mismatch {
-    /// Tick.
-    pub tick: u64,
-    /// Thesis joint.
-    pub joint: usize,
-    /// Recorded.
-    pub recorded: String,
-    /// Replayed.
-    pub replayed: String,
-}
-
-/// The replay's state and verdict.
-#[derive(Resource, Debug, Default)]
-pub struct Replay {
-    dir: PathBuf,
-    ticks: Vec<TickRecord>,
-    next: usize,
-    /// Ticks compared.
-    pub compared: usize,
-    /// Every difference.
-    pub mismatches: Vec<Mismatch>,
-    /// Set when the recording ran out before the cell finished.
-    pub exhausted: bool,
-    /// Depth frames the recording names but does not hold.
-    pub missing_frames: Vec<String>,
-    started: bool,
-}
-
-/// The replay backend.
-#[derive(Clone)]
-pub struct ReplayPlugin {
-    dir: PathBuf,
-    ticks: std::sync::Arc<Vec<TickRecord>>,
-}
-
-impl ReplayPlugin {
-    /// Over a recording read with [`read_recording`].
-    pub fn new(dir: &Path, ticks: Vec<TickRecord>) -> Self {
-        Self { dir: dir.to_owned(), ticks: std::sync::Arc::new(ticks) }
-    }
-}
-
-impl Plugin for ReplayPlugin {
-    fn build(&self, app: &mut App) {
-        app.insert_resource(Replay { dir: self.dir.clone(), ticks: (*self.ticks).clone(), ..Default::default() });
-        app.add_systems(
-            Tick,
-            (
-                replay_sense.in_set(CellSystems::Sense),
-                replay_act.in_set(CellSystems::Act),
-                replay_spawn.in_set(CellSystems::Spawn),
-            ),
-        );
-    }
-}
-
-fn replay_sense(
-    mut replay: ResMut<Replay>,
-    mut episode: ResMut<EpisodeState>,
-    mut hands: Query<(&mut JointState, &mut TactileFrame, &mut crate::cell::FoodPressure), With<Hand>>,
-) {
-    // Every system of a tick reads the same recorded tick: advance once, at its start.
-    if replay.started {
-        replay.next += 1;
-    }
-    replay.started = true;
-    let Some(t) = replay.ticks.get(replay.next).cloned() else {
-        replay.exhausted = true;
-        episode.done = true;
-        return;
-    };
-    for (mut j, mut f, mut food) in &mut hands {
-        food.peak_kpa = t.food_kpa;
-        food.plastic_mm3 = t.food_plastic_mm3;
-        j.position_rad = t.position_rad;
-        j.velocity_rad_s = t.velocity_rad_s;
-        for (pad, texels) in f.pads.iter_mut().zip(t.pads.iter()).take(NUM_PADS) {
-            pad.clone_from(texels);
-        }
-    }
-}
-
-fn replay_act(mut replay: ResMut<Replay>, hands: Query<&JointCommand, With<Hand>>) {
-    let Some(t) = replay.ticks.get(replay.next) else { return };
-    let Ok(cmd) = hands.single() else { return };
-    let tick = t.tick;
-    let diffs: Vec<Mismatch> = (0..NUM_JOINTS)
-        .filter(|&j| cmd.joints[j] != t.commands[j])
-        .map(|j| Mismatch { tick, joint: j, recorded: format!("{:?}", t.commands[j]), replayed: format!("{:?}", cmd.joints[j]) })
-        .collect();
-    replay.mismatches.extend(diffs);
-    replay.compared += 1;
-}
-
-fn replay_spawn(mut replay: ResMut<Replay>, episode: Res<EpisodeState>, mut rng: ResMut<RolloutRng>, mut cameras: Query<&mut DepthFrames>) {
-    let Some(t) = replay.ticks.get(replay.next).cloned() else { return };
-    if let Some(state) = t.rng_after_spawn {
-        rng.0 = state;
-    }
-    if let (Some(k), Ok(mut frames)) = (t.intrinsics, cameras.single_mut()) {
-        let base = replay.dir.join("frames").join(format!("gen-{}", t.generation));
-        let read = |suffix: &str| DepthImage::read_png(&base.with_extension(suffix));
-        match (read("reference.png"), read("object.png")) {
-            (Ok(reference), Ok(object)) => *frames = DepthFrames { reference, object, intrinsics: Some(k), generation: episode.generation },
-            (Err(e), _) | (_, Err(e)) => replay.missing_frames.push(format!("gen-{}: {e}", t.generation)),
-        }
-    }
 }

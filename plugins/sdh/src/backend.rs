@@ -24,7 +24,8 @@ use crate::sdh_wire::{self, BinaryRequest, NUM_AXES, code};
 use crate::tactile::TactileClient;
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
-use liftcell_core::cell::{BackendFault, CellSystems, EpisodeState, Hand, SceneConfig, Tick};
+use liftcell_core::backend::{Backend, BackendFault, ObjectDue};
+use liftcell_core::cell::{CellSystems, Hand, SceneConfig, Tick};
 use liftcell_core::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, TactileFrame, firmware_deg_to_thesis_rad, thesis_rad_to_firmware_deg};
 use liftcell_core::scene::{BackendConfig, Operator, Scene, SdhController, SdhProtocol, SdhSettings, Timing};
 use std::time::{Duration, Instant};
@@ -77,7 +78,6 @@ pub struct SdhBackend {
     driver: std::sync::Mutex<Option<Driver>>,
     tried: bool,
     next_tick: Option<Instant>,
-    placed_generation: u64,
 }
 
 impl SdhBackend {
@@ -91,10 +91,18 @@ impl SdhBackend {
     }
 }
 
+impl Backend for SdhPlugin {
+    const NAME: &'static str = "Sdh";
+
+    fn from_scene(scene: &Scene) -> Result<Self, String> {
+        Self::from_scene(scene)
+    }
+}
+
 impl Plugin for SdhPlugin {
     fn build(&self, app: &mut App) {
         let rate_hz = app.world().resource::<SceneConfig>().0.controller.rate_hz;
-        app.insert_resource(SdhBackend { settings: self.settings.clone(), rate_hz, driver: std::sync::Mutex::new(None), tried: false, next_tick: None, placed_generation: 0 });
+        app.insert_resource(SdhBackend { settings: self.settings.clone(), rate_hz, driver: std::sync::Mutex::new(None), tried: false, next_tick: None });
         app.add_systems(
             Tick,
             (
@@ -328,16 +336,16 @@ pub fn step(mut backend: ResMut<SdhBackend>) {
 }
 
 /// Spawn: the operator places the episode's object.
-pub fn spawn(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, episode: Res<EpisodeState>) {
-    if fault.0.is_some() || episode.generation == backend.placed_generation {
+pub fn spawn(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, mut due: MessageReader<ObjectDue>) {
+    let Some(object) = due.read().last() else { return };
+    if fault.0.is_some() {
         return;
     }
-    let Some(sample) = episode.sample.clone() else { return };
-    backend.placed_generation = episode.generation;
+    let sample = &object.sample;
     let manual = matches!(backend.settings.operator, Operator::Manual);
     let Some(d) = backend.driver().as_mut() else { return };
     if manual {
-        eprintln!("episode {}: place a {} ({:.0} g) between the open fingers, then press Enter", episode.index, sample.type_name, sample.mass_kg * 1e3);
+        eprintln!("episode {}: place a {} ({:.0} g) between the open fingers, then press Enter", object.episode, sample.type_name, sample.mass_kg * 1e3);
         let mut line = String::new();
         if std::io::stdin().read_line(&mut line).is_err() {
             lose(&mut backend, &mut fault, "the operator's input closed".into());
@@ -345,7 +353,7 @@ pub fn spawn(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, e
         return;
     }
     let Some(w) = d.world.as_mut() else { return };
-    if let Err(e) = w.call(&WorldRequest::Place(PlaceObject::of(&sample))) {
+    if let Err(e) = w.call(&WorldRequest::Place(PlaceObject::of(sample))) {
         lose(&mut backend, &mut fault, format!("emulator world port: {e}"));
     }
 }

@@ -2,16 +2,15 @@
 //! bodies and impulse joints) with texel contact sensors, a simulated depth camera, and the
 //! thesis's placing protocol.
 //!
-//! # Contract (the same for every backend, see `liftcell_core::cell`)
-//! * `Sense`: fill the hand's `JointState` (thesis order, rad) and `TactileFrame` (six pads,
-//!   raw 12-bit texels) from the physics.
-//! * `Act`: take the hand's `JointCommand` (velocity or position per thesis joint).
-//! * `Step`: advance the physics by one control tick (several sub-steps).
-//! * `Spawn`: when `EpisodeState::generation` changes, build the episode's world: the hand at
-//!   the pre-grasp posture, the object between the distal pads, weightless; and, with
-//!   `features: Vision`, fill the camera's `DepthFrames` (reference and object frames).
-//! * The placing protocol (docs/design.md §7): gravity comes on for the object when the controller says
-//!   the load is released (`GraspController::load_released`).
+//! # The backend contract (`liftcell_core::backend`), as the simulation keeps it
+//! * `Sense`: joint state and raw texels from the physics; the food's own peak pressure and,
+//!   for a soft food, its yielded volume (`FoodPressure`).
+//! * `Act`: the hand's `JointCommand` to the servos; a `Load` message switches gravity on the
+//!   object on (`Released`) or off (`Supported`): the placing protocol, docs/design.md §7.
+//! * `Step`: one control tick of physics (several sub-steps).
+//! * `Spawn`: on `ObjectDue`, a fresh world: the hand at the pre-grasp posture, the object
+//!   between the distal pads, weightless; with `features: Vision`, the camera's `DepthFrames`.
+//!   A soft food whose mesh cannot be built is a `BackendFault`.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
@@ -23,9 +22,9 @@ pub mod world;
 
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
-use liftcell_core::cell::{BackendFault, CellSystems, DepthFrames, EpisodeState, FoodPressure, Hand, RolloutRng, SceneConfig, Tick};
+use liftcell_core::backend::{Backend, BackendFault, DepthFrames, FoodPressure, Load, ObjectDue};
+use liftcell_core::cell::{CellSystems, Hand, RolloutRng, SceneConfig, Tick};
 use liftcell_core::scene::FeatureSource;
-use liftcell_core::control::GraspController;
 use liftcell_core::hand::{JointCommand, JointState, TactileFrame};
 use liftcell_core::scene::{BackendConfig, SimSettings};
 use model::HandModel;
@@ -59,9 +58,16 @@ pub struct SimBackend {
     model: Arc<HandModel>,
     /// The physics of the current episode (`None` before the first).
     pub world: Option<SimWorld>,
-    built_generation: u64,
     settings: SimSettings,
     camera: camera::DepthCamera,
+}
+
+impl Backend for SimRapierPlugin {
+    const NAME: &'static str = "Sim";
+
+    fn from_scene(scene: &liftcell_core::scene::Scene) -> Result<Self, String> {
+        Self::from_scene(scene).map_err(|e| e.to_string())
+    }
 }
 
 impl Plugin for SimRapierPlugin {
@@ -70,7 +76,6 @@ impl Plugin for SimRapierPlugin {
         app.insert_resource(SimBackend {
             model: self.model.clone(),
             world: None,
-            built_generation: 0,
             settings: self.settings.clone(),
             camera: camera::DepthCamera::new(&scene.camera),
         });
@@ -103,12 +108,14 @@ pub fn sense_hand(
     }
 }
 
-/// Act: commands to the servos; gravity on the object once the load is released.
-pub fn apply_joint_commands(mut sim: ResMut<SimBackend>, hands: Query<(&JointCommand, &GraspController), With<Hand>>) {
+/// Act: commands to the servos; gravity on the object while the load is released.
+pub fn apply_joint_commands(mut sim: ResMut<SimBackend>, hands: Query<&JointCommand, With<Hand>>, mut load: MessageReader<Load>) {
     let Some(world) = sim.world.as_mut() else { return };
-    for (cmd, ctrl) in &hands {
+    for m in load.read() {
+        world.set_gravity(*m == Load::Released);
+    }
+    for cmd in &hands {
         world.command(&cmd.joints);
-        world.set_gravity(ctrl.load_released);
     }
 }
 
@@ -124,28 +131,24 @@ pub fn step_physics(mut sim: ResMut<SimBackend>) {
 /// frame, object in view, object frame, then the object goes into the hand).
 pub fn spawn_episode_world(
     scene: Res<SceneConfig>,
-    episode: Res<EpisodeState>,
+    mut due: MessageReader<ObjectDue>,
     mut sim: ResMut<SimBackend>,
     mut rng: ResMut<RolloutRng>,
     mut cameras: Query<&mut DepthFrames>,
     mut fault: ResMut<BackendFault>,
 ) {
-    if episode.generation == sim.built_generation {
-        return;
-    }
+    let Some(object) = due.read().last() else { return };
     let s = &scene.0;
-    let world = SimWorld::build(&sim.model, &sim.settings, s.controller.rate_hz, &s.pregrasp(), episode.sample.as_ref());
+    let world = SimWorld::build(&sim.model, &sim.settings, s.controller.rate_hz, &s.pregrasp(), Some(&object.sample));
     // A soft food whose mesh cannot be built is not silently simulated rigid: the study stops
     // with the reason (records and learners so far are kept, `summary.json` `stopped`).
     if let Some(e) = world.soft_error() {
-        let food = episode.sample.as_ref().map_or("", |f| f.type_name.as_str());
-        fault.0 = Some(format!("the soft body of `{food}` could not be built: {e}"));
+        fault.0 = Some(format!("the soft body of `{}` could not be built: {e}", object.sample.type_name));
     }
     sim.world = Some(world);
-    sim.built_generation = episode.generation;
-    if let (FeatureSource::Vision, Some(sample), Ok(mut frames)) = (s.features, episode.sample.as_ref(), cameras.single_mut()) {
-        let (reference, object) = render_frames(&sim.camera, &sample.shape, &mut rng.0);
-        *frames = DepthFrames { reference, object, intrinsics: Some(sim.camera.intrinsics()), generation: episode.generation };
+    if let (FeatureSource::Vision, Ok(mut frames)) = (s.features, cameras.single_mut()) {
+        let (reference, image) = render_frames(&sim.camera, &object.sample.shape, &mut rng.0);
+        *frames = DepthFrames { reference, object: image, intrinsics: Some(sim.camera.intrinsics()), generation: object.generation };
     }
 }
 
