@@ -24,7 +24,7 @@ use crate::sdh_wire::{self, BinaryRequest, NUM_AXES, code};
 use crate::tactile::TactileClient;
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
-use liftcell_core::backend::{Backend, BackendFault, ObjectDue};
+use liftcell_core::backend::{Backend, BackendFault, Load, ObjectDue};
 use liftcell_core::cell::{CellSystems, Hand, SceneConfig, Tick};
 use liftcell_core::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, TactileFrame, firmware_deg_to_thesis_rad, thesis_rad_to_firmware_deg};
 use liftcell_core::scene::{BackendConfig, Operator, Scene, SdhController, SdhProtocol, SdhSettings, Timing};
@@ -270,8 +270,15 @@ pub fn firmware_commands(cmd: &[JointMode; NUM_JOINTS], position_deg: &[f64; NUM
     (v, a)
 }
 
-/// Act: the commands to the hand, through the safety clamp.
-pub fn act(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, hands: Query<&JointCommand, With<Hand>>) {
+/// Act: the load release to the operator, then the commands to the hand, through the
+/// safety clamp.
+pub fn act(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, hands: Query<&JointCommand, With<Hand>>, mut load: MessageReader<Load>) {
+    if fault.0.is_some() {
+        return;
+    }
+    for &m in load.read() {
+        release_load(&mut backend, &mut fault, m);
+    }
     if fault.0.is_some() {
         return;
     }
@@ -320,6 +327,23 @@ pub fn act(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, han
     }
 }
 
+/// The operator's half of the load release: the emulator switches the object's weight on or
+/// off before this tick's motion; a person at a real cell is told to take the support away.
+fn release_load(backend: &mut SdhBackend, fault: &mut BackendFault, load: Load) {
+    let manual = matches!(backend.settings.operator, Operator::Manual);
+    let Some(d) = backend.driver().as_mut() else { return };
+    if manual {
+        if load == Load::Released {
+            eprintln!("take the support away: the hand holds the object now");
+        }
+        return;
+    }
+    let Some(w) = d.world.as_mut() else { return };
+    if let Err(e) = w.call(&WorldRequest::Load { released: load == Load::Released }) {
+        lose(backend, fault, format!("emulator world port: {e}"));
+    }
+}
+
 /// Step: real-time pacing.
 pub fn step(mut backend: ResMut<SdhBackend>) {
     if backend.settings.timing == Timing::Lockstep {
@@ -353,7 +377,10 @@ pub fn spawn(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, m
         return;
     }
     let Some(w) = d.world.as_mut() else { return };
-    if let Err(e) = w.call(&WorldRequest::Place(PlaceObject::of(sample))) {
+    // Placed on its support: the cell says when the support goes (`Load`), not the emulator's
+    // first-contact rule.
+    let placed = w.call(&WorldRequest::Place(PlaceObject::of(sample))).and_then(|_| w.call(&WorldRequest::Load { released: false }));
+    if let Err(e) = placed {
         lose(&mut backend, &mut fault, format!("emulator world port: {e}"));
     }
 }

@@ -194,6 +194,14 @@ pub enum WorldRequest {
     Place(PlaceObject),
     /// Replace the fault set.
     Fault(Faults),
+    /// The cell released the load onto the grip (`true`: the support is taken away, gravity
+    /// acts on the object) or took it back (`false`). Once a host has sent this, the
+    /// emulator's own rule (weight on at first contact of both fingertips, for clients that
+    /// know nothing of the world port) is off until the next `place`.
+    Load {
+        /// Whether the object now hangs in the grip.
+        released: bool,
+    },
     /// Report the status.
     Status,
 }
@@ -228,6 +236,8 @@ struct Hand {
     pregrasp: [f64; NUM_JOINTS],
     rate_hz: f64,
     cal: PadCalibration,
+    /// A host drives the load release (WorldRequest::Load) for the placed object.
+    host_loads: bool,
     power: [bool; NUM_AXES],
     controller: u8,
     target_v: [f64; NUM_AXES],
@@ -336,6 +346,7 @@ impl Hand {
 
     fn place(&mut self, obj: &PlaceObject) {
         self.world = SimWorld::build(&self.model, &self.settings, self.rate_hz, &self.pregrasp, Some(&obj.sample()));
+        self.host_loads = false;
         self.ref_v = [0.0; NUM_AXES];
         self.target_v = [0.0; NUM_AXES];
         self.event(format!("placed {} ({:.3} kg)", obj.food, obj.mass_kg));
@@ -374,9 +385,10 @@ impl Hand {
         self.world.command(&cmd);
         self.world.step_tick();
         self.world.read_texels(&self.cal, &mut self.texels.pads);
-        // The cell's support is taken away once both fingertips hold the object.
+        // Without a host that says when (WorldRequest::Load), the support is taken away once
+        // both fingertips hold the object.
         let touching = |p: usize| self.cal.in_contact(&self.texels.pads[p]);
-        if touching(pad_index(Finger::F1, PadPart::Distal)) && touching(pad_index(Finger::F3, PadPart::Distal)) {
+        if !self.host_loads && touching(pad_index(Finger::F1, PadPart::Distal)) && touching(pad_index(Finger::F3, PadPart::Distal)) {
             self.world.set_gravity(true);
         }
         self.ticks += 1;
@@ -463,6 +475,7 @@ impl Emulator {
             pregrasp,
             rate_hz,
             cal: config.pads,
+            host_loads: false,
             power: [false; NUM_AXES],
             controller: 1,
             target_v: [0.0; NUM_AXES],
@@ -1154,6 +1167,13 @@ fn serve_world(mut stream: TcpStream, shared: Arc<Shared>) {
                     } else {
                         issues_reply(&issues)
                     }
+                }
+                Ok(WorldRequest::Load { released }) => {
+                    let mut h = shared.lock();
+                    h.host_loads = true;
+                    h.world.set_gravity(released);
+                    h.event(format!("load {}", if released { "released" } else { "supported" }));
+                    serde_json::json!({ "ok": true })
                 }
                 Ok(WorldRequest::Status) => serde_json::to_value(shared.lock().status()).unwrap_or_default(),
                 Err(e) => serde_json::json!({ "ok": false, "error": e.to_string() }),

@@ -1,0 +1,198 @@
+//! The backend contract (`liftcell_core::backend`), checked once against every backend: the
+//! simulation, the SDH backend through the emulator, and the replay of a recording. The same
+//! scripted episodes run through each: a grip far below the courgette's holding force and
+//! one at the top of its range. Every tick the sensor frames must have the contract's shapes;
+//! the weak grip must drop the courgette once the load is released (a backend that ignored the
+//! release would hold it weightless for ever) and the strong one must hold it; a lost link
+//! ends the running episode as `link_lost`.
+
+use bevy_app::App;
+use liftcell_core::backend::{BackendFault, Load, ObjectDue};
+use liftcell_core::cell::{BackendInstaller, EpisodeRecord, FoodFeed, ForcePolicy, Hand, build_cell, run_cell};
+use liftcell_core::control::{EndReason, GraspController, Phase};
+use liftcell_core::hand::{JointState, NUM_PADS, TactileFrame, pad_cells};
+use liftcell_core::scene::{BackendConfig, Endpoint, FeedType, Operator, Scene};
+use liftcell_sdh::emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// The bottom and the top of the courgette's force range, N.
+const WEAK_N: f64 = 2.0;
+const STRONG_N: f64 = 15.0;
+
+fn registry() -> liftcell_core::food::FoodRegistry {
+    let mut r = liftcell_core::food::FoodRegistry::new();
+    r.register(Arc::new(liftcell_food_courgette::Courgette));
+    r
+}
+
+fn scene(name: &str) -> (Scene, Vec<FeedType>) {
+    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name), &mut registry()).unwrap()
+}
+
+/// One cell running `episodes` episodes at a constant desired force.
+fn cell(s: &Scene, feed: &[FeedType], force_n: f64, episodes: usize, backend: &BackendInstaller) -> App {
+    build_cell(Arc::new(s.clone()), FoodFeed::new(feed.to_vec(), s.food.order), vec![ForcePolicy::Fixed { force_n }], 0, episodes, 2019, backend)
+}
+
+/// What the contract promises, tick by tick, and the episodes the cell recorded.
+#[derive(Default)]
+struct Seen {
+    ticks: usize,
+    objects_due: usize,
+    releases: usize,
+    records: Vec<EpisodeRecord>,
+}
+
+/// Runs the cell to its end, checking every tick's sensor frames against the contract.
+fn run_checked(app: &mut App, max_ticks: usize) -> Seen {
+    let mut seen = Seen::default();
+    let mut due = app.world().resource::<bevy_ecs::message::Messages<ObjectDue>>().get_cursor();
+    let mut load = app.world().resource::<bevy_ecs::message::Messages<Load>>().get_cursor();
+    for _ in 0..max_ticks {
+        app.update();
+        seen.ticks += 1;
+        let w = app.world_mut();
+        let (joints, frame) = w.query_filtered::<(&JointState, &TactileFrame), bevy_ecs::query::With<Hand>>().single(w).unwrap();
+        assert_eq!(frame.pads.len(), NUM_PADS);
+        for (p, texels) in frame.pads.iter().enumerate() {
+            let (x, y) = pad_cells(p);
+            assert_eq!(texels.len(), x * y, "pad {p}: {} texels, the DSA's matrix has {x}×{y}", texels.len());
+            assert!(texels.iter().all(|&v| v <= liftcell_core::hand::TEXEL_MAX_RAW), "pad {p}: a texel above 12 bits");
+        }
+        assert!(joints.position_rad.iter().chain(&joints.velocity_rad_s).all(|v| v.is_finite()), "{joints:?}");
+        seen.objects_due += due.read(w.resource::<bevy_ecs::message::Messages<ObjectDue>>()).count();
+        seen.releases += load.read(w.resource::<bevy_ecs::message::Messages<Load>>()).filter(|&&m| m == Load::Released).count();
+        if w.resource::<liftcell_core::cell::EpisodeState>().done {
+            break;
+        }
+    }
+    seen.records = app.world().resource::<liftcell_core::cell::EpisodeLog>().records.clone();
+    seen
+}
+
+/// The weak and the strong episode through one backend: the weak grip drops the courgette
+/// once loaded, the strong one holds it.
+fn weak_drops_strong_holds(s: &Scene, feed: &[FeedType], backend: &BackendInstaller) -> (Seen, Seen) {
+    let weak = run_checked(&mut cell(s, feed, WEAK_N, 1, backend), 3000);
+    let strong = run_checked(&mut cell(s, feed, STRONG_N, 1, backend), 3000);
+    for (seen, want) in [(&weak, EndReason::Dropped), (&strong, EndReason::Held)] {
+        assert_eq!(seen.records.len(), 1);
+        assert_eq!(seen.objects_due, 1, "one ObjectDue per episode");
+        assert_eq!(seen.releases, 1, "the load is released once per gripped episode: {:?} after {} ticks", seen.records.iter().map(|e| e.reason).collect::<Vec<_>>(), seen.ticks);
+        assert_eq!(seen.records[0].reason, want, "at {} N", seen.records[0].initial_force_n);
+    }
+    (weak, strong)
+}
+
+fn sim_backend(s: &Scene) -> Box<BackendInstaller> {
+    liftcell_core::backend::installer(<liftcell_sim_rapier::SimRapierPlugin as liftcell_core::backend::Backend>::from_scene(s).unwrap())
+}
+
+#[test]
+fn the_simulation_keeps_the_contract() {
+    let (s, feed) = scene("courgette_sim.ron");
+    weak_drops_strong_holds(&s, &feed, sim_backend(&s).as_ref());
+}
+
+fn emulator(faults: Faults) -> Emulator {
+    let (sim, _) = scene("courgette_sim.ron");
+    let pads = liftcell_core::hand::PadCalibration::DSA;
+    Emulator::start(EmulatorConfig { scene: Arc::new(sim), pads, hand_port: 0, tactile_port: 0, world_port: 0, lockstep: true, faults, seed: 3 }).unwrap()
+}
+
+fn real_scene(emu: &Emulator) -> (Scene, Vec<FeedType>) {
+    let (mut s, feed) = scene("courgette_real.ron");
+    let BackendConfig::Sdh(sdh) = &mut s.backend else { panic!("courgette_real.ron selects the SDH") };
+    sdh.hand = Endpoint::Tcp { host: "127.0.0.1".into(), port: emu.hand_port };
+    sdh.tactile = Endpoint::Tcp { host: "127.0.0.1".into(), port: emu.tactile_port };
+    sdh.operator = Operator::Emulator { port: emu.world_port };
+    (s, feed)
+}
+
+fn sdh_backend(s: &Scene) -> Box<BackendInstaller> {
+    liftcell_core::backend::installer(<liftcell_sdh::SdhPlugin as liftcell_core::backend::Backend>::from_scene(s).unwrap())
+}
+
+#[test]
+fn the_sdh_backend_keeps_the_contract_through_the_emulator() {
+    let emu = emulator(Faults::default());
+    let (s, feed) = real_scene(&emu);
+    weak_drops_strong_holds(&s, &feed, sdh_backend(&s).as_ref());
+    // The release reached the emulator as the cell's own message, not its first-contact rule.
+    let events = WorldClient::connect(emu.world_port, Duration::from_secs(5)).unwrap().status().unwrap().events;
+    assert_eq!(events.iter().filter(|(_, e)| e == "load released").count(), 2, "{events:?}");
+    // Supported when placed (the cell, not the first-contact rule, drives it) and at the end.
+    assert_eq!(events.iter().filter(|(_, e)| e == "load supported").count(), 4, "{events:?}");
+}
+
+#[test]
+fn the_replay_keeps_the_contract() {
+    use liftcell_core::record::{Recorder, RecordingMeta, install_recorder, read_recording};
+    use liftcell_core::replay::{Replay, ReplayPlugin};
+    let (s, feed) = scene("courgette_sim.ron");
+    for force in [WEAK_N, STRONG_N] {
+        let dir = std::env::temp_dir().join(format!("liftcell-conformance-{}-{force}", std::process::id()));
+        let meta = RecordingMeta { scene: "courgette_sim.ron".into(), algorithm: "fixed".into(), seed: 2019, rollout: 0, episodes: 1 };
+        let (sim, at) = (sim_backend(&s), dir.clone());
+        let mut recorded = cell(&s, &feed, force, 1, &move |app: &mut App| {
+            sim(app);
+            install_recorder(app, Recorder::create(&at, &meta).unwrap());
+        });
+        let original = run_checked(&mut recorded, 3000);
+        recorded.world_mut().resource_mut::<Recorder>().flush();
+        let (_, ticks) = read_recording(&dir).unwrap();
+        let plugin = ReplayPlugin::new(&dir, ticks);
+        let mut replayed = cell(&s, &feed, force, 1, &move |app: &mut App| {
+            app.add_plugins(plugin.clone());
+        });
+        let again = run_checked(&mut replayed, 3000);
+        let r = replayed.world().resource::<Replay>();
+        assert!(r.mismatches.is_empty(), "{:?}", &r.mismatches[..r.mismatches.len().min(3)]);
+        assert_eq!((again.objects_due, again.releases), (original.objects_due, original.releases));
+        assert_eq!(again.records.iter().map(|e| e.reason).collect::<Vec<_>>(), original.records.iter().map(|e| e.reason).collect::<Vec<_>>());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// A fault in `Sense` ends the running episode as `link_lost` and the run with it.
+fn fault_mid_hold(app: &mut App) -> Vec<EpisodeRecord> {
+    for _ in 0..3000 {
+        app.update();
+        let w = app.world_mut();
+        let holding = w.query::<&GraspController>().iter(w).next().is_some_and(|c| c.phase == Phase::Holding);
+        if holding {
+            break;
+        }
+    }
+    run_cell(app, |_| {})
+}
+
+#[test]
+fn a_lost_link_ends_the_episode_as_link_lost_on_every_backend() {
+    // The simulation has no link to lose: its one fault (a soft mesh that cannot be built)
+    // is written where the contract says, so the cell's handling is checked by writing it.
+    let (s, feed) = scene("courgette_sim.ron");
+    let sim = sim_backend(&s);
+    let mut app = cell(&s, &feed, STRONG_N, 3, &move |app: &mut App| {
+        sim(app);
+        app.add_systems(liftcell_core::cell::Tick, pull_cable_while_holding.in_set(liftcell_core::cell::CellSystems::Sense));
+    });
+    let records = fault_mid_hold(&mut app);
+    assert_eq!(records.iter().map(|e| e.reason).collect::<Vec<_>>(), vec![EndReason::LinkLost]);
+    // The SDH backend: the emulator closes the hand's connection mid-episode.
+    let emu = emulator(Faults { disconnect_after: Some(150), ..Faults::default() });
+    let (s, feed) = real_scene(&emu);
+    let records = fault_mid_hold(&mut cell(&s, &feed, STRONG_N, 3, sdh_backend(&s).as_ref()));
+    assert_eq!(records.last().map(|e| e.reason), Some(EndReason::LinkLost), "{:?}", records.iter().map(|e| e.reason).collect::<Vec<_>>());
+}
+
+use bevy_ecs::prelude::*;
+
+fn pull_cable_while_holding(hands: Query<&GraspController>, mut fault: ResMut<BackendFault>) {
+    if hands.iter().any(|c| c.phase == Phase::Holding && c.load_released) {
+        fault.0.get_or_insert_with(|| "cable pulled (test)".into());
+    }
+}
+
