@@ -446,7 +446,7 @@ fn main() -> Result<()> {
             blocked_axis,
             seed,
         } => {
-            use liftcell_sdh::emulator::{Emulator, EmulatorConfig, Faults};
+            use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults};
             let (s, _) = load_scene(&scene);
             let faults = Faults {
                 drop_byte_probability: drop_bytes,

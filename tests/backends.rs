@@ -12,7 +12,7 @@ use liftcell_core::cell::{BackendInstaller, EpisodeRecord, FoodFeed, ForcePolicy
 use liftcell_core::control::{EndReason, GraspController, Phase};
 use liftcell_core::hand::{JointState, NUM_PADS, TactileFrame, pad_cells};
 use liftcell_core::scene::{BackendConfig, Endpoint, FeedType, Operator, Scene};
-use liftcell_sdh::emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
+use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;

@@ -160,7 +160,6 @@ fn a_plugin_may_not_shadow_a_compiled_in_type() {
             "compiled"
         }
         fn spec(&self) -> liftcell_core::food::FoodSpec {
-            use liftcell_core::food::FoodType as _;
             liftcell_food_lettuce::Lettuce.spec()
         }
     }

@@ -16,7 +16,7 @@
 //! can still be reached and reports a [`BackendFault`]: the cell fails the episode, keeps its
 //! records and learner, and ends the run. Reconnecting is explicit: run again.
 
-use crate::emulator::{PlaceObject, WorldClient, WorldRequest};
+use crate::world::{PlaceObject, WorldClient, WorldRequest};
 use crate::hand::{HandClient, HandError};
 use crate::link::Link;
 use crate::safety::{ANGLE_LIMITS_DEG, DeadMan, Limits, Stopper};

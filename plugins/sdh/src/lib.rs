@@ -10,17 +10,19 @@
 //!   refusal of non-finite values, the dead-man timer.
 //! * [`backend`]: the liftcell backend plugin over both drivers (the same contract as the
 //!   simulation: one line of the scene switches).
-//! * [`emulator`]: both controllers on 127.0.0.1, byte for byte, with the rapier simulation as
-//!   physics and fault injection.
+//! * [`world`]: the emulator's world port as a client sees it (the emulator itself is the
+//!   `liftcell-sdh-emulator` crate, so the driver builds without the simulation).
+//!
+//! Feature `serial` (default): RS232 links; without it, TCP only (no serial-port dependency).
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod backend;
-pub mod emulator;
 pub mod hand;
 pub mod link;
 pub mod safety;
 pub mod tactile;
+pub mod world;
 
 pub use liftcell_sdh_wire::{crc, dsa_wire, errors, sdh_wire};
 

@@ -14,6 +14,7 @@ pub enum Link {
     /// A TCP connection.
     Tcp(TcpStream),
     /// A serial port.
+    #[cfg(feature = "serial")]
     Serial(Box<dyn serialport::SerialPort>),
 }
 
@@ -21,6 +22,7 @@ impl std::fmt::Debug for Link {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Link::Tcp(s) => write!(f, "Tcp({:?})", s.peer_addr().ok()),
+            #[cfg(feature = "serial")]
             Link::Serial(p) => write!(f, "Serial({:?})", p.name()),
         }
     }
@@ -41,6 +43,9 @@ impl Link {
                 s.set_write_timeout(Some(timeout))?;
                 Ok(Link::Tcp(s))
             }
+            #[cfg(not(feature = "serial"))]
+            Endpoint::Serial { path } => Err(io::Error::new(io::ErrorKind::Unsupported, format!("{path}: liftcell-sdh was built without its `serial` feature (TCP only)"))),
+            #[cfg(feature = "serial")]
             Endpoint::Serial { path } => {
                 let p = serialport::new(path, BAUD)
                     .data_bits(serialport::DataBits::Eight)
@@ -57,7 +62,7 @@ impl Link {
 
     /// True for RS232 (whose binary messages carry a CRC).
     pub fn is_serial(&self) -> bool {
-        matches!(self, Link::Serial(_))
+        !matches!(self, Link::Tcp(_))
     }
 
     /// Reads what is there within the link's short poll timeout: `Ok(0)` when nothing came,
@@ -65,6 +70,7 @@ impl Link {
     pub fn read_some(&mut self, buf: &mut [u8]) -> io::Result<usize> {
         let r = match self {
             Link::Tcp(s) => s.read(buf),
+            #[cfg(feature = "serial")]
             Link::Serial(p) => p.read(buf),
         };
         match r {
@@ -89,6 +95,7 @@ impl Link {
                     Err(e) => Err(e),
                 }
             }
+            #[cfg(feature = "serial")]
             Link::Serial(p) => {
                 let waiting = p.bytes_to_read().map_err(|e| io::Error::other(e.to_string()))? as usize;
                 if waiting == 0 {
@@ -104,6 +111,7 @@ impl Link {
     pub fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
         match self {
             Link::Tcp(s) => s.write_all(bytes).and_then(|_| s.flush()),
+            #[cfg(feature = "serial")]
             Link::Serial(p) => p.write_all(bytes).and_then(|_| p.flush()),
         }
     }
@@ -112,11 +120,13 @@ impl Link {
     pub fn try_clone(&self) -> io::Result<Link> {
         match self {
             Link::Tcp(s) => Ok(Link::Tcp(s.try_clone()?)),
+            #[cfg(feature = "serial")]
             Link::Serial(p) => Ok(Link::Serial(p.try_clone().map_err(|e| io::Error::other(e.to_string()))?)),
         }
     }
 
     /// Closes the link (TCP: both directions).
+    #[allow(irrefutable_let_patterns, reason = "a TCP-only build has no other link")]
     pub fn shutdown(&mut self) {
         if let Link::Tcp(s) = self {
             let _ = s.shutdown(std::net::Shutdown::Both);

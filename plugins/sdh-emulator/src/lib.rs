@@ -14,18 +14,19 @@
 //! Faults (from the command line or the world port): dropped reply bytes, corrupted tactile
 //! CRCs, delayed replies, a stall, a disconnect after N commands, over-temperature (E29 on
 //! motion commands), a blocked axis.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
 
-use crate::dsa_wire::{self, ControllerInfo, FrameDecoder, FullFrame, MatrixInfo, Packet, SensorInfo, id};
-use crate::errors::{AxisState, ErrorCode};
-use crate::safety::ANGLE_LIMITS_DEG;
-use crate::sdh_wire::{BinaryRequest, BinaryResponse, LineBuffer, NUM_AXES, code};
-use liftcell_core::food::{Compliance, FoodSample, FoodShape};
+use liftcell_sdh::dsa_wire::{self, ControllerInfo, FrameDecoder, FullFrame, MatrixInfo, Packet, SensorInfo, id};
+use liftcell_sdh::errors::{AxisState, ErrorCode};
+use liftcell_sdh::safety::ANGLE_LIMITS_DEG;
+use liftcell_sdh::sdh_wire::{BinaryRequest, BinaryResponse, LineBuffer, NUM_AXES, code};
+pub use liftcell_sdh::world::{Faults, MAX_WORLD_REQUEST, PlaceObject, Status, WorldClient, WorldRequest};
 use liftcell_core::hand::{Finger, JointMode, NUM_JOINTS, NUM_PADS, PadCalibration, PadPart, TactileFrame, firmware_deg_to_thesis_rad, pad_cells, pad_index, thesis_rad_to_firmware_deg};
 use liftcell_core::scene::{Scene, SimSettings};
 use liftcell_sim_rapier::model::HandModel;
 use liftcell_sim_rapier::world::SimWorld;
 use rand::{Rng, SeedableRng};
-use serde::{Deserialize, Serialize};
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -42,51 +43,6 @@ pub const ALIM: [f64; NUM_AXES] = [5000.0, 400.0, 1500.0, 400.0, 1500.0, 400.0, 
 /// Frames per second the emulated DSACON32m pushes for any requested rate > 0.
 pub const PUSH_FPS: f64 = 30.0;
 
-/// Faults to inject.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Faults {
-    /// Probability that one byte of a hand reply is dropped.
-    pub drop_byte_probability: f64,
-    /// Probability that a tactile frame's CRC is corrupted.
-    pub corrupt_crc_probability: f64,
-    /// Delay before every hand reply, ms.
-    pub delay_ms: u64,
-    /// After this many hand commands, stop answering for `stall_ms` (once).
-    pub stall_after: Option<u64>,
-    /// Length of the stall, ms.
-    pub stall_ms: u64,
-    /// After this many hand commands, close the connection.
-    pub disconnect_after: Option<u64>,
-    /// Motion commands answer E29 and `temp` reads hot.
-    pub over_temperature: bool,
-    /// This firmware axis is mechanically blocked.
-    pub blocked_axis: Option<usize>,
-}
-
-impl Faults {
-    /// `(field, message)` for every value out of range.
-    pub fn check(&self) -> Vec<(String, String)> {
-        let mut out = Vec::new();
-        for (f, v) in [("drop_byte_probability", self.drop_byte_probability), ("corrupt_crc_probability", self.corrupt_crc_probability)] {
-            if let Some(m) = liftcell_core::limits::PROBABILITY.check(v) {
-                out.push((format!("faults.{f}"), m));
-            }
-        }
-        if let Some(a) = self.blocked_axis.filter(|&a| a >= NUM_AXES) {
-            out.push(("faults.blocked_axis".into(), format!("must be a firmware axis 0–{}, got {a}", NUM_AXES - 1)));
-        }
-        for (f, v) in [("delay_ms", self.delay_ms), ("stall_ms", self.stall_ms)] {
-            if let Some(m) = liftcell_core::limits::FAULT_DELAY_MS.check_count(v) {
-                out.push((format!("faults.{f}"), m));
-            }
-        }
-        out
-    }
-}
-
-/// The longest world-port request, bytes (a place request is a few hundred).
-pub const MAX_WORLD_REQUEST: usize = 65_536;
 
 fn issues_reply(issues: &[(String, String)]) -> serde_json::Value {
     serde_json::json!({ "ok": false, "error": issues.iter().map(|(f, m)| format!("{f}: {m}")).collect::<Vec<_>>().join("; ") })
@@ -113,120 +69,6 @@ pub struct EmulatorConfig {
     pub faults: Faults,
     /// Seed of the fault generator.
     pub seed: u64,
-}
-
-/// An object to place between the fingers (world port).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PlaceObject {
-    /// Food type name.
-    pub food: String,
-    /// Shape (scaled).
-    pub shape: FoodShape,
-    /// Mass, kg.
-    pub mass_kg: f64,
-    /// Friction coefficient.
-    pub friction: f64,
-    /// Flesh compliance.
-    pub compliance: Compliance,
-    /// Damage threshold, kPa.
-    pub damage_pressure_kpa: f64,
-    /// The tissue of a deformable object (absent: rigid).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub soft: Option<liftcell_core::food::SoftBody>,
-}
-
-impl PlaceObject {
-    /// `(field, message)` for every value the simulation cannot use (the bounds of
-    /// `liftcell_core::limits`, as for a scene's food).
-    pub fn check(&self) -> Vec<(String, String)> {
-        let mut out = self.shape.check("place.shape");
-        let mut bad = |f: &str, m: String| out.push((format!("place.{f}"), m));
-        for (f, v, range) in [("mass_kg", self.mass_kg, liftcell_core::limits::MASS_KG), ("friction", self.friction, liftcell_core::limits::FRICTION)] {
-            if let Some(m) = range.check(v) {
-                bad(f, m);
-            }
-        }
-        for (f, v) in [("compliance.stiffness_n_per_m", self.compliance.stiffness_n_per_m), ("compliance.damping_ratio", self.compliance.damping_ratio), ("damage_pressure_kpa", self.damage_pressure_kpa)] {
-            if !(v.is_finite() && v > 0.0) {
-                bad(f, format!("must be positive, got {v}"));
-            }
-        }
-        if let Some(soft) = &self.soft {
-            out.extend(soft.check("place.soft"));
-            out.extend(soft.check_mesh(&self.shape, "place.soft"));
-        }
-        out
-    }
-
-    /// From a drawn sample.
-    pub fn of(s: &FoodSample) -> Self {
-        Self {
-            food: s.type_name.clone(),
-            shape: s.shape,
-            mass_kg: s.mass_kg,
-            friction: s.friction,
-            compliance: s.compliance,
-            damage_pressure_kpa: s.damage_pressure_kpa,
-            soft: s.soft,
-        }
-    }
-
-    fn sample(&self) -> FoodSample {
-        FoodSample {
-            type_name: self.food.clone(),
-            type_index: 0,
-            scale: 1.0,
-            shape: self.shape,
-            mass_kg: self.mass_kg,
-            friction: self.friction,
-            compliance: self.compliance,
-            damage_pressure_kpa: self.damage_pressure_kpa,
-            soft: self.soft,
-        }
-    }
-}
-
-/// A world-port request (one JSON object per line).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum WorldRequest {
-    /// Place an object between the open fingers (the hand is reset to the pre-grasp).
-    Place(PlaceObject),
-    /// Replace the fault set.
-    Fault(Faults),
-    /// The cell released the load onto the grip (`true`: the support is taken away, gravity
-    /// acts on the object) or took it back (`false`). Once a host has sent this, the
-    /// emulator's own rule (weight on at first contact of both fingertips, for clients that
-    /// know nothing of the world port) is off until the next `place`.
-    Load {
-        /// Whether the object now hangs in the grip.
-        released: bool,
-    },
-    /// Report the status.
-    Status,
-}
-
-/// The emulator's status (world port).
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct Status {
-    /// Physics ticks run.
-    pub ticks: u64,
-    /// Axis power.
-    pub power: [bool; NUM_AXES],
-    /// Target velocities, °/s.
-    pub target_velocity_deg_s: [f64; NUM_AXES],
-    /// Measured angles, degrees.
-    pub position_deg: [f64; NUM_AXES],
-    /// A host is connected to the hand port.
-    pub connected: bool,
-    /// Milliseconds since the last hand command.
-    pub since_last_command_ms: u64,
-    /// Events with their time since start, s.
-    pub events: Vec<(f64, String)>,
-    /// The simulated normal force on each pad, N (the physics' own figure, not the sensor's
-    /// reading; pads in DSA matrix order).
-    #[serde(default)]
-    pub pad_force_n: [f64; NUM_PADS],
 }
 
 struct Hand {
@@ -1189,44 +1031,5 @@ fn serve_world(mut stream: TcpStream, shared: Arc<Shared>) {
                 return;
             }
         }
-    }
-}
-
-/// A client of the world port (the cell's emulator operator, tests).
-pub struct WorldClient {
-    stream: TcpStream,
-    lines: LineBuffer,
-}
-
-impl WorldClient {
-    /// Connects to the world port on 127.0.0.1.
-    pub fn connect(port: u16, timeout: Duration) -> std::io::Result<Self> {
-        let stream = TcpStream::connect_timeout(&std::net::SocketAddr::from(([127, 0, 0, 1], port)), timeout)?;
-        stream.set_read_timeout(Some(timeout))?;
-        stream.set_nodelay(true)?;
-        Ok(Self { stream, lines: LineBuffer::default() })
-    }
-
-    /// One request, one JSON reply.
-    pub fn call(&mut self, req: &WorldRequest) -> std::io::Result<serde_json::Value> {
-        let text = serde_json::to_string(req).map_err(std::io::Error::other)?;
-        self.stream.write_all(format!("{text}\n").as_bytes())?;
-        let mut buf = [0u8; 8192];
-        loop {
-            if let Some(line) = self.lines.next_line() {
-                return serde_json::from_str(&line).map_err(std::io::Error::other);
-            }
-            let n = self.stream.read(&mut buf)?;
-            if n == 0 {
-                return Err(std::io::Error::new(std::io::ErrorKind::ConnectionAborted, "emulator closed the world port"));
-            }
-            self.lines.push(&buf[..n]);
-        }
-    }
-
-    /// The emulator's status.
-    pub fn status(&mut self) -> std::io::Result<Status> {
-        let v = self.call(&WorldRequest::Status)?;
-        serde_json::from_value(v).map_err(std::io::Error::other)
     }
 }

@@ -7,7 +7,7 @@ use liftcell_core::cell::BackendInstaller;
 use liftcell_core::experiment::run_rollouts;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{BackendConfig, Endpoint, FeedType, Operator, Scene, SdhProtocol};
-use liftcell_sdh::emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
+use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
 use liftcell_sdh::errors::ErrorCode;
 use liftcell_sdh::hand::{HandClient, HandError};
 use liftcell_sdh::sdh_wire::AsciiLine;
@@ -25,7 +25,7 @@ fn registry() -> liftcell_core::food::FoodRegistry {
 }
 
 fn scene(name: &str) -> (Scene, Vec<FeedType>) {
-    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name), &mut registry()).unwrap()
+    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes").join(name), &mut registry()).unwrap()
 }
 
 fn emulator(lockstep: bool, faults: Faults) -> Emulator {
@@ -266,7 +266,9 @@ fn the_real_world_protocol_runs_end_to_end_against_the_emulator() {
     assert_eq!(r.records.len(), 6);
     assert!(r.records.iter().filter(|e| e.success).count() >= 4, "{:?}", r.records.iter().map(|e| e.reason).collect::<Vec<_>>());
     // The emulator saw the cell's commands: the hand moved and is powered off at the end.
+    // A status longer than one SDH line (1,024 bytes: it carries every event) still arrives.
     let st = WorldClient::connect(emu.world_port, T).unwrap().status().unwrap();
+    assert!(serde_json::to_string(&st).unwrap().len() > 1024);
     assert!(st.ticks > 100);
     assert!(st.events.iter().any(|e| e.1.starts_with("placed courgette")));
 }
@@ -364,7 +366,7 @@ fn every_controller_type_and_both_protocols_drive_the_cell() {
 #[test]
 fn the_world_port_refuses_bad_requests_and_keeps_answering() {
     use liftcell_core::food::{Compliance, FoodShape, SoftBody};
-    use liftcell_sdh::emulator::{PlaceObject, WorldRequest};
+    use liftcell_sdh_emulator::{PlaceObject, WorldRequest};
     let emu = emulator(false, Faults::default());
     let mut world = WorldClient::connect(emu.world_port, Duration::from_secs(5)).unwrap();
     let good = PlaceObject {
@@ -513,7 +515,7 @@ fn the_tactile_controller_answers_sensitivity_and_threshold_as_the_vendor_librar
 fn the_emulated_pads_send_counts_at_the_real_dsa_scale() {
     use liftcell_core::food::{Compliance, FoodShape};
     use liftcell_core::hand::{PadCalibration, pad_index, Finger, PadPart};
-    use liftcell_sdh::emulator::PlaceObject;
+    use liftcell_sdh_emulator::PlaceObject;
     let _serial = serial();
     let emu = emulator(false, Faults::default());
     emu.place(&PlaceObject {
