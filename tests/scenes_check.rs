@@ -70,7 +70,8 @@ fn every_broken_scene_is_refused_with_its_exact_error_line() {
         checked += 1;
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
-    assert!(checked >= 35, "only {checked} broken scenes");
+    let all = std::fs::read_dir(&dir).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "ron")).count();
+    assert_eq!(checked, all, "every broken scene is checked");
 }
 
 #[test]
@@ -95,4 +96,29 @@ fn the_shipped_scenes_are_valid() {
     assert_eq!((feed[0].learner.actions.n, feed[0].learner.q0_init, feed[0].learner.epsilon0), (10, 10.0, 1.0));
     // Overridden field by field: the rest of the shared cell's learner is kept.
     assert_eq!((feed[0].learner.alpha0, feed[0].learner.gamma), (0.4, 0.99));
+}
+
+/// Every runnable scene the repository ships loads and passes `check` (the shared cell in
+/// `scenes/cells/` is an include, loaded through them).
+#[test]
+fn every_shipped_scene_passes_check() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut names = Vec::new();
+    for e in std::fs::read_dir(&root).unwrap() {
+        let path = e.unwrap().path();
+        if path.extension().is_none_or(|x| x != "ron") {
+            continue;
+        }
+        let mut reg = registry();
+        match Scene::load_with_feed(&path, &mut reg) {
+            Ok((scene, feed)) => {
+                assert!(!feed.is_empty(), "{}: no food", path.display());
+                assert!(scene.urdf_path().is_file(), "{}: {}", path.display(), scene.urdf_path().display());
+            }
+            Err(e) => panic!("{}: {e}", path.display()),
+        }
+        names.push(path.file_name().unwrap().to_string_lossy().into_owned());
+    }
+    names.sort();
+    assert_eq!(names, ["courgette_real.ron", "courgette_sim.ron", "lettuce_sim.ron", "lettuce_soft.ron", "mixed_sim.ron"]);
 }

@@ -47,14 +47,6 @@ pub enum CellError {
     /// The scene is invalid.
     #[error("{0}")]
     Scene(#[from] SceneError),
-    /// A food type named by the scene is not registered.
-    #[error("unknown food type `{name}` (registered: {known})")]
-    UnknownFood {
-        /// The requested name.
-        name: String,
-        /// What is available.
-        known: String,
-    },
     /// The backend failed to build or step.
     #[error("backend: {0}")]
     Backend(String),

@@ -379,11 +379,6 @@ impl Emulator {
         self.shared.lock().status()
     }
 
-    /// Replaces the fault set.
-    pub fn set_faults(&self, faults: Faults) {
-        self.shared.lock().faults = faults;
-    }
-
     /// Places an object.
     pub fn place(&self, obj: &PlaceObject) {
         self.shared.lock().place(obj);

@@ -517,7 +517,9 @@ fn the_emulated_pads_send_counts_at_the_real_dsa_scale() {
     use liftcell_core::hand::{PadCalibration, pad_index, Finger, PadPart};
     use liftcell_sdh_emulator::PlaceObject;
     let _serial = serial();
-    let emu = emulator(false, Faults::default());
+    // Lockstep: each velocity command runs one physics tick, whose frame the controller then
+    // pushes, so the frame and the status describe the same tick.
+    let emu = emulator(true, Faults::default());
     emu.place(&PlaceObject {
         food: "courgette".into(),
         shape: FoodShape::Capsule { radius_m: 0.025, length_m: 0.235 },
@@ -535,22 +537,25 @@ fn the_emulated_pads_send_counts_at_the_real_dsa_scale() {
     let mut v = [0.0; 7];
     v[1] = 20.0;
     v[5] = 20.0;
-    h.set("v", &v).unwrap();
     let dsa = PadCalibration::DSA;
     let pads = [pad_index(Finger::F1, PadPart::Distal), pad_index(Finger::F3, PadPart::Distal)];
-    let deadline = Instant::now() + Duration::from_secs(20);
-    let (read, truth) = loop {
-        assert!(Instant::now() < deadline, "the pads never squeezed: {:?}", emu.status().pad_force_n);
-        std::thread::sleep(Duration::from_millis(100));
+    let mut last = None;
+    let mut squeezes = Vec::new();
+    for _ in 0..600 {
         h.set("v", &v).unwrap();
-        let truth: f64 = pads.iter().map(|&p| emu.status().pad_force_n[p]).sum();
-        // Real-time pacing, as the cell reads the pads on a real hand: the newest pushed frame.
-        let Some(frame) = t.latest().unwrap() else { continue };
+        let frame = t.frame_after(last).unwrap();
+        last = Some(frame.timestamp_ms);
         let read: f64 = pads.iter().map(|&p| dsa.pad_force_n(&frame.pads[p])).sum();
-        if truth > 2.0 && read > 2.0 {
-            break (read, truth);
+        let truth: f64 = pads.iter().map(|&p| emu.status().pad_force_n[p]).sum();
+        if truth > 2.0 {
+            squeezes.push((read, truth));
+            if squeezes.len() == 10 {
+                break;
+            }
         }
-    };
+    }
+    assert_eq!(squeezes.len(), 10, "the pads never squeezed the courgette");
+    let (read, truth) = squeezes[9];
     h.set("v", &[0.0; 7]).unwrap();
     h.close();
     t.stop();

@@ -85,10 +85,6 @@ impl SdhBackend {
         self.driver.get_mut().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Connection statistics for reports: (retries, resyncs, bad messages, tactile CRC errors).
-    pub fn link_stats(&mut self) -> Option<(u64, u64, u64, u64)> {
-        self.driver().as_ref().map(|d| (d.hand.stats.retries, d.hand.stats.resyncs, d.hand.stats.bad_messages, d.tactile.crc_errors()))
-    }
 }
 
 impl Backend for SdhPlugin {

@@ -50,13 +50,6 @@ pub enum HandError {
     },
 }
 
-impl HandError {
-    /// True when the link itself is gone (versus one bad answer).
-    pub fn is_link_loss(&self) -> bool {
-        matches!(self, HandError::Link(_) | HandError::Timeout { .. })
-    }
-}
-
 /// Counters of the link's health.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct LinkStats {

@@ -148,14 +148,6 @@ impl DeadMan {
         self.shared.lock().map(|s| s.powered_off).unwrap_or(true)
     }
 
-    /// Clears the powered-off latch after an explicit power-on.
-    pub fn rearm(&self) {
-        if let Ok(mut st) = self.shared.lock() {
-            st.last_feed = Instant::now();
-            st.stopped = false;
-            st.powered_off = false;
-        }
-    }
 }
 
 impl Drop for DeadMan {
