@@ -240,17 +240,16 @@ fn run_rollouts_with(
         let mut log = app.world_mut().resource_mut::<crate::cell::EpisodeLog>();
         let skipped = std::mem::take(&mut log.skipped);
         let stopped = log.stopped.take();
-        (records, simulated, skipped, stopped, learners)
+        Rollout { records, simulated_s: simulated, skipped, stopped, learners }
     };
     // One real hand serves one roll-out at a time, and a fault ends the study (reconnecting
     // is the user's explicit decision); simulated roll-outs run in parallel.
     let hardware = matches!(scene.backend, crate::scene::BackendConfig::Sdh(_));
-    type Rollout = (Vec<EpisodeRecord>, f64, Vec<crate::cell::SkippedEpisode>, Option<String>, Vec<GraspLearner>);
     let per_rollout: Vec<Rollout> = if hardware {
         let mut out = Vec::new();
         for r in 0..rollouts {
             let result = one(r);
-            let stop = result.3.is_some();
+            let stop = result.stopped.is_some();
             out.push(result);
             if stop {
                 break;
@@ -260,13 +259,13 @@ fn run_rollouts_with(
     } else {
         (0..rollouts).into_par_iter().map(one).collect()
     };
-    let simulated_s = per_rollout.iter().map(|x| x.1).sum();
+    let simulated_s = per_rollout.iter().map(|x| x.simulated_s).sum();
     let rollouts = per_rollout.len();
     let mut records = Vec::new();
     let mut skipped = Vec::new();
     let mut stopped = Vec::new();
     let mut learners = Vec::new();
-    for (i, (r, _, k, why, l)) in per_rollout.into_iter().enumerate() {
+    for (i, Rollout { records: r, skipped: k, stopped: why, learners: l, .. }) in per_rollout.into_iter().enumerate() {
         records.extend(r);
         skipped.extend(k);
         learners.push(l);
@@ -999,6 +998,15 @@ pub fn write_staged<T>(out: &Path, write: impl FnOnce(&Path) -> Result<T, CellEr
 /// What marks a folder as holding a run's results.
 pub fn holds_a_run(dir: &Path) -> bool {
     ["summary.json", "episodes.csv", "checkpoints", "report.md"].iter().any(|f| dir.join(f).exists())
+}
+
+/// What one roll-out's cell left at its end.
+struct Rollout {
+    records: Vec<EpisodeRecord>,
+    simulated_s: f64,
+    skipped: Vec<crate::cell::SkippedEpisode>,
+    stopped: Option<String>,
+    learners: Vec<GraspLearner>,
 }
 
 #[cfg(test)]

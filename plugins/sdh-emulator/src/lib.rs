@@ -71,6 +71,28 @@ pub struct EmulatorConfig {
     pub seed: u64,
 }
 
+/// The firmware's controller type (`con`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Controller {
+    /// 0: moves to targets on `m`.
+    Pose = 0,
+    /// 1: follows the target velocities at once.
+    Velocity = 1,
+    /// 2: follows the target velocities through the acceleration limits.
+    VelocityAcceleration = 2,
+}
+
+impl Controller {
+    fn from_code(c: u8) -> Option<Self> {
+        match c {
+            0 => Some(Self::Pose),
+            1 => Some(Self::Velocity),
+            2 => Some(Self::VelocityAcceleration),
+            _ => None,
+        }
+    }
+}
+
 struct Hand {
     world: SimWorld,
     model: Arc<HandModel>,
@@ -81,7 +103,7 @@ struct Hand {
     /// A host drives the load release (WorldRequest::Load) for the placed object.
     host_loads: bool,
     power: [bool; NUM_AXES],
-    controller: u8,
+    controller: Controller,
     target_v: [f64; NUM_AXES],
     target_a: [f64; NUM_AXES],
     ref_v: [f64; NUM_AXES],
@@ -203,13 +225,13 @@ impl Hand {
             let target = if self.pose_move {
                 let err = self.target_p[a] - q[a];
                 (err / dt).clamp(-self.move_v[a], self.move_v[a])
-            } else if self.controller == 0 {
+            } else if self.controller == Controller::Pose {
                 // The pose controller moves only on `m`: `v` is the speed of the next move.
                 0.0
             } else {
                 self.target_v[a]
             };
-            self.ref_v[a] = if self.controller == 2 {
+            self.ref_v[a] = if self.controller == Controller::VelocityAcceleration {
                 let step = self.target_a[a].abs() * dt;
                 self.ref_v[a] + (target - self.ref_v[a]).clamp(-step, step)
             } else {
@@ -319,7 +341,7 @@ impl Emulator {
             cal: config.pads,
             host_loads: false,
             power: [false; NUM_AXES],
-            controller: 1,
+            controller: Controller::Velocity,
             target_v: [0.0; NUM_AXES],
             target_a: [100.0; NUM_AXES],
             ref_v: [0.0; NUM_AXES],
@@ -564,7 +586,7 @@ fn apply_set(shared: &Shared, name: &str, values: &[f64; NUM_AXES]) -> Result<[f
                 // under the pose controller it is only the speed of the next `m`.
                 // In lockstep the motion command advances the physics one tick: `v` under the
                 // velocity controllers, `m` under the pose controller.
-                if h.controller != 0 {
+                if h.controller != Controller::Pose {
                     h.cancel_move();
                     step = shared.lockstep;
                 }
@@ -698,10 +720,10 @@ fn handle_ascii(shared: &Shared, line: &str) -> Reply {
             let t = if shared.lock().faults.over_temperature { 75.0 } else { 38.0 };
             text(format_values("temp", &[t; 9]))
         }
-        ("con", None) => text(format!("CON={}\r\n", shared.lock().controller)),
+        ("con", None) => text(format!("CON={}\r\n", shared.lock().controller as u8)),
         ("con", Some(b)) => match b.parse::<u8>() {
-            Ok(c @ 0..=2) => {
-                shared.lock().controller = c;
+            Ok(c) if let Some(con) = Controller::from_code(c) => {
+                shared.lock().controller = con;
                 text(format!("CON={c}\r\n"))
             }
             Ok(_) => err(ErrorCode::RANGE),
@@ -790,7 +812,7 @@ fn handle_binary(shared: &Shared, req: &BinaryRequest) -> Reply {
             if !(0.0..=2.0).contains(&c) {
                 return respond(ErrorCode::RANGE, [0.0; NUM_AXES]);
             }
-            shared.lock().controller = c as u8;
+            shared.lock().controller = Controller::from_code(c as u8).unwrap_or(Controller::Velocity);
             respond(ErrorCode::SUCCESS, [f64::from(c); NUM_AXES])
         }
         (code::VP, Some(_)) => respond(ErrorCode::SUCCESS, [0.0; NUM_AXES]),
