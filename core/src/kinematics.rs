@@ -84,6 +84,59 @@ pub struct HandKinematics {
     pads: Vec<PadFace>,
 }
 
+/// Reads a URDF file; an error names the file.
+pub fn read_urdf(path: &Path) -> Result<urdf_rs::Robot, KinematicsError> {
+    urdf_rs::read_file(path).map_err(|e| KinematicsError::Urdf { path: path.display().to_string(), message: e.to_string() })
+}
+
+/// The firmware axis a revolute joint drives, from its name `axis_<0-6>_…` (the convention
+/// above); `Err` is the message saying so.
+pub fn firmware_axis(joint: &urdf_rs::Joint) -> Result<usize, String> {
+    joint
+        .name
+        .strip_prefix("axis_")
+        .and_then(|r| r.split('_').next())
+        .and_then(|n| n.parse::<usize>().ok())
+        .filter(|&n| n < NUM_JOINTS)
+        .ok_or_else(|| format!("revolute joint `{}` must be named axis_<0-6>_…", joint.name))
+}
+
+/// The DSA matrix index a pad link `pad_m<K>` names (`None` for any other link).
+pub fn pad_matrix(link: &urdf_rs::Link) -> Option<usize> {
+    link.name.strip_prefix("pad_m").and_then(|k| k.parse::<usize>().ok())
+}
+
+/// The one root link of a URDF's tree; `conv` turns "not exactly one" into the caller's error.
+pub fn urdf_root<E>(robot: &urdf_rs::Robot, conv: impl Fn(String) -> E) -> Result<&urdf_rs::Link, E> {
+    let children: std::collections::HashSet<&str> = robot.joints.iter().map(|j| j.child.link.as_str()).collect();
+    let roots: Vec<&urdf_rs::Link> = robot.links.iter().filter(|l| !children.contains(l.name.as_str())).collect();
+    match roots.as_slice() {
+        [root] => Ok(root),
+        _ => Err(conv(format!("expected exactly one root link, found {}", roots.len()))),
+    }
+}
+
+/// Walks a URDF's tree from `root` (in state `state`), depth first, each link's joints in the
+/// order the file lists them: `visit(parent's state, joint, child)` gives the child's state.
+/// `conv` turns a joint naming a missing link into the caller's error.
+pub fn walk_urdf<'r, S, E>(
+    robot: &'r urdf_rs::Robot,
+    root: &'r urdf_rs::Link,
+    state: S,
+    conv: impl Fn(String) -> E,
+    mut visit: impl FnMut(&S, &'r urdf_rs::Joint, &'r urdf_rs::Link) -> Result<S, E>,
+) -> Result<(), E> {
+    let mut frontier = vec![(root.name.as_str(), state)];
+    while let Some((name, state)) = frontier.pop() {
+        for j in robot.joints.iter().filter(|j| j.parent.link == name) {
+            let child = robot.links.iter().find(|l| l.name == j.child.link).ok_or_else(|| conv(format!("joint `{}` names a missing child link `{}`", j.name, j.child.link)))?;
+            let next = visit(&state, j, child)?;
+            frontier.push((child.name.as_str(), next));
+        }
+    }
+    Ok(())
+}
+
 fn pose_of(p: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = p.xyz.0;
     let [r, pi, ya] = p.rpy.0;
@@ -93,9 +146,7 @@ fn pose_of(p: &urdf_rs::Pose) -> Isometry3<f64> {
 impl HandKinematics {
     /// Reads a URDF that follows the conventions above.
     pub fn from_urdf(path: &Path) -> Result<Self, KinematicsError> {
-        let shown = path.display().to_string();
-        let robot = urdf_rs::read_file(path).map_err(|e| KinematicsError::Urdf { path: shown.clone(), message: e.to_string() })?;
-        Self::from_robot(&robot, &shown)
+        Self::from_robot(&read_urdf(path)?, &path.display().to_string())
     }
 
     /// [`HandKinematics::from_urdf`], read once per process and URDF path: every cell of a
@@ -114,53 +165,39 @@ impl HandKinematics {
 
     fn from_robot(robot: &urdf_rs::Robot, shown: &str) -> Result<Self, KinematicsError> {
         let conv = |message: String| KinematicsError::Convention { path: shown.to_owned(), message };
-        let children: std::collections::HashSet<&str> = robot.joints.iter().map(|j| j.child.link.as_str()).collect();
-        let roots: Vec<&urdf_rs::Link> = robot.links.iter().filter(|l| !children.contains(l.name.as_str())).collect();
-        let [root] = roots.as_slice() else {
-            return Err(conv(format!("expected exactly one root link, found {}", roots.len())));
-        };
         let mut links = vec![Link { parent: None, origin: Isometry3::identity(), revolute: None }];
         let mut pads: Vec<Option<PadFace>> = vec![None; NUM_PADS];
-        let mut frontier = vec![(root.name.clone(), 0usize)];
-        while let Some((name, index)) = frontier.pop() {
-            for j in robot.joints.iter().filter(|j| j.parent.link == name) {
-                let child = robot.links.iter().find(|l| l.name == j.child.link).ok_or_else(|| conv(format!("joint `{}` names a missing child link `{}`", j.name, j.child.link)))?;
-                let revolute = match j.joint_type {
-                    urdf_rs::JointType::Fixed => None,
-                    urdf_rs::JointType::Revolute => {
-                        let axis = j
-                            .name
-                            .strip_prefix("axis_")
-                            .and_then(|r| r.split('_').next())
-                            .and_then(|n| n.parse::<usize>().ok())
-                            .filter(|&n| n < NUM_JOINTS)
-                            .ok_or_else(|| conv(format!("revolute joint `{}` must be named axis_<0-6>_…", j.name)))?;
-                        let [ax, ay, az] = j.axis.xyz.0;
-                        let dir = Unit::try_new(Vector3::new(ax, ay, az), 1e-12).ok_or_else(|| conv(format!("joint `{}` has a zero axis", j.name)))?;
-                        Some((dir, FIRMWARE_TO_THESIS[axis], j.limit.lower, j.limit.upper))
-                    }
-                    ref other => return Err(conv(format!("joint `{}` has unsupported type {other:?}", j.name))),
-                };
-                links.push(Link { parent: Some(index), origin: pose_of(&j.origin), revolute });
-                let child_index = links.len() - 1;
-                if let Some(k) = child.name.strip_prefix("pad_m").and_then(|k| k.parse::<usize>().ok()).filter(|&k| k < NUM_PADS)
-                    && let Some(c) = child.collision.iter().find_map(|c| match &c.geometry {
-                        urdf_rs::Geometry::Box { size } => Some((pose_of(&c.origin), size.0)),
-                        _ => None,
-                    })
-                {
-                    // The sensing face: the box side toward the palm centre, as seen from the
-                    // finger link the pad is mounted on (the mount's x offset tells the side).
-                    let (box_pose, [sx, _, _]) = c;
-                    let mount_x = pose_of(&j.origin).translation.x + box_pose.translation.x;
-                    let sign = if mount_x < 0.0 { -1.0 } else { 1.0 };
-                    let centre = box_pose * Point3::new(sign * 0.5 * sx, 0.0, 0.0);
-                    let normal = box_pose.rotation * Vector3::new(sign, 0.0, 0.0);
-                    pads[k] = Some(PadFace { link: child_index, centre, normal });
+        let root = urdf_root(robot, conv)?;
+        walk_urdf(robot, root, 0usize, conv, |&index, j, child| {
+            let revolute = match j.joint_type {
+                urdf_rs::JointType::Fixed => None,
+                urdf_rs::JointType::Revolute => {
+                    let axis = firmware_axis(j).map_err(conv)?;
+                    let [ax, ay, az] = j.axis.xyz.0;
+                    let dir = Unit::try_new(Vector3::new(ax, ay, az), 1e-12).ok_or_else(|| conv(format!("joint `{}` has a zero axis", j.name)))?;
+                    Some((dir, FIRMWARE_TO_THESIS[axis], j.limit.lower, j.limit.upper))
                 }
-                frontier.push((child.name.clone(), child_index));
+                ref other => return Err(conv(format!("joint `{}` has unsupported type {other:?}", j.name))),
+            };
+            links.push(Link { parent: Some(index), origin: pose_of(&j.origin), revolute });
+            let child_index = links.len() - 1;
+            if let Some(k) = pad_matrix(child).filter(|&k| k < NUM_PADS)
+                && let Some(c) = child.collision.iter().find_map(|c| match &c.geometry {
+                    urdf_rs::Geometry::Box { size } => Some((pose_of(&c.origin), size.0)),
+                    _ => None,
+                })
+            {
+                // The sensing face: the box side toward the palm centre, as seen from the
+                // finger link the pad is mounted on (the mount's x offset tells the side).
+                let (box_pose, [sx, _, _]) = c;
+                let mount_x = pose_of(&j.origin).translation.x + box_pose.translation.x;
+                let sign = if mount_x < 0.0 { -1.0 } else { 1.0 };
+                let centre = box_pose * Point3::new(sign * 0.5 * sx, 0.0, 0.0);
+                let normal = box_pose.rotation * Vector3::new(sign, 0.0, 0.0);
+                pads[k] = Some(PadFace { link: child_index, centre, normal });
             }
-        }
+            Ok(child_index)
+        })?;
         let pads = pads.into_iter().enumerate().map(|(k, p)| p.ok_or_else(|| conv(format!("no pad link `pad_m{k}` with a box collision")))).collect::<Result<Vec<_>, _>>()?;
         Ok(Self { links, pads })
     }

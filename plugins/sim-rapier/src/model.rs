@@ -2,6 +2,7 @@
 //! with their firmware axis, and the pads. Fixed joints (the pad mounts) are merged into
 //! their parent link, the way a rigid-body simulation wants them.
 
+use liftcell_core::kinematics::{self, HandKinematics, KinematicsError};
 use rapier3d::math::{Pose, Rotation, Vector};
 use std::path::Path;
 
@@ -11,22 +12,9 @@ pub enum ModelError {
     /// The scene selects another backend.
     #[error("the scene's backend is not `Sim(…)`")]
     NotSimulation,
-    /// The URDF could not be read or parsed.
-    #[error("{path}: {message}")]
-    Urdf {
-        /// The file.
-        path: String,
-        /// The parser's message.
-        message: String,
-    },
-    /// The URDF lacks something liftcell relies on.
-    #[error("{path}: {message}")]
-    Convention {
-        /// The file.
-        path: String,
-        /// What is missing.
-        message: String,
-    },
+    /// The URDF could not be read, or breaks the conventions liftcell relies on.
+    #[error(transparent)]
+    Hand(#[from] KinematicsError),
 }
 
 /// A box collider on a link; `pad` is the DSA matrix index when it is a tactile pad.
@@ -87,7 +75,7 @@ pub struct HandModel {
     pub links: Vec<LinkModel>,
     /// The same URDF's kinematics as the cell sees them (the parallel pinch the placement
     /// and the controller's preshape share).
-    pub kinematics: std::sync::Arc<liftcell_core::kinematics::HandKinematics>,
+    pub kinematics: std::sync::Arc<HandKinematics>,
 }
 
 fn pose_of(p: &urdf_rs::Pose) -> Pose {
@@ -102,27 +90,21 @@ impl HandModel {
     /// Reads a URDF that follows the conventions written at the top of `assets/sdh/sdh.urdf`.
     pub fn from_urdf(path: &Path) -> Result<Self, ModelError> {
         let shown = path.display().to_string();
-        let robot = urdf_rs::read_file(path).map_err(|e| ModelError::Urdf { path: shown.clone(), message: e.to_string() })?;
-        let conv = |message: String| ModelError::Convention { path: shown.clone(), message };
-        let children: std::collections::HashSet<&str> = robot.joints.iter().map(|j| j.child.link.as_str()).collect();
-        let roots: Vec<&urdf_rs::Link> = robot.links.iter().filter(|l| !children.contains(l.name.as_str())).collect();
-        let [root] = roots.as_slice() else {
-            return Err(conv(format!("expected exactly one root link, found {}", roots.len())));
-        };
+        let robot = kinematics::read_urdf(path)?;
+        let conv = |message: String| KinematicsError::Convention { path: shown.clone(), message };
+        let root = kinematics::urdf_root(&robot, conv)?;
         let mut links = vec![Self::link(root, None, None)];
-        let mut frontier = vec![(root.name.clone(), 0usize, Pose::IDENTITY)];
-        while let Some((name, index, offset)) = frontier.pop() {
-            for j in robot.joints.iter().filter(|j| j.parent.link == name) {
-                let child = robot
-                    .links
-                    .iter()
-                    .find(|l| l.name == j.child.link)
-                    .ok_or_else(|| conv(format!("joint `{}` names a missing child link `{}`", j.name, j.child.link)))?;
+        kinematics::walk_urdf(
+            &robot,
+            root,
+            (0usize, Pose::IDENTITY),
+            conv,
+            |&(index, offset), j, child| {
                 let origin = offset * pose_of(&j.origin);
                 match j.joint_type {
                     urdf_rs::JointType::Fixed => {
                         // Merge into the parent: colliders only (pads carry no mass here).
-                        let pad = child.name.strip_prefix("pad_m").and_then(|k| k.parse::<usize>().ok());
+                        let pad = kinematics::pad_matrix(child);
                         for c in &child.collision {
                             if let urdf_rs::Geometry::Box { size } = &c.geometry {
                                 let [x, y, z] = size.0;
@@ -133,16 +115,10 @@ impl HandModel {
                                 });
                             }
                         }
-                        frontier.push((child.name.clone(), index, origin));
+                        Ok((index, origin))
                     }
                     urdf_rs::JointType::Revolute => {
-                        let firmware_axis = j
-                            .name
-                            .strip_prefix("axis_")
-                            .and_then(|r| r.split('_').next())
-                            .and_then(|n| n.parse::<usize>().ok())
-                            .filter(|&n| n < 7)
-                            .ok_or_else(|| conv(format!("revolute joint `{}` must be named axis_<0-6>_…", j.name)))?;
+                        let firmware_axis = kinematics::firmware_axis(j).map_err(conv)?;
                         let [ax, ay, az] = j.axis.xyz.0;
                         let joint = JointModel {
                             name: j.name.clone(),
@@ -155,22 +131,22 @@ impl HandModel {
                             firmware_axis,
                         };
                         links.push(Self::link(child, Some(index), Some(joint)));
-                        frontier.push((child.name.clone(), links.len() - 1, Pose::IDENTITY));
+                        Ok((links.len() - 1, Pose::IDENTITY))
                     }
-                    ref other => return Err(conv(format!("joint `{}` has unsupported type {other:?}", j.name))),
+                    ref other => Err(conv(format!("joint `{}` has unsupported type {other:?}", j.name))),
                 }
-            }
-        }
-        let kinematics = liftcell_core::kinematics::HandKinematics::cached(path).map_err(|e| conv(e.to_string()))?;
+            },
+        )?;
+        let kinematics = HandKinematics::cached(path)?;
         let model = Self { links, kinematics };
         for pad in 0..liftcell_core::hand::NUM_PADS {
             if !model.links.iter().any(|l| l.colliders.iter().any(|c| c.pad == Some(pad))) {
-                return Err(conv(format!("no pad link `pad_m{pad}`")));
+                return Err(conv(format!("no pad link `pad_m{pad}`")).into());
             }
         }
         for axis in 0..7 {
             if !model.links.iter().any(|l| l.joint.as_ref().is_some_and(|j| j.firmware_axis == axis)) {
-                return Err(conv(format!("no joint for firmware axis {axis}")));
+                return Err(conv(format!("no joint for firmware axis {axis}")).into());
             }
         }
         Ok(model)
