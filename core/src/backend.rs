@@ -6,8 +6,8 @@
 //! or the emulator behind it) and the replay of a recording ([`crate::replay::ReplayPlugin`]).
 //!
 //! # Where it runs
-//! A backend adds systems to the four [`BackendSet`]s only, every tick, in this order within
-//! the cell's pipeline ([`crate::cell::CellSystems`]):
+//! A backend adds systems to four of the cell's sets ([`crate::cell::CellSystems`]) only,
+//! every tick, in this order within the pipeline:
 //!
 //! | set | the backend … |
 //! |---|---|
@@ -51,12 +51,6 @@ use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
 
 pub use crate::hand::{JointCommand, JointState, TactileFrame};
-
-/// The sets a backend may add systems to (see the module docs).
-pub type BackendSet = CellSystems;
-
-/// The four of [`BackendSet`] open to a backend, in pipeline order.
-pub const BACKEND_SETS: [BackendSet; 4] = [CellSystems::Sense, CellSystems::Act, CellSystems::Step, CellSystems::Spawn];
 
 /// A new episode's object is due (written by the cell in `Episode`, read by the backend in
 /// `Spawn` of the same tick).

@@ -10,7 +10,7 @@
 //!
 //! [`crate::replay::ReplayPlugin`] is the backend that feeds a recording back into a fresh cell.
 
-use crate::backend::{DepthFrames, FoodPressure};
+use crate::backend::{DepthFrames, FoodPressure, ObjectDue};
 use crate::cell::{CellSystems, EpisodeState, Hand, RolloutRng, Tick};
 use crate::control::GraspController;
 use crate::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, TactileFrame};
@@ -95,7 +95,6 @@ impl<'de> Deserialize<'de> for JointMode {
 pub struct Recorder {
     dir: PathBuf,
     ticks: BufWriter<std::fs::File>,
-    last_generation: u64,
     ticks_written: u64,
     ended: bool,
     /// The first write error, if any (the run goes on; the recording is then incomplete).
@@ -119,7 +118,7 @@ impl Recorder {
         let ticks = BufWriter::new(std::fs::File::create(dir.join("ticks.jsonl"))?);
         // A new recording replaces an old one whole: no end marker of the old one survives.
         let _ = std::fs::remove_file(dir.join("end.json"));
-        Ok(Self { dir: dir.to_owned(), ticks, last_generation: 0, ticks_written: 0, ended: false, error: None })
+        Ok(Self { dir: dir.to_owned(), ticks, ticks_written: 0, ended: false, error: None })
     }
 
     /// Flushes the tick log.
@@ -130,22 +129,24 @@ impl Recorder {
     }
 }
 
-/// Records the tick: runs after every other system of the tick.
+/// Records the tick: runs after every other system of the tick (a tick an object was due
+/// saves its depth frames and the generator's state after the backend drew from it).
 pub fn record_tick(
     mut rec: ResMut<Recorder>,
     clock: Res<crate::cell::Clock>,
     episode: Res<EpisodeState>,
     rng: Res<RolloutRng>,
+    mut due: MessageReader<ObjectDue>,
     hands: Query<(&JointState, &TactileFrame, &JointCommand, &FoodPressure, &GraspController), With<Hand>>,
     cameras: Query<&DepthFrames>,
 ) {
+    let placed = due.read().last().map(|o| o.generation);
     let Ok((joints, frame, cmd, food, ctrl)) = hands.single() else { return };
-    let spawned = episode.generation != rec.last_generation;
+    let spawned = placed.is_some();
     let mut intrinsics = None;
-    if spawned {
-        rec.last_generation = episode.generation;
-        if let Some(f) = cameras.iter().find(|f| f.generation == episode.generation && f.intrinsics.is_some()) {
-            let base = rec.dir.join("frames").join(format!("gen-{}", episode.generation));
+    if let Some(generation) = placed {
+        if let Some(f) = cameras.iter().find(|f| f.generation == generation && f.intrinsics.is_some()) {
+            let base = rec.dir.join("frames").join(format!("gen-{generation}"));
             let saved = f.reference.write_png(&base.with_extension("reference.png")).and_then(|_| f.object.write_png(&base.with_extension("object.png")));
             match saved {
                 Ok(()) => intrinsics = f.intrinsics,

@@ -23,7 +23,8 @@ use std::path::{Path, PathBuf};
 pub struct Mismatch {
     /// Tick.
     pub tick: u64,
-    /// What differs: `joint N` (a thesis joint's command) or `load` (the load release).
+    /// What differs: `joint N` (a thesis joint's command), `load` (the load release) or
+    /// `object` (an object due at another generation than recorded).
     pub what: String,
     /// Recorded.
     pub recorded: String,
@@ -125,7 +126,6 @@ fn replay_act(mut replay: ResMut<Replay>, hands: Query<&JointCommand, With<Hand>
 
 fn replay_spawn(
     mut replay: ResMut<Replay>,
-    episode: Res<EpisodeState>,
     mut due: MessageReader<ObjectDue>,
     mut rng: ResMut<RolloutRng>,
     mut cameras: Query<&mut DepthFrames>,
@@ -144,7 +144,7 @@ fn replay_spawn(
         let base = replay.dir.join("frames").join(format!("gen-{}", t.generation));
         let read = |suffix: &str| DepthImage::read_png(&base.with_extension(suffix));
         match (read("reference.png"), read("object.png")) {
-            (Ok(reference), Ok(object)) => *frames = DepthFrames { reference, object, intrinsics: Some(k), generation: episode.generation },
+            (Ok(reference), Ok(image)) => *frames = DepthFrames { reference, object: image, intrinsics: Some(k), generation: object.generation },
             (Err(e), _) | (_, Err(e)) => replay.missing_frames.push(format!("gen-{}: {e}", t.generation)),
         }
     }

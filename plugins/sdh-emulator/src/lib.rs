@@ -43,7 +43,6 @@ pub const ALIM: [f64; NUM_AXES] = [5000.0, 400.0, 1500.0, 400.0, 1500.0, 400.0, 
 /// Frames per second the emulated DSACON32m pushes for any requested rate > 0.
 pub const PUSH_FPS: f64 = 30.0;
 
-
 fn issues_reply(issues: &[(String, String)]) -> serde_json::Value {
     serde_json::json!({ "ok": false, "error": issues.iter().map(|(f, m)| format!("{f}: {m}")).collect::<Vec<_>>().join("; ") })
 }
@@ -809,10 +808,10 @@ fn handle_binary(shared: &Shared, req: &BinaryRequest) -> Reply {
         }
         (code::CON, Some(v)) => {
             let c = v[0].round();
-            if !(0.0..=2.0).contains(&c) {
+            let Some(con) = (0.0..=2.0).contains(&c).then(|| Controller::from_code(c as u8)).flatten() else {
                 return respond(ErrorCode::RANGE, [0.0; NUM_AXES]);
-            }
-            shared.lock().controller = Controller::from_code(c as u8).unwrap_or(Controller::Velocity);
+            };
+            shared.lock().controller = con;
             respond(ErrorCode::SUCCESS, [f64::from(c); NUM_AXES])
         }
         (code::VP, Some(_)) => respond(ErrorCode::SUCCESS, [0.0; NUM_AXES]),

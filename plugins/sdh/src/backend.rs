@@ -84,7 +84,6 @@ impl SdhBackend {
     fn driver(&mut self) -> &mut Option<Driver> {
         self.driver.get_mut().unwrap_or_else(|p| p.into_inner())
     }
-
 }
 
 impl Backend for SdhPlugin {

@@ -81,30 +81,24 @@ impl Link {
         }
     }
 
-    /// Reads what has already arrived, without waiting: `Ok(0)` when nothing is there.
+    /// Reads what has already arrived, without waiting: `Ok(0)` when nothing is there (the
+    /// same answers as [`Link::read_some`]).
+    #[allow(irrefutable_let_patterns, reason = "a TCP-only build has no other link")]
     pub fn read_available(&mut self, buf: &mut [u8]) -> io::Result<usize> {
         match self {
-            Link::Tcp(s) => {
-                s.set_nonblocking(true)?;
-                let r = s.read(buf);
-                s.set_nonblocking(false)?;
-                match r {
-                    Ok(0) => Err(io::Error::new(io::ErrorKind::ConnectionAborted, "the controller closed the connection")),
-                    Ok(n) => Ok(n),
-                    Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted) => Ok(0),
-                    Err(e) => Err(e),
-                }
-            }
+            Link::Tcp(s) => s.set_nonblocking(true)?,
             #[cfg(feature = "serial")]
             Link::Serial(p) => {
                 let waiting = p.bytes_to_read().map_err(|e| io::Error::other(e.to_string()))? as usize;
-                if waiting == 0 {
-                    return Ok(0);
-                }
                 let n = waiting.min(buf.len());
-                self.read_some(&mut buf[..n])
+                return if n == 0 { Ok(0) } else { self.read_some(&mut buf[..n]) };
             }
         }
+        let r = self.read_some(buf);
+        if let Link::Tcp(s) = self {
+            s.set_nonblocking(false)?;
+        }
+        r
     }
 
     /// Writes all of `bytes`.
