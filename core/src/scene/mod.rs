@@ -802,14 +802,14 @@ impl Scene {
             }
         }
         let pads = &self.hand.pads;
-        for (name, v) in [
-            ("hand.pads.texel_width_mm", pads.texel_width_mm),
-            ("hand.pads.texel_height_mm", pads.texel_height_mm),
-            ("hand.pads.pressure_pa_per_count", pads.pressure_pa_per_count),
-        ] {
+        for (name, v) in [("hand.pads.texel_width_mm", pads.texel_width_mm), ("hand.pads.texel_height_mm", pads.texel_height_mm)] {
             if !positive(v) {
                 bad(name, format!("must be positive, got {v}"));
             }
+        }
+        // The same bound as `sdh-emulator --pa-per-count`.
+        if let Some(m) = crate::limits::PAD_PA_PER_COUNT.check(pads.pressure_pa_per_count) {
+            bad("hand.pads.pressure_pa_per_count", m);
         }
 
         let c = &self.controller;
