@@ -21,15 +21,13 @@ fn scene() -> (Scene, Vec<liftcell_core::scene::FeedType>) {
 }
 
 fn scene_file(path: &str) -> (Scene, Vec<liftcell_core::scene::FeedType>) {
-    let mut registry = liftcell_core::food::FoodRegistry::new();
-    registry.register(Arc::new(liftcell_food_lettuce::Lettuce));
-    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join(path), &mut registry).expect("scene")
+    let mut registry = liftcell::foods();
+    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join(path), &mut registry, &liftcell::backends()).expect("scene")
 }
 
 /// `path` with every food of its feed given `body`.
 fn scene_with_body(path: &str, body: liftcell_core::food::BodyKind) -> (Scene, Vec<liftcell_core::scene::FeedType>) {
-    let mut registry = liftcell_core::food::FoodRegistry::new();
-    registry.register(Arc::new(liftcell_food_lettuce::Lettuce));
+    let mut registry = liftcell::foods();
     let mut scene = Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(path)).expect("scene");
     scene.food.types.iter_mut().for_each(|t| t.body = Some(body));
     let feed = scene.resolve_feed(&mut registry).expect("feed");
@@ -38,7 +36,8 @@ fn scene_with_body(path: &str, body: liftcell_core::food::BodyKind) -> (Scene, V
 
 /// A world squeezing a lettuce, as in the holding phase.
 fn squeezing_world(scene: &Scene) -> SimWorld {
-    let liftcell_core::scene::BackendConfig::Sim(settings) = &scene.backend else { panic!("lettuce_sim.ron selects the simulation") };
+    use liftcell_core::backend::Backend;
+    let settings = &liftcell_sim_rapier::SimRapierPlugin::scene_settings(scene).expect("lettuce_sim.ron selects the simulation");
     let model = HandModel::from_urdf(&scene.urdf_path()).expect("urdf");
     let sample = liftcell_core::food::FoodSample::at_scale(&liftcell_food_lettuce::Lettuce.spec(), 1.0);
     let pre = scene.pregrasp();
@@ -141,10 +140,7 @@ fn episode(c: &mut Criterion) {
         ("one LIFT episode, lettuce_soft cell, rigid head", scene_with_body("scenes/lettuce_soft.ron", BodyKind::Rigid)),
         ("one LIFT episode, lettuce_soft cell, soft-body head (finite-element contact and damage)", scene_with_body("scenes/lettuce_soft.ron", BodyKind::Soft)),
     ] {
-        let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(&scene).expect("backend");
-        let installer = move |app: &mut bevy_app::App| {
-            app.add_plugins(plugin.clone());
-        };
+        let installer = liftcell::backends().installer(&scene).expect("backend");
         let s = Arc::new(scene);
         g.bench_function(name, |b| {
             b.iter_batched(

@@ -5,8 +5,9 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use liftcell_core::cell::BackendInstaller;
+use liftcell::results;
 use liftcell_core::experiment;
-use liftcell_core::food::{FoodOrigin, FoodRegistry};
+use liftcell_core::food::FoodOrigin;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
 use std::path::{Path, PathBuf};
@@ -304,73 +305,10 @@ enum Command {
     },
 }
 
-/// How long a probed plugin may take to load before it is refused (10 s;
-/// `LIFTCELL_PLUGIN_PROBE_TIMEOUT_S` overrides it, e.g. for tests).
-fn probe_timeout() -> std::time::Duration {
-    let s = std::env::var("LIFTCELL_PLUGIN_PROBE_TIMEOUT_S").ok().and_then(|v| v.parse::<f64>().ok()).filter(|v| v.is_finite() && *v > 0.0).unwrap_or(10.0);
-    std::time::Duration::from_secs_f64(s.min(3600.0))
-}
-
-/// Loads `path` in a child process first: a library whose constructor or entry point aborts,
-/// crashes or loops takes the child down (or is killed after [`probe_timeout`]), not this
-/// process. What is protected: loading (constructors, the entry point, the descriptor's
-/// checks). What is not: a library that loads cleanly here is then trusted.
-fn probe_plugin(path: &Path) -> std::result::Result<(), String> {
-    use std::os::unix::process::ExitStatusExt;
-    let exe = std::env::current_exe().map_err(|e| format!("food plugin {}: cannot probe it ({e})", path.display()))?;
-    let mut child = std::process::Command::new(exe)
-        .arg("probe-plugin")
-        .arg(path)
-        .stdin(std::process::Stdio::null())
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .map_err(|e| format!("food plugin {}: cannot probe it ({e})", path.display()))?;
-    let start = std::time::Instant::now();
-    let status = loop {
-        match child.try_wait() {
-            Ok(Some(status)) => break status,
-            Ok(None) if start.elapsed() > probe_timeout() => {
-                let _ = child.kill();
-                let _ = child.wait();
-                return Err(format!("food plugin {}: refused: loading it did not return within {:.1} s", path.display(), probe_timeout().as_secs_f64()));
-            }
-            Ok(None) => std::thread::sleep(std::time::Duration::from_millis(5)),
-            Err(e) => return Err(format!("food plugin {}: cannot probe it ({e})", path.display())),
-        }
-    };
-    let mut stderr = String::new();
-    if let Some(mut e) = child.stderr.take() {
-        use std::io::Read as _;
-        let _ = e.read_to_string(&mut stderr);
-    }
-    match (status.code(), status.signal()) {
-        (Some(0), _) => Ok(()),
-        (_, Some(sig)) => Err(format!("food plugin {}: refused: loading it crashed the probe process (signal {sig})", path.display())),
-        (Some(_), _) if !stderr.trim().is_empty() => Err(stderr.trim().to_owned()),
-        (code, _) => Err(format!("food plugin {}: refused: loading it ended the probe process (exit status {code:?})", path.display())),
-    }
-}
-
-/// The compiled-in food types.
-fn compiled_in() -> FoodRegistry {
-    let mut r = FoodRegistry::new();
-    r.register(Arc::new(liftcell_food_lettuce::Lettuce));
-    r.register(Arc::new(liftcell_food_courgette::Courgette));
-    r
-}
-
-/// The compiled-in food types, run-time plugins probed before they are loaded.
-fn registry() -> FoodRegistry {
-    let mut r = compiled_in();
-    r.set_probe(Arc::new(probe_plugin));
-    r
-}
-
 /// Loads a scene and resolves its feed (loading its plugins); on failure prints every
 /// problem and exits with status 2.
 fn load_scene(path: &Path) -> (Arc<Scene>, Vec<FeedType>) {
-    match Scene::load_with_feed(path, &mut registry()) {
+    match liftcell::load_scene(path) {
         Ok((s, feed)) => (Arc::new(s), feed),
         Err(e) => {
             eprintln!("{e}");
@@ -389,21 +327,9 @@ fn pick_food(scene: &Scene, feed: &[FeedType], name: Option<&str>) -> Result<Fee
     }
 }
 
+/// The installer of the backend the scene selects.
 fn backend_for(scene: &Scene) -> Result<Box<BackendInstaller>> {
-    match &scene.backend {
-        liftcell_core::scene::BackendConfig::Sim(_) => {
-            let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(scene).context("building the simulation backend")?;
-            Ok(Box::new(move |app: &mut bevy_app::App| {
-                app.add_plugins(plugin.clone());
-            }))
-        }
-        liftcell_core::scene::BackendConfig::Sdh(_) => {
-            let plugin = liftcell_sdh::SdhPlugin::from_scene(scene).map_err(anyhow::Error::msg)?;
-            Ok(Box::new(move |app: &mut bevy_app::App| {
-                app.add_plugins(plugin.clone());
-            }))
-        }
-    }
+    liftcell::backends().installer(scene).map_err(anyhow::Error::msg)
 }
 
 fn main() -> Result<()> {
@@ -411,10 +337,10 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Check { scene, print } => {
             let (s, feed) = load_scene(&scene);
-            let sim = matches!(s.backend, liftcell_core::scene::BackendConfig::Sim(_));
-            if let (true, Err(e)) = (sim, liftcell_sim_rapier::SimRapierPlugin::from_scene(&s)) {
-                let issue = s.issue_at("hand.urdf", format!("hand.urdf: {e}"));
-                eprintln!("{issue}");
+            // Building the backend reads its own files (the simulation's URDF model).
+            if let Err(e) = liftcell::backends().installer(&s) {
+                let field = if e.starts_with("hand.urdf") { "hand.urdf" } else { "backend" };
+                eprintln!("{}", s.issue_at(field, e));
                 std::process::exit(2);
             }
             if print {
@@ -491,7 +417,7 @@ fn main() -> Result<()> {
         }
         Command::ProbePlugin { path } => {
             // The child side of `probe_plugin`: load without probing again.
-            match compiled_in().load_plugin(&path) {
+            match liftcell::foods().load_plugin(&path) {
                 Ok(_) => Ok(()),
                 Err(e) => {
                     eprintln!("{e}");
@@ -500,31 +426,12 @@ fn main() -> Result<()> {
             }
         }
         Command::Plugins { scene, dir } => {
-            let mut reg = registry();
-            let mut refused = Vec::new();
+            let mut reg = liftcell::foods_probed();
             let mut dirs = liftcell_core::scene::plugin_dirs();
             dirs.extend(dir);
-            let suffix = std::env::consts::DLL_SUFFIX;
-            let mut seen = std::collections::BTreeSet::new();
-            for d in &dirs {
-                let Ok(entries) = std::fs::read_dir(d) else { continue };
-                let mut files: Vec<PathBuf> = entries
-                    .filter_map(|e| e.ok().map(|e| e.path()))
-                    .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().contains("liftcell") && n.to_string_lossy().ends_with(suffix)))
-                    // A FIFO or a device named like a library would block the loader.
-                    .filter(|p| p.is_file())
-                    .collect();
-                files.sort();
-                // The same library in two folders (target/release and its deps/) counts once.
-                files.retain(|f| seen.insert(f.file_name().map(|n| n.to_owned())));
-                for f in files {
-                    if let Err(e) = reg.load_plugin(&f) {
-                        refused.push(e);
-                    }
-                }
-            }
+            let refused = liftcell::tools::scan_plugins(&mut reg, &dirs);
             if let Some(scene) = scene {
-                let (_, _) = match Scene::load_with_feed(&scene, &mut reg) {
+                let (_, _) = match Scene::load_with_feed(&scene, &mut reg, &liftcell::backends()) {
                     Ok(x) => x,
                     Err(e) => {
                         eprintln!("{e}");
@@ -579,14 +486,14 @@ fn main() -> Result<()> {
             reference.write_png(&out.join("reference.png")).map_err(anyhow::Error::msg)?;
             object.write_png(&out.join("object.png")).map_err(anyhow::Error::msg)?;
             let k = cam.intrinsics();
-            experiment::write_json_atomic(&out.join("intrinsics.json"), &k)?;
+            results::write_json_atomic(&out.join("intrinsics.json"), &k)?;
             let truth = serde_json::json!({
                 "food": sample.type_name,
                 "scale": sample.scale,
                 "l_a_mm": sample.ground_truth_feature_mm("l_a"),
                 "w_a_mm": sample.ground_truth_feature_mm("w_a"),
             });
-            experiment::write_json_atomic(&out.join("truth.json"), &truth)?;
+            results::write_json_atomic(&out.join("truth.json"), &truth)?;
             out!("wrote {0}/reference.png, {0}/object.png, {0}/intrinsics.json (--intrinsics {1},{2},{3},{4})", out.display(), k.fx, k.fy, k.cx, k.cy);
             Ok(())
         }
@@ -604,54 +511,17 @@ fn main() -> Result<()> {
                 s.camera.position_m = vec![0.0, 0.0, flag_in("--height", h, liftcell_core::limits::CAMERA_HEIGHT_M)];
             }
             let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS);
-            let report = vision_eval(&s, &food, objects, seed)?;
+            let report = liftcell::tools::vision_eval(&s, &food, objects, seed);
             out!("{}", serde_json::to_string_pretty(&report)?);
             Ok(())
         }
         Command::Trace { scene, food, force, scale, settled } => {
             let (s, feed) = load_scene(&scene);
-            if !matches!(s.backend, liftcell_core::scene::BackendConfig::Sim(_)) {
-                refuse(&format!("{}: trace reads the simulation's object and contacts; its backend is not `Sim(…)` (run it on a simulated scene)", scene.display()));
-            }
             let food = pick_food(&s, &feed, food.as_deref())?;
             flag_in("--force", force, liftcell_core::limits::Range::new(0.0, food.spec.max_grasp_force_n, "N"));
-            let mut s = (*s).clone();
-            if settled {
-                s.controller.load_release = liftcell_core::control::LoadRelease::AfterSettle { tolerance: 0.03, ticks: 6 };
-            }
-            let s = Arc::new(s);
             let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE);
-            let feed = liftcell_core::cell::FoodFeed::fixed(vec![food], 0, scale);
-            let backend = backend_for(&s)?;
-            let policy = liftcell_core::cell::ForcePolicy::Fixed { force_n: force };
-            let mut app = liftcell_core::cell::build_cell(s.clone(), feed, vec![policy], 0, 1, 0, backend.as_ref());
-            out!("tick,phase,loaded,f_des,f_g,f_dist,left_n,right_n,left_contact,right_contact,q3,q4,q5,q6,obj_x,obj_y,obj_z,tilt_deg,food_kpa,non_pad_n,plastic_mm3");
-            let mut q = app.world_mut().query::<(
-                &liftcell_core::control::GraspController,
-                &liftcell_core::afferents::Afferents,
-                &liftcell_core::hand::JointState,
-                &liftcell_core::backend::FoodPressure,
-            )>();
-            for tick in 0..2000 {
-                app.update();
-                let w = app.world_mut();
-                let (c, a, j, fp) = q.single(w)?;
-                let (c, a, j, kpa, plastic) = (c.clone(), a.clone(), j.clone(), fp.peak_kpa.unwrap_or(f64::NAN), fp.plastic_mm3);
-                let des = w.resource::<liftcell_core::cell::EpisodeState>().desired_force_n;
-                let sim = w.resource::<liftcell_sim_rapier::SimBackend>();
-                let (pos, tilt, other) = sim.world.as_ref().map(|x| (x.object_position(), x.distal_pad_tilt_rad(), x.non_pad_contact_n())).unwrap_or((None, None, 0.0));
-                let p = pos.map(|p| [p.x, p.y, p.z]).unwrap_or([f32::NAN; 3]);
-                out!(
-                    "{tick},{:?},{},{des:.3},{:.3},{:.3},{:.3},{:.3},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.2},{kpa:.1},{other:.3},{}",
-                    c.phase, c.load_released, a.grasp_force_n, a.disturbance_n, a.left_force_n, a.right_force_n,
-                    a.left_contact, a.right_contact, j.position_rad[3], j.position_rad[4], j.position_rad[5], j.position_rad[6],
-                    p[0], p[1], p[2], tilt.unwrap_or(f64::NAN).to_degrees(),
-                    plastic.map(|v| format!("{v:.1}")).unwrap_or_default()
-                );
-                if w.resource::<liftcell_core::cell::EpisodeState>().done {
-                    break;
-                }
-            }
+            out!("{}", liftcell::tools::TRACE_HEADER);
+            liftcell::tools::trace(&s, food, force, scale, settled, |row| out!("{row}")).map_err(anyhow::Error::msg)?;
             Ok(())
         }
         Command::ForceSweep { scene, food, forces, objects, seed } => {
@@ -670,26 +540,8 @@ fn main() -> Result<()> {
             let bar = ProgressBar::new((forces.len() * objects) as u64);
             let records = experiment::force_sweep(&s, &food, &forces, &scales, backend.as_ref(), &|| bar.inc(1));
             bar.finish_and_clear();
-            let rows: Vec<serde_json::Value> = forces
-                .iter()
-                .enumerate()
-                .map(|(i, &force)| {
-                    let rs = &records[i * objects..(i + 1) * objects];
-                    let n = rs.len().max(1) as f64;
-                    let share = |p: &dyn Fn(&liftcell_core::cell::EpisodeRecord) -> bool| rs.iter().filter(|r| p(r)).count() as f64 / n;
-                    serde_json::json!({
-                        "desired_force_n": force,
-                        "objects": rs.len(),
-                        "held": share(&|r| r.success),
-                        "bruised": share(&|r| r.bruised),
-                        "damaged": share(&|r| r.damaged),
-                        "mean_plastic_volume_mm3": rs.iter().filter_map(|r| r.plastic_volume_mm3).sum::<f64>() / n,
-                        "mean_applied_force_n": rs.iter().map(|r| r.mean_force_n).sum::<f64>() / n,
-                        "mean_peak_pressure_kpa": rs.iter().map(|r| r.peak_pressure_kpa).sum::<f64>() / n,
-                    })
-                })
-                .collect();
-            out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "food": food.spec.name, "scales": scales, "forces": rows }))?);
+            let table = liftcell::tools::force_sweep_table(&food.spec.name, &forces, &scales, &records);
+            out!("{}", serde_json::to_string_pretty(&table)?);
             Ok(())
         }
         Command::MinForce { scene, food, scale, resolution, settled } => {
@@ -699,7 +551,7 @@ fn main() -> Result<()> {
             let resolution = flag_in("--resolution", resolution, liftcell_core::limits::RESOLUTION_N);
             let backend = backend_for(&s)?;
             let m = experiment::measure_min_force(&s, &food, scale, resolution, settled, backend.as_ref())?;
-            let g = s.backend.gravity_m_s2();
+            let g = backend.gravity_m_s2;
             let out = serde_json::json!({
                 "food": food.spec.name,
                 "min_force_n": m.min_force_n,
@@ -750,13 +602,13 @@ fn main() -> Result<()> {
                 let bar = &bars[i];
                 let result = experiment::run_rollouts_checkpointed(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &|_| bar.inc(1), &cp)?;
                 bar.finish();
-                let summary = write_run_outputs(&dir, &s, &feed, &result, start.elapsed().as_secs_f64())?;
+                let summary = results::write_run_outputs(&dir, &s, &feed, &result, start.elapsed().as_secs_f64())?;
                 summaries.push(summary);
                 results.push(result);
             }
-            experiment::write_staged(&out, |dir| {
-                let figures = experiment::write_study_figures(dir, &results, s.experiment.success_window)?;
-                experiment::write_report(&dir.join("report.md"), &s, &summaries, &figures)
+            results::write_staged(&out, |dir| {
+                let figures = results::write_study_figures(dir, &results, s.experiment.success_window)?;
+                results::write_report(&dir.join("report.md"), &s, &summaries, &figures)
             })?;
             out!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
             eprintln!("wrote {0}/report.md, {0}/fig_*.svg|png and one folder per algorithm", out.display());
@@ -777,11 +629,14 @@ fn main() -> Result<()> {
             let algorithm = Algorithm::from_cli_name(&meta.algorithm).with_context(|| format!("recording: unknown algorithm `{}`", meta.algorithm))?;
             let n_ticks = ticks.len();
             let plugin = ReplayPlugin::new(&recording, ticks);
-            let installer = move |app: &mut bevy_app::App| {
+            // The recorded backend's gravity, so the minimal forces are those of the run.
+            let gravity = backend_for(&s)?.gravity_m_s2;
+            let installer = BackendInstaller::new(move |app: &mut bevy_app::App| {
                 app.add_plugins(plugin.clone());
-            };
+            })
+            .with_gravity(gravity);
             let mut types = feed.clone();
-            types.iter_mut().for_each(|t| t.learner.algorithm = algorithm);
+            types.iter_mut().for_each(|t| t.learner.settings.algorithm = algorithm);
             let policies = experiment::fresh_policies(algorithm, &types);
             let cell_feed = liftcell_core::cell::FoodFeed::new(types, s.food.order);
             let mut app = liftcell_core::cell::build_cell(s.clone(), cell_feed, policies, meta.rollout, meta.episodes, meta.seed, &installer);
@@ -836,13 +691,11 @@ fn main() -> Result<()> {
                 let recorder = std::sync::Mutex::new(Some(
                     liftcell_core::record::Recorder::create(dir, &meta).with_context(|| format!("creating the recording {}", dir.display()))?,
                 ));
-                let inner = backend;
-                backend = Box::new(move |app: &mut bevy_app::App| {
-                    inner(app);
+                backend = Box::new(backend.and_then(move |app: &mut bevy_app::App| {
                     if let Some(r) = recorder.lock().ok().and_then(|mut r| r.take()) {
                         liftcell_core::record::install_recorder(app, r);
                     }
-                });
+                }));
             }
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let start = Instant::now();
@@ -876,16 +729,16 @@ fn main() -> Result<()> {
             bars.iter().for_each(ProgressBar::finish);
             let wall = start.elapsed().as_secs_f64();
             let by_type = feed.len() > 1;
-            let summary = write_run_outputs(&out, &s, &feed, &result, wall)?;
+            let summary = results::write_run_outputs(&out, &s, &feed, &result, wall)?;
             out!("{}", serde_json::to_string_pretty(&summary)?);
             for (r, why) in &result.stopped {
                 eprintln!("roll-out {r} stopped early: {why}");
             }
             eprintln!(
                 "success over the last {} episodes: {:.1} ± {:.1} %{}",
-                summary.success_window,
-                100.0 * summary.success_last_window.mean,
-                100.0 * summary.success_last_window.std,
+                summary.figures.success_window,
+                100.0 * summary.figures.success_last_window.mean,
+                100.0 * summary.figures.success_last_window.std,
                 s.experiment.reference.as_ref().map(|r| format!(" — reference: {r}")).unwrap_or_default()
             );
             eprintln!(
@@ -898,37 +751,11 @@ fn main() -> Result<()> {
     }
 }
 
-/// Writes a run's files into `out`: episodes.csv, skipped.csv, learners/, success.svg/.png (and
-/// success_by_type.svg/.png for a mixed feed), summary.json; returns the summary.
-fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &experiment::RunResult, wall: f64) -> Result<experiment::Summary> {
-    let features_of: Vec<Vec<String>> = feed.iter().map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).collect();
-    let mut names: Vec<String> = Vec::new();
-    for n in features_of.iter().flatten() {
-        if !names.contains(n) {
-            names.push(n.clone());
-        }
-    }
-    // All or nothing: a write that fails (a full disk) leaves the folder's earlier files.
-    Ok(experiment::write_staged(out, |dir| {
-        experiment::write_episodes_csv(&dir.join("episodes.csv"), result, &names, &features_of)?;
-        experiment::write_skipped_csv(&dir.join("skipped.csv"), result)?;
-        experiment::write_learners(&dir.join("learners"), result)?;
-        experiment::write_success_plot(&dir.join("success"), result, s.experiment.success_window)?;
-        if feed.len() > 1 {
-            experiment::write_success_by_type_plot(&dir.join("success_by_type"), result, s.experiment.success_window)?;
-        }
-        let mut summary = experiment::summarise(result, s.experiment.success_window, wall);
-        summary.reference = s.experiment.reference.clone();
-        experiment::write_json_atomic(&dir.join("summary.json"), &summary)?;
-        Ok(summary)
-    })?)
-}
-
 /// Refuses (exit 2) to start a run in a folder that holds another run's results or
 /// checkpoints unless told to continue it (`--resume`) or to replace it (`--force`); with
 /// `--force` the old checkpoints go (the old results stay until the new ones replace them).
 fn guard_output(out: &Path, resume: bool, force: bool, what: &str) -> Result<()> {
-    if resume || !experiment::holds_a_run(out) {
+    if resume || !results::holds_a_run(out) {
         return Ok(());
     }
     if !force {
@@ -965,64 +792,4 @@ fn count_in(flag: &str, v: usize, range: liftcell_core::limits::Range) -> usize 
 fn refuse(message: &str) -> ! {
     eprintln!("error: {message}");
     std::process::exit(2)
-}
-
-/// Renders `n` objects (scale from the food's distribution, random pose on the support) and
-/// compares the pipeline with the truth: median and 95th-percentile absolute errors.
-fn vision_eval(s: &Scene, food: &FeedType, n: usize, seed: u64) -> Result<serde_json::Value> {
-    use liftcell_core::vision::{VisionParams, detect};
-    use liftcell_sim_rapier::camera::{DepthCamera, LyingObject};
-    use rand::{Rng, SeedableRng};
-    let spec = &food.spec;
-    let cam = DepthCamera::new(&s.camera);
-    let k = cam.intrinsics();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let (mut el, mut ew, mut ea, mut failures) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut bias_l, mut bias_w) = (0.0, 0.0);
-    let params: VisionParams = spec.vision;
-    for _ in 0..n {
-        let sample = food.food.sample(spec, &mut rng);
-        let reference = cam.render(None, &mut rng);
-        let (x, y) = (rng.random_range(-0.03..0.03), rng.random_range(-0.03..0.03));
-        let yaw: f64 = rng.random_range(-std::f64::consts::FRAC_PI_2..std::f64::consts::FRAC_PI_2);
-        let object = cam.render(Some(&LyingObject::on_support(&sample.shape, x, y, yaw)), &mut rng);
-        match detect(&reference, &object, &k, &params) {
-            Ok(found) => {
-                let o = &found[0];
-                let dl = o.l_a_mm - sample.ground_truth_feature_mm("l_a").unwrap_or(f64::NAN);
-                let dw = o.w_a_mm - sample.ground_truth_feature_mm("w_a").unwrap_or(f64::NAN);
-                bias_l += dl;
-                bias_w += dw;
-                el.push(dl.abs());
-                ew.push(dw.abs());
-                // Image angle of the world yaw: the camera looks straight down with image x
-                // along world x and image y along world −y.
-                let truth = -yaw;
-                let mut d = (o.angle_rad - truth).rem_euclid(std::f64::consts::PI);
-                if d > std::f64::consts::FRAC_PI_2 {
-                    d = std::f64::consts::PI - d;
-                }
-                ea.push(d.to_degrees());
-            }
-            Err(e) => failures.push(e.to_string()),
-        }
-    }
-    let stats = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        let q = |p: f64| v.get(((v.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN);
-        serde_json::json!({ "median": q(0.5), "p95": q(0.95), "max": v.last().copied().unwrap_or(f64::NAN) })
-    };
-    Ok(serde_json::json!({
-        "food": spec.name,
-        "camera": format!("{:?}", s.camera.model),
-        "camera_height_m": s.camera.position_m.get(2),
-        "objects": n,
-        "measured": el.len(),
-        "failures": failures,
-        "l_a_mean_error_mm": bias_l / el.len().max(1) as f64,
-        "w_a_mean_error_mm": bias_w / ew.len().max(1) as f64,
-        "l_a_abs_error_mm": stats(&mut el),
-        "w_a_abs_error_mm": stats(&mut ew),
-        "angle_abs_error_deg": stats(&mut ea),
-    }))
 }

@@ -11,7 +11,10 @@ use liftcell_core::backend::{BackendFault, Load, ObjectDue};
 use liftcell_core::cell::{BackendInstaller, EpisodeRecord, FoodFeed, ForcePolicy, Hand, build_cell, run_cell};
 use liftcell_core::control::{EndReason, GraspController, Phase};
 use liftcell_core::hand::{JointState, NUM_PADS, TactileFrame, pad_cells};
-use liftcell_core::scene::{BackendConfig, Endpoint, FeedType, Operator, Scene};
+use liftcell_core::backend::{Backend, Backends};
+use liftcell_core::scene::{FeedType, Scene};
+use liftcell_sdh::SdhPlugin;
+use liftcell_sdh::settings::{Endpoint, Operator};
 use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
 use std::path::Path;
 use std::sync::Arc;
@@ -21,14 +24,8 @@ use std::time::Duration;
 const WEAK_N: f64 = 2.0;
 const STRONG_N: f64 = 15.0;
 
-fn registry() -> liftcell_core::food::FoodRegistry {
-    let mut r = liftcell_core::food::FoodRegistry::new();
-    r.register(Arc::new(liftcell_food_courgette::Courgette));
-    r
-}
-
 fn scene(name: &str) -> (Scene, Vec<FeedType>) {
-    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name), &mut registry()).unwrap()
+    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name), &mut liftcell::foods(), &liftcell::backends()).unwrap()
 }
 
 /// One cell running `episodes` episodes at a constant desired force.
@@ -87,7 +84,8 @@ fn weak_drops_strong_holds(s: &Scene, feed: &[FeedType], backend: &BackendInstal
 }
 
 fn sim_backend(s: &Scene) -> Box<BackendInstaller> {
-    liftcell_core::backend::installer(<liftcell_sim_rapier::SimRapierPlugin as liftcell_core::backend::Backend>::from_scene(s).unwrap())
+    assert!(Backends::selects::<liftcell_sim_rapier::SimRapierPlugin>(s));
+    liftcell::backends().installer(s).unwrap()
 }
 
 #[test]
@@ -104,15 +102,17 @@ fn emulator(faults: Faults) -> Emulator {
 
 fn real_scene(emu: &Emulator) -> (Scene, Vec<FeedType>) {
     let (mut s, feed) = scene("courgette_real.ron");
-    let BackendConfig::Sdh(sdh) = &mut s.backend else { panic!("courgette_real.ron selects the SDH") };
+    let mut sdh = SdhPlugin::scene_settings(&s).expect("courgette_real.ron selects the SDH");
     sdh.hand = Endpoint::Tcp { host: "127.0.0.1".into(), port: emu.hand_port };
     sdh.tactile = Endpoint::Tcp { host: "127.0.0.1".into(), port: emu.tactile_port };
     sdh.operator = Operator::Emulator { port: emu.world_port };
+    SdhPlugin::set_settings(&mut s, &sdh);
     (s, feed)
 }
 
 fn sdh_backend(s: &Scene) -> Box<BackendInstaller> {
-    liftcell_core::backend::installer(<liftcell_sdh::SdhPlugin as liftcell_core::backend::Backend>::from_scene(s).unwrap())
+    assert!(Backends::selects::<liftcell_sdh::SdhPlugin>(s));
+    liftcell::backends().installer(s).unwrap()
 }
 
 #[test]
@@ -135,18 +135,19 @@ fn the_replay_keeps_the_contract() {
     for force in [WEAK_N, STRONG_N] {
         let dir = std::env::temp_dir().join(format!("liftcell-conformance-{}-{force}", std::process::id()));
         let meta = RecordingMeta { scene: "courgette_sim.ron".into(), algorithm: "fixed".into(), seed: 2019, rollout: 0, episodes: 1 };
-        let (sim, at) = (sim_backend(&s), dir.clone());
-        let mut recorded = cell(&s, &feed, force, 1, &move |app: &mut App| {
-            sim(app);
+        let at = dir.clone();
+        let recording = sim_backend(&s).and_then(move |app: &mut App| {
             install_recorder(app, Recorder::create(&at, &meta).unwrap());
         });
+        let mut recorded = cell(&s, &feed, force, 1, &recording);
         let original = run_checked(&mut recorded, 3000);
         recorded.world_mut().resource_mut::<Recorder>().flush();
         let (_, ticks) = read_recording(&dir).unwrap();
         let plugin = ReplayPlugin::new(&dir, ticks);
-        let mut replayed = cell(&s, &feed, force, 1, &move |app: &mut App| {
+        let replay = BackendInstaller::new(move |app: &mut App| {
             app.add_plugins(plugin.clone());
         });
+        let mut replayed = cell(&s, &feed, force, 1, &replay);
         let again = run_checked(&mut replayed, 3000);
         let r = replayed.world().resource::<Replay>();
         assert!(r.mismatches.is_empty(), "{:?}", &r.mismatches[..r.mismatches.len().min(3)]);
@@ -174,11 +175,10 @@ fn a_lost_link_ends_the_episode_as_link_lost_on_every_backend() {
     // The simulation has no link to lose: its one fault (a soft mesh that cannot be built)
     // is written where the contract says, so the cell's handling is checked by writing it.
     let (s, feed) = scene("courgette_sim.ron");
-    let sim = sim_backend(&s);
-    let mut app = cell(&s, &feed, STRONG_N, 3, &move |app: &mut App| {
-        sim(app);
+    let faulty = sim_backend(&s).and_then(|app: &mut App| {
         app.add_systems(liftcell_core::cell::Tick, pull_cable_while_holding.in_set(liftcell_core::cell::CellSystems::Sense));
     });
+    let mut app = cell(&s, &feed, STRONG_N, 3, &faulty);
     let records = fault_mid_hold(&mut app);
     assert_eq!(records.iter().map(|e| e.reason).collect::<Vec<_>>(), vec![EndReason::LinkLost]);
     // The SDH backend: the emulator closes the hand's connection mid-episode.

@@ -437,9 +437,12 @@ fn extreme_values_and_flags_are_refused_with_their_range() {
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(flag), "{args:?}: {err}");
     }
-    // A real-hand scene in `trace`, a FIFO as a scene: refused, not a panic or a hang.
+    // A real-hand scene in `trace` with no hand there: the backend's fault, not a panic or a
+    // hang; a FIFO as a scene: refused.
     let out = liftcell().args(["trace", "scenes/courgette_real.ron", "--force", "5"]).current_dir(root()).output().unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("the backend stopped at tick 0: cannot start the SDH backend"), "{err}");
     let fifo = dir.join("fifo.ron");
     let _ = std::fs::remove_file(&fifo);
     assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());

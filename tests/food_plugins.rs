@@ -3,23 +3,16 @@
 
 use liftcell_core::cell::BackendInstaller;
 use liftcell_core::experiment::{run_rollouts, summarise};
-use liftcell_core::food::{FoodRegistry, FoodShape, Mass};
+use liftcell_core::food::{FoodShape, Mass};
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{Scene, find_plugin};
 use std::path::Path;
 use std::sync::Arc;
 
-fn registry() -> FoodRegistry {
-    let mut r = FoodRegistry::new();
-    r.register(Arc::new(liftcell_food_lettuce::Lettuce));
-    r.register(Arc::new(liftcell_food_courgette::Courgette));
-    r
-}
-
 #[test]
 fn the_bell_pepper_loads_from_its_shared_library() {
     let path = find_plugin(Path::new("liftcell_food_bell_pepper")).expect("the bell-pepper plugin is built with the workspace");
-    let mut reg = registry();
+    let mut reg = liftcell::foods();
     assert_eq!(reg.load_plugin(&path).unwrap(), "bell-pepper");
     let pepper = reg.get("bell-pepper").unwrap();
     assert_eq!(pepper.version(), env!("CARGO_PKG_VERSION"));
@@ -37,7 +30,7 @@ fn the_bell_pepper_loads_from_its_shared_library() {
 #[test]
 fn a_plugin_built_against_another_abi_is_refused_with_both_versions() {
     let path = find_plugin(Path::new("liftcell_test_food_wrong_abi")).expect("the fixture is built with the workspace");
-    let err = registry().load_plugin(&path).unwrap_err();
+    let err = liftcell::foods().load_plugin(&path).unwrap_err();
     assert!(err.contains("food ABI version 2") && err.contains("speaks version 1"), "{err}");
 }
 
@@ -47,9 +40,9 @@ fn files_that_are_not_plugins_are_refused_without_a_panic() {
     std::fs::create_dir_all(&dir).unwrap();
     let garbage = dir.join(liftcell_food_abi::plugin_file_name("garbage"));
     std::fs::write(&garbage, b"not a shared library").unwrap();
-    let err = registry().load_plugin(&garbage).unwrap_err();
+    let err = liftcell::foods().load_plugin(&garbage).unwrap_err();
     assert!(err.contains("cannot load food plugin"), "{err}");
-    assert!(registry().load_plugin(&dir.join("missing.so")).is_err());
+    assert!(liftcell::foods().load_plugin(&dir.join("missing.so")).is_err());
 }
 
 #[test]
@@ -78,16 +71,13 @@ fn a_descriptor_with_bad_values_is_refused_field_by_field() {
 }
 
 fn backend(scene: &Scene) -> Box<BackendInstaller> {
-    let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(scene).unwrap();
-    Box::new(move |app: &mut bevy_app::App| {
-        app.add_plugins(plugin.clone());
-    })
+    liftcell::backends().installer(scene).unwrap()
 }
 
 #[test]
 fn a_mixed_feed_keeps_one_learner_per_type_and_summarises_each() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mixed_sim.ron");
-    let (scene, feed) = Scene::load_with_feed(&path, &mut registry()).unwrap();
+    let (scene, feed) = Scene::load_with_feed(&path, &mut liftcell::foods(), &liftcell::backends()).unwrap();
     assert_eq!(feed.iter().map(|t| t.spec.name.as_str()).collect::<Vec<_>>(), ["lettuce", "courgette", "bell-pepper"]);
     // Each type brings its own ranges: the courgette learns over the thesis's real-world table.
     assert_eq!((feed[0].learner.actions.n, feed[1].learner.actions.n, feed[2].learner.actions.n), (20, 10, 10));
@@ -163,7 +153,7 @@ fn a_plugin_may_not_shadow_a_compiled_in_type() {
             liftcell_food_lettuce::Lettuce.spec()
         }
     }
-    let mut reg = registry();
+    let mut reg = liftcell::foods();
     reg.register(Arc::new(FakePepper));
     let path = find_plugin(Path::new("liftcell_food_bell_pepper")).unwrap();
     let err = reg.load_plugin(&path).unwrap_err();

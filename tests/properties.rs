@@ -12,13 +12,6 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-fn registry() -> liftcell_core::food::FoodRegistry {
-    let mut r = liftcell_core::food::FoodRegistry::new();
-    r.register(Arc::new(liftcell_food_lettuce::Lettuce));
-    r.register(Arc::new(liftcell_food_courgette::Courgette));
-    r
-}
-
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
@@ -106,7 +99,7 @@ fn accepted_scenes_run(dir: &Path, case: usize, value_override: &str, limit: Dur
     let path = dir.join(format!("case-{case}.ron"));
     let text = format!("Scene(include: [\"{}\"], name: \"prop\", features: GroundTruth, {value_override})", root().join("tests/scenes/lettuce_fast.ron").display());
     std::fs::write(&path, text).unwrap();
-    let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Scene::load_with_feed(&path, &mut registry())));
+    let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Scene::load_with_feed(&path, &mut liftcell::foods(), &liftcell::backends())));
     let Ok(loaded) = loaded else { return Err(TestCaseError::fail(format!("loading panicked: {value_override}"))) };
     let (scene, feed) = match loaded {
         Err(e) => {
@@ -123,10 +116,7 @@ fn accepted_scenes_run(dir: &Path, case: usize, value_override: &str, limit: Dur
     let label = value_override.to_owned();
     std::thread::spawn(move || {
         let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(&scene).map_err(|e| e.to_string())?;
-            let installer = move |app: &mut bevy_app::App| {
-                app.add_plugins(plugin.clone());
-            };
+            let installer = liftcell::backends().installer(&scene)?;
             let feed = FoodFeed::fixed(feed, 0, 0.9);
             let mut app = build_cell(scene.clone(), feed, vec![ForcePolicy::Fixed { force_n: 10.0 }], 0, 1, 0, &installer);
             for _ in 0..60 {
@@ -254,7 +244,7 @@ fn the_scene_loader_survives_mutated_scenes() {
                 }
             }
             let Ok(s) = String::from_utf8(text) else { continue };
-            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Scene::from_str_with_feed(&s, &at, &mut registry()).map(|_| ())));
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Scene::from_str_with_feed(&s, &at, &mut liftcell::foods(), &liftcell::backends()).map(|_| ())));
             match result {
                 Ok(_) => answered += 1,
                 Err(_) => {

@@ -4,17 +4,8 @@
 //! Nothing may panic. `LIFTCELL_BLESS=1 cargo test --test scenes_check` rewrites the
 //! `.expect` files from the current output (review the diff before committing).
 
-use liftcell_core::food::FoodRegistry;
 use liftcell_core::scene::Scene;
 use std::path::Path;
-use std::sync::Arc;
-
-fn registry() -> FoodRegistry {
-    let mut r = FoodRegistry::new();
-    r.register(Arc::new(liftcell_food_lettuce::Lettuce));
-    r.register(Arc::new(liftcell_food_courgette::Courgette));
-    r
-}
 
 /// `pattern` with `*` wildcards matches `text` exactly.
 fn matches(pattern: &str, text: &str) -> bool {
@@ -49,7 +40,7 @@ fn every_broken_scene_is_refused_with_its_exact_error_line() {
         if path.extension().is_none_or(|e| e != "ron") {
             continue;
         }
-        let err = match Scene::load_with_feed(&path, &mut registry()) {
+        let err = match Scene::load_with_feed(&path, &mut liftcell::foods(), &liftcell::backends()) {
             Ok(_) => {
                 failures.push(format!("{} was accepted", path.display()));
                 continue;
@@ -77,7 +68,7 @@ fn every_broken_scene_is_refused_with_its_exact_error_line() {
 #[test]
 fn several_problems_are_reported_together() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/broken/two_problems.ron");
-    let err = Scene::load_with_feed(&path, &mut registry()).unwrap_err();
+    let err = Scene::load_with_feed(&path, &mut liftcell::foods(), &liftcell::backends()).unwrap_err();
     assert_eq!(err.issues.len(), 2, "{err}");
     assert!(err.issues.iter().all(|i| i.file == path), "{err}");
 }
@@ -85,17 +76,17 @@ fn several_problems_are_reported_together() {
 #[test]
 fn the_shipped_scenes_are_valid() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let (scene, feed) = Scene::load_with_feed(&root.join("scenes/lettuce_sim.ron"), &mut registry()).unwrap();
+    let (scene, feed) = Scene::load_with_feed(&root.join("scenes/lettuce_sim.ron"), &mut liftcell::foods(), &liftcell::backends()).unwrap();
     assert_eq!(feed[0].learner.actions.n, 20);
     assert_eq!(feed[0].learner.features[0].bins.bins, 10);
     assert_eq!(scene.experiment.rollouts, 10);
     // The URDF named in the shared cell resolves against the cell file, not the scene.
     assert!(scene.urdf_path().is_file(), "{}", scene.urdf_path().display());
-    let (scene, feed) = Scene::load_with_feed(&root.join("scenes/courgette_sim.ron"), &mut registry()).unwrap();
+    let (scene, feed) = Scene::load_with_feed(&root.join("scenes/courgette_sim.ron"), &mut liftcell::foods(), &liftcell::backends()).unwrap();
     assert_eq!((scene.experiment.rollouts, scene.experiment.episodes, scene.experiment.success_window), (3, 50, 10));
-    assert_eq!((feed[0].learner.actions.n, feed[0].learner.q0_init, feed[0].learner.epsilon0), (10, 10.0, 1.0));
+    assert_eq!((feed[0].learner.actions.n, feed[0].learner.settings.q0_init, feed[0].learner.settings.epsilon0), (10, 10.0, 1.0));
     // Overridden field by field: the rest of the shared cell's learner is kept.
-    assert_eq!((feed[0].learner.alpha0, feed[0].learner.gamma), (0.4, 0.99));
+    assert_eq!((feed[0].learner.settings.alpha0, feed[0].learner.settings.gamma), (0.4, 0.99));
 }
 
 /// Every runnable scene the repository ships loads and passes `check` (the shared cell in
@@ -109,8 +100,8 @@ fn every_shipped_scene_passes_check() {
         if path.extension().is_none_or(|x| x != "ron") {
             continue;
         }
-        let mut reg = registry();
-        match Scene::load_with_feed(&path, &mut reg) {
+        let mut reg = liftcell::foods();
+        match Scene::load_with_feed(&path, &mut reg, &liftcell::backends()) {
             Ok((scene, feed)) => {
                 assert!(!feed.is_empty(), "{}: no food", path.display());
                 assert!(scene.urdf_path().is_file(), "{}: {}", path.display(), scene.urdf_path().display());

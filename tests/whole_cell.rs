@@ -2,18 +2,12 @@
 //! Nothing here measures time; every check is about behaviour.
 
 use liftcell_core::cell::BackendInstaller;
-use liftcell_core::experiment::{measure_min_force, run_rollouts, write_episodes_csv};
+use liftcell::results::write_episodes_csv;
+use liftcell_core::experiment::{measure_min_force, run_rollouts};
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
 use std::path::Path;
 use std::sync::Arc;
-
-fn registry() -> liftcell_core::food::FoodRegistry {
-    let mut r = liftcell_core::food::FoodRegistry::new();
-    r.register(Arc::new(liftcell_food_lettuce::Lettuce));
-    r.register(Arc::new(liftcell_food_courgette::Courgette));
-    r
-}
 
 fn scene(name: &str) -> Arc<Scene> {
     Arc::new(Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes").join(name)).unwrap())
@@ -21,14 +15,11 @@ fn scene(name: &str) -> Arc<Scene> {
 
 /// The scene's resolved feed.
 fn feed(s: &Scene) -> Vec<FeedType> {
-    s.resolve_feed(&mut registry()).unwrap()
+    s.resolve_feed(&mut liftcell::foods()).unwrap()
 }
 
 fn backend(scene: &Scene) -> Box<BackendInstaller> {
-    let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(scene).unwrap();
-    Box::new(move |app: &mut bevy_app::App| {
-        app.add_plugins(plugin.clone());
-    })
+    liftcell::backends().installer(scene).unwrap()
 }
 
 #[test]
@@ -324,5 +315,5 @@ fn a_faulted_episode_is_recorded_but_teaches_nothing() {
     };
     let summary = liftcell_core::experiment::summarise(&result, 1, 0.0);
     assert_eq!(summary.faulted_episodes, 1);
-    assert!(summary.success_first_window.mean.is_nan(), "a faulted episode counted in the success rate: {:?}", summary.success_first_window);
+    assert!(summary.figures.success_first_window.mean.is_nan(), "a faulted episode counted in the success rate: {:?}", summary.figures.success_first_window);
 }

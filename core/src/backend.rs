@@ -36,16 +36,21 @@
 //! * [`BackendFault`] (`Sense`), once the hardware is gone: the running episode ends as
 //!   `link_lost`, no new one starts, the run ends with what it has.
 //!
+//! * [`Gravity`]: its world's gravity (set by its installer), which the cell's friction limits
+//!   use.
+//!
 //! # Its settings and its plugin
-//! A backend's scene settings are one variant of [`crate::scene::BackendConfig`], checked
-//! with every other scene value by [`crate::scene::Scene::check`] (file:line:col errors). The
-//! [`Backend`] trait ties a backend's plugin to that variant: `from_scene` refuses a scene
-//! that selects another backend, and [`installer`] makes the cell's
-//! [`crate::cell::BackendInstaller`] from it. The conformance suite in `tests/backends.rs`
-//! runs the same scripted episode through every backend.
+//! A scene selects a backend with one line, `backend: Sim((…))` or `backend: Sdh((…))`. Core
+//! does not know what is inside: it keeps the section as written
+//! ([`crate::scene::BackendSection`]). The [`Backend`] trait gives each backend its own
+//! settings type, their checks (located at `file:line:col` like every other scene value) and
+//! its plugin; [`Backends`] finds the backend a scene names, and [`BackendInstaller`] puts it
+//! into each roll-out's cell. The conformance suite in `tests/backends.rs` runs the same
+//! scripted episode through every backend.
 
 use crate::cell::CellSystems;
 use crate::food::FoodSample;
+use crate::error::{SceneError, SceneIssue};
 use crate::scene::Scene;
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
@@ -104,23 +109,192 @@ pub struct DepthFrames {
     pub generation: u64,
 }
 
-/// A backend a scene selects: a bevy plugin that keeps the contract above, built from the
-/// scene variant that names it. (Replay is started from a recording, not a scene:
+/// Standard gravity, m/s²: what the cell's friction limits use unless the backend says
+/// otherwise ([`Gravity`]).
+pub const STANDARD_GRAVITY_M_S2: f64 = 9.81;
+
+/// The gravity the backend's world has, m/s² (the cell's friction limits, and so every
+/// minimal holding force, use it). The cell starts with standard gravity; a backend's
+/// installer sets its own.
+#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+pub struct Gravity(pub f64);
+
+impl Default for Gravity {
+    fn default() -> Self {
+        Self(STANDARD_GRAVITY_M_S2)
+    }
+}
+
+/// A backend a scene selects with `backend: NAME((settings…))`: a bevy plugin that keeps the
+/// contract above, with its own settings type and their checks. Core knows no backend's
+/// settings: it keeps the `backend:` section as written ([`BackendSection`]) and the backend
+/// reads it. (Replay is started from a recording, not a scene:
 /// [`crate::replay::ReplayPlugin::new`].)
 pub trait Backend: Plugin + Clone {
-    /// The scene's name for it (`Sim`, `Sdh`).
+    /// The scene's name for it (`Sim`, `Sdh`): the variant written in `backend:`.
     const NAME: &'static str;
 
-    /// Builds the plugin for `scene`; an error when the scene selects another backend or the
-    /// backend's own files (a URDF, a recording) cannot be read.
-    fn from_scene(scene: &Scene) -> Result<Self, String>;
+    /// It drives hardware that serves one roll-out at a time: roll-outs run one after the
+    /// other, and a fault ends the study (reconnecting is the user's decision). A simulation
+    /// runs its roll-outs in parallel.
+    const EXCLUSIVE: bool = false;
+
+    /// The settings written inside `NAME(…)`.
+    type Settings: serde::de::DeserializeOwned + serde::Serialize + Clone + std::fmt::Debug + Send + Sync + 'static;
+
+    /// Every value check of the settings against the scene, as `(field path, message)`, the
+    /// path starting with `backend.` (for example `backend.physics_hz`).
+    fn check(settings: &Self::Settings, scene: &Scene) -> Vec<(String, String)>;
+
+    /// Builds the plugin from checked settings; an error when the backend's own files (a URDF)
+    /// cannot be read.
+    fn from_settings(settings: Self::Settings, scene: &Scene) -> Result<Self, String>;
+
+    /// The gravity of the backend's world, m/s².
+    fn gravity_m_s2(_settings: &Self::Settings) -> f64 {
+        STANDARD_GRAVITY_M_S2
+    }
+
+    /// The scene's settings for this backend, parsed and checked, every problem located at
+    /// its `file:line:col`; an error too when the scene selects another backend.
+    fn scene_settings(scene: &Scene) -> Result<Self::Settings, SceneError> {
+        let settings: Self::Settings = scene.backend_settings(Self::NAME)?;
+        let issues: Vec<SceneIssue> =
+            Self::check(&settings, scene).into_iter().map(|(field, message)| scene.issue_at(&field, format!("{field}: {message}"))).collect();
+        if issues.is_empty() { Ok(settings) } else { Err(SceneError { issues }) }
+    }
+
+    /// Writes `settings` into the scene's backend section, selecting this backend.
+    fn set_settings(scene: &mut Scene, settings: &Self::Settings) {
+        // Serialising plain settings structs into RON cannot fail.
+        let _ = scene.set_backend_settings(Self::NAME, settings);
+    }
+
+    /// [`Backend::scene_settings`], then [`Backend::from_settings`].
+    fn from_scene(scene: &Scene) -> Result<Self, String> {
+        let settings = Self::scene_settings(scene).map_err(|e| e.to_string())?;
+        Self::from_settings(settings, scene)
+    }
+}
+
+/// Installs a backend into a cell's app: adds its systems to `Sense`, `Act`, `Step` and
+/// `Spawn`, and sets its [`Gravity`]. Made once per process and used by every roll-out.
+pub struct BackendInstaller {
+    install: Box<dyn Fn(&mut App) + Send + Sync>,
+    /// See [`Backend::EXCLUSIVE`].
+    pub exclusive: bool,
+    /// The backend's gravity, m/s².
+    pub gravity_m_s2: f64,
+}
+
+impl BackendInstaller {
+    /// An installer from a function (tests, tools that add their own systems); standard
+    /// gravity, parallel roll-outs.
+    pub fn new(install: impl Fn(&mut App) + Send + Sync + 'static) -> Self {
+        Self { install: Box::new(install), exclusive: false, gravity_m_s2: STANDARD_GRAVITY_M_S2 }
+    }
+
+    /// The same installer for a world with this gravity, m/s².
+    pub fn with_gravity(mut self, gravity_m_s2: f64) -> Self {
+        self.gravity_m_s2 = gravity_m_s2;
+        self
+    }
+
+    /// The same backend, then `extra` (a recorder, a probe) in the same cell.
+    pub fn and_then(self, extra: impl Fn(&mut App) + Send + Sync + 'static) -> Self {
+        let Self { install, exclusive, gravity_m_s2 } = self;
+        Self {
+            install: Box::new(move |app: &mut App| {
+                install(app);
+                extra(app);
+            }),
+            exclusive,
+            gravity_m_s2,
+        }
+    }
+
+    /// Installs the backend into `app`.
+    pub fn install(&self, app: &mut App) {
+        app.insert_resource(Gravity(self.gravity_m_s2));
+        (self.install)(app);
+    }
 }
 
 /// The cell's installer for a built backend plugin (cloned into every roll-out's cell).
-pub fn installer<B: Backend>(backend: B) -> Box<crate::cell::BackendInstaller> {
-    Box::new(move |app: &mut App| {
-        app.add_plugins(backend.clone());
+pub fn installer<B: Backend>(backend: B) -> Box<BackendInstaller> {
+    installer_with(backend, STANDARD_GRAVITY_M_S2)
+}
+
+fn installer_with<B: Backend>(backend: B, gravity_m_s2: f64) -> Box<BackendInstaller> {
+    Box::new(BackendInstaller {
+        install: Box::new(move |app: &mut App| {
+            app.add_plugins(backend.clone());
+        }),
+        exclusive: B::EXCLUSIVE,
+        gravity_m_s2,
     })
+}
+
+/// The backends a program knows, by name: a scene's `backend:` section is checked and built
+/// by the one it names. The CLI's list is `liftcell::backends()`; a program with a third
+/// backend adds it with [`Backends::with`].
+#[derive(Default, Clone)]
+pub struct Backends {
+    entries: Vec<BackendEntry>,
+}
+
+#[derive(Clone, Copy)]
+struct BackendEntry {
+    name: &'static str,
+    check: fn(&Scene) -> Vec<SceneIssue>,
+    build: fn(&Scene) -> Result<Box<BackendInstaller>, String>,
+}
+
+impl Backends {
+    /// Adds backend `B`.
+    pub fn with<B: Backend>(mut self) -> Self {
+        fn check<B: Backend>(scene: &Scene) -> Vec<SceneIssue> {
+            B::scene_settings(scene).err().map(|e| e.issues).unwrap_or_default()
+        }
+        fn build<B: Backend>(scene: &Scene) -> Result<Box<BackendInstaller>, String> {
+            let settings = B::scene_settings(scene).map_err(|e| e.to_string())?;
+            let gravity = B::gravity_m_s2(&settings);
+            Ok(installer_with(B::from_settings(settings, scene)?, gravity))
+        }
+        self.entries.push(BackendEntry { name: B::NAME, check: check::<B>, build: build::<B> });
+        self
+    }
+
+    /// The names, in the order added.
+    pub fn names(&self) -> Vec<&'static str> {
+        self.entries.iter().map(|e| e.name).collect()
+    }
+
+    fn entry(&self, scene: &Scene) -> Result<&BackendEntry, SceneIssue> {
+        let name = scene.backend.name();
+        self.entries.iter().find(|e| e.name == name).ok_or_else(|| {
+            scene.issue_at("backend", format!("backend: unknown backend `{name}`, expected one of: {}", self.names().join(", ")))
+        })
+    }
+
+    /// Every problem of the scene's backend section, located (none when it is right).
+    pub fn check(&self, scene: &Scene) -> Vec<SceneIssue> {
+        match self.entry(scene) {
+            Ok(e) => (e.check)(scene),
+            Err(issue) => vec![issue],
+        }
+    }
+
+    /// The installer of the backend the scene selects.
+    pub fn installer(&self, scene: &Scene) -> Result<Box<BackendInstaller>, String> {
+        let entry = self.entry(scene).map_err(|i| i.to_string())?;
+        (entry.build)(scene)
+    }
+
+    /// Whether the scene selects backend `B`.
+    pub fn selects<B: Backend>(scene: &Scene) -> bool {
+        scene.backend.name() == B::NAME
+    }
 }
 
 /// Registers the contract's messages in a cell and rotates their buffers once per tick,

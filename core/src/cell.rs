@@ -25,7 +25,7 @@
 //! which backend runs.
 
 use crate::afferents::{AfferentEncoder, Afferents};
-use crate::backend::{BackendFault, DepthFrames, FoodPressure, Load, ObjectDue};
+use crate::backend::{BackendFault, DepthFrames, FoodPressure, Gravity, Load, ObjectDue};
 use crate::control::{EndReason, GraspController, Phase, clamp_force};
 use crate::food::FoodSample;
 use crate::hand::{Finger, JointCommand, JointState, PadPart, TactileFrame, pad_index};
@@ -394,8 +394,7 @@ pub fn friction_limit_n(mass_kg: f64, friction: f64, tilt_rad: f64, gravity_m_s2
     if k > 1e-9 { mass_kg * gravity_m_s2 / (2.0 * k) } else { f64::INFINITY }
 }
 
-/// Installs a backend into a cell's app (adds its systems to `Sense`, `Act`, `Step`, `Spawn`).
-pub type BackendInstaller = dyn Fn(&mut App) + Send + Sync;
+pub use crate::backend::BackendInstaller;
 
 /// Builds one roll-out's cell: resources, the hand, object, camera and learner entities, the
 /// core systems in their sets, and the backend. `app.update()` then runs one tick.
@@ -434,6 +433,7 @@ pub fn build_cell(
         .insert_resource(EpisodeLog { records: Vec::new(), skipped: Vec::new(), rollout, stopped: None })
         .insert_resource(feed)
         .insert_resource(BackendFault::default())
+        .init_resource::<Gravity>()
         .insert_resource(SceneConfig(scene.clone()));
     // `check` has read the URDF; a scene that cannot be read here keeps the thesis's law.
     let kinematics = (scene.controller.preshape == crate::control::Preshape::ParallelPads)
@@ -466,7 +466,7 @@ pub fn build_cell(
         ),
     );
     crate::backend::install_messages(&mut app);
-    backend(&mut app);
+    backend.install(&mut app);
     app
 }
 
@@ -616,7 +616,7 @@ pub fn advance_phase(
 
 /// Learn: on the tick an episode is judged, the learner's terminal update and the log row.
 pub fn finish_episode(
-    scene: Res<SceneConfig>,
+    gravity: Res<Gravity>,
     feed: Res<FoodFeed>,
     mut episode: ResMut<EpisodeState>,
     mut log: ResMut<EpisodeLog>,
@@ -647,8 +647,7 @@ pub fn finish_episode(
     };
     let sample = episode.sample.clone();
     let tilt = if episode.force_ticks > 0 { episode.tilt_sum / f64::from(episode.force_ticks) } else { 0.0 };
-    let gravity = scene.0.backend.gravity_m_s2();
-    let min_force_n = sample.as_ref().filter(|_| episode.force_ticks > 0).map(|s| friction_limit_n(s.mass_kg, s.friction, tilt, gravity));
+    let min_force_n = sample.as_ref().filter(|_| episode.force_ticks > 0).map(|s| friction_limit_n(s.mass_kg, s.friction, tilt, gravity.0));
     let record = EpisodeRecord {
         rollout: log.rollout,
         episode: episode.index,
@@ -708,7 +707,7 @@ pub fn choose_force(
         ForcePolicy::Romano(r) => r.step(aff.grasp_force_n, aff.disturbance_n),
     };
     let force = clamp_force(force, feed.get(type_index).spec.max_grasp_force_n);
-    if ctrl.just_gripped && matches!(policy, ForcePolicy::Learn(l) if l.config().algorithm == crate::learn::Algorithm::FlatQLambda) {
+    if ctrl.just_gripped && matches!(policy, ForcePolicy::Learn(l) if l.config().settings.algorithm == crate::learn::Algorithm::FlatQLambda) {
         episode.initial_force_n = force;
     }
     episode.desired_force_n = force;

@@ -22,6 +22,13 @@ pub enum LoadRelease {
     },
 }
 
+impl LoadRelease {
+    /// The quasi-static protocol's preset (3 % for 6 ticks, 0.2 s at 30 Hz): what
+    /// `min-force --settled` and `trace --settled` switch to, and what the shipped simulated
+    /// cell (`scenes/cells/sdh_sim.ron`) writes.
+    pub const SETTLED: Self = Self::AfterSettle { tolerance: 0.03, ticks: 6 };
+}
+
 /// How the distal joints are set while the proximal joints close (thesis eq. 4-8 moves only
 /// the proximal joints).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]

@@ -6,8 +6,11 @@
 //! backend drives the hand: the scene schema ([`scene`]), the hand's joint and pad vocabulary
 //! ([`hand`]), the tactile afferents ([`afferents`]), the grasp controller ([`control`]), the
 //! LIFT learner and its baselines ([`learn`]), food types ([`food`]), the cell itself
-//! ([`cell`]) and experiments ([`experiment`]). Backends (the rapier simulation, the real SDH)
-//! live in `plugins/` and depend on this crate, never the other way round.
+//! ([`cell`]), experiments and their metrics ([`experiment`]), and the contract every backend
+//! keeps ([`backend`]). Backends (the rapier simulation, the real SDH) live in `plugins/` and
+//! depend on this crate, never the other way round; core knows none of their settings. What
+//! writes results (CSV, JSON, plots, reports) is the `liftcell` package's, not core's, so a
+//! food plugin or a backend builds no plotting library.
 //!
 //! ```
 //! use liftcell_core::learn::{Algorithm, GraspLearner, LearnerConfig};
@@ -32,7 +35,6 @@ pub mod hand;
 pub mod kinematics;
 pub mod learn;
 pub mod limits;
-pub mod plots;
 pub mod record;
 pub mod replay;
 pub mod scene;

@@ -49,10 +49,6 @@ pub fn show(v: f64) -> String {
 pub const PAD_PA_PER_COUNT: Range = Range::new(0.01, 100_000.0, "Pa");
 /// Control rate, Hz.
 pub const CONTROL_RATE_HZ: Range = Range::new(1.0, 1000.0, "Hz");
-/// Physics rate, Hz.
-pub const PHYSICS_RATE_HZ: Range = Range::new(1.0, 20_000.0, "Hz");
-/// Solver iterations per physics step.
-pub const SOLVER_ITERATIONS: Range = Range::new(1.0, 256.0, "");
 /// Any duration of the controller (hold, closing, opening, contact lost), s.
 pub const DURATION_S: Range = Range::new(1e-3, 3600.0, "s");
 /// Opening iterations of the vision pipeline.
@@ -121,11 +117,11 @@ mod tests {
 
     #[test]
     fn ranges_refuse_non_finite_and_out_of_range_values_with_the_range() {
-        assert_eq!(PHYSICS_RATE_HZ.check(120.0), None);
-        let msg = PHYSICS_RATE_HZ.check(1e308).unwrap();
-        assert!(msg.contains("[1, 20000] Hz") && msg.ends_with("got 1e308"), "{msg}");
+        assert_eq!(CONTROL_RATE_HZ.check(120.0), None);
+        let msg = CONTROL_RATE_HZ.check(1e308).unwrap();
+        assert!(msg.contains("[1, 1000] Hz") && msg.ends_with("got 1e308"), "{msg}");
         assert!(DURATION_S.check(f64::NAN).is_some());
-        assert!(SOLVER_ITERATIONS.check_count(4_294_967_296).is_some());
+        assert!(EPISODES.check_count(4_294_967_296).is_some());
         assert!(check_study_size(u64::MAX, 300).is_some());
         assert_eq!(check_study_size(10, 300), None);
         // The shipped lettuce mesh is far below the cap; 2 mm cells are far above it.

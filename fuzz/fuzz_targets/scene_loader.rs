@@ -5,12 +5,10 @@
 
 use libfuzzer_sys::fuzz_target;
 use std::path::Path;
-use std::sync::Arc;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };
-    let mut registry = liftcell_core::food::FoodRegistry::new();
-    registry.register(Arc::new(liftcell_food_lettuce::Lettuce));
+    let mut registry = liftcell::foods();
     let at = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/fuzz.ron"));
-    let _ = liftcell_core::scene::Scene::from_str_with_feed(text, at, &mut registry);
+    let _ = liftcell_core::scene::Scene::from_str_with_feed(text, at, &mut registry, &liftcell::backends());
 });

@@ -67,13 +67,13 @@ impl GraspLearner {
     /// A fresh learner with tables at their initial values.
     pub fn new(config: LearnerConfig) -> Self {
         let n0 = config.n_outer_states();
-        let q0 = QTable::new(n0, config.actions.n, config.q0_init);
-        let q = QTable::new(n0 * config.grasp_force.bins * config.disturbance.bins, config.actions.n, config.q_init);
+        let q0 = QTable::new(n0, config.actions.n, config.settings.q0_init);
+        let q = QTable::new(n0 * config.grasp_force.bins * config.disturbance.bins, config.actions.n, config.settings.q_init);
         Self {
-            alpha0: config.alpha0,
-            alpha: config.alpha,
-            epsilon0: config.epsilon0,
-            epsilon: config.epsilon,
+            alpha0: config.settings.alpha0,
+            alpha: config.settings.alpha,
+            epsilon0: config.settings.epsilon0,
+            epsilon: config.settings.epsilon,
             q0,
             q,
             traces: SparseTraces::default(),
@@ -83,7 +83,7 @@ impl GraspLearner {
             episode: EpisodeLearning::default(),
             // Weights of `a0 = w0 + Σ wᵢ·xᵢ` (action index units, features scaled to
             // [−1, 1]): start at the middle action, a quarter of the range per step.
-            cmaes: (config.algorithm == Algorithm::LiftCmaEs).then(|| {
+            cmaes: (config.settings.algorithm == Algorithm::LiftCmaEs).then(|| {
                 let mut mean = vec![0.0; config.features.len() + 1];
                 mean[0] = (config.actions.n - 1) as f64 / 2.0;
                 super::CmaEs::new(mean, (config.actions.n - 1) as f64 / 4.0)
@@ -138,7 +138,7 @@ impl GraspLearner {
         self.feature_bins = features.iter().zip(&self.config.features).map(|(&x, f)| f.bins.bin(x)).collect();
         self.episode = EpisodeLearning { outer_state: self.outer_index(&self.feature_bins), ..Default::default() };
         let n = self.config.actions.n;
-        match self.config.algorithm {
+        match self.config.settings.algorithm {
             // (A learner is never built for the Romano controller; if one is, it acts flat.)
             Algorithm::FlatQLambda | Algorithm::Romano => {
                 self.range = (0, n - 1);
@@ -148,7 +148,7 @@ impl GraspLearner {
                 let row = self.q0.row(self.episode.outer_state);
                 let (a0, _) = epsilon_greedy(row, 0, n - 1, self.epsilon0, TieBreak::Middle, rng);
                 self.episode.initial_action = a0;
-                self.range = (a0, (a0 + self.config.n_adapt).min(n - 1));
+                self.range = (a0, (a0 + self.config.settings.n_adapt).min(n - 1));
                 Some(a0)
             }
             Algorithm::LiftCmaEs => {
@@ -166,7 +166,7 @@ impl GraspLearner {
                 // fitness, so the search stays where actions differ.
                 self.cmaes_overshoot = if a.is_finite() { (a - a.clamp(0.0, (n - 1) as f64)).abs() } else { 0.0 };
                 self.episode.initial_action = a0;
-                self.range = (a0, (a0 + self.config.n_adapt).min(n - 1));
+                self.range = (a0, (a0 + self.config.settings.n_adapt).min(n - 1));
                 Some(a0)
             }
         }
@@ -184,9 +184,9 @@ impl GraspLearner {
         let Some(p) = self.pending.take() else { return };
         let (lo, hi) = self.range;
         let target = next.map_or(0.0, |s| self.q.max_in(s, lo..=hi));
-        let delta = reward + self.config.gamma * target - self.q.get(p.state, p.action);
+        let delta = reward + self.config.settings.gamma * target - self.q.get(p.state, p.action);
         self.traces.accumulate(self.q.index(p.state, p.action));
-        self.traces.update_and_decay(&mut self.q, self.alpha * delta, self.config.gamma * self.config.lambda);
+        self.traces.update_and_decay(&mut self.q, self.alpha * delta, self.config.settings.gamma * self.config.settings.lambda);
         self.episode.ticks += 1;
     }
 
@@ -202,14 +202,14 @@ impl GraspLearner {
             self.backup(rf + rd, Some(s));
         }
         let (lo, hi) = self.range;
-        let (a, greedy) = epsilon_greedy(self.q.row(s), lo, hi, self.epsilon, self.config.inner_ties.tie_break(), rng);
+        let (a, greedy) = epsilon_greedy(self.q.row(s), lo, hi, self.epsilon, self.config.settings.inner_ties.tie_break(), rng);
         // Watkins's Q(λ): an exploratory action starts a fresh trace. The backup just made
         // (of the previous pair, into this state) used the traces as they were; the next
         // backup, of this exploratory pair, must not reach the pairs before it.
-        if self.config.trace_cut == TraceCut::Watkins && !greedy {
+        if self.config.settings.trace_cut == TraceCut::Watkins && !greedy {
             self.traces.clear();
         }
-        if self.episode.ticks == 0 && self.pending.is_none() && self.config.algorithm == Algorithm::FlatQLambda {
+        if self.episode.ticks == 0 && self.pending.is_none() && self.config.settings.algorithm == Algorithm::FlatQLambda {
             self.episode.initial_action = a;
         }
         self.pending = Some(Pending { state: s, action: a, greedy });
@@ -222,7 +222,7 @@ impl GraspLearner {
     /// `damage_penalty` in both rewards.
     pub fn finish_episode(&mut self, success: bool, damaged: bool, disturbance_n: f64) -> EpisodeLearning {
         let fd = self.config.disturbance.bin(disturbance_n);
-        let penalty = if success && damaged { self.config.damage_penalty } else { 0.0 };
+        let penalty = if success && damaged { self.config.settings.damage_penalty } else { 0.0 };
         let reward = match (success, self.pending) {
             (true, Some(p)) => {
                 let (rf, rd) = self.tick_reward(p.action, fd);
@@ -242,7 +242,7 @@ impl GraspLearner {
         // carries the penalty to every a ≥ a0 it touches.
         let r0 = |a: usize| if success { 1.0 - 0.5 * a as f64 / (n - 1) as f64 - penalty } else { OUTER_FAILURE_REWARD };
         self.episode.r0 = r0(a0);
-        match self.config.algorithm {
+        match self.config.settings.algorithm {
             Algorithm::Lift => self.update_outer_with_assumptions(success, a0, r0),
             Algorithm::LiftNoAssumptions => {
                 let s0 = self.episode.outer_state;
@@ -308,10 +308,10 @@ impl GraspLearner {
 
     fn decay(&mut self) {
         let c = &self.config;
-        self.epsilon0 = 1.0 - c.c_epsilon * (1.0 - self.epsilon0);
-        self.epsilon = 1.0 - c.c_epsilon * (1.0 - self.epsilon);
-        self.alpha0 *= c.c_alpha;
-        self.alpha *= c.c_alpha;
+        self.epsilon0 = 1.0 - c.settings.c_epsilon * (1.0 - self.epsilon0);
+        self.epsilon = 1.0 - c.settings.c_epsilon * (1.0 - self.epsilon);
+        self.alpha0 *= c.settings.c_alpha;
+        self.alpha *= c.settings.c_alpha;
     }
 }
 
@@ -323,7 +323,7 @@ mod tests {
     fn watkins_cuts_the_traces_when_the_exploratory_action_is_taken() {
         use rand::SeedableRng;
         let mut config = LearnerConfig::thesis_simulation(Algorithm::Lift);
-        config.trace_cut = TraceCut::Watkins;
+        config.settings.trace_cut = TraceCut::Watkins;
         let mut l = GraspLearner::new(config);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
         l.begin_episode(&[120.0, 60.0], &mut rng).unwrap();
@@ -351,7 +351,7 @@ mod tests {
     fn the_cmaes_outer_loop_picks_from_its_candidates_and_survives_a_save() {
         use rand::SeedableRng;
         let mut config = LearnerConfig::thesis_simulation(Algorithm::LiftCmaEs);
-        config.n_adapt = 2;
+        config.settings.n_adapt = 2;
         let mut a = GraspLearner::new(config);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
         let mut seen = std::collections::BTreeSet::new();
@@ -471,7 +471,7 @@ mod tests {
         let run = |penalty: f64, damaged: bool| {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
             let mut c = small(Algorithm::Lift);
-            c.damage_penalty = penalty;
+            c.settings.damage_penalty = penalty;
             let mut l = GraspLearner::new(c);
             l.epsilon0 = 1.0;
             l.begin_episode(&[1.5, 2.5], &mut rng).unwrap(); // a0 = 2

@@ -111,22 +111,16 @@ pub struct FeatureBins {
     pub bins: Discretiser,
 }
 
-/// Every parameter of the learner (thesis tables 7-2 to 7-4).
+/// The learner's algorithm and parameters (thesis table 7-4), the scene's `learner:`. The
+/// discretisation ranges come from each food type ([`crate::food::FoodLearning`]), so a mixed cell learns one pair of value functions
+/// per type.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct LearnerConfig {
+pub struct LearnerSettings {
     /// Which algorithm.
     pub algorithm: Algorithm,
-    /// The force actions.
-    pub actions: ActionSpace,
     /// Extra actions above the initial one the inner loop may take (`n_adapt`).
     pub n_adapt: usize,
-    /// The visual features of the outer state, in order.
-    pub features: Vec<FeatureBins>,
-    /// Discretisation of the grasp force `F_g`, N.
-    pub grasp_force: Discretiser,
-    /// Discretisation of the force disturbance `F̃_g`, N.
-    pub disturbance: Discretiser,
     /// Outer learning rate α0.
     pub alpha0: f64,
     /// Inner learning rate α.
@@ -150,38 +144,26 @@ pub struct LearnerConfig {
     /// Trace cutting after exploration.
     #[serde(default)]
     pub trace_cut: TraceCut,
-    /// The inner loop's tie-break.
+    /// Which tied action the inner loop takes: `Lowest` (default), `Random` or `Middle`.
     #[serde(default)]
     pub inner_ties: InnerTies,
-    /// Subtracted from the outer reward and from the terminal inner reward of a successful
-    /// episode that damaged the food (0: the thesis's rewards, damage not seen by the learner).
+    /// Reward penalty for a held but damaged object (outer reward and terminal inner reward;
+    /// 0 = off, the thesis's rewards).
     #[serde(default)]
     pub damage_penalty: f64,
 }
 
-impl LearnerConfig {
-    /// Number of discrete outer states (product of the feature bins).
-    pub fn n_outer_states(&self) -> usize {
-        self.features.iter().map(|f| f.bins.bins).product()
-    }
-
-    /// Number of entries of the inner table.
-    pub fn n_inner_entries(&self) -> usize {
-        self.n_outer_states() * self.grasp_force.bins * self.disturbance.bins * self.actions.n
+impl LearnerSettings {
+    /// The full learner configuration for one food type's ranges.
+    pub fn for_food(&self, l: &crate::food::FoodLearning) -> LearnerConfig {
+        LearnerConfig { settings: self.clone(), actions: l.actions, features: l.features.clone(), grasp_force: l.grasp_force, disturbance: l.disturbance }
     }
 
     /// The thesis's simulation parameters (tables 7-2 to 7-4) for `algorithm`.
     pub fn thesis_simulation(algorithm: Algorithm) -> Self {
         Self {
             algorithm,
-            actions: ActionSpace { n: 20, min_n: 1.5, max_n: 30.0 },
             n_adapt: 2,
-            features: vec![
-                FeatureBins { name: "l_a".into(), bins: Discretiser { min: 100.0, max: 150.0, bins: 10 } },
-                FeatureBins { name: "w_a".into(), bins: Discretiser { min: 30.0, max: 80.0, bins: 10 } },
-            ],
-            grasp_force: Discretiser { min: 0.0, max: 30.0, bins: 10 },
-            disturbance: Discretiser { min: 0.0, max: 30.0, bins: 10 },
             alpha0: 0.4,
             alpha: 0.1,
             c_alpha: 0.99,
@@ -195,6 +177,50 @@ impl LearnerConfig {
             trace_cut: TraceCut::Never,
             inner_ties: InnerTies::Lowest,
             damage_penalty: 0.0,
+        }
+    }
+}
+
+/// Every parameter of one food type's learner (thesis tables 7-2 to 7-4): the scene's
+/// settings and the type's ranges.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnerConfig {
+    /// The algorithm and its parameters (the scene's `learner:`).
+    #[serde(flatten)]
+    pub settings: LearnerSettings,
+    /// The force actions.
+    pub actions: ActionSpace,
+    /// The visual features of the outer state, in order.
+    pub features: Vec<FeatureBins>,
+    /// Discretisation of the grasp force `F_g`, N.
+    pub grasp_force: Discretiser,
+    /// Discretisation of the force disturbance `F̃_g`, N.
+    pub disturbance: Discretiser,
+}
+
+impl LearnerConfig {
+    /// Number of discrete outer states (product of the feature bins).
+    pub fn n_outer_states(&self) -> usize {
+        self.features.iter().map(|f| f.bins.bins).product()
+    }
+
+    /// Number of entries of the inner table.
+    pub fn n_inner_entries(&self) -> usize {
+        self.n_outer_states() * self.grasp_force.bins * self.disturbance.bins * self.actions.n
+    }
+
+    /// The thesis's simulation parameters (tables 7-2 to 7-4) for `algorithm`, with its
+    /// lettuce ranges.
+    pub fn thesis_simulation(algorithm: Algorithm) -> Self {
+        Self {
+            settings: LearnerSettings::thesis_simulation(algorithm),
+            actions: ActionSpace { n: 20, min_n: 1.5, max_n: 30.0 },
+            features: vec![
+                FeatureBins { name: "l_a".into(), bins: Discretiser { min: 100.0, max: 150.0, bins: 10 } },
+                FeatureBins { name: "w_a".into(), bins: Discretiser { min: 30.0, max: 80.0, bins: 10 } },
+            ],
+            grasp_force: Discretiser { min: 0.0, max: 30.0, bins: 10 },
+            disturbance: Discretiser { min: 0.0, max: 30.0, bins: 10 },
         }
     }
 }

@@ -157,7 +157,11 @@ impl Composed {
     /// value: `food.types[1].friction` rather than `food.types` for an error inside the second
     /// feed entry.
     pub fn field_path_at_line_col(&self, line: usize, col: usize) -> Option<String> {
-        let offset = self.offset_of_line_col(line, col);
+        self.field_path_at_offset(self.offset_of_line_col(line, col))
+    }
+
+    /// [`Composed::field_path_at_line_col`] at a byte offset of the composed text.
+    pub fn field_path_at_offset(&self, offset: usize) -> Option<String> {
         let f = self.fields.iter().filter(|f| f.composed <= offset).max_by_key(|f| f.composed)?;
         let tail = self.text.get(f.composed..offset.min(self.text.len()))?;
         Some(match list_entry_field(tail) {
@@ -192,6 +196,13 @@ impl Composed {
                 None => return (self.files[0].0.clone(), 1, 1),
             }
         }
+    }
+
+    /// The byte offset in the composed text of `value`, the text of top-level field `field`'s
+    /// value (the first match after the field's key; 0 when it is not there).
+    pub fn value_offset(&self, field: &str, value: &str) -> usize {
+        let key = self.fields.iter().rev().find(|f| f.path == field).map_or(0, |f| f.composed);
+        self.text.get(key..).and_then(|t| t.find(value)).map_or(key, |i| key + i)
     }
 
     /// The file that defined a field (for paths written in it); the scene file if unknown.

@@ -26,265 +26,49 @@ use crate::control::{ControllerConfig, LoadRelease};
 use crate::error::{SceneError, SceneIssue};
 use crate::food::{BodyKind, Compliance, FoodLearning, FoodRegistry, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
 use crate::hand::{NUM_JOINTS, PadCalibration};
-use crate::learn::{Algorithm, InnerTies, LearnerConfig, TraceCut};
+pub use crate::learn::LearnerSettings;
+use crate::learn::LearnerConfig;
 use crate::vision::VisionParams;
 use compose::Composed;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// Where the simulation puts each episode's object (docs/design.md §7: "placed between the open
-/// fingers").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-pub enum Placement {
-    /// Midway between the distal pad centres of the open (pre-grasp) hand.
-    #[default]
-    OpenHand,
-    /// Midway between the distal pad centres where the closing fingers will meet an object
-    /// of this width (the proximal joints swept closed from the pre-grasp posture).
-    PinchPoint,
-    /// Midway between the distal pad faces in the posture where the pads are parallel and the
-    /// object's width apart: where a hand closing with `controller.preshape: ParallelPads`
-    /// meets it (the real cell's support puts the object there).
-    ParallelPinch,
+/// The scene's `backend:` section as written: `Sim((…))`, `Sdh((…))`. Core knows no
+/// backend's settings; the backend the name selects parses and checks what is inside
+/// ([`crate::backend::Backend::scene_settings`], through [`Scene::backend_settings`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BackendSection {
+    /// The value as written (comments and all), from its name to its closing parenthesis.
+    ron: String,
+    /// Byte offset of `ron` in the composed scene text.
+    offset: usize,
 }
 
-/// Settings of the rapier simulation backend.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SimSettings {
-    /// Physics rate, Hz; a multiple of the control rate.
-    pub physics_hz: f64,
-    /// Velocity solver iterations per physics step.
-    pub solver_iterations: usize,
-    /// Solver iterations of a step in which the object touches no part of the hand (the
-    /// fingers closing through air, opening after a drop): the joints alone converge in a
-    /// few, and a third of an episode's steps are such (capped by `solver_iterations`).
-    #[serde(default = "default_free_iterations")]
-    pub free_solver_iterations: usize,
-    /// Natural frequency of the contact constraint, Hz (rapier's `contact_softness`):
-    /// stiffer contacts sink less into the object.
-    pub contact_natural_frequency_hz: f64,
-    /// Stiffness of the simulated joint servos (the SDH's own position loop), N·m/rad.
-    pub servo_stiffness_nm_per_rad: f64,
-    /// Damping of the joint servos, N·m·s/rad.
-    pub servo_damping_nms_per_rad: f64,
-    /// Torque limit of the proximal and distal joint motors, N·m.
-    pub max_joint_torque_nm: f64,
-    /// Stiffness of a joint commanded to hold still (zero velocity), N·m/rad: the SDH's
-    /// gears are self-locking, so a holding joint is far stiffer than a moving one.
-    #[serde(default = "default_holding_stiffness")]
-    pub holding_stiffness_nm_per_rad: f64,
-    /// Torque a holding joint resists before it slips, N·m.
-    #[serde(default = "default_holding_torque")]
-    pub holding_torque_nm: f64,
-    /// Reflected rotor inertia of each joint's drive (the "armature"), kg·m², added to every
-    /// moving link: the SDH's geared motors make its joints far heavier than the links alone.
-    /// A heavier joint is slower to ring, so the solver needs fewer iterations. Without it
-    /// the light URDF links cannot carry the motors' torque through a pinch of a heavy
-    /// object: the grip saturates near 8 N whatever is asked (README "The simulated hand").
-    #[serde(default = "default_armature")]
-    pub armature_kg_m2: f64,
-    /// Fuse the joints a pinch never moves (base rotation, thumb) at their pre-grasp angle
-    /// instead of simulating their servos: half the joint constraints, about twice as fast; the
-    /// hand is then as stiff there as the SDH's self-locking gears (the default cell does this).
-    #[serde(default)]
-    pub lock_idle_joints: bool,
-    /// The solver's length scale, m (rapier's `length_unit`): its slop (0.5 % of it), contact
-    /// prediction distance (2 %) and corrective velocities scale with it. rapier is tuned for
-    /// metre-sized bodies; a hand pinching 5–15 cm food wants 0.1 m, where the solver lets a
-    /// pad sink at most 0.5 mm into the object before it pushes back.
-    #[serde(default = "default_length_unit")]
-    pub length_unit_m: f64,
-    /// Warm-start the joint constraints with last step's impulses (rapier's
-    /// `warmstart_joints`): the finger chains converge in fewer iterations.
-    #[serde(default)]
-    pub warmstart_joints: bool,
-    /// Where the object is placed.
-    #[serde(default)]
-    pub placement: Placement,
-    /// Radius of the distal (fingertip) pads' curved sensing face, mm; `None` = flat pads.
-    /// The DSA fingertip pad curves toward the tip; a curved face keeps the contact normal
-    /// level as the distal link tilts, instead of wedging the object out of the pinch.
-    #[serde(default)]
-    pub distal_pad_radius_mm: Option<f64>,
-    /// The curved fingertip pad is domed (a spherical cap of `distal_pad_radius_mm`, curved
-    /// across the finger too) instead of a cylinder across the finger. A cylinder meets a
-    /// lying cylinder along a line whose contact points rapier picks at one end or the other
-    /// from step to step: the object then tips about the pinch axis and slips at forces up to
-    /// 20 % above its friction limit, and whether a force holds stops being monotone. A dome
-    /// touches it at one point on the pinch axis through the object's centre (measured:
-    /// README "The simulated hand").
-    #[serde(default)]
-    pub distal_pad_dome: bool,
-    /// Width of the pad's elastic skin over which pressure spreads, mm: texels within this
-    /// distance of the object surface share the contact force.
-    pub pad_skin_mm: f64,
-    /// Standard gravity, m/s².
-    pub gravity_m_s2: f64,
-}
+impl BackendSection {
+    /// The backend's name: the variant written (`Sim`, `Sdh`).
+    pub fn name(&self) -> &str {
+        let end = self.ron.find(|c: char| !(c.is_alphanumeric() || c == '_')).unwrap_or(self.ron.len());
+        &self.ron[..end]
+    }
 
-fn default_holding_stiffness() -> f64 {
-    600.0
-}
-
-fn default_free_iterations() -> usize {
-    2
-}
-
-fn default_holding_torque() -> f64 {
-    20.0
-}
-
-/// 0.001 kg·m²: the order of the SDH drives' reflected rotor inertia (a small DC motor's
-/// rotor through its high-ratio gear); 0.0005–0.005 give the same grip (measured).
-fn default_armature() -> f64 {
-    0.001
-}
-
-fn default_length_unit() -> f64 {
-    0.1
-}
-
-impl Default for SimSettings {
-    fn default() -> Self {
-        Self {
-            physics_hz: 240.0,
-            solver_iterations: 16,
-            free_solver_iterations: default_free_iterations(),
-            contact_natural_frequency_hz: 100.0,
-            servo_stiffness_nm_per_rad: 150.0,
-            servo_damping_nms_per_rad: 0.4,
-            max_joint_torque_nm: 6.0,
-            holding_stiffness_nm_per_rad: default_holding_stiffness(),
-            holding_torque_nm: default_holding_torque(),
-            armature_kg_m2: default_armature(),
-            lock_idle_joints: false,
-            length_unit_m: default_length_unit(),
-            warmstart_joints: false,
-            placement: Placement::OpenHand,
-            distal_pad_radius_mm: Some(60.0),
-            distal_pad_dome: true,
-            pad_skin_mm: 3.0,
-            gravity_m_s2: 9.81,
-        }
+    /// The section as written.
+    pub fn as_ron(&self) -> &str {
+        &self.ron
     }
 }
 
-/// Which backend drives the hand: the only line that changes between simulation and the
-/// real cell.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum BackendConfig {
-    /// The rapier simulation.
-    Sim(SimSettings),
-    /// The real SCHUNK SDH2 hand and its DSACON32m tactile controller (or the emulator).
-    Sdh(SdhSettings),
-}
-
-impl BackendConfig {
-    /// Gravity the cell's friction limits use, m/s².
-    pub fn gravity_m_s2(&self) -> f64 {
-        match self {
-            BackendConfig::Sim(s) => s.gravity_m_s2,
-            BackendConfig::Sdh(_) => 9.81,
-        }
+impl<'de> Deserialize<'de> for BackendSection {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let raw = Box::<ron::value::RawValue>::deserialize(d)?;
+        Ok(Self { ron: raw.get_ron().to_owned(), offset: 0 })
     }
 }
 
-/// Where a controller is connected.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Endpoint {
-    /// TCP (the SDH2 on port 23, the DSACON32m on port 13000).
-    Tcp {
-        /// Host address (no default: it always comes from the scene).
-        host: String,
-        /// Port.
-        port: u16,
-    },
-    /// RS232 at 115200 8N1.
-    Serial {
-        /// Device (`/dev/ttyUSB0`, `COM3`).
-        path: String,
-    },
-}
-
-/// Which of the SDH2's wire protocols the driver speaks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-pub enum SdhProtocol {
-    /// The binary protocol (the vendor library's default for the per-tick commands).
-    #[default]
-    Binary,
-    /// The ASCII line protocol.
-    Ascii,
-}
-
-/// The SDH2's joint controller type (`con`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum SdhController {
-    /// 0: pose.
-    Pose,
-    /// 1: velocity.
-    Velocity,
-    /// 2: velocity with acceleration (what the thesis's real-world gains need).
-    VelocityAcceleration,
-}
-
-/// How the driver paces its ticks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-pub enum Timing {
-    /// Wall-clock ticks at the control rate (the real hand).
-    #[default]
-    RealTime,
-    /// One emulator physics tick per host tick, as fast as both can go (the emulator started
-    /// with `--lockstep`): a learning run against the emulator in simulation time.
-    Lockstep,
-}
-
-/// Who puts each episode's object between the fingers.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Operator {
-    /// A person: the run waits for Enter after saying which object to place.
-    Manual,
-    /// The emulator's world port places the episode's object.
-    Emulator {
-        /// The emulator's world-control port (127.0.0.1).
-        port: u16,
-    },
-}
-
-/// Settings of the real-hand backend (docs/sdh_protocol.md).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SdhSettings {
-    /// The hand controller's link.
-    pub hand: Endpoint,
-    /// The tactile controller's link.
-    pub tactile: Endpoint,
-    /// Wire protocol for the per-tick commands.
-    #[serde(default)]
-    pub protocol: SdhProtocol,
-    /// Joint controller type.
-    pub controller: SdhController,
-    /// Tick pacing.
-    #[serde(default)]
-    pub timing: Timing,
-    /// Who places the objects.
-    pub operator: Operator,
-    /// Dead-man time: with no command for this long the driver commands zero velocity, ms.
-    pub dead_man_ms: u64,
-    /// After the stop, power the axes off this much later if the loop is still silent, ms.
-    pub power_off_ms: u64,
-    /// How long to wait for a reply before a retry, ms.
-    pub reply_timeout_ms: u64,
-    /// Velocity limit per firmware axis, °/s (the firmware's `vlim` may be lower).
-    pub max_velocity_deg_s: Vec<f64>,
-    /// Acceleration limit per firmware axis, °/s².
-    pub max_acceleration_deg_s2: Vec<f64>,
-    /// Motor current limit for moving and gripping, A (0–1).
-    pub current_limit_a: f64,
-    /// Gain of the driver's position loop (opening back to the pre-grasp in a velocity
-    /// controller mode): velocity = gain × angle error, 1/s.
-    pub position_gain_per_s: f64,
+impl Serialize for BackendSection {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&self.ron)
+    }
 }
 
 /// The hand.
@@ -498,75 +282,6 @@ pub struct FeedConfig {
     pub order: FeedOrder,
 }
 
-/// The learner's algorithm and parameters (thesis table 7-4). The discretisation ranges come
-/// from each food type ([`FoodLearning`]), so a mixed cell learns one pair of value functions
-/// per type.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LearnerSettings {
-    /// Which algorithm.
-    pub algorithm: Algorithm,
-    /// Extra actions above the initial one the inner loop may take (`n_adapt`).
-    pub n_adapt: usize,
-    /// Outer learning rate α0.
-    pub alpha0: f64,
-    /// Inner learning rate α.
-    pub alpha: f64,
-    /// Per-episode learning-rate decay `c_α`.
-    pub c_alpha: f64,
-    /// Outer greedy probability ε0.
-    pub epsilon0: f64,
-    /// Inner greedy probability ε.
-    pub epsilon: f64,
-    /// Per-episode decay `c_ε` of `1 − ε`.
-    pub c_epsilon: f64,
-    /// Discount γ.
-    pub gamma: f64,
-    /// Trace decay λ.
-    pub lambda: f64,
-    /// Initial value of every outer entry.
-    pub q0_init: f64,
-    /// Initial value of every inner entry.
-    pub q_init: f64,
-    /// Trace cutting after exploration.
-    #[serde(default)]
-    pub trace_cut: TraceCut,
-    /// Which tied action the inner loop takes: `Lowest` (default), `Random` or `Middle`.
-    #[serde(default)]
-    pub inner_ties: InnerTies,
-    /// Reward penalty for a held but damaged object (outer reward and terminal inner reward;
-    /// 0 = off, the thesis's rewards).
-    #[serde(default)]
-    pub damage_penalty: f64,
-}
-
-impl LearnerSettings {
-    /// The full learner configuration for one food type's ranges.
-    pub fn for_food(&self, l: &FoodLearning) -> LearnerConfig {
-        LearnerConfig {
-            algorithm: self.algorithm,
-            actions: l.actions,
-            n_adapt: self.n_adapt,
-            features: l.features.clone(),
-            grasp_force: l.grasp_force,
-            disturbance: l.disturbance,
-            alpha0: self.alpha0,
-            alpha: self.alpha,
-            c_alpha: self.c_alpha,
-            epsilon0: self.epsilon0,
-            epsilon: self.epsilon,
-            c_epsilon: self.c_epsilon,
-            gamma: self.gamma,
-            lambda: self.lambda,
-            q0_init: self.q0_init,
-            q_init: self.q_init,
-            trace_cut: self.trace_cut,
-            inner_ties: self.inner_ties,
-            damage_penalty: self.damage_penalty,
-        }
-    }
-}
-
 /// One food type of a resolved feed: the plugin, its spec with the scene's overrides, and
 /// the learner configuration for it.
 #[derive(Clone)]
@@ -611,7 +326,7 @@ pub struct Scene {
     /// A name for reports.
     pub name: String,
     /// The backend.
-    pub backend: BackendConfig,
+    pub backend: BackendSection,
     /// The hand.
     pub hand: HandConfig,
     /// The camera.
@@ -638,8 +353,9 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Reads, composes and checks a scene file (everything but the food types, which need a
-    /// registry: see [`Scene::load_with_feed`]).
+    /// Reads, composes and checks a scene file (everything but the backend section and the
+    /// food types, which need the backends and the foods a program has: see
+    /// [`Scene::load_with_feed`]).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let composed = Composed::load(path).map_err(|issues| SceneError { issues })?;
         Self::from_composed(composed, path)
@@ -652,23 +368,25 @@ impl Scene {
         Self::from_composed(composed, path)
     }
 
-    /// Reads and checks a scene and resolves its feed against `registry` (loading the
-    /// plugins it lists): every problem of the file and of its food types, reported together.
-    pub fn load_with_feed(path: &Path, registry: &mut FoodRegistry) -> Result<(Scene, Vec<FeedType>), SceneError> {
+    /// Reads and checks a scene, its backend section with the backend it names among
+    /// `backends`, and resolves its feed against `registry` (loading the plugins it lists):
+    /// every problem of the file, its backend and its food types, reported together.
+    pub fn load_with_feed(path: &Path, registry: &mut FoodRegistry, backends: &crate::backend::Backends) -> Result<(Scene, Vec<FeedType>), SceneError> {
         let composed = Composed::load(path).map_err(|issues| SceneError { issues })?;
-        Self::composed_with_feed(composed, path, registry)
+        Self::composed_with_feed(composed, path, registry, backends)
     }
 
     /// [`Scene::load_with_feed`] on scene text that lives at `path` (the scene-loader fuzz
     /// target and its bounded run in the test suite feed it arbitrary text).
-    pub fn from_str_with_feed(text: &str, path: &Path, registry: &mut FoodRegistry) -> Result<(Scene, Vec<FeedType>), SceneError> {
+    pub fn from_str_with_feed(text: &str, path: &Path, registry: &mut FoodRegistry, backends: &crate::backend::Backends) -> Result<(Scene, Vec<FeedType>), SceneError> {
         let composed = Composed::from_str_at(text, path).map_err(|issues| SceneError { issues })?;
-        Self::composed_with_feed(composed, path, registry)
+        Self::composed_with_feed(composed, path, registry, backends)
     }
 
-    fn composed_with_feed(composed: Composed, path: &Path, registry: &mut FoodRegistry) -> Result<(Scene, Vec<FeedType>), SceneError> {
+    fn composed_with_feed(composed: Composed, path: &Path, registry: &mut FoodRegistry, backends: &crate::backend::Backends) -> Result<(Scene, Vec<FeedType>), SceneError> {
         let scene = Self::parse(composed, path)?;
-        let mut issues = scene.value_issues();
+        let mut issues = backends.check(&scene);
+        issues.extend(scene.value_issues());
         let feed = scene.resolve_feed_issues(registry, &mut issues);
         if issues.is_empty() { Ok((scene, feed)) } else { Err(SceneError { issues }) }
     }
@@ -702,8 +420,50 @@ impl Scene {
                 *p = resolve(&plugin_origin, p);
             }
         }
+        scene.backend.offset = composed.value_offset("backend", &scene.backend.ron);
         scene.composed = Arc::new(composed);
         Ok(scene)
+    }
+
+    /// Replaces the scene's backend section with `NAME(settings)` (a program that points a
+    /// loaded scene somewhere else: tests aiming the SDH backend at an emulator's ports).
+    /// Problems found in it later are located at the scene's `backend` field.
+    pub fn set_backend_settings(&mut self, name: &str, settings: &impl Serialize) -> Result<(), String> {
+        let inner = ron::to_string(settings).map_err(|e| format!("backend {name}: {e}"))?;
+        let ron = format!("{name}({inner})");
+        self.backend = BackendSection { offset: self.composed.value_offset("backend", ""), ron };
+        Ok(())
+    }
+
+    /// The settings inside the scene's `backend: NAME(…)`, parsed as `T` by the backend
+    /// called `name`; syntax and type errors located at their `file:line:col` like those of
+    /// the rest of the scene.
+    pub fn backend_settings<T: serde::de::DeserializeOwned>(&self, name: &str) -> Result<T, SceneError> {
+        let section = &self.backend;
+        let whole = |message: String| {
+            let (file, line, col) = self.composed.position(section.offset);
+            SceneError { issues: vec![SceneIssue { file, line, col, message: format!("backend: {message}") }] }
+        };
+        if section.name() != name {
+            return Err(whole(format!("the scene selects `{}`, not `{name}`", section.name())));
+        }
+        let rest = &section.ron[name.len()..];
+        let inner = rest.trim_start().strip_prefix('(').and_then(|r| r.strip_suffix(')')).ok_or_else(|| whole(format!("expected `{name}((…settings…))`")))?;
+        let inner_offset = section.offset + section.ron.len() - 1 - inner.len();
+        let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        options.from_str(inner).map_err(|e| {
+            let offset = inner_offset + byte_of_line_col(inner, e.span.start.line.max(1), e.span.start.col.max(1));
+            let (file, line, col) = self.composed.position(offset);
+            let before = self.composed.text.get(offset.saturating_sub(1)..).unwrap_or("");
+            let message = describe_ron_error(&e.code, before);
+            let message = match (&e.code, self.composed.field_path_at_offset(offset)) {
+                (ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } | ron::Error::DuplicateStructField { .. }, _) | (_, None) => {
+                    format!("backend: {message}")
+                }
+                (_, Some(field)) => format!("{field}: {message}"),
+            };
+            SceneError { issues: vec![SceneIssue { file, line, col, message }] }
+        })
     }
 
     fn value_issues(&self) -> Vec<SceneIssue> {
@@ -776,16 +536,6 @@ impl Scene {
         let mut bad = |field: &str, msg: String| out.push((field.to_owned(), msg));
         let positive = |v: f64| v.is_finite() && v > 0.0;
 
-        match &self.backend {
-            BackendConfig::Sim(sim) => check_sim(sim, self.controller.rate_hz, &mut bad),
-            BackendConfig::Sdh(sdh) => {
-                check_sdh(sdh, &mut bad);
-                if self.features == FeatureSource::Vision {
-                    bad("features", "the SDH backend has no camera driver yet: use GroundTruth (the object placed by the operator) until one lands".into());
-                }
-            }
-        }
-        let _ = positive;
         let urdf = self.urdf_path();
         if !urdf.is_file() {
             bad("hand.urdf", format!("no URDF file at {} (paths are relative to the file that names them)", urdf.display()));
@@ -847,13 +597,6 @@ impl Scene {
         {
             bad("controller.preshape", format!("ParallelPads needs the hand's kinematics: {e}"));
         }
-        if let BackendConfig::Sim(sim) = &self.backend
-            && sim.placement == Placement::ParallelPinch
-            && c.preshape != crate::control::Preshape::ParallelPads
-        {
-            bad("backend.placement", "ParallelPinch places the object where parallel pads meet it: it needs `controller: (preshape: ParallelPads)`".into());
-        }
-
         if self.food.types.is_empty() {
             bad("food.types", "the feed needs at least one food type".into());
         }
@@ -910,89 +653,11 @@ impl Scene {
     }
 }
 
-/// Checks of the simulation backend's settings.
-fn check_sim(sim: &SimSettings, rate_hz: f64, bad: &mut impl FnMut(&str, String)) {
-    let positive = |v: f64| v.is_finite() && v > 0.0;
-    use crate::limits;
-    if let Some(m) = limits::PHYSICS_RATE_HZ.check(sim.physics_hz) {
-            bad("backend.physics_hz", m);
-        } else if positive(rate_hz) {
-            let ratio = sim.physics_hz / rate_hz;
-            if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() < 1.0 {
-                bad("backend.physics_hz", format!("must be a whole multiple of controller.rate_hz ({}), got {}", rate_hz, sim.physics_hz));
-            }
-        }
-        if let Some(m) = limits::SOLVER_ITERATIONS.check_count(sim.solver_iterations as u64) {
-            bad("backend.solver_iterations", m);
-        }
-        if let Some(m) = limits::SOLVER_ITERATIONS.check_count(sim.free_solver_iterations as u64) {
-            bad("backend.free_solver_iterations", m);
-        }
-        for (name, v) in [
-            ("backend.contact_natural_frequency_hz", sim.contact_natural_frequency_hz),
-            ("backend.servo_stiffness_nm_per_rad", sim.servo_stiffness_nm_per_rad),
-            ("backend.max_joint_torque_nm", sim.max_joint_torque_nm),
-            ("backend.holding_stiffness_nm_per_rad", sim.holding_stiffness_nm_per_rad),
-            ("backend.holding_torque_nm", sim.holding_torque_nm),
-            ("backend.gravity_m_s2", sim.gravity_m_s2),
-            ("backend.length_unit_m", sim.length_unit_m),
-        ] {
-            if !positive(v) {
-                bad(name, format!("must be positive, got {v}"));
-            }
-        }
-        if !(sim.servo_damping_nms_per_rad.is_finite() && sim.servo_damping_nms_per_rad >= 0.0) {
-            bad("backend.servo_damping_nms_per_rad", format!("must be ≥ 0, got {}", sim.servo_damping_nms_per_rad));
-        }
-        if let Some(r) = sim.distal_pad_radius_mm.filter(|r| !(r.is_finite() && *r > 25.0)) {
-            bad("backend.distal_pad_radius_mm", format!("must be above 25 mm (half the pad length) or None, got {r}"));
-        }
-        if !(sim.pad_skin_mm.is_finite() && sim.pad_skin_mm > 0.0) {
-            bad("backend.pad_skin_mm", format!("must be positive, got {}", sim.pad_skin_mm));
-        }
-
-}
-
-/// Checks of the real-hand backend's settings: limits inside the SDH's own (docs/sdh_protocol.md §1).
-fn check_sdh(sdh: &SdhSettings, bad: &mut impl FnMut(&str, String)) {
-    for (name, e) in [("backend.hand", &sdh.hand), ("backend.tactile", &sdh.tactile)] {
-        match e {
-            Endpoint::Tcp { host, port } => {
-                if host.trim().is_empty() {
-                    bad(name, "a TCP endpoint needs a host address".into());
-                }
-                if *port == 0 {
-                    bad(name, "port 0 is not a port".into());
-                }
-            }
-            Endpoint::Serial { path } if path.trim().is_empty() => bad(name, "a serial endpoint needs a device path".into()),
-            Endpoint::Serial { .. } => {}
-        }
-    }
-    const VELOCITY: [f64; 7] = [80.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0];
-    const ACCELERATION: [f64; 7] = [5000.0, 400.0, 1500.0, 400.0, 1500.0, 400.0, 1500.0];
-    for (name, v, hw) in [("backend.max_velocity_deg_s", &sdh.max_velocity_deg_s, VELOCITY), ("backend.max_acceleration_deg_s2", &sdh.max_acceleration_deg_s2, ACCELERATION)] {
-        if v.len() != 7 {
-            bad(name, format!("expected 7 values (firmware axes 0–6), got {}", v.len()));
-        } else if let Some((i, x)) = v.iter().enumerate().find(|(i, x)| !(x.is_finite() && **x > 0.0 && **x <= hw[*i])) {
-            bad(name, format!("axis {i}: {x} is outside (0, {}] (the SDH's own limit)", hw[i]));
-        }
-    }
-    if !(sdh.current_limit_a.is_finite() && sdh.current_limit_a > 0.0 && sdh.current_limit_a <= 1.0) {
-        bad("backend.current_limit_a", format!("must be in (0, 1] A, got {}", sdh.current_limit_a));
-    }
-    if sdh.dead_man_ms == 0 || sdh.dead_man_ms > 1000 {
-        bad("backend.dead_man_ms", format!("must be in 1–1000 ms, got {}", sdh.dead_man_ms));
-    }
-    if sdh.power_off_ms == 0 || sdh.power_off_ms > 5000 {
-        bad("backend.power_off_ms", format!("must be in 1–5000 ms, got {}", sdh.power_off_ms));
-    }
-    if sdh.reply_timeout_ms == 0 || sdh.reply_timeout_ms > 5000 {
-        bad("backend.reply_timeout_ms", format!("must be in 1–5000 ms, got {}", sdh.reply_timeout_ms));
-    }
-    if !(sdh.position_gain_per_s.is_finite() && sdh.position_gain_per_s > 0.0) {
-        bad("backend.position_gain_per_s", format!("must be positive, got {}", sdh.position_gain_per_s));
-    }
+/// The byte offset of a 1-based line and column (in characters) of `text`.
+fn byte_of_line_col(text: &str, line: usize, col: usize) -> usize {
+    let start: usize = text.split_inclusive('\n').take(line - 1).map(str::len).sum();
+    let line_text = &text[start.min(text.len())..];
+    start + line_text.char_indices().nth(col - 1).map_or(line_text.len(), |(i, _)| i)
 }
 
 /// Resolves `relative` against the folder of `file`.

@@ -23,7 +23,8 @@ use liftcell_sdh::safety::ANGLE_LIMITS_DEG;
 use liftcell_sdh::sdh_wire::{BinaryRequest, BinaryResponse, LineBuffer, NUM_AXES, code};
 pub use liftcell_sdh::world::{Faults, MAX_WORLD_REQUEST, PlaceObject, Status, WorldClient, WorldRequest};
 use liftcell_core::hand::{Finger, JointMode, NUM_JOINTS, NUM_PADS, PadCalibration, PadPart, TactileFrame, firmware_deg_to_thesis_rad, pad_cells, pad_index, thesis_rad_to_firmware_deg};
-use liftcell_core::scene::{Scene, SimSettings};
+use liftcell_core::scene::Scene;
+use liftcell_sim_rapier::SimSettings;
 use liftcell_sim_rapier::model::HandModel;
 use liftcell_sim_rapier::world::SimWorld;
 use rand::{Rng, SeedableRng};
@@ -35,10 +36,10 @@ use std::time::{Duration, Instant};
 
 /// The firmware version the emulator reports.
 pub const FIRMWARE: &str = "0.0.3.2-emulated";
-/// Velocity limits the emulated firmware reports (`vlim`), °/s.
-pub const VLIM: [f64; NUM_AXES] = [80.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0];
+/// Velocity limits the emulated firmware reports (`vlim`), °/s: the SDH2's.
+pub const VLIM: [f64; NUM_AXES] = liftcell_sdh::safety::VELOCITY_LIMITS_DEG_S;
 /// Acceleration limits (`alim`), °/s².
-pub const ALIM: [f64; NUM_AXES] = [5000.0, 400.0, 1500.0, 400.0, 1500.0, 400.0, 1500.0];
+pub const ALIM: [f64; NUM_AXES] = liftcell_sdh::safety::ACCELERATION_LIMITS_DEG_S2;
 
 /// Frames per second the emulated DSACON32m pushes for any requested rate > 0.
 pub const PUSH_FPS: f64 = 30.0;
@@ -322,10 +323,9 @@ fn listen(port: u16) -> std::io::Result<TcpListener> {
 impl Emulator {
     /// Starts the emulator's threads.
     pub fn start(config: EmulatorConfig) -> Result<Self, String> {
-        let plugin = liftcell_sim_rapier::SimRapierPlugin::from_scene(&config.scene).map_err(|e| format!("emulator scene: {e}"))?;
-        let liftcell_core::scene::BackendConfig::Sim(settings) = &config.scene.backend else {
-            return Err("the emulator needs a scene with a `Sim(…)` backend for its physics".into());
-        };
+        // The emulator's physics is the simulation's: its scene must select `Sim((…))`.
+        let plugin = <liftcell_sim_rapier::SimRapierPlugin as liftcell_core::backend::Backend>::from_scene(&config.scene).map_err(|e| format!("emulator scene: {e}"))?;
+        let settings = plugin.settings();
         let model = Arc::new(plugin.model().clone());
         let pregrasp = config.scene.pregrasp();
         let rate_hz = config.scene.controller.rate_hz;

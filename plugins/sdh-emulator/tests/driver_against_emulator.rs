@@ -6,7 +6,10 @@
 use liftcell_core::cell::BackendInstaller;
 use liftcell_core::experiment::run_rollouts;
 use liftcell_core::learn::Algorithm;
-use liftcell_core::scene::{BackendConfig, Endpoint, FeedType, Operator, Scene, SdhProtocol};
+use liftcell_core::backend::Backend;
+use liftcell_core::scene::{FeedType, Scene};
+use liftcell_sdh::SdhPlugin;
+use liftcell_sdh::settings::{Endpoint, Operator, SdhProtocol};
 use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
 use liftcell_sdh::errors::ErrorCode;
 use liftcell_sdh::hand::{HandClient, HandError};
@@ -24,8 +27,14 @@ fn registry() -> liftcell_core::food::FoodRegistry {
     r
 }
 
+/// The backends this crate's tests drive: the SDH (through the emulator) and the simulation
+/// the emulator's own scene selects.
+fn backends() -> liftcell_core::backend::Backends {
+    liftcell_core::backend::Backends::default().with::<liftcell_sdh::SdhPlugin>().with::<liftcell_sim_rapier::SimRapierPlugin>()
+}
+
 fn scene(name: &str) -> (Scene, Vec<FeedType>) {
-    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes").join(name), &mut registry()).unwrap()
+    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes").join(name), &mut registry(), &backends()).unwrap()
 }
 
 fn emulator(lockstep: bool, faults: Faults) -> Emulator {
@@ -241,19 +250,17 @@ fn a_silent_control_loop_is_stopped_by_the_dead_man_then_powered_off() {
 /// The real-world scene pointed at an in-process emulator.
 fn real_scene(emu: &Emulator, timeout_ms: u64) -> (Arc<Scene>, Vec<FeedType>) {
     let (mut s, feed) = scene("courgette_real.ron");
-    let BackendConfig::Sdh(sdh) = &mut s.backend else { panic!("courgette_real.ron selects the SDH") };
+    let mut sdh = SdhPlugin::scene_settings(&s).expect("courgette_real.ron selects the SDH");
     sdh.hand = tcp(emu.hand_port);
     sdh.tactile = tcp(emu.tactile_port);
     sdh.operator = Operator::Emulator { port: emu.world_port };
     sdh.reply_timeout_ms = timeout_ms;
+    SdhPlugin::set_settings(&mut s, &sdh);
     (Arc::new(s), feed)
 }
 
 fn sdh_backend(s: &Scene) -> Box<BackendInstaller> {
-    let plugin = liftcell_sdh::SdhPlugin::from_scene(s).unwrap();
-    Box::new(move |app: &mut bevy_app::App| {
-        app.add_plugins(plugin.clone());
-    })
+    backends().installer(s).unwrap()
 }
 
 #[test]
@@ -330,10 +337,10 @@ fn a_missing_hand_is_a_reported_fault() {
     // Nothing listens on this port.
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let (mut s, feed) = scene("courgette_real.ron");
-    if let BackendConfig::Sdh(sdh) = &mut s.backend {
-        sdh.hand = tcp(port);
-        sdh.reply_timeout_ms = 100;
-    }
+    let mut sdh = SdhPlugin::scene_settings(&s).unwrap();
+    sdh.hand = tcp(port);
+    sdh.reply_timeout_ms = 100;
+    SdhPlugin::set_settings(&mut s, &sdh);
     let s = Arc::new(s);
     let r = run_rollouts(&s, &feed, Algorithm::Lift, 3, 5, 1, sdh_backend(&s).as_ref(), &|_| {});
     assert!(r.records.len() <= 1);
@@ -343,15 +350,15 @@ fn a_missing_hand_is_a_reported_fault() {
 #[test]
 fn every_controller_type_and_both_protocols_drive_the_cell() {
     let _serial = serial();
-    use liftcell_core::scene::SdhController;
+    use liftcell_sdh::settings::SdhController;
     for (protocol, controller) in [(SdhProtocol::Ascii, SdhController::Pose), (SdhProtocol::Ascii, SdhController::Velocity), (SdhProtocol::Binary, SdhController::Velocity)] {
         let emu = emulator(true, Faults::default());
         let (s, feed) = real_scene(&emu, 500);
         let mut s = (*s).clone();
-        if let BackendConfig::Sdh(sdh) = &mut s.backend {
-            sdh.protocol = protocol;
-            sdh.controller = controller;
-        }
+        let mut sdh = SdhPlugin::scene_settings(&s).unwrap();
+        sdh.protocol = protocol;
+        sdh.controller = controller;
+        SdhPlugin::set_settings(&mut s, &sdh);
         let s = Arc::new(s);
         let r = run_rollouts(&s, &feed, Algorithm::Lift, 1, 2, 5, sdh_backend(&s).as_ref(), &|_| {});
         assert!(r.stopped.is_empty(), "{protocol:?}/{controller:?}: {:?}", r.stopped);

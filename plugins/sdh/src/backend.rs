@@ -27,7 +27,8 @@ use bevy_ecs::prelude::*;
 use liftcell_core::backend::{Backend, BackendFault, Load, ObjectDue};
 use liftcell_core::cell::{CellSystems, Hand, SceneConfig, Tick};
 use liftcell_core::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, TactileFrame, firmware_deg_to_thesis_rad, thesis_rad_to_firmware_deg};
-use liftcell_core::scene::{BackendConfig, Operator, Scene, SdhController, SdhProtocol, SdhSettings, Timing};
+use crate::settings::{Operator, SdhController, SdhProtocol, SdhSettings, Timing};
+use liftcell_core::scene::Scene;
 use std::time::{Duration, Instant};
 
 /// Slowest speed a pose move is asked for, °/s: an axis with nothing to do still gets a
@@ -48,12 +49,14 @@ pub struct SdhPlugin {
 }
 
 impl SdhPlugin {
-    /// The backend of a scene whose backend is `Sdh`.
-    pub fn from_scene(scene: &Scene) -> Result<Self, String> {
-        match &scene.backend {
-            BackendConfig::Sdh(s) => Ok(Self { settings: s.clone() }),
-            _ => Err("the scene's backend is not `Sdh(…)`".into()),
-        }
+    /// The plugin for checked settings.
+    pub fn new(settings: SdhSettings) -> Self {
+        Self { settings }
+    }
+
+    /// The settings it runs with.
+    pub fn settings(&self) -> &SdhSettings {
+        &self.settings
     }
 }
 
@@ -88,9 +91,15 @@ impl SdhBackend {
 
 impl Backend for SdhPlugin {
     const NAME: &'static str = "Sdh";
+    const EXCLUSIVE: bool = true;
+    type Settings = SdhSettings;
 
-    fn from_scene(scene: &Scene) -> Result<Self, String> {
-        Self::from_scene(scene)
+    fn check(settings: &SdhSettings, scene: &Scene) -> Vec<(String, String)> {
+        crate::settings::check(settings, scene)
+    }
+
+    fn from_settings(settings: SdhSettings, _scene: &Scene) -> Result<Self, String> {
+        Ok(Self::new(settings))
     }
 }
 

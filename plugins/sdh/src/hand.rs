@@ -4,7 +4,7 @@
 use crate::errors::ErrorCode;
 use crate::link::Link;
 use crate::sdh_wire::{self, AsciiLine, BinaryRequest, BinaryResponse, LineBuffer, NUM_AXES, WireError, code};
-use liftcell_core::scene::{Endpoint, SdhController, SdhProtocol};
+use crate::settings::{Endpoint, SdhController, SdhProtocol};
 use std::time::{Duration, Instant};
 
 /// Attempts per command (the vendor library's three retries).

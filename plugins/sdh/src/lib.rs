@@ -21,6 +21,7 @@ pub mod backend;
 pub mod hand;
 pub mod link;
 pub mod safety;
+pub mod settings;
 pub mod tactile;
 pub mod world;
 
@@ -38,3 +39,4 @@ mod tests {
 }
 
 pub use backend::SdhPlugin;
+pub use settings::SdhSettings;

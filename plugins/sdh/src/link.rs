@@ -1,7 +1,7 @@
 //! Byte links to the controllers: TCP (with `TCP_NODELAY`) or RS232 at 115200 8N1, both
 //! with read timeouts so that a silent controller is an error, never a hang.
 
-use liftcell_core::scene::Endpoint;
+use crate::settings::Endpoint;
 use std::io::{self, Read, Write};
 use std::net::{TcpStream, ToSocketAddrs};
 use std::time::Duration;

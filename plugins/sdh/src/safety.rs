@@ -6,6 +6,10 @@ use crate::sdh_wire::NUM_AXES;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+/// The firmware's own velocity limit per axis (`vlim`), °/s: no scene may ask for more.
+pub const VELOCITY_LIMITS_DEG_S: [f64; NUM_AXES] = [80.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0];
+/// The firmware's own acceleration limit per axis (`alim`), °/s².
+pub const ACCELERATION_LIMITS_DEG_S2: [f64; NUM_AXES] = [5000.0, 400.0, 1500.0, 400.0, 1500.0, 400.0, 1500.0];
 /// Joint angle limits per firmware axis, degrees (docs/sdh_protocol.md §1).
 pub const ANGLE_LIMITS_DEG: [(f64, f64); NUM_AXES] = [(0.0, 90.0), (-90.0, 90.0), (-90.0, 90.0), (-90.0, 90.0), (-90.0, 90.0), (-90.0, 90.0), (-90.0, 90.0)];
 
@@ -169,8 +173,8 @@ mod tests {
     fn limits() -> Limits {
         Limits {
             angle_deg: ANGLE_LIMITS_DEG,
-            velocity_deg_s: [80.0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0],
-            acceleration_deg_s2: [5000.0, 400.0, 1500.0, 400.0, 1500.0, 400.0, 1500.0],
+            velocity_deg_s: VELOCITY_LIMITS_DEG_S,
+            acceleration_deg_s2: ACCELERATION_LIMITS_DEG_S2,
             current_a: 0.5,
         }
     }

@@ -3,7 +3,7 @@
 use crate::dsa_wire::{ControllerInfo, FrameDecoder, FullFrame, MatrixInfo, Packet, SensorInfo, flags, id};
 use crate::link::Link;
 use liftcell_core::hand::{NUM_PADS, pad_cells};
-use liftcell_core::scene::Endpoint;
+use crate::settings::Endpoint;
 use std::time::{Duration, Instant};
 
 /// What went wrong with the tactile controller.

@@ -17,6 +17,7 @@
 pub mod camera;
 pub mod model;
 pub mod sensing;
+pub mod settings;
 pub mod soft;
 pub mod world;
 
@@ -26,7 +27,7 @@ use liftcell_core::backend::{Backend, BackendFault, DepthFrames, FoodPressure, L
 use liftcell_core::cell::{CellSystems, Hand, RolloutRng, SceneConfig, Tick};
 use liftcell_core::scene::FeatureSource;
 use liftcell_core::hand::{JointCommand, JointState, TactileFrame};
-use liftcell_core::scene::{BackendConfig, SimSettings};
+pub use settings::{Placement, SimSettings};
 use model::HandModel;
 use std::sync::Arc;
 use world::SimWorld;
@@ -40,10 +41,14 @@ pub struct SimRapierPlugin {
 }
 
 impl SimRapierPlugin {
-    /// Reads the hand model named by the scene (whose backend must be `Sim`).
-    pub fn from_scene(scene: &liftcell_core::scene::Scene) -> Result<Self, model::ModelError> {
-        let BackendConfig::Sim(settings) = &scene.backend else { return Err(model::ModelError::NotSimulation) };
-        Ok(Self { model: Arc::new(HandModel::from_urdf(&scene.urdf_path())?), settings: settings.clone() })
+    /// The plugin for checked `settings`, reading the hand model the scene names.
+    pub fn new(settings: SimSettings, scene: &liftcell_core::scene::Scene) -> Result<Self, model::ModelError> {
+        Ok(Self { model: Arc::new(HandModel::from_urdf(&scene.urdf_path())?), settings })
+    }
+
+    /// The settings it runs with.
+    pub fn settings(&self) -> &SimSettings {
+        &self.settings
     }
 
     /// The parsed hand model.
@@ -64,9 +69,18 @@ pub struct SimBackend {
 
 impl Backend for SimRapierPlugin {
     const NAME: &'static str = "Sim";
+    type Settings = SimSettings;
 
-    fn from_scene(scene: &liftcell_core::scene::Scene) -> Result<Self, String> {
-        Self::from_scene(scene).map_err(|e| e.to_string())
+    fn check(settings: &SimSettings, scene: &liftcell_core::scene::Scene) -> Vec<(String, String)> {
+        settings::check(settings, scene)
+    }
+
+    fn from_settings(settings: SimSettings, scene: &liftcell_core::scene::Scene) -> Result<Self, String> {
+        Self::new(settings, scene).map_err(|e| format!("hand.urdf: {e}"))
+    }
+
+    fn gravity_m_s2(settings: &SimSettings) -> f64 {
+        settings.gravity_m_s2
     }
 }
 

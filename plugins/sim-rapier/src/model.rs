@@ -9,9 +9,6 @@ use std::path::Path;
 /// Errors reading the hand model.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
-    /// The scene selects another backend.
-    #[error("the scene's backend is not `Sim(…)`")]
-    NotSimulation,
     /// The URDF could not be read, or breaks the conventions liftcell relies on.
     #[error(transparent)]
     Hand(#[from] KinematicsError),

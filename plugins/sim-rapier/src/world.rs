@@ -12,7 +12,7 @@ use crate::sensing::{PadGeometry, spread_force, texel_distances, to_raw};
 use crate::soft::{PadContact, SoftFood};
 use liftcell_core::food::{FoodSample, FoodShape};
 use liftcell_core::hand::{FIRMWARE_TO_THESIS, JointMode, NUM_JOINTS, NUM_PADS, PadCalibration, pad_cells};
-use liftcell_core::scene::{Placement, SimSettings};
+use crate::settings::{Placement, SimSettings};
 use rapier3d::dynamics::{
     GenericJointBuilder, JointAxesMask, JointAxis, MotorModel, ImpulseJointHandle, RigidBodyBuilder, RigidBodyHandle,
     SpringCoefficients,

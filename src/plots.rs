@@ -1,13 +1,13 @@
 //! Line charts with ±1 standard-deviation bands, as SVG and PNG (plotters; the PNG text uses
 //! the bundled DejaVu Sans, so no system fonts are needed).
 
-use crate::error::CellError;
+use liftcell_core::error::CellError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
 /// The font the PNG backend draws text with (DejaVu Sans, `assets/fonts/`).
-static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 
 /// Makes the bundled font the `sans-serif` of every chart (text is measured with it even in
 /// SVG). Idempotent.

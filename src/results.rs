@@ -1,0 +1,368 @@
+//! A run's result files: `episodes.csv`, `skipped.csv`, `summary.json`, the learners, the
+//! success plots, a study's figures and `report.md`, each written all or nothing.
+
+use crate::plots;
+use liftcell_core::cell::EpisodeRecord;
+use liftcell_core::error::CellError;
+use liftcell_core::experiment::{RunResult, Summary, across_rollouts, metric_curve, moving_average, sequences, success_curves, success_of, summarise};
+use liftcell_core::learn::Algorithm;
+use liftcell_core::scene::{FeedType, Scene};
+use serde::Serialize;
+use std::path::Path;
+
+/// Writes a run's files into `out`: episodes.csv, skipped.csv, learners/, success.svg/.png (and
+/// success_by_type.svg/.png for a mixed feed), summary.json; returns the summary.
+pub fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &RunResult, wall: f64) -> Result<Summary, CellError> {
+    let features_of: Vec<Vec<String>> = feed.iter().map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).collect();
+    let mut names: Vec<String> = Vec::new();
+    for n in features_of.iter().flatten() {
+        if !names.contains(n) {
+            names.push(n.clone());
+        }
+    }
+    // All or nothing: a write that fails (a full disk) leaves the folder's earlier files.
+    write_staged(out, |dir| {
+        write_episodes_csv(&dir.join("episodes.csv"), result, &names, &features_of)?;
+        write_skipped_csv(&dir.join("skipped.csv"), result)?;
+        write_learners(&dir.join("learners"), result)?;
+        write_success_plot(&dir.join("success"), result, s.experiment.success_window)?;
+        if feed.len() > 1 {
+            write_success_by_type_plot(&dir.join("success_by_type"), result, s.experiment.success_window)?;
+        }
+        let mut summary = summarise(result, s.experiment.success_window, wall);
+        summary.reference = s.experiment.reference.clone();
+        write_json_atomic(&dir.join("summary.json"), &summary)?;
+        Ok(summary)
+    })
+}
+
+/// Writes `episodes.csv` (one row per roll-out × episode; fixed number formatting, so the
+/// same scene and seed give the same bytes).
+/// `feature_names` are the columns (the union over the feed's types); each row fills the
+/// features its type's learner uses (`features_of[food_index]`) and leaves the rest empty.
+pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[String], features_of: &[Vec<String>]) -> Result<(), CellError> {
+    let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+    let mut w = csv::Writer::from_path(path).map_err(|e| io(e.into()))?;
+    let mut header: Vec<String> = ["algorithm", "rollout", "episode", "food", "scale"].map(String::from).to_vec();
+    header.extend(feature_names.iter().map(|n| format!("{n}_mm")));
+    header.extend(
+        [
+            "initial_action", "initial_force_n", "success", "reason", "r0", "J", "J_force", "J_disturbance",
+            "mean_force_n", "peak_force_n", "min_force_n", "force_over_minimum", "peak_pressure_kpa", "damaged",
+            "plastic_volume_mm3", "bruised",
+        ]
+        .map(String::from),
+    );
+    w.write_record(&header).map_err(|e| io(e.into()))?;
+    for r in &result.records {
+        let mut row = vec![
+            result.algorithm.cli_name().to_owned(),
+            r.rollout.to_string(),
+            r.episode.to_string(),
+            r.food.clone(),
+            format!("{:.6}", r.scale),
+        ];
+        let own = features_of.get(r.food_index).map(Vec::as_slice).unwrap_or_default();
+        row.extend(feature_names.iter().map(|name| {
+            own.iter().position(|n| n == name).and_then(|i| r.features.get(i)).map(|f| format!("{f:.3}")).unwrap_or_default()
+        }));
+        let l = &r.learning;
+        row.extend([
+            r.initial_action.to_string(),
+            format!("{:.4}", r.initial_force_n),
+            u8::from(r.success).to_string(),
+            r.reason.as_str().to_owned(),
+            format!("{:.6}", l.r0),
+            format!("{:.6}", l.j),
+            format!("{:.6}", l.j_force),
+            format!("{:.6}", l.j_disturbance),
+            format!("{:.4}", r.mean_force_n),
+            format!("{:.4}", r.peak_force_n),
+            r.min_force_n.map(|m| format!("{m:.4}")).unwrap_or_default(),
+            r.min_force_n.filter(|_| r.success).map(|m| format!("{:.4}", r.mean_force_n / m)).unwrap_or_default(),
+            format!("{:.2}", r.peak_pressure_kpa),
+            u8::from(r.damaged).to_string(),
+            r.plastic_volume_mm3.map(|v| format!("{v:.1}")).unwrap_or_default(),
+            u8::from(r.bruised).to_string(),
+        ]);
+        w.write_record(&row).map_err(|e| io(e.into()))?;
+    }
+    w.flush().map_err(io)
+}
+
+/// Writes `skipped.csv`: the draws the vision pipeline could not measure, and why.
+pub fn write_skipped_csv(path: &Path, result: &RunResult) -> Result<(), CellError> {
+    let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+    let mut w = csv::Writer::from_path(path).map_err(|e| io(e.into()))?;
+    w.write_record(["rollout", "episode", "reason"]).map_err(|e| io(e.into()))?;
+    for k in &result.skipped {
+        w.write_record([k.rollout.to_string(), k.episode.to_string(), k.reason.clone()]).map_err(|e| io(e.into()))?;
+    }
+    w.flush().map_err(io)
+}
+
+/// Writes `STEM.svg` and `STEM.png`: the moving-average success over episodes, mean ± std
+/// over roll-outs.
+pub fn write_success_plot(stem: &Path, result: &RunResult, window: usize) -> Result<(), CellError> {
+    let points = across_rollouts(&success_curves(result, window));
+    let title = format!("{}: {window}-episode success, {} roll-outs", result.algorithm.cli_name(), result.rollouts);
+    let series = [plots::Series { label: "mean ± std over roll-outs".into(), points }];
+    plots::write_chart(stem, &plots::Chart { title: &title, x_label: "episode", y_label: "success rate", y_range: Some((0.0, 1.02)) }, &series)
+}
+
+/// Writes `STEM.svg` and `STEM.png` for a mixed feed: each food type's moving-average success
+/// over its own sequence of objects (the `k`-th lettuce of each roll-out, …), mean ± std over
+/// roll-outs, one colour per type.
+pub fn write_success_by_type_plot(stem: &Path, result: &RunResult, window: usize) -> Result<(), CellError> {
+    let series: Vec<plots::Series> = result
+        .food_types
+        .iter()
+        .map(|food| {
+            let seqs = sequences(result, Some(food));
+            let len = seqs.iter().map(Vec::len).min().unwrap_or(0);
+            let w = window.min(len).max(1);
+            let per: Vec<Vec<f64>> = seqs.iter().map(|s| moving_average(&s.iter().map(|x| success_of(x)).collect::<Vec<_>>(), w)).collect();
+            plots::Series { label: food.clone(), points: across_rollouts(&per) }
+        })
+        .collect();
+    let title = format!("{}: success per food type ({window}-object window), {} roll-outs", result.algorithm.cli_name(), result.rollouts);
+    plots::write_chart(stem, &plots::Chart { title: &title, x_label: "objects of the type", y_label: "success rate", y_range: Some((0.0, 1.02)) }, &series)
+}
+
+/// The thesis's figures 8-1 to 8-4 and the success curve for a study: `r0`, `J`, `J_force`,
+/// `J_disturbance` (learners only) and the moving-average success and applied/minimal force
+/// (every algorithm), mean ± std over roll-outs, all algorithms on shared axes; SVG and PNG.
+/// Returns the figure file stems written.
+pub fn write_study_figures(dir: &Path, results: &[RunResult], window: usize) -> Result<Vec<String>, CellError> {
+    type Metric = fn(&EpisodeRecord) -> f64;
+    let figures: [(&str, &str, &str, Option<(f64, f64)>, bool, Metric); 6] = [
+        ("success", "success rate (moving average)", "success", Some((0.0, 1.02)), false, |r| f64::from(u8::from(r.success))),
+        ("r0", "outer reward r0 (fig. 8-1)", "r0", None, true, |r| r.learning.r0),
+        ("J", "return J (fig. 8-2)", "J", None, true, |r| r.learning.j),
+        ("J_force", "force part of the return J_force (fig. 8-3)", "J_force", None, true, |r| r.learning.j_force),
+        ("J_disturbance", "disturbance part of the return J_disturbance (fig. 8-4)", "J_disturbance", None, true, |r| r.learning.j_disturbance),
+        ("force_over_minimum", "applied / minimal holding force (successful episodes)", "ratio", None, false, |r| {
+            r.min_force_n.filter(|_| r.success).map_or(f64::NAN, |m| r.mean_force_n / m)
+        }),
+    ];
+    let mut written = Vec::new();
+    for (name, title, y_label, range, learners_only, metric) in figures {
+        let series: Vec<plots::Series> = results
+            .iter()
+            .filter(|r| !learners_only || r.algorithm.learns())
+            .map(|r| plots::Series { label: r.algorithm.cli_name().to_owned(), points: metric_curve(r, window, metric) })
+            .collect();
+        let title = format!("{title}, {window}-episode window");
+        plots::write_chart(&dir.join(format!("fig_{name}")), &plots::Chart { title: &title, x_label: "episode", y_label, y_range: range }, &series)?;
+        written.push(format!("fig_{name}"));
+    }
+    Ok(written)
+}
+
+/// The thesis's simulation numbers (docs/design.md §8): first 30 episodes and best moving average, %.
+pub fn thesis_numbers(algorithm: Algorithm) -> Option<(&'static str, &'static str)> {
+    match algorithm {
+        Algorithm::Lift => Some(("67.7 ± 8.6 %", "96.3 ± 2.3 % (240–246)")),
+        Algorithm::FlatQLambda => Some(("43.3 ± 8.6 %", "52.3 ± 18.1 % (after 265)")),
+        Algorithm::LiftNoAssumptions => Some(("35.3 ± 11.8 %", "89.3 ± 5.3 % (after 273)")),
+        Algorithm::LiftCmaEs | Algorithm::Romano => None,
+    }
+}
+
+/// Writes `report.md` for a study: the headline table next to the thesis's, the orderings the
+/// thesis found, and the figures.
+pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: &[String]) -> Result<(), CellError> {
+    let mut md = String::new();
+    md.push_str(&format!("# Study: {}\n\n", scene.name));
+    if let Some(s) = summaries.first() {
+        md.push_str(&format!("{} roll-outs × {} episodes, seed {}, {}-episode windows; mean ± std over roll-outs.\n\n", s.rollouts, s.episodes, s.seed, s.figures.success_window));
+    }
+    md.push_str("| algorithm | first window | best window (ends at) | last window | applied/minimal force, first → last window | within 1.25× of the minimum (all / last window) | damage (last window) | bruised (last window) | wall, this invocation | thesis: first 30 | thesis: best |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for s in summaries {
+        let a = Algorithm::from_cli_name(&s.algorithm);
+        let (tf, tb) = a.and_then(thesis_numbers).unwrap_or(("–", "–"));
+        md.push_str(&format!(
+            "| {} | {:.3} ± {:.3} | {:.3} ± {:.3} ({}) | {:.3} ± {:.3} | {:.2} → {:.2} ± {:.2} | {:.0} % / {:.0} % | {:.3} | {:.3} | {:.0} s | {tf} | {tb} |\n",
+            s.algorithm,
+            s.figures.success_first_window.mean,
+            s.figures.success_first_window.std,
+            s.figures.success_best_window.mean,
+            s.figures.success_best_window.std,
+            s.figures.success_best_window.episode,
+            s.figures.success_last_window.mean,
+            s.figures.success_last_window.std,
+            s.figures.force_over_minimum_first_window.mean,
+            s.figures.force_over_minimum.mean,
+            s.figures.force_over_minimum.std,
+            100.0 * s.figures.force_efficiency.within_1_25,
+            100.0 * s.figures.force_efficiency.last_window_within_1_25,
+            s.figures.damage_rate_last_window,
+            s.figures.bruise_rate_last_window,
+            s.wall_s,
+        ));
+    }
+    let get = |name: &str| summaries.iter().find(|s| s.algorithm == name);
+    if let Some(r) = &scene.experiment.reference {
+        md.push_str(&format!("\nReference for this scene: {r}\n"));
+    }
+    md.push_str("\nThe thesis columns are its simulation experiment (docs/design.md §8).\n\n## The thesis's ordering\n\n");
+    if let (Some(l), Some(f)) = (get("lift"), get("flat-qlambda")) {
+        let ok = l.figures.success_first_window.mean > f.figures.success_first_window.mean;
+        md.push_str(&format!(
+            "* LIFT's first window above flat Q(λ)'s: **{}** ({:.3} vs {:.3})\n",
+            if ok { "yes" } else { "no" },
+            l.figures.success_first_window.mean,
+            f.figures.success_first_window.mean
+        ));
+    }
+    if let (Some(l), Some(n)) = (get("lift"), get("lift-no-assumptions")) {
+        let ok = l.figures.success_best_window.mean > n.figures.success_first_window.mean;
+        md.push_str(&format!(
+            "* LIFT's best window above LIFT-without-assumptions' first: **{}** ({:.3} vs {:.3})\n",
+            if ok { "yes" } else { "no" },
+            l.figures.success_best_window.mean,
+            n.figures.success_first_window.mean
+        ));
+    }
+    if let Some(l) = get("lift") {
+        md.push_str(&format!("* LIFT's best window ≥ 0.90: **{}** ({:.3})\n", if l.figures.success_best_window.mean >= 0.90 { "yes" } else { "no" }, l.figures.success_best_window.mean));
+    }
+    if let (Some(l), Some(r)) = (get("lift"), get("romano")) {
+        md.push_str(&format!(
+            "* Against the hand-tuned Romano controller: success in the last window {:.3} (LIFT) vs {:.3}, applied/minimal force {:.2} vs {:.2}\n",
+            l.figures.success_last_window.mean, r.figures.success_last_window.mean, l.figures.force_over_minimum.mean, r.figures.force_over_minimum.mean
+        ));
+    }
+    md.push_str("\n## Figures\n\n");
+    for f in figures {
+        md.push_str(&format!("![{f}]({f}.png)\n\n"));
+    }
+    md.push_str("Per algorithm, `ALGORITHM/` holds `episodes.csv`, `summary.json`, `skipped.csv`, the learners and `success.svg`/`.png`.\n");
+    std::fs::write(path, md).map_err(|e| CellError::Io { path: path.to_owned(), source: e })
+}
+
+/// Writes each roll-out's final learners to `DIR/rollout-R.json` (`{"rollout", "algorithm",
+/// "types": [{"food", "learner"}]}`; tables sparse), atomically: what a study keeps even when
+/// a fault stopped it.
+pub fn write_learners(dir: &Path, result: &RunResult) -> Result<(), CellError> {
+    std::fs::create_dir_all(dir).map_err(|e| CellError::Io { path: dir.to_owned(), source: e })?;
+    for (r, learners) in result.learners.iter().enumerate() {
+        let types: Vec<serde_json::Value> = learners
+            .iter()
+            .zip(&result.food_types)
+            .map(|(l, food)| serde_json::json!({ "food": food, "learner": l }))
+            .collect();
+        let doc = serde_json::json!({ "rollout": r, "algorithm": result.algorithm.cli_name(), "types": types });
+        let text = serde_json::to_string(&doc).map_err(|e| CellError::Io { path: dir.to_owned(), source: std::io::Error::other(e) })?;
+        let path = dir.join(format!("rollout-{r}.json"));
+        let tmp = path.with_extension("json.tmp");
+        std::fs::write(&tmp, text).map_err(|e| CellError::Io { path: tmp.clone(), source: e })?;
+        std::fs::rename(&tmp, &path).map_err(|e| CellError::Io { path: path.clone(), source: e })?;
+    }
+    Ok(())
+}
+
+/// Writes any serialisable value as pretty JSON, atomically (temp file + rename), so a crash
+/// never leaves half a results file.
+pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), CellError> {
+    let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+    let text = serde_json::to_string_pretty(value).map_err(|e| io(std::io::Error::other(e)))?;
+    let tmp = path.with_extension("json.tmp");
+    if let Err(e) = std::fs::write(&tmp, text + "\n") {
+        // A full disk leaves no half-written temp file behind.
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io(e));
+    }
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// The folder a run's results are written into before they are moved into place.
+pub const STAGING_DIR: &str = ".staging";
+
+/// Writes a set of result files all or nothing: `write` fills a staging folder inside `out`,
+/// and only when it has written everything are its entries moved over their namesakes in
+/// `out` (a rename on one filesystem needs no space). If writing fails — a full disk, a
+/// write error — the staging folder is removed and every earlier file of `out` is as it was.
+pub fn write_staged<T>(out: &Path, write: impl FnOnce(&Path) -> Result<T, CellError>) -> Result<T, CellError> {
+    let staging = out.join(STAGING_DIR);
+    let io = |path: &Path, e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+    if staging.exists() {
+        std::fs::remove_dir_all(&staging).map_err(|e| io(&staging, e))?;
+    }
+    std::fs::create_dir_all(&staging).map_err(|e| io(&staging, e))?;
+    let value = match write(&staging) {
+        Ok(v) => v,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            return Err(e);
+        }
+    };
+    let entries: Vec<std::path::PathBuf> = std::fs::read_dir(&staging).map_err(|e| io(&staging, e))?.flatten().map(|e| e.path()).collect();
+    for from in entries {
+        let Some(name) = from.file_name() else { continue };
+        let to = out.join(name);
+        if from.is_dir() && to.is_dir() {
+            // A folder of results (the learners) is replaced whole: no stale file of an
+            // earlier run stays beside the new ones.
+            std::fs::remove_dir_all(&to).map_err(|e| io(&to, e))?;
+        }
+        std::fs::rename(&from, &to).map_err(|e| io(&to, e))?;
+    }
+    std::fs::remove_dir_all(&staging).map_err(|e| io(&staging, e))?;
+    Ok(value)
+}
+
+/// What marks a folder as holding a run's results.
+pub fn holds_a_run(dir: &Path) -> bool {
+    ["summary.json", "episodes.csv", "checkpoints", "report.md"].iter().any(|f| dir.join(f).exists())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use liftcell_core::experiment::testing::record;
+
+    /// Issue 18: a roll-out a fault stopped early holds fewer records than `episodes`; the
+    /// summary and every figure are still written (the panic "len is 1 but the index is 1").
+    #[test]
+    fn a_roll_out_stopped_early_still_gets_its_summary_and_figures() {
+        let mut records: Vec<EpisodeRecord> = (0..10).map(|e| record(0, e, e % 2 == 0)).collect();
+        records.push(record(1, 0, true));
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["x".into()], stopped: vec![(1, "link lost".into())], learners: vec![] };
+        let dir = std::env::temp_dir().join(format!("liftcell-stopped-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let s = summarise(&result, 3, 0.0);
+        assert_eq!(s.stopped.len(), 1);
+        write_success_plot(&dir.join("success"), &result, 3).unwrap();
+        write_study_figures(&dir, std::slice::from_ref(&result), 3).unwrap();
+        assert!(dir.join("success.png").is_file() && dir.join("fig_success.png").is_file());
+    }
+
+    /// Issue 18: staged results are all or nothing — a write that fails leaves every earlier
+    /// file as it was and no staging folder behind; one that succeeds replaces a results
+    /// folder whole (no stale file of an earlier run stays).
+    #[test]
+    fn staged_results_are_all_or_nothing() {
+        let out = std::env::temp_dir().join(format!("liftcell-staged-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        std::fs::create_dir_all(out.join("learners")).unwrap();
+        std::fs::write(out.join("summary.json"), "old").unwrap();
+        std::fs::write(out.join("learners/rollout-1.json"), "stale").unwrap();
+        let failed = write_staged(&out, |dir| {
+            std::fs::write(dir.join("summary.json"), "new").unwrap();
+            Err::<(), _>(CellError::Io { path: dir.join("episodes.csv"), source: std::io::Error::other("No space left on device") })
+        });
+        assert!(failed.is_err());
+        assert_eq!(std::fs::read_to_string(out.join("summary.json")).unwrap(), "old");
+        assert!(!out.join(STAGING_DIR).exists());
+        write_staged(&out, |dir| {
+            std::fs::write(dir.join("summary.json"), "new").unwrap();
+            std::fs::create_dir_all(dir.join("learners")).unwrap();
+            std::fs::write(dir.join("learners/rollout-0.json"), "fresh").map_err(|e| CellError::Io { path: dir.to_owned(), source: e })
+        })
+        .unwrap();
+        assert_eq!(std::fs::read_to_string(out.join("summary.json")).unwrap(), "new");
+        assert!(out.join("learners/rollout-0.json").is_file());
+        assert!(!out.join("learners/rollout-1.json").exists(), "a stale learner file stayed");
+    }
+}
