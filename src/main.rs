@@ -65,245 +65,298 @@ impl StudySize {
 #[derive(Subcommand)]
 enum Command {
     /// Run a scene's learning experiment; writes episodes.csv and summary.json.
-    Run {
-        /// The scene file (RON).
-        scene: PathBuf,
-        /// lift | flat-qlambda | lift-no-assumptions | lift-cmaes | romano (default: the scene's).
-        #[arg(long)]
-        algorithm: Option<String>,
-        #[command(flatten)]
-        size: StudySize,
-        /// Output folder.
-        #[arg(long, default_value = "results")]
-        out: PathBuf,
-        /// Continue a run that was stopped or killed, from the checkpoints in DIR/checkpoints
-        /// (same scene, algorithm, seed and episode count).
-        #[arg(long)]
-        resume: bool,
-        /// Do not write the per-episode checkpoints.
-        #[arg(long)]
-        no_checkpoints: bool,
-        /// Record every tick's sensor frames and commands into this folder (one roll-out),
-        /// for `liftcell replay`.
-        #[arg(long)]
-        record: Option<PathBuf>,
-        /// Replace the run in the output folder (and the recording in `--record`'s folder)
-        /// instead of refusing to touch them.
-        #[arg(long)]
-        force: bool,
-    },
+    Run(RunArgs),
     /// Re-run the controller and learner on a recording (`run --record`) and check that they
     /// send the same commands; exit status 1 on any difference.
-    Replay {
-        /// The recording folder.
-        recording: PathBuf,
-    },
+    Replay(ReplayArgs),
     /// Run a scene's study: several algorithms × the scene's roll-outs × episodes, each as
     /// `run` would, then `report.md` and the thesis's figures (SVG and PNG) on shared axes.
-    Experiment {
-        /// The scene file (RON).
-        scene: PathBuf,
-        /// Comma-separated algorithms (default: lift,flat-qlambda,lift-no-assumptions,lift-cmaes,romano).
-        #[arg(long, default_value = "lift,flat-qlambda,lift-no-assumptions,lift-cmaes,romano")]
-        algorithms: String,
-        #[command(flatten)]
-        size: StudySize,
-        /// Output folder.
-        #[arg(long, default_value = "results/experiment")]
-        out: PathBuf,
-        /// Continue a killed study from its checkpoints.
-        #[arg(long)]
-        resume: bool,
-        /// Replace the study in the output folder instead of refusing to touch it.
-        #[arg(long)]
-        force: bool,
-    },
+    Experiment(ExperimentArgs),
     /// Bisect the smallest constant desired force that holds the scene's object.
-    MinForce {
-        /// The scene file.
-        scene: PathBuf,
-        /// Which of the feed's food types (default: the first).
-        #[arg(long)]
-        food: Option<String>,
-        /// Object scale (default: the food's mean scale).
-        #[arg(long)]
-        scale: Option<f64>,
-        /// Bisection resolution, N.
-        #[arg(long, default_value_t = 0.05)]
-        resolution: f64,
-        /// Release the load only once the force has settled (the grasp's friction limit)
-        /// instead of the scene's protocol.
-        #[arg(long)]
-        settled: bool,
-    },
+    MinForce(MinForceArgs),
     /// Hold objects drawn from the food's size distribution with constant desired forces and
     /// report, per force, how many were held and how many bruised (JSON): the damage model
     /// against the force.
-    ForceSweep {
-        /// The scene file.
-        scene: PathBuf,
-        /// Which of the feed's food types (default: the first).
-        #[arg(long)]
-        food: Option<String>,
-        /// Comma-separated desired forces, N (default: the bottom, middle and top action of
-        /// the food's range; the middle one is where the outer loop starts).
-        #[arg(long)]
-        forces: Option<String>,
-        /// Objects per force.
-        #[arg(long, default_value_t = 40)]
-        objects: usize,
-        /// Seed of the size draws.
-        #[arg(long, default_value_t = 2019)]
-        seed: u64,
-    },
+    ForceSweep(ForceSweepArgs),
     /// Print one episode tick by tick (constant desired force) as CSV: for debugging a cell.
-    Trace {
-        /// The scene file.
-        scene: PathBuf,
-        /// Which of the feed's food types (default: the first).
-        #[arg(long)]
-        food: Option<String>,
-        /// Desired grasp force, N.
-        #[arg(long, default_value_t = 10.0)]
-        force: f64,
-        /// Object scale (default: the food's mean scale).
-        #[arg(long)]
-        scale: Option<f64>,
-        /// Release the load only after the force settled (the min-force protocol; the default
-        /// cell does already). The same spelling as `min-force --settled`.
-        #[arg(long)]
-        settled: bool,
-    },
+    Trace(TraceArgs),
     /// Run the vision pipeline on a reference and an object depth PNG (16-bit, mm).
-    Vision {
-        /// Depth image without the object.
-        #[arg(long)]
-        reference: PathBuf,
-        /// Depth image with the object.
-        #[arg(long)]
-        object: PathBuf,
-        /// fx,fy,cx,cy in pixels.
-        #[arg(long)]
-        intrinsics: String,
-        /// Write each stage as a PNG here.
-        #[arg(long)]
-        debug_dir: Option<PathBuf>,
-    },
+    Vision(VisionArgs),
     /// Render the scene camera's reference and object depth frames for one object.
-    Render {
-        /// The scene file.
-        scene: PathBuf,
-        /// Which of the feed's food types (default: the first).
-        #[arg(long)]
-        food: Option<String>,
-        /// Output folder (reference.png, object.png, intrinsics.json, truth.json).
-        #[arg(long)]
-        out: PathBuf,
-        /// Object scale (default: the food's mean).
-        #[arg(long)]
-        scale: Option<f64>,
-        /// Seed of the noise and the object's pose on the support.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-    },
+    Render(RenderArgs),
     /// Measure the vision pipeline's error on simulated objects (scale ~ the food's
     /// distribution) from the scene's camera; prints a JSON table.
-    VisionEval {
-        /// The scene file.
-        scene: PathBuf,
-        /// Which of the feed's food types (default: the first).
-        #[arg(long)]
-        food: Option<String>,
-        /// Objects to render.
-        #[arg(long, default_value_t = 200)]
-        objects: usize,
-        /// Camera model override: d435 | xtion.
-        #[arg(long)]
-        model: Option<String>,
-        /// Camera height above the support override, m.
-        #[arg(long)]
-        height: Option<f64>,
-        /// Seed.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-    },
+    VisionEval(VisionEvalArgs),
     /// Validate a scene (its includes, values, food types and plugins); problems print as
     /// file:line:col: message, all at once, with exit status 2.
-    Check {
-        /// The scene file.
-        scene: PathBuf,
-        /// Also print the composed scene and each food type's resolved spec (RON).
-        #[arg(long)]
-        print: bool,
-    },
+    Check(CheckArgs),
     /// Emulate the SDH2 hand controller and the DSACON32m tactile controller on 127.0.0.1,
     /// byte for byte, with the simulation of SCENE (a `Sim` scene) as physics.
-    SdhEmulator {
-        /// A simulation scene (its hand and physics are the emulated hardware).
-        #[arg(long)]
-        scene: PathBuf,
-        /// The emulated pads' pressure per raw count, Pa [default: the real DSA's 71.4, from
-        /// its 250 kPa range over ~3,500 counts]. The contact threshold keeps its pressure.
-        #[arg(long)]
-        pa_per_count: Option<f64>,
-        /// Hand-controller port (the real one listens on 23).
-        #[arg(long, default_value_t = 2323)]
-        port_hand: u16,
-        /// Tactile-controller port (the real one listens on 13000).
-        #[arg(long, default_value_t = 13000)]
-        port_tactile: u16,
-        /// World port (JSON lines: place objects, inject faults, status).
-        #[arg(long, default_value_t = 2324)]
-        port_world: u16,
-        /// Advance the physics one tick per velocity command instead of in real time.
-        #[arg(long)]
-        lockstep: bool,
-        /// Fault: probability of dropping one byte of a hand reply.
-        #[arg(long, default_value_t = 0.0)]
-        drop_bytes: f64,
-        /// Fault: probability of corrupting a tactile frame's CRC.
-        #[arg(long, default_value_t = 0.0)]
-        corrupt_crc: f64,
-        /// Fault: delay every hand reply, ms.
-        #[arg(long, default_value_t = 0)]
-        delay_ms: u64,
-        /// Fault: stop answering after N hand commands (for --stall-ms).
-        #[arg(long)]
-        stall_after: Option<u64>,
-        /// Fault: length of the stall, ms.
-        #[arg(long, default_value_t = 1000)]
-        stall_ms: u64,
-        /// Fault: close the hand connection after N commands.
-        #[arg(long)]
-        disconnect_after: Option<u64>,
-        /// Fault: over-temperature (motion commands answer E29).
-        #[arg(long)]
-        over_temperature: bool,
-        /// Fault: this firmware axis is blocked.
-        #[arg(long)]
-        blocked_axis: Option<usize>,
-        /// Seed of the fault draws.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-    },
+    SdhEmulator(SdhEmulatorArgs),
     /// List the food types: compiled in, and run-time plugins found beside the executable,
     /// in LIFTCELL_PLUGIN_PATH, in --dir, or named by a scene.
-    Plugins {
-        /// Also load the plugins this scene lists.
-        #[arg(long)]
-        scene: Option<PathBuf>,
-        /// More folders to look for plugin libraries in.
-        #[arg(long)]
-        dir: Vec<PathBuf>,
-    },
+    Plugins(PluginsArgs),
     /// (Internal) load one plugin library in this process and say whether it loads: the
     /// host runs it as a child before it loads an unknown library itself.
     #[command(hide = true)]
-    ProbePlugin {
-        /// The library.
-        path: PathBuf,
-    },
+    ProbePlugin(ProbePluginArgs),
 }
+
+/// The arguments of `liftcell run`.
+#[derive(Args)]
+struct RunArgs {
+    /// The scene file (RON).
+    scene: PathBuf,
+    /// lift | flat-qlambda | lift-no-assumptions | lift-cmaes | romano (default: the scene's).
+    #[arg(long)]
+    algorithm: Option<String>,
+    #[command(flatten)]
+    size: StudySize,
+    /// Output folder.
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    /// Continue a run that was stopped or killed, from the checkpoints in DIR/checkpoints
+    /// (same scene, algorithm, seed and episode count).
+    #[arg(long)]
+    resume: bool,
+    /// Do not write the per-episode checkpoints.
+    #[arg(long)]
+    no_checkpoints: bool,
+    /// Record every tick's sensor frames and commands into this folder (one roll-out),
+    /// for `liftcell replay`.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Replace the run in the output folder (and the recording in `--record`'s folder)
+    /// instead of refusing to touch them.
+    #[arg(long)]
+    force: bool,
+}
+
+/// The arguments of `liftcell replay`.
+#[derive(Args)]
+struct ReplayArgs {
+    /// The recording folder.
+    recording: PathBuf,
+}
+
+/// The arguments of `liftcell experiment`.
+#[derive(Args)]
+struct ExperimentArgs {
+    /// The scene file (RON).
+    scene: PathBuf,
+    /// Comma-separated algorithms (default: lift,flat-qlambda,lift-no-assumptions,lift-cmaes,romano).
+    #[arg(long, default_value = "lift,flat-qlambda,lift-no-assumptions,lift-cmaes,romano")]
+    algorithms: String,
+    #[command(flatten)]
+    size: StudySize,
+    /// Output folder.
+    #[arg(long, default_value = "results/experiment")]
+    out: PathBuf,
+    /// Continue a killed study from its checkpoints.
+    #[arg(long)]
+    resume: bool,
+    /// Replace the study in the output folder instead of refusing to touch it.
+    #[arg(long)]
+    force: bool,
+}
+
+/// The arguments of `liftcell min-force`.
+#[derive(Args)]
+struct MinForceArgs {
+    /// The scene file.
+    scene: PathBuf,
+    /// Which of the feed's food types (default: the first).
+    #[arg(long)]
+    food: Option<String>,
+    /// Object scale (default: the food's mean scale).
+    #[arg(long)]
+    scale: Option<f64>,
+    /// Bisection resolution, N.
+    #[arg(long, default_value_t = 0.05)]
+    resolution: f64,
+    /// Release the load only once the force has settled (the grasp's friction limit)
+    /// instead of the scene's protocol.
+    #[arg(long)]
+    settled: bool,
+}
+
+/// The arguments of `liftcell force-sweep`.
+#[derive(Args)]
+struct ForceSweepArgs {
+    /// The scene file.
+    scene: PathBuf,
+    /// Which of the feed's food types (default: the first).
+    #[arg(long)]
+    food: Option<String>,
+    /// Comma-separated desired forces, N (default: the bottom, middle and top action of
+    /// the food's range; the middle one is where the outer loop starts).
+    #[arg(long)]
+    forces: Option<String>,
+    /// Objects per force.
+    #[arg(long, default_value_t = 40)]
+    objects: usize,
+    /// Seed of the size draws.
+    #[arg(long, default_value_t = 2019)]
+    seed: u64,
+}
+
+/// The arguments of `liftcell trace`.
+#[derive(Args)]
+struct TraceArgs {
+    /// The scene file.
+    scene: PathBuf,
+    /// Which of the feed's food types (default: the first).
+    #[arg(long)]
+    food: Option<String>,
+    /// Desired grasp force, N.
+    #[arg(long, default_value_t = 10.0)]
+    force: f64,
+    /// Object scale (default: the food's mean scale).
+    #[arg(long)]
+    scale: Option<f64>,
+    /// Release the load only after the force settled (the min-force protocol; the default
+    /// cell does already). The same spelling as `min-force --settled`.
+    #[arg(long)]
+    settled: bool,
+}
+
+/// The arguments of `liftcell vision`.
+#[derive(Args)]
+struct VisionArgs {
+    /// Depth image without the object.
+    #[arg(long)]
+    reference: PathBuf,
+    /// Depth image with the object.
+    #[arg(long)]
+    object: PathBuf,
+    /// fx,fy,cx,cy in pixels.
+    #[arg(long)]
+    intrinsics: String,
+    /// Write each stage as a PNG here.
+    #[arg(long)]
+    debug_dir: Option<PathBuf>,
+}
+
+/// The arguments of `liftcell render`.
+#[derive(Args)]
+struct RenderArgs {
+    /// The scene file.
+    scene: PathBuf,
+    /// Which of the feed's food types (default: the first).
+    #[arg(long)]
+    food: Option<String>,
+    /// Output folder (reference.png, object.png, intrinsics.json, truth.json).
+    #[arg(long)]
+    out: PathBuf,
+    /// Object scale (default: the food's mean).
+    #[arg(long)]
+    scale: Option<f64>,
+    /// Seed of the noise and the object's pose on the support.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+/// The arguments of `liftcell vision-eval`.
+#[derive(Args)]
+struct VisionEvalArgs {
+    /// The scene file.
+    scene: PathBuf,
+    /// Which of the feed's food types (default: the first).
+    #[arg(long)]
+    food: Option<String>,
+    /// Objects to render.
+    #[arg(long, default_value_t = 200)]
+    objects: usize,
+    /// Camera model override: d435 | xtion.
+    #[arg(long)]
+    model: Option<String>,
+    /// Camera height above the support override, m.
+    #[arg(long)]
+    height: Option<f64>,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+/// The arguments of `liftcell check`.
+#[derive(Args)]
+struct CheckArgs {
+    /// The scene file.
+    scene: PathBuf,
+    /// Also print the composed scene and each food type's resolved spec (RON).
+    #[arg(long)]
+    print: bool,
+}
+
+/// The arguments of `liftcell sdh-emulator`.
+#[derive(Args)]
+struct SdhEmulatorArgs {
+    /// A simulation scene (its hand and physics are the emulated hardware).
+    #[arg(long)]
+    scene: PathBuf,
+    /// The emulated pads' pressure per raw count, Pa [default: the real DSA's 71.4, from
+    /// its 250 kPa range over ~3,500 counts]. The contact threshold keeps its pressure.
+    #[arg(long)]
+    pa_per_count: Option<f64>,
+    /// Hand-controller port (the real one listens on 23).
+    #[arg(long, default_value_t = 2323)]
+    port_hand: u16,
+    /// Tactile-controller port (the real one listens on 13000).
+    #[arg(long, default_value_t = 13000)]
+    port_tactile: u16,
+    /// World port (JSON lines: place objects, inject faults, status).
+    #[arg(long, default_value_t = 2324)]
+    port_world: u16,
+    /// Advance the physics one tick per velocity command instead of in real time.
+    #[arg(long)]
+    lockstep: bool,
+    /// Fault: probability of dropping one byte of a hand reply.
+    #[arg(long, default_value_t = 0.0)]
+    drop_bytes: f64,
+    /// Fault: probability of corrupting a tactile frame's CRC.
+    #[arg(long, default_value_t = 0.0)]
+    corrupt_crc: f64,
+    /// Fault: delay every hand reply, ms.
+    #[arg(long, default_value_t = 0)]
+    delay_ms: u64,
+    /// Fault: stop answering after N hand commands (for --stall-ms).
+    #[arg(long)]
+    stall_after: Option<u64>,
+    /// Fault: length of the stall, ms.
+    #[arg(long, default_value_t = 1000)]
+    stall_ms: u64,
+    /// Fault: close the hand connection after N commands.
+    #[arg(long)]
+    disconnect_after: Option<u64>,
+    /// Fault: over-temperature (motion commands answer E29).
+    #[arg(long)]
+    over_temperature: bool,
+    /// Fault: this firmware axis is blocked.
+    #[arg(long)]
+    blocked_axis: Option<usize>,
+    /// Seed of the fault draws.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+/// The arguments of `liftcell plugins`.
+#[derive(Args)]
+struct PluginsArgs {
+    /// Also load the plugins this scene lists.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// More folders to look for plugin libraries in.
+    #[arg(long)]
+    dir: Vec<PathBuf>,
+}
+
+/// The arguments of `liftcell probe-plugin`.
+#[derive(Args)]
+struct ProbePluginArgs {
+    /// The library.
+    path: PathBuf,
+}
+
 
 /// Loads a scene and resolves its feed (loading its plugins); on failure prints every
 /// problem and exits with status 2.
@@ -335,420 +388,438 @@ fn backend_for(scene: &Scene) -> Result<Box<BackendInstaller>> {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Check { scene, print } => {
-            let (s, feed) = load_scene(&scene);
-            // Building the backend reads its own files (the simulation's URDF model).
-            if let Err(e) = liftcell::backends().installer(&s) {
-                let field = if e.starts_with("hand.urdf") { "hand.urdf" } else { "backend" };
-                eprintln!("{}", s.issue_at(field, e));
-                std::process::exit(2);
-            }
-            if print {
-                out!("// composed from: {}", s.composed.files().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
-                out!("{}", s.composed.text);
-                for t in &feed {
-                    let spec = ron::ser::to_string_pretty(&t.spec, ron::ser::PrettyConfig::default())?;
-                    out!("// food type `{}` {} as resolved:\n{spec}", t.spec.name, t.food.version());
-                }
-            }
-            let types: Vec<String> = feed.iter().map(|t| format!("{} {}", t.spec.name, t.food.version())).collect();
-            out!("{}: ok ({})", scene.display(), types.join(", "));
-            Ok(())
-        }
-        Command::SdhEmulator {
-            scene,
-            pa_per_count,
-            port_hand,
-            port_tactile,
-            port_world,
-            lockstep,
-            drop_bytes,
-            corrupt_crc,
-            delay_ms,
-            stall_after,
-            stall_ms,
-            disconnect_after,
-            over_temperature,
-            blocked_axis,
-            seed,
-        } => {
-            use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults};
-            let (s, _) = load_scene(&scene);
-            let faults = Faults {
-                drop_byte_probability: drop_bytes,
-                corrupt_crc_probability: corrupt_crc,
-                delay_ms,
-                stall_after,
-                stall_ms,
-                disconnect_after,
-                over_temperature,
-                blocked_axis,
-            };
-            if let Some((field, m)) = faults.check().into_iter().next() {
-                let flag = match field.as_str() {
-                    "faults.drop_byte_probability" => "--drop-bytes",
-                    "faults.corrupt_crc_probability" => "--corrupt-crc",
-                    "faults.blocked_axis" => "--blocked-axis",
-                    "faults.delay_ms" => "--delay-ms",
-                    _ => "--stall-ms",
-                };
-                refuse(&format!("{flag}: {m}"));
-            }
-            let mut pads = liftcell_core::hand::PadCalibration::DSA;
-            if let Some(pa) = pa_per_count {
-                if let Some(m) = liftcell_core::limits::PAD_PA_PER_COUNT.check(pa) {
-                    refuse(&format!("--pa-per-count: {m}"));
-                }
-                pads = pads.with_pa_per_count(pa);
-            }
-            let emu = Emulator::start(EmulatorConfig { scene: s, pads, hand_port: port_hand, tactile_port: port_tactile, world_port: port_world, lockstep, faults, seed })
-                .map_err(anyhow::Error::msg)?;
-            out!(
-                "sdh-emulator: hand 127.0.0.1:{}, tactile 127.0.0.1:{}, world 127.0.0.1:{} ({})",
-                emu.hand_port,
-                emu.tactile_port,
-                emu.world_port,
-                if lockstep { "lockstep" } else { "real time" }
-            );
-            use std::io::Write as _;
-            let _ = std::io::stdout().flush();
-            emu.wait();
-            Ok(())
-        }
-        Command::ProbePlugin { path } => {
-            // The child side of `probe_plugin`: load without probing again.
-            match liftcell::foods().load_plugin(&path) {
-                Ok(_) => Ok(()),
-                Err(e) => {
-                    eprintln!("{e}");
-                    std::process::exit(3);
-                }
-            }
-        }
-        Command::Plugins { scene, dir } => {
-            let mut reg = liftcell::foods_probed();
-            let mut dirs = liftcell_core::scene::plugin_dirs();
-            dirs.extend(dir);
-            let refused = liftcell::tools::scan_plugins(&mut reg, &dirs);
-            if let Some(scene) = scene {
-                let (_, _) = match Scene::load_with_feed(&scene, &mut reg, &liftcell::backends()) {
-                    Ok(x) => x,
-                    Err(e) => {
-                        eprintln!("{e}");
-                        std::process::exit(2);
-                    }
-                };
-            }
-            out!("{:<14} {:<9} from", "food type", "version");
-            for (food, origin) in reg.entries() {
-                let from = match origin {
-                    FoodOrigin::CompiledIn => "compiled in".to_owned(),
-                    FoodOrigin::Plugin(p) => p.display().to_string(),
-                };
-                out!("{:<14} {:<9} {from}", food.name(), food.version());
-            }
-            for r in refused {
-                out!("refused: {r}");
-            }
-            Ok(())
-        }
-        Command::Vision { reference, object, intrinsics, debug_dir } => {
-            use liftcell_core::vision::{DepthImage, Intrinsics, VisionParams, detect, write_debug_images};
-            let k = Intrinsics::parse(&intrinsics).map_err(|e| anyhow::anyhow!("--intrinsics: {e}"))?;
-            let r = DepthImage::read_png(&reference).map_err(anyhow::Error::msg)?;
-            let o = DepthImage::read_png(&object).map_err(anyhow::Error::msg)?;
-            let p = VisionParams::default();
-            let result = match debug_dir {
-                Some(dir) => write_debug_images(&r, &o, &k, &p, &dir).map_err(anyhow::Error::msg)?,
-                None => detect(&r, &o, &k, &p),
-            };
-            match result {
-                Ok(objects) => {
-                    out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "objects": objects }))?);
-                    Ok(())
-                }
-                Err(e) => {
-                    out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "objects": [], "error": e.to_string() }))?);
-                    std::process::exit(1);
-                }
-            }
-        }
-        Command::Render { scene, food, out, scale, seed } => {
-            use rand::SeedableRng;
-            let (s, feed) = load_scene(&scene);
-            let food = pick_food(&s, &feed, food.as_deref())?;
-            let spec = &food.spec;
-            let sample = liftcell_core::food::FoodSample::at_scale(spec, flag_in("--scale", scale.unwrap_or(spec.scale.mean), liftcell_core::limits::SCALE));
-            let cam = liftcell_sim_rapier::camera::DepthCamera::new(&s.camera);
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let (reference, object) = liftcell_sim_rapier::render_frames(&cam, &sample.shape, &mut rng);
-            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-            reference.write_png(&out.join("reference.png")).map_err(anyhow::Error::msg)?;
-            object.write_png(&out.join("object.png")).map_err(anyhow::Error::msg)?;
-            let k = cam.intrinsics();
-            results::write_json_atomic(&out.join("intrinsics.json"), &k)?;
-            let truth = serde_json::json!({
-                "food": sample.type_name,
-                "scale": sample.scale,
-                "l_a_mm": sample.ground_truth_feature_mm("l_a"),
-                "w_a_mm": sample.ground_truth_feature_mm("w_a"),
-            });
-            results::write_json_atomic(&out.join("truth.json"), &truth)?;
-            out!("wrote {0}/reference.png, {0}/object.png, {0}/intrinsics.json (--intrinsics {1},{2},{3},{4})", out.display(), k.fx, k.fy, k.cx, k.cy);
-            Ok(())
-        }
-        Command::VisionEval { scene, food, objects, model, height, seed } => {
-            let (s, feed) = load_scene(&scene);
-            let food = pick_food(&s, &feed, food.as_deref())?;
-            let mut s = (*s).clone();
-            match model.as_deref() {
-                Some("d435") => s.camera.model = liftcell_core::scene::CameraModel::RealSenseD435,
-                Some("xtion") => s.camera.model = liftcell_core::scene::CameraModel::AsusXtion,
-                Some(other) => bail!("--model: expected d435 or xtion, got `{other}`"),
-                None => {}
-            }
-            if let Some(h) = height {
-                s.camera.position_m = vec![0.0, 0.0, flag_in("--height", h, liftcell_core::limits::CAMERA_HEIGHT_M)];
-            }
-            let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS);
-            let report = liftcell::tools::vision_eval(&s, &food, objects, seed);
-            out!("{}", serde_json::to_string_pretty(&report)?);
-            Ok(())
-        }
-        Command::Trace { scene, food, force, scale, settled } => {
-            let (s, feed) = load_scene(&scene);
-            let food = pick_food(&s, &feed, food.as_deref())?;
-            flag_in("--force", force, liftcell_core::limits::Range::new(0.0, food.spec.max_grasp_force_n, "N"));
-            let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE);
-            out!("{}", liftcell::tools::TRACE_HEADER);
-            liftcell::tools::trace(&s, food, force, scale, settled, |row| out!("{row}")).map_err(anyhow::Error::msg)?;
-            Ok(())
-        }
-        Command::ForceSweep { scene, food, forces, objects, seed } => {
-            let (s, feed) = load_scene(&scene);
-            let food = pick_food(&s, &feed, food.as_deref())?;
-            let forces: Vec<f64> = match forces {
-                Some(list) => list
-                    .split(',')
-                    .map(|f| f.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v >= 0.0).with_context(|| format!("--forces: `{f}` is not a force in N")))
-                    .collect::<Result<_>>()?,
-                None => experiment::sweep_forces(&food.spec.learning.actions),
-            };
-            let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS);
-            let scales = experiment::sweep_scales(&food, objects, seed);
-            let backend = backend_for(&s)?;
-            let bar = ProgressBar::new((forces.len() * objects) as u64);
-            let records = experiment::force_sweep(&s, &food, &forces, &scales, backend.as_ref(), &|| bar.inc(1));
-            bar.finish_and_clear();
-            let table = liftcell::tools::force_sweep_table(&food.spec.name, &forces, &scales, &records);
-            out!("{}", serde_json::to_string_pretty(&table)?);
-            Ok(())
-        }
-        Command::MinForce { scene, food, scale, resolution, settled } => {
-            let (s, feed) = load_scene(&scene);
-            let food = pick_food(&s, &feed, food.as_deref())?;
-            let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE);
-            let resolution = flag_in("--resolution", resolution, liftcell_core::limits::RESOLUTION_N);
-            let backend = backend_for(&s)?;
-            let m = experiment::measure_min_force(&s, &food, scale, resolution, settled, backend.as_ref())?;
-            let g = backend.gravity_m_s2;
-            let out = serde_json::json!({
-                "food": food.spec.name,
-                "min_force_n": m.min_force_n,
-                "mass_kg": m.mass_kg,
-                "friction": m.friction,
-                "scale": m.scale,
-                "m_g_over_2_mu_n": m.mass_kg * g / (2.0 * m.friction),
-                "pad_tilt_deg": m.pad_tilt_rad.to_degrees(),
-                "static_estimate_n": m.static_estimate_n(g),
-                "trials": m.trials,
-            });
-            out!("{}", serde_json::to_string_pretty(&out)?);
-            Ok(())
-        }
-        Command::Experiment { scene, algorithms, size, out, resume, force } => {
-            let (s, feed) = load_scene(&scene);
-            let algorithms: Vec<Algorithm> = algorithms
-                .split(',')
-                .map(|n| Algorithm::from_cli_name(n.trim()).with_context(|| format!("--algorithms: unknown `{n}` (lift, flat-qlambda, lift-no-assumptions, lift-cmaes, romano)")))
-                .collect::<Result<_>>()?;
-            let (rollouts, episodes, seed) = size.resolve(&s)?;
-            guard_output(&out, resume, force, "another study")?;
-            for a in &algorithms {
-                guard_output(&out.join(a.cli_name()), resume, force, "another study's run")?;
-            }
-            let backend = backend_for(&s)?;
-            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-            let multi = MultiProgress::new();
-            let style = ProgressStyle::with_template("{prefix:>22} [{bar:40}] {pos}/{len} episodes {elapsed_precise} eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> ");
-            let bars: Vec<ProgressBar> = algorithms
-                .iter()
-                .map(|a| {
-                    let b = multi.add(ProgressBar::new((rollouts * episodes) as u64));
-                    b.set_style(style.clone());
-                    b.set_prefix(a.cli_name().to_owned());
-                    b
-                })
-                .collect();
-            let mut results = Vec::new();
-            let mut summaries = Vec::new();
-            for (i, &algorithm) in algorithms.iter().enumerate() {
-                let dir = out.join(algorithm.cli_name());
-                std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-                let start = Instant::now();
-                let cp = experiment::Checkpoints { dir: dir.join("checkpoints"), resume: resume && dir.join("checkpoints").is_dir() };
-                let bar = &bars[i];
-                let result = experiment::run_rollouts_checkpointed(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &|_| bar.inc(1), &cp)?;
-                bar.finish();
-                let summary = results::write_run_outputs(&dir, &s, &feed, &result, start.elapsed().as_secs_f64())?;
-                summaries.push(summary);
-                results.push(result);
-            }
-            results::write_staged(&out, |dir| {
-                let figures = results::write_study_figures(dir, &results, s.experiment.success_window)?;
-                results::write_report(&dir.join("report.md"), &s, &summaries, &figures)
-            })?;
-            out!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
-            eprintln!("wrote {0}/report.md, {0}/fig_*.svg|png and one folder per algorithm", out.display());
-            Ok(())
-        }
-        Command::Replay { recording } => {
-            use liftcell_core::record::read_recording;
-            use liftcell_core::replay::{Replay, ReplayPlugin};
-            let (meta, ticks) = read_recording(&recording).map_err(anyhow::Error::msg)?;
-            // A check that cannot fail is no check: an empty or cut recording is reported as
-            // such, not as "identical".
-            if let Err(why) = liftcell_core::record::check_complete(&recording, ticks.len()) {
-                out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "recorded_ticks": ticks.len(), "identical": false, "complete": false, "error": why }))?);
-                eprintln!("{}: {why}", recording.display());
-                std::process::exit(1);
-            }
-            let (s, feed) = load_scene(&meta.scene);
-            let algorithm = Algorithm::from_cli_name(&meta.algorithm).with_context(|| format!("recording: unknown algorithm `{}`", meta.algorithm))?;
-            let n_ticks = ticks.len();
-            let plugin = ReplayPlugin::new(&recording, ticks);
-            // The recorded backend's gravity, so the minimal forces are those of the run.
-            let gravity = backend_for(&s)?.gravity_m_s2;
-            let installer = BackendInstaller::new(move |app: &mut bevy_app::App| {
-                app.add_plugins(plugin.clone());
-            })
-            .with_gravity(gravity);
-            let mut types = feed.clone();
-            types.iter_mut().for_each(|t| t.learner.settings.algorithm = algorithm);
-            let policies = experiment::fresh_policies(algorithm, &types);
-            let cell_feed = liftcell_core::cell::FoodFeed::new(types, s.food.order);
-            let mut app = liftcell_core::cell::build_cell(s.clone(), cell_feed, policies, meta.rollout, meta.episodes, meta.seed, &installer);
-            let records = liftcell_core::cell::run_cell(&mut app, |_| {});
-            let r = app.world().resource::<Replay>();
-            let identical = r.mismatches.is_empty() && r.compared == n_ticks && r.missing_frames.is_empty();
-            let report = serde_json::json!({
-                "recorded_ticks": n_ticks,
-                "replayed_ticks": r.compared,
-                "complete": r.missing_frames.is_empty(),
-                "missing_frames": r.missing_frames,
-                "episodes": records.iter().map(|e| serde_json::json!({ "episode": e.episode, "initial_action": e.initial_action, "features": e.features, "success": e.success })).collect::<Vec<_>>(),
-                "identical": identical,
-                "mismatches": r.mismatches.len(),
-                "first_mismatches": r.mismatches.iter().take(5).collect::<Vec<_>>(),
-            });
-            out!("{}", serde_json::to_string_pretty(&report)?);
-            if !r.missing_frames.is_empty() {
-                eprintln!("{}: recording incomplete: {} depth frame file(s) missing, first {}", recording.display(), r.missing_frames.len(), r.missing_frames[0]);
-            }
-            if !identical {
-                std::process::exit(1);
-            }
-            Ok(())
-        }
-        Command::Run { scene, algorithm, size, out, resume, no_checkpoints, record, force } => {
-            let (s, feed) = load_scene(&scene);
-            let algorithm = match algorithm {
-                Some(name) => match Algorithm::from_cli_name(&name) {
-                    Some(a) => a,
-                    None => bail!("unknown algorithm `{name}`: expected lift, flat-qlambda, lift-no-assumptions, lift-cmaes or romano"),
-                },
-                None => s.learner.algorithm,
-            };
-            let (rollouts, episodes, seed) = size.resolve(&s)?;
-            guard_output(&out, resume, force, "another run")?;
-            let mut backend = backend_for(&s)?;
-            if let Some(dir) = &record {
-                if rollouts != 1 {
-                    bail!("--record records one roll-out: add --rollouts 1");
-                }
-                if dir.join("meta.json").exists() && !force {
-                    refuse(&format!("{} holds a recording: pass --force to replace it, or record into another folder", dir.display()));
-                }
-                let meta = liftcell_core::record::RecordingMeta {
-                    scene: std::fs::canonicalize(&scene).unwrap_or_else(|_| scene.clone()),
-                    algorithm: algorithm.cli_name().to_owned(),
-                    seed,
-                    rollout: 0,
-                    episodes,
-                };
-                let recorder = std::sync::Mutex::new(Some(
-                    liftcell_core::record::Recorder::create(dir, &meta).with_context(|| format!("creating the recording {}", dir.display()))?,
-                ));
-                backend = Box::new(backend.and_then(move |app: &mut bevy_app::App| {
-                    if let Some(r) = recorder.lock().ok().and_then(|mut r| r.take()) {
-                        liftcell_core::record::install_recorder(app, r);
-                    }
-                }));
-            }
-            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-            let start = Instant::now();
+        Command::Check(args) => check(args),
+        Command::SdhEmulator(args) => sdh_emulator(args),
+        Command::ProbePlugin(args) => probe_plugin(args),
+        Command::Plugins(args) => plugins(args),
+        Command::Vision(args) => vision(args),
+        Command::Render(args) => render(args),
+        Command::VisionEval(args) => vision_eval(args),
+        Command::Trace(args) => trace(args),
+        Command::ForceSweep(args) => force_sweep(args),
+        Command::MinForce(args) => min_force(args),
+        Command::Experiment(args) => experiment(args),
+        Command::Replay(args) => replay(args),
+        Command::Run(args) => run(args),
+    }
+}
 
-            let multi = MultiProgress::new();
-            let style = ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} episodes {elapsed_precise} eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> ");
-            let bars: Vec<ProgressBar> = (0..rollouts)
-                .map(|r| {
-                    let b = multi.add(ProgressBar::new(episodes as u64));
-                    b.set_style(style.clone());
-                    b.set_prefix(format!("roll-out {r}"));
-                    b
-                })
-                .collect();
-            let progress = |r: usize| bars[r].inc(1);
-            let result = if no_checkpoints {
-                if resume {
-                    bail!("--resume needs the checkpoints that --no-checkpoints turns off");
-                }
-                experiment::run_rollouts(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &progress)
-            } else {
-                let dir = out.join("checkpoints");
-                if resume && !dir.is_dir() {
-                    bail!("--resume: no checkpoints in {} (run without --resume first)", dir.display());
-                }
-                let cp = experiment::Checkpoints { dir, resume };
-                experiment::run_rollouts_checkpointed(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &progress, &cp)?
-            };
-            bars.iter().for_each(ProgressBar::finish);
-            let wall = start.elapsed().as_secs_f64();
-            let by_type = feed.len() > 1;
-            let summary = results::write_run_outputs(&out, &s, &feed, &result, wall)?;
-            out!("{}", serde_json::to_string_pretty(&summary)?);
-            for (r, why) in &result.stopped {
-                eprintln!("roll-out {r} stopped early: {why}");
-            }
-            eprintln!(
-                "success over the last {} episodes: {:.1} ± {:.1} %{}",
-                summary.figures.success_window,
-                100.0 * summary.figures.success_last_window.mean,
-                100.0 * summary.figures.success_last_window.std,
-                s.experiment.reference.as_ref().map(|r| format!(" — reference: {r}")).unwrap_or_default()
-            );
-            eprintln!(
-                "wrote {0}/episodes.csv, {0}/summary.json, {0}/skipped.csv, {0}/learners/ and {0}/success.svg|png{1}",
-                out.display(),
-                if by_type { format!(" and {}/success_by_type.svg|png", out.display()) } else { String::new() }
-            );
-            Ok(())
+fn check(args: CheckArgs) -> Result<()> {
+    let CheckArgs { scene, print } = args;
+    let (s, feed) = load_scene(&scene);
+    // Building the backend reads its own files (the simulation's URDF model).
+    if let Err(e) = liftcell::backends().installer(&s) {
+        let field = if e.starts_with("hand.urdf") { "hand.urdf" } else { "backend" };
+        eprintln!("{}", s.issue_at(field, e));
+        std::process::exit(2);
+    }
+    if print {
+        out!("// composed from: {}", s.composed.files().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
+        out!("{}", s.composed.text);
+        for t in &feed {
+            let spec = ron::ser::to_string_pretty(&t.spec, ron::ser::PrettyConfig::default())?;
+            out!("// food type `{}` {} as resolved:\n{spec}", t.spec.name, t.food.version());
         }
     }
+    let types: Vec<String> = feed.iter().map(|t| format!("{} {}", t.spec.name, t.food.version())).collect();
+    out!("{}: ok ({})", scene.display(), types.join(", "));
+    Ok(())
+}
+
+fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
+    let SdhEmulatorArgs { scene, pa_per_count, port_hand, port_tactile, port_world, lockstep, drop_bytes, corrupt_crc, delay_ms, stall_after, stall_ms, disconnect_after, over_temperature, blocked_axis, seed } = args;
+    use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults};
+    let (s, _) = load_scene(&scene);
+    let faults = Faults {
+        drop_byte_probability: drop_bytes,
+        corrupt_crc_probability: corrupt_crc,
+        delay_ms,
+        stall_after,
+        stall_ms,
+        disconnect_after,
+        over_temperature,
+        blocked_axis,
+    };
+    if let Some((field, m)) = faults.check().into_iter().next() {
+        let flag = match field.as_str() {
+            "faults.drop_byte_probability" => "--drop-bytes",
+            "faults.corrupt_crc_probability" => "--corrupt-crc",
+            "faults.blocked_axis" => "--blocked-axis",
+            "faults.delay_ms" => "--delay-ms",
+            _ => "--stall-ms",
+        };
+        refuse(&format!("{flag}: {m}"));
+    }
+    let mut pads = liftcell_core::hand::PadCalibration::DSA;
+    if let Some(pa) = pa_per_count {
+        if let Some(m) = liftcell_core::limits::PAD_PA_PER_COUNT.check(pa) {
+            refuse(&format!("--pa-per-count: {m}"));
+        }
+        pads = pads.with_pa_per_count(pa);
+    }
+    let emu = Emulator::start(EmulatorConfig { scene: s, pads, hand_port: port_hand, tactile_port: port_tactile, world_port: port_world, lockstep, faults, seed })
+        .map_err(anyhow::Error::msg)?;
+    out!(
+        "sdh-emulator: hand 127.0.0.1:{}, tactile 127.0.0.1:{}, world 127.0.0.1:{} ({})",
+        emu.hand_port,
+        emu.tactile_port,
+        emu.world_port,
+        if lockstep { "lockstep" } else { "real time" }
+    );
+    use std::io::Write as _;
+    let _ = std::io::stdout().flush();
+    emu.wait();
+    Ok(())
+}
+
+fn probe_plugin(args: ProbePluginArgs) -> Result<()> {
+    let ProbePluginArgs { path } = args;
+    // The child side of `probe_plugin`: load without probing again.
+    match liftcell::foods().load_plugin(&path) {
+        Ok(_) => Ok(()),
+        Err(e) => {
+            eprintln!("{e}");
+            std::process::exit(3);
+        }
+    }
+}
+
+fn plugins(args: PluginsArgs) -> Result<()> {
+    let PluginsArgs { scene, dir } = args;
+    let mut reg = liftcell::foods_probed();
+    let mut dirs = liftcell_core::scene::plugin_dirs();
+    dirs.extend(dir);
+    let refused = liftcell::tools::scan_plugins(&mut reg, &dirs);
+    if let Some(scene) = scene {
+        let (_, _) = match Scene::load_with_feed(&scene, &mut reg, &liftcell::backends()) {
+            Ok(x) => x,
+            Err(e) => {
+                eprintln!("{e}");
+                std::process::exit(2);
+            }
+        };
+    }
+    out!("{:<14} {:<9} from", "food type", "version");
+    for (food, origin) in reg.entries() {
+        let from = match origin {
+            FoodOrigin::CompiledIn => "compiled in".to_owned(),
+            FoodOrigin::Plugin(p) => p.display().to_string(),
+        };
+        out!("{:<14} {:<9} {from}", food.name(), food.version());
+    }
+    for r in refused {
+        out!("refused: {r}");
+    }
+    Ok(())
+}
+
+fn vision(args: VisionArgs) -> Result<()> {
+    let VisionArgs { reference, object, intrinsics, debug_dir } = args;
+    use liftcell_core::vision::{DepthImage, Intrinsics, VisionParams, detect, write_debug_images};
+    let k = Intrinsics::parse(&intrinsics).map_err(|e| anyhow::anyhow!("--intrinsics: {e}"))?;
+    let r = DepthImage::read_png(&reference).map_err(anyhow::Error::msg)?;
+    let o = DepthImage::read_png(&object).map_err(anyhow::Error::msg)?;
+    let p = VisionParams::default();
+    let result = match debug_dir {
+        Some(dir) => write_debug_images(&r, &o, &k, &p, &dir).map_err(anyhow::Error::msg)?,
+        None => detect(&r, &o, &k, &p),
+    };
+    match result {
+        Ok(objects) => {
+            out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "objects": objects }))?);
+            Ok(())
+        }
+        Err(e) => {
+            out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "objects": [], "error": e.to_string() }))?);
+            std::process::exit(1);
+        }
+    }
+}
+
+fn render(args: RenderArgs) -> Result<()> {
+    let RenderArgs { scene, food, out, scale, seed } = args;
+    use rand::SeedableRng;
+    let (s, feed) = load_scene(&scene);
+    let food = pick_food(&s, &feed, food.as_deref())?;
+    let spec = &food.spec;
+    let sample = liftcell_core::food::FoodSample::at_scale(spec, flag_in("--scale", scale.unwrap_or(spec.scale.mean), liftcell_core::limits::SCALE));
+    let cam = liftcell_sim_rapier::camera::DepthCamera::new(&s.camera);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let (reference, object) = liftcell_sim_rapier::render_frames(&cam, &sample.shape, &mut rng);
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    reference.write_png(&out.join("reference.png")).map_err(anyhow::Error::msg)?;
+    object.write_png(&out.join("object.png")).map_err(anyhow::Error::msg)?;
+    let k = cam.intrinsics();
+    results::write_json_atomic(&out.join("intrinsics.json"), &k)?;
+    let truth = serde_json::json!({
+        "food": sample.type_name,
+        "scale": sample.scale,
+        "l_a_mm": sample.ground_truth_feature_mm("l_a"),
+        "w_a_mm": sample.ground_truth_feature_mm("w_a"),
+    });
+    results::write_json_atomic(&out.join("truth.json"), &truth)?;
+    out!("wrote {0}/reference.png, {0}/object.png, {0}/intrinsics.json (--intrinsics {1},{2},{3},{4})", out.display(), k.fx, k.fy, k.cx, k.cy);
+    Ok(())
+}
+
+fn vision_eval(args: VisionEvalArgs) -> Result<()> {
+    let VisionEvalArgs { scene, food, objects, model, height, seed } = args;
+    let (s, feed) = load_scene(&scene);
+    let food = pick_food(&s, &feed, food.as_deref())?;
+    let mut s = (*s).clone();
+    match model.as_deref() {
+        Some("d435") => s.camera.model = liftcell_core::scene::CameraModel::RealSenseD435,
+        Some("xtion") => s.camera.model = liftcell_core::scene::CameraModel::AsusXtion,
+        Some(other) => bail!("--model: expected d435 or xtion, got `{other}`"),
+        None => {}
+    }
+    if let Some(h) = height {
+        s.camera.position_m = vec![0.0, 0.0, flag_in("--height", h, liftcell_core::limits::CAMERA_HEIGHT_M)];
+    }
+    let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS);
+    let report = liftcell::tools::vision_eval(&s, &food, objects, seed);
+    out!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
+}
+
+fn trace(args: TraceArgs) -> Result<()> {
+    let TraceArgs { scene, food, force, scale, settled } = args;
+    let (s, feed) = load_scene(&scene);
+    let food = pick_food(&s, &feed, food.as_deref())?;
+    flag_in("--force", force, liftcell_core::limits::Range::new(0.0, food.spec.max_grasp_force_n, "N"));
+    let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE);
+    out!("{}", liftcell::tools::TRACE_HEADER);
+    liftcell::tools::trace(&s, food, force, scale, settled, |row| out!("{row}")).map_err(anyhow::Error::msg)?;
+    Ok(())
+}
+
+fn force_sweep(args: ForceSweepArgs) -> Result<()> {
+    let ForceSweepArgs { scene, food, forces, objects, seed } = args;
+    let (s, feed) = load_scene(&scene);
+    let food = pick_food(&s, &feed, food.as_deref())?;
+    let forces: Vec<f64> = match forces {
+        Some(list) => list
+            .split(',')
+            .map(|f| f.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v >= 0.0).with_context(|| format!("--forces: `{f}` is not a force in N")))
+            .collect::<Result<_>>()?,
+        None => experiment::sweep_forces(&food.spec.learning.actions),
+    };
+    let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS);
+    let scales = experiment::sweep_scales(&food, objects, seed);
+    let backend = backend_for(&s)?;
+    let bar = ProgressBar::new((forces.len() * objects) as u64);
+    let records = experiment::force_sweep(&s, &food, &forces, &scales, backend.as_ref(), &|| bar.inc(1));
+    bar.finish_and_clear();
+    let table = liftcell::tools::force_sweep_table(&food.spec.name, &forces, &scales, &records);
+    out!("{}", serde_json::to_string_pretty(&table)?);
+    Ok(())
+}
+
+fn min_force(args: MinForceArgs) -> Result<()> {
+    let MinForceArgs { scene, food, scale, resolution, settled } = args;
+    let (s, feed) = load_scene(&scene);
+    let food = pick_food(&s, &feed, food.as_deref())?;
+    let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE);
+    let resolution = flag_in("--resolution", resolution, liftcell_core::limits::RESOLUTION_N);
+    let backend = backend_for(&s)?;
+    let m = experiment::measure_min_force(&s, &food, scale, resolution, settled, backend.as_ref())?;
+    let g = backend.gravity_m_s2;
+    let out = serde_json::json!({
+        "food": food.spec.name,
+        "min_force_n": m.min_force_n,
+        "mass_kg": m.mass_kg,
+        "friction": m.friction,
+        "scale": m.scale,
+        "m_g_over_2_mu_n": m.mass_kg * g / (2.0 * m.friction),
+        "pad_tilt_deg": m.pad_tilt_rad.to_degrees(),
+        "static_estimate_n": m.static_estimate_n(g),
+        "trials": m.trials,
+    });
+    out!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}
+
+fn experiment(args: ExperimentArgs) -> Result<()> {
+    let ExperimentArgs { scene, algorithms, size, out, resume, force } = args;
+    let (s, feed) = load_scene(&scene);
+    let algorithms: Vec<Algorithm> = algorithms
+        .split(',')
+        .map(|n| Algorithm::from_cli_name(n.trim()).with_context(|| format!("--algorithms: unknown `{n}` (lift, flat-qlambda, lift-no-assumptions, lift-cmaes, romano)")))
+        .collect::<Result<_>>()?;
+    let (rollouts, episodes, seed) = size.resolve(&s)?;
+    guard_output(&out, resume, force, "another study")?;
+    for a in &algorithms {
+        guard_output(&out.join(a.cli_name()), resume, force, "another study's run")?;
+    }
+    let backend = backend_for(&s)?;
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let (_multi, bars) = episode_bars(algorithms.iter().map(|a| a.cli_name().to_owned()).collect(), (rollouts * episodes) as u64);
+    let mut results = Vec::new();
+    let mut summaries = Vec::new();
+    for (i, &algorithm) in algorithms.iter().enumerate() {
+        let dir = out.join(algorithm.cli_name());
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let start = Instant::now();
+        let cp = experiment::Checkpoints { dir: dir.join("checkpoints"), resume: resume && dir.join("checkpoints").is_dir() };
+        let bar = &bars[i];
+        let result = experiment::run_rollouts_checkpointed(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &|_| bar.inc(1), &cp)?;
+        bar.finish();
+        let summary = results::write_run_outputs(&dir, &s, &feed, &result, start.elapsed().as_secs_f64())?;
+        summaries.push(summary);
+        results.push(result);
+    }
+    results::write_staged(&out, |dir| {
+        let figures = results::write_study_figures(dir, &results, s.experiment.success_window)?;
+        results::write_report(&dir.join("report.md"), &s, &summaries, &figures)
+    })?;
+    out!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
+    eprintln!("wrote {0}/report.md, {0}/fig_*.svg|png and one folder per algorithm", out.display());
+    Ok(())
+}
+
+fn replay(args: ReplayArgs) -> Result<()> {
+    let ReplayArgs { recording } = args;
+    use liftcell_core::record::read_recording;
+    use liftcell_core::replay::{Replay, ReplayPlugin};
+    let (meta, ticks) = read_recording(&recording).map_err(anyhow::Error::msg)?;
+    // A check that cannot fail is no check: an empty or cut recording is reported as
+    // such, not as "identical".
+    if let Err(why) = liftcell_core::record::check_complete(&recording, ticks.len()) {
+        out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "recorded_ticks": ticks.len(), "identical": false, "complete": false, "error": why }))?);
+        eprintln!("{}: {why}", recording.display());
+        std::process::exit(1);
+    }
+    let (s, feed) = load_scene(&meta.scene);
+    let algorithm = Algorithm::from_cli_name(&meta.algorithm).with_context(|| format!("recording: unknown algorithm `{}`", meta.algorithm))?;
+    let n_ticks = ticks.len();
+    let plugin = ReplayPlugin::new(&recording, ticks);
+    // The recorded backend's gravity, so the minimal forces are those of the run.
+    let gravity = backend_for(&s)?.gravity_m_s2;
+    let installer = BackendInstaller::new(move |app: &mut bevy_app::App| {
+        app.add_plugins(plugin.clone());
+    })
+    .with_gravity(gravity);
+    let mut types = feed.clone();
+    types.iter_mut().for_each(|t| t.learner.settings.algorithm = algorithm);
+    let policies = experiment::fresh_policies(algorithm, &types);
+    let cell_feed = liftcell_core::cell::FoodFeed::new(types, s.food.order);
+    let mut app = liftcell_core::cell::build_cell(s.clone(), cell_feed, policies, meta.rollout, meta.episodes, meta.seed, &installer);
+    let records = liftcell_core::cell::run_cell(&mut app, |_| {});
+    let r = app.world().resource::<Replay>();
+    let identical = r.mismatches.is_empty() && r.compared == n_ticks && r.missing_frames.is_empty();
+    let report = serde_json::json!({
+        "recorded_ticks": n_ticks,
+        "replayed_ticks": r.compared,
+        "complete": r.missing_frames.is_empty(),
+        "missing_frames": r.missing_frames,
+        "episodes": records.iter().map(|e| serde_json::json!({ "episode": e.episode, "initial_action": e.initial_action, "features": e.features, "success": e.success })).collect::<Vec<_>>(),
+        "identical": identical,
+        "mismatches": r.mismatches.len(),
+        "first_mismatches": r.mismatches.iter().take(5).collect::<Vec<_>>(),
+    });
+    out!("{}", serde_json::to_string_pretty(&report)?);
+    if !r.missing_frames.is_empty() {
+        eprintln!("{}: recording incomplete: {} depth frame file(s) missing, first {}", recording.display(), r.missing_frames.len(), r.missing_frames[0]);
+    }
+    if !identical {
+        std::process::exit(1);
+    }
+    Ok(())
+}
+
+fn run(args: RunArgs) -> Result<()> {
+    let RunArgs { scene, algorithm, size, out, resume, no_checkpoints, record, force } = args;
+    let (s, feed) = load_scene(&scene);
+    let algorithm = match algorithm {
+        Some(name) => match Algorithm::from_cli_name(&name) {
+            Some(a) => a,
+            None => bail!("unknown algorithm `{name}`: expected lift, flat-qlambda, lift-no-assumptions, lift-cmaes or romano"),
+        },
+        None => s.learner.algorithm,
+    };
+    let (rollouts, episodes, seed) = size.resolve(&s)?;
+    guard_output(&out, resume, force, "another run")?;
+    let mut backend = backend_for(&s)?;
+    if let Some(dir) = &record {
+        if rollouts != 1 {
+            bail!("--record records one roll-out: add --rollouts 1");
+        }
+        if dir.join("meta.json").exists() && !force {
+            refuse(&format!("{} holds a recording: pass --force to replace it, or record into another folder", dir.display()));
+        }
+        let meta = liftcell_core::record::RecordingMeta {
+            scene: std::fs::canonicalize(&scene).unwrap_or_else(|_| scene.clone()),
+            algorithm: algorithm.cli_name().to_owned(),
+            seed,
+            rollout: 0,
+            episodes,
+        };
+        let recorder = std::sync::Mutex::new(Some(
+            liftcell_core::record::Recorder::create(dir, &meta).with_context(|| format!("creating the recording {}", dir.display()))?,
+        ));
+        backend = Box::new(backend.and_then(move |app: &mut bevy_app::App| {
+            if let Some(r) = recorder.lock().ok().and_then(|mut r| r.take()) {
+                liftcell_core::record::install_recorder(app, r);
+            }
+        }));
+    }
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let start = Instant::now();
+
+    let (_multi, bars) = episode_bars((0..rollouts).map(|r| format!("roll-out {r}")).collect(), episodes as u64);
+    let progress = |r: usize| bars[r].inc(1);
+    let result = if no_checkpoints {
+        if resume {
+            bail!("--resume needs the checkpoints that --no-checkpoints turns off");
+        }
+        experiment::run_rollouts(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &progress)
+    } else {
+        let dir = out.join("checkpoints");
+        if resume && !dir.is_dir() {
+            bail!("--resume: no checkpoints in {} (run without --resume first)", dir.display());
+        }
+        let cp = experiment::Checkpoints { dir, resume };
+        experiment::run_rollouts_checkpointed(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &progress, &cp)?
+    };
+    bars.iter().for_each(ProgressBar::finish);
+    let wall = start.elapsed().as_secs_f64();
+    let by_type = feed.len() > 1;
+    let summary = results::write_run_outputs(&out, &s, &feed, &result, wall)?;
+    out!("{}", serde_json::to_string_pretty(&summary)?);
+    for (r, why) in &result.stopped {
+        eprintln!("roll-out {r} stopped early: {why}");
+    }
+    eprintln!(
+        "success over the last {} episodes: {:.1} ± {:.1} %{}",
+        summary.figures.success_window,
+        100.0 * summary.figures.success_last_window.mean,
+        100.0 * summary.figures.success_last_window.std,
+        s.experiment.reference.as_ref().map(|r| format!(" — reference: {r}")).unwrap_or_default()
+    );
+    eprintln!(
+        "wrote {0}/episodes.csv, {0}/summary.json, {0}/skipped.csv, {0}/learners/ and {0}/success.svg|png{1}",
+        out.display(),
+        if by_type { format!(" and {}/success_by_type.svg|png", out.display()) } else { String::new() }
+    );
+    Ok(())
+}
+
+/// One progress bar per label, each counting `len` episodes, stacked.
+fn episode_bars(labels: Vec<String>, len: u64) -> (MultiProgress, Vec<ProgressBar>) {
+    let width = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0);
+    let template = format!("{{prefix:>{width}}} [{{bar:40}}] {{pos}}/{{len}} episodes {{elapsed_precise}} eta {{eta}}");
+    let style = ProgressStyle::with_template(&template).unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> ");
+    let multi = MultiProgress::new();
+    let bars = labels
+        .into_iter()
+        .map(|label| {
+            let b = multi.add(ProgressBar::new(len));
+            b.set_style(style.clone());
+            b.set_prefix(label);
+            b
+        })
+        .collect();
+    (multi, bars)
 }
 
 /// Refuses (exit 2) to start a run in a folder that holds another run's results or

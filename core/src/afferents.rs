@@ -3,8 +3,9 @@
 //! SA-I is the grasp force `F_g = (F_gl + F_gr)/2` from the two distal pads. FA-I is a
 //! first-order Butterworth high-pass (5 Hz) of each finger's force, discretised with the
 //! bilinear transform at the sensor rate: `F̃_g = max(|HP(F_gl)|, |HP(F_gr)|)`. The filter
-//! coefficients are derived from the configured rate, never hard-coded. FA-II and SA-II
-//! (Romano et al. 2011) are offered as options; LIFT does not use them.
+//! coefficients are derived from the configured rate, never hard-coded. LIFT reads these two
+//! only; the FA-II and SA-II channels of Romano et al. (2011) are not computed (nothing in
+//! the cell would read them).
 
 use bevy_ecs::prelude::*;
 
@@ -57,17 +58,13 @@ impl HighPass {
     }
 }
 
-/// Which optional afferents to compute besides SA-I and FA-I.
+/// Options of the afferent encoder.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AfferentOptions {
     /// FA-I cut-off, Hz (docs/design.md §4: 5 Hz).
     #[serde(default = "default_fa1_cutoff")]
     pub fa1_cutoff_hz: f64,
-    /// Compute SA-II: a slow (band-passed 0.8–5 Hz) trend of the total pad force, as in
-    /// Romano et al. 2011. Not used by LIFT.
-    #[serde(default)]
-    pub sa2: bool,
 }
 
 fn default_fa1_cutoff() -> f64 {
@@ -78,7 +75,7 @@ impl Default for AfferentOptions {
     // Written out (not derived): a derived default would set the cut-off to 0 Hz, which turns
     // the high-pass into an integrator. Regression: `default_options_filter_at_5_hz`.
     fn default() -> Self {
-        Self { fa1_cutoff_hz: default_fa1_cutoff(), sa2: false }
+        Self { fa1_cutoff_hz: default_fa1_cutoff() }
     }
 }
 
@@ -93,44 +90,30 @@ pub struct Afferents {
     pub grasp_force_n: f64,
     /// FA-I force disturbance `F̃_g`, N.
     pub disturbance_n: f64,
-    /// SA-II (optional): low-frequency trend of the grasp force, N.
-    pub sa2_n: Option<f64>,
     /// Left distal pad in contact.
     pub left_contact: bool,
     /// Right distal pad in contact.
     pub right_contact: bool,
 }
 
-/// The filters behind [`Afferents`]: one per finger, plus the optional ones.
+/// The filters behind [`Afferents`]: one FA-I high-pass per finger.
 #[derive(Component, Debug, Clone)]
 pub struct AfferentEncoder {
     left: HighPass,
     right: HighPass,
-    sa2_low: Option<(HighPass, f64, f64)>,
 }
 
 impl AfferentEncoder {
     /// An encoder for a sensor running at `rate_hz`.
     pub fn new(options: &AfferentOptions, rate_hz: f64) -> Self {
         let hp = HighPassCoefficients::butterworth(options.fa1_cutoff_hz, rate_hz);
-        let sa2_low = options.sa2.then(|| {
-            // Band-pass 0.8–5 Hz: high-pass at 0.8 Hz followed by a first-order low-pass at
-            // 5 Hz (`y += β (x − y)` with β from the same pre-warped bilinear design).
-            let k = (std::f64::consts::PI * 5.0 / rate_hz).tan();
-            let beta = 2.0 * k / (1.0 + k);
-            (HighPass::new(HighPassCoefficients::butterworth(0.8, rate_hz)), beta, 0.0)
-        });
-        Self { left: HighPass::new(hp), right: HighPass::new(hp), sa2_low }
+        Self { left: HighPass::new(hp), right: HighPass::new(hp) }
     }
 
     /// Resets every filter (new episode).
     pub fn reset(&mut self) {
         self.left.reset();
         self.right.reset();
-        if let Some((hp, _, y)) = &mut self.sa2_low {
-            hp.reset();
-            *y = 0.0;
-        }
     }
 
     /// Encodes one tick from the two fingertip forces.
@@ -138,17 +121,11 @@ impl AfferentEncoder {
         let hl = self.left.step(left_force_n);
         let hr = self.right.step(right_force_n);
         let grasp_force_n = 0.5 * (left_force_n + right_force_n);
-        let sa2_n = self.sa2_low.as_mut().map(|(hp, beta, y)| {
-            let x = hp.step(grasp_force_n);
-            *y += *beta * (x - *y);
-            *y
-        });
         Afferents {
             left_force_n,
             right_force_n,
             grasp_force_n,
             disturbance_n: hl.abs().max(hr.abs()),
-            sa2_n,
             left_contact,
             right_contact,
         }
@@ -207,12 +184,11 @@ mod tests {
 
     #[test]
     fn sa1_is_the_mean_and_fa1_the_larger_disturbance() {
-        let mut enc = AfferentEncoder::new(&AfferentOptions { fa1_cutoff_hz: 5.0, sa2: true }, 30.0);
+        let mut enc = AfferentEncoder::new(&AfferentOptions { fa1_cutoff_hz: 5.0 }, 30.0);
         enc.encode(0.0, 0.0, false, false);
         let a = enc.encode(4.0, 2.0, true, true);
         assert!((a.grasp_force_n - 3.0).abs() < 1e-12);
         let b0 = HighPassCoefficients::butterworth(5.0, 30.0).b0;
         assert!((a.disturbance_n - 4.0 * b0).abs() < 1e-12);
-        assert!(a.sa2_n.is_some());
     }
 }

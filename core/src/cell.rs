@@ -183,7 +183,8 @@ pub struct EpisodeState {
     pub index: usize,
     /// Episodes to run.
     pub episodes: usize,
-    /// Bumped each time a new object is due; backends compare it with what they built.
+    /// Bumped each time a new object is due (the [`ObjectDue`] message and the camera's
+    /// [`DepthFrames`] carry it).
     pub generation: u64,
     /// The current object.
     pub sample: Option<FoodSample>,
@@ -193,10 +194,14 @@ pub struct EpisodeState {
     pub desired_force_n: f64,
     /// The first desired force of the episode, N.
     pub initial_force_n: f64,
-    force_sum: f64,
-    force_ticks: u32,
-    force_peak: f64,
-    tilt_sum: f64,
+    /// Sum of the grasp force over the loaded holding ticks, N (the episode's mean force).
+    pub force_sum: f64,
+    /// Loaded holding ticks so far.
+    pub force_ticks: u32,
+    /// Highest grasp force while holding, N.
+    pub force_peak: f64,
+    /// Sum over the loaded ticks of the distal pads' tilt, rad (the friction limit's φ).
+    pub tilt_sum: f64,
     /// Highest pressure on the food sustained for [`PRESSURE_TICKS`] ticks so far this
     /// episode, kPa.
     pub peak_pressure_kpa: f64,

@@ -319,6 +319,25 @@ pub struct ExperimentConfig {
     pub reference: Option<String>,
 }
 
+impl ExperimentConfig {
+    /// Value checks of `experiment:`.
+    fn check(&self, bad: &mut dyn FnMut(&str, String)) {
+    let e = self;
+    if let Some(m) = crate::limits::ROLLOUTS.check_count(e.rollouts as u64) {
+        bad("experiment.rollouts", m);
+    }
+    if let Some(m) = crate::limits::EPISODES.check_count(e.episodes as u64) {
+        bad("experiment.episodes", m);
+    }
+    if let Some(m) = crate::limits::check_study_size(e.rollouts as u64, e.episodes as u64) {
+        bad("experiment", m);
+    }
+    if e.success_window == 0 {
+        bad("experiment.success_window", "must be at least 1".into());
+    }
+    }
+}
+
 /// One cell and its experiment.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -534,8 +553,17 @@ impl Scene {
     fn check(&self) -> Vec<(String, String)> {
         let mut out = Vec::new();
         let mut bad = |field: &str, msg: String| out.push((field.to_owned(), msg));
-        let positive = |v: f64| v.is_finite() && v > 0.0;
+        self.check_hand_and_camera(&mut bad);
+        self.check_controller(&mut bad);
+        self.check_feed(&mut bad);
+        self.learner.check(&mut bad);
+        self.experiment.check(&mut bad);
+        out
+    }
 
+    /// The URDF, the pre-grasp posture, the pads' calibration and the camera's placement.
+    fn check_hand_and_camera(&self, bad: &mut dyn FnMut(&str, String)) {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
         let urdf = self.urdf_path();
         if !urdf.is_file() {
             bad("hand.urdf", format!("no URDF file at {} (paths are relative to the file that names them)", urdf.display()));
@@ -561,7 +589,12 @@ impl Scene {
         if let Some(m) = crate::limits::PAD_PA_PER_COUNT.check(pads.pressure_pa_per_count) {
             bad("hand.pads.pressure_pa_per_count", m);
         }
+    }
 
+    /// Rates, durations, gains, the load release, and the kinematics a preshape needs.
+    fn check_controller(&self, bad: &mut dyn FnMut(&str, String)) {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        let urdf = self.urdf_path();
         let c = &self.controller;
         if let Some(m) = crate::limits::CONTROL_RATE_HZ.check(c.rate_hz) {
             bad("controller.rate_hz", m);
@@ -597,6 +630,10 @@ impl Scene {
         {
             bad("controller.preshape", format!("ParallelPads needs the hand's kinematics: {e}"));
         }
+    }
+
+    /// The feed's entries (their types are checked against the registry later).
+    fn check_feed(&self, bad: &mut dyn FnMut(&str, String)) {
         if self.food.types.is_empty() {
             bad("food.types", "the feed needs at least one food type".into());
         }
@@ -608,48 +645,6 @@ impl Scene {
                 bad(&format!("food.types[{i}]"), format!("`{}` is listed twice", t.food_type));
             }
         }
-
-        let l = &self.learner;
-        for (name, v, lo, hi) in [
-            ("learner.alpha0", l.alpha0, 0.0, 1.0),
-            ("learner.alpha", l.alpha, 0.0, 1.0),
-            ("learner.c_alpha", l.c_alpha, 0.0, 1.0),
-            ("learner.epsilon0", l.epsilon0, 0.0, 1.0),
-            ("learner.epsilon", l.epsilon, 0.0, 1.0),
-            ("learner.c_epsilon", l.c_epsilon, 0.0, 1.0),
-            ("learner.gamma", l.gamma, 0.0, 1.0),
-            ("learner.lambda", l.lambda, 0.0, 1.0),
-        ] {
-            if !(v.is_finite() && v >= lo && v <= hi) {
-                bad(name, format!("must be in [{lo}, {hi}], got {v}"));
-            }
-        }
-        if !(l.damage_penalty.is_finite() && l.damage_penalty >= 0.0) {
-            bad("learner.damage_penalty", format!("must be ≥ 0 (0 = off), got {}", l.damage_penalty));
-        }
-        for (name, v) in [("learner.q0_init", l.q0_init), ("learner.q_init", l.q_init)] {
-            if let Some(m) = crate::limits::Q_INIT.check(v) {
-                bad(name, m);
-            }
-        }
-        if l.n_adapt > 1000 {
-            bad("learner.n_adapt", format!("must be within [0, 1000] actions (it is capped by the food's action count anyway), got {}", l.n_adapt));
-        }
-
-        let e = &self.experiment;
-        if let Some(m) = crate::limits::ROLLOUTS.check_count(e.rollouts as u64) {
-            bad("experiment.rollouts", m);
-        }
-        if let Some(m) = crate::limits::EPISODES.check_count(e.episodes as u64) {
-            bad("experiment.episodes", m);
-        }
-        if let Some(m) = crate::limits::check_study_size(e.rollouts as u64, e.episodes as u64) {
-            bad("experiment", m);
-        }
-        if e.success_window == 0 {
-            bad("experiment.success_window", "must be at least 1".into());
-        }
-        out
     }
 }
 

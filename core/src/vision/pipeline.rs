@@ -301,65 +301,114 @@ fn window_median(data: &[u16], w: usize, h: usize, at: [f64; 2], side: usize, va
     median(v)
 }
 
-/// Contours, region statistics and features from the stages (sizes already checked).
-fn measure(stages: &Stages, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<Vec<ObjectFeatures>, VisionError> {
-    let (w, h) = (object.width, object.height);
-    // Label and trace only the foreground's bounding box (plus a pixel): the rest is empty.
-    let mut bbox: Option<(u32, u32, u32, u32)> = None;
-    for (x, y, px) in stages.opened.enumerate_pixels() {
-        if px[0] > 0 {
-            bbox = Some(bbox.map_or((x, y, x, y), |(x0, y0, x1, y1)| (x0.min(x), y0.min(y), x1.max(x), y1.max(y))));
+/// The foreground's 8-connected regions, labelled and traced inside its bounding box (plus a
+/// pixel; the rest of the image is empty), with each region's pixel moments
+/// `[n, Σx, Σy, Σx², Σy², Σxy]` (image coordinates) and whether it touches the image border.
+struct Regions {
+    labels: image::ImageBuffer<Luma<u32>, Vec<u32>>,
+    contours: Vec<imageproc::contours::Contour<i32>>,
+    origin: (u32, u32),
+    moments: Vec<[f64; 6]>,
+    touching: Vec<bool>,
+}
+
+impl Regions {
+    /// The regions of the opened mask; `None` when it holds no foreground pixel.
+    fn of(opened: &GrayImage) -> Option<Self> {
+        let (w, h) = opened.dimensions();
+        let mut bbox: Option<(u32, u32, u32, u32)> = None;
+        for (x, y, px) in opened.enumerate_pixels() {
+            if px[0] > 0 {
+                bbox = Some(bbox.map_or((x, y, x, y), |(x0, y0, x1, y1)| (x0.min(x), y0.min(y), x1.max(x), y1.max(y))));
+            }
+        }
+        let (x0, y0, x1, y1) = bbox?;
+        let (ox, oy) = (x0.saturating_sub(1), y0.saturating_sub(1));
+        let (ex, ey) = ((x1 + 1).min(w - 1), (y1 + 1).min(h - 1));
+        let crop = image::imageops::crop_imm(opened, ox, oy, ex - ox + 1, ey - oy + 1).to_image();
+        let labels = connected_components(&crop, Connectivity::Eight, Luma([0u8]));
+        let contours = find_contours::<i32>(&crop);
+        let n_labels = labels.pixels().map(|l| l[0]).max().unwrap_or(0) as usize;
+        let mut moments = vec![[0.0f64; 6]; n_labels + 1];
+        let mut touching = vec![false; n_labels + 1];
+        for (cx, cy, l) in labels.enumerate_pixels() {
+            let l = l[0] as usize;
+            if l == 0 {
+                continue;
+            }
+            let (x, y) = (cx + ox, cy + oy);
+            let (fx, fy) = (f64::from(x), f64::from(y));
+            let m = &mut moments[l];
+            m[0] += 1.0;
+            m[1] += fx;
+            m[2] += fy;
+            m[3] += fx * fx;
+            m[4] += fy * fy;
+            m[5] += fx * fy;
+            touching[l] |= x == 0 || y == 0 || x == w - 1 || y == h - 1;
+        }
+        Some(Self { labels, contours, origin: (ox, oy), moments, touching })
+    }
+
+    /// The number of regions (labels run 1..=count).
+    fn count(&self) -> u32 {
+        (self.moments.len() - 1) as u32
+    }
+
+    /// The label at a pixel of the whole image (0: background, or outside the box).
+    fn label_at(&self, x: i64, y: i64) -> u32 {
+        let (cx, cy) = (x - i64::from(self.origin.0), y - i64::from(self.origin.1));
+        if cx >= 0 && cy >= 0 && (cx as u32) < self.labels.width() && (cy as u32) < self.labels.height() {
+            self.labels.get_pixel(cx as u32, cy as u32)[0]
+        } else {
+            0
         }
     }
-    let Some((x0, y0, x1, y1)) = bbox else { return Err(VisionError::NoObject) };
-    let (ox, oy) = (x0.saturating_sub(1), y0.saturating_sub(1));
-    let (ex, ey) = ((x1 + 1).min(w as u32 - 1), (y1 + 1).min(h as u32 - 1));
-    let crop = image::imageops::crop_imm(&stages.opened, ox, oy, ex - ox + 1, ey - oy + 1).to_image();
-    let labels = connected_components(&crop, Connectivity::Eight, Luma([0u8]));
-    let contours = find_contours::<i32>(&crop);
-    // Label at a global pixel (0 outside the box).
-    let label_at = |x: i64, y: i64| -> u32 {
-        let (cx, cy) = (x - i64::from(ox), y - i64::from(oy));
-        if cx >= 0 && cy >= 0 && (cx as u32) < labels.width() && (cy as u32) < labels.height() { labels.get_pixel(cx as u32, cy as u32)[0] } else { 0 }
-    };
+
+    /// The area enclosed by a region's outer contour, px².
+    fn contour_area(&self, label: u32) -> Option<f64> {
+        let c = self
+            .contours
+            .iter()
+            .filter(|c| c.border_type == BorderType::Outer)
+            .find(|c| self.labels.get_pixel(c.points[0].x as u32, c.points[0].y as u32)[0] == label)?;
+        Some(imageproc::geometry::contour_area(&c.points).abs())
+    }
+}
+
+/// The centroid `a` and principal axis angle of a region from its moments (the major
+/// eigenvector of the pixel covariance), the angle in (−π/2, π/2].
+fn principal_axis(m: [f64; 6]) -> ([f64; 2], f64) {
+    let [n, sx, sy, sxx, syy, sxy] = m;
+    let a = [sx / n, sy / n];
+    let cov = Matrix2::new(sxx / n - a[0] * a[0], sxy / n - a[0] * a[1], sxy / n - a[0] * a[1], syy / n - a[1] * a[1]);
+    let eig = SymmetricEigen::new(cov);
+    let major = if eig.eigenvalues[0] >= eig.eigenvalues[1] { 0 } else { 1 };
+    let e1 = [eig.eigenvectors[(0, major)], eig.eigenvectors[(1, major)]];
+    let mut angle = e1[1].atan2(e1[0]);
+    if angle <= -std::f64::consts::FRAC_PI_2 {
+        angle += std::f64::consts::PI;
+    } else if angle > std::f64::consts::FRAC_PI_2 {
+        angle -= std::f64::consts::PI;
+    }
+    (a, angle)
+}
+
+/// Contours, region statistics and features from the stages (sizes already checked): every
+/// region inside the area bounds and off the border, largest first.
+fn measure(stages: &Stages, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<Vec<ObjectFeatures>, VisionError> {
+    let Some(regions) = Regions::of(&stages.opened) else { return Err(VisionError::NoObject) };
     let mut objects = Vec::new();
     let (mut too_small, mut too_large, mut on_border) = (None::<f64>, None::<f64>, false);
-    // Per region (8-connected): pixel moments and whether it touches the border.
-    let n_labels = labels.pixels().map(|l| l[0]).max().unwrap_or(0) as usize;
-    let mut moments = vec![[0.0f64; 6]; n_labels + 1];
-    let mut touching = vec![false; n_labels + 1];
-    for (cx, cy, l) in labels.enumerate_pixels() {
-        let l = l[0] as usize;
-        if l == 0 {
+    for label in 1..=regions.count() {
+        if regions.moments[label as usize][0] == 0.0 {
             continue;
         }
-        let (x, y) = (cx + ox, cy + oy);
-        let (fx, fy) = (f64::from(x), f64::from(y));
-        let m = &mut moments[l];
-        m[0] += 1.0;
-        m[1] += fx;
-        m[2] += fy;
-        m[3] += fx * fx;
-        m[4] += fy * fy;
-        m[5] += fx * fy;
-        touching[l] |= x == 0 || y == 0 || x as usize == w - 1 || y as usize == h - 1;
-    }
-    for label in 1..=n_labels as u32 {
-        if moments[label as usize][0] == 0.0 {
-            continue;
-        }
-        if touching[label as usize] {
+        if regions.touching[label as usize] {
             on_border = true;
             continue;
         }
-        let Some(c) = contours
-            .iter()
-            .filter(|c| c.border_type == BorderType::Outer)
-            .find(|c| labels.get_pixel(c.points[0].x as u32, c.points[0].y as u32)[0] == label)
-        else {
-            continue;
-        };
-        let area = imageproc::geometry::contour_area(&c.points).abs();
+        let Some(area) = regions.contour_area(label) else { continue };
         if area < p.min_area_px {
             too_small = Some(too_small.map_or(area, |a: f64| a.max(area)));
             continue;
@@ -368,80 +417,7 @@ fn measure(stages: &Stages, object: &DepthImage, k: &Intrinsics, p: &VisionParam
             too_large = Some(too_large.map_or(area, |a: f64| a.min(area)));
             continue;
         }
-        let inside = |x: f64, y: f64| -> bool { label_at(x.round() as i64, y.round() as i64) == label };
-        let [n, sx, sy, sxx, syy, sxy] = moments[label as usize];
-        let a = [sx / n, sy / n];
-        let cov = Matrix2::new(sxx / n - a[0] * a[0], sxy / n - a[0] * a[1], sxy / n - a[0] * a[1], syy / n - a[1] * a[1]);
-        let eig = SymmetricEigen::new(cov);
-        let major = if eig.eigenvalues[0] >= eig.eigenvalues[1] { 0 } else { 1 };
-        let e1 = [eig.eigenvectors[(0, major)], eig.eigenvectors[(1, major)]];
-        let mut angle = e1[1].atan2(e1[0]);
-        if angle <= -std::f64::consts::FRAC_PI_2 {
-            angle += std::f64::consts::PI;
-        } else if angle > std::f64::consts::FRAC_PI_2 {
-            angle -= std::f64::consts::PI;
-        }
-        let dir = [angle.cos(), angle.sin()];
-        let perp = [-dir[1], dir[0]];
-        // Where the line from `from` along `d` leaves the region: midway between the last
-        // sample inside and the first outside (the pixel edge, to a quarter pixel).
-        let exit = |from: [f64; 2], d: [f64; 2]| -> [f64; 2] {
-            let step = 0.25;
-            let mut t = 0.0;
-            while inside(from[0] + (t + step) * d[0], from[1] + (t + step) * d[1]) && t < (w + h) as f64 {
-                t += step;
-            }
-            let t = t + 0.5 * step;
-            [from[0] + t * d[0], from[1] + t * d[1]]
-        };
-        let p1 = exit(a, dir);
-        let p2 = exit(a, [-dir[0], -dir[1]]);
-        let b = [((p1[0] + a[0]) / 2.0).round(), ((p1[1] + a[1]) / 2.0).round()];
-        let cpt = [((p2[0] + a[0]) / 2.0).round(), ((p2[1] + a[1]) / 2.0).round()];
-        let side = p.median_window_px.max(1);
-        let height = |at: [f64; 2]| window_median(&stages.diff, w, h, at, side, |d| d > p.threshold_mm).unwrap_or(0.0);
-        // Each outline point is deprojected with the object's own depth next to it: the
-        // deepest valid depth of the region's pixels in a window 2 px inside the outline —
-        // the tangent of a curved flank, the top edge of a flat end. (The support's depth at
-        // the outline itself would inflate every length.)
-        let own_depth = |q: [f64; 2], outward: [f64; 2]| -> Option<f64> {
-            let c = [q[0] - 2.0 * outward[0], q[1] - 2.0 * outward[1]];
-            let r = (side / 2) as i64;
-            let mut v = Vec::with_capacity(side * side);
-            for y in (c[1].round() as i64 - r)..=(c[1].round() as i64 + r) {
-                for x in (c[0].round() as i64 - r)..=(c[0].round() as i64 + r) {
-                    if label_at(x, y) == label {
-                        let d = object.data[y as usize * w + x as usize];
-                        if d > 0 {
-                            v.push(f64::from(d));
-                        }
-                    }
-                }
-            }
-            v.into_iter().reduce(f64::max)
-        };
-        let z_a = window_median(&object.data, w, h, a, side, |d| d > 0).ok_or(VisionError::MissingDepth)?;
-        let span = |from: [f64; 2], d: [f64; 2]| -> f64 {
-            let (q1, q2) = (exit(from, d), exit(from, [-d[0], -d[1]]));
-            let z1 = own_depth(q1, d).unwrap_or(z_a);
-            let z2 = own_depth(q2, [-d[0], -d[1]]).unwrap_or(z_a);
-            let (u, v) = (k.deproject(q1[0], q1[1], z1), k.deproject(q2[0], q2[1], z2));
-            // The lateral extent: the depth difference between the two ends is not length.
-            ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2)).sqrt()
-        };
-        objects.push(ObjectFeatures {
-            center_px: a,
-            angle_rad: angle,
-            l_a_mm: span(a, dir),
-            w_a_mm: span(a, perp),
-            w_b_mm: span(b, perp),
-            w_c_mm: span(cpt, perp),
-            h_a_mm: height(a),
-            h_b_mm: height(b),
-            h_c_mm: height(cpt),
-            area_px: area,
-            points: [p1, p2, b, cpt],
-        });
+        objects.push(region_features(&regions, label, area, stages, object, k, p)?);
     }
     if objects.is_empty() {
         return Err(if on_border {
@@ -456,6 +432,76 @@ fn measure(stages: &Stages, object: &DepthImage, k: &Intrinsics, p: &VisionParam
     }
     objects.sort_by(|x, y| y.area_px.total_cmp(&x.area_px));
     Ok(objects)
+}
+
+/// One region's features (docs/design.md §3): the principal axis through the centroid `a`,
+/// the outline points where it and its perpendiculars leave the region, the lengths between
+/// them deprojected with the object's own depth, and the heights at a, b, c.
+fn region_features(regions: &Regions, label: u32, area: f64, stages: &Stages, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<ObjectFeatures, VisionError> {
+    let (w, h) = (object.width, object.height);
+    let inside = |x: f64, y: f64| -> bool { regions.label_at(x.round() as i64, y.round() as i64) == label };
+    let (a, angle) = principal_axis(regions.moments[label as usize]);
+    let dir = [angle.cos(), angle.sin()];
+    let perp = [-dir[1], dir[0]];
+    // Where the line from `from` along `d` leaves the region: midway between the last
+    // sample inside and the first outside (the pixel edge, to a quarter pixel).
+    let exit = |from: [f64; 2], d: [f64; 2]| -> [f64; 2] {
+        let step = 0.25;
+        let mut t = 0.0;
+        while inside(from[0] + (t + step) * d[0], from[1] + (t + step) * d[1]) && t < (w + h) as f64 {
+            t += step;
+        }
+        let t = t + 0.5 * step;
+        [from[0] + t * d[0], from[1] + t * d[1]]
+    };
+    let p1 = exit(a, dir);
+    let p2 = exit(a, [-dir[0], -dir[1]]);
+    let b = [((p1[0] + a[0]) / 2.0).round(), ((p1[1] + a[1]) / 2.0).round()];
+    let cpt = [((p2[0] + a[0]) / 2.0).round(), ((p2[1] + a[1]) / 2.0).round()];
+    let side = p.median_window_px.max(1);
+    let height = |at: [f64; 2]| window_median(&stages.diff, w, h, at, side, |d| d > p.threshold_mm).unwrap_or(0.0);
+    // Each outline point is deprojected with the object's own depth next to it: the
+    // deepest valid depth of the region's pixels in a window 2 px inside the outline —
+    // the tangent of a curved flank, the top edge of a flat end. (The support's depth at
+    // the outline itself would inflate every length.)
+    let own_depth = |q: [f64; 2], outward: [f64; 2]| -> Option<f64> {
+        let c = [q[0] - 2.0 * outward[0], q[1] - 2.0 * outward[1]];
+        let r = (side / 2) as i64;
+        let mut v = Vec::with_capacity(side * side);
+        for y in (c[1].round() as i64 - r)..=(c[1].round() as i64 + r) {
+            for x in (c[0].round() as i64 - r)..=(c[0].round() as i64 + r) {
+                if regions.label_at(x, y) == label {
+                    let d = object.data[y as usize * w + x as usize];
+                    if d > 0 {
+                        v.push(f64::from(d));
+                    }
+                }
+            }
+        }
+        v.into_iter().reduce(f64::max)
+    };
+    let z_a = window_median(&object.data, w, h, a, side, |d| d > 0).ok_or(VisionError::MissingDepth)?;
+    let span = |from: [f64; 2], d: [f64; 2]| -> f64 {
+        let (q1, q2) = (exit(from, d), exit(from, [-d[0], -d[1]]));
+        let z1 = own_depth(q1, d).unwrap_or(z_a);
+        let z2 = own_depth(q2, [-d[0], -d[1]]).unwrap_or(z_a);
+        let (u, v) = (k.deproject(q1[0], q1[1], z1), k.deproject(q2[0], q2[1], z2));
+        // The lateral extent: the depth difference between the two ends is not length.
+        ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2)).sqrt()
+    };
+    Ok(ObjectFeatures {
+        center_px: a,
+        angle_rad: angle,
+        l_a_mm: span(a, dir),
+        w_a_mm: span(a, perp),
+        w_b_mm: span(b, perp),
+        w_c_mm: span(cpt, perp),
+        h_a_mm: height(a),
+        h_b_mm: height(b),
+        h_c_mm: height(cpt),
+        area_px: area,
+        points: [p1, p2, b, cpt],
+    })
 }
 
 #[cfg(test)]

@@ -860,25 +860,13 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
     let mut decoder = FrameDecoder::default();
     let mut buf = [0u8; 1024];
     let (mut acquiring, mut rle, mut rate) = (false, true, 0u16);
-    let mut last_sent_tick = u64::MAX;
-    let mut next_push = Instant::now();
+    let mut pusher = Pusher { last_sent_tick: u64::MAX, next_push: Instant::now() };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     while !shared.quit.load(Ordering::Relaxed) {
         let Some(n) = read_some(&mut stream, &mut buf) else { break };
         decoder.push(&buf[..n]);
         while let Some(p) = decoder.next_packet() {
-            let cal = shared.lock().cal;
             let reply = match p.id {
-                id::CONTROLLER_INFO => Some(Packet::new(id::CONTROLLER_INFO, ControllerInfo { error: 0, serial: 4242, hw_version: 1, sw_version: 0x0302, status: 0, features: 1, senscon: 2, interface: 1, can_baud: 1_000_000, can_id: 0x2A }.encode())),
-                id::SENSOR_INFO => Some(Packet::new(id::SENSOR_INFO, SensorInfo { error: 0, matrices: NUM_PADS as u16, generated_by: 0, hw_revision: 1, serial: 4242, features: 0 }.encode())),
-                id::MATRIX_INFO => match p.payload.first().map(|&m| usize::from(m)) {
-                    Some(m) if m < NUM_PADS => Some(Packet::new(id::MATRIX_INFO, matrix_info(m, &cal).encode())),
-                    _ => Some(Packet::new(id::MATRIX_INFO, {
-                        let mut e = vec![0u8; 52];
-                        e[0] = 1;
-                        e
-                    })),
-                },
                 id::CONFIGURE_ACQUISITION => {
                     let f = p.payload.first().copied().unwrap_or(0);
                     rate = p.payload.get(1..3).map_or(0, |r| u16::from_le_bytes([r[0], r[1]]));
@@ -898,25 +886,7 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
                     }
                     None
                 }
-                id::LOOP => Some(Packet::new(id::LOOP, p.payload.clone())),
-                // Sensitivity and threshold, as the vendor library sends and reads them:
-                // set = [flags, matrix, f32 | u16] answered by an error code; get = [matrix]
-                // answered by error u16, flags u8, current f32, factory f32 (11 bytes) or
-                // error u16, threshold u16.
-                id::SET_SENSITIVITY | id::SET_THRESHOLD => Some(Packet::new(p.id, {
-                    let ok = p.payload.len() >= if p.id == id::SET_SENSITIVITY { 6 } else { 4 } && usize::from(p.payload[1]) < NUM_PADS;
-                    // The same error word the matrix-info reply uses for a bad index.
-                    if ok { vec![0, 0] } else { vec![0x01, 0x00] }
-                })),
-                id::GET_SENSITIVITY => Some(Packet::new(id::GET_SENSITIVITY, match p.payload.first().map(|&m| usize::from(m)) {
-                    Some(m) if m < NUM_PADS => dsa_wire::SensitivityInfo { error: 0, flags: 0, current: 0.5, factory: 0.5 }.encode(),
-                    _ => dsa_wire::SensitivityInfo { error: 1, flags: 0, current: 0.0, factory: 0.0 }.encode(),
-                })),
-                id::GET_THRESHOLD => Some(Packet::new(id::GET_THRESHOLD, match p.payload.first().map(|&m| usize::from(m)) {
-                    Some(m) if m < NUM_PADS => vec![0, 0, 10, 0],
-                    _ => vec![0x01, 0, 0, 0],
-                })),
-                _ => Some(Packet::new(p.id, vec![0x01, 0x00])),
+                _ => tactile_reply(&p, &shared.lock().cal),
             };
             if let Some(r) = reply
                 && write_nonblocking(&mut stream, &r.encode()).is_err() {
@@ -927,30 +897,7 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
             std::thread::sleep(Duration::from_millis(1));
             continue;
         }
-        // Push mode: in lockstep one frame per physics tick, else at the requested rate.
-        let frame = if shared.lockstep {
-            let h = shared.lock();
-            let h = if h.ticks == last_sent_tick {
-                shared.ticked.wait_timeout(h, Duration::from_millis(1)).map(|(g, _)| g).unwrap_or_else(|p| p.into_inner().0)
-            } else {
-                h
-            };
-            if h.ticks == last_sent_tick {
-                continue;
-            }
-            last_sent_tick = h.ticks;
-            h.frame()
-        } else {
-            let now = Instant::now();
-            if now < next_push {
-                std::thread::sleep((next_push - now).min(Duration::from_millis(1)));
-                continue;
-            }
-            // The DSACON32m reads any rate > 0 as "as fast as possible", about 30 frames
-            // per second (the vendor library's documentation); the number is not a rate.
-            next_push += Duration::from_secs_f64(1.0 / PUSH_FPS);
-            shared.lock().frame()
-        };
+        let Some(frame) = pusher.next_frame(&shared) else { continue };
         let mut bytes = Packet::new(id::FULL_FRAME, frame.encode(rle)).encode();
         let p = shared.lock().faults.corrupt_crc_probability;
         if p > 0.0 && rng.random::<f64>() < p {
@@ -959,6 +906,78 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
         }
         if write_nonblocking(&mut stream, &bytes).is_err() {
             return;
+        }
+    }
+}
+
+/// The DSACON32m's answer to a request that changes no acquisition state: the info packets,
+/// loop-back, sensitivity and threshold, and an error for an unknown id.
+fn tactile_reply(p: &Packet, cal: &PadCalibration) -> Option<Packet> {
+    match p.id {
+        id::CONTROLLER_INFO => Some(Packet::new(id::CONTROLLER_INFO, ControllerInfo { error: 0, serial: 4242, hw_version: 1, sw_version: 0x0302, status: 0, features: 1, senscon: 2, interface: 1, can_baud: 1_000_000, can_id: 0x2A }.encode())),
+        id::SENSOR_INFO => Some(Packet::new(id::SENSOR_INFO, SensorInfo { error: 0, matrices: NUM_PADS as u16, generated_by: 0, hw_revision: 1, serial: 4242, features: 0 }.encode())),
+        id::MATRIX_INFO => match p.payload.first().map(|&m| usize::from(m)) {
+            Some(m) if m < NUM_PADS => Some(Packet::new(id::MATRIX_INFO, matrix_info(m, cal).encode())),
+            _ => Some(Packet::new(id::MATRIX_INFO, {
+                let mut e = vec![0u8; 52];
+                e[0] = 1;
+                e
+            })),
+        },
+        id::LOOP => Some(Packet::new(id::LOOP, p.payload.clone())),
+        // Sensitivity and threshold, as the vendor library sends and reads them:
+        // set = [flags, matrix, f32 | u16] answered by an error code; get = [matrix]
+        // answered by error u16, flags u8, current f32, factory f32 (11 bytes) or
+        // error u16, threshold u16.
+        id::SET_SENSITIVITY | id::SET_THRESHOLD => Some(Packet::new(p.id, {
+            let ok = p.payload.len() >= if p.id == id::SET_SENSITIVITY { 6 } else { 4 } && usize::from(p.payload[1]) < NUM_PADS;
+            // The same error word the matrix-info reply uses for a bad index.
+            if ok { vec![0, 0] } else { vec![0x01, 0x00] }
+        })),
+        id::GET_SENSITIVITY => Some(Packet::new(id::GET_SENSITIVITY, match p.payload.first().map(|&m| usize::from(m)) {
+            Some(m) if m < NUM_PADS => dsa_wire::SensitivityInfo { error: 0, flags: 0, current: 0.5, factory: 0.5 }.encode(),
+            _ => dsa_wire::SensitivityInfo { error: 1, flags: 0, current: 0.0, factory: 0.0 }.encode(),
+        })),
+        id::GET_THRESHOLD => Some(Packet::new(id::GET_THRESHOLD, match p.payload.first().map(|&m| usize::from(m)) {
+            Some(m) if m < NUM_PADS => vec![0, 0, 10, 0],
+            _ => vec![0x01, 0, 0, 0],
+        })),
+        _ => Some(Packet::new(p.id, vec![0x01, 0x00])),
+    }
+}
+
+/// When the next pushed frame is due.
+struct Pusher {
+    last_sent_tick: u64,
+    next_push: Instant,
+}
+
+impl Pusher {
+    /// The frame to push now, if one is due: in lockstep one per physics tick, else at the
+    /// DSACON32m's push rate. Waits at most about a millisecond.
+    fn next_frame(&mut self, shared: &Shared) -> Option<FullFrame> {
+        if shared.lockstep {
+            let h = shared.lock();
+            let h = if h.ticks == self.last_sent_tick {
+                shared.ticked.wait_timeout(h, Duration::from_millis(1)).map(|(g, _)| g).unwrap_or_else(|p| p.into_inner().0)
+            } else {
+                h
+            };
+            if h.ticks == self.last_sent_tick {
+                return None;
+            }
+            self.last_sent_tick = h.ticks;
+            Some(h.frame())
+        } else {
+            let now = Instant::now();
+            if now < self.next_push {
+                std::thread::sleep((self.next_push - now).min(Duration::from_millis(1)));
+                return None;
+            }
+            // The DSACON32m reads any rate > 0 as "as fast as possible", about 30 frames
+            // per second (the vendor library's documentation); the number is not a rate.
+            self.next_push += Duration::from_secs_f64(1.0 / PUSH_FPS);
+            Some(shared.lock().frame())
         }
     }
 }

@@ -93,6 +93,357 @@ type Cache = Mutex<Vec<(CacheKey, Arc<SoftModel>)>>;
 /// An active set, its forces and the factor of its compliance block.
 type ActiveSolution = (Vec<usize>, DVector<f64>, nalgebra::Cholesky<f64, nalgebra::Dyn>);
 
+/// Corners of the trilinear cell in natural coordinates, in the cell's node order.
+const CORNERS: [[f64; 3]; 8] = [[-1., -1., -1.], [1., -1., -1.], [1., 1., -1.], [-1., 1., -1.], [-1., -1., 1.], [1., -1., 1.], [1., 1., 1.], [-1., 1., 1.]];
+
+/// The structured hexahedral mesh of a shape: `nx × n × n` cells, cross-sections mapped from
+/// the square onto the (blunted) elliptical section.
+struct Mesh<'a> {
+    shape: &'a FoodShape,
+    length: f64,
+    a_max: f64,
+    b_max: f64,
+    /// The requested cell size, m.
+    cell_m: f64,
+    nx: usize,
+    n: usize,
+    /// x of each node column, m.
+    xs: Vec<f64>,
+    /// Node positions, object frame, m.
+    pos: Vec<[f64; 3]>,
+}
+
+impl<'a> Mesh<'a> {
+    fn new(shape: &'a FoodShape, cell_m: f64) -> Self {
+        let [length, width, height] = shape.extents_m();
+        let even = |v: f64| {
+            let n = (v.ceil() as usize).max(4);
+            n + n % 2
+        };
+        let nx = even(length / cell_m);
+        let n = even(width.max(height) / cell_m);
+        let xs: Vec<f64> = (0..=nx).map(|i| -0.5 * length + length * i as f64 / nx as f64).collect();
+        let mut mesh = Self { shape, length, a_max: 0.5 * width, b_max: 0.5 * height, cell_m, nx, n, xs, pos: Vec::new() };
+        let uv = |j: usize| -1.0 + 2.0 * j as f64 / n as f64;
+        let mut pos = vec![[0.0f64; 3]; mesh.node_count()];
+        for (i, &x) in mesh.xs.iter().enumerate() {
+            let (a, b) = mesh.semi(x);
+            for j in 0..=n {
+                for k in 0..=n {
+                    let (u, v) = (uv(j), uv(k));
+                    pos[mesh.id(i, j, k)] = [x, a * u * (1.0 - 0.5 * v * v).sqrt(), b * v * (1.0 - 0.5 * u * u).sqrt()];
+                }
+            }
+        }
+        mesh.pos = pos;
+        mesh
+    }
+
+    fn node_count(&self) -> usize {
+        (self.nx + 1) * (self.n + 1) * (self.n + 1)
+    }
+
+    /// The node of column `i`, grid position `(j, k)`.
+    fn id(&self, i: usize, j: usize, k: usize) -> usize {
+        (i * (self.n + 1) + j) * (self.n + 1) + k
+    }
+
+    /// Semi-axes of the section at `x`, the ends blunted at 35 % of the widest section.
+    fn semi(&self, x: f64) -> (f64, f64) {
+        let (w, h) = self.shape.section_at(x.clamp(-0.5 * self.length, 0.5 * self.length));
+        ((0.5 * w).max(0.35 * self.a_max), (0.5 * h).max(0.35 * self.b_max))
+    }
+
+    /// The eight nodes of cell `(i, j, k)`, in [`CORNERS`] order.
+    fn cell_nodes(&self, i: usize, j: usize, k: usize) -> [usize; 8] {
+        let id = |i, j, k| self.id(i, j, k);
+        [id(i, j, k), id(i + 1, j, k), id(i + 1, j + 1, k), id(i, j + 1, k), id(i, j, k + 1), id(i + 1, j, k + 1), id(i + 1, j + 1, k + 1), id(i, j + 1, k + 1)]
+    }
+
+    /// Strain-displacement matrix and Jacobian determinant of a cell at natural point `g`.
+    fn b_at(&self, nodes: &[usize; 8], g: [f64; 3]) -> Result<(nalgebra::SMatrix<f64, 6, 24>, f64), String> {
+        let mut dn = [[0.0f64; 3]; 8];
+        for (c, s) in CORNERS.iter().enumerate() {
+            let f = [1.0 + s[0] * g[0], 1.0 + s[1] * g[1], 1.0 + s[2] * g[2]];
+            dn[c] = [0.125 * s[0] * f[1] * f[2], 0.125 * s[1] * f[0] * f[2], 0.125 * s[2] * f[0] * f[1]];
+        }
+        let mut jac = Matrix3::<f64>::zeros();
+        for c in 0..8 {
+            let p = self.pos[nodes[c]];
+            for r in 0..3 {
+                for q in 0..3 {
+                    jac[(r, q)] += dn[c][r] * p[q];
+                }
+            }
+        }
+        let det = jac.determinant();
+        let inv = jac.try_inverse().filter(|_| det > 0.0).ok_or_else(|| format!("a cell of the soft-body mesh is inverted (det J = {det:e})"))?;
+        let mut b = nalgebra::SMatrix::<f64, 6, 24>::zeros();
+        for c in 0..8 {
+            let g = inv * Vector3::new(dn[c][0], dn[c][1], dn[c][2]);
+            let col = 3 * c;
+            b[(0, col)] = g.x;
+            b[(1, col + 1)] = g.y;
+            b[(2, col + 2)] = g.z;
+            b[(3, col)] = g.y;
+            b[(3, col + 1)] = g.x;
+            b[(4, col + 1)] = g.z;
+            b[(4, col + 2)] = g.y;
+            b[(5, col)] = g.z;
+            b[(5, col + 2)] = g.x;
+        }
+        Ok((b, det))
+    }
+}
+
+/// Isotropic elasticity at E = 1, Voigt order xx, yy, zz, xy, yz, zx.
+fn elasticity(nu: f64) -> Matrix6<f64> {
+    let lam = nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
+    let mu = 0.5 / (1.0 + nu);
+    let mut d = Matrix6::<f64>::zeros();
+    for r in 0..3 {
+        for c in 0..3 {
+            d[(r, c)] = lam;
+        }
+        d[(r, r)] += 2.0 * mu;
+        d[(r + 3, r + 3)] = mu;
+    }
+    d
+}
+
+/// The assembled and factorised stiffness, the lumped nodal masses (unit density), the cells
+/// of the grasp zone with their volumes, and the supported degrees of freedom.
+struct Assembled {
+    chol: CscCholesky<f64>,
+    mass: Vec<f64>,
+    zone_cells: Vec<([usize; 8], f64)>,
+    fixed: [usize; 6],
+}
+
+impl Assembled {
+    fn of(mesh: &Mesh, d: &Matrix6<f64>) -> Result<Self, String> {
+        let (nx, n, cell_m) = (mesh.nx, mesh.n, mesh.cell_m);
+        // Statically determinate support (3-2-1) at the centre: with balanced loads it
+        // carries nothing, it only removes the rigid motions from the factorisation.
+        let (ci, cj) = (nx / 2, n / 2);
+        let id = |i, j, k| mesh.id(i, j, k);
+        let fixed = [3 * id(ci, cj, cj), 3 * id(ci, cj, cj) + 1, 3 * id(ci, cj, cj) + 2, 3 * id(ci + 1, cj, cj) + 1, 3 * id(ci + 1, cj, cj) + 2, 3 * id(ci, cj + 1, cj) + 2];
+        let node_count = mesh.node_count();
+        let ndof = 3 * node_count;
+        let mut is_fixed = vec![false; ndof];
+        fixed.iter().for_each(|&f| is_fixed[f] = true);
+        let gauss = 1.0 / 3f64.sqrt();
+        let mut coo = CooMatrix::new(ndof, ndof);
+        let mut mass = vec![0.0f64; node_count];
+        let xs = &mesh.xs;
+        let zone_cell = |i: usize| 0.5 * (xs[i] + xs[i + 1]).abs() <= ZONE_HALF_M + cell_m;
+        let mut zone_cells: Vec<([usize; 8], f64)> = Vec::new();
+        for i in 0..nx {
+            for j in 0..n {
+                for k in 0..n {
+                    let nodes = mesh.cell_nodes(i, j, k);
+                    let mut ke = nalgebra::SMatrix::<f64, 24, 24>::zeros();
+                    let mut volume = 0.0;
+                    for g in CORNERS {
+                        let (b, det) = mesh.b_at(&nodes, [g[0] * gauss, g[1] * gauss, g[2] * gauss])?;
+                        ke += b.transpose() * d * b * det;
+                        volume += det;
+                    }
+                    for &m in &nodes {
+                        mass[m] += volume / 8.0;
+                    }
+                    if zone_cell(i) {
+                        zone_cells.push((nodes, volume));
+                    }
+                    for (a, &na) in nodes.iter().enumerate() {
+                        for (b, &nb) in nodes.iter().enumerate() {
+                            for r in 0..3 {
+                                for c in 0..3 {
+                                    let (gr, gc) = (3 * na + r, 3 * nb + c);
+                                    if !is_fixed[gr] && !is_fixed[gc] {
+                                        coo.push(gr, gc, ke[(3 * a + r, 3 * b + c)]);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        fixed.iter().for_each(|&f| coo.push(f, f, 1.0));
+        let k = CscMatrix::from(&coo);
+        let chol = CscCholesky::factor(&k).map_err(|e| format!("soft-body stiffness is not positive definite: {e:?}"))?;
+        Ok(Self { chol, mass, zone_cells, fixed })
+    }
+}
+
+/// The rigid motions about the centre of mass, and the inverse of their mass matrix.
+struct RigidModes {
+    com: [f64; 3],
+    g_inv: Matrix6<f64>,
+}
+
+impl RigidModes {
+    fn of(mesh: &Mesh, mass: &[f64]) -> Result<Self, String> {
+        let total: f64 = mass.iter().sum();
+        let mut com = [0.0f64; 3];
+        for (m, p) in mass.iter().zip(&mesh.pos) {
+            (0..3).for_each(|q| com[q] += m * p[q] / total);
+        }
+        let mut modes = Self { com, g_inv: Matrix6::zeros() };
+        let mut g = Matrix6::<f64>::zeros();
+        for node in 0..mesh.node_count() {
+            for dof in 0..3 {
+                let row = modes.row(mesh, node, dof);
+                for a in 0..6 {
+                    for b in 0..6 {
+                        g[(a, b)] += mass[node] * row[a] * row[b];
+                    }
+                }
+            }
+        }
+        modes.g_inv = g.try_inverse().ok_or("soft-body rigid modes are degenerate")?;
+        Ok(modes)
+    }
+
+    /// Row `(node, dof)` of the rigid-mode matrix: translation `e_dof` and rotations `e_a × r`.
+    fn row(&self, mesh: &Mesh, node: usize, dof: usize) -> [f64; 6] {
+        let (pos, com) = (&mesh.pos, self.com);
+        let r = [pos[node][0] - com[0], pos[node][1] - com[1], pos[node][2] - com[2]];
+        let mut row = [0.0; 6];
+        row[dof] = 1.0;
+        match dof {
+            0 => {
+                row[4] = r[2];
+                row[5] = -r[1];
+            }
+            1 => {
+                row[3] = -r[2];
+                row[5] = r[0];
+            }
+            _ => {
+                row[3] = r[1];
+                row[4] = -r[0];
+            }
+        }
+        row
+    }
+}
+
+/// The candidate contact nodes: the lateral surface of the grasp zone, column by column and
+/// ring by ring, with their outward normals and tributary areas.
+struct Candidates {
+    nodes: Vec<[f64; 3]>,
+    normals: Vec<[f64; 3]>,
+    areas: Vec<f64>,
+    mesh_ids: Vec<usize>,
+    grid: Vec<usize>,
+    ring_angle: Vec<f64>,
+    columns: Vec<usize>,
+}
+
+impl Candidates {
+    fn of(mesh: &Mesh) -> Self {
+        let (nx, n, xs, pos) = (mesh.nx, mesh.n, &mesh.xs, &mesh.pos);
+        let mut ring: Vec<(usize, usize)> = Vec::new();
+        for j in 0..=n {
+            for k in 0..=n {
+                if j == 0 || j == n || k == 0 || k == n {
+                    ring.push((j, k));
+                }
+            }
+        }
+        let angle = |(j, k): (usize, usize)| {
+            let p = pos[mesh.id(0, j, k)];
+            let (a, b) = mesh.semi(xs[0]);
+            (p[2] / b).atan2(p[1] / a)
+        };
+        ring.sort_by(|p, q| angle(*p).total_cmp(&angle(*q)));
+        let ring_angle: Vec<f64> = ring.iter().map(|&p| angle(p)).collect();
+        let columns: Vec<usize> = (0..=nx).filter(|&i| xs[i].abs() <= ZONE_HALF_M).collect();
+        let columns = if columns.len() >= 2 { columns } else { (0..=nx).collect() };
+        let dx = mesh.length / nx as f64;
+        let mut c = Self { nodes: Vec::new(), normals: Vec::new(), areas: Vec::new(), mesh_ids: Vec::new(), grid: Vec::new(), ring_angle, columns: Vec::new() };
+        for &i in &columns {
+            let x = xs[i];
+            let (a, b) = mesh.semi(x);
+            let h = 1e-4;
+            let (a1, b1) = mesh.semi(x + h);
+            let (a0, b0) = mesh.semi(x - h);
+            let (da, db) = ((a1 - a0) / (2.0 * h), (b1 - b0) / (2.0 * h));
+            let span = if i == 0 || i == nx { 0.5 * dx } else { dx };
+            for (r, &(j, k)) in ring.iter().enumerate() {
+                let p = pos[mesh.id(i, j, k)];
+                let gy = p[1] / (a * a);
+                let gz = p[2] / (b * b);
+                let gx = -(p[1] * p[1] * da / (a * a * a) + p[2] * p[2] * db / (b * b * b));
+                let norm = (gx * gx + gy * gy + gz * gz).sqrt();
+                let prev = pos[mesh.id(i, ring[(r + ring.len() - 1) % ring.len()].0, ring[(r + ring.len() - 1) % ring.len()].1)];
+                let next = pos[mesh.id(i, ring[(r + 1) % ring.len()].0, ring[(r + 1) % ring.len()].1)];
+                let dist = |q: [f64; 3]| ((q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)).sqrt();
+                c.grid.push(c.nodes.len());
+                c.nodes.push(p);
+                c.normals.push([gx / norm, gy / norm, gz / norm]);
+                c.areas.push(span * 0.5 * (dist(prev) + dist(next)));
+                c.mesh_ids.push(mesh.id(i, j, k));
+            }
+        }
+        c.columns = columns;
+        c
+    }
+}
+
+/// The mesh's displacements under a balanced unit inward load at each candidate (inertia
+/// relief), solved together, then made mass-orthogonal to the rigid motions: column `c` is
+/// the response to candidate `c`.
+fn unit_load_responses(mesh: &Mesh, assembled: &Assembled, modes: &RigidModes, c: &Candidates) -> DMatrix<f64> {
+    let node_count = mesh.node_count();
+    let (mass, g_inv) = (&assembled.mass, modes.g_inv);
+    let nc = c.nodes.len();
+    let mut rhs = DMatrix::<f64>::zeros(3 * node_count, nc);
+    for ci in 0..nc {
+        let node = c.mesh_ids[ci];
+        let f = [-c.normals[ci][0], -c.normals[ci][1], -c.normals[ci][2]];
+        let mut pt_f = Vector6::<f64>::zeros();
+        for dof in 0..3 {
+            let row = modes.row(mesh, node, dof);
+            (0..6).for_each(|a| pt_f[a] += row[a] * f[dof]);
+        }
+        let q = g_inv * pt_f;
+        for m in 0..node_count {
+            for dof in 0..3 {
+                let row = modes.row(mesh, m, dof);
+                let body: f64 = (0..6).map(|a| row[a] * q[a]).sum();
+                rhs[(3 * m + dof, ci)] = -mass[m] * body;
+            }
+        }
+        for dof in 0..3 {
+            rhs[(3 * node + dof, ci)] += f[dof];
+        }
+        assembled.fixed.iter().for_each(|&fd| rhs[(fd, ci)] = 0.0);
+    }
+    let mut u = assembled.chol.solve(&rhs);
+    // Mass-orthogonal to the rigid motions.
+    for ci in 0..nc {
+        let mut pt_mu = Vector6::<f64>::zeros();
+        for m in 0..node_count {
+            for dof in 0..3 {
+                let row = modes.row(mesh, m, dof);
+                let v = mass[m] * u[(3 * m + dof, ci)];
+                (0..6).for_each(|a| pt_mu[a] += row[a] * v);
+            }
+        }
+        let r = g_inv * pt_mu;
+        for m in 0..node_count {
+            for dof in 0..3 {
+                let row = modes.row(mesh, m, dof);
+                u[(3 * m + dof, ci)] -= (0..6).map(|a| row[a] * r[a]).sum::<f64>();
+            }
+        }
+    }
+    u
+}
+
 fn cache() -> &'static Cache {
     static CACHE: OnceLock<Cache> = OnceLock::new();
     CACHE.get_or_init(|| Mutex::new(Vec::new()))
@@ -125,301 +476,54 @@ impl SoftModel {
 
     /// Meshes, assembles, factorises and condenses `shape` (see the module docs).
     pub fn build(shape: &FoodShape, nu: f64, cell_m: f64) -> Result<SoftModel, String> {
-        let [length, width, height] = shape.extents_m();
-        let even = |v: f64| {
-            let n = (v.ceil() as usize).max(4);
-            n + n % 2
-        };
-        let nx = even(length / cell_m);
-        let n = even(width.max(height) / cell_m);
-        let (a_max, b_max) = (0.5 * width, 0.5 * height);
-        let semi = |x: f64| {
-            let (w, h) = shape.section_at(x.clamp(-0.5 * length, 0.5 * length));
-            ((0.5 * w).max(0.35 * a_max), (0.5 * h).max(0.35 * b_max))
-        };
-        let xs: Vec<f64> = (0..=nx).map(|i| -0.5 * length + length * i as f64 / nx as f64).collect();
-        let uv = |j: usize| -1.0 + 2.0 * j as f64 / n as f64;
-        let id = |i: usize, j: usize, k: usize| (i * (n + 1) + j) * (n + 1) + k;
-        let node_count = (nx + 1) * (n + 1) * (n + 1);
-        let mut pos = vec![[0.0f64; 3]; node_count];
-        for (i, &x) in xs.iter().enumerate() {
-            let (a, b) = semi(x);
-            for j in 0..=n {
-                for k in 0..=n {
-                    let (u, v) = (uv(j), uv(k));
-                    pos[id(i, j, k)] = [x, a * u * (1.0 - 0.5 * v * v).sqrt(), b * v * (1.0 - 0.5 * u * u).sqrt()];
-                }
-            }
-        }
-        // Isotropic elasticity at E = 1, Voigt order xx, yy, zz, xy, yz, zx.
-        let lam = nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
-        let mu = 0.5 / (1.0 + nu);
-        let mut d = Matrix6::<f64>::zeros();
-        for r in 0..3 {
-            for c in 0..3 {
-                d[(r, c)] = lam;
-            }
-            d[(r, r)] += 2.0 * mu;
-            d[(r + 3, r + 3)] = mu;
-        }
-        const CORNERS: [[f64; 3]; 8] =
-            [[-1., -1., -1.], [1., -1., -1.], [1., 1., -1.], [-1., 1., -1.], [-1., -1., 1.], [1., -1., 1.], [1., 1., 1.], [-1., 1., 1.]];
-        let cell_nodes = |i: usize, j: usize, k: usize| -> [usize; 8] {
-            [id(i, j, k), id(i + 1, j, k), id(i + 1, j + 1, k), id(i, j + 1, k), id(i, j, k + 1), id(i + 1, j, k + 1), id(i + 1, j + 1, k + 1), id(i, j + 1, k + 1)]
-        };
-        // Strain-displacement matrix and Jacobian determinant at natural point `g`.
-        let b_at = |nodes: &[usize; 8], g: [f64; 3]| -> Result<(nalgebra::SMatrix<f64, 6, 24>, f64), String> {
-            let mut dn = [[0.0f64; 3]; 8];
-            for (c, s) in CORNERS.iter().enumerate() {
-                let f = [1.0 + s[0] * g[0], 1.0 + s[1] * g[1], 1.0 + s[2] * g[2]];
-                dn[c] = [0.125 * s[0] * f[1] * f[2], 0.125 * s[1] * f[0] * f[2], 0.125 * s[2] * f[0] * f[1]];
-            }
-            let mut jac = Matrix3::<f64>::zeros();
-            for c in 0..8 {
-                let p = pos[nodes[c]];
-                for r in 0..3 {
-                    for q in 0..3 {
-                        jac[(r, q)] += dn[c][r] * p[q];
-                    }
-                }
-            }
-            let det = jac.determinant();
-            let inv = jac.try_inverse().filter(|_| det > 0.0).ok_or_else(|| format!("a cell of the soft-body mesh is inverted (det J = {det:e})"))?;
-            let mut b = nalgebra::SMatrix::<f64, 6, 24>::zeros();
-            for c in 0..8 {
-                let g = inv * Vector3::new(dn[c][0], dn[c][1], dn[c][2]);
-                let col = 3 * c;
-                b[(0, col)] = g.x;
-                b[(1, col + 1)] = g.y;
-                b[(2, col + 2)] = g.z;
-                b[(3, col)] = g.y;
-                b[(3, col + 1)] = g.x;
-                b[(4, col + 1)] = g.z;
-                b[(4, col + 2)] = g.y;
-                b[(5, col)] = g.z;
-                b[(5, col + 2)] = g.x;
-            }
-            Ok((b, det))
-        };
-        // Statically determinate support (3-2-1) at the centre: with balanced loads it
-        // carries nothing, it only removes the rigid motions from the factorisation.
-        let (ci, cj) = (nx / 2, n / 2);
-        let fixed = [3 * id(ci, cj, cj), 3 * id(ci, cj, cj) + 1, 3 * id(ci, cj, cj) + 2, 3 * id(ci + 1, cj, cj) + 1, 3 * id(ci + 1, cj, cj) + 2, 3 * id(ci, cj + 1, cj) + 2];
-        let ndof = 3 * node_count;
-        let mut is_fixed = vec![false; ndof];
-        fixed.iter().for_each(|&f| is_fixed[f] = true);
-        let gauss = 1.0 / 3f64.sqrt();
-        let mut coo = CooMatrix::new(ndof, ndof);
-        let mut mass = vec![0.0f64; node_count];
-        let zone_cell = |i: usize| 0.5 * (xs[i] + xs[i + 1]).abs() <= ZONE_HALF_M + cell_m;
-        let mut zone_cells: Vec<([usize; 8], f64)> = Vec::new();
-        for i in 0..nx {
-            for j in 0..n {
-                for k in 0..n {
-                    let nodes = cell_nodes(i, j, k);
-                    let mut ke = nalgebra::SMatrix::<f64, 24, 24>::zeros();
-                    let mut volume = 0.0;
-                    for g in CORNERS {
-                        let (b, det) = b_at(&nodes, [g[0] * gauss, g[1] * gauss, g[2] * gauss])?;
-                        ke += b.transpose() * d * b * det;
-                        volume += det;
-                    }
-                    for &m in &nodes {
-                        mass[m] += volume / 8.0;
-                    }
-                    if zone_cell(i) {
-                        zone_cells.push((nodes, volume));
-                    }
-                    for (a, &na) in nodes.iter().enumerate() {
-                        for (b, &nb) in nodes.iter().enumerate() {
-                            for r in 0..3 {
-                                for c in 0..3 {
-                                    let (gr, gc) = (3 * na + r, 3 * nb + c);
-                                    if !is_fixed[gr] && !is_fixed[gc] {
-                                        coo.push(gr, gc, ke[(3 * a + r, 3 * b + c)]);
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        fixed.iter().for_each(|&f| coo.push(f, f, 1.0));
-        let k = CscMatrix::from(&coo);
-        let chol = CscCholesky::factor(&k).map_err(|e| format!("soft-body stiffness is not positive definite: {e:?}"))?;
-
-        // Rigid modes about the centre of mass, and their mass matrix.
-        let total: f64 = mass.iter().sum();
-        let mut com = [0.0f64; 3];
-        for (m, p) in mass.iter().zip(&pos) {
-            (0..3).for_each(|q| com[q] += m * p[q] / total);
-        }
-        let phi_row = |node: usize, dof: usize| -> [f64; 6] {
-            let r = [pos[node][0] - com[0], pos[node][1] - com[1], pos[node][2] - com[2]];
-            // Translation e_dof and rotations e_a × r.
-            let mut row = [0.0; 6];
-            row[dof] = 1.0;
-            match dof {
-                0 => {
-                    row[4] = r[2];
-                    row[5] = -r[1];
-                }
-                1 => {
-                    row[3] = -r[2];
-                    row[5] = r[0];
-                }
-                _ => {
-                    row[3] = r[1];
-                    row[4] = -r[0];
-                }
-            }
-            row
-        };
-        let mut g = Matrix6::<f64>::zeros();
-        for node in 0..node_count {
-            for dof in 0..3 {
-                let row = phi_row(node, dof);
-                for a in 0..6 {
-                    for b in 0..6 {
-                        g[(a, b)] += mass[node] * row[a] * row[b];
-                    }
-                }
-            }
-        }
-        let g_inv = g.try_inverse().ok_or("soft-body rigid modes are degenerate")?;
-
-        // Candidate nodes: the lateral surface of the zone, ring by ring.
-        let mut ring: Vec<(usize, usize)> = Vec::new();
-        for j in 0..=n {
-            for k in 0..=n {
-                if j == 0 || j == n || k == 0 || k == n {
-                    ring.push((j, k));
-                }
-            }
-        }
-        let angle = |(j, k): (usize, usize)| {
-            let p = pos[id(0, j, k)];
-            let (a, b) = semi(xs[0]);
-            (p[2] / b).atan2(p[1] / a)
-        };
-        ring.sort_by(|p, q| angle(*p).total_cmp(&angle(*q)));
-        let ring_angle: Vec<f64> = ring.iter().map(|&p| angle(p)).collect();
-        let columns: Vec<usize> = (0..=nx).filter(|&i| xs[i].abs() <= ZONE_HALF_M).collect();
-        let columns = if columns.len() >= 2 { columns } else { (0..=nx).collect() };
-        let dx = length / nx as f64;
-        let mut nodes = Vec::new();
-        let mut normals = Vec::new();
-        let mut areas = Vec::new();
-        let mut mesh_ids = Vec::new();
-        let mut grid = Vec::new();
-        for &i in &columns {
-            let x = xs[i];
-            let (a, b) = semi(x);
-            let h = 1e-4;
-            let (a1, b1) = semi(x + h);
-            let (a0, b0) = semi(x - h);
-            let (da, db) = ((a1 - a0) / (2.0 * h), (b1 - b0) / (2.0 * h));
-            let span = if i == 0 || i == nx { 0.5 * dx } else { dx };
-            for (r, &(j, k)) in ring.iter().enumerate() {
-                let p = pos[id(i, j, k)];
-                let gy = p[1] / (a * a);
-                let gz = p[2] / (b * b);
-                let gx = -(p[1] * p[1] * da / (a * a * a) + p[2] * p[2] * db / (b * b * b));
-                let norm = (gx * gx + gy * gy + gz * gz).sqrt();
-                let prev = pos[id(i, ring[(r + ring.len() - 1) % ring.len()].0, ring[(r + ring.len() - 1) % ring.len()].1)];
-                let next = pos[id(i, ring[(r + 1) % ring.len()].0, ring[(r + 1) % ring.len()].1)];
-                let dist = |q: [f64; 3]| ((q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)).sqrt();
-                grid.push(nodes.len());
-                nodes.push(p);
-                normals.push([gx / norm, gy / norm, gz / norm]);
-                areas.push(span * 0.5 * (dist(prev) + dist(next)));
-                mesh_ids.push(id(i, j, k));
-            }
-        }
-        let nc = nodes.len();
-        // Balanced unit loads (inertia relief), solved together.
-        let mut rhs = DMatrix::<f64>::zeros(ndof, nc);
-        for c in 0..nc {
-            let node = mesh_ids[c];
-            let f = [-normals[c][0], -normals[c][1], -normals[c][2]];
-            let mut pt_f = Vector6::<f64>::zeros();
-            for dof in 0..3 {
-                let row = phi_row(node, dof);
-                (0..6).for_each(|a| pt_f[a] += row[a] * f[dof]);
-            }
-            let q = g_inv * pt_f;
-            for m in 0..node_count {
-                for dof in 0..3 {
-                    let row = phi_row(m, dof);
-                    let body: f64 = (0..6).map(|a| row[a] * q[a]).sum();
-                    rhs[(3 * m + dof, c)] = -mass[m] * body;
-                }
-            }
-            for dof in 0..3 {
-                rhs[(3 * node + dof, c)] += f[dof];
-            }
-            fixed.iter().for_each(|&fd| rhs[(fd, c)] = 0.0);
-        }
-        let mut u = chol.solve(&rhs);
-        // Mass-orthogonal to the rigid motions.
-        for c in 0..nc {
-            let mut pt_mu = Vector6::<f64>::zeros();
-            for m in 0..node_count {
-                for dof in 0..3 {
-                    let row = phi_row(m, dof);
-                    let v = mass[m] * u[(3 * m + dof, c)];
-                    (0..6).for_each(|a| pt_mu[a] += row[a] * v);
-                }
-            }
-            let r = g_inv * pt_mu;
-            for m in 0..node_count {
-                for dof in 0..3 {
-                    let row = phi_row(m, dof);
-                    u[(3 * m + dof, c)] -= (0..6).map(|a| row[a] * r[a]).sum::<f64>();
-                }
-            }
-        }
+        let mesh = Mesh::new(shape, cell_m);
+        let d = elasticity(nu);
+        let assembled = Assembled::of(&mesh, &d)?;
+        let modes = RigidModes::of(&mesh, &assembled.mass)?;
+        let c = Candidates::of(&mesh);
+        let u = unit_load_responses(&mesh, &assembled, &modes, &c);
+        let nc = c.nodes.len();
         let mut compliance = vec![0.0f64; nc * nc];
-        for c in 0..nc {
+        for i in 0..nc {
             for dd in 0..nc {
-                let m = mesh_ids[dd];
-                compliance[c * nc + dd] = -(0..3).map(|q| normals[dd][q] * u[(3 * m + q, c)]).sum::<f64>();
+                let m = c.mesh_ids[dd];
+                compliance[i * nc + dd] = -(0..3).map(|q| c.normals[dd][q] * u[(3 * m + q, i)]).sum::<f64>();
             }
         }
-        for c in 0..nc {
-            for dd in c + 1..nc {
-                let s = 0.5 * (compliance[c * nc + dd] + compliance[dd * nc + c]);
-                compliance[c * nc + dd] = s;
-                compliance[dd * nc + c] = s;
+        for i in 0..nc {
+            for dd in i + 1..nc {
+                let s = 0.5 * (compliance[i * nc + dd] + compliance[dd * nc + i]);
+                compliance[i * nc + dd] = s;
+                compliance[dd * nc + i] = s;
             }
         }
-        let cells = zone_cells.len();
+        let zone = &assembled.zone_cells;
+        let cells = zone.len();
         let mut stress = vec![0.0f32; nc * cells * 6];
-        for (e, (cnodes, _)) in zone_cells.iter().enumerate() {
-            let (b, _) = b_at(cnodes, [0.0; 3])?;
+        for (e, (cnodes, _)) in zone.iter().enumerate() {
+            let (b, _) = mesh.b_at(cnodes, [0.0; 3])?;
             let db = d * b;
-            for c in 0..nc {
-                let ue = nalgebra::SVector::<f64, 24>::from_fn(|r, _| u[(3 * cnodes[r / 3] + r % 3, c)]);
+            for i in 0..nc {
+                let ue = nalgebra::SVector::<f64, 24>::from_fn(|r, _| u[(3 * cnodes[r / 3] + r % 3, i)]);
                 let s = db * ue;
                 for q in 0..6 {
-                    stress[(c * cells + e) * 6 + q] = s[q] as f32;
+                    stress[(i * cells + e) * 6 + q] = s[q] as f32;
                 }
             }
         }
         Ok(SoftModel {
-            nodes,
-            normals,
-            areas,
+            nodes: c.nodes,
+            normals: c.normals,
+            areas: c.areas,
             compliance,
-            cell_volumes: zone_cells.iter().map(|(_, v)| *v).collect(),
+            cell_volumes: zone.iter().map(|(_, v)| *v).collect(),
             stress,
-            mesh_nodes: node_count,
-            mesh_cells: nx * n * n,
-            columns_x: columns.iter().map(|&i| xs[i]).collect(),
-            columns_ab: columns.iter().map(|&i| semi(xs[i])).collect(),
-            ring_angle,
-            grid,
+            mesh_nodes: mesh.node_count(),
+            mesh_cells: mesh.nx * mesh.n * mesh.n,
+            columns_x: c.columns.iter().map(|&i| mesh.xs[i]).collect(),
+            columns_ab: c.columns.iter().map(|&i| mesh.semi(mesh.xs[i])).collect(),
+            ring_angle: c.ring_angle,
+            grid: c.grid,
         })
     }
 
@@ -556,84 +660,17 @@ impl SoftFood {
     /// Solves the contact problem for the pads at their current poses against the object at
     /// `object_pose` (the rigid body's pose; object frame x = length, y = width, z = up).
     pub fn solve(&mut self, object_pose: &Pose, pads: &[PadContact<'_>]) {
-        let n = self.model.len();
         self.tick_steps += 1;
         self.owner.iter_mut().for_each(|o| *o = usize::MAX);
         self.forces.iter_mut().for_each(|f| *f = 0.0);
         self.fem_force = [0.0; NUM_PADS];
         self.pad_stiffness = [0.0; NUM_PADS];
         self.active.clear();
-        // Candidate set: nodes in or near a pad, with the penetration into the deepest one.
-        let mut set: Vec<usize> = Vec::new();
-        for i in 0..n {
-            let p0 = self.model.nodes[i];
-            let n0 = self.model.normals[i];
-            let p = object_pose.transform_point(to_body([p0[0] * self.scale, p0[1] * self.scale, p0[2] * self.scale]));
-            let normal = object_pose.rotation * to_body(n0);
-            let mut best = (f32::NEG_INFINITY, usize::MAX);
-            for pad in pads {
-                if (p - pad.pose.translation).length() > pad.bound_m + NEAR_M {
-                    continue;
-                }
-                let proj = pad.shape.project_point(&pad.pose, p, false);
-                let pen = if proj.is_inside {
-                    pad.shape.cast_ray(&pad.pose, &Ray::new(p, -normal), 0.05, false).unwrap_or((proj.point - p).length())
-                } else {
-                    -(proj.point - p).length()
-                };
-                if pen > best.0 {
-                    best = (pen, pad.index);
-                }
-            }
-            if best.0 > -NEAR_M {
-                set.push(i);
-                self.penetration[i] = f64::from(best.0);
-                self.owner[i] = best.1;
-            }
-        }
+        let set = self.candidate_set(object_pose, pads);
         if set.is_empty() {
             return;
         }
-        // Active set: start with the penetrating nodes.
-        let mut active: Vec<usize> = set.iter().copied().filter(|&i| self.penetration[i] > 0.0).collect();
-        let mut solution: Option<ActiveSolution> = None;
-        for _ in 0..4 * set.len() + 8 {
-            if active.is_empty() {
-                solution = None;
-                break;
-            }
-            let m = active.len();
-            let ca = DMatrix::from_fn(m, m, |r, c| self.c(active[r], active[c]));
-            let Some(chol) = ca.cholesky() else { break };
-            let mut f = chol.solve(&DVector::from_fn(m, |r, _| self.penetration[active[r]]));
-            // Drop the most negative force first.
-            let (worst, min_f) = f.iter().enumerate().fold((0, f64::INFINITY), |acc, (r, &v)| if v < acc.1 { (r, v) } else { acc });
-            if min_f < 0.0 {
-                // Kept clipped in case the iterations run out (a cycling active set).
-                f.iter_mut().for_each(|v| *v = v.max(0.0));
-                solution = Some((active.clone(), f, chol));
-                active.remove(worst);
-                continue;
-            }
-            // Add the most violated inactive node.
-            let mut violated = (0.0, usize::MAX);
-            for &i in &set {
-                if active.contains(&i) {
-                    continue;
-                }
-                let w: f64 = active.iter().enumerate().map(|(r, &j)| self.c(i, j) * f[r]).sum();
-                let v = self.penetration[i] - w;
-                if v > violated.0 + 1e-9 {
-                    violated = (v, i);
-                }
-            }
-            if violated.1 != usize::MAX {
-                active.push(violated.1);
-                continue;
-            }
-            solution = Some((active.clone(), f, chol));
-            break;
-        }
+        let solution = self.active_set(&set);
         let Some((active, f, chol)) = solution else {
             // Touching but not pressed: each pad's stiffness is that of its nearest node alone.
             for &i in &set {
@@ -664,6 +701,85 @@ impl SoftFood {
             }
         }
         self.active = active;
+    }
+
+    /// The nodes in or near a pad, each with its penetration into the deepest one and that
+    /// pad as its owner.
+    fn candidate_set(&mut self, object_pose: &Pose, pads: &[PadContact<'_>]) -> Vec<usize> {
+        let mut set: Vec<usize> = Vec::new();
+        for i in 0..self.model.len() {
+            let p0 = self.model.nodes[i];
+            let n0 = self.model.normals[i];
+            let p = object_pose.transform_point(to_body([p0[0] * self.scale, p0[1] * self.scale, p0[2] * self.scale]));
+            let normal = object_pose.rotation * to_body(n0);
+            let mut best = (f32::NEG_INFINITY, usize::MAX);
+            for pad in pads {
+                if (p - pad.pose.translation).length() > pad.bound_m + NEAR_M {
+                    continue;
+                }
+                let proj = pad.shape.project_point(&pad.pose, p, false);
+                let pen = if proj.is_inside {
+                    pad.shape.cast_ray(&pad.pose, &Ray::new(p, -normal), 0.05, false).unwrap_or((proj.point - p).length())
+                } else {
+                    -(proj.point - p).length()
+                };
+                if pen > best.0 {
+                    best = (pen, pad.index);
+                }
+            }
+            if best.0 > -NEAR_M {
+                set.push(i);
+                self.penetration[i] = f64::from(best.0);
+                self.owner[i] = best.1;
+            }
+        }
+        set
+    }
+
+    /// The active-set method on the candidate set: the pressed nodes, their forces and the
+    /// factor of their compliance block (`None`: touching but not pressed).
+    fn active_set(&self, set: &[usize]) -> Option<ActiveSolution> {
+        // Active set: start with the penetrating nodes.
+        let mut active: Vec<usize> = set.iter().copied().filter(|&i| self.penetration[i] > 0.0).collect();
+        let mut solution: Option<ActiveSolution> = None;
+        for _ in 0..4 * set.len() + 8 {
+            if active.is_empty() {
+                solution = None;
+                break;
+            }
+            let m = active.len();
+            let ca = DMatrix::from_fn(m, m, |r, c| self.c(active[r], active[c]));
+            let Some(chol) = ca.cholesky() else { break };
+            let mut f = chol.solve(&DVector::from_fn(m, |r, _| self.penetration[active[r]]));
+            // Drop the most negative force first.
+            let (worst, min_f) = f.iter().enumerate().fold((0, f64::INFINITY), |acc, (r, &v)| if v < acc.1 { (r, v) } else { acc });
+            if min_f < 0.0 {
+                // Kept clipped in case the iterations run out (a cycling active set).
+                f.iter_mut().for_each(|v| *v = v.max(0.0));
+                solution = Some((active.clone(), f, chol));
+                active.remove(worst);
+                continue;
+            }
+            // Add the most violated inactive node.
+            let mut violated = (0.0, usize::MAX);
+            for &i in set {
+                if active.contains(&i) {
+                    continue;
+                }
+                let w: f64 = active.iter().enumerate().map(|(r, &j)| self.c(i, j) * f[r]).sum();
+                let v = self.penetration[i] - w;
+                if v > violated.0 + 1e-9 {
+                    violated = (v, i);
+                }
+            }
+            if violated.1 != usize::MAX {
+                active.push(violated.1);
+                continue;
+            }
+            solution = Some((active.clone(), f, chol));
+            break;
+        }
+        solution
     }
 
     /// Moves each pad's offset toward the indentation at which the mesh pushes back with the

@@ -174,9 +174,39 @@ impl SimWorld {
     /// Builds the hand at the pre-grasp posture (thesis order, rad) and, if given, the object
     /// between the distal pads, weightless until [`SimWorld::set_gravity`].
     pub fn build(model: &HandModel, settings: &SimSettings, control_rate_hz: f64, pregrasp: &[f64; NUM_JOINTS], food: Option<&FoodSample>) -> Self {
+        let mut world = Self::physics(settings);
+        let substeps = (settings.physics_hz / control_rate_hz).round().max(1.0) as usize;
+        let (servos, locked, pads) = Self::build_hand(&mut world, model, settings, pregrasp);
+        let mut sim = Self {
+            world,
+            servos,
+            locked,
+            pads,
+            object: None,
+            settings: settings.clone(),
+            substeps,
+            gravity_on: false,
+            texel_scratch: Vec::new(),
+            object_compliance: None,
+            distances: vec![Vec::new(); NUM_PADS],
+            distances_tick: None,
+            ticks: 0,
+            soft: None,
+            soft_error: None,
+        };
+        sim.sync_collider_poses();
+        if let Some(food) = food {
+            let centre = sim.object_centre(model, pregrasp, food);
+            sim.spawn_object(food, centre);
+        }
+        sim
+    }
+
+    /// An empty world with the solver set up for a pinch grasp (README, "The simulated
+    /// hand").
+    fn physics(settings: &SimSettings) -> PhysicsWorld {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -settings.gravity_m_s2 as f32);
-        let substeps = (settings.physics_hz / control_rate_hz).round().max(1.0) as usize;
         let ip = &mut world.integration_parameters;
         ip.dt = (1.0 / settings.physics_hz) as f32;
         ip.num_solver_iterations = settings.solver_iterations;
@@ -193,6 +223,14 @@ impl SimWorld {
         // fingertips at 8 N; the parallel-pad minimum came out 8 % under m·g/(2μ)).
         ip.friction_in_bias_pass = true;
         ip.contact_softness = SpringCoefficients { natural_frequency: settings.contact_natural_frequency_hz as f32, damping_ratio: 1.0 };
+        world
+    }
+
+    /// The hand's links as bodies (or fused into their parent's, `lock_idle_joints`), their
+    /// colliders and pads, and a servoed revolute joint per moving link: `(servos, locked
+    /// joints with their angle, pads)`.
+    #[allow(clippy::type_complexity)]
+    fn build_hand(world: &mut PhysicsWorld, model: &HandModel, settings: &SimSettings, pregrasp: &[f64; NUM_JOINTS]) -> (Vec<Servo>, Vec<(usize, f32)>, Vec<Pad>) {
         let hand_groups = InteractionGroups::new(HAND_GROUP, OBJECT_GROUP, InteractionTestMode::And);
         let distal_radius = settings.distal_pad_radius_mm.map(|r| ((r * 1e-3) as f32, settings.distal_pad_dome));
 
@@ -217,7 +255,7 @@ impl SimWorld {
                 bodies.push(body);
                 offsets.push(offset);
                 locked.push((j.firmware_axis, q0));
-                Self::add_colliders(&mut world, link, body, offset, hand_groups, distal_radius, &mut pads);
+                Self::add_colliders(world, link, body, offset, hand_groups, distal_radius, &mut pads);
                 continue;
             }
             let builder = if link.parent.is_none() { RigidBodyBuilder::fixed() } else { RigidBodyBuilder::dynamic() };
@@ -233,76 +271,65 @@ impl SimWorld {
             );
             bodies.push(body);
             offsets.push(Pose::IDENTITY);
-            Self::add_colliders(&mut world, link, body, Pose::IDENTITY, hand_groups, distal_radius, &mut pads);
+            Self::add_colliders(world, link, body, Pose::IDENTITY, hand_groups, distal_radius, &mut pads);
             if let (Some(parent), Some(j)) = (link.parent, &link.joint) {
-                // Align the joint frame's x axis with the URDF axis: rapier revolutes about x.
-                let align = Pose::from_rotation(Rotation::from_rotation_arc(Vector::X, j.axis));
-                let frame1 = offsets[parent] * j.origin * align;
-                // In the child frame the joint frame is rotated back by the pre-grasp angle, so
-                // the joint starts at q0 without violating its constraint.
-                let frame2 = Pose::from_rotation(Rotation::from_axis_angle(j.axis, -q0)) * align;
-                let max_torque = j.effort.min(settings.max_joint_torque_nm as f32);
-                let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
-                    .local_frame1(frame1)
-                    .local_frame2(frame2)
-                    .limits(JointAxis::AngX, [j.lower - q0, j.upper - q0])
-                    .motor_model(JointAxis::AngX, MotorModel::ForceBased)
-                    .motor_max_force(JointAxis::AngX, max_torque)
-                    .contacts_enabled(false)
-                    .build();
-                let handle = world.insert_impulse_joint(bodies[parent], body, joint);
-                servos.push(Servo {
-                    handle,
-                    parent: bodies[parent],
-                    child: body,
-                    frame1,
-                    frame2,
-                    q_offset: q0,
-                    firmware_axis: j.firmware_axis,
-                    lower: j.lower,
-                    upper: j.upper,
-                    max_torque,
-                    max_velocity: j.velocity,
-                    reference: q0,
-                    mode: JointMode::Position { position_rad: f64::from(q0) },
-                });
+                servos.push(Self::servo(world, j, bodies[parent], offsets[parent], body, q0, settings));
             }
         }
-        let mut sim = Self {
-            world,
-            servos,
-            locked,
-            pads,
-            object: None,
-            settings: settings.clone(),
-            substeps,
-            gravity_on: false,
-            texel_scratch: Vec::new(),
-            object_compliance: None,
-            distances: vec![Vec::new(); NUM_PADS],
-            distances_tick: None,
-            ticks: 0,
-            soft: None,
-            soft_error: None,
-        };
-        sim.sync_collider_poses();
-        if let Some(food) = food {
-            let [_, width, _] = food.shape.extents_m();
-            let pinch = match settings.placement {
-                Placement::OpenHand => None,
-                Placement::PinchPoint => pinch_point(model, pregrasp, (0.5 * width) as f32),
-                Placement::ParallelPinch => model.kinematics.parallel_pinch(pregrasp, width).map(|p| {
-                    let [x, y, z] = p.centre_palm_m;
-                    palm_pose().transform_point(Vector::new(x as f32, y as f32, z as f32))
-                }),
-            };
-            let centre = pinch.unwrap_or_else(|| {
-                let (l, r) = (sim.pad_pose(5).map_or(Vector::ZERO, |p| p.translation), sim.pad_pose(1).map_or(Vector::ZERO, |p| p.translation));
-                (l + r) * 0.5
-            });
-            sim.spawn_object(food, centre);
+        (servos, locked, pads)
+    }
+
+    /// The revolute joint of a link on its parent's body (which carries the parent link at
+    /// `parent_offset`), starting at the pre-grasp angle `q0`, with its servo's state.
+    fn servo(world: &mut PhysicsWorld, j: &crate::model::JointModel, parent: RigidBodyHandle, parent_offset: Pose, body: RigidBodyHandle, q0: f32, settings: &SimSettings) -> Servo {
+        // Align the joint frame's x axis with the URDF axis: rapier revolutes about x.
+        let align = Pose::from_rotation(Rotation::from_rotation_arc(Vector::X, j.axis));
+        let frame1 = parent_offset * j.origin * align;
+        // In the child frame the joint frame is rotated back by the pre-grasp angle, so
+        // the joint starts at q0 without violating its constraint.
+        let frame2 = Pose::from_rotation(Rotation::from_axis_angle(j.axis, -q0)) * align;
+        let max_torque = j.effort.min(settings.max_joint_torque_nm as f32);
+        let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+            .local_frame1(frame1)
+            .local_frame2(frame2)
+            .limits(JointAxis::AngX, [j.lower - q0, j.upper - q0])
+            .motor_model(JointAxis::AngX, MotorModel::ForceBased)
+            .motor_max_force(JointAxis::AngX, max_torque)
+            .contacts_enabled(false)
+            .build();
+        let handle = world.insert_impulse_joint(parent, body, joint);
+        Servo {
+            handle,
+            parent,
+            child: body,
+            frame1,
+            frame2,
+            q_offset: q0,
+            firmware_axis: j.firmware_axis,
+            lower: j.lower,
+            upper: j.upper,
+            max_torque,
+            max_velocity: j.velocity,
+            reference: q0,
+            mode: JointMode::Position { position_rad: f64::from(q0) },
         }
-        sim
+    }
+
+    /// Where the episode's object goes: midway between the distal pads as the placement says.
+    fn object_centre(&self, model: &HandModel, pregrasp: &[f64; NUM_JOINTS], food: &FoodSample) -> Vector {
+        let [_, width, _] = food.shape.extents_m();
+        let pinch = match self.settings.placement {
+            Placement::OpenHand => None,
+            Placement::PinchPoint => pinch_point(model, pregrasp, (0.5 * width) as f32),
+            Placement::ParallelPinch => model.kinematics.parallel_pinch(pregrasp, width).map(|p| {
+                let [x, y, z] = p.centre_palm_m;
+                palm_pose().transform_point(Vector::new(x as f32, y as f32, z as f32))
+            }),
+        };
+        pinch.unwrap_or_else(|| {
+            let (l, r) = (self.pad_pose(5).map_or(Vector::ZERO, |p| p.translation), self.pad_pose(1).map_or(Vector::ZERO, |p| p.translation));
+            (l + r) * 0.5
+        })
     }
 
     fn add_colliders(
