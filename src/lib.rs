@@ -1,6 +1,7 @@
 //! liftcell: the command line's library. It puts the crates together into the program a user
 //! runs: the compiled-in backends ([`backends`]) and food types ([`foods`]), scene loading
-//! with both ([`load_scene`]), the result files of a run or a study ([`results`], [`plots`])
+//! with both ([`load_scene`]), studies as the CLI runs them ([`study`]), the result files of a
+//! run or a study ([`results`], [`plots`])
 //! and the tools that inspect a cell ([`tools`]: trace, force sweep, vision evaluation, the
 //! plugin scan). `src/main.rs` only parses arguments and calls these.
 
@@ -9,6 +10,7 @@
 
 pub mod plots;
 pub mod results;
+pub mod study;
 pub mod tools;
 
 use liftcell_core::backend::Backends;

@@ -12,7 +12,6 @@ use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::time::Instant;
 
 /// `println!` that a closed pipe (`liftcell trace … | head -1`) ends quietly with status 0
 /// instead of a panic, and any other write error ends with its message.
@@ -651,27 +650,9 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
     for a in &algorithms {
         guard_output(&out.join(a.cli_name()), resume, force, "another study's run")?;
     }
-    let backend = backend_for(&s)?;
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let (_multi, bars) = episode_bars(algorithms.iter().map(|a| a.cli_name().to_owned()).collect(), (rollouts * episodes) as u64);
-    let mut results = Vec::new();
-    let mut summaries = Vec::new();
-    for (i, &algorithm) in algorithms.iter().enumerate() {
-        let dir = out.join(algorithm.cli_name());
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        let start = Instant::now();
-        let cp = experiment::Checkpoints { dir: dir.join("checkpoints"), resume: resume && dir.join("checkpoints").is_dir() };
-        let bar = &bars[i];
-        let result = experiment::run_rollouts_checkpointed(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &|_| bar.inc(1), &cp)?;
-        bar.finish();
-        let summary = results::write_run_outputs(&dir, &s, &feed, &result, start.elapsed().as_secs_f64())?;
-        summaries.push(summary);
-        results.push(result);
-    }
-    results::write_staged(&out, |dir| {
-        let figures = results::write_study_figures(dir, &results, s.experiment.success_window)?;
-        results::write_report(&dir.join("report.md"), &s, &summaries, &figures)
-    })?;
+    liftcell::study::run_experiment(&s, &feed, &algorithms, rollouts, episodes, seed, resume, &out, &|i| bars[i].inc(1))?;
+    bars.iter().for_each(ProgressBar::finish);
     out!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
     eprintln!("wrote {0}/report.md, {0}/fig_*.svg|png and one folder per algorithm", out.display());
     Ok(())
@@ -679,49 +660,15 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
 
 fn replay(args: ReplayArgs) -> Result<()> {
     let ReplayArgs { recording } = args;
-    use liftcell_core::record::read_recording;
-    use liftcell_core::replay::{Replay, ReplayPlugin};
-    let (meta, ticks) = read_recording(&recording).map_err(anyhow::Error::msg)?;
-    // A check that cannot fail is no check: an empty or cut recording is reported as
-    // such, not as "identical".
-    if let Err(why) = liftcell_core::record::check_complete(&recording, ticks.len()) {
-        out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "recorded_ticks": ticks.len(), "identical": false, "complete": false, "error": why }))?);
-        eprintln!("{}: {why}", recording.display());
-        std::process::exit(1);
-    }
-    let (s, feed) = load_scene(&meta.scene);
-    let algorithm = Algorithm::from_cli_name(&meta.algorithm).with_context(|| format!("recording: unknown algorithm `{}`", meta.algorithm))?;
-    let n_ticks = ticks.len();
-    let plugin = ReplayPlugin::new(&recording, ticks);
-    // The recorded backend's gravity, so the minimal forces are those of the run.
-    let gravity = backend_for(&s)?.gravity_m_s2;
-    let installer = BackendInstaller::new(move |app: &mut bevy_app::App| {
-        app.add_plugins(plugin.clone());
-    })
-    .with_gravity(gravity);
-    let mut types = feed.clone();
-    types.iter_mut().for_each(|t| t.learner.settings.algorithm = algorithm);
-    let policies = experiment::fresh_policies(algorithm, &types);
-    let cell_feed = liftcell_core::cell::FoodFeed::new(types, s.food.order);
-    let mut app = liftcell_core::cell::build_cell(s.clone(), cell_feed, policies, meta.rollout, meta.episodes, meta.seed, &installer);
-    let records = liftcell_core::cell::run_cell(&mut app, |_| {});
-    let r = app.world().resource::<Replay>();
-    let identical = r.mismatches.is_empty() && r.compared == n_ticks && r.missing_frames.is_empty();
-    let report = serde_json::json!({
-        "recorded_ticks": n_ticks,
-        "replayed_ticks": r.compared,
-        "complete": r.missing_frames.is_empty(),
-        "missing_frames": r.missing_frames,
-        "episodes": records.iter().map(|e| serde_json::json!({ "episode": e.episode, "initial_action": e.initial_action, "features": e.features, "success": e.success })).collect::<Vec<_>>(),
-        "identical": identical,
-        "mismatches": r.mismatches.len(),
-        "first_mismatches": r.mismatches.iter().take(5).collect::<Vec<_>>(),
-    });
+    let report = liftcell::study::replay_recording(&recording).map_err(anyhow::Error::msg)?;
     out!("{}", serde_json::to_string_pretty(&report)?);
-    if !r.missing_frames.is_empty() {
-        eprintln!("{}: recording incomplete: {} depth frame file(s) missing, first {}", recording.display(), r.missing_frames.len(), r.missing_frames[0]);
+    if let Some(why) = &report.error {
+        eprintln!("{}: {why}", recording.display());
     }
-    if !identical {
+    if let Some(first) = report.missing_frames.first() {
+        eprintln!("{}: recording incomplete: {} depth frame file(s) missing, first {first}", recording.display(), report.missing_frames.len());
+    }
+    if !report.identical {
         std::process::exit(1);
     }
     Ok(())
@@ -739,7 +686,6 @@ fn run(args: RunArgs) -> Result<()> {
     };
     let (rollouts, episodes, seed) = size.resolve(&s)?;
     guard_output(&out, resume, force, "another run")?;
-    let mut backend = backend_for(&s)?;
     if let Some(dir) = &record {
         if rollouts != 1 {
             bail!("--record records one roll-out: add --rollouts 1");
@@ -747,44 +693,17 @@ fn run(args: RunArgs) -> Result<()> {
         if dir.join("meta.json").exists() && !force {
             refuse(&format!("{} holds a recording: pass --force to replace it, or record into another folder", dir.display()));
         }
-        let meta = liftcell_core::record::RecordingMeta {
-            scene: std::fs::canonicalize(&scene).unwrap_or_else(|_| scene.clone()),
-            algorithm: algorithm.cli_name().to_owned(),
-            seed,
-            rollout: 0,
-            episodes,
-        };
-        let recorder = std::sync::Mutex::new(Some(
-            liftcell_core::record::Recorder::create(dir, &meta).with_context(|| format!("creating the recording {}", dir.display()))?,
-        ));
-        backend = Box::new(backend.and_then(move |app: &mut bevy_app::App| {
-            if let Some(r) = recorder.lock().ok().and_then(|mut r| r.take()) {
-                liftcell_core::record::install_recorder(app, r);
-            }
-        }));
     }
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let start = Instant::now();
-
+    if no_checkpoints && resume {
+        bail!("--resume needs the checkpoints that --no-checkpoints turns off");
+    }
+    if resume && !out.join("checkpoints").is_dir() {
+        bail!("--resume: no checkpoints in {} (run without --resume first)", out.join("checkpoints").display());
+    }
+    let study = liftcell::study::Study { algorithm, rollouts, episodes, seed, checkpoints: !no_checkpoints, resume, record };
     let (_multi, bars) = episode_bars((0..rollouts).map(|r| format!("roll-out {r}")).collect(), episodes as u64);
-    let progress = |r: usize| bars[r].inc(1);
-    let result = if no_checkpoints {
-        if resume {
-            bail!("--resume needs the checkpoints that --no-checkpoints turns off");
-        }
-        experiment::run_rollouts(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &progress)
-    } else {
-        let dir = out.join("checkpoints");
-        if resume && !dir.is_dir() {
-            bail!("--resume: no checkpoints in {} (run without --resume first)", dir.display());
-        }
-        let cp = experiment::Checkpoints { dir, resume };
-        experiment::run_rollouts_checkpointed(&s, &feed, algorithm, rollouts, episodes, seed, backend.as_ref(), &progress, &cp)?
-    };
+    let (result, summary) = liftcell::study::run_study(&s, &feed, &study, &out, &|r| bars[r].inc(1))?;
     bars.iter().for_each(ProgressBar::finish);
-    let wall = start.elapsed().as_secs_f64();
-    let by_type = feed.len() > 1;
-    let summary = results::write_run_outputs(&out, &s, &feed, &result, wall)?;
     out!("{}", serde_json::to_string_pretty(&summary)?);
     for (r, why) in &result.stopped {
         eprintln!("roll-out {r} stopped early: {why}");
@@ -799,7 +718,7 @@ fn run(args: RunArgs) -> Result<()> {
     eprintln!(
         "wrote {0}/episodes.csv, {0}/summary.json, {0}/skipped.csv, {0}/learners/ and {0}/success.svg|png{1}",
         out.display(),
-        if by_type { format!(" and {}/success_by_type.svg|png", out.display()) } else { String::new() }
+        if feed.len() > 1 { format!(" and {}/success_by_type.svg|png", out.display()) } else { String::new() }
     );
     Ok(())
 }
