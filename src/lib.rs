@@ -2,16 +2,18 @@
 //! runs: the compiled-in backends ([`backends`]) and food types ([`foods`]), scene loading
 //! with both ([`load_scene`]), studies as the CLI runs them ([`study`]), the result files of a
 //! run or a study ([`results`], [`plots`])
-//! and the tools that inspect a cell ([`tools`]: trace, force sweep, vision evaluation, the
-//! plugin scan). `src/main.rs` only parses arguments and calls these.
+//! the tools that inspect a cell ([`tools`]: trace, force sweep, vision evaluation, the
+//! plugin scan), the episode viewer ([`view`]) and the MCAP export ([`export`]). `src/main.rs` only parses arguments and calls these.
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod export;
 pub mod plots;
 pub mod results;
 pub mod study;
 pub mod tools;
+pub mod view;
 
 use liftcell_core::backend::Backends;
 use liftcell_core::error::SceneError;

@@ -65,6 +65,11 @@ impl StudySize {
 enum Command {
     /// Run a scene's learning experiment; writes episodes.csv and summary.json.
     Run(RunArgs),
+    /// Write one self-contained HTML page that replays recorded episodes (`run --record`): the
+    /// hand and food in 3-D, the pads' heatmaps, the forces, the vision stages.
+    View(ViewArgs),
+    /// Export a recording (`run --record`) as MCAP with ROS 2 messages (Foxglove, ros2 bag).
+    Export(ExportArgs),
     /// Re-run the controller and learner on a recording (`run --record`) and check that they
     /// send the same commands; exit status 1 on any difference.
     Replay(ReplayArgs),
@@ -121,14 +126,41 @@ struct RunArgs {
     /// Do not write the per-episode checkpoints.
     #[arg(long)]
     no_checkpoints: bool,
-    /// Record every tick's sensor frames and commands into this folder (one roll-out),
-    /// for `liftcell replay`.
+    /// Record every tick's sensor frames, commands, forces, link and object poses into this
+    /// folder (one roll-out), for `liftcell replay`, `liftcell view` and `liftcell export`.
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Record only these episodes of roll-out 0 (comma-separated, e.g. 0,150,299) into
+    /// `--record`'s folder, in a run of any number of roll-outs: for `view` and `export`.
+    #[arg(long, value_delimiter = ',', requires = "record")]
+    record_episodes: Option<Vec<usize>>,
     /// Replace the run in the output folder (and the recording in `--record`'s folder)
     /// instead of refusing to touch them.
     #[arg(long)]
     force: bool,
+}
+
+/// The arguments of `liftcell view`.
+#[derive(Args)]
+struct ViewArgs {
+    /// The recording folder.
+    recording: PathBuf,
+    /// Which recorded episodes (comma-separated; default: every recorded one, up to 30).
+    #[arg(long, value_delimiter = ',')]
+    episode: Option<Vec<usize>>,
+    /// The page to write.
+    #[arg(long, default_value = "replay.html")]
+    out: PathBuf,
+}
+
+/// The arguments of `liftcell export`.
+#[derive(Args)]
+struct ExportArgs {
+    /// The recording folder.
+    recording: PathBuf,
+    /// The MCAP file to write.
+    #[arg(long)]
+    mcap: PathBuf,
 }
 
 /// The arguments of `liftcell replay`.
@@ -399,6 +431,8 @@ fn main() -> Result<()> {
         Command::MinForce(args) => min_force(args),
         Command::Experiment(args) => experiment(args),
         Command::Replay(args) => replay(args),
+        Command::View(args) => view(args),
+        Command::Export(args) => export(args),
         Command::Run(args) => run(args),
     }
 }
@@ -658,6 +692,36 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
     Ok(())
 }
 
+fn view(args: ViewArgs) -> Result<()> {
+    let ViewArgs { recording, episode, out } = args;
+    let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
+    let (s, feed) = load_scene(&rec.meta.scene);
+    let episodes = match episode {
+        Some(list) => list,
+        None if rec.objects.len() <= 30 => rec.episode_indices(),
+        None => refuse(&format!("{} holds {} episodes: choose up to 30 with --episode (for example --episode {})", recording.display(), rec.objects.len(), rec.episode_indices()[0])),
+    };
+    let data = liftcell::view::page_data(&recording, &rec, &s, &feed, &episodes).map_err(|e| anyhow::anyhow!("--episode: {e}"))?;
+    let page = liftcell::view::render_page(&data).map_err(anyhow::Error::msg)?;
+    results::write_text_atomic(&out, &page)?;
+    eprintln!("wrote {} ({:.1} MB, {} episode(s))", out.display(), page.len() as f64 / 1e6, episodes.len());
+    Ok(())
+}
+
+fn export(args: ExportArgs) -> Result<()> {
+    let ExportArgs { recording, mcap } = args;
+    let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
+    let (s, _) = load_scene(&rec.meta.scene);
+    let tmp = mcap.with_extension("mcap.tmp");
+    let n = liftcell::export::export_mcap(&recording, &rec, &s, &tmp).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        anyhow::anyhow!("{}: {e}", mcap.display())
+    })?;
+    std::fs::rename(&tmp, &mcap).with_context(|| format!("writing {}", mcap.display()))?;
+    eprintln!("wrote {} ({n} messages, {} ticks)", mcap.display(), rec.ticks.len());
+    Ok(())
+}
+
 fn replay(args: ReplayArgs) -> Result<()> {
     let ReplayArgs { recording } = args;
     let report = liftcell::study::replay_recording(&recording).map_err(anyhow::Error::msg)?;
@@ -675,7 +739,7 @@ fn replay(args: ReplayArgs) -> Result<()> {
 }
 
 fn run(args: RunArgs) -> Result<()> {
-    let RunArgs { scene, algorithm, size, out, resume, no_checkpoints, record, force } = args;
+    let RunArgs { scene, algorithm, size, out, resume, no_checkpoints, record, record_episodes, force } = args;
     let (s, feed) = load_scene(&scene);
     let algorithm = match algorithm {
         Some(name) => match Algorithm::from_cli_name(&name) {
@@ -687,8 +751,11 @@ fn run(args: RunArgs) -> Result<()> {
     let (rollouts, episodes, seed) = size.resolve(&s)?;
     guard_output(&out, resume, force, "another run")?;
     if let Some(dir) = &record {
-        if rollouts != 1 {
-            bail!("--record records one roll-out: add --rollouts 1");
+        if rollouts != 1 && record_episodes.is_none() {
+            bail!("--record records one whole roll-out: add --rollouts 1, or choose episodes of roll-out 0 with --record-episodes");
+        }
+        if let Some(e) = record_episodes.iter().flatten().find(|&&e| e >= episodes) {
+            refuse(&format!("--record-episodes: episode {e} is not in the run (episodes 0–{})", episodes - 1));
         }
         if dir.join("meta.json").exists() && !force {
             refuse(&format!("{} holds a recording: pass --force to replace it, or record into another folder", dir.display()));
@@ -700,7 +767,7 @@ fn run(args: RunArgs) -> Result<()> {
     if resume && !out.join("checkpoints").is_dir() {
         bail!("--resume: no checkpoints in {} (run without --resume first)", out.join("checkpoints").display());
     }
-    let study = liftcell::study::Study { algorithm, rollouts, episodes, seed, checkpoints: !no_checkpoints, resume, record };
+    let study = liftcell::study::Study { algorithm, rollouts, episodes, seed, checkpoints: !no_checkpoints, resume, record, record_episodes };
     let (_multi, bars) = episode_bars((0..rollouts).map(|r| format!("roll-out {r}")).collect(), episodes as u64);
     let (result, summary) = liftcell::study::run_study(&s, &feed, &study, &out, &|r| bars[r].inc(1))?;
     bars.iter().for_each(ProgressBar::finish);

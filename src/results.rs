@@ -262,6 +262,17 @@ pub fn write_learners(dir: &Path, result: &RunResult) -> Result<(), CellError> {
     Ok(())
 }
 
+/// Writes text atomically (temp file + rename): a crash never leaves half a page.
+pub fn write_text_atomic(path: &Path, text: &str) -> Result<(), CellError> {
+    let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+    let tmp = path.with_extension("tmp");
+    if let Err(e) = std::fs::write(&tmp, text) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io(e));
+    }
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
 /// Writes any serialisable value as pretty JSON, atomically (temp file + rename), so a crash
 /// never leaves half a results file.
 pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), CellError> {

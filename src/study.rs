@@ -32,8 +32,11 @@ pub struct Study {
     pub checkpoints: bool,
     /// Continue from the checkpoints in `OUT/checkpoints/`.
     pub resume: bool,
-    /// Record every tick of the (single) roll-out into this folder, for [`replay_recording`].
+    /// Record every tick of roll-out 0 into this folder: for [`replay_recording`] (a
+    /// one-roll-out study, every episode), `liftcell view` and `liftcell export`.
     pub record: Option<PathBuf>,
+    /// Record only these episodes of roll-out 0 (a recording to view, not to replay).
+    pub record_episodes: Option<Vec<usize>>,
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CellError + '_ {
@@ -46,8 +49,8 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CellError + '_ {
 pub fn run_study(scene: &Arc<Scene>, feed: &[FeedType], study: &Study, out: &Path, progress: &(dyn Fn(usize) + Sync)) -> Result<(RunResult, Summary), CellError> {
     let mut backend = crate::backends().installer(scene).map_err(CellError::Backend)?;
     if let Some(dir) = &study.record {
-        if study.rollouts != 1 {
-            return Err(CellError::Backend("a recording holds one roll-out: run it with one".into()));
+        if study.rollouts != 1 && study.record_episodes.is_none() {
+            return Err(CellError::Backend("a whole recording holds one roll-out: run it with one, or choose episodes of roll-out 0 to record".into()));
         }
         let meta = RecordingMeta {
             scene: std::fs::canonicalize(&scene.source).unwrap_or_else(|_| scene.source.clone()),
@@ -55,9 +58,18 @@ pub fn run_study(scene: &Arc<Scene>, feed: &[FeedType], study: &Study, out: &Pat
             seed: study.seed,
             rollout: 0,
             episodes: study.episodes,
+            only_episodes: study.record_episodes.clone(),
         };
-        let recorder = std::sync::Mutex::new(Some(Recorder::create(dir, &meta).map_err(io(dir))?));
+        let mut recorder = Recorder::create(dir, &meta).map_err(io(dir))?;
+        if let Ok(k) = liftcell_core::kinematics::HandKinematics::cached(&scene.urdf_path()) {
+            recorder = recorder.with_kinematics(k);
+        }
+        let recorder = std::sync::Mutex::new(Some(recorder));
         backend = Box::new(backend.and_then(move |app: &mut bevy_app::App| {
+            // Roll-out 0's cell only (the others run beside it, in any order).
+            if app.world().resource::<liftcell_core::cell::EpisodeLog>().rollout != 0 {
+                return;
+            }
             if let Some(r) = recorder.lock().ok().and_then(|mut r| r.take()) {
                 install_recorder(app, r);
             }
@@ -104,7 +116,7 @@ pub fn run_experiment(
     for (i, &algorithm) in algorithms.iter().enumerate() {
         let dir = out.join(algorithm.cli_name());
         let resume = resume && dir.join("checkpoints").is_dir();
-        let study = Study { algorithm, rollouts, episodes, seed, checkpoints: true, resume, record: None };
+        let study = Study { algorithm, rollouts, episodes, seed, checkpoints: true, resume, record: None, record_episodes: None };
         let (result, summary) = run_study(scene, feed, &study, &dir, &|_| progress(i))?;
         summaries.push(summary);
         runs.push(result);
@@ -146,6 +158,13 @@ pub struct ReplayReport {
 /// unreadable or its scene no longer loads.
 pub fn replay_recording(recording: &Path) -> Result<ReplayReport, String> {
     let (meta, ticks) = liftcell_core::record::read_recording(recording)?;
+    if let Some(only) = &meta.only_episodes {
+        return Err(format!(
+            "{}: this recording holds episodes {} of roll-out 0 only (`run --record-episodes`): replay needs a whole roll-out (`run --record` with one roll-out); `liftcell view` and `liftcell export` read it",
+            recording.display(),
+            only.iter().map(usize::to_string).collect::<Vec<_>>().join(",")
+        ));
+    }
     if let Err(why) = liftcell_core::record::check_complete(recording, ticks.len()) {
         return Ok(ReplayReport {
             recorded_ticks: ticks.len(),

@@ -134,7 +134,7 @@ fn the_replay_keeps_the_contract() {
     let (s, feed) = scene("courgette_sim.ron");
     for force in [WEAK_N, STRONG_N] {
         let dir = std::env::temp_dir().join(format!("liftcell-conformance-{}-{force}", std::process::id()));
-        let meta = RecordingMeta { scene: "courgette_sim.ron".into(), algorithm: "fixed".into(), seed: 2019, rollout: 0, episodes: 1 };
+        let meta = RecordingMeta { scene: "courgette_sim.ron".into(), algorithm: "fixed".into(), seed: 2019, rollout: 0, episodes: 1, only_episodes: None };
         let at = dir.clone();
         let recording = sim_backend(&s).and_then(move |app: &mut App| {
             install_recorder(app, Recorder::create(&at, &meta).unwrap());

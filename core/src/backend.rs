@@ -11,7 +11,7 @@
 //!
 //! | set | the backend … |
 //! |---|---|
-//! | `Sense` (first) | fills the hand's [`JointState`] and [`TactileFrame`]; optionally [`FoodPressure`]; sets [`BackendFault`] when its hardware is gone |
+//! | `Sense` (first) | fills the hand's [`JointState`] and [`TactileFrame`]; optionally [`FoodPressure`] and the object's [`ObjectPose`]; sets [`BackendFault`] when its hardware is gone |
 //! | `Act` | reads the hand's [`JointCommand`] and the [`Load`] messages, and sends them on |
 //! | `Step` | advances time by one control tick (physics sub-steps, or waiting for the tick's deadline) |
 //! | `Spawn` (last) | reads [`ObjectDue`] and puts that object in place; with `features: Vision`, fills the camera's [`DepthFrames`] for it |
@@ -32,6 +32,8 @@
 //!   texels in the DSA's matrix order), every tick, on the hand entity.
 //! * [`FoodPressure`], when it can tell the food's own pressure (the simulation can; a real
 //!   hand cannot, and the cell then uses the texels).
+//! * [`ObjectPose`], on the object entity, when it knows where the object is (the viewer and
+//!   the recording show it).
 //! * [`DepthFrames`] on the camera entity, at `Spawn`, stamped with the episode's generation.
 //! * [`BackendFault`] (`Sense`), once the hardware is gone: the running episode ends as
 //!   `link_lost`, no new one starts, the run ends with what it has.
@@ -95,6 +97,15 @@ pub struct FoodPressure {
     /// food in simulation; `None` where the backend cannot know it).
     pub plastic_mm3: Option<f64>,
 }
+
+/// Where the episode's object is, in the cell's world frame
+/// ([`crate::kinematics::palm_mount`]): position (m) and orientation as a unit quaternion
+/// `[x, y, z, qx, qy, qz, qw]`, its body frame's y axis along the object's length (x across
+/// it, the pinch direction when placed; z up). Written in
+/// `Sense` by a backend that knows it (the simulation); `None` where it cannot (a real hand
+/// with no tracker). On the object entity.
+#[derive(Component, Debug, Clone, Copy, Default, PartialEq)]
+pub struct ObjectPose(pub Option<[f64; 7]>);
 
 /// The camera's depth frames of the current episode (filled by the backend at `Spawn`).
 #[derive(Component, Debug, Clone, Default)]

@@ -456,7 +456,7 @@ pub fn build_cell(
         GraspController::default(),
         FoodPressure::default(),
     ));
-    world.spawn(FoodObject::default());
+    world.spawn((FoodObject::default(), crate::backend::ObjectPose::default()));
     world.spawn((Camera(scene.camera.clone()), DepthFrames::default()));
     world.spawn(Learner(policies));
     app.add_systems(

@@ -84,6 +84,17 @@ pub struct HandKinematics {
     pads: Vec<PadFace>,
 }
 
+/// Height of the palm above the cell's floor (the object's support), m.
+pub const PALM_HEIGHT_M: f64 = 0.5;
+
+/// Where the hand is mounted in the cell: the palm upside down [`PALM_HEIGHT_M`] above the
+/// support, fingers pointing down, so gravity pulls a held object out along the fingers. The
+/// world frame of the cell (support plane `z = 0`, the camera's position) is this pose times
+/// the URDF's palm frame.
+pub fn palm_mount() -> Isometry3<f64> {
+    Isometry3::from_parts(nalgebra::Translation3::new(0.0, 0.0, PALM_HEIGHT_M), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
+}
+
 /// Reads a URDF file; an error names the file.
 pub fn read_urdf(path: &Path) -> Result<urdf_rs::Robot, KinematicsError> {
     urdf_rs::read_file(path).map_err(|e| KinematicsError::Urdf { path: path.display().to_string(), message: e.to_string() })
@@ -135,6 +146,50 @@ pub fn walk_urdf<'r, S, E>(
         }
     }
     Ok(())
+}
+
+/// One link's collision boxes, for drawing the hand: its name, the DSA matrix it carries
+/// (`pad_m<K>`), and each box's pose in the link frame (`[x, y, z, qx, qy, qz, qw]`) and size
+/// (m).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LinkShape {
+    /// URDF link name.
+    pub name: String,
+    /// The tactile matrix on this link, if it is a pad.
+    pub pad: Option<usize>,
+    /// `(pose in the link frame, size)` of each box.
+    pub boxes: Vec<([f64; 7], [f64; 3])>,
+}
+
+/// The collision boxes of every link of a URDF, in the order [`HandKinematics::link_poses`]
+/// returns the links.
+pub fn link_shapes(path: &Path) -> Result<Vec<LinkShape>, KinematicsError> {
+    let robot = read_urdf(path)?;
+    let shown = path.display().to_string();
+    let conv = |message: String| KinematicsError::Convention { path: shown.clone(), message };
+    let shape = |l: &urdf_rs::Link| LinkShape {
+        name: l.name.clone(),
+        pad: pad_matrix(l),
+        boxes: l
+            .collision
+            .iter()
+            .filter_map(|c| match &c.geometry {
+                urdf_rs::Geometry::Box { size } => {
+                    let p = pose_of(&c.origin);
+                    let (t, q) = (p.translation.vector, p.rotation.coords);
+                    Some(([t.x, t.y, t.z, q.x, q.y, q.z, q.w], size.0))
+                }
+                _ => None,
+            })
+            .collect(),
+    };
+    let root = urdf_root(&robot, conv)?;
+    let mut shapes = vec![shape(root)];
+    walk_urdf(&robot, root, (), conv, |_, _, child| {
+        shapes.push(shape(child));
+        Ok(())
+    })?;
+    Ok(shapes)
 }
 
 fn pose_of(p: &urdf_rs::Pose) -> Isometry3<f64> {

@@ -35,6 +35,48 @@ pub struct RecordingMeta {
     pub rollout: usize,
     /// Episodes.
     pub episodes: usize,
+    /// The episodes recorded, when not all of them were (`run --record-episodes`): such a
+    /// recording is for viewing and export; replay needs a whole roll-out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub only_episodes: Option<Vec<usize>>,
+}
+
+/// The forces and afferents of a tick, N.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TickForces {
+    /// Desired grasp force.
+    pub desired_n: f64,
+    /// SA-I grasp force `F_g`.
+    pub grasp_n: f64,
+    /// FA-I disturbance `F̃_g`.
+    pub disturbance_n: f64,
+    /// Left (F3) fingertip force.
+    pub left_n: f64,
+    /// Right (F1) fingertip force.
+    pub right_n: f64,
+    /// Left distal pad in contact.
+    pub left_contact: bool,
+    /// Right distal pad in contact.
+    pub right_contact: bool,
+}
+
+/// One recorded object (`objects.jsonl`, a line per episode's object).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectRecord {
+    /// The episode generation it belongs to.
+    pub generation: u64,
+    /// The episode index.
+    pub episode: usize,
+    /// Food type.
+    pub food: String,
+    /// Size factor.
+    pub scale: f64,
+    /// Its shape at that size.
+    pub shape: crate::food::FoodShape,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Friction coefficient against the pads.
+    pub friction: f64,
 }
 
 /// One recorded tick.
@@ -68,6 +110,23 @@ pub struct TickRecord {
     /// made before it was recorded).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub load_released: Option<bool>,
+    /// The episode this tick belongs to.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub episode: Option<usize>,
+    /// The controller's phase after this tick (`Idle`, `Closing`, `Holding`, `Opening`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase: Option<String>,
+    /// Forces and afferents after this tick.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub forces: Option<TickForces>,
+    /// Every hand link's world pose `[x, y, z, qx, qy, qz, qw]` (URDF walk order), from the
+    /// measured joint angles through the URDF's kinematics on the cell's mount
+    /// ([`crate::kinematics::palm_mount`]): the same on every backend.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub links: Vec<[f32; 7]>,
+    /// The object's world pose, when the backend knows it ([`crate::backend::ObjectPose`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub object_pose: Option<[f32; 7]>,
 }
 
 impl Serialize for JointMode {
@@ -97,6 +156,11 @@ pub struct Recorder {
     ticks: BufWriter<std::fs::File>,
     ticks_written: u64,
     ended: bool,
+    kinematics: Option<std::sync::Arc<crate::kinematics::HandKinematics>>,
+    only: Option<std::collections::BTreeSet<usize>>,
+    /// Episode of each generation placed so far.
+    episode_of: std::collections::HashMap<u64, usize>,
+    episodes_written: usize,
     /// The first write error, if any (the run goes on; the recording is then incomplete).
     pub error: Option<String>,
 }
@@ -116,9 +180,48 @@ impl Recorder {
         std::fs::create_dir_all(dir.join("frames"))?;
         std::fs::write(dir.join("meta.json"), serde_json::to_string_pretty(meta).map_err(std::io::Error::other)?)?;
         let ticks = BufWriter::new(std::fs::File::create(dir.join("ticks.jsonl"))?);
-        // A new recording replaces an old one whole: no end marker of the old one survives.
-        let _ = std::fs::remove_file(dir.join("end.json"));
-        Ok(Self { dir: dir.to_owned(), ticks, ticks_written: 0, ended: false, error: None })
+        // A new recording replaces an old one whole: no end marker, object or episode of the
+        // old one survives.
+        for old in ["end.json", "objects.jsonl", "episodes.jsonl"] {
+            let _ = std::fs::remove_file(dir.join(old));
+        }
+        Ok(Self {
+            dir: dir.to_owned(),
+            ticks,
+            ticks_written: 0,
+            ended: false,
+            kinematics: None,
+            only: meta.only_episodes.as_ref().map(|v| v.iter().copied().collect()),
+            episode_of: std::collections::HashMap::new(),
+            episodes_written: 0,
+            error: None,
+        })
+    }
+
+    /// Records the links' poses too, from the joint angles through these kinematics.
+    pub fn with_kinematics(mut self, kinematics: std::sync::Arc<crate::kinematics::HandKinematics>) -> Self {
+        self.kinematics = Some(kinematics);
+        self
+    }
+
+    fn selected(&self, generation: u64) -> bool {
+        match (&self.only, self.episode_of.get(&generation)) {
+            (None, _) => true,
+            (Some(set), Some(e)) => set.contains(e),
+            (Some(_), None) => false,
+        }
+    }
+
+    fn append(&mut self, file: &str, value: &impl Serialize) {
+        let path = self.dir.join(file);
+        let line = serde_json::to_string(value).map_err(std::io::Error::other);
+        let written = line.and_then(|l| {
+            let mut f = std::fs::OpenOptions::new().create(true).append(true).open(&path)?;
+            writeln!(f, "{l}")
+        });
+        if let Err(e) = written {
+            self.error.get_or_insert(format!("{}: {e}", path.display()));
+        }
     }
 
     /// Flushes the tick log.
@@ -131,17 +234,69 @@ impl Recorder {
 
 /// Records the tick: runs after every other system of the tick (a tick an object was due
 /// saves its depth frames and the generator's state after the backend drew from it).
+#[allow(clippy::too_many_arguments)]
 pub fn record_tick(
     mut rec: ResMut<Recorder>,
     clock: Res<crate::cell::Clock>,
     episode: Res<EpisodeState>,
+    log: Res<crate::cell::EpisodeLog>,
     rng: Res<RolloutRng>,
     mut due: MessageReader<ObjectDue>,
-    hands: Query<(&JointState, &TactileFrame, &JointCommand, &FoodPressure, &GraspController), With<Hand>>,
+    hands: Query<(&JointState, &TactileFrame, &JointCommand, &FoodPressure, &GraspController, &crate::afferents::Afferents), With<Hand>>,
+    objects: Query<&crate::backend::ObjectPose>,
     cameras: Query<&DepthFrames>,
 ) {
-    let placed = due.read().last().map(|o| o.generation);
-    let Ok((joints, frame, cmd, food, ctrl)) = hands.single() else { return };
+    let mut placed = None;
+    for o in due.read() {
+        rec.episode_of.insert(o.generation, o.episode);
+        placed = Some(o.generation);
+        if rec.selected(o.generation) {
+            let s = &o.sample;
+            let object = ObjectRecord { generation: o.generation, episode: o.episode, food: s.type_name.clone(), scale: s.scale, shape: s.shape, mass_kg: s.mass_kg, friction: s.friction };
+            rec.append("objects.jsonl", &object);
+        }
+    }
+    while rec.episodes_written < log.records.len() {
+        let r = &log.records[rec.episodes_written];
+        rec.episodes_written += 1;
+        if rec.only.as_ref().is_none_or(|set| set.contains(&r.episode)) {
+            let r = r.clone();
+            rec.append("episodes.jsonl", &r);
+        }
+    }
+    let Ok((joints, frame, cmd, food, ctrl, aff)) = hands.single() else { return };
+    let selected = rec.selected(episode.generation);
+    if selected {
+        record_line(&mut rec, &clock, &episode, &rng, placed, (joints, frame, cmd, food, ctrl, aff), &objects, &cameras);
+    }
+    if episode.done && !rec.ended {
+        rec.ended = true;
+        rec.flush();
+        // Written only by a recording that got every tick down.
+        if rec.error.is_none() {
+            let end = RecordingEnd { ticks: rec.ticks_written, episodes: episode.index };
+            let path = rec.dir.join("end.json");
+            if let Err(e) = serde_json::to_string(&end).map_err(std::io::Error::other).and_then(|t| std::fs::write(&path, t)) {
+                rec.error.get_or_insert(format!("{}: {e}", path.display()));
+            }
+        }
+    }
+}
+
+type HandView<'a> = (&'a JointState, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a crate::afferents::Afferents);
+
+/// Writes one tick's line (and, on the tick an object was placed, its depth frames).
+#[allow(clippy::too_many_arguments)]
+fn record_line(
+    rec: &mut Recorder,
+    clock: &crate::cell::Clock,
+    episode: &EpisodeState,
+    rng: &RolloutRng,
+    placed: Option<u64>,
+    (joints, frame, cmd, food, ctrl, aff): HandView<'_>,
+    objects: &Query<&crate::backend::ObjectPose>,
+    cameras: &Query<&DepthFrames>,
+) {
     let spawned = placed.is_some();
     let mut intrinsics = None;
     if let Some(generation) = placed {
@@ -168,6 +323,22 @@ pub fn record_tick(
         food_kpa: food.peak_kpa,
         food_plastic_mm3: food.plastic_mm3,
         load_released: Some(ctrl.load_released),
+        episode: rec.episode_of.get(&episode.generation).copied(),
+        phase: Some(format!("{:?}", ctrl.phase)),
+        forces: Some(TickForces {
+            desired_n: episode.desired_force_n,
+            grasp_n: aff.grasp_force_n,
+            disturbance_n: aff.disturbance_n,
+            left_n: aff.left_force_n,
+            right_n: aff.right_force_n,
+            left_contact: aff.left_contact,
+            right_contact: aff.right_contact,
+        }),
+        links: rec.kinematics.as_ref().map_or_else(Vec::new, |k| {
+            let mount = crate::kinematics::palm_mount();
+            k.link_poses(&joints.position_rad).iter().map(|p| pose7(&(mount * p))).collect()
+        }),
+        object_pose: objects.iter().find_map(|p| p.0).map(|p| p.map(|v| v as f32)),
     };
     let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|t| writeln!(rec.ticks, "{t}").map_err(|e| e.to_string()));
     match written {
@@ -176,18 +347,12 @@ pub fn record_tick(
             rec.error.get_or_insert(e);
         }
     }
-    if episode.done && !rec.ended {
-        rec.ended = true;
-        rec.flush();
-        // Written only by a recording that got every tick down.
-        if rec.error.is_none() {
-            let end = RecordingEnd { ticks: rec.ticks_written, episodes: episode.index };
-            let path = rec.dir.join("end.json");
-            if let Err(e) = serde_json::to_string(&end).map_err(std::io::Error::other).and_then(|t| std::fs::write(&path, t)) {
-                rec.error.get_or_insert(format!("{}: {e}", path.display()));
-            }
-        }
-    }
+}
+
+/// `[x, y, z, qx, qy, qz, qw]` of an isometry.
+pub fn pose7(p: &nalgebra::Isometry3<f64>) -> [f32; 7] {
+    let (t, q) = (p.translation.vector, p.rotation.coords);
+    [t.x, t.y, t.z, q.x, q.y, q.z, q.w].map(|v| v as f32)
 }
 
 /// Adds the recorder to a cell (its system runs after the whole tick).

@@ -28,10 +28,9 @@ const HAND_GROUP: Group = Group::GROUP_1;
 const PINCH_THESIS_JOINTS: [usize; 4] = [3, 4, 5, 6];
 const OBJECT_GROUP: Group = Group::GROUP_2;
 
-/// Pose of the palm in the world: mounted upside down 0.5 m above the floor, fingers
-/// pointing down, so gravity pulls a held object out along the fingers.
+/// Pose of the palm in the world: the cell's mount ([`liftcell_core::kinematics::palm_mount`]).
 pub fn palm_pose() -> Pose {
-    Pose::from_parts(Vector::new(0.0, 0.0, 0.5), Rotation::from_rotation_x(std::f32::consts::PI))
+    Pose::from_parts(Vector::new(0.0, 0.0, liftcell_core::kinematics::PALM_HEIGHT_M as f32), Rotation::from_rotation_x(std::f32::consts::PI))
 }
 
 /// World pose of every link for joint angles `q` (thesis order, rad):
@@ -688,6 +687,13 @@ impl SimWorld {
             .flat_map(|pair| pair.manifolds().iter().flat_map(|m| m.points.iter()))
             .map(|p| f64::from(p.data.impulse.max(0.0) / dt))
             .sum()
+    }
+
+    /// The object's world pose, `[x, y, z, qx, qy, qz, qw]` (m; body y along its length).
+    pub fn object_pose(&self) -> Option<[f64; 7]> {
+        let b = self.object.and_then(|(b, _)| self.world.bodies.get(b))?;
+        let (t, r) = (b.translation(), b.rotation());
+        Some([t.x, t.y, t.z, r.x, r.y, r.z, r.w].map(f64::from))
     }
 
     /// The object's world position, m.

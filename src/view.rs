@@ -1,0 +1,213 @@
+//! `liftcell view`: one self-contained HTML page that replays recorded episodes — the hand
+//! and the food in 3-D, the six pads' texels as heatmaps, the forces over time with the
+//! phases, and the vision pipeline's stages. Everything (script, data, images) is inline: the
+//! page opens from `file://` with no network. The drawing code is this project's own
+//! (`src/view.js`, a canvas renderer), so no JavaScript library is bundled.
+
+use base64::Engine as _;
+use liftcell_core::cell::EpisodeRecord;
+use liftcell_core::hand::{NUM_PADS, pad_cells};
+use liftcell_core::kinematics::{HandKinematics, palm_mount};
+use liftcell_core::record::{ObjectRecord, RecordingMeta, TickRecord};
+use liftcell_core::scene::{FeedType, Scene};
+use liftcell_core::vision::{DepthImage, VisionParams, write_debug_images};
+use serde::Serialize;
+use serde_json::{Value, json};
+use std::path::Path;
+
+const TEMPLATE: &str = include_str!("view.html");
+const SCRIPT: &str = include_str!("view.js");
+
+/// A recording read back for viewing and export.
+pub struct Recorded {
+    /// Its meta.
+    pub meta: RecordingMeta,
+    /// Every recorded tick.
+    pub ticks: Vec<TickRecord>,
+    /// The recorded episodes' objects.
+    pub objects: Vec<ObjectRecord>,
+    /// The recorded episodes' outcomes.
+    pub episodes: Vec<EpisodeRecord>,
+}
+
+fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, String> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(format!("{}: {e}", path.display())),
+    };
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| serde_json::from_str(l).map_err(|e| format!("{}:{}: {e}", path.display(), i + 1)))
+        .collect()
+}
+
+impl Recorded {
+    /// Reads a recording folder (`run --record`).
+    pub fn read(dir: &Path) -> Result<Self, String> {
+        let (meta, ticks) = liftcell_core::record::read_recording(dir)?;
+        let objects = read_jsonl(&dir.join("objects.jsonl"))?;
+        let episodes = read_jsonl(&dir.join("episodes.jsonl"))?;
+        if objects.is_empty() {
+            return Err(format!("{}: no objects.jsonl: the recording predates what `view` and `export` need (record it again)", dir.display()));
+        }
+        Ok(Self { meta, ticks, objects, episodes })
+    }
+
+    /// The recorded episode indices, in order.
+    pub fn episode_indices(&self) -> Vec<usize> {
+        self.objects.iter().map(|o| o.episode).collect()
+    }
+
+    /// The ticks of episode `episode` (those of its object's generation).
+    pub fn ticks_of(&self, episode: usize) -> Vec<&TickRecord> {
+        let Some(o) = self.objects.iter().find(|o| o.episode == episode) else { return Vec::new() };
+        self.ticks.iter().filter(|t| t.generation == o.generation).collect()
+    }
+}
+
+fn round(v: f64, digits: i32) -> f64 {
+    let k = 10f64.powi(digits);
+    (v * k).round() / k
+}
+
+fn png_data_url(write: impl FnOnce(&Path) -> Result<(), String>) -> Result<String, String> {
+    let tmp = std::env::temp_dir().join(format!("liftcell-view-{}-{}.png", std::process::id(), rand_suffix()));
+    write(&tmp)?;
+    let bytes = std::fs::read(&tmp).map_err(|e| e.to_string());
+    let _ = std::fs::remove_file(&tmp);
+    Ok(format!("data:image/png;base64,{}", base64::engine::general_purpose::STANDARD.encode(bytes?)))
+}
+
+fn rand_suffix() -> u64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    N.fetch_add(1, Ordering::Relaxed)
+}
+
+/// A depth image as an 8-bit grey PNG (near = bright, 0 = no reading = black).
+fn depth_png(d: &DepthImage) -> Result<String, String> {
+    let valid: Vec<u16> = d.data.iter().copied().filter(|&v| v > 0).collect();
+    let (lo, hi) = (valid.iter().copied().min().unwrap_or(0), valid.iter().copied().max().unwrap_or(1));
+    let span = f64::from(hi.saturating_sub(lo).max(1));
+    let img = image::GrayImage::from_fn(d.width as u32, d.height as u32, |x, y| {
+        let v = d.data[y as usize * d.width + x as usize];
+        image::Luma([if v == 0 { 0 } else { (255.0 - 200.0 * f64::from(v - lo) / span) as u8 }])
+    });
+    png_data_url(|p| img.save(p).map_err(|e| e.to_string()))
+}
+
+/// The vision panel of one episode: the depth pair, the pipeline's stages, its result.
+fn vision_panel(dir: &Path, generation: u64, tick: Option<&TickRecord>, params: &VisionParams) -> Value {
+    let base = dir.join("frames").join(format!("gen-{generation}"));
+    let (Ok(reference), Ok(object)) = (DepthImage::read_png(&base.with_extension("reference.png")), DepthImage::read_png(&base.with_extension("object.png"))) else {
+        return Value::Null;
+    };
+    let Some(k) = tick.and_then(|t| t.intrinsics) else { return Value::Null };
+    let stages = std::env::temp_dir().join(format!("liftcell-view-stages-{}-{}", std::process::id(), rand_suffix()));
+    let result = write_debug_images(&reference, &object, &k, params, &stages);
+    let mut images = serde_json::Map::new();
+    for (name, img) in [("reference", &reference), ("object", &object)] {
+        if let Ok(url) = depth_png(img) {
+            images.insert(name.into(), url.into());
+        }
+    }
+    for (name, file) in [("difference", "1_difference.png"), ("threshold", "2_threshold.png"), ("contour", "4_contour.png")] {
+        if let Ok(bytes) = std::fs::read(stages.join(file)) {
+            images.insert(name.into(), format!("data:image/png;base64,{}", base64::engine::general_purpose::STANDARD.encode(bytes)).into());
+        }
+    }
+    let _ = std::fs::remove_dir_all(&stages);
+    let result = match result {
+        Ok(Ok(objects)) => serde_json::to_value(&objects[0]).unwrap_or(Value::Null),
+        Ok(Err(e)) => json!({ "error": e.to_string() }),
+        Err(e) => json!({ "error": e }),
+    };
+    json!({ "images": images, "result": result })
+}
+
+#[derive(Serialize)]
+struct TickView {
+    t: u64,
+    phase: String,
+    loaded: bool,
+    /// desired, F_g, F̃_g, left, right (N).
+    f: [f64; 5],
+    links: Vec<[f64; 7]>,
+    obj: Option<[f64; 7]>,
+    pads: Vec<Vec<u16>>,
+    /// Distal pad faces (F3 left, F1 right): centre and inward normal, world frame.
+    faces: Vec<[f64; 6]>,
+}
+
+/// The page's data for the chosen episodes of a recording.
+pub fn page_data(dir: &Path, rec: &Recorded, scene: &Scene, feed: &[FeedType], episodes: &[usize]) -> Result<Value, String> {
+    let urdf = scene.urdf_path();
+    let shapes = liftcell_core::kinematics::link_shapes(&urdf).map_err(|e| e.to_string())?;
+    let kin = HandKinematics::cached(&urdf).map_err(|e| e.to_string())?;
+    let mount = palm_mount();
+    let mut out = Vec::new();
+    for &e in episodes {
+        let Some(object) = rec.objects.iter().find(|o| o.episode == e) else {
+            return Err(format!("episode {e} is not in the recording (it holds {})", list(&rec.episode_indices())));
+        };
+        let ticks = rec.ticks_of(e);
+        let food = feed.iter().find(|t| t.spec.name == object.food);
+        let vision = food.map(|t| t.spec.vision).unwrap_or_default();
+        let feature_names: Vec<String> = food.map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).unwrap_or_default();
+        let views: Vec<TickView> = ticks
+            .iter()
+            .map(|t| {
+                let f = t.forces.unwrap_or(liftcell_core::record::TickForces { desired_n: 0.0, grasp_n: 0.0, disturbance_n: 0.0, left_n: 0.0, right_n: 0.0, left_contact: false, right_contact: false });
+                let faces = [liftcell_core::hand::pad_index(liftcell_core::hand::Finger::F3, liftcell_core::hand::PadPart::Distal), liftcell_core::hand::pad_index(liftcell_core::hand::Finger::F1, liftcell_core::hand::PadPart::Distal)]
+                    .iter()
+                    .filter_map(|&k| kin.pad_face(&t.position_rad, k))
+                    .map(|(c, n)| {
+                        let (c, n) = (mount * c, mount.rotation * n);
+                        [c.x, c.y, c.z, n.x, n.y, n.z].map(|v| round(v, 4))
+                    })
+                    .collect();
+                TickView {
+                    t: t.tick,
+                    phase: t.phase.clone().unwrap_or_default(),
+                    loaded: t.load_released.unwrap_or(false),
+                    f: [f.desired_n, f.grasp_n, f.disturbance_n, f.left_n, f.right_n].map(|v| round(v, 3)),
+                    links: t.links.iter().map(|p| p.map(|v| round(f64::from(v), 5))).collect(),
+                    obj: t.object_pose.map(|p| p.map(|v| round(f64::from(v), 5))),
+                    pads: t.pads.clone(),
+                    faces,
+                }
+            })
+            .collect();
+        let record = rec.episodes.iter().find(|r| r.episode == e);
+        out.push(json!({
+            "episode": e,
+            "object": object,
+            "record": record,
+            "feature_names": feature_names,
+            "vision": vision_panel(dir, object.generation, ticks.iter().find(|t| t.intrinsics.is_some()).copied(), &vision),
+            "ticks": views,
+        }));
+    }
+    Ok(json!({
+        "title": format!("{} — {} (seed {}, roll-out {})", scene.name, rec.meta.algorithm, rec.meta.seed, rec.meta.rollout),
+        "rate_hz": scene.controller.rate_hz,
+        "pa_per_count": scene.hand.pads.pressure_pa_per_count,
+        "pad_cells": (0..NUM_PADS).map(pad_cells).collect::<Vec<_>>(),
+        "links": shapes,
+        "camera": { "position": scene.camera.position_m, "look_at": scene.camera.look_at_m },
+        "episodes": out,
+    }))
+}
+
+fn list(v: &[usize]) -> String {
+    v.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")
+}
+
+/// The whole page: the template with the script and the data inline.
+pub fn render_page(data: &Value) -> Result<String, String> {
+    // Inside a <script> element nothing may close it: `</` is written `<\/` (valid JSON).
+    let json = serde_json::to_string(data).map_err(|e| e.to_string())?.replace("</", "<\\/");
+    Ok(TEMPLATE.replacen("/*LIFTCELL_SCRIPT*/", SCRIPT, 1).replacen("/*LIFTCELL_DATA*/", &json, 1))
+}
