@@ -188,7 +188,8 @@
 
   // --- force plot --------------------------------------------------------------------------
   const cp = $("plot"), gp = cp.getContext("2d");
-  const SERIES = [["desired F", 0, "#ffd166", [6, 3]], ["F_g (SA-I)", 1, "#4cc9f0", []], ["F̃_g (FA-I)", 2, "#f72585", []], ["left finger", 3, "#90be6d", []], ["right finger", 4, "#b5838d", []]];
+  // Drawn in this order: the grasp force over the two fingers it averages.
+  const SERIES = [["left finger", 3, "#90be6d", []], ["right finger", 4, "#b5838d", []], ["F̃_g (FA-I)", 2, "#f72585", []], ["F_g (SA-I)", 1, "#4cc9f0", []], ["desired F", 0, "#ffd166", [6, 3]]];
   $("legend").innerHTML = SERIES.map(([n, , c]) => `<span><i style="background:${c}"></i>${n}</span>`).join("") +
     Object.entries(PHASE_COLOURS).map(([p, c]) => `<span><i style="background:${c.replace(/0\.1\d\)/, "0.8)")};height:10px"></i>${p}</span>`).join("");
   const PLOT = { l: 42, r: 10, t: 8, b: 22 };
@@ -229,7 +230,7 @@
   function header() {
     const e = ep(), o = e.object, r = e.record;
     const feats = r && e.feature_names ? e.feature_names.map((n, i) => `${n} ${Number(r.features[i]).toFixed(1)} mm`).join(", ") : "–";
-    const outcome = r ? `<span class="${r.success ? "ok" : "bad"}">${r.success ? "held" : "not held"}</span> (${r.reason})` : "running";
+    const outcome = r ? (r.success ? `<span class="ok">held</span>` : `<span class="bad">not held</span> (${r.reason})`) : "running";
     $("summary").innerHTML = `<span id="h-food">${o.food}</span><span>scale ${o.scale.toFixed(3)}</span><span>${o.mass_kg.toFixed(3)} kg, μ ${o.friction}</span>` +
       `<span>features: ${feats}</span><span>initial action ${r ? r.initial_action : "–"} (${r ? r.initial_force_n.toFixed(2) : "–"} N)</span><span id="h-outcome">${outcome}</span>`;
     $("title").textContent = `${DATA.title} — episode ${e.episode}`;

@@ -86,14 +86,13 @@ fn rand_suffix() -> u64 {
     N.fetch_add(1, Ordering::Relaxed)
 }
 
-/// A depth image as an 8-bit grey PNG (near = bright, 0 = no reading = black).
-fn depth_png(d: &DepthImage) -> Result<String, String> {
-    let valid: Vec<u16> = d.data.iter().copied().filter(|&v| v > 0).collect();
-    let (lo, hi) = (valid.iter().copied().min().unwrap_or(0), valid.iter().copied().max().unwrap_or(1));
+/// A depth image as an 8-bit grey PNG over the depth range `[lo, hi]` mm (near = bright,
+/// 0 = no reading = black).
+fn depth_png(d: &DepthImage, (lo, hi): (u16, u16)) -> Result<String, String> {
     let span = f64::from(hi.saturating_sub(lo).max(1));
     let img = image::GrayImage::from_fn(d.width as u32, d.height as u32, |x, y| {
         let v = d.data[y as usize * d.width + x as usize];
-        image::Luma([if v == 0 { 0 } else { (255.0 - 200.0 * f64::from(v - lo) / span) as u8 }])
+        image::Luma([if v == 0 { 0 } else { (255.0 - 200.0 * (f64::from(v.clamp(lo, hi) - lo) / span)) as u8 }])
     });
     png_data_url(|p| img.save(p).map_err(|e| e.to_string()))
 }
@@ -108,8 +107,11 @@ fn vision_panel(dir: &Path, generation: u64, tick: Option<&TickRecord>, params: 
     let stages = std::env::temp_dir().join(format!("liftcell-view-stages-{}-{}", std::process::id(), rand_suffix()));
     let result = write_debug_images(&reference, &object, &k, params, &stages);
     let mut images = serde_json::Map::new();
+    // One depth range for both frames (the object's top to the support), 5 mm of margin.
+    let valid = || reference.data.iter().chain(&object.data).copied().filter(|&v| v > 0);
+    let range = (valid().min().unwrap_or(0).saturating_sub(5), valid().max().unwrap_or(1).saturating_add(5));
     for (name, img) in [("reference", &reference), ("object", &object)] {
-        if let Ok(url) = depth_png(img) {
+        if let Ok(url) = depth_png(img, range) {
             images.insert(name.into(), url.into());
         }
     }

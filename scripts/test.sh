@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# The whole test suite, on a fresh machine: the cargo tests, then the viewer's checks that
+# need what cargo cannot fetch — Python's MCAP readers (a virtual environment from PyPI) and
+# a real browser (Debian's Chromium, installed with apt-get when missing and run as root;
+# playwright-core from npm, pinned by tests/viewer/package-lock.json).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$PWD
+work=$root/target/viewer-test
+
+echo "== cargo tests"
+cargo test --workspace --release
+
+echo "== a recording to view and export"
+cargo build --release -p liftcell --quiet
+rm -rf "$work" && mkdir -p "$work/shots"
+# Six LIFT episodes of the thesis cell (seed 2019): the first two are held, the rest dropped.
+./target/release/liftcell run scenes/lettuce_sim.ron --rollouts 1 --episodes 6 \
+  --record "$work/rec" --out "$work/run" --no-checkpoints > /dev/null
+./target/release/liftcell view "$work/rec" --out "$work/replay.html"
+./target/release/liftcell export "$work/rec" --mcap "$work/rec.mcap"
+
+echo "== MCAP read back with the Python mcap and mcap-ros2-support packages"
+if [ ! -x "$root/target/venv/bin/python" ]; then
+  python3 -m venv "$root/target/venv"
+fi
+"$root/target/venv/bin/pip" install --quiet --disable-pip-version-check -r tests/viewer/requirements.txt
+LIFTCELL_RECORDING="$work/rec" LIFTCELL_MCAP="$work/rec.mcap" \
+  "$root/target/venv/bin/python" -m pytest -q tests/viewer/test_mcap.py
+
+echo "== the replay page in Chromium (headless)"
+if ! command -v chromium > /dev/null; then
+  if [ "$(id -u)" = 0 ]; then
+    (apt-get install -y --no-install-recommends chromium > /dev/null 2>&1 \
+      || (apt-get update > /dev/null && apt-get install -y --no-install-recommends chromium > /dev/null))
+  else
+    echo "Chromium is missing: install Debian's chromium (apt-get install chromium) and run again" >&2
+    exit 1
+  fi
+fi
+(cd tests/viewer && npm ci --no-audit --no-fund --silent)
+node tests/viewer/browser.mjs "$work/replay.html" "$work/shots"
+echo "all tests passed"

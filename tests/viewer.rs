@@ -1,0 +1,110 @@
+//! What `run --record`, `view` and `export` write, checked without a browser or Python (those
+//! checks are `tests/viewer/`, run by `scripts/test.sh`): the page is self-contained and small
+//! enough, a partial recording holds only its episodes and is refused by replay, and the MCAP
+//! file holds one message per tick on every per-tick topic.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn liftcell() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_liftcell"))
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn temp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("liftcell-viewer-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn run(args: &[&str]) -> std::process::Output {
+    let out = liftcell().args(args).current_dir(root()).output().unwrap();
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+fn lines(path: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+#[test]
+fn a_recorded_run_views_as_one_self_contained_page_and_exports_as_mcap() {
+    let dir = temp("whole");
+    let (rec, out, page, mcap) = (dir.join("rec"), dir.join("out"), dir.join("replay.html"), dir.join("rec.mcap"));
+    run(&["run", "tests/scenes/lettuce_fast.ron", "--episodes", "2", "--record", rec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-checkpoints"]);
+    let ticks = lines(&rec.join("ticks.jsonl"));
+    assert_eq!(lines(&rec.join("objects.jsonl")).len(), 2);
+    assert_eq!(lines(&rec.join("episodes.jsonl")).len(), 2);
+    let holding = ticks.iter().find(|t| t["phase"] == "Holding").expect("a holding tick");
+    assert_eq!(holding["links"].as_array().unwrap().len(), 15, "every URDF link");
+    assert!(holding["object_pose"].is_array(), "the simulation reports the object's pose");
+    assert!(holding["forces"]["grasp_n"].as_f64().unwrap() > 0.0);
+
+    run(&["view", rec.to_str().unwrap(), "--out", page.to_str().unwrap()]);
+    let html = std::fs::read_to_string(&page).unwrap();
+    for remote in ["http://", "https://", "src=\"//", "@import"] {
+        assert!(!html.contains(remote), "the page reaches out: {remote}");
+    }
+    assert!(html.contains("Content-Security-Policy") && html.contains("window.liftcellViewer"));
+    // The data block parses and holds every tick of both episodes.
+    let start = html.find("type=\"application/json\">").unwrap() + "type=\"application/json\">".len();
+    let end = start + html[start..].find("</script>").unwrap();
+    let data: serde_json::Value = serde_json::from_str(&html[start..end].replace("<\\/", "</")).unwrap();
+    let episodes = data["episodes"].as_array().unwrap();
+    assert_eq!(episodes.len(), 2);
+    let shown: usize = episodes.iter().map(|e| e["ticks"].as_array().unwrap().len()).sum();
+    let per_generation = ticks.iter().filter(|t| t["generation"].as_u64().unwrap() > 0).count();
+    assert_eq!(shown, per_generation, "every tick of each episode's object");
+    assert!(episodes.iter().all(|e| e["vision"]["images"]["contour"].is_string()), "the vision panel's stages");
+    // Under 5 MB per 200 ticks.
+    assert!((html.len() as f64) < 5e6 * (shown as f64 / 200.0).max(1.0), "{} bytes for {shown} ticks", html.len());
+
+    run(&["export", rec.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()]);
+    let bytes = std::fs::read(&mcap).unwrap();
+    let mut per_topic: BTreeMap<String, usize> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        assert_eq!(m.channel.message_encoding, "cdr");
+        assert_eq!(m.channel.schema.as_ref().unwrap().encoding, "ros2msg");
+        assert_eq!(&m.data[..4], &[0, 1, 0, 0], "CDR little-endian encapsulation");
+        *per_topic.entry(m.channel.topic.clone()).or_default() += 1;
+    }
+    for topic in ["/joint_states", "/tf", "/tactile/m0_proximal", "/tactile/m5_distal", "/grasp/desired_force", "/grasp/phase"] {
+        assert_eq!(per_topic[topic], ticks.len(), "{topic}");
+    }
+    assert_eq!(per_topic["/camera/depth/image_raw"], 2);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn chosen_episodes_of_a_multi_roll_out_run_are_recorded_alone_and_not_replayed() {
+    let dir = temp("chosen");
+    let (rec, out) = (dir.join("rec"), dir.join("out"));
+    run(&["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "2", "--episodes", "4", "--record", rec.to_str().unwrap(), "--record-episodes", "1,3", "--out", out.to_str().unwrap(), "--no-checkpoints"]);
+    let objects = lines(&rec.join("objects.jsonl"));
+    assert_eq!(objects.iter().map(|o| o["episode"].as_u64().unwrap()).collect::<Vec<_>>(), vec![1, 3]);
+    let episodes = lines(&rec.join("episodes.jsonl"));
+    assert!(episodes.iter().all(|e| e["rollout"] == 0), "roll-out 0 only");
+    assert_eq!(episodes.len(), 2);
+    let ticks = lines(&rec.join("ticks.jsonl"));
+    assert!(ticks.iter().all(|t| [1, 3].contains(&t["episode"].as_u64().unwrap())), "only the chosen episodes' ticks");
+    // The recorded episodes equal those of the run's episodes.csv for roll-out 0.
+    let csv = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+    let row = csv.lines().find(|l| l.starts_with("lift,0,3,")).unwrap();
+    let success = row.split(',').nth(8).unwrap();
+    assert_eq!(episodes[1]["success"].as_bool().unwrap(), success == "1");
+
+    let replay = liftcell().args(["replay", rec.to_str().unwrap()]).current_dir(root()).output().unwrap();
+    assert!(!replay.status.success());
+    let err = String::from_utf8_lossy(&replay.stderr);
+    assert!(err.contains("holds episodes 1,3 of roll-out 0 only") && err.contains("replay needs a whole roll-out"), "{err}");
+    // view and export read it.
+    run(&["view", rec.to_str().unwrap(), "--episode", "3", "--out", dir.join("p.html").to_str().unwrap()]);
+    let bad = liftcell().args(["view", rec.to_str().unwrap(), "--episode", "2", "--out", dir.join("q.html").to_str().unwrap()]).current_dir(root()).output().unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("episode 2 is not in the recording (it holds 1, 3)"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
