@@ -61,8 +61,9 @@ pub fn run_study(scene: &Arc<Scene>, feed: &[FeedType], study: &Study, out: &Pat
             only_episodes: study.record_episodes.clone(),
         };
         let mut recorder = Recorder::create(dir, &meta).map_err(io(dir))?;
-        if let Ok(k) = liftcell_core::kinematics::HandKinematics::cached(&scene.urdf_path()) {
-            recorder = recorder.with_kinematics(k);
+        let urdf = scene.urdf_path();
+        if let (Ok(k), Ok(shapes)) = (liftcell_core::kinematics::HandKinematics::cached(&urdf), liftcell_core::kinematics::link_shapes(&urdf)) {
+            recorder = recorder.with_kinematics(k, shapes.into_iter().map(|s| s.name).collect());
         }
         let recorder = std::sync::Mutex::new(Some(recorder));
         backend = Box::new(backend.and_then(move |app: &mut bevy_app::App| {

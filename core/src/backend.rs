@@ -32,8 +32,8 @@
 //!   texels in the DSA's matrix order), every tick, on the hand entity.
 //! * [`FoodPressure`], when it can tell the food's own pressure (the simulation can; a real
 //!   hand cannot, and the cell then uses the texels).
-//! * [`ObjectPose`], on the object entity, when it knows where the object is (the viewer and
-//!   the recording show it).
+//! * [`ObjectPose`], on the object entity, and [`LinkPoses`], on the hand, when it knows them
+//!   (the recording and the viewer show them).
 //! * [`DepthFrames`] on the camera entity, at `Spawn`, stamped with the episode's generation.
 //! * [`BackendFault`] (`Sense`), once the hardware is gone: the running episode ends as
 //!   `link_lost`, no new one starts, the run ends with what it has.
@@ -106,6 +106,13 @@ pub struct FoodPressure {
 /// with no tracker). On the object entity.
 #[derive(Component, Debug, Clone, Copy, Default, PartialEq)]
 pub struct ObjectPose(pub Option<[f64; 7]>);
+
+/// Hand links' world poses `[x, y, z, qx, qy, qz, qw]` by URDF link name, for the links the
+/// backend knows (the simulation's bodies: every moving link). The recording takes the rest
+/// (links fixed to one of these, such as the pads) and, where this is empty, all of them from
+/// the joint angles through the URDF's kinematics. On the hand entity, written in `Sense`.
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct LinkPoses(pub Vec<(String, [f64; 7])>);
 
 /// The camera's depth frames of the current episode (filled by the backend at `Spawn`).
 #[derive(Component, Debug, Clone, Default)]

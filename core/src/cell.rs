@@ -455,6 +455,7 @@ pub fn build_cell(
         AfferentEncoder::new(&scene.afferents, rate),
         GraspController::default(),
         FoodPressure::default(),
+        crate::backend::LinkPoses::default(),
     ));
     world.spawn((FoodObject::default(), crate::backend::ObjectPose::default()));
     world.spawn((Camera(scene.camera.clone()), DepthFrames::default()));

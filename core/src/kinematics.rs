@@ -274,6 +274,11 @@ impl HandKinematics {
         poses
     }
 
+    /// The parent of link `index` in [`HandKinematics::link_poses`]' order (`None`: the palm).
+    pub fn parent(&self, index: usize) -> Option<usize> {
+        self.links.get(index).and_then(|l| l.parent)
+    }
+
     /// Centre and inward unit normal of pad `index`'s sensing face in the palm frame.
     pub fn pad_face(&self, q: &[f64; NUM_JOINTS], index: usize) -> Option<(Point3<f64>, Vector3<f64>)> {
         let pad = self.pads.get(index)?;

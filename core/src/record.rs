@@ -119,9 +119,10 @@ pub struct TickRecord {
     /// Forces and afferents after this tick.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub forces: Option<TickForces>,
-    /// Every hand link's world pose `[x, y, z, qx, qy, qz, qw]` (URDF walk order), from the
+    /// Every hand link's world pose `[x, y, z, qx, qy, qz, qw]` (URDF walk order): the
+    /// backend's ([`crate::backend::LinkPoses`], the simulation's bodies), or else from the
     /// measured joint angles through the URDF's kinematics on the cell's mount
-    /// ([`crate::kinematics::palm_mount`]): the same on every backend.
+    /// ([`crate::kinematics::palm_mount`]).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub links: Vec<[f32; 7]>,
     /// The object's world pose, when the backend knows it ([`crate::backend::ObjectPose`]).
@@ -156,7 +157,8 @@ pub struct Recorder {
     ticks: BufWriter<std::fs::File>,
     ticks_written: u64,
     ended: bool,
-    kinematics: Option<std::sync::Arc<crate::kinematics::HandKinematics>>,
+    /// The hand's kinematics and its links' names, in the walk order.
+    kinematics: Option<(std::sync::Arc<crate::kinematics::HandKinematics>, Vec<String>)>,
     only: Option<std::collections::BTreeSet<usize>>,
     /// Episode of each generation placed so far.
     episode_of: std::collections::HashMap<u64, usize>,
@@ -198,9 +200,11 @@ impl Recorder {
         })
     }
 
-    /// Records the links' poses too, from the joint angles through these kinematics.
-    pub fn with_kinematics(mut self, kinematics: std::sync::Arc<crate::kinematics::HandKinematics>) -> Self {
-        self.kinematics = Some(kinematics);
+    /// Records the links' poses too: the backend's [`crate::backend::LinkPoses`] where it has
+    /// them, the rest from the joint angles through these kinematics (`names`: the links of
+    /// [`crate::kinematics::HandKinematics::link_poses`], in order).
+    pub fn with_kinematics(mut self, kinematics: std::sync::Arc<crate::kinematics::HandKinematics>, names: Vec<String>) -> Self {
+        self.kinematics = Some((kinematics, names));
         self
     }
 
@@ -242,7 +246,7 @@ pub fn record_tick(
     log: Res<crate::cell::EpisodeLog>,
     rng: Res<RolloutRng>,
     mut due: MessageReader<ObjectDue>,
-    hands: Query<(&JointState, &TactileFrame, &JointCommand, &FoodPressure, &GraspController, &crate::afferents::Afferents), With<Hand>>,
+    hands: Query<(&JointState, &TactileFrame, &JointCommand, &FoodPressure, &GraspController, &crate::afferents::Afferents, &crate::backend::LinkPoses), With<Hand>>,
     objects: Query<&crate::backend::ObjectPose>,
     cameras: Query<&DepthFrames>,
 ) {
@@ -264,10 +268,10 @@ pub fn record_tick(
             rec.append("episodes.jsonl", &r);
         }
     }
-    let Ok((joints, frame, cmd, food, ctrl, aff)) = hands.single() else { return };
+    let Ok((joints, frame, cmd, food, ctrl, aff, link_poses)) = hands.single() else { return };
     let selected = rec.selected(episode.generation);
     if selected {
-        record_line(&mut rec, &clock, &episode, &rng, placed, (joints, frame, cmd, food, ctrl, aff), &objects, &cameras);
+        record_line(&mut rec, &clock, &episode, &rng, placed, (joints, frame, cmd, food, ctrl, aff, link_poses), &objects, &cameras);
     }
     if episode.done && !rec.ended {
         rec.ended = true;
@@ -283,7 +287,7 @@ pub fn record_tick(
     }
 }
 
-type HandView<'a> = (&'a JointState, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a crate::afferents::Afferents);
+type HandView<'a> = (&'a JointState, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a crate::afferents::Afferents, &'a crate::backend::LinkPoses);
 
 /// Writes one tick's line (and, on the tick an object was placed, its depth frames).
 #[allow(clippy::too_many_arguments)]
@@ -293,7 +297,7 @@ fn record_line(
     episode: &EpisodeState,
     rng: &RolloutRng,
     placed: Option<u64>,
-    (joints, frame, cmd, food, ctrl, aff): HandView<'_>,
+    (joints, frame, cmd, food, ctrl, aff, link_poses): HandView<'_>,
     objects: &Query<&crate::backend::ObjectPose>,
     cameras: &Query<&DepthFrames>,
 ) {
@@ -334,10 +338,7 @@ fn record_line(
             left_contact: aff.left_contact,
             right_contact: aff.right_contact,
         }),
-        links: rec.kinematics.as_ref().map_or_else(Vec::new, |k| {
-            let mount = crate::kinematics::palm_mount();
-            k.link_poses(&joints.position_rad).iter().map(|p| pose7(&(mount * p))).collect()
-        }),
+        links: rec.kinematics.as_ref().map_or_else(Vec::new, |(k, names)| world_links(k, names, &joints.position_rad, &link_poses.0)),
         object_pose: objects.iter().find_map(|p| p.0).map(|p| p.map(|v| v as f32)),
     };
     let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|t| writeln!(rec.ticks, "{t}").map_err(|e| e.to_string()));
@@ -347,6 +348,26 @@ fn record_line(
             rec.error.get_or_insert(e);
         }
     }
+}
+
+/// Every link's world pose: the backend's where it reports one (by name), else its parent's
+/// (as recorded) times the link's pose relative to it by the kinematics; the palm and links
+/// under it without a report, the kinematics on the cell's mount.
+fn world_links(k: &crate::kinematics::HandKinematics, names: &[String], q: &[f64; NUM_JOINTS], reported: &[(String, [f64; 7])]) -> Vec<[f32; 7]> {
+    use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+    let iso = |p: &[f64; 7]| Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_quaternion(Quaternion::new(p[6], p[3], p[4], p[5])));
+    let fk = k.link_poses(q);
+    let mount = crate::kinematics::palm_mount();
+    let mut world: Vec<Isometry3<f64>> = Vec::with_capacity(fk.len());
+    for (i, f) in fk.iter().enumerate() {
+        let own = names.get(i).and_then(|n| reported.iter().find(|(m, _)| m == n)).map(|(_, p)| iso(p));
+        let pose = own.unwrap_or_else(|| match k.parent(i) {
+            Some(p) if p < world.len() => world[p] * (fk[p].inverse() * f),
+            _ => mount * f,
+        });
+        world.push(pose);
+    }
+    world.iter().map(pose7).collect()
 }
 
 /// `[x, y, z, qx, qy, qz, qw]` of an isometry.

@@ -23,7 +23,7 @@ pub mod world;
 
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
-use liftcell_core::backend::{Backend, BackendFault, DepthFrames, FoodPressure, Load, ObjectDue, ObjectPose};
+use liftcell_core::backend::{Backend, BackendFault, DepthFrames, FoodPressure, LinkPoses, Load, ObjectDue, ObjectPose};
 use liftcell_core::cell::{CellSystems, Hand, RolloutRng, SceneConfig, Tick};
 use liftcell_core::scene::FeatureSource;
 use liftcell_core::hand::{JointCommand, JointState, TactileFrame};
@@ -109,14 +109,16 @@ impl Plugin for SimRapierPlugin {
 pub fn sense_hand(
     scene: Res<SceneConfig>,
     mut sim: ResMut<SimBackend>,
-    mut hands: Query<(&mut JointState, &mut TactileFrame, &mut FoodPressure), With<Hand>>,
+    mut hands: Query<(&mut JointState, &mut TactileFrame, &mut FoodPressure, &mut LinkPoses), With<Hand>>,
     mut objects: Query<&mut ObjectPose>,
 ) {
+    let sim = &mut *sim;
     let Some(world) = sim.world.as_mut() else { return };
     for mut pose in &mut objects {
         pose.0 = world.object_pose();
     }
-    for (mut joints, mut frame, mut pressure) in &mut hands {
+    for (mut joints, mut frame, mut pressure, mut links) in &mut hands {
+        links.0 = sim.model.links.iter().map(|l| l.name.clone()).zip(world.link_poses()).collect();
         let (q, v) = world.joint_state();
         joints.position_rad = q;
         joints.velocity_rad_s = v;

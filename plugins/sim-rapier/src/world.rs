@@ -152,6 +152,8 @@ pub struct SimWorld {
     /// Joints fused at their pre-grasp angle: `(firmware axis, angle)`.
     locked: Vec<(usize, f32)>,
     pads: Vec<Pad>,
+    /// The body carrying each link (URDF walk order) and the link frame in that body's frame.
+    link_bodies: Vec<(RigidBodyHandle, Pose)>,
     object: Option<(RigidBodyHandle, ColliderHandle)>,
     settings: SimSettings,
     substeps: usize,
@@ -175,12 +177,13 @@ impl SimWorld {
     pub fn build(model: &HandModel, settings: &SimSettings, control_rate_hz: f64, pregrasp: &[f64; NUM_JOINTS], food: Option<&FoodSample>) -> Self {
         let mut world = Self::physics(settings);
         let substeps = (settings.physics_hz / control_rate_hz).round().max(1.0) as usize;
-        let (servos, locked, pads) = Self::build_hand(&mut world, model, settings, pregrasp);
+        let (servos, locked, pads, link_bodies) = Self::build_hand(&mut world, model, settings, pregrasp);
         let mut sim = Self {
             world,
             servos,
             locked,
             pads,
+            link_bodies,
             object: None,
             settings: settings.clone(),
             substeps,
@@ -227,9 +230,14 @@ impl SimWorld {
 
     /// The hand's links as bodies (or fused into their parent's, `lock_idle_joints`), their
     /// colliders and pads, and a servoed revolute joint per moving link: `(servos, locked
-    /// joints with their angle, pads)`.
+    /// joints with their angle, pads, each link's body and its frame in it)`.
     #[allow(clippy::type_complexity)]
-    fn build_hand(world: &mut PhysicsWorld, model: &HandModel, settings: &SimSettings, pregrasp: &[f64; NUM_JOINTS]) -> (Vec<Servo>, Vec<(usize, f32)>, Vec<Pad>) {
+    fn build_hand(
+        world: &mut PhysicsWorld,
+        model: &HandModel,
+        settings: &SimSettings,
+        pregrasp: &[f64; NUM_JOINTS],
+    ) -> (Vec<Servo>, Vec<(usize, f32)>, Vec<Pad>, Vec<(RigidBodyHandle, Pose)>) {
         let hand_groups = InteractionGroups::new(HAND_GROUP, OBJECT_GROUP, InteractionTestMode::And);
         let distal_radius = settings.distal_pad_radius_mm.map(|r| ((r * 1e-3) as f32, settings.distal_pad_dome));
 
@@ -275,7 +283,8 @@ impl SimWorld {
                 servos.push(Self::servo(world, j, bodies[parent], offsets[parent], body, q0, settings));
             }
         }
-        (servos, locked, pads)
+        let link_bodies = bodies.into_iter().zip(offsets).collect();
+        (servos, locked, pads, link_bodies)
     }
 
     /// The revolute joint of a link on its parent's body (which carries the parent link at
@@ -687,6 +696,19 @@ impl SimWorld {
             .flat_map(|pair| pair.manifolds().iter().flat_map(|m| m.points.iter()))
             .map(|p| f64::from(p.data.impulse.max(0.0) / dt))
             .sum()
+    }
+
+    /// Every model link's world pose as the physics has it, `[x, y, z, qx, qy, qz, qw]`, in
+    /// the model's link order (a fused link rides on its parent's body).
+    pub fn link_poses(&self) -> Vec<[f64; 7]> {
+        self.link_bodies
+            .iter()
+            .filter_map(|&(b, offset)| self.world.bodies.get(b).map(|body| *body.position() * offset))
+            .map(|p| {
+                let (t, r) = (p.translation, p.rotation);
+                [t.x, t.y, t.z, r.x, r.y, r.z, r.w].map(f64::from)
+            })
+            .collect()
     }
 
     /// The object's world pose, `[x, y, z, qx, qy, qz, qw]` (m; body y along its length).
