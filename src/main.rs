@@ -73,6 +73,9 @@ enum Command {
     /// Re-run the controller and learner on a recording (`run --record`) and check that they
     /// send the same commands; exit status 1 on any difference.
     Replay(ReplayArgs),
+    /// Merge the shards of one study (`run --rollout-range A..B`, each into its own folder)
+    /// into what the whole study writes.
+    Merge(MergeArgs),
     /// Run a scene's study: several algorithms × the scene's roll-outs × episodes, each as
     /// `run` would, then `report.md` and the thesis's figures (SVG and PNG) on shared axes.
     Experiment(ExperimentArgs),
@@ -134,6 +137,10 @@ struct RunArgs {
     /// `--record`'s folder, in a run of any number of roll-outs: for `view` and `export`.
     #[arg(long, value_delimiter = ',', requires = "record")]
     record_episodes: Option<Vec<usize>>,
+    /// Run only roll-outs A..B (B excluded) of the study, for a Slurm array or GNU parallel;
+    /// `liftcell merge` puts the shards together into what the whole study writes.
+    #[arg(long, value_name = "A..B")]
+    rollout_range: Option<String>,
     /// Replace the run in the output folder (and the recording in `--record`'s folder)
     /// instead of refusing to touch them.
     #[arg(long)]
@@ -161,6 +168,20 @@ struct ExportArgs {
     /// The MCAP file to write.
     #[arg(long)]
     mcap: PathBuf,
+}
+
+/// The arguments of `liftcell merge`.
+#[derive(Args)]
+struct MergeArgs {
+    /// The shards' output folders.
+    #[arg(required = true)]
+    shards: Vec<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace the run in the output folder instead of refusing to touch it.
+    #[arg(long)]
+    force: bool,
 }
 
 /// The arguments of `liftcell replay`.
@@ -433,6 +454,7 @@ fn main() -> Result<()> {
         Command::Replay(args) => replay(args),
         Command::View(args) => view(args),
         Command::Export(args) => export(args),
+        Command::Merge(args) => merge(args),
         Command::Run(args) => run(args),
     }
 }
@@ -708,6 +730,15 @@ fn view(args: ViewArgs) -> Result<()> {
     Ok(())
 }
 
+fn merge(args: MergeArgs) -> Result<()> {
+    let MergeArgs { shards, out, force } = args;
+    guard_output(&out, false, force, "another run")?;
+    let summary = liftcell::study::merge_shards(&shards, &out).map_err(anyhow::Error::msg)?;
+    out!("{}", serde_json::to_string_pretty(&summary)?);
+    eprintln!("merged {} shards ({} roll-outs) into {}", shards.len(), summary.rollouts, out.display());
+    Ok(())
+}
+
 fn export(args: ExportArgs) -> Result<()> {
     let ExportArgs { recording, mcap } = args;
     let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
@@ -739,7 +770,7 @@ fn replay(args: ReplayArgs) -> Result<()> {
 }
 
 fn run(args: RunArgs) -> Result<()> {
-    let RunArgs { scene, algorithm, size, out, resume, no_checkpoints, record, record_episodes, force } = args;
+    let RunArgs { scene, algorithm, size, out, resume, no_checkpoints, record, record_episodes, rollout_range, force } = args;
     let (s, feed) = load_scene(&scene);
     let algorithm = match algorithm {
         Some(name) => match Algorithm::from_cli_name(&name) {
@@ -749,6 +780,7 @@ fn run(args: RunArgs) -> Result<()> {
         None => s.learner.algorithm,
     };
     let (rollouts, episodes, seed) = size.resolve(&s)?;
+    let rollout_range = rollout_range.map(|r| parse_range(&r, rollouts));
     guard_output(&out, resume, force, "another run")?;
     if let Some(dir) = &record {
         if rollouts != 1 && record_episodes.is_none() {
@@ -767,9 +799,11 @@ fn run(args: RunArgs) -> Result<()> {
     if resume && !out.join("checkpoints").is_dir() {
         bail!("--resume: no checkpoints in {} (run without --resume first)", out.join("checkpoints").display());
     }
-    let study = liftcell::study::Study { algorithm, rollouts, episodes, seed, checkpoints: !no_checkpoints, resume, record, record_episodes };
-    let (_multi, bars) = episode_bars((0..rollouts).map(|r| format!("roll-out {r}")).collect(), episodes as u64);
-    let (result, summary) = liftcell::study::run_study(&s, &feed, &study, &out, &|r| bars[r].inc(1))?;
+    let shown = rollout_range.clone().unwrap_or(0..rollouts);
+    let first = shown.start;
+    let study = liftcell::study::Study { algorithm, rollouts, episodes, seed, checkpoints: !no_checkpoints, resume, record, record_episodes, rollout_range };
+    let (_multi, bars) = episode_bars(shown.map(|r| format!("roll-out {r}")).collect(), episodes as u64);
+    let (result, summary) = liftcell::study::run_study(&s, &feed, &study, &out, &|r| bars[r - first].inc(1))?;
     bars.iter().for_each(ProgressBar::finish);
     out!("{}", serde_json::to_string_pretty(&summary)?);
     for (r, why) in &result.stopped {
@@ -788,6 +822,16 @@ fn run(args: RunArgs) -> Result<()> {
         if feed.len() > 1 { format!(" and {}/success_by_type.svg|png", out.display()) } else { String::new() }
     );
     Ok(())
+}
+
+/// `A..B` of a study of `rollouts` roll-outs, refused (exit 2) unless `A < B ≤ rollouts`.
+fn parse_range(text: &str, rollouts: usize) -> std::ops::Range<usize> {
+    let parsed = text.split_once("..").and_then(|(a, b)| Some((a.trim().parse::<usize>().ok()?, b.trim().parse::<usize>().ok()?)));
+    match parsed {
+        Some((a, b)) if a < b && b <= rollouts => a..b,
+        Some((a, b)) => refuse(&format!("--rollout-range: {a}..{b} is not a non-empty part of the study's 0..{rollouts} roll-outs (raise --rollouts for a bigger study)")),
+        None => refuse(&format!("--rollout-range: expected A..B (roll-outs A to B−1, e.g. 0..5), got `{text}`")),
+    }
 }
 
 /// One progress bar per label, each counting `len` episodes, stacked.

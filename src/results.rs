@@ -246,7 +246,8 @@ pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: 
 /// a fault stopped it.
 pub fn write_learners(dir: &Path, result: &RunResult) -> Result<(), CellError> {
     std::fs::create_dir_all(dir).map_err(|e| CellError::Io { path: dir.to_owned(), source: e })?;
-    for (r, learners) in result.learners.iter().enumerate() {
+    for (i, learners) in result.learners.iter().enumerate() {
+        let r = result.first_rollout + i;
         let types: Vec<serde_json::Value> = learners
             .iter()
             .zip(&result.food_types)
@@ -339,7 +340,7 @@ mod tests {
     fn a_roll_out_stopped_early_still_gets_its_summary_and_figures() {
         let mut records: Vec<EpisodeRecord> = (0..10).map(|e| record(0, e, e % 2 == 0)).collect();
         records.push(record(1, 0, true));
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["x".into()], stopped: vec![(1, "link lost".into())], learners: vec![] };
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, first_rollout: 0, rollout_simulated_s: vec![], skipped: vec![], food_types: vec!["x".into()], stopped: vec![(1, "link lost".into())], learners: vec![] };
         let dir = std::env::temp_dir().join(format!("liftcell-stopped-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let s = summarise(&result, 3, 0.0);

@@ -37,7 +37,25 @@ pub struct Study {
     pub record: Option<PathBuf>,
     /// Record only these episodes of roll-out 0 (a recording to view, not to replay).
     pub record_episodes: Option<Vec<usize>>,
+    /// Run only these roll-outs of the study (a shard, for [`merge_shards`]); `rollouts` is
+    /// then the study's total.
+    pub rollout_range: Option<std::ops::Range<usize>>,
 }
+
+/// What a shard of a study leaves beside its results (`shard.json`): the run whole, for
+/// [`merge_shards`].
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Shard {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// Wall-clock seconds of the shard.
+    pub wall_s: f64,
+    /// The shard's run.
+    pub run: RunResult,
+}
+
+/// The file a shard writes beside its results.
+pub const SHARD_FILE: &str = "shard.json";
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CellError + '_ {
     move |source| CellError::Io { path: path.to_owned(), source }
@@ -79,6 +97,24 @@ pub fn run_study(scene: &Arc<Scene>, feed: &[FeedType], study: &Study, out: &Pat
     std::fs::create_dir_all(out).map_err(io(out))?;
     let start = Instant::now();
     let Study { algorithm, rollouts, episodes, seed, .. } = *study;
+    if let Some(range) = study.rollout_range.clone() {
+        let cp = study.checkpoints.then(|| Checkpoints { dir: out.join("checkpoints"), resume: study.resume });
+        if let Some(cp) = &cp
+            && cp.resume
+            && !cp.dir.is_dir()
+        {
+            return Err(CellError::Checkpoint(format!("no checkpoints in {} to resume from (run without resuming first)", cp.dir.display())));
+        }
+        let result = experiment::run_rollout_range(scene, feed, algorithm, range, episodes, seed, &backend, progress, cp.as_ref())?;
+        let wall_s = start.elapsed().as_secs_f64();
+        let summary = results::write_staged(out, |dir| {
+            let shard = Shard { scene: scene.source.clone(), wall_s, run: result.clone() };
+            results::write_json_atomic(&dir.join(SHARD_FILE), &shard)?;
+            Ok(())
+        })
+        .and_then(|()| results::write_run_outputs(out, scene, feed, &result, wall_s))?;
+        return Ok((result, summary));
+    }
     let result = if study.checkpoints {
         let dir = out.join("checkpoints");
         if study.resume && !dir.is_dir() {
@@ -117,7 +153,7 @@ pub fn run_experiment(
     for (i, &algorithm) in algorithms.iter().enumerate() {
         let dir = out.join(algorithm.cli_name());
         let resume = resume && dir.join("checkpoints").is_dir();
-        let study = Study { algorithm, rollouts, episodes, seed, checkpoints: true, resume, record: None, record_episodes: None };
+        let study = Study { algorithm, rollouts, episodes, seed, checkpoints: true, resume, record: None, record_episodes: None, rollout_range: None };
         let (result, summary) = run_study(scene, feed, &study, &dir, &|_| progress(i))?;
         summaries.push(summary);
         runs.push(result);
@@ -127,6 +163,31 @@ pub fn run_experiment(
         results::write_report(&dir.join("report.md"), scene, &summaries, &figures)
     })?;
     Ok(summaries)
+}
+
+/// Merges the shards of one study (`run --rollout-range A..B` into each of `dirs`) into
+/// `out`: the files the whole study writes, `episodes.csv` byte for byte and `summary.json`
+/// but for its wall time (the shards' sum). Returns the merged run's summary.
+pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<Summary, String> {
+    let mut shards = Vec::new();
+    for d in dirs {
+        let path = d.join(SHARD_FILE);
+        let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e} (write shards with `run --rollout-range A..B`)", path.display()))?;
+        let shard: Shard = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        shards.push(shard);
+    }
+    let scene_path = shards.first().map(|s| s.scene.clone()).ok_or("nothing to merge: name the shards' folders")?;
+    if let Some(other) = shards.iter().find(|s| s.scene != scene_path) {
+        return Err(format!("the shards are of different scenes: {} and {}", scene_path.display(), other.scene.display()));
+    }
+    let wall_s: f64 = shards.iter().map(|s| s.wall_s).sum();
+    let merged = experiment::merge_runs(shards.into_iter().map(|s| s.run).collect())?;
+    let (scene, feed) = crate::load_scene(&scene_path).map_err(|e| e.to_string())?;
+    if merged.food_types != feed.iter().map(|t| t.spec.name.clone()).collect::<Vec<_>>() {
+        return Err(format!("{} now feeds other food types than the shards were run with", scene_path.display()));
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    results::write_run_outputs(out, &scene, &feed, &merged, wall_s).map_err(|e| e.to_string())
 }
 
 /// What a replay found.

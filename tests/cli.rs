@@ -524,3 +524,45 @@ fn a_full_disk_keeps_the_earlier_results_whole() {
     let leftovers: Vec<_> = std::fs::read_dir(&out_dir).unwrap().flatten().filter(|e| e.file_name().to_string_lossy().ends_with(".tmp")).collect();
     assert!(leftovers.is_empty(), "temp files left: {leftovers:?}");
 }
+
+/// Issue 14: a study split into roll-out ranges and merged is the study run whole: the same
+/// `episodes.csv` bytes, the same learners, the same `summary.json` but for the wall time.
+#[test]
+fn shards_merge_into_the_whole_study() {
+    let dir = std::env::temp_dir().join(format!("liftcell-shards-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = |extra: &[&str], out: &str| {
+        let mut c = liftcell();
+        c.args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "3", "--episodes", "4", "--seed", "11", "--no-checkpoints", "--out"]).arg(dir.join(out)).args(extra);
+        let o = c.current_dir(root()).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    run(&[], "whole");
+    run(&["--rollout-range", "0..1"], "a");
+    run(&["--rollout-range", "1..3"], "b");
+    let merged = liftcell().arg("merge").arg(dir.join("b")).arg(dir.join("a")).arg("--out").arg(dir.join("merged")).current_dir(root()).output().unwrap();
+    assert!(merged.status.success(), "{}", String::from_utf8_lossy(&merged.stderr));
+    let read = |d: &str, f: &str| std::fs::read(dir.join(d).join(f)).unwrap();
+    assert_eq!(read("whole", "episodes.csv"), read("merged", "episodes.csv"));
+    for r in 0..3 {
+        let f = format!("learners/rollout-{r}.json");
+        assert_eq!(read("whole", &f), read("merged", &f), "{f}");
+    }
+    let summary = |d: &str| {
+        let mut v: serde_json::Value = serde_json::from_slice(&read(d, "summary.json")).unwrap();
+        v.as_object_mut().unwrap().remove("wall_s");
+        v
+    };
+    assert_eq!(summary("whole"), summary("merged"));
+    // A shard's own episodes are its roll-outs only.
+    let b = String::from_utf8(read("b", "episodes.csv")).unwrap();
+    assert!(b.lines().skip(1).all(|l| l.starts_with("lift,1,") || l.starts_with("lift,2,")), "{b}");
+    // Merging shards with a gap, or of another study, is refused with the reason.
+    let gap = liftcell().arg("merge").arg(dir.join("b")).arg("--out").arg(dir.join("gap")).current_dir(root()).output().unwrap();
+    assert_eq!(gap.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&gap.stderr).contains("roll-outs 0..1 are missing"), "{}", String::from_utf8_lossy(&gap.stderr));
+    let bad = liftcell().args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "3", "--rollout-range", "2..5", "--out"]).arg(dir.join("bad")).current_dir(root()).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--rollout-range: 2..5 is not a non-empty part"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

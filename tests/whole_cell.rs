@@ -308,6 +308,8 @@ fn a_faulted_episode_is_recorded_but_teaches_nothing() {
         episodes: 2,
         seed: 0,
         simulated_s: 1.0,
+        first_rollout: 0,
+        rollout_simulated_s: vec![1.0],
         skipped: vec![],
         food_types: vec!["lettuce".into()],
         stopped: vec![(0, "cable pulled (test)".into())],

@@ -14,13 +14,17 @@ use serde::Serialize;
 use std::path::Path;
 use std::sync::Arc;
 
-/// What a run produced.
-#[derive(Debug, Clone)]
+/// What a run produced (serialisable: a shard of a study is merged from it, losslessly).
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct RunResult {
     /// The algorithm.
     pub algorithm: Algorithm,
     /// Every episode of every roll-out, ordered by roll-out then episode.
     pub records: Vec<EpisodeRecord>,
+    /// The first roll-out's index: 0, or where a shard of a study starts
+    /// ([`run_rollout_range`]); the roll-outs are `first_rollout..first_rollout + rollouts`.
+    #[serde(default)]
+    pub first_rollout: usize,
     /// Roll-outs.
     pub rollouts: usize,
     /// Episodes per roll-out.
@@ -29,6 +33,9 @@ pub struct RunResult {
     pub seed: u64,
     /// Simulated (cell) seconds over all roll-outs.
     pub simulated_s: f64,
+    /// Simulated seconds of each roll-out, in order (their sum is `simulated_s`).
+    #[serde(default)]
+    pub rollout_simulated_s: Vec<f64>,
     /// Draws skipped because vision could not measure the object.
     pub skipped: Vec<crate::cell::SkippedEpisode>,
     /// Food type names of the feed, in feed order.
@@ -52,7 +59,67 @@ pub fn run_rollouts(
     backend: &BackendInstaller,
     progress: &(dyn Fn(usize) + Sync),
 ) -> RunResult {
-    run_rollouts_with(scene, feed, algorithm, rollouts, episodes, seed, backend, progress, None)
+    run_rollouts_with(scene, feed, algorithm, 0..rollouts, episodes, seed, backend, progress, None)
+}
+
+/// Roll-outs `range` of a study (roll-out `r` always uses stream `r` of the seed, so a study
+/// split into ranges and merged, [`merge_runs`], is the study run whole), with checkpoints
+/// when given. `progress(rollout)` is called after every finished episode.
+#[allow(clippy::too_many_arguments)]
+pub fn run_rollout_range(
+    scene: &Arc<Scene>,
+    feed: &[FeedType],
+    algorithm: Algorithm,
+    range: std::ops::Range<usize>,
+    episodes: usize,
+    seed: u64,
+    backend: &BackendInstaller,
+    progress: &(dyn Fn(usize) + Sync),
+    checkpoints: Option<&Checkpoints>,
+) -> Result<RunResult, CellError> {
+    match checkpoints {
+        None => Ok(run_rollouts_with(scene, feed, algorithm, range, episodes, seed, backend, progress, None)),
+        Some(cp) => checkpointed(scene, feed, algorithm, range, episodes, seed, backend, progress, cp),
+    }
+}
+
+/// Merges the runs of roll-out ranges that together make a whole study, `0..N` with no gap
+/// or overlap (same algorithm, seed, episodes and feed), into the study's run: the same
+/// records, skips, stops, learners and simulated time, in roll-out order, as if it had run
+/// whole.
+pub fn merge_runs(mut parts: Vec<RunResult>) -> Result<RunResult, String> {
+    parts.sort_by_key(|p| p.first_rollout);
+    let first = parts.first().ok_or("nothing to merge")?;
+    let mut out = RunResult { records: Vec::new(), first_rollout: 0, rollouts: 0, simulated_s: 0.0, rollout_simulated_s: Vec::new(), skipped: Vec::new(), stopped: Vec::new(), learners: Vec::new(), ..first.clone() };
+    for p in &parts {
+        let same = (p.algorithm, p.seed, p.episodes, &p.food_types) == (out.algorithm, out.seed, out.episodes, &out.food_types);
+        if !same {
+            return Err(format!(
+                "roll-outs {}..{} are of another study ({} seed {} × {} episodes, feed {:?}; the first is {} seed {} × {} episodes, feed {:?})",
+                p.first_rollout, p.first_rollout + p.rollouts, p.algorithm.cli_name(), p.seed, p.episodes, p.food_types,
+                out.algorithm.cli_name(), out.seed, out.episodes, out.food_types
+            ));
+        }
+        let next = out.first_rollout + out.rollouts;
+        if p.first_rollout != next {
+            return Err(if p.first_rollout < next {
+                format!("roll-outs {}..{} overlap roll-outs before {next}", p.first_rollout, p.first_rollout + p.rollouts)
+            } else {
+                format!("roll-outs {next}..{} are missing (the next part starts at {})", p.first_rollout, p.first_rollout)
+            });
+        }
+        if p.rollout_simulated_s.len() != p.rollouts {
+            return Err(format!("roll-outs {}..{}: no per-roll-out simulated time (written by an older liftcell)", p.first_rollout, p.first_rollout + p.rollouts));
+        }
+        out.rollouts += p.rollouts;
+        out.records.extend(p.records.iter().cloned());
+        out.skipped.extend(p.skipped.iter().cloned());
+        out.stopped.extend(p.stopped.iter().cloned());
+        out.learners.extend(p.learners.iter().cloned());
+        out.rollout_simulated_s.extend(p.rollout_simulated_s.iter().copied());
+    }
+    out.simulated_s = out.rollout_simulated_s.iter().sum();
+    Ok(out)
 }
 
 /// One fresh policy per food type of a feed for `algorithm`: a new learner over the type's
@@ -163,6 +230,22 @@ pub fn run_rollouts_checkpointed(
     progress: &(dyn Fn(usize) + Sync),
     checkpoints: &Checkpoints,
 ) -> Result<RunResult, CellError> {
+    checkpointed(scene, feed, algorithm, 0..rollouts, episodes, seed, backend, progress, checkpoints)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn checkpointed(
+    scene: &Arc<Scene>,
+    feed: &[FeedType],
+    algorithm: Algorithm,
+    range: std::ops::Range<usize>,
+    episodes: usize,
+    seed: u64,
+    backend: &BackendInstaller,
+    progress: &(dyn Fn(usize) + Sync),
+    checkpoints: &Checkpoints,
+) -> Result<RunResult, CellError> {
+    let rollouts = range.end;
     std::fs::create_dir_all(&checkpoints.dir).map_err(|e| CellError::Io { path: checkpoints.dir.clone(), source: e })?;
     let fingerprint = run_fingerprint(scene, algorithm, seed, episodes);
     if checkpoints.resume {
@@ -173,7 +256,7 @@ pub fn run_rollouts_checkpointed(
             .flatten()
             .flatten()
             .filter_map(|e| e.file_name().to_str()?.strip_prefix("rollout-")?.strip_suffix(".json")?.parse::<usize>().ok())
-            .filter(|&r| r >= rollouts)
+            .filter(|&r| !range.contains(&r))
             .collect();
         if let Some(&max) = beyond.iter().max() {
             return Err(CellError::Checkpoint(format!(
@@ -184,12 +267,12 @@ pub fn run_rollouts_checkpointed(
             )));
         }
     }
-    let mut snaps = Vec::with_capacity(rollouts);
-    for r in 0..rollouts {
+    let mut snaps = Vec::with_capacity(range.len());
+    for r in range.clone() {
         let path = checkpoints.dir.join(format!("rollout-{r}.json"));
         snaps.push(if checkpoints.resume { read_checkpoint(&path, &fingerprint, r)? } else { None });
     }
-    Ok(run_rollouts_with(scene, feed, algorithm, rollouts, episodes, seed, backend, progress, Some((checkpoints, &fingerprint, snaps))))
+    Ok(run_rollouts_with(scene, feed, algorithm, range, episodes, seed, backend, progress, Some((checkpoints, &fingerprint, snaps))))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -197,13 +280,14 @@ fn run_rollouts_with(
     scene: &Arc<Scene>,
     feed: &[FeedType],
     algorithm: Algorithm,
-    rollouts: usize,
+    range: std::ops::Range<usize>,
     episodes: usize,
     seed: u64,
     backend: &BackendInstaller,
     progress: &(dyn Fn(usize) + Sync),
     checkpoints: Option<(&Checkpoints, &str, Vec<Option<crate::cell::CellSnapshot>>)>,
 ) -> RunResult {
+    let first = range.start;
     let mut types = feed.to_vec();
     for t in &mut types {
         t.learner.settings.algorithm = algorithm;
@@ -216,7 +300,7 @@ fn run_rollouts_with(
         let records = match &checkpoints {
             None => run_cell(&mut app, |_| progress(r)),
             Some((cp, fingerprint, snaps)) => {
-                if let Some(snap) = snaps.get(r).and_then(Option::as_ref) {
+                if let Some(snap) = snaps.get(r - first).and_then(Option::as_ref) {
                     crate::cell::restore(&mut app, snap);
                     (0..snap.records.len()).for_each(|_| progress(r));
                 }
@@ -247,7 +331,7 @@ fn run_rollouts_with(
     // is the user's explicit decision); simulated roll-outs run in parallel.
     let per_rollout: Vec<Rollout> = if backend.exclusive {
         let mut out = Vec::new();
-        for r in 0..rollouts {
+        for r in range.clone() {
             let result = one(r);
             let stop = result.stopped.is_some();
             out.push(result);
@@ -257,9 +341,10 @@ fn run_rollouts_with(
         }
         out
     } else {
-        (0..rollouts).into_par_iter().map(one).collect()
+        range.clone().into_par_iter().map(one).collect()
     };
-    let simulated_s = per_rollout.iter().map(|x| x.simulated_s).sum();
+    let rollout_simulated_s: Vec<f64> = per_rollout.iter().map(|x| x.simulated_s).collect();
+    let simulated_s = rollout_simulated_s.iter().sum();
     let rollouts = per_rollout.len();
     let mut records = Vec::new();
     let mut skipped = Vec::new();
@@ -270,11 +355,11 @@ fn run_rollouts_with(
         skipped.extend(k);
         learners.push(l);
         if let Some(why) = why {
-            stopped.push((i, why));
+            stopped.push((first + i, why));
         }
     }
     let food_types = feed.iter().map(|t| t.spec.name.clone()).collect();
-    RunResult { algorithm, records, rollouts, episodes, seed, simulated_s, skipped, food_types, stopped, learners }
+    RunResult { algorithm, records, first_rollout: first, rollouts, episodes, seed, simulated_s, rollout_simulated_s, skipped, food_types, stopped, learners }
 }
 
 /// The answer of a minimal-force measurement.
@@ -557,7 +642,7 @@ pub fn success_curves(result: &RunResult, window: usize) -> Vec<Vec<f64>> {
 /// ended (a lost link, a non-finite reading) are left out: they are not outcomes of a grasp
 /// (`episodes.csv` keeps them with their reason; the summary counts them).
 pub fn sequences<'a>(result: &'a RunResult, food: Option<&str>) -> Vec<Vec<&'a EpisodeRecord>> {
-    (0..result.rollouts)
+    (result.first_rollout..result.first_rollout + result.rollouts)
         .map(|r| result.records.iter().filter(|x| x.rollout == r && !x.reason.is_fault() && food.is_none_or(|f| x.food == f)).collect())
         .collect()
 }
@@ -751,7 +836,7 @@ mod tests {
         for e in 0..10 {
             records.push(record(1, e, e >= 7));
         }
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["x".into()], stopped: vec![], learners: vec![] };
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, first_rollout: 0, rollout_simulated_s: vec![], skipped: vec![], food_types: vec!["x".into()], stopped: vec![], learners: vec![] };
         let s = summarise(&result, 3, 0.0);
         assert_eq!(s.figures.success_first_window.mean, 0.0);
         assert_eq!(s.figures.success_last_window.mean, 1.0);
@@ -778,7 +863,7 @@ mod tests {
             .enumerate()
             .map(|(e, (ratio, ok))| EpisodeRecord { mean_force_n: 2.0 * ratio, ..record(0, e, ok) })
             .collect();
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 5, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["x".into()], stopped: vec![], learners: vec![] };
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 5, seed: 0, simulated_s: 1.0, first_rollout: 0, rollout_simulated_s: vec![], skipped: vec![], food_types: vec!["x".into()], stopped: vec![], learners: vec![] };
         let f = summarise(&result, 2, 0.0).figures.force_efficiency;
         assert!((f.mean - (1.0 + 1.2 + 1.5 + 3.0) / 4.0).abs() < 1e-12);
         assert!((f.within_1_25 - 0.5).abs() < 1e-12);
@@ -797,7 +882,7 @@ mod tests {
             r.food_index = e % 2;
             records.push(r);
         }
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 12, seed: 0, simulated_s: 1.0, skipped: vec![], food_types: vec!["a".into(), "b".into()], stopped: vec![], learners: vec![] };
+        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 12, seed: 0, simulated_s: 1.0, first_rollout: 0, rollout_simulated_s: vec![], skipped: vec![], food_types: vec!["a".into(), "b".into()], stopped: vec![], learners: vec![] };
         let s = summarise(&result, 2, 0.0);
         let (a, b) = (&s.per_type[0], &s.per_type[1]);
         assert_eq!((a.food.as_str(), a.objects_per_rollout), ("a", 6.0));
