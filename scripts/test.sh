@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# The whole test suite, on a fresh machine: the cargo tests, then the viewer's checks that
-# need what cargo cannot fetch — Python's MCAP readers (a virtual environment from PyPI) and
-# a real browser (Debian's Chromium, installed with apt-get when missing and run as root;
-# playwright-core from npm, pinned by tests/viewer/package-lock.json).
+# The whole test suite, on a fresh machine: the cargo tests, then the checks that need what
+# cargo cannot fetch — the Python package (built by maturin into a virtual environment, with
+# numpy and Gymnasium from PyPI) and Python's MCAP readers, and a real browser (Debian's
+# Chromium, installed with apt-get when missing and run as root; playwright-core from npm,
+# pinned by tests/viewer/package-lock.json).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
@@ -27,6 +28,10 @@ fi
 "$root/target/venv/bin/pip" install --quiet --disable-pip-version-check -r tests/viewer/requirements.txt
 LIFTCELL_RECORDING="$work/rec" LIFTCELL_MCAP="$work/rec.mcap" \
   "$root/target/venv/bin/python" -m pytest -q tests/viewer/test_mcap.py
+
+echo "== the Python package (PyO3 via maturin) and its Gymnasium environments"
+CARGO_TARGET_DIR="$root/target" "$root/target/venv/bin/pip" install --quiet --disable-pip-version-check ./python
+"$root/target/venv/bin/python" -m pytest -q python/tests
 
 echo "== the replay page in Chromium (headless)"
 if ! command -v chromium > /dev/null; then

@@ -1,0 +1,136 @@
+"""The Python package: scenes and their errors, the cell's arrays, the Gymnasium environments
+(spaces, check_env, determinism), studies from Python and their shards."""
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import liftcell
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENE = str(ROOT / "scenes" / "lettuce_sim.ron")
+FAST = str(ROOT / "tests" / "scenes" / "lettuce_fast.ron")
+
+
+def test_a_broken_scene_raises_scene_error_with_every_located_line():
+    broken = ROOT / "tests" / "scenes" / "broken" / "two_problems.ron"
+    with pytest.raises(liftcell.SceneError) as e:
+        liftcell.load_scene(broken)
+    lines = str(e.value).splitlines()
+    assert len(lines) == 2
+    assert all(line.startswith(f"{broken}:") for line in lines)
+    assert "learner.gamma" in lines[0] and "experiment.episodes" in lines[1]
+
+
+def test_a_scene_loads_with_its_feed():
+    s = liftcell.load_scene(SCENE)
+    assert s.name == "lettuce_sim" and s.food_types == ["lettuce"] and s.rate_hz == 30.0
+    assert s.experiment == (10, 300, 2019)
+
+
+def test_the_cell_steps_and_its_arrays_have_the_pads_real_grids():
+    cell = liftcell.Cell(SCENE, seed=3)
+    obs, record = cell.reset(12.0)
+    assert record is None and obs.phase == "Holding"
+    assert [t.shape for t in obs.texels] == [(14, 6), (13, 6)] * 3
+    assert all(t.dtype == np.uint16 for t in obs.texels)
+    assert obs.position_rad.shape == (7,) and obs.features.shape == (2,)
+    assert obs.contacts.dtype == bool and obs.contacts.all()
+    for _ in range(400):
+        obs, record = cell.tick(12.0)
+        if record:
+            break
+    assert record is not None and record["reason"] in ("held", "dropped", "slipped")
+    assert abs(obs.desired_force_n - 12.0) < 1e-9 or record is not None
+    with pytest.raises(ValueError):
+        cell.tick(float("nan"))
+
+
+@pytest.mark.parametrize("continuous", [False, True])
+def test_grasp_env_passes_check_env(continuous):
+    env = gym.make("liftcell/Grasp-v0", scene=SCENE, continuous=continuous).unwrapped
+    check_env(env, skip_render_check=True)
+    assert isinstance(env.action_space, gym.spaces.Box if continuous else gym.spaces.Discrete)
+
+
+def test_initial_force_env_passes_check_env():
+    env = gym.make("liftcell/InitialForce-v0", scene=SCENE).unwrapped
+    check_env(env, skip_render_check=True)
+    assert env.action_space.n == 20 and env.observation_space.shape == (2,)
+
+
+def rollout(env, seed, actions):
+    obs, _ = env.reset(seed=seed)
+    seen = [obs]
+    rewards = []
+    for a in actions:
+        obs, r, terminated, truncated, _ = env.step(a)
+        seen.append(obs)
+        rewards.append(r)
+        if terminated or truncated:
+            obs, _ = env.reset()
+            seen.append(obs)
+    return np.array(seen), np.array(rewards)
+
+
+def test_the_same_seed_and_actions_give_the_same_observations_and_rewards():
+    env = gym.make("liftcell/Grasp-v0", scene=SCENE, observe_texels=True).unwrapped
+    actions = [9, 10, 11, 12, 0, 0, 0, 19] * 15
+    a = rollout(env, 5, actions)
+    b = rollout(env, 5, actions)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    c = rollout(env, 6, actions)
+    assert not np.array_equal(a[0][0], c[0][0]), "another seed, another object"
+
+
+def test_the_rewards_are_the_thesis_rewards():
+    env = gym.make("liftcell/InitialForce-v0", scene=SCENE).unwrapped
+    env.reset(seed=1)
+    _, r_top, _, _, info = env.step(19)
+    # Held at the top force: 1 − 0.5·19/19.
+    assert info["success"] and r_top == pytest.approx(0.5)
+    env.reset()
+    _, r_bottom, _, _, info = env.step(0)
+    # The lowest force holds no head: r0 = −10.
+    assert not info["success"] and r_bottom == -10.0
+    g = gym.make("liftcell/Grasp-v0", scene=SCENE).unwrapped
+    g.reset(seed=1)
+    rewards, info = [], {}
+    for _ in range(300):
+        _, r, terminated, _, info = g.step(0)
+        rewards.append(r)
+        if terminated:
+            break
+    assert rewards[-1] == -1000.0 and not info["success"], "1.5 N drops the lettuce"
+    assert all(0.0 < r <= 1.0 for r in rewards[:-1])
+
+
+def test_run_from_python_writes_what_the_cli_writes_and_shards_merge(tmp_path):
+    whole = liftcell.run(FAST, rollouts=2, episodes=3, seed=4, out=tmp_path / "whole")
+    assert whole["rollouts"] == 2 and whole["episodes"] == 3
+    assert (tmp_path / "whole" / "episodes.csv").is_file()
+    liftcell.run(FAST, rollouts=2, episodes=3, seed=4, out=tmp_path / "a", rollout_range=(0, 1))
+    liftcell.run(FAST, rollouts=2, episodes=3, seed=4, out=tmp_path / "b", rollout_range=(1, 2))
+    merged = liftcell.merge([tmp_path / "a", tmp_path / "b"], tmp_path / "m")
+    assert (tmp_path / "whole" / "episodes.csv").read_bytes() == (tmp_path / "m" / "episodes.csv").read_bytes()
+    whole.pop("wall_s"), merged.pop("wall_s")
+    assert json.dumps(whole, sort_keys=True) == json.dumps(merged, sort_keys=True)
+    episodes = liftcell.load_episodes(tmp_path / "whole")
+    assert len(episodes) == 6
+
+
+def test_the_q_learning_example_learns(monkeypatch, capsys):
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("q_learning", ROOT / "python" / "examples" / "q_learning.py")
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    monkeypatch.setattr(sys, "argv", ["q_learning.py", SCENE, "--episodes", "200", "--block", "50"])
+    successes = example.main()
+    first, last = np.mean(successes[:50]), np.mean(successes[-50:])
+    assert last >= first + 0.2, f"success {first:.2f} → {last:.2f}"
