@@ -13,6 +13,7 @@ one step is one whole episode, the action the initial force, the reward the oute
 
 from __future__ import annotations
 
+import json
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -161,6 +162,70 @@ class InitialForceEnv(_CellEnv):
         reward = 1.0 - 0.5 * a / (self.n_actions - 1) if success else -10.0
         info = {"success": success, "reason": record["reason"], "mean_force_n": record["mean_force_n"], "min_force_n": record["min_force_n"], "damaged": bool(record["bruised"])}
         return self._features(obs), float(reward), obs.fault is None, obs.fault is not None, info
+
+
+class GraspVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` Grasp-v0 cells stepped together in Rust, each on a thread of its own, the
+    GIL released while they run; env ``i`` draws roll-out stream ``i`` of the seed. Autoreset
+    is Gymnasium 1.x's default (next step): the step after an env's episode ended resets it
+    (its action is ignored, reward 0) and returns the new episode's first observation."""
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
+
+    def __init__(self, scene: str, num_envs: int = 2, food: Optional[str] = None, continuous: bool = False, observe_texels: bool = False, initial_action: Optional[int] = None):
+        self._proto = GraspEnv(scene, food, continuous, observe_texels, initial_action)
+        self.num_envs = int(num_envs)
+        self.single_action_space = self._proto.action_space
+        self.single_observation_space = self._proto.observation_space
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+        self._scene, self._food = self._proto._scene, self._proto._food
+        self._cells = None
+        self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        p = self._proto
+        self._initial = p.min_n + p.initial_action * (p.max_n - p.min_n) / (p.n_actions - 1)
+
+    def _observe_all(self, steps):
+        return np.stack([self._proto._observe(liftcell.Observation.from_json(o)) for o, _ in steps])
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        if seed is not None or self._cells is None:
+            self._cells = liftcell._liftcell.VecCell(self._scene, self.num_envs, seed=0 if seed is None else int(seed), food=self._food)
+        steps = self._cells.step([(1, self._initial)] * self.num_envs)
+        # An object never gripped is no episode to act in: those cells take the next one.
+        for _ in range(100):
+            again = [r is not None for _, r in steps]
+            if not any(again):
+                break
+            fresh = self._cells.step([(1, self._initial) if a else (2, 0.0) for a in again])
+            steps = [f if a else s for s, f, a in zip(steps, fresh, again)]
+        self._needs_reset[:] = False
+        return self._observe_all(steps), {}
+
+    def step(self, actions):
+        p = self._proto
+        forces, indices = zip(*(p.force_of(a) for a in (actions if not p.continuous else np.asarray(actions).reshape(self.num_envs, -1))))
+        commands = [(1, self._initial) if r else (0, f) for r, f in zip(self._needs_reset, forces)]
+        steps = self._cells.step(commands)
+        obs = self._observe_all(steps)
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        d = p.learning["disturbance"]
+        for i, ((o, record), (mode, _)) in enumerate(zip(steps, commands)):
+            if mode == 1:
+                # The reset step (a fresh object that never gripped is reset again next step).
+                self._needs_reset[i] = record is not None
+                continue
+            fault = json.loads(o)["fault"]
+            if record is not None:
+                rec = json.loads(record)
+                terminated[i], truncated[i] = fault is None, fault is not None
+                rewards[i] = -1000.0 if not rec["success"] else 1.0 - 0.5 * (indices[i] / (p.n_actions - 1) + _bin(json.loads(o)["disturbance_n"], d) / (d["bins"] - 1))
+                self._needs_reset[i] = True
+            else:
+                rewards[i] = 1.0 - 0.5 * (indices[i] / (p.n_actions - 1) + _bin(json.loads(o)["disturbance_n"], d) / (d["bins"] - 1))
+        return obs, rewards, terminated, truncated, {}
 
 
 gym.register(id="liftcell/Grasp-v0", entry_point="liftcell.envs:GraspEnv")

@@ -134,3 +134,47 @@ def test_the_q_learning_example_learns(monkeypatch, capsys):
     successes = example.main()
     first, last = np.mean(successes[:50]), np.mean(successes[-50:])
     assert last >= first + 0.2, f"success {first:.2f} → {last:.2f}"
+
+
+def test_the_vector_env_steps_cells_in_parallel_and_autoresets_next_step():
+    n = 2
+    v = liftcell.GraspVectorEnv(SCENE, num_envs=n)
+    obs, _ = v.reset(seed=9)
+    assert obs.shape == (n, 6) and v.observation_space.shape == (n, 6)
+    # Env 0 draws roll-out stream 0 of the seed: the single environment's trajectory.
+    single = gym.make("liftcell/Grasp-v0", scene=SCENE).unwrapped
+    s_obs, _ = single.reset(seed=9)
+    assert np.array_equal(obs[0], s_obs)
+    assert not np.array_equal(obs[0], obs[1]), "env 1 draws another stream"
+    ended = False
+    for _ in range(400):
+        a = np.full(n, 0)  # the lowest force drops the lettuce
+        obs, rewards, terminated, truncated, _ = v.step(a)
+        s_obs, s_r, s_term, _, _ = single.step(0)
+        if not ended:
+            assert np.array_equal(obs[0], s_obs) and rewards[0] == s_r and terminated[0] == s_term
+        if terminated[0]:
+            ended = True
+            assert rewards[0] == -1000.0
+            obs, rewards, terminated, _, _ = v.step(a)
+            # The autoreset step: env 0's new episode, no reward.
+            assert rewards[0] == 0.0 and not terminated[0]
+            break
+    assert ended
+
+
+def test_vision_measure_finds_a_box_on_the_support():
+    k = (385.0, 385.0, 320.0, 240.0)
+    reference = np.full((480, 640), 600, dtype=np.uint16)
+    obj = reference.copy()
+    obj[220:260, 270:370] = 550  # a 100 × 40 px block 50 mm above the support
+    found = liftcell.vision.measure(reference, obj, k)
+    assert len(found) == 1
+    o = found[0]
+    assert o["l_a_mm"] == pytest.approx(100 * 550 / 385, rel=0.08)
+    assert o["w_a_mm"] == pytest.approx(40 * 550 / 385, rel=0.15)
+    assert o["h_a_mm"] == pytest.approx(50, abs=2)
+    with pytest.raises(ValueError, match="vision"):
+        liftcell.vision.measure(reference, reference, k)
+    with pytest.raises(ValueError, match="2-D"):
+        liftcell.vision.measure(reference.ravel(), obj.ravel(), k)
