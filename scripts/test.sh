@@ -31,6 +31,8 @@ LIFTCELL_RECORDING="$work/rec" LIFTCELL_MCAP="$work/rec.mcap" \
 
 echo "== the Python package (PyO3 via maturin) and its Gymnasium environments"
 CARGO_TARGET_DIR="$root/target" "$root/target/venv/bin/pip" install --quiet --disable-pip-version-check ./python
+"$root/target/venv/bin/pip" install --quiet --disable-pip-version-check -r python/requirements-test.txt
+# The Ray tests start a head and a second node on 127.0.0.1 themselves, and stop them.
 "$root/target/venv/bin/python" -m pytest -q python/tests
 
 echo "== the replay page in Chromium (headless)"
