@@ -126,11 +126,14 @@ def run(
     seed: Optional[int] = None,
     out: PathLike = "results",
     rollout_range: Optional[Tuple[int, int]] = None,
+    record: Optional[PathLike] = None,
 ) -> dict:
     """``liftcell run``: writes episodes.csv, summary.json, learners/ and the plots into
     ``out`` and returns the summary. ``rollout_range=(a, b)`` runs roll-outs a..b−1 only (a
-    shard; ``merge`` puts shards together)."""
-    return json.loads(_liftcell.run(_scene(scene), algorithm, rollouts, episodes, seed, os.fspath(out), rollout_range))
+    shard; ``merge`` puts shards together); ``record`` records a one-roll-out study as
+    ``run --record`` does."""
+    rec = None if record is None else os.fspath(record)
+    return json.loads(_liftcell.run(_scene(scene), algorithm, rollouts, episodes, seed, os.fspath(out), rollout_range, rec))
 
 
 def merge(shards, out: PathLike) -> dict:

@@ -87,9 +87,12 @@ impl PyScene {
 }
 
 /// Reads and checks a scene as `liftcell check` does; raises `SceneError` with every problem.
+/// Run-time food plugins load into this process (the CLI's crash-safe probe runs the
+/// `liftcell` executable, which a Python process is not); they are found by path, beside the
+/// Python executable, or in `LIFTCELL_PLUGIN_PATH`.
 #[pyfunction]
 fn load_scene(path: PathBuf) -> PyResult<PyScene> {
-    match liftcell::load_scene(&path) {
+    match liftcell::load_scene_unprobed(&path) {
         Ok((scene, feed)) => Ok(PyScene { scene: Arc::new(scene), feed }),
         Err(e) => Err(SceneError::new_err(e.to_string())),
     }
@@ -364,7 +367,7 @@ impl PyVecCell {
 /// `liftcell run`: the scene's study of `algorithm` into `out` (episodes.csv, summary.json,
 /// learners, plots); returns the summary as JSON. The GIL is released while it runs.
 #[pyfunction]
-#[pyo3(signature = (scene, algorithm = None, rollouts = None, episodes = None, seed = None, out = PathBuf::from("results"), rollout_range = None))]
+#[pyo3(signature = (scene, algorithm = None, rollouts = None, episodes = None, seed = None, out = PathBuf::from("results"), rollout_range = None, record = None))]
 #[allow(clippy::too_many_arguments)]
 fn run(
     py: Python<'_>,
@@ -375,6 +378,7 @@ fn run(
     seed: Option<u64>,
     out: PathBuf,
     rollout_range: Option<(usize, usize)>,
+    record: Option<PathBuf>,
 ) -> PyResult<String> {
     let algorithm = match algorithm {
         Some(name) => Algorithm::from_cli_name(name).ok_or_else(|| PyValueError::new_err(format!("unknown algorithm `{name}`: lift, flat-qlambda, lift-no-assumptions, lift-cmaes or romano")))?,
@@ -388,7 +392,7 @@ fn run(
         seed: seed.unwrap_or(e.seed),
         checkpoints: false,
         resume: false,
-        record: None,
+        record,
         record_episodes: None,
         rollout_range: rollout_range.map(|(a, b)| a..b),
     };

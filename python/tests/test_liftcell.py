@@ -178,3 +178,25 @@ def test_vision_measure_finds_a_box_on_the_support():
         liftcell.vision.measure(reference, reference, k)
     with pytest.raises(ValueError, match="2-D"):
         liftcell.vision.measure(reference.ravel(), obj.ravel(), k)
+
+
+def test_the_cells_arrays_match_the_clis_recording_of_the_same_seed(tmp_path):
+    # The CLI's study, recorded: the first object of roll-out 0 of seed 13 …
+    liftcell.run(FAST, rollouts=1, episodes=1, seed=13, out=tmp_path / "run", record=tmp_path / "rec")
+    recorded = json.loads((tmp_path / "rec" / "episodes.jsonl").read_text().splitlines()[0])
+    ticks = [json.loads(line) for line in (tmp_path / "rec" / "ticks.jsonl").read_text().splitlines()]
+    # … is the cell's first object of the same seed and roll-out, measured by the same vision.
+    obs, _ = liftcell.Cell(FAST, seed=13).begin()
+    assert obs.features.tolist() == recorded["features"]
+    assert [t.size for t in obs.texels] == [len(p) for p in ticks[0]["pads"]]
+    assert all(t.dtype == np.uint16 for t in obs.texels) and obs.position_rad.dtype == np.float64
+    assert obs.position_rad.tolist() == pytest.approx(ticks[0]["position_rad"], abs=0.5)
+
+
+def test_run_time_food_plugins_load_from_python(monkeypatch):
+    plugin_dir = ROOT / "target" / "release"
+    if not any(plugin_dir.glob("libliftcell_food_bell_pepper.*")):
+        pytest.skip("the bell-pepper plugin is not built (cargo build --release -p liftcell-food-bell-pepper)")
+    monkeypatch.setenv("LIFTCELL_PLUGIN_PATH", str(plugin_dir))
+    s = liftcell.load_scene(ROOT / "scenes" / "mixed_sim.ron")
+    assert "bell-pepper" in s.food_types
