@@ -194,8 +194,10 @@ def test_the_cells_arrays_match_the_clis_recording_of_the_same_seed(tmp_path):
 
 
 def test_run_time_food_plugins_load_from_python(monkeypatch):
-    plugin_dir = ROOT / "target" / "release"
-    if not any(plugin_dir.glob("libliftcell_food_bell_pepper.*")):
+    # `cargo build` leaves the library in target/release, `cargo test` in target/release/deps.
+    dirs = [ROOT / "target" / "release", ROOT / "target" / "release" / "deps"]
+    plugin_dir = next((d for d in dirs if (d / "libliftcell_food_bell_pepper.so").is_file()), None)
+    if plugin_dir is None:
         pytest.skip("the bell-pepper plugin is not built (cargo build --release -p liftcell-food-bell-pepper)")
     monkeypatch.setenv("LIFTCELL_PLUGIN_PATH", str(plugin_dir))
     s = liftcell.load_scene(ROOT / "scenes" / "mixed_sim.ron")
