@@ -96,10 +96,10 @@ class Cell:
     desired force. Both return ``(Observation, record)``, ``record`` the finished episode's
     row of ``episodes.csv`` as a dict once it has ended, else ``None``."""
 
-    def __init__(self, scene: Union[Scene, PathLike], seed: int = 0, rollout: int = 0, food: Optional[str] = None, episodes: int = 1_000_000):
+    def __init__(self, scene: Union[Scene, PathLike], seed: int = 0, rollout: int = 0, food: Optional[str] = None, episodes: int = 1_000_000, learns: bool = False):
         self.scene = _scene(scene)
         self.food = food or self.scene.food_types[0]
-        self._cell = _liftcell.Cell(self.scene, seed=seed, rollout=rollout, food=self.food, episodes=episodes)
+        self._cell = _liftcell.Cell(self.scene, seed=seed, rollout=rollout, food=self.food, episodes=episodes, learns=learns)
         learning, self.max_force_n = self.scene.learning_json(self.food)
         self.learning = json.loads(learning)
 
@@ -111,6 +111,16 @@ class Cell:
         """Starts the next episode and runs it until its object's features are known (the hand
         closing, no force applied yet); the next ``tick``'s force is the episode's initial one."""
         obs, record = self._cell.begin()
+        return Observation.from_json(obs), json.loads(record) if record else None
+
+    def choose_initial(self, a0: int) -> float:
+        """With ``learns=True`` (the cell's own LIFT learner holds the force): this episode's
+        initial action is ``a0``, from which the inner loop adapts; returns its force, N."""
+        return self._cell.choose_initial(int(a0))
+
+    def advance(self) -> Tuple[Observation, Optional[dict]]:
+        """With ``learns=True``: one control tick at the force LIFT's inner loop picks."""
+        obs, record = self._cell.advance()
         return Observation.from_json(obs), json.loads(record) if record else None
 
     def tick(self, force: float) -> Tuple[Observation, Optional[dict]]:

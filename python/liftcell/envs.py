@@ -62,7 +62,7 @@ class _CellEnv(gym.Env):
     def _fresh(self, seed: Optional[int]) -> None:
         if seed is not None or self._cell is None:
             self._seed = 0 if seed is None else int(seed)
-            self._cell = liftcell.Cell(self._scene, seed=self._seed, food=self._food)
+            self._cell = liftcell.Cell(self._scene, seed=self._seed, food=self._food, learns=getattr(self, "inner", None) == "lift")
 
     def _features(self, obs: "liftcell.Observation") -> np.ndarray:
         f = np.full(self.n_features, np.nan) if obs.features.size != self.n_features else obs.features
@@ -132,12 +132,15 @@ class GraspEnv(_CellEnv):
 
 class InitialForceEnv(_CellEnv):
     """One step = one whole episode: observe the object's visual features, choose the initial
-    force, hold at it (``inner="constant"``), get the outer reward ``r0``. Every episode ends
-    the Gymnasium episode (``terminated``); ``reset()`` brings the next object."""
+    force, and hold: at that force (``inner="constant"``), or adapting it with LIFT's own inner
+    loop, which learns across the episodes (``inner="lift"``); get the outer reward ``r0``.
+    Every episode ends the Gymnasium episode (``terminated``); ``reset()`` brings the next
+    object."""
 
     def __init__(self, scene: str, food: Optional[str] = None, inner: str = "constant"):
-        if inner != "constant":
-            raise ValueError(f"inner={inner!r}: only 'constant' (hold at the chosen force) is available")
+        if inner not in ("constant", "lift"):
+            raise ValueError(f"inner={inner!r}: expected 'constant' or 'lift'")
+        self.inner = inner
         super().__init__(scene, food, continuous=False)
         self.observation_space = spaces.Box(0.0, FEATURE_MAX_MM, shape=(self.n_features,), dtype=np.float32)
 
@@ -152,8 +155,10 @@ class InitialForceEnv(_CellEnv):
 
     def step(self, action):
         force, a = self.force_of(action)
+        if self.inner == "lift":
+            self._cell.choose_initial(int(a))
         for _ in range(100_000):
-            obs, record = self._cell.tick(force)
+            obs, record = self._cell.advance() if self.inner == "lift" else self._cell.tick(force)
             if record is not None:
                 break
         else:

@@ -103,6 +103,8 @@ fn load_scene(path: PathBuf) -> PyResult<PyScene> {
 struct CellCore {
     app: App,
     episodes_done: usize,
+    /// The cell's own LIFT learner chooses the forces (else the force comes from Python).
+    learns: bool,
 }
 
 /// What a step gives Python: the observation as JSON, and the finished episode's record as
@@ -116,14 +118,44 @@ fn hand<C: bevy_ecs::component::Component>(app: &mut App) -> &C {
 }
 
 impl CellCore {
-    fn new(scene: &Arc<Scene>, t: FeedType, seed: u64, rollout: usize, episodes: usize) -> Result<Self, String> {
+    fn new(scene: &Arc<Scene>, t: FeedType, seed: u64, rollout: usize, episodes: usize, learns: bool) -> Result<Self, String> {
         let backend: Box<BackendInstaller> = liftcell::backends().installer(scene)?;
+        let policy = if learns {
+            let mut config = t.learner.clone();
+            config.settings.algorithm = Algorithm::Lift;
+            ForcePolicy::Learn(liftcell_core::learn::GraspLearner::new(config))
+        } else {
+            ForcePolicy::Fixed { force_n: 0.0 }
+        };
         let feed = FoodFeed::new(vec![t], scene.food.order);
-        let app = build_cell(scene.clone(), feed, vec![ForcePolicy::Fixed { force_n: 0.0 }], rollout, episodes, seed, &backend);
-        Ok(Self { app, episodes_done: 0 })
+        let app = build_cell(scene.clone(), feed, vec![policy], rollout, episodes, seed, &backend);
+        Ok(Self { app, episodes_done: 0, learns })
+    }
+
+    /// The episode's initial action is `a0` (the cell's learner adapts from it).
+    fn choose_initial(&mut self, a0: usize) -> Result<f64, String> {
+        let w = self.app.world_mut();
+        let mut learner = w.query::<&mut Learner>().iter_mut(w).next().ok_or("the cell has no learner")?;
+        let Some(ForcePolicy::Learn(l)) = learner.0.first_mut() else { return Err("the cell does not learn (Cell(..., learns=True))".into()) };
+        l.choose_initial(a0);
+        let force = l.config().actions.force_n(a0.min(l.config().actions.n - 1));
+        let mut e = w.resource_mut::<EpisodeState>();
+        e.desired_force_n = force;
+        e.initial_force_n = force;
+        Ok(force)
+    }
+
+    /// One control tick with the forces the cell's own learner picks.
+    fn advance(&mut self) -> Result<Step, String> {
+        self.app.update();
+        let record = self.finished();
+        Ok((self.observation(), record))
     }
 
     fn set_force(&mut self, force_n: f64) {
+        if self.learns {
+            return;
+        }
         let w = self.app.world_mut();
         if let Some(mut learner) = w.query::<&mut Learner>().iter_mut(w).next() {
             for p in learner.0.iter_mut() {
@@ -235,10 +267,20 @@ impl PyCell {
     /// A cell of `scene` for roll-out `rollout` of seed `seed` (the same streams as `liftcell
     /// run`), feeding only `food` (default: the feed's first type), for `episodes` episodes.
     #[new]
-    #[pyo3(signature = (scene, seed = 0, rollout = 0, food = None, episodes = 1_000_000))]
-    fn new(scene: &PyScene, seed: u64, rollout: usize, food: Option<&str>, episodes: usize) -> PyResult<Self> {
+    #[pyo3(signature = (scene, seed = 0, rollout = 0, food = None, episodes = 1_000_000, learns = false))]
+    fn new(scene: &PyScene, seed: u64, rollout: usize, food: Option<&str>, episodes: usize, learns: bool) -> PyResult<Self> {
         let t = scene.food_or_first(food)?;
-        CellCore::new(&scene.scene, t, seed, rollout, episodes).map(Self).map_err(PyValueError::new_err)
+        CellCore::new(&scene.scene, t, seed, rollout, episodes, learns).map(Self).map_err(PyValueError::new_err)
+    }
+
+    /// With `learns=True`: this episode's initial action is `a0`; returns its force, N.
+    fn choose_initial(&mut self, a0: usize) -> PyResult<f64> {
+        self.0.choose_initial(a0).map_err(PyValueError::new_err)
+    }
+
+    /// With `learns=True`: one control tick at the force the cell's LIFT inner loop picks.
+    fn advance(&mut self) -> PyResult<Step> {
+        self.0.advance().map_err(PyValueError::new_err)
     }
 
     /// Starts the next episode with `initial_force` (N) and runs it until the pads grip
@@ -300,7 +342,7 @@ impl PyVecCell {
             std::thread::Builder::new()
                 .name(format!("liftcell-cell-{r}"))
                 .spawn(move || {
-                    let mut cell = match CellCore::new(&scene, t, seed, r, 1_000_000) {
+                    let mut cell = match CellCore::new(&scene, t, seed, r, 1_000_000, false) {
                         Ok(c) => {
                             let _ = ok_tx.send(Ok(()));
                             c

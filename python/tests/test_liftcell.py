@@ -202,3 +202,21 @@ def test_run_time_food_plugins_load_from_python(monkeypatch):
     monkeypatch.setenv("LIFTCELL_PLUGIN_PATH", str(plugin_dir))
     s = liftcell.load_scene(ROOT / "scenes" / "mixed_sim.ron")
     assert "bell-pepper" in s.food_types
+
+
+def test_initial_force_env_with_lift_inner_loop_adapts_the_force():
+    env = gym.make("liftcell/InitialForce-v0", scene=SCENE, inner="lift").unwrapped
+    check_env(env, skip_render_check=True)
+    env.reset(seed=3)
+    a0 = 8
+    constant = env.min_n + a0 * (env.max_n - env.min_n) / (env.n_actions - 1)
+    means = []
+    for _ in range(12):
+        _, reward, terminated, _, info = env.step(a0)
+        assert terminated and reward in (-10.0, pytest.approx(1.0 - 0.5 * a0 / (env.n_actions - 1)))
+        means.append(info["mean_force_n"])
+        env.reset()
+    held = [m for m in means if m > 0]
+    # LIFT's inner loop moves the force within a0..a0 + n_adapt: above the constant action's
+    # force in some episode, never below it by more than the grip's own error.
+    assert any(m > constant + 0.5 for m in held), (constant, means)

@@ -172,6 +172,20 @@ impl GraspLearner {
         }
     }
 
+    /// Replaces the outer loop's pick of this episode with `a0` (an outside agent chooses the
+    /// initial force; the inner loop then adapts within `a0..=a0 + n_adapt` and learns as
+    /// usual). Call it after [`GraspLearner::begin_episode`] and before the first inner step;
+    /// `a0` beyond the action range is clamped.
+    pub fn choose_initial(&mut self, a0: usize) {
+        let n = self.config.actions.n;
+        let a0 = a0.min(n - 1);
+        self.episode.initial_action = a0;
+        self.range = match self.config.settings.algorithm {
+            Algorithm::FlatQLambda | Algorithm::Romano => (0, n - 1),
+            _ => (a0, (a0 + self.config.settings.n_adapt).min(n - 1)),
+        };
+    }
+
     /// Per-tick reward for having taken `action` and then observed disturbance bin `fd`.
     fn tick_reward(&self, action: usize, fd: usize) -> (f64, f64) {
         let force = 0.5 * (1.0 - self.config.actions.fraction(action));
