@@ -97,38 +97,26 @@ pub fn run_study(scene: &Arc<Scene>, feed: &[FeedType], study: &Study, out: &Pat
     std::fs::create_dir_all(out).map_err(io(out))?;
     let start = Instant::now();
     let Study { algorithm, rollouts, episodes, seed, .. } = *study;
-    if let Some(range) = study.rollout_range.clone() {
-        let cp = study.checkpoints.then(|| Checkpoints { dir: out.join("checkpoints"), resume: study.resume });
-        if let Some(cp) = &cp
-            && cp.resume
-            && !cp.dir.is_dir()
-        {
-            return Err(CellError::Checkpoint(format!("no checkpoints in {} to resume from (run without resuming first)", cp.dir.display())));
-        }
-        let result = experiment::run_rollout_range(scene, feed, algorithm, range, episodes, seed, &backend, progress, cp.as_ref())?;
-        let wall_s = start.elapsed().as_secs_f64();
-        let summary = results::write_staged(out, |dir| {
-            let shard = Shard { scene: scene.source.clone(), wall_s, run: result.clone() };
-            results::write_json_atomic(&dir.join(SHARD_FILE), &shard)?;
-            Ok(())
-        })
-        .and_then(|()| results::write_run_outputs(out, scene, feed, &result, wall_s))?;
-        return Ok((result, summary));
-    }
-    let result = if study.checkpoints {
+    let cp = if study.checkpoints {
         let dir = out.join("checkpoints");
         if study.resume && !dir.is_dir() {
             return Err(CellError::Checkpoint(format!("no checkpoints in {} to resume from (run without resuming first)", dir.display())));
         }
-        let cp = Checkpoints { dir, resume: study.resume };
-        experiment::run_rollouts_checkpointed(scene, feed, algorithm, rollouts, episodes, seed, &backend, progress, &cp)?
+        Some(Checkpoints { dir, resume: study.resume })
     } else {
         if study.resume {
             return Err(CellError::Checkpoint("resuming needs the checkpoints this study does not write".into()));
         }
-        experiment::run_rollouts(scene, feed, algorithm, rollouts, episodes, seed, &backend, progress)
+        None
     };
-    let summary = results::write_run_outputs(out, scene, feed, &result, start.elapsed().as_secs_f64())?;
+    let range = study.rollout_range.clone().unwrap_or(0..rollouts);
+    let result = experiment::run_rollout_range(scene, feed, algorithm, range, episodes, seed, &backend, progress, cp.as_ref())?;
+    let wall_s = start.elapsed().as_secs_f64();
+    if study.rollout_range.is_some() {
+        // A shard leaves its run whole beside its results, for `merge_shards`.
+        results::write_staged(out, |dir| results::write_json_atomic(&dir.join(SHARD_FILE), &Shard { scene: scene.source.clone(), wall_s, run: result.clone() }))?;
+    }
+    let summary = results::write_run_outputs(out, scene, feed, &result, wall_s)?;
     Ok((result, summary))
 }
 

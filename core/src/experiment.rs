@@ -63,8 +63,11 @@ pub fn run_rollouts(
 }
 
 /// Roll-outs `range` of a study (roll-out `r` always uses stream `r` of the seed, so a study
-/// split into ranges and merged, [`merge_runs`], is the study run whole), with checkpoints
-/// when given. `progress(rollout)` is called after every finished episode.
+/// split into ranges and merged, [`merge_runs`], is the study run whole). With checkpoints,
+/// after every episode each roll-out's snapshot is written atomically (temp file + rename) to
+/// `checkpoints.dir`; with `resume` a roll-out continues from its snapshot, so a killed run
+/// finishes with the same results as an uninterrupted one. `progress(rollout)` is called
+/// after every finished episode.
 #[allow(clippy::too_many_arguments)]
 pub fn run_rollout_range(
     scene: &Arc<Scene>,
@@ -77,10 +80,37 @@ pub fn run_rollout_range(
     progress: &(dyn Fn(usize) + Sync),
     checkpoints: Option<&Checkpoints>,
 ) -> Result<RunResult, CellError> {
-    match checkpoints {
-        None => Ok(run_rollouts_with(scene, feed, algorithm, range, episodes, seed, backend, progress, None)),
-        Some(cp) => checkpointed(scene, feed, algorithm, range, episodes, seed, backend, progress, cp),
+    let Some(checkpoints) = checkpoints else {
+        return Ok(run_rollouts_with(scene, feed, algorithm, range, episodes, seed, backend, progress, None));
+    };
+    let rollouts = range.end;
+    std::fs::create_dir_all(&checkpoints.dir).map_err(|e| CellError::Io { path: checkpoints.dir.clone(), source: e })?;
+    let fingerprint = run_fingerprint(scene, algorithm, seed, episodes);
+    if checkpoints.resume {
+        // Checkpoints of roll-outs this run would not continue: resuming with fewer roll-outs
+        // than the stopped run had would leave their results behind as if they belonged.
+        let beyond: Vec<usize> = std::fs::read_dir(&checkpoints.dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|e| e.file_name().to_str()?.strip_prefix("rollout-")?.strip_suffix(".json")?.parse::<usize>().ok())
+            .filter(|&r| !range.contains(&r))
+            .collect();
+        if let Some(&max) = beyond.iter().max() {
+            return Err(CellError::Checkpoint(format!(
+                "{} holds checkpoints of {} roll-outs, this run has {rollouts}: resume with --rollouts {}",
+                checkpoints.dir.display(),
+                max + 1,
+                max + 1
+            )));
+        }
     }
+    let mut snaps = Vec::with_capacity(range.len());
+    for r in range.clone() {
+        let path = checkpoints.dir.join(format!("rollout-{r}.json"));
+        snaps.push(if checkpoints.resume { read_checkpoint(&path, &fingerprint, r)? } else { None });
+    }
+    Ok(run_rollouts_with(scene, feed, algorithm, range, episodes, seed, backend, progress, Some((checkpoints, &fingerprint, snaps))))
 }
 
 /// Merges the runs of roll-out ranges that together make a whole study, `0..N` with no gap
@@ -213,66 +243,6 @@ fn check_snapshot(snap: &crate::cell::CellSnapshot, path: &Path, rollout: usize)
         }
     }
     Ok(())
-}
-
-/// [`run_rollouts`] with checkpoints: after every episode each roll-out's snapshot is written
-/// atomically (temp file + rename) to `checkpoints.dir`; with `resume` a roll-out continues
-/// from its snapshot, so a killed run finishes with the same results as an uninterrupted one.
-#[allow(clippy::too_many_arguments)]
-pub fn run_rollouts_checkpointed(
-    scene: &Arc<Scene>,
-    feed: &[FeedType],
-    algorithm: Algorithm,
-    rollouts: usize,
-    episodes: usize,
-    seed: u64,
-    backend: &BackendInstaller,
-    progress: &(dyn Fn(usize) + Sync),
-    checkpoints: &Checkpoints,
-) -> Result<RunResult, CellError> {
-    checkpointed(scene, feed, algorithm, 0..rollouts, episodes, seed, backend, progress, checkpoints)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn checkpointed(
-    scene: &Arc<Scene>,
-    feed: &[FeedType],
-    algorithm: Algorithm,
-    range: std::ops::Range<usize>,
-    episodes: usize,
-    seed: u64,
-    backend: &BackendInstaller,
-    progress: &(dyn Fn(usize) + Sync),
-    checkpoints: &Checkpoints,
-) -> Result<RunResult, CellError> {
-    let rollouts = range.end;
-    std::fs::create_dir_all(&checkpoints.dir).map_err(|e| CellError::Io { path: checkpoints.dir.clone(), source: e })?;
-    let fingerprint = run_fingerprint(scene, algorithm, seed, episodes);
-    if checkpoints.resume {
-        // Checkpoints of roll-outs this run would not continue: resuming with fewer roll-outs
-        // than the stopped run had would leave their results behind as if they belonged.
-        let beyond: Vec<usize> = std::fs::read_dir(&checkpoints.dir)
-            .into_iter()
-            .flatten()
-            .flatten()
-            .filter_map(|e| e.file_name().to_str()?.strip_prefix("rollout-")?.strip_suffix(".json")?.parse::<usize>().ok())
-            .filter(|&r| !range.contains(&r))
-            .collect();
-        if let Some(&max) = beyond.iter().max() {
-            return Err(CellError::Checkpoint(format!(
-                "{} holds checkpoints of {} roll-outs, this run has {rollouts}: resume with --rollouts {}",
-                checkpoints.dir.display(),
-                max + 1,
-                max + 1
-            )));
-        }
-    }
-    let mut snaps = Vec::with_capacity(range.len());
-    for r in range.clone() {
-        let path = checkpoints.dir.join(format!("rollout-{r}.json"));
-        snaps.push(if checkpoints.resume { read_checkpoint(&path, &fingerprint, r)? } else { None });
-    }
-    Ok(run_rollouts_with(scene, feed, algorithm, range, episodes, seed, backend, progress, Some((checkpoints, &fingerprint, snaps))))
 }
 
 #[allow(clippy::too_many_arguments)]

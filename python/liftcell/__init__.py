@@ -88,6 +88,12 @@ class Observation:
         )
 
 
+def _step(step: Tuple[str, Optional[str]]) -> Tuple[Observation, Optional[dict]]:
+    """The extension's `(observation JSON, record JSON or None)` as Python objects."""
+    obs, record = step
+    return Observation.from_json(obs), json.loads(record) if record else None
+
+
 class Cell:
     """One roll-out's cell on the scene's backend, feeding one food type.
 
@@ -104,14 +110,12 @@ class Cell:
         self.learning = json.loads(learning)
 
     def reset(self, initial_force: float) -> Tuple[Observation, Optional[dict]]:
-        obs, record = self._cell.reset(float(initial_force))
-        return Observation.from_json(obs), json.loads(record) if record else None
+        return _step(self._cell.reset(float(initial_force)))
 
     def begin(self) -> Tuple[Observation, Optional[dict]]:
         """Starts the next episode and runs it until its object's features are known (the hand
         closing, no force applied yet); the next ``tick``'s force is the episode's initial one."""
-        obs, record = self._cell.begin()
-        return Observation.from_json(obs), json.loads(record) if record else None
+        return _step(self._cell.begin())
 
     def choose_initial(self, a0: int) -> float:
         """With ``learns=True`` (the cell's own LIFT learner holds the force): this episode's
@@ -120,12 +124,10 @@ class Cell:
 
     def advance(self) -> Tuple[Observation, Optional[dict]]:
         """With ``learns=True``: one control tick at the force LIFT's inner loop picks."""
-        obs, record = self._cell.advance()
-        return Observation.from_json(obs), json.loads(record) if record else None
+        return _step(self._cell.advance())
 
     def tick(self, force: float) -> Tuple[Observation, Optional[dict]]:
-        obs, record = self._cell.tick(float(force))
-        return Observation.from_json(obs), json.loads(record) if record else None
+        return _step(self._cell.tick(float(force)))
 
 
 def run(
