@@ -1,8 +1,10 @@
-"""A random agent on liftcell.GraspVectorEnv: control ticks per second for N cells stepped in
-parallel, and the Python-side cost of one ``step`` beyond the cells' own ticks (the same
-commands sent straight to the Rust ``VecCell``).
+"""A random agent on liftcell.GraspVectorEnv: env steps per second (one step = one control
+tick of every cell) for N cells stepped in parallel, and the Python-side cost of one ``step``:
+its wall time beyond the part where the cells run (in Rust, the GIL released), with the cost
+of handing work to the other cores and back shown apart. Each N is measured ``--repeats``
+times, the N interleaved, and the median is shown, as a shared machine's speed drifts.
 
-    python python/examples/throughput.py scenes/lettuce_sim.ron --steps 300
+    python python/examples/throughput.py scenes/lettuce_sim.ron --steps 2000 --repeats 5
 """
 
 import argparse
@@ -14,37 +16,46 @@ import liftcell
 
 
 def measure(scene, n, steps, seed):
+    """`(ticks/s through env.step, ticks/s of the cells' parallel part alone, Python-side s per
+    step (array), hand-over s per step (array))` over `steps` steps of `n` cells with random
+    actions."""
     env = liftcell.GraspVectorEnv(scene, num_envs=n)
     env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    t = time.perf_counter()
-    for _ in range(steps):
-        env.step(rng.integers(env.single_action_space.n, size=n))
-    through_env = (time.perf_counter() - t) / steps
-    # The same ticks without the environment: one tick of every cell at a mid-range force,
-    # episodes restarted where they end (as the environment's autoreset does).
-    cells = liftcell._liftcell.VecCell(env._scene, n, seed=seed)
-    mid = env._initial
-    modes = [(1, mid)] * n
-    t = time.perf_counter()
-    for _ in range(steps):
-        out = cells.step(modes)
-        modes = [(1, mid) if record else (0, mid) for _, record in out]
-    raw = (time.perf_counter() - t) / steps
-    return n / through_env, n / raw, through_env - raw
+    actions = np.random.default_rng(seed).integers(env.single_action_space.n, size=(steps + 20, n))
+    for a in actions[:20]:  # warm up
+        env.step(a)
+    step_s, wall_s, python_s, handover_s = (np.empty(steps) for _ in range(4))
+    for i, a in enumerate(actions[20:]):
+        t = time.perf_counter()
+        env.step(a)
+        step_s[i] = time.perf_counter() - t
+        wall, slowest = env.last_timing
+        wall_s[i], python_s[i], handover_s[i] = wall, step_s[i] - wall, wall - slowest
+    env.close()
+    return n * steps / step_s.sum(), n * steps / wall_s.sum(), python_s, handover_s
 
 
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("scene")
-    p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--steps", type=int, default=2000)
+    p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--seed", type=int, default=7)
     args = p.parse_args()
-    base = None
-    for n in (1, 2, 8):
-        env_rate, raw_rate, overhead = measure(args.scene, n, args.steps, args.seed)
-        base = base or env_rate
-        print(f"N = {n}: {env_rate:7.0f} ticks/s through the env ({env_rate / base:.2f}× N = 1), {raw_rate:7.0f} ticks/s raw; Python-side cost of one step {overhead * 1e6:7.1f} µs")
+    sizes = (1, 2, 8)
+    runs = {n: [] for n in sizes}
+    for _ in range(args.repeats):
+        for n in sizes:
+            runs[n].append(measure(args.scene, n, args.steps, args.seed))
+    base = np.median([r[0] for r in runs[1]])
+    print(f"{args.steps} steps × {args.repeats} repeats; medians")
+    cells_base = np.median([r[1] for r in runs[1]])
+    print("N | ticks/s through env.step | × N = 1 | ticks/s of the cells' parallel part | × N = 1 | Python-side µs per step (median, mean) | hand-over µs (median)")
+    for n in sizes:
+        rate, cells = np.median([r[0] for r in runs[n]]), np.median([r[1] for r in runs[n]])
+        py = np.concatenate([r[2] for r in runs[n]]) * 1e6
+        hand = np.concatenate([r[3] for r in runs[n]]) * 1e6
+        print(f"{n} | {rate:8.0f} | {rate / base:.2f} | {cells:8.0f} | {cells / cells_base:.2f} | {np.median(py):5.1f}, {py.mean():5.1f} | {np.median(hand):5.1f}")
 
 
 if __name__ == "__main__":

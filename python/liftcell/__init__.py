@@ -65,33 +65,12 @@ class Observation:
     min_force_parallel_n: Optional[float]
     fault: Optional[str]
 
-    @staticmethod
-    def from_json(text: str) -> "Observation":
-        d = json.loads(text)
-        return Observation(
-            episode=d["episode"],
-            features=np.asarray(d["features"], dtype=np.float64),
-            desired_force_n=d["desired_force_n"],
-            grasp_force_n=d["grasp_force_n"],
-            disturbance_n=d["disturbance_n"],
-            left_force_n=d["left_force_n"],
-            right_force_n=d["right_force_n"],
-            contacts=np.asarray(d["contacts"], dtype=bool),
-            texels=tuple(np.asarray(t, dtype=np.uint16).reshape(shape) for t, shape in zip(d["texels"], PAD_SHAPES)),
-            position_rad=np.asarray(d["position_rad"], dtype=np.float64),
-            velocity_rad_s=np.asarray(d["velocity_rad_s"], dtype=np.float64),
-            phase=d["phase"],
-            loaded=d["loaded"],
-            peak_pressure_kpa=d["peak_pressure_kpa"],
-            min_force_parallel_n=d["min_force_parallel_n"],
-            fault=d["fault"],
-        )
 
 
-def _step(step: Tuple[str, Optional[str]]) -> Tuple[Observation, Optional[dict]]:
-    """The extension's `(observation JSON, record JSON or None)` as Python objects."""
-    obs, record = step
-    return Observation.from_json(obs), json.loads(record) if record else None
+def _step(step: Tuple[dict, Optional[dict]]) -> Tuple[Observation, Optional[dict]]:
+    """The extension's `(state, record or None)` as an `Observation` and a dict."""
+    state, record = step
+    return Observation(**state), record
 
 
 class Cell:

@@ -1,15 +1,14 @@
 //! `liftcell._liftcell`: the compiled half of the Python package. A scene loads as in the CLI
-//! (the compiled-in backends and foods, run-time plugins probed the same way); a [`PyCell`]
-//! is one roll-out's cell on the scene's backend, stepped one 30 Hz control tick at a time
-//! with the desired force given from Python; [`run`] is `liftcell run`. The pure-Python half
-//! (`liftcell/`) builds the Gymnasium environments on these.
+//! (the compiled-in backends and foods, run-time plugins probed the same way); a `Cell`
+//! (`cell`) is one roll-out's cell on the scene's backend, stepped one 30 Hz control tick at a
+//! time with the desired force given from Python; `GraspVec` (`grasp`) is the Grasp-v0
+//! environment's engine for N cells in parallel; [`run`] is `liftcell run`. The pure-Python
+//! half (`liftcell/`) builds the Gymnasium environments on these.
 
-use bevy_app::App;
-use liftcell_core::afferents::Afferents;
-use liftcell_core::backend::BackendInstaller;
-use liftcell_core::cell::{self, EpisodeLog, EpisodeState, FoodFeed, ForcePolicy, Hand, Learner, build_cell};
-use liftcell_core::control::{GraspController, Phase};
-use liftcell_core::hand::{JointState, TactileFrame};
+mod cell;
+mod grasp;
+mod lanes;
+
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
 use pyo3::create_exception;
@@ -22,7 +21,7 @@ create_exception!(_liftcell, SceneError, PyException, "A scene file that cannot 
 
 /// A loaded, checked scene and its resolved feed.
 #[pyclass(name = "Scene", module = "liftcell._liftcell", frozen)]
-struct PyScene {
+pub struct PyScene {
     scene: Arc<Scene>,
     feed: Vec<FeedType>,
 }
@@ -95,314 +94,6 @@ fn load_scene(path: PathBuf) -> PyResult<PyScene> {
     match liftcell::load_scene_unprobed(&path) {
         Ok((scene, feed)) => Ok(PyScene { scene: Arc::new(scene), feed }),
         Err(e) => Err(SceneError::new_err(e.to_string())),
-    }
-}
-
-/// One roll-out's cell and how many of its episodes Python has seen end: what [`PyCell`] and
-/// each worker of [`PyVecCell`] drive.
-struct CellCore {
-    app: App,
-    episodes_done: usize,
-    /// The cell's own LIFT learner chooses the forces (else the force comes from Python).
-    learns: bool,
-}
-
-/// What a step gives Python: the observation as JSON, and the finished episode's record as
-/// JSON when it ended on this step.
-type Step = (String, Option<String>);
-
-fn hand<C: bevy_ecs::component::Component>(app: &mut App) -> &C {
-    let w = app.world_mut();
-    let e = w.query_filtered::<bevy_ecs::entity::Entity, bevy_ecs::query::With<Hand>>().single(w).expect("the cell has one hand");
-    w.get::<C>(e).expect("the hand has its components")
-}
-
-impl CellCore {
-    fn new(scene: &Arc<Scene>, t: FeedType, seed: u64, rollout: usize, episodes: usize, learns: bool) -> Result<Self, String> {
-        let backend: Box<BackendInstaller> = liftcell::backends().installer(scene)?;
-        let policy = if learns {
-            let mut config = t.learner.clone();
-            config.settings.algorithm = Algorithm::Lift;
-            ForcePolicy::Learn(liftcell_core::learn::GraspLearner::new(config))
-        } else {
-            ForcePolicy::Fixed { force_n: 0.0 }
-        };
-        let feed = FoodFeed::new(vec![t], scene.food.order);
-        let app = build_cell(scene.clone(), feed, vec![policy], rollout, episodes, seed, &backend);
-        Ok(Self { app, episodes_done: 0, learns })
-    }
-
-    /// The episode's initial action is `a0` (the cell's learner adapts from it).
-    fn choose_initial(&mut self, a0: usize) -> Result<f64, String> {
-        let w = self.app.world_mut();
-        let mut learner = w.query::<&mut Learner>().iter_mut(w).next().ok_or("the cell has no learner")?;
-        let Some(ForcePolicy::Learn(l)) = learner.0.first_mut() else { return Err("the cell does not learn (Cell(..., learns=True))".into()) };
-        l.choose_initial(a0);
-        let force = l.config().actions.force_n(a0.min(l.config().actions.n - 1));
-        let mut e = w.resource_mut::<EpisodeState>();
-        e.desired_force_n = force;
-        e.initial_force_n = force;
-        Ok(force)
-    }
-
-    /// One control tick with the forces the cell's own learner picks.
-    fn advance(&mut self) -> Result<Step, String> {
-        self.app.update();
-        let record = self.finished();
-        Ok((self.observation(), record))
-    }
-
-    fn set_force(&mut self, force_n: f64) {
-        if self.learns {
-            return;
-        }
-        let w = self.app.world_mut();
-        if let Some(mut learner) = w.query::<&mut Learner>().iter_mut(w).next() {
-            for p in learner.0.iter_mut() {
-                *p = ForcePolicy::Fixed { force_n };
-            }
-        }
-        let holding = w.query::<&GraspController>().iter(w).next().is_some_and(|c| c.phase == Phase::Holding);
-        if holding {
-            w.resource_mut::<EpisodeState>().desired_force_n = force_n;
-        }
-    }
-
-    fn phase(&mut self) -> Phase {
-        hand::<GraspController>(&mut self.app).phase
-    }
-
-    fn finished(&mut self) -> Option<String> {
-        let log = self.app.world().resource::<EpisodeLog>();
-        if log.records.len() > self.episodes_done {
-            self.episodes_done = log.records.len();
-            log.records.last().map(|r| serde_json::to_string(r).unwrap_or_default())
-        } else {
-            None
-        }
-    }
-
-    fn stopped(&self) -> String {
-        self.app.world().resource::<EpisodeLog>().stopped.clone().unwrap_or_else(|| "every episode of the cell has run".into())
-    }
-
-    /// Ticks until `ready` (or the episode ends, or the cell has no episode left).
-    fn run_until(&mut self, mut ready: impl FnMut(&mut Self) -> bool) -> Result<Step, String> {
-        for _ in 0..100_000 {
-            self.app.update();
-            if let Some(r) = self.finished() {
-                return Ok((self.observation(), Some(r)));
-            }
-            if self.app.world().resource::<EpisodeState>().done {
-                return Err(self.stopped());
-            }
-            if ready(self) {
-                return Ok((self.observation(), None));
-            }
-        }
-        Err("the episode did not start within 100,000 ticks".into())
-    }
-
-    fn reset(&mut self, initial_force: f64) -> Result<Step, String> {
-        self.set_force(initial_force);
-        self.run_until(|c| c.phase() == Phase::Holding)
-    }
-
-    fn begin(&mut self) -> Result<Step, String> {
-        let start = self.app.world().resource::<EpisodeState>().index;
-        self.run_until(|c| {
-            let e = c.app.world().resource::<EpisodeState>();
-            let ready = e.index == start && e.sample.is_some() && !e.features_pending;
-            ready && c.phase() == Phase::Closing
-        })
-    }
-
-    fn tick(&mut self, force: f64) -> Result<Step, String> {
-        if !force.is_finite() {
-            return Err(format!("the desired force must be finite, got {force}"));
-        }
-        self.set_force(force);
-        self.app.update();
-        let record = self.finished();
-        Ok((self.observation(), record))
-    }
-
-    fn observation(&mut self) -> String {
-        let episode = self.app.world().resource::<EpisodeState>().clone();
-        let fault = self.app.world().resource::<liftcell_core::backend::BackendFault>().0.clone();
-        let gravity = self.app.world().resource::<liftcell_core::backend::Gravity>().0;
-        let a = hand::<Afferents>(&mut self.app).clone();
-        let texels = hand::<TactileFrame>(&mut self.app).pads.clone();
-        let j = hand::<JointState>(&mut self.app).clone();
-        let c = hand::<GraspController>(&mut self.app).clone();
-        let min_force = episode.sample.as_ref().map(|s| cell::friction_limit_n(s.mass_kg, s.friction, 0.0, gravity));
-        serde_json::json!({
-            "episode": episode.index,
-            "features": episode.features,
-            "desired_force_n": episode.desired_force_n,
-            "grasp_force_n": a.grasp_force_n,
-            "disturbance_n": a.disturbance_n,
-            "left_force_n": a.left_force_n,
-            "right_force_n": a.right_force_n,
-            "contacts": [a.left_contact, a.right_contact],
-            "texels": texels,
-            "position_rad": j.position_rad,
-            "velocity_rad_s": j.velocity_rad_s,
-            "phase": format!("{:?}", c.phase),
-            "loaded": c.load_released,
-            "peak_pressure_kpa": episode.peak_pressure_kpa,
-            "min_force_parallel_n": min_force,
-            "fault": fault,
-        })
-        .to_string()
-    }
-}
-
-/// One roll-out's cell: the scene's backend, one food type, the desired force set from Python.
-#[pyclass(name = "Cell", module = "liftcell._liftcell", unsendable)]
-struct PyCell(CellCore);
-
-#[pymethods]
-impl PyCell {
-    /// A cell of `scene` for roll-out `rollout` of seed `seed` (the same streams as `liftcell
-    /// run`), feeding only `food` (default: the feed's first type), for `episodes` episodes.
-    #[new]
-    #[pyo3(signature = (scene, seed = 0, rollout = 0, food = None, episodes = 1_000_000, learns = false))]
-    fn new(scene: &PyScene, seed: u64, rollout: usize, food: Option<&str>, episodes: usize, learns: bool) -> PyResult<Self> {
-        let t = scene.food_or_first(food)?;
-        CellCore::new(&scene.scene, t, seed, rollout, episodes, learns).map(Self).map_err(PyValueError::new_err)
-    }
-
-    /// With `learns=True`: this episode's initial action is `a0`; returns its force, N.
-    fn choose_initial(&mut self, a0: usize) -> PyResult<f64> {
-        self.0.choose_initial(a0).map_err(PyValueError::new_err)
-    }
-
-    /// With `learns=True`: one control tick at the force the cell's LIFT inner loop picks.
-    fn advance(&mut self) -> PyResult<Step> {
-        self.0.advance().map_err(PyValueError::new_err)
-    }
-
-    /// Starts the next episode with `initial_force` (N) and runs it until the pads grip
-    /// (phase `Holding`) or the episode ends without a grip.
-    fn reset(&mut self, initial_force: f64) -> PyResult<Step> {
-        self.0.reset(initial_force).map_err(PyValueError::new_err)
-    }
-
-    /// Starts the next episode and runs it until its object's features are known (the hand
-    /// still closing, no force applied yet).
-    fn begin(&mut self) -> PyResult<Step> {
-        self.0.begin().map_err(PyValueError::new_err)
-    }
-
-    /// One control tick with desired force `force` (N).
-    fn tick(&mut self, force: f64) -> PyResult<Step> {
-        self.0.tick(force).map_err(PyValueError::new_err)
-    }
-
-    /// The cell's state now, as JSON.
-    fn observation(&mut self) -> String {
-        self.0.observation()
-    }
-}
-
-/// What a worker of [`PyVecCell`] is told to do.
-enum Command {
-    Reset(f64),
-    Tick(f64),
-    Observe,
-}
-
-/// `num_envs` cells, each owned by a thread of its own (a cell is not `Send`), stepped
-/// together with the GIL released: roll-out streams `0..num_envs` of one seed.
-#[pyclass(name = "VecCell", module = "liftcell._liftcell")]
-struct PyVecCell {
-    // A Mutex only to make the class `Sync` (a receiver is `Send`); one step holds them all.
-    workers: Vec<std::sync::Mutex<Worker>>,
-}
-
-type Worker = (std::sync::mpsc::Sender<Command>, std::sync::mpsc::Receiver<Result<Step, String>>);
-
-#[pymethods]
-impl PyVecCell {
-    #[new]
-    #[pyo3(signature = (scene, num_envs, seed = 0, food = None))]
-    fn new(py: Python<'_>, scene: &PyScene, num_envs: usize, seed: u64, food: Option<&str>) -> PyResult<Self> {
-        if num_envs == 0 || num_envs > 1024 {
-            return Err(PyValueError::new_err(format!("num_envs must be in 1..=1024, got {num_envs}")));
-        }
-        let t = scene.food_or_first(food)?;
-        let mut workers = Vec::with_capacity(num_envs);
-        let mut ready = Vec::with_capacity(num_envs);
-        for r in 0..num_envs {
-            let (tx, rx) = std::sync::mpsc::channel::<Command>();
-            let (back_tx, back_rx) = std::sync::mpsc::channel::<Result<Step, String>>();
-            let (scene, t) = (scene.scene.clone(), t.clone());
-            let (ok_tx, ok_rx) = std::sync::mpsc::channel::<Result<(), String>>();
-            std::thread::Builder::new()
-                .name(format!("liftcell-cell-{r}"))
-                .spawn(move || {
-                    let mut cell = match CellCore::new(&scene, t, seed, r, 1_000_000, false) {
-                        Ok(c) => {
-                            let _ = ok_tx.send(Ok(()));
-                            c
-                        }
-                        Err(e) => {
-                            let _ = ok_tx.send(Err(e));
-                            return;
-                        }
-                    };
-                    while let Ok(cmd) = rx.recv() {
-                        let reply = match cmd {
-                            Command::Reset(f) => cell.reset(f),
-                            Command::Tick(f) => cell.tick(f),
-                            Command::Observe => Ok((cell.observation(), None)),
-                        };
-                        if back_tx.send(reply).is_err() {
-                            break;
-                        }
-                    }
-                })
-                .map_err(|e| PyValueError::new_err(e.to_string()))?;
-            workers.push(std::sync::Mutex::new((tx, back_rx)));
-            ready.push(ok_rx);
-        }
-        py.detach(move || ready.iter().map(|r| r.recv().unwrap_or_else(|_| Err("a cell thread ended".into()))).collect::<Result<Vec<()>, String>>())
-            .map_err(PyValueError::new_err)?;
-        Ok(Self { workers })
-    }
-
-    /// One step of every cell: `(mode, force)` per cell — mode 0: one control tick at `force`;
-    /// 1: start the cell's next episode at `force` and run it until the pads grip; 2: only
-    /// observe. All cells run in parallel, the GIL released.
-    fn step(&self, py: Python<'_>, commands: Vec<(u8, f64)>) -> PyResult<Vec<Step>> {
-        if commands.len() != self.workers.len() {
-            return Err(PyValueError::new_err(format!("{} commands for {} cells", commands.len(), self.workers.len())));
-        }
-        if let Some((_, f)) = commands.iter().find(|(_, f)| !f.is_finite()) {
-            return Err(PyValueError::new_err(format!("the desired force must be finite, got {f}")));
-        }
-        if let Some((m, _)) = commands.iter().find(|(m, _)| *m > 2) {
-            return Err(PyValueError::new_err(format!("mode {m}: expected 0 (tick), 1 (reset) or 2 (observe)")));
-        }
-        py.detach(|| {
-            let workers: Vec<_> = self.workers.iter().map(|w| w.lock().unwrap_or_else(|p| p.into_inner())).collect();
-            for (w, &(mode, f)) in workers.iter().zip(&commands) {
-                let cmd = match mode {
-                    0 => Command::Tick(f),
-                    1 => Command::Reset(f),
-                    _ => Command::Observe,
-                };
-                w.0.send(cmd).map_err(|_| "a cell thread ended".to_owned())?;
-            }
-            workers.iter().map(|w| w.1.recv().unwrap_or_else(|_| Err("a cell thread ended".into()))).collect::<Result<Vec<Step>, String>>()
-        })
-        .map_err(PyValueError::new_err)
-    }
-
-    /// The number of cells.
-    fn __len__(&self) -> usize {
-        self.workers.len()
     }
 }
 
@@ -492,8 +183,11 @@ fn measure(py: Python<'_>, reference: &[u8], object: &[u8], width: usize, height
 fn _liftcell(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SceneError", m.py().get_type::<SceneError>())?;
     m.add_class::<PyScene>()?;
-    m.add_class::<PyCell>()?;
-    m.add_class::<PyVecCell>()?;
+    m.add_class::<cell::PyCell>()?;
+    m.add_class::<grasp::PyGraspVec>()?;
+    m.add("FEATURE_MAX_MM", grasp::FEATURE_MAX_MM)?;
+    m.add("FORCE_MAX_N", grasp::FORCE_MAX_N)?;
+    m.add("TEXELS", grasp::TEXELS)?;
     m.add_function(wrap_pyfunction!(load_scene, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(merge, m)?)?;

@@ -163,6 +163,42 @@ def test_the_vector_env_steps_cells_in_parallel_and_autoresets_next_step():
     assert ended
 
 
+def test_the_vector_env_gives_the_same_steps_on_any_number_of_threads():
+    import time
+
+    scene = liftcell.load_scene(SCENE)
+    actions = np.random.default_rng(2).integers(20, size=(400, 3)).astype(np.float64)
+
+    def trajectory(threads):
+        v = liftcell._liftcell.GraspVec(scene, 3, seed=4, threads=threads)
+        seen = [v.reset()[0]]
+        for i, a in enumerate(actions):
+            if i % 50 == 0:
+                time.sleep(0.01)  # the helpers fall asleep: the step must still come
+            obs, rewards, terminated, truncated, _ = v.step(a)
+            seen.append(np.concatenate([obs.ravel(), rewards, terminated, truncated]))
+        return np.concatenate([s.ravel() for s in seen])
+
+    one, three = trajectory(1), trajectory(3)
+    assert np.array_equal(one, three)
+
+
+def test_a_bad_action_is_refused_before_any_cell_moves():
+    v = liftcell.GraspVectorEnv(SCENE, num_envs=2)
+    first, _ = v.reset(seed=1)
+    with pytest.raises(ValueError, match="env 1: action 20 is outside 0..19"):
+        v.step(np.array([3, 20]))
+    with pytest.raises(ValueError, match="env 0: the action must be finite"):
+        v._cells.step(np.array([np.nan, 3.0]))
+    with pytest.raises(ValueError, match="3 actions for 2 cells"):
+        v._cells.step(np.array([1.0, 2.0, 3.0]))
+    # Nothing moved: the next step is the first tick of the same episodes in both cells.
+    single = gym.make("liftcell/Grasp-v0", scene=SCENE).unwrapped
+    single.reset(seed=1)
+    obs, *_ = v.step(np.array([3, 3]))
+    assert np.array_equal(obs[0], single.step(3)[0])
+
+
 def test_vision_measure_finds_a_box_on_the_support():
     k = (385.0, 385.0, 320.0, 240.0)
     reference = np.full((480, 640), 600, dtype=np.uint16)

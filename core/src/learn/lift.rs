@@ -11,6 +11,15 @@ pub const OUTER_FAILURE_REWARD: f64 = -10.0;
 /// Reward of the failing tick for the inner loop (eq. 5-8).
 pub const INNER_FAILURE_REWARD: f64 = -1000.0;
 
+/// The inner loop's reward for one tick of the hold (eq. 5-8) in its two halves, force and
+/// disturbance: `0.5·(1 − a/(a_n − 1))` and `0.5·(1 − f̃/(f̃_n − 1))`, with `action_fraction`
+/// = `a/(a_n − 1)` (fractional for a continuous force) and `fd` the disturbance's bin of
+/// `bins`. Their sum is the reward while the object is held; a loss earns
+/// [`INNER_FAILURE_REWARD`] instead.
+pub fn inner_reward_parts(action_fraction: f64, fd: usize, bins: usize) -> (f64, f64) {
+    (0.5 * (1.0 - action_fraction), 0.5 * (1.0 - fd as f64 / (bins - 1).max(1) as f64))
+}
+
 /// What the learner accumulated over one episode: the metrics of docs/design.md §8.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeLearning {
@@ -188,9 +197,7 @@ impl GraspLearner {
 
     /// Per-tick reward for having taken `action` and then observed disturbance bin `fd`.
     fn tick_reward(&self, action: usize, fd: usize) -> (f64, f64) {
-        let force = 0.5 * (1.0 - self.config.actions.fraction(action));
-        let dist = 0.5 * (1.0 - fd as f64 / (self.config.disturbance.bins - 1).max(1) as f64);
-        (force, dist)
+        inner_reward_parts(self.config.actions.fraction(action), fd, self.config.disturbance.bins)
     }
 
     /// One Q(λ) backup of the pending transition into `next` (`None` = terminal) with `reward`.

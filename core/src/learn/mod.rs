@@ -14,7 +14,7 @@ mod space;
 mod table;
 
 pub use cmaes::CmaEs;
-pub use lift::{EpisodeLearning, GraspLearner};
+pub use lift::{EpisodeLearning, GraspLearner, INNER_FAILURE_REWARD, OUTER_FAILURE_REWARD, inner_reward_parts};
 pub use policy::{TieBreak, epsilon_greedy, greedy};
 pub use space::{ActionSpace, Discretiser};
 pub use table::{DenseTraces, QTable, SparseTraces, Traces};

@@ -1,0 +1,336 @@
+//! The Grasp-v0 environment's engine: cells that step one control tick of the hold at the
+//! agent's force, each on a thread of its own, with the observation vector, the thesis's inner
+//! reward, the end of the episode and Gymnasium 1.x's next-step autoreset computed in Rust, so
+//! that one `step` of N cells is one call that hands back numpy arrays.
+
+use liftcell_core::cell::EpisodeRecord;
+use liftcell_core::control::EndReason;
+use liftcell_core::learn::{ActionSpace, Discretiser, INNER_FAILURE_REWARD, inner_reward_parts};
+use liftcell_core::scene::FeedType;
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use crate::PyScene;
+use crate::cell::{CellCore, Snapshot};
+use crate::lanes::Lanes;
+
+/// Bound of a visual feature in the observation, mm.
+pub const FEATURE_MAX_MM: f32 = 1000.0;
+/// Bound of a force in the observation, N.
+pub const FORCE_MAX_N: f32 = 500.0;
+/// Raw texels of the six pads (3 × (14 + 13) × 6).
+pub const TEXELS: usize = 486;
+/// Objects in a row that never grip before a reset gives up.
+const RESET_TRIES: usize = 100;
+
+/// What the environment is: its food's force actions and disturbance bins, and its options.
+#[derive(Debug, Clone)]
+pub struct GraspSpec {
+    pub actions: ActionSpace,
+    pub disturbance: Discretiser,
+    pub n_features: usize,
+    pub continuous: bool,
+    pub observe_texels: bool,
+    /// The desired force while the hand closes on a new object (the initial action's), N.
+    pub initial_force_n: f64,
+}
+
+impl GraspSpec {
+    fn new(t: &FeedType, continuous: bool, observe_texels: bool, initial_action: Option<usize>) -> PyResult<Self> {
+        let l = &t.spec.learning;
+        let a0 = initial_action.unwrap_or((l.actions.n - 1) / 2);
+        if a0 >= l.actions.n {
+            return Err(PyValueError::new_err(format!("initial_action {a0} is outside 0..{}", l.actions.n - 1)));
+        }
+        Ok(Self { actions: l.actions, disturbance: l.disturbance, n_features: l.features.len(), continuous, observe_texels, initial_force_n: l.actions.force_n(a0) })
+    }
+
+    /// Length of one observation: the features, `F_g`, `F̃_g`, two contacts, and the texels.
+    pub fn obs_len(&self) -> usize {
+        self.n_features + 4 + if self.observe_texels { TEXELS } else { 0 }
+    }
+
+    /// The desired force (N) of an action and its fraction `a/(a_n − 1)` of the action range:
+    /// a discrete action must be an index in `0..a_n`; a continuous one (N) is clipped to the
+    /// force range.
+    pub fn force_of(&self, action: f64) -> Result<(f64, f64), String> {
+        let a = &self.actions;
+        if !action.is_finite() {
+            return Err(format!("the action must be finite, got {action}"));
+        }
+        if self.continuous {
+            let f = action.clamp(a.min_n, a.max_n);
+            return Ok((f, (f - a.min_n) / (a.max_n - a.min_n)));
+        }
+        if action.fract() != 0.0 || action < 0.0 || action >= a.n as f64 {
+            return Err(format!("action {action} is outside 0..{}", a.n - 1));
+        }
+        let k = action as usize;
+        Ok((a.force_n(k), a.fraction(k)))
+    }
+
+    /// The observation vector of a state, float32: features clipped to `0..FEATURE_MAX_MM`
+    /// (missing or non-finite ones 0), forces clipped to `0..FORCE_MAX_N`, contacts 0/1, and
+    /// with `observe_texels` the six pads' raw texels in DSA order.
+    fn observe(&self, s: &Snapshot, out: &mut Vec<f32>) {
+        let clip = |x: f64, hi: f32| if x.is_finite() { (x as f32).clamp(0.0, hi) } else { 0.0 };
+        if s.features.len() == self.n_features {
+            out.extend(s.features.iter().map(|&f| clip(f, FEATURE_MAX_MM)));
+        } else {
+            out.extend(std::iter::repeat_n(0.0, self.n_features));
+        }
+        let a = &s.afferents;
+        out.extend([clip(a.grasp_force_n, FORCE_MAX_N), clip(a.disturbance_n, FORCE_MAX_N), a.left_contact as u8 as f32, a.right_contact as u8 as f32]);
+        if self.observe_texels {
+            for pad in &s.texels {
+                out.extend(pad.iter().map(|&t| t as f32));
+            }
+        }
+    }
+}
+
+/// One env's step: its observation and what the agent is told about it.
+#[derive(Debug, Clone, Default)]
+struct Outcome {
+    obs: Vec<f32>,
+    reward: f64,
+    terminated: bool,
+    truncated: bool,
+    /// The episode ended on this step (its record is in `success`, `damaged`, `reason`).
+    ended: bool,
+    success: bool,
+    damaged: bool,
+    reason: Option<EndReason>,
+    grasp_force_n: f64,
+    desired_force_n: f64,
+    /// The object's minimal holding force, N (NaN when unknown).
+    min_force_n: f64,
+    /// The cell's episode index.
+    episode: usize,
+}
+
+/// A cell as an environment: after an episode has ended its next step is a reset.
+struct GraspCell {
+    core: CellCore,
+    spec: Arc<GraspSpec>,
+    needs_reset: bool,
+}
+
+enum Command {
+    Reset,
+    /// One tick at a checked force (N) and its action fraction.
+    Step(f64, f64),
+}
+
+impl GraspCell {
+    fn run(&mut self, command: Command) -> Result<Outcome, String> {
+        match command {
+            Command::Step(force, fraction) if !self.needs_reset => self.tick(force, fraction),
+            _ => self.reset(),
+        }
+    }
+
+    /// The next object, ticked until the pads grip (an object never gripped is no episode to
+    /// act in: the next one comes). Reward 0.
+    fn reset(&mut self) -> Result<Outcome, String> {
+        for _ in 0..RESET_TRIES {
+            let (s, record) = self.core.reset(self.spec.initial_force_n)?;
+            if record.is_none() {
+                self.needs_reset = false;
+                return Ok(self.outcome(&s, None, 0.0));
+            }
+        }
+        Err(format!("{RESET_TRIES} objects in a row were never gripped"))
+    }
+
+    fn tick(&mut self, force: f64, fraction: f64) -> Result<Outcome, String> {
+        let (s, record) = self.core.tick(force)?;
+        let reward = match &record {
+            Some(r) if !r.success => INNER_FAILURE_REWARD,
+            _ => {
+                let d = &self.spec.disturbance;
+                let (rf, rd) = inner_reward_parts(fraction, d.bin(s.afferents.disturbance_n), d.bins);
+                rf + rd
+            }
+        };
+        let out = self.outcome(&s, record.as_ref(), reward);
+        self.needs_reset = out.ended || out.truncated;
+        Ok(out)
+    }
+
+    fn outcome(&self, s: &Snapshot, record: Option<&EpisodeRecord>, reward: f64) -> Outcome {
+        let mut obs = Vec::with_capacity(self.spec.obs_len());
+        self.spec.observe(s, &mut obs);
+        let min_force = match record {
+            Some(r) => r.min_force_n,
+            None => s.min_force_parallel_n,
+        };
+        Outcome {
+            obs,
+            reward,
+            terminated: record.is_some() && s.fault.is_none(),
+            truncated: s.fault.is_some(),
+            ended: record.is_some(),
+            success: record.is_some_and(|r| r.success),
+            damaged: record.is_some_and(|r| r.bruised),
+            reason: record.map(|r| r.reason),
+            grasp_force_n: s.afferents.grasp_force_n,
+            desired_force_n: s.desired_force_n,
+            min_force_n: min_force.unwrap_or(f64::NAN),
+            episode: s.episode,
+        }
+    }
+}
+
+/// `num_envs` Grasp-v0 cells, roll-out streams `0..num_envs` of one seed, stepped together in
+/// lanes (one per core; `crate::lanes`) with the GIL released.
+#[pyclass(name = "GraspVec", module = "liftcell._liftcell")]
+pub struct PyGraspVec {
+    lanes: Mutex<Lanes<GraspCell, Command, Outcome>>,
+    n: usize,
+    spec: Arc<GraspSpec>,
+    /// The last step's wall time of the parallel part, and its slowest lane's own time.
+    timing: Mutex<(Duration, Duration)>,
+}
+
+impl PyGraspVec {
+    /// One command to every cell; the outcomes in env order.
+    fn run(&self, py: Python<'_>, commands: Vec<Command>) -> PyResult<Vec<Outcome>> {
+        let (outcomes, wall, slowest) = py.detach(|| {
+            let t = Instant::now();
+            let (outcomes, slowest) = self.lanes.lock().unwrap_or_else(|p| p.into_inner()).run(commands);
+            (outcomes, t.elapsed(), slowest)
+        });
+        *self.timing.lock().unwrap_or_else(|p| p.into_inner()) = (wall, slowest);
+        outcomes.into_iter().enumerate().map(|(i, o)| o.map_err(|e| PyValueError::new_err(format!("env {i}: {e}")))).collect()
+    }
+
+    fn observations<'py>(&self, py: Python<'py>, outcomes: &[Outcome]) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let d = self.spec.obs_len();
+        let mut flat = Vec::with_capacity(outcomes.len() * d);
+        for o in outcomes {
+            flat.extend_from_slice(&o.obs);
+        }
+        let view = numpy::ndarray::ArrayView2::from_shape((outcomes.len(), d), &flat).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(PyArray2::from_array(py, &view))
+    }
+}
+
+/// `info` as Gymnasium's vector environments give it: per key an array over the envs and a
+/// boolean mask `_key` of the envs it holds for. The episode's end (`success`, `damaged`,
+/// `reason`) is there only on steps where some env's episode ended. (Small arrays are copied
+/// into fresh numpy arrays, the cheapest way to make them; masks that are the same array are
+/// one object.)
+fn info<'py>(py: Python<'py>, outcomes: &[Outcome]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let bools = |f: fn(&Outcome) -> bool| PyArray1::from_slice(py, &outcomes.iter().map(f).collect::<Vec<bool>>());
+    let floats = |f: fn(&Outcome) -> f64| PyArray1::from_slice(py, &outcomes.iter().map(f).collect::<Vec<f64>>());
+    let all = bools(|_| true);
+    d.set_item("grasp_force_n", floats(|o| o.grasp_force_n))?;
+    d.set_item("_grasp_force_n", &all)?;
+    d.set_item("desired_force_n", floats(|o| o.desired_force_n))?;
+    d.set_item("_desired_force_n", &all)?;
+    d.set_item("min_force_n", floats(|o| o.min_force_n))?;
+    d.set_item("_min_force_n", bools(|o| o.min_force_n.is_finite()))?;
+    if outcomes.iter().any(|o| o.ended) {
+        let ended = bools(|o| o.ended);
+        d.set_item("success", bools(|o| o.success))?;
+        d.set_item("_success", &ended)?;
+        d.set_item("damaged", bools(|o| o.damaged))?;
+        d.set_item("_damaged", &ended)?;
+        let reasons: Vec<Option<String>> = outcomes.iter().map(|o| o.reason.map(|r| serde_json::to_value(r).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default())).collect();
+        d.set_item("reason", reasons)?;
+        d.set_item("_reason", &ended)?;
+    }
+    Ok(d)
+}
+
+type StepResult<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyDict>);
+
+#[pymethods]
+impl PyGraspVec {
+    /// `num_envs` cells of `scene` on roll-out streams `0..num_envs` of `seed`, feeding `food`
+    /// (default: the feed's first type). `continuous`: actions are forces (N) instead of
+    /// indices; `observe_texels`: the observation ends with the 486 texels; `initial_action`:
+    /// the force while the hand closes (default the middle action); `threads`: the lanes the
+    /// cells are stepped in (default one per core, at most one per cell).
+    #[new]
+    #[pyo3(signature = (scene, num_envs, seed = 0, food = None, continuous = false, observe_texels = false, initial_action = None, threads = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(py: Python<'_>, scene: &PyScene, num_envs: usize, seed: u64, food: Option<&str>, continuous: bool, observe_texels: bool, initial_action: Option<usize>, threads: Option<usize>) -> PyResult<Self> {
+        if num_envs == 0 || num_envs > 1024 {
+            return Err(PyValueError::new_err(format!("num_envs must be in 1..=1024, got {num_envs}")));
+        }
+        let t = scene.food_or_first(food)?;
+        let spec = Arc::new(GraspSpec::new(&t, continuous, observe_texels, initial_action)?);
+        let (s, sp) = (scene.scene.clone(), spec.clone());
+        let make = move |rollout: usize| CellCore::new(&s, t.clone(), seed, rollout, 1_000_000, false).map(|core| GraspCell { core, spec: sp.clone(), needs_reset: true });
+        let lanes = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).min(num_envs);
+        let lanes = py.detach(|| Lanes::new(num_envs, lanes, make, GraspCell::run)).map_err(PyValueError::new_err)?;
+        Ok(Self { lanes: Mutex::new(lanes), n: num_envs, spec, timing: Mutex::new((Duration::ZERO, Duration::ZERO)) })
+    }
+
+    /// Every cell's next object, ticked until the pads grip: `(observations, info)`, `info`
+    /// with each cell's `episode` index too.
+    fn reset<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyDict>)> {
+        let outcomes = self.run(py, (0..self.n).map(|_| Command::Reset).collect())?;
+        let info = info(py, &outcomes)?;
+        info.set_item("episode", PyArray1::from_vec(py, outcomes.iter().map(|o| o.episode).collect()))?;
+        info.set_item("_episode", PyArray1::from_vec(py, vec![true; outcomes.len()]))?;
+        Ok((self.observations(py, &outcomes)?, info))
+    }
+
+    /// One control tick of every cell at its action (float64, one per cell; an index, or a
+    /// force in N when continuous); a cell whose episode ended on its last step resets instead
+    /// (reward 0). Returns `(observations, rewards, terminated, truncated, info)`. Actions are
+    /// all checked before any cell moves.
+    fn step<'py>(&self, py: Python<'py>, actions: PyReadonlyArray1<'py, f64>) -> PyResult<StepResult<'py>> {
+        let actions = actions.as_slice()?;
+        if actions.len() != self.n {
+            return Err(PyValueError::new_err(format!("{} actions for {} cells", actions.len(), self.n)));
+        }
+        let commands = actions
+            .iter()
+            .enumerate()
+            .map(|(i, &a)| self.spec.force_of(a).map(|(f, x)| Command::Step(f, x)).map_err(|e| PyValueError::new_err(format!("env {i}: {e}"))))
+            .collect::<PyResult<Vec<_>>>()?;
+        let outcomes = self.run(py, commands)?;
+        let rewards = PyArray1::from_slice(py, &outcomes.iter().map(|o| o.reward).collect::<Vec<_>>());
+        let terminated = PyArray1::from_slice(py, &outcomes.iter().map(|o| o.terminated).collect::<Vec<_>>());
+        let truncated = PyArray1::from_slice(py, &outcomes.iter().map(|o| o.truncated).collect::<Vec<_>>());
+        Ok((self.observations(py, &outcomes)?, rewards, terminated, truncated, info(py, &outcomes)?))
+    }
+
+    /// The last `reset` or `step`: `(wall s of the cells' parallel part, s of its slowest
+    /// lane's own work)`; the first minus the second is the cost of handing work to the
+    /// lanes and back.
+    #[getter]
+    fn last_timing(&self) -> (f64, f64) {
+        let (wall, slowest) = *self.timing.lock().unwrap_or_else(|p| p.into_inner());
+        (wall.as_secs_f64(), slowest.as_secs_f64())
+    }
+
+    #[getter]
+    fn obs_len(&self) -> usize {
+        self.spec.obs_len()
+    }
+
+    #[getter]
+    fn n_features(&self) -> usize {
+        self.spec.n_features
+    }
+
+    /// `(a_n, force of action 0, force of action a_n − 1)`.
+    #[getter]
+    fn actions(&self) -> (usize, f64, f64) {
+        (self.spec.actions.n, self.spec.actions.min_n, self.spec.actions.max_n)
+    }
+
+    fn __len__(&self) -> usize {
+        self.n
+    }
+}
