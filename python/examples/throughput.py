@@ -1,12 +1,13 @@
-"""A random agent on liftcell.GraspVectorEnv: env steps per second (one step = one control
-tick of every cell) for N cells stepped in parallel, and the Python-side cost of one ``step``:
-its wall time beyond the part where the cells run (in Rust, the GIL released), with the cost
-of handing work to the other cores and back shown apart. The last column is the share of the
-cells' time spent in steps where some cell resets (the next object's vision and the closing
-of the hand, tens of control ticks in one step), time in which the other cells wait. Each N is measured ``--repeats``
-times, the N interleaved, and the median is shown, as a shared machine's speed drifts.
+"""A random agent on liftcell.GraspVectorEnv: control ticks per second (env steps × envs) for
+N cells, through the lockstep ``step`` and through the asynchronous ``send``/``recv``, and the
+Python-side cost of one ``step``: its wall time beyond the part where the cells run (in Rust,
+the GIL released), with the cost of handing work to the other cores and back shown apart.
 
-    python python/examples/throughput.py scenes/lettuce_sim.ron --steps 2000 --repeats 5
+A shared machine's speed drifts (by up to 2× between minutes on this project's), so the
+configurations run in short interleaved bursts, each burst of each one right after the others,
+and the totals are compared: every configuration sees the same machine.
+
+    python python/examples/throughput.py scenes/lettuce_sim.ron --bursts 40 --burst 100
 """
 
 import argparse
@@ -17,51 +18,83 @@ import numpy as np
 import liftcell
 
 
-def measure(scene, n, steps, seed):
-    """`(ticks/s through env.step, ticks/s of the cells' parallel part alone, Python-side s per
-    step (array), hand-over s per step (array), share of the parallel part's time in steps
-    where some cell resets)` over `steps` steps of `n` cells with random actions."""
-    env = liftcell.GraspVectorEnv(scene, num_envs=n)
-    env.reset(seed=seed)
-    actions = np.random.default_rng(seed).integers(env.single_action_space.n, size=(steps + 20, n))
-    for a in actions[:20]:  # warm up
-        env.step(a)
-    step_s, wall_s, python_s, handover_s = (np.empty(steps) for _ in range(4))
-    resets = np.zeros(steps, dtype=bool)
-    ended = np.zeros(n, dtype=bool)
-    for i, a in enumerate(actions[20:]):
+class Lockstep:
+    """`env.step` of N envs; records per step its wall time, the part in Rust where the cells
+    run, the hand-over within it, and whether some env reset in it."""
+
+    def __init__(self, scene, n, seed):
+        self.env, self.n = liftcell.GraspVectorEnv(scene, num_envs=n), n
+        self.env.reset(seed=seed)
+        self.rng = np.random.default_rng(seed)
+        self.ended = np.zeros(n, dtype=bool)
+        self.step_s, self.wall_s, self.handover_s, self.reset = [], [], [], []
+
+    def burst(self, steps):
+        actions = self.rng.integers(self.env.single_action_space.n, size=(steps, self.n))
+        for a in actions:
+            t = time.perf_counter()
+            _, _, terminated, truncated, _ = self.env.step(a)
+            self.step_s.append(time.perf_counter() - t)
+            wall, busiest = self.env.last_timing
+            self.wall_s.append(wall)
+            self.handover_s.append(wall - busiest)
+            self.reset.append(self.ended.any())
+            self.ended = terminated | truncated
+
+    def ticks_per_s(self):
+        return self.n * len(self.step_s) / sum(self.step_s)
+
+
+class Async:
+    """`recv` the first env to finish (batch 1) and `send` it its next action."""
+
+    def __init__(self, scene, n, seed):
+        self.env, self.n = liftcell.GraspVectorEnv(scene, num_envs=n, batch_size=1), n
+        self.env.async_reset(seed=seed)
+        self.rng = np.random.default_rng(seed)
+        self.seconds, self.ticks = 0.0, 0
+
+    def burst(self, steps):
+        actions = self.rng.integers(self.env.single_action_space.n, size=steps * self.n)
         t = time.perf_counter()
-        _, _, terminated, truncated, _ = env.step(a)
-        step_s[i] = time.perf_counter() - t
-        wall, slowest = env.last_timing
-        wall_s[i], python_s[i], handover_s[i] = wall, step_s[i] - wall, wall - slowest
-        resets[i], ended = ended.any(), terminated | truncated
-    env.close()
-    return n * steps / step_s.sum(), n * steps / wall_s.sum(), python_s, handover_s, wall_s[resets].sum() / wall_s.sum()
+        for a in actions:
+            self.env.send([a], env_id=self.env.recv()[4]["env_id"])
+        self.seconds += time.perf_counter() - t
+        self.ticks += len(actions)
+
+    def ticks_per_s(self):
+        return self.ticks / self.seconds
 
 
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("scene")
-    p.add_argument("--steps", type=int, default=2000)
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--bursts", type=int, default=40)
+    p.add_argument("--burst", type=int, default=100, help="env steps per env and burst")
     p.add_argument("--seed", type=int, default=7)
     args = p.parse_args()
-    sizes = (1, 2, 8)
-    runs = {n: [] for n in sizes}
-    for _ in range(args.repeats):
-        for n in sizes:
-            runs[n].append(measure(args.scene, n, args.steps, args.seed))
-    base = np.median([r[0] for r in runs[1]])
-    print(f"{args.steps} steps × {args.repeats} repeats; medians")
-    cells_base = np.median([r[1] for r in runs[1]])
-    print("N | ticks/s through env.step | × N = 1 | ticks/s of the cells' parallel part | × N = 1 | Python-side µs per step (median, mean) | hand-over µs (median) | share of the time in reset steps")
-    for n in sizes:
-        rate, cells = np.median([r[0] for r in runs[n]]), np.median([r[1] for r in runs[n]])
-        py = np.concatenate([r[2] for r in runs[n]]) * 1e6
-        hand = np.concatenate([r[3] for r in runs[n]]) * 1e6
-        reset_share = np.median([r[4] for r in runs[n]])
-        print(f"{n} | {rate:8.0f} | {rate / base:.2f} | {cells:8.0f} | {cells / cells_base:.2f} | {np.median(py):5.1f}, {py.mean():5.1f} | {np.median(hand):5.1f} | {reset_share:.2f}")
+    configs = {("step", n): Lockstep(args.scene, n, args.seed) for n in (1, 2, 8)}
+    configs.update({("async", n): Async(args.scene, n, args.seed) for n in (2, 8)})
+    for c in configs.values():
+        c.burst(10)  # warm up
+    for c in configs.values():
+        if isinstance(c, Lockstep):
+            c.__init__(args.scene, c.n, args.seed)
+    for _ in range(args.bursts):
+        for c in configs.values():
+            c.burst(args.burst)
+    base = configs[("step", 1)].ticks_per_s()
+    print(f"{args.bursts} interleaved bursts of {args.burst} steps per env")
+    print("interface | N | ticks/s | × step N = 1 | ticks/s of the cells' parallel part | Python-side µs per step (median, mean) | hand-over µs (median) | time in steps where an env resets")
+    for (kind, n), c in configs.items():
+        rate = c.ticks_per_s()
+        if kind == "step":
+            step, wall = np.array(c.step_s), np.array(c.wall_s)
+            py, hand = (step - wall) * 1e6, np.array(c.handover_s) * 1e6
+            resets = wall[np.array(c.reset)].sum() / wall.sum()
+            print(f"step | {n} | {rate:6.0f} | {rate / base:.2f} | {n * len(wall) / wall.sum():6.0f} | {np.median(py):5.1f}, {py.mean():5.1f} | {np.median(hand):4.1f} | {resets:.2f}")
+        else:
+            print(f"send/recv | {n} | {rate:6.0f} | {rate / base:.2f} | | | |")
 
 
 if __name__ == "__main__":

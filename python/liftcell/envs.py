@@ -152,13 +152,35 @@ class GraspVectorEnv(gym.vector.VectorEnv):
     an env's episode ended resets it (its action is ignored, reward 0) and returns the new
     episode's first observation. ``info`` holds ``grasp_force_n``, ``desired_force_n`` and
     ``min_force_n`` every step, and ``success``, ``damaged``, ``reason`` for the envs whose
-    episode ended (each with its ``_key`` mask)."""
+    episode ended (each with its ``_key`` mask).
+
+    ``step`` is a barrier: it returns when every env has stepped, so a step in which one env
+    resets (the next object's vision and the hand closing on it, tens of control ticks) keeps
+    the others waiting. The asynchronous interface (``async_reset``, ``send``, ``recv``, as
+    EnvPool's) does not wait: ``recv`` returns the first ``batch_size`` envs to finish, with
+    ``info["env_id"]``. Each env's trajectory depends only on its own actions, so it is the
+    same either way; which envs come back together depends on timing. ``threads``: the
+    threads that step the cells (default one per core)."""
 
     metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
 
-    def __init__(self, scene: str, num_envs: int = 2, food: Optional[str] = None, continuous: bool = False, observe_texels: bool = False, initial_action: Optional[int] = None):
+    def __init__(
+        self,
+        scene: str,
+        num_envs: int = 2,
+        food: Optional[str] = None,
+        continuous: bool = False,
+        observe_texels: bool = False,
+        initial_action: Optional[int] = None,
+        batch_size: Optional[int] = None,
+        threads: Optional[int] = None,
+    ):
         self._proto = GraspEnv(scene, food, continuous, observe_texels, initial_action)
         self.num_envs = int(num_envs)
+        self.batch_size = self.num_envs if batch_size is None else int(batch_size)
+        if not 1 <= self.batch_size <= self.num_envs:
+            raise ValueError(f"batch_size {self.batch_size} is outside 1..{self.num_envs}")
+        self._threads = threads
         self.single_action_space = self._proto.action_space
         self.single_observation_space = self._proto.observation_space
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
@@ -166,15 +188,41 @@ class GraspVectorEnv(gym.vector.VectorEnv):
         self._scene, self._food = self._proto._scene, self._proto._food
         self._cells = None
 
+    def _make(self, seed: Optional[int]) -> None:
+        p = self._proto
+        s = 0 if seed is None else int(seed)
+        self._cells = _liftcell.GraspVec(self._scene, self.num_envs, seed=s, food=self._food, continuous=p.continuous, observe_texels=p.observe_texels, initial_action=p.initial_action, threads=self._threads)
+
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         if seed is not None or self._cells is None:
-            p = self._proto
-            s = 0 if seed is None else int(seed)
-            self._cells = _liftcell.GraspVec(self._scene, self.num_envs, seed=s, food=self._food, continuous=p.continuous, observe_texels=p.observe_texels, initial_action=p.initial_action)
+            self._make(seed)
         return self._cells.reset()
 
     def step(self, actions):
         return self._cells.step(np.asarray(actions, dtype=np.float64).reshape(self.num_envs))
+
+    # The asynchronous interface, as EnvPool's: `send` gives some envs their actions and
+    # returns at once, `recv` gives the first `batch_size` envs to finish, with
+    # `info["env_id"]`, so the envs that are ready step on while another resets.
+
+    def async_reset(self, *, seed: Optional[int] = None) -> None:
+        """Starts every env's episode (as ``reset``) without waiting; ``recv`` gives the first
+        observations as they come."""
+        if seed is not None or self._cells is None:
+            self._make(seed)
+        self._cells.async_reset()
+
+    def send(self, actions, env_id=None) -> None:
+        """Gives the envs ``env_id`` (default all) their actions and returns at once. An env
+        whose last step has not been received is refused (``ValueError``), as is a bad
+        action, and then no env moves. The step after an env's episode ended resets it."""
+        ids = None if env_id is None else np.asarray(env_id, dtype=np.int64).reshape(-1)
+        self._cells.send(np.asarray(actions, dtype=np.float64).reshape(-1), ids)
+
+    def recv(self):
+        """The first ``batch_size`` envs to finish, in the order they finished:
+        ``(observations, rewards, terminated, truncated, info)``, ``info["env_id"]`` the envs."""
+        return self._cells.recv(self.batch_size)
 
     @property
     def last_timing(self):

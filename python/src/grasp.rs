@@ -1,7 +1,9 @@
 //! The Grasp-v0 environment's engine: cells that step one control tick of the hold at the
 //! agent's force, each on a thread of its own, with the observation vector, the thesis's inner
 //! reward, the end of the episode and Gymnasium 1.x's next-step autoreset computed in Rust, so
-//! that one `step` of N cells is one call that hands back numpy arrays.
+//! that one `step` of N cells is one call that hands back numpy arrays. The asynchronous
+//! interface (`send`, `recv`, as EnvPool's) lets the envs that are ready step on while
+//! another resets.
 
 use liftcell_core::cell::EpisodeRecord;
 use liftcell_core::control::EndReason;
@@ -134,6 +136,11 @@ impl GraspCell {
         }
     }
 
+    /// Whether `command` is a reset (tens of ticks) rather than one tick.
+    fn is_long(&self, command: &Command) -> bool {
+        matches!(command, Command::Reset) || self.needs_reset
+    }
+
     /// The next object, ticked until the pads grip (an object never gripped is no episode to
     /// act in: the next one comes). Reward 0.
     fn reset(&mut self) -> Result<Outcome, String> {
@@ -186,27 +193,47 @@ impl GraspCell {
     }
 }
 
-/// `num_envs` Grasp-v0 cells, roll-out streams `0..num_envs` of one seed, stepped together in
-/// lanes (one per core; `crate::lanes`) with the GIL released.
+/// `num_envs` Grasp-v0 cells, roll-out streams `0..num_envs` of one seed, stepped in parallel
+/// (`crate::lanes`) with the GIL released: all together (`reset`, `step`), or asynchronously
+/// (`async_reset`, `send`, `recv`).
 #[pyclass(name = "GraspVec", module = "liftcell._liftcell")]
 pub struct PyGraspVec {
-    lanes: Mutex<Lanes<GraspCell, Command, Outcome>>,
+    lanes: Lanes<GraspCell, Command, Outcome>,
     n: usize,
     spec: Arc<GraspSpec>,
-    /// The last step's wall time of the parallel part, and its slowest lane's own time.
+    /// The last `reset` or `step`: the wall time of the parallel part, and its busiest
+    /// thread's own time on cells.
     timing: Mutex<(Duration, Duration)>,
 }
 
 impl PyGraspVec {
     /// One command to every cell; the outcomes in env order.
     fn run(&self, py: Python<'_>, commands: Vec<Command>) -> PyResult<Vec<Outcome>> {
-        let (outcomes, wall, slowest) = py.detach(|| {
-            let t = Instant::now();
-            let (outcomes, slowest) = self.lanes.lock().unwrap_or_else(|p| p.into_inner()).run(commands);
-            (outcomes, t.elapsed(), slowest)
-        });
+        let (outcomes, wall, slowest) = py
+            .detach(|| {
+                let t = Instant::now();
+                let (outcomes, slowest) = self.lanes.run(commands)?;
+                Ok::<_, String>((outcomes, t.elapsed(), slowest))
+            })
+            .map_err(PyValueError::new_err)?;
         *self.timing.lock().unwrap_or_else(|p| p.into_inner()) = (wall, slowest);
         outcomes.into_iter().enumerate().map(|(i, o)| o.map_err(|e| PyValueError::new_err(format!("env {i}: {e}")))).collect()
+    }
+
+    /// The commands of actions (one per env of `ids`), every action checked.
+    fn commands(&self, actions: &[f64], ids: impl Iterator<Item = usize>) -> PyResult<Vec<(usize, Command)>> {
+        actions
+            .iter()
+            .zip(ids)
+            .map(|(&a, i)| self.spec.force_of(a).map(|(f, x)| (i, Command::Step(f, x))).map_err(|e| PyValueError::new_err(format!("env {i}: {e}"))))
+            .collect()
+    }
+
+    fn arrays<'py>(&self, py: Python<'py>, outcomes: &[Outcome]) -> PyResult<StepResult<'py>> {
+        let rewards = PyArray1::from_slice(py, &outcomes.iter().map(|o| o.reward).collect::<Vec<_>>());
+        let terminated = PyArray1::from_slice(py, &outcomes.iter().map(|o| o.terminated).collect::<Vec<_>>());
+        let truncated = PyArray1::from_slice(py, &outcomes.iter().map(|o| o.truncated).collect::<Vec<_>>());
+        Ok((self.observations(py, outcomes)?, rewards, terminated, truncated, info(py, outcomes)?))
     }
 
     fn observations<'py>(&self, py: Python<'py>, outcomes: &[Outcome]) -> PyResult<Bound<'py, PyArray2<f32>>> {
@@ -242,7 +269,7 @@ fn info<'py>(py: Python<'py>, outcomes: &[Outcome]) -> PyResult<Bound<'py, PyDic
         d.set_item("_success", &ended)?;
         d.set_item("damaged", bools(|o| o.damaged))?;
         d.set_item("_damaged", &ended)?;
-        let reasons: Vec<Option<String>> = outcomes.iter().map(|o| o.reason.map(|r| serde_json::to_value(r).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default())).collect();
+        let reasons: Vec<Option<&str>> = outcomes.iter().map(|o| o.reason.map(EndReason::as_str)).collect();
         d.set_item("reason", reasons)?;
         d.set_item("_reason", &ended)?;
     }
@@ -270,8 +297,8 @@ impl PyGraspVec {
         let (s, sp) = (scene.scene.clone(), spec.clone());
         let make = move |rollout: usize| CellCore::new(&s, t.clone(), seed, rollout, 1_000_000, false).map(|core| GraspCell { core, spec: sp.clone(), needs_reset: true });
         let lanes = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).min(num_envs);
-        let lanes = py.detach(|| Lanes::new(num_envs, lanes, make, GraspCell::run)).map_err(PyValueError::new_err)?;
-        Ok(Self { lanes: Mutex::new(lanes), n: num_envs, spec, timing: Mutex::new((Duration::ZERO, Duration::ZERO)) })
+        let lanes = py.detach(|| Lanes::new(num_envs, lanes, make, GraspCell::run, GraspCell::is_long)).map_err(PyValueError::new_err)?;
+        Ok(Self { lanes, n: num_envs, spec, timing: Mutex::new((Duration::ZERO, Duration::ZERO)) })
     }
 
     /// Every cell's next object, ticked until the pads grip: `(observations, info)`, `info`
@@ -289,25 +316,61 @@ impl PyGraspVec {
     /// (reward 0). Returns `(observations, rewards, terminated, truncated, info)`. Actions are
     /// all checked before any cell moves.
     fn step<'py>(&self, py: Python<'py>, actions: PyReadonlyArray1<'py, f64>) -> PyResult<StepResult<'py>> {
-        let actions = actions.as_slice()?;
+        // Any numpy layout (a column of a 2-D array is strided).
+        let actions = &actions.as_array().to_vec()[..];
         if actions.len() != self.n {
             return Err(PyValueError::new_err(format!("{} actions for {} cells", actions.len(), self.n)));
         }
-        let commands = actions
-            .iter()
-            .enumerate()
-            .map(|(i, &a)| self.spec.force_of(a).map(|(f, x)| Command::Step(f, x)).map_err(|e| PyValueError::new_err(format!("env {i}: {e}"))))
-            .collect::<PyResult<Vec<_>>>()?;
+        let commands = self.commands(actions, 0..self.n)?.into_iter().map(|(_, c)| c).collect();
         let outcomes = self.run(py, commands)?;
-        let rewards = PyArray1::from_slice(py, &outcomes.iter().map(|o| o.reward).collect::<Vec<_>>());
-        let terminated = PyArray1::from_slice(py, &outcomes.iter().map(|o| o.terminated).collect::<Vec<_>>());
-        let truncated = PyArray1::from_slice(py, &outcomes.iter().map(|o| o.truncated).collect::<Vec<_>>());
-        Ok((self.observations(py, &outcomes)?, rewards, terminated, truncated, info(py, &outcomes)?))
+        self.arrays(py, &outcomes)
     }
 
-    /// The last `reset` or `step`: `(wall s of the cells' parallel part, s of its slowest
-    /// lane's own work)`; the first minus the second is the cost of handing work to the
-    /// lanes and back.
+    /// Starts every cell's next object (as `reset`) without waiting: `recv` gives the first
+    /// observations as they come.
+    fn async_reset(&self) -> PyResult<()> {
+        self.lanes.send((0..self.n).map(|i| (i, Command::Reset)).collect()).map_err(PyValueError::new_err)
+    }
+
+    /// Gives the envs `env_ids` (int64; default all) their actions and returns at once: the
+    /// cells tick on the other cores (and on this thread during `recv`). An env whose last
+    /// step has not been received is refused, as is a bad action, and then no env moves.
+    #[pyo3(signature = (actions, env_ids = None))]
+    fn send(&self, actions: PyReadonlyArray1<'_, f64>, env_ids: Option<PyReadonlyArray1<'_, i64>>) -> PyResult<()> {
+        // Any numpy layout (a column of a 2-D array is strided).
+        let actions = &actions.as_array().to_vec()[..];
+        let commands = match &env_ids {
+            None if actions.len() == self.n => self.commands(actions, 0..self.n)?,
+            None => return Err(PyValueError::new_err(format!("{} actions for {} cells", actions.len(), self.n))),
+            Some(ids) => {
+                let ids = &ids.as_array().to_vec()[..];
+                if ids.len() != actions.len() {
+                    return Err(PyValueError::new_err(format!("{} actions for {} env ids", actions.len(), ids.len())));
+                }
+                if let Some(bad) = ids.iter().find(|&&i| i < 0 || i as usize >= self.n) {
+                    return Err(PyValueError::new_err(format!("env {bad} does not exist (0..{})", self.n)));
+                }
+                self.commands(actions, ids.iter().map(|&i| i as usize))?
+            }
+        };
+        self.lanes.send(commands).map_err(PyValueError::new_err)
+    }
+
+    /// The first `batch_size` envs to finish their step (or reset), in the order they
+    /// finished: `(observations, rewards, terminated, truncated, info)` with `info["env_id"]`
+    /// the envs, the GIL released while it waits.
+    fn recv<'py>(&self, py: Python<'py>, batch_size: usize) -> PyResult<StepResult<'py>> {
+        let done = py.detach(|| self.lanes.recv(batch_size)).map_err(PyValueError::new_err)?;
+        let ids: Vec<i64> = done.iter().map(|(i, _)| *i as i64).collect();
+        let outcomes = done.into_iter().map(|(i, o)| o.map_err(|e| PyValueError::new_err(format!("env {i}: {e}")))).collect::<PyResult<Vec<_>>>()?;
+        let r = self.arrays(py, &outcomes)?;
+        r.4.set_item("env_id", PyArray1::from_slice(py, &ids))?;
+        Ok(r)
+    }
+
+    /// The last `reset` or `step`: `(wall s of the cells' parallel part, s of its busiest
+    /// thread's own work on cells)`; the first minus the second is the cost of handing work to
+    /// the other threads and back.
     #[getter]
     fn last_timing(&self) -> (f64, f64) {
         let (wall, slowest) = *self.timing.lock().unwrap_or_else(|p| p.into_inner());

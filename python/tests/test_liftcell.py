@@ -256,3 +256,58 @@ def test_initial_force_env_with_lift_inner_loop_adapts_the_force():
     # LIFT's inner loop moves the force within a0..a0 + n_adapt: above the constant action's
     # force in some episode, never below it by more than the grip's own error.
     assert any(m > constant + 0.5 for m in held), (constant, means)
+
+
+def test_the_async_interface_gives_each_env_the_trajectory_of_its_own_actions():
+    n, steps = 3, 150
+    actions = np.random.default_rng(5).integers(20, size=(n, steps)).astype(np.float64)
+
+    def by_env_sync():
+        v = liftcell.GraspVectorEnv(SCENE, num_envs=n)
+        obs, _ = v.reset(seed=8)
+        seen = [[obs[i]] for i in range(n)]
+        for k in range(steps):
+            obs, rewards, terminated, _, _ = v.step(actions[:, k])
+            for i in range(n):
+                seen[i].append(np.concatenate([obs[i], [rewards[i], terminated[i]]]))
+        return seen
+
+    def by_env_async():
+        v = liftcell.GraspVectorEnv(SCENE, num_envs=n, batch_size=1)
+        v.async_reset(seed=8)
+        seen, taken = [[] for _ in range(n)], [0] * n
+        while min(taken) < steps or any(len(s) <= steps for s in seen):
+            obs, rewards, terminated, _, info = v.recv()
+            i = int(info["env_id"][0])
+            seen[i].append(obs[0] if not seen[i] else np.concatenate([obs[0], [rewards[0], terminated[0]]]))
+            if taken[i] < steps:
+                v.send(actions[i, taken[i]], env_id=i)
+                taken[i] += 1
+        return seen
+
+    sync, asynchronous = by_env_sync(), by_env_async()
+    for i in range(n):
+        assert len(asynchronous[i]) == steps + 1
+        assert all(np.array_equal(a, b) for a, b in zip(sync[i], asynchronous[i])), f"env {i}"
+
+
+def test_the_async_interface_refuses_what_it_cannot_do():
+    v = liftcell.GraspVectorEnv(SCENE, num_envs=2, batch_size=1)
+    v.async_reset(seed=1)
+    with pytest.raises(ValueError, match="env 0 is still running"):
+        v.send([3], env_id=[0])
+    with pytest.raises(ValueError, match="still running"):
+        v.step(np.array([3, 3]))
+    v.recv(), v.recv()
+    with pytest.raises(ValueError, match="1 results asked for, 0 envs running"):
+        v.recv()
+    with pytest.raises(ValueError, match="env 2 does not exist"):
+        v.send([3], env_id=[2])
+    with pytest.raises(ValueError, match="env 1: action 25 is outside"):
+        v.send([3, 25])
+    # Nothing was sent by the refused calls: both envs take a step now.
+    v.send([3, 3])
+    ids = sorted(int(v.recv()[4]["env_id"][0]) for _ in range(2))
+    assert ids == [0, 1]
+    with pytest.raises(ValueError, match="batch_size 3 is outside 1..2"):
+        liftcell.GraspVectorEnv(SCENE, num_envs=2, batch_size=3)
