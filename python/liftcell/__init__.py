@@ -88,7 +88,12 @@ class Cell:
         learning, self.max_force_n = self.scene.learning_json(self.food)
         self.learning = json.loads(learning)
 
-    def reset(self, initial_force: float) -> Tuple[Observation, Optional[dict]]:
+    def reset(self, initial_force: Optional[float] = None) -> Tuple[Observation, Optional[dict]]:
+        """Starts the next episode at ``initial_force`` N (default: the middle force action's,
+        where the outer loop starts) and runs it until the pads grip."""
+        if initial_force is None:
+            a = self.learning["actions"]
+            initial_force = a["min_n"] + (a["n"] - 1) // 2 * (a["max_n"] - a["min_n"]) / (a["n"] - 1)
         return _step(self._cell.reset(float(initial_force)))
 
     def begin(self) -> Tuple[Observation, Optional[dict]]:

@@ -48,6 +48,10 @@ def test_the_cell_steps_and_its_arrays_have_the_pads_real_grids():
     assert abs(obs.desired_force_n - 12.0) < 1e-9 or record is not None
     with pytest.raises(ValueError):
         cell.tick(float("nan"))
+    # Without a force, the episode starts at the middle action's, as Grasp-v0's does.
+    obs, record = cell.reset()
+    a = cell.learning["actions"]
+    assert record is None and obs.desired_force_n == pytest.approx(a["min_n"] + (a["n"] - 1) // 2 * (a["max_n"] - a["min_n"]) / (a["n"] - 1))
 
 
 @pytest.mark.parametrize("continuous", [False, True])
