@@ -262,7 +262,11 @@ fn info<'py>(py: Python<'py>, outcomes: &[Outcome]) -> PyResult<Bound<'py, PyDic
     d.set_item("desired_force_n", floats(|o| o.desired_force_n))?;
     d.set_item("_desired_force_n", &all)?;
     d.set_item("min_force_n", floats(|o| o.min_force_n))?;
-    d.set_item("_min_force_n", bools(|o| o.min_force_n.is_finite()))?;
+    if outcomes.iter().all(|o| o.min_force_n.is_finite()) {
+        d.set_item("_min_force_n", &all)?;
+    } else {
+        d.set_item("_min_force_n", bools(|o| o.min_force_n.is_finite()))?;
+    }
     if outcomes.iter().any(|o| o.ended) {
         let ended = bools(|o| o.ended);
         d.set_item("success", bools(|o| o.success))?;
