@@ -82,7 +82,7 @@ class GraspEnv(_FoodEnv):
         return obs[0], {"episode": int(info["episode"][0])}
 
     def step(self, action):
-        obs, rewards, terminated, truncated, info = self._cells.step(np.asarray(action, dtype=np.float64).reshape(1))
+        obs, rewards, terminated, truncated, info = self._cells.step(action)
         ended = "success" in info
         min_force = float(info["min_force_n"][0])
         return obs[0], float(rewards[0]), bool(terminated[0]), bool(truncated[0]), {
@@ -199,7 +199,7 @@ class GraspVectorEnv(gym.vector.VectorEnv):
         return self._cells.reset()
 
     def step(self, actions):
-        return self._cells.step(np.asarray(actions, dtype=np.float64).reshape(self.num_envs))
+        return self._cells.step(actions)
 
     # The asynchronous interface, as EnvPool's: `send` gives some envs their actions and
     # returns at once, `recv` gives the first `batch_size` envs to finish, with
@@ -216,8 +216,7 @@ class GraspVectorEnv(gym.vector.VectorEnv):
         """Gives the envs ``env_id`` (default all) their actions and returns at once. An env
         whose last step has not been received is refused (``ValueError``), as is a bad
         action, and then no env moves. The step after an env's episode ended resets it."""
-        ids = None if env_id is None else np.asarray(env_id, dtype=np.int64).reshape(-1)
-        self._cells.send(np.asarray(actions, dtype=np.float64).reshape(-1), ids)
+        self._cells.send(actions, env_id)
 
     def recv(self):
         """The first ``batch_size`` envs to finish, in the order they finished:

@@ -9,7 +9,7 @@ use liftcell_core::cell::EpisodeRecord;
 use liftcell_core::control::EndReason;
 use liftcell_core::learn::{ActionSpace, Discretiser, INNER_FAILURE_REWARD, inner_reward_parts};
 use liftcell_core::scene::FeedType;
-use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -280,6 +280,20 @@ fn info<'py>(py: Python<'py>, outcomes: &[Outcome]) -> PyResult<Bound<'py, PyDic
     Ok(d)
 }
 
+/// The numbers of a 1-D array of actions or env ids as `f64`: float64 and int64 arrays (what
+/// Box and Discrete spaces sample) are read as they are, any other array or sequence through
+/// numpy's own conversion.
+fn values(x: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    if let Ok(a) = x.cast::<PyArray1<f64>>() {
+        return Ok(a.readonly().as_array().to_vec());
+    }
+    if let Ok(a) = x.cast::<PyArray1<i64>>() {
+        return Ok(a.readonly().as_array().iter().map(|&v| v as f64).collect());
+    }
+    let a = x.py().import("numpy")?.call_method1("asarray", (x, "float64"))?.call_method1("reshape", (-1,))?;
+    Ok(a.cast::<PyArray1<f64>>()?.readonly().as_array().to_vec())
+}
+
 type StepResult<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyDict>);
 
 #[pymethods]
@@ -319,9 +333,8 @@ impl PyGraspVec {
     /// force in N when continuous); a cell whose episode ended on its last step resets instead
     /// (reward 0). Returns `(observations, rewards, terminated, truncated, info)`. Actions are
     /// all checked before any cell moves.
-    fn step<'py>(&self, py: Python<'py>, actions: PyReadonlyArray1<'py, f64>) -> PyResult<StepResult<'py>> {
-        // Any numpy layout (a column of a 2-D array is strided).
-        let actions = &actions.as_array().to_vec()[..];
+    fn step<'py>(&self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<StepResult<'py>> {
+        let actions = &values(actions)?[..];
         if actions.len() != self.n {
             return Err(PyValueError::new_err(format!("{} actions for {} cells", actions.len(), self.n)));
         }
@@ -340,14 +353,17 @@ impl PyGraspVec {
     /// cells tick on the other cores (and on this thread during `recv`). An env whose last
     /// step has not been received is refused, as is a bad action, and then no env moves.
     #[pyo3(signature = (actions, env_ids = None))]
-    fn send(&self, actions: PyReadonlyArray1<'_, f64>, env_ids: Option<PyReadonlyArray1<'_, i64>>) -> PyResult<()> {
-        // Any numpy layout (a column of a 2-D array is strided).
-        let actions = &actions.as_array().to_vec()[..];
+    fn send(&self, actions: &Bound<'_, PyAny>, env_ids: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let actions = &values(actions)?[..];
         let commands = match &env_ids {
             None if actions.len() == self.n => self.commands(actions, 0..self.n)?,
             None => return Err(PyValueError::new_err(format!("{} actions for {} cells", actions.len(), self.n))),
             Some(ids) => {
-                let ids = &ids.as_array().to_vec()[..];
+                let ids = values(ids)?;
+                if let Some(bad) = ids.iter().find(|i| i.fract() != 0.0) {
+                    return Err(PyValueError::new_err(format!("env id {bad} is not an integer")));
+                }
+                let ids: Vec<i64> = ids.iter().map(|&i| i as i64).collect();
                 if ids.len() != actions.len() {
                     return Err(PyValueError::new_err(format!("{} actions for {} env ids", actions.len(), ids.len())));
                 }

@@ -315,3 +315,20 @@ def test_the_async_interface_refuses_what_it_cannot_do():
     assert ids == [0, 1]
     with pytest.raises(ValueError, match="batch_size 3 is outside 1..2"):
         liftcell.GraspVectorEnv(SCENE, num_envs=2, batch_size=3)
+
+
+def test_the_vector_env_takes_actions_in_any_layout():
+    scene = liftcell.load_scene(SCENE)
+    layouts = [np.array([3, 5]), np.array([3.0, 5.0]), [3, 5], np.array([3, 5], dtype=np.int32), np.array([[3, 9], [5, 9]])[:, 0]]
+    first = None
+    for actions in layouts:
+        v = liftcell._liftcell.GraspVec(scene, 2, seed=2)
+        v.reset()
+        obs = v.step(actions)[0]
+        first = obs if first is None else first
+        assert np.array_equal(obs, first), type(actions)
+    c = liftcell._liftcell.GraspVec(scene, 2, seed=2, continuous=True)
+    c.reset()
+    assert c.step(np.array([[12.0], [14.0]], dtype=np.float32))[0].shape == (2, 6)
+    with pytest.raises(ValueError, match="env id 0.5 is not an integer"):
+        c.async_reset(), c.send([12.0], np.array([0.5]))
