@@ -55,10 +55,10 @@ class Async:
         self.seconds, self.ticks = 0.0, 0
 
     def burst(self, steps):
-        actions = self.rng.integers(self.env.single_action_space.n, size=steps * self.n)
+        actions = self.rng.integers(self.env.single_action_space.n, size=(steps * self.n, 1))
         t = time.perf_counter()
         for a in actions:
-            self.env.send([a], env_id=self.env.recv()[4]["env_id"])
+            self.env.send(a, env_id=self.env.recv()[4]["env_id"])
         self.seconds += time.perf_counter() - t
         self.ticks += len(actions)
 
