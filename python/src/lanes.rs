@@ -35,6 +35,8 @@ pub type Work<C, I, O> = fn(&mut C, I) -> Result<O, String>;
 /// of the asynchronous interface, the caller leaves long work to the helpers, so that it is
 /// free to hand back the results that come in meanwhile.
 pub type IsLong<C, I> = fn(&C, &I) -> bool;
+/// Results as they finished: `(cell, its result)`.
+pub type Received<O> = Vec<(usize, Result<O, String>)>;
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
@@ -134,7 +136,9 @@ impl<C, I, O> Shared<C, I, O> {
             if self.quit.load(SeqCst) {
                 return;
             }
-            while let Some(i) = self.take_job(false) {
+            while !self.quit.load(SeqCst)
+                && let Some(i) = self.take_job(false)
+            {
                 self.run_job(thread, i);
             }
         }
@@ -249,11 +253,11 @@ impl<C, I, O> Lanes<C, I, O> {
     /// The first `k` results to finish, `(cell, result)` in the order they finished; the
     /// caller runs queued cells itself while it waits (short ones only, where there are
     /// helpers, unless `all` says that every result is waited for anyway).
-    pub fn recv(&self, k: usize) -> Result<Vec<(usize, Result<O, String>)>, String> {
+    pub fn recv(&self, k: usize) -> Result<Received<O>, String> {
         self.receive(k, false)
     }
 
-    fn receive(&self, k: usize, all: bool) -> Result<Vec<(usize, Result<O, String>)>, String> {
+    fn receive(&self, k: usize, all: bool) -> Result<Received<O>, String> {
         let s = &self.shared;
         let in_flight = self.in_flight();
         if k == 0 || k > in_flight {

@@ -332,3 +332,15 @@ def test_the_vector_env_takes_actions_in_any_layout():
     assert c.step(np.array([[12.0], [14.0]], dtype=np.float32))[0].shape == (2, 6)
     with pytest.raises(ValueError, match="env id 0.5 is not an integer"):
         c.async_reset(), c.send([12.0], np.array([0.5]))
+
+
+def test_a_vector_env_dropped_with_steps_in_flight_goes_quietly():
+    import gc
+
+    v = liftcell.GraspVectorEnv(SCENE, num_envs=4, batch_size=1)
+    v.async_reset(seed=1)
+    del v
+    gc.collect()
+    w = liftcell.GraspVectorEnv(SCENE, num_envs=2)
+    obs, _ = w.reset(seed=1)
+    assert obs.shape == (2, 6)
