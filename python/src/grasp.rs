@@ -1,5 +1,5 @@
 //! The Grasp-v0 environment's engine: cells that step one control tick of the hold at the
-//! agent's force, each on a thread of its own, with the observation vector, the thesis's inner
+//! agent's force, run in parallel (`crate::lanes`), with the observation vector, the thesis's inner
 //! reward, the end of the episode and Gymnasium 1.x's next-step autoreset computed in Rust, so
 //! that one `step` of N cells is one call that hands back numpy arrays. The asynchronous
 //! interface (`send`, `recv`, as EnvPool's) lets the envs that are ready step on while
