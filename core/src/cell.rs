@@ -365,7 +365,7 @@ impl RomanoController {
     /// 8 % per 30 Hz tick cannot catch a head that is already falling (from the lowest force
     /// the controller held none, measured), so it starts where the learners do.
     pub fn for_actions(actions: &crate::learn::ActionSpace) -> Self {
-        let start = actions.force_n((actions.n.max(1) - 1) / 2);
+        let start = actions.force_n(actions.middle());
         Self { start_n: start, k_slip: Self::K_SLIP, slip_fraction: Self::SLIP_FRACTION, max_n: actions.max_n, force_n: start }
     }
 

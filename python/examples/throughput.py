@@ -27,6 +27,9 @@ class Lockstep:
         self.env.reset(seed=seed)
         self.rng = np.random.default_rng(seed)
         self.ended = np.zeros(n, dtype=bool)
+        self.clear()
+
+    def clear(self):
         self.step_s, self.wall_s, self.handover_s, self.reset = [], [], [], []
 
     def burst(self, steps):
@@ -52,6 +55,9 @@ class Async:
         self.env, self.n = liftcell.GraspVectorEnv(scene, num_envs=n, batch_size=1), n
         self.env.async_reset(seed=seed)
         self.rng = np.random.default_rng(seed)
+        self.clear()
+
+    def clear(self):
         self.seconds, self.ticks = 0.0, 0
 
     def burst(self, steps):
@@ -76,10 +82,8 @@ def main():
     configs = {("step", n): Lockstep(args.scene, n, args.seed) for n in (1, 2, 8)}
     configs.update({("async", n): Async(args.scene, n, args.seed) for n in (2, 8)})
     for c in configs.values():
-        c.burst(10)  # warm up
-    for c in configs.values():
-        if isinstance(c, Lockstep):
-            c.__init__(args.scene, c.n, args.seed)
+        c.burst(10)  # warm up, not counted
+        c.clear()
     for _ in range(args.bursts):
         for c in configs.values():
             c.burst(args.burst)

@@ -91,10 +91,11 @@ class Cell:
     def reset(self, initial_force: Optional[float] = None) -> Tuple[Observation, Optional[dict]]:
         """Starts the next episode at ``initial_force`` N (default: the middle force action's,
         where the outer loop starts) and runs it until the pads grip."""
-        if initial_force is None:
-            a = self.learning["actions"]
-            initial_force = a["min_n"] + (a["n"] - 1) // 2 * (a["max_n"] - a["min_n"]) / (a["n"] - 1)
-        return _step(self._cell.reset(float(initial_force)))
+        return _step(self._cell.reset(None if initial_force is None else float(initial_force)))
+
+    def action_force(self, a: int) -> float:
+        """The desired force (N) of force action ``a`` (``ValueError`` outside ``0..a_n``)."""
+        return self._cell.action_force(int(a))
 
     def begin(self) -> Tuple[Observation, Optional[dict]]:
         """Starts the next episode and runs it until its object's features are known (the hand

@@ -69,7 +69,8 @@ class GraspEnv(_FoodEnv):
     def __init__(self, scene: str, food: Optional[str] = None, continuous: bool = False, observe_texels: bool = False, initial_action: Optional[int] = None):
         super().__init__(scene, food)
         self.continuous, self.observe_texels = continuous, observe_texels
-        self.initial_action = (self.n_actions - 1) // 2 if initial_action is None else int(initial_action)
+        # None: the middle action, where the outer loop starts (chosen in Rust).
+        self.initial_action = None if initial_action is None else int(initial_action)
         self.action_space, self.observation_space = _grasp_spaces(self, continuous, observe_texels)
         self._cells = None
 
@@ -127,9 +128,7 @@ class InitialForceEnv(_FoodEnv):
 
     def step(self, action):
         a = int(action)
-        if not 0 <= a < self.n_actions:
-            raise ValueError(f"action {a} is outside 0..{self.n_actions - 1}")
-        force = self.min_n + a * (self.max_n - self.min_n) / (self.n_actions - 1)
+        force = self._cell.action_force(a)
         if self.inner == "lift":
             self._cell.choose_initial(a)
         for _ in range(100_000):
@@ -139,7 +138,7 @@ class InitialForceEnv(_FoodEnv):
         else:
             raise RuntimeError("the episode did not end within 100,000 ticks")
         success = bool(record["success"])
-        reward = 1.0 - 0.5 * a / (self.n_actions - 1) if success else -10.0
+        reward = 1.0 - 0.5 * a / (self.n_actions - 1) if success else _liftcell.OUTER_FAILURE_REWARD
         info = {"success": success, "reason": record["reason"], "mean_force_n": record["mean_force_n"], "min_force_n": record["min_force_n"], "damaged": bool(record["bruised"])}
         return self._features(obs), float(reward), obs.fault is None, obs.fault is not None, info
 

@@ -10,7 +10,7 @@ use liftcell_core::backend::{BackendFault, BackendInstaller, Gravity};
 use liftcell_core::cell::{self, EpisodeLog, EpisodeRecord, EpisodeState, FoodFeed, ForcePolicy, Hand, Learner, build_cell};
 use liftcell_core::control::{GraspController, Phase};
 use liftcell_core::hand::{JointState, NUM_JOINTS, NUM_PADS, TactileFrame, pad_cells};
-use liftcell_core::learn::{Algorithm, GraspLearner};
+use liftcell_core::learn::{ActionSpace, Algorithm, GraspLearner};
 use liftcell_core::scene::{FeedType, Scene};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -174,27 +174,25 @@ impl CellCore {
 
     /// The cell's state now.
     pub fn snapshot(&mut self) -> Snapshot {
+        let hand = self.app.world_mut().query_filtered::<Entity, With<Hand>>().single(self.app.world()).expect("the cell has one hand");
         let w = self.app.world();
         let episode = w.resource::<EpisodeState>();
-        let fault = w.resource::<BackendFault>().0.clone();
         let gravity = w.resource::<Gravity>().0;
-        let min_force_parallel_n = episode.sample.as_ref().map(|s| cell::friction_limit_n(s.mass_kg, s.friction, 0.0, gravity));
-        let (index, features, desired, peak) = (episode.index, episode.features.clone(), episode.desired_force_n, episode.peak_pressure_kpa);
-        let c = hand::<GraspController>(&mut self.app);
-        let j = hand::<JointState>(&mut self.app);
+        let c = w.get::<GraspController>(hand).expect("the hand has its controller");
+        let j = w.get::<JointState>(hand).expect("the hand has its joint state");
         Snapshot {
-            episode: index,
-            features,
-            desired_force_n: desired,
-            afferents: hand::<Afferents>(&mut self.app),
-            texels: hand::<TactileFrame>(&mut self.app).pads,
+            episode: episode.index,
+            features: episode.features.clone(),
+            desired_force_n: episode.desired_force_n,
+            afferents: w.get::<Afferents>(hand).expect("the hand has its afferents").clone(),
+            texels: w.get::<TactileFrame>(hand).expect("the hand has its tactile frame").pads.clone(),
             position_rad: j.position_rad,
             velocity_rad_s: j.velocity_rad_s,
             phase: c.phase,
             loaded: c.load_released,
-            peak_pressure_kpa: peak,
-            min_force_parallel_n,
-            fault,
+            peak_pressure_kpa: episode.peak_pressure_kpa,
+            min_force_parallel_n: episode.sample.as_ref().map(|s| cell::friction_limit_n(s.mass_kg, s.friction, 0.0, gravity)),
+            fault: w.resource::<BackendFault>().0.clone(),
         }
     }
 }
@@ -243,12 +241,20 @@ pub fn record_dict<'py>(py: Python<'py>, record: &EpisodeRecord) -> PyResult<Bou
 /// One roll-out's cell: the scene's backend, one food type, the desired force set from Python.
 /// It ticks with the GIL released.
 #[pyclass(name = "Cell", module = "liftcell._liftcell")]
-pub struct PyCell(Mutex<CellCore>);
+pub struct PyCell {
+    core: Mutex<CellCore>,
+    /// The food type's force actions.
+    actions: ActionSpace,
+}
 
 impl PyCell {
     fn with<'py>(&self, py: Python<'py>, f: impl FnOnce(&mut CellCore) -> Result<Step, String> + Send) -> PyResult<PyStep<'py>> {
-        let step = py.detach(|| f(&mut self.0.lock().unwrap_or_else(|p| p.into_inner())));
+        let step = py.detach(|| f(&mut self.core()));
         to_py(py, step)
+    }
+
+    fn core(&self) -> std::sync::MutexGuard<'_, CellCore> {
+        self.core.lock().unwrap_or_else(|p| p.into_inner())
     }
 }
 
@@ -267,12 +273,14 @@ impl PyCell {
     #[pyo3(signature = (scene, seed = 0, rollout = 0, food = None, episodes = 1_000_000, learns = false))]
     fn new(scene: &PyScene, seed: u64, rollout: usize, food: Option<&str>, episodes: usize, learns: bool) -> PyResult<Self> {
         let t = scene.food_or_first(food)?;
-        CellCore::new(&scene.scene, t, seed, rollout, episodes, learns).map(|c| Self(Mutex::new(c))).map_err(PyValueError::new_err)
+        let actions = t.spec.learning.actions;
+        let core = CellCore::new(&scene.scene, t, seed, rollout, episodes, learns).map_err(PyValueError::new_err)?;
+        Ok(Self { core: Mutex::new(core), actions })
     }
 
     /// With `learns=True`: this episode's initial action is `a0`; returns its force, N.
     fn choose_initial(&self, a0: usize) -> PyResult<f64> {
-        self.0.lock().unwrap_or_else(|p| p.into_inner()).choose_initial(a0).map_err(PyValueError::new_err)
+        self.core().choose_initial(a0).map_err(PyValueError::new_err)
     }
 
     /// With `learns=True`: one control tick at the force the cell's LIFT inner loop picks.
@@ -280,10 +288,21 @@ impl PyCell {
         self.with(py, |c| c.advance())
     }
 
-    /// Starts the next episode with `initial_force` (N) and runs it until the pads grip
-    /// (phase `Holding`) or the episode ends without a grip.
-    fn reset<'py>(&self, py: Python<'py>, initial_force: f64) -> PyResult<PyStep<'py>> {
-        self.with(py, |c| c.reset(initial_force))
+    /// Starts the next episode with `initial_force` (N; default the middle force action's,
+    /// where the outer loop starts) and runs it until the pads grip (phase `Holding`) or the
+    /// episode ends without a grip.
+    #[pyo3(signature = (initial_force = None))]
+    fn reset<'py>(&self, py: Python<'py>, initial_force: Option<f64>) -> PyResult<PyStep<'py>> {
+        let force = initial_force.unwrap_or_else(|| self.actions.force_n(self.actions.middle()));
+        self.with(py, |c| c.reset(force))
+    }
+
+    /// The desired force (N) of force action `a` of the food type.
+    fn action_force(&self, a: i64) -> PyResult<f64> {
+        match usize::try_from(a) {
+            Ok(k) if k < self.actions.n => Ok(self.actions.force_n(k)),
+            _ => Err(PyValueError::new_err(format!("action {a} is outside 0..{}", self.actions.n - 1))),
+        }
     }
 
     /// Starts the next episode and runs it until its object's features are known (the hand
@@ -299,7 +318,7 @@ impl PyCell {
 
     /// The cell's state now.
     fn observation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        self.0.lock().unwrap_or_else(|p| p.into_inner()).snapshot().to_dict(py)
+        self.core().snapshot().to_dict(py)
     }
 }
 

@@ -44,7 +44,7 @@ pub struct GraspSpec {
 impl GraspSpec {
     fn new(t: &FeedType, continuous: bool, observe_texels: bool, initial_action: Option<usize>) -> PyResult<Self> {
         let l = &t.spec.learning;
-        let a0 = initial_action.unwrap_or((l.actions.n - 1) / 2);
+        let a0 = initial_action.unwrap_or(l.actions.middle());
         if a0 >= l.actions.n {
             return Err(PyValueError::new_err(format!("initial_action {a0} is outside 0..{}", l.actions.n - 1)));
         }
@@ -324,8 +324,8 @@ impl PyGraspVec {
     fn reset<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyDict>)> {
         let outcomes = self.run(py, (0..self.n).map(|_| Command::Reset).collect())?;
         let info = info(py, &outcomes)?;
-        info.set_item("episode", PyArray1::from_vec(py, outcomes.iter().map(|o| o.episode).collect()))?;
-        info.set_item("_episode", PyArray1::from_vec(py, vec![true; outcomes.len()]))?;
+        info.set_item("episode", PyArray1::from_slice(py, &outcomes.iter().map(|o| o.episode).collect::<Vec<_>>()))?;
+        info.set_item("_episode", info.get_item("_grasp_force_n")?)?;
         Ok((self.observations(py, &outcomes)?, info))
     }
 

@@ -188,6 +188,7 @@ fn _liftcell(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FEATURE_MAX_MM", grasp::FEATURE_MAX_MM)?;
     m.add("FORCE_MAX_N", grasp::FORCE_MAX_N)?;
     m.add("TEXELS", grasp::TEXELS)?;
+    m.add("OUTER_FAILURE_REWARD", liftcell_core::learn::OUTER_FAILURE_REWARD)?;
     m.add_function(wrap_pyfunction!(load_scene, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(merge, m)?)?;

@@ -45,6 +45,11 @@ impl ActionSpace {
         self.min_n + a as f64 * (self.max_n - self.min_n) / (self.n - 1) as f64
     }
 
+    /// The middle action, `(a_n − 1)/2` rounded down: where the learners' outer loop starts.
+    pub fn middle(&self) -> usize {
+        (self.n.max(1) - 1) / 2
+    }
+
     /// Action index normalised to [0, 1]: `a/(a_n − 1)`.
     pub fn fraction(&self, a: usize) -> f64 {
         a as f64 / (self.n - 1) as f64
