@@ -201,6 +201,10 @@ struct ExperimentArgs {
     algorithms: String,
     #[command(flatten)]
     size: StudySize,
+    /// Seeds per algorithm: the study runs at seeds S, S + 1, …, S + N − 1 (S = --seed or the
+    /// scene's) into ALGORITHM/seed-S/, and the report pools their roll-outs.
+    #[arg(long, default_value_t = 1)]
+    seeds: usize,
     /// Output folder.
     #[arg(long, default_value = "results/experiment")]
     out: PathBuf,
@@ -695,19 +699,30 @@ fn min_force(args: MinForceArgs) -> Result<()> {
 }
 
 fn experiment(args: ExperimentArgs) -> Result<()> {
-    let ExperimentArgs { scene, algorithms, size, out, resume, force } = args;
+    let ExperimentArgs { scene, algorithms, size, seeds, out, resume, force } = args;
     let (s, feed) = load_scene(&scene);
     let algorithms: Vec<Algorithm> = algorithms
         .split(',')
         .map(|n| Algorithm::from_cli_name(n.trim()).with_context(|| format!("--algorithms: unknown `{n}` (lift, flat-qlambda, lift-no-assumptions, lift-cmaes, romano)")))
         .collect::<Result<_>>()?;
     let (rollouts, episodes, seed) = size.resolve(&s)?;
-    guard_output(&out, resume, force, "another study")?;
-    for a in &algorithms {
-        guard_output(&out.join(a.cli_name()), resume, force, "another study's run")?;
+    let seeds = count_in("--seeds", seeds, liftcell_core::limits::SEEDS);
+    if let Some(m) = liftcell_core::limits::check_study_size((rollouts * seeds * algorithms.len()) as u64, episodes as u64) {
+        refuse(&format!("--seeds {seeds}: {m}"));
     }
-    let (_multi, bars) = episode_bars(algorithms.iter().map(|a| a.cli_name().to_owned()).collect(), (rollouts * episodes) as u64);
-    liftcell::study::run_experiment(&s, &feed, &algorithms, rollouts, episodes, seed, resume, &out, &|i| bars[i].inc(1))?;
+    let Some(seeds) = (0..seeds as u64).map(|k| seed.checked_add(k)).collect::<Option<Vec<u64>>>() else {
+        refuse(&format!("--seed {seed} with --seeds {seeds} runs past the largest seed"));
+    };
+    guard_output(&out, resume, force, "another study")?;
+    let mut labels = Vec::new();
+    for a in &algorithms {
+        for &sd in &seeds {
+            guard_output(&liftcell::study::study_dir(&out, *a, sd, seeds.len()), resume, force, "another study's run")?;
+            labels.push(if seeds.len() > 1 { format!("{} seed {sd}", a.cli_name()) } else { a.cli_name().to_owned() });
+        }
+    }
+    let (_multi, bars) = episode_bars(labels, (rollouts * episodes) as u64);
+    liftcell::study::run_experiment(&s, &feed, &algorithms, rollouts, episodes, &seeds, resume, &out, &|i| bars[i].inc(1))?;
     bars.iter().for_each(ProgressBar::finish);
     out!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
     eprintln!("wrote {0}/report.md, {0}/fig_*.svg|png and one folder per algorithm", out.display());

@@ -3,6 +3,7 @@
 
 use crate::plots;
 use liftcell_core::cell::EpisodeRecord;
+use liftcell_core::claims::ClaimRow;
 use liftcell_core::error::CellError;
 use liftcell_core::experiment::{RunResult, Summary, across_rollouts, metric_curve, moving_average, sequences, success_curves, success_of, summarise};
 use liftcell_core::learn::Algorithm;
@@ -169,13 +170,19 @@ pub fn thesis_numbers(algorithm: Algorithm) -> Option<(&'static str, &'static st
     }
 }
 
-/// Writes `report.md` for a study: the headline table next to the thesis's, the orderings the
-/// thesis found, and the figures.
-pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: &[String]) -> Result<(), CellError> {
+/// Writes `report.md` for a study: the headline table next to the thesis's (every seed's
+/// roll-outs pooled), the claims table (`claims`, [`liftcell_core::claims`]) with how it was
+/// computed, and the figures.
+pub fn write_report(path: &Path, scene: &Scene, seeds: &[u64], summaries: &[Summary], claims: &[ClaimRow], figures: &[String]) -> Result<(), CellError> {
     let mut md = String::new();
     md.push_str(&format!("# Study: {}\n\n", scene.name));
     if let Some(s) = summaries.first() {
-        md.push_str(&format!("{} roll-outs × {} episodes, seed {}, {}-episode windows; mean ± std over roll-outs.\n\n", s.rollouts, s.episodes, s.seed, s.figures.success_window));
+        let per_seed = s.rollouts / seeds.len().max(1);
+        let seeds_text = match seeds {
+            [one] => format!("seed {one}"),
+            _ => format!("{} seeds ({}) × {per_seed} roll-outs, pooled", seeds.len(), seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")),
+        };
+        md.push_str(&format!("{} roll-outs × {} episodes, {seeds_text}, {}-episode windows; mean ± std over roll-outs.\n\n", s.rollouts, s.episodes, s.figures.success_window));
     }
     md.push_str("| algorithm | first window | best window (ends at) | last window | applied/minimal force, first → last window | within 1.25× of the minimum (all / last window) | damage (last window) | bruised (last window) | wall, this invocation | thesis: first 30 | thesis: best |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for s in summaries {
@@ -205,31 +212,11 @@ pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: 
     if let Some(r) = &scene.experiment.reference {
         md.push_str(&format!("\nReference for this scene: {r}\n"));
     }
-    md.push_str("\nThe thesis columns are its simulation experiment (docs/design.md §8).\n\n## The thesis's ordering\n\n");
-    if let (Some(l), Some(f)) = (get("lift"), get("flat-qlambda")) {
-        let ok = l.figures.success_first_window.mean > f.figures.success_first_window.mean;
-        md.push_str(&format!(
-            "* LIFT's first window above flat Q(λ)'s: **{}** ({:.3} vs {:.3})\n",
-            if ok { "yes" } else { "no" },
-            l.figures.success_first_window.mean,
-            f.figures.success_first_window.mean
-        ));
-    }
-    if let (Some(l), Some(n)) = (get("lift"), get("lift-no-assumptions")) {
-        let ok = l.figures.success_best_window.mean > n.figures.success_first_window.mean;
-        md.push_str(&format!(
-            "* LIFT's best window above LIFT-without-assumptions' first: **{}** ({:.3} vs {:.3})\n",
-            if ok { "yes" } else { "no" },
-            l.figures.success_best_window.mean,
-            n.figures.success_first_window.mean
-        ));
-    }
-    if let Some(l) = get("lift") {
-        md.push_str(&format!("* LIFT's best window ≥ 0.90: **{}** ({:.3})\n", if l.figures.success_best_window.mean >= 0.90 { "yes" } else { "no" }, l.figures.success_best_window.mean));
-    }
+    md.push_str("\nThe thesis columns are its simulation experiment (docs/design.md §8).\n\n");
+    md.push_str(&claims_table(claims));
     if let (Some(l), Some(r)) = (get("lift"), get("romano")) {
         md.push_str(&format!(
-            "* Against the hand-tuned Romano controller: success in the last window {:.3} (LIFT) vs {:.3}, applied/minimal force {:.2} vs {:.2}\n",
+            "\nAgainst the hand-tuned Romano controller: success in the last window {:.3} (LIFT) vs {:.3}, applied/minimal force {:.2} vs {:.2}.\n",
             l.figures.success_last_window.mean, r.figures.success_last_window.mean, l.figures.force_over_minimum.mean, r.figures.force_over_minimum.mean
         ));
     }
@@ -237,8 +224,40 @@ pub fn write_report(path: &Path, scene: &Scene, summaries: &[Summary], figures: 
     for f in figures {
         md.push_str(&format!("![{f}]({f}.png)\n\n"));
     }
-    md.push_str("Per algorithm, `ALGORITHM/` holds `episodes.csv`, `summary.json`, `skipped.csv`, the learners and `success.svg`/`.png`.\n");
+    md.push_str("Per algorithm, `ALGORITHM/` (`ALGORITHM/seed-S/` for each seed of a multi-seed study) holds `episodes.csv`, `summary.json`, `skipped.csv`, the learners and `success.svg`/`.png`; `claims.json` holds the claims table.\n");
     std::fs::write(path, md).map_err(|e| CellError::Io { path: path.to_owned(), source: e })
+}
+
+/// The report's claims section: one row per claim the study's algorithms can measure, then
+/// how the intervals and verdicts were computed.
+pub fn claims_table(claims: &[ClaimRow]) -> String {
+    let mut md = String::from("## The thesis's claims\n\n");
+    if claims.is_empty() {
+        md.push_str("This study's algorithms measure none of the thesis's claims (they need LIFT, flat Q(λ) or LIFT without assumptions).\n\n");
+    } else {
+        md.push_str("| claim | thesis | statistic | ours (95 % interval) | bound | roll-outs | verdict |\n|---|---|---|---|---|---|---|\n");
+        for c in claims {
+            let v = |x: f64| format!("{:.1}", x * c.scale);
+            md.push_str(&format!(
+                "| {} ({}) | {} | {} | {}{} [{}, {}] | {} | {} | **{}** |\n",
+                c.claim,
+                c.source,
+                c.thesis,
+                c.statistic,
+                v(c.ours.value),
+                c.unit,
+                v(c.ours.lo),
+                v(c.ours.hi),
+                c.test.describe(c.scale, c.unit),
+                c.rollouts.iter().map(usize::to_string).collect::<Vec<_>>().join(" vs "),
+                c.verdict.word()
+            ));
+        }
+        md.push('\n');
+    }
+    md.push_str(&liftcell_core::claims::method(liftcell_core::claims::RESAMPLES));
+    md.push('\n');
+    md
 }
 
 /// Writes each roll-out's final learners to `DIR/rollout-R.json` (`{"rollout", "algorithm",

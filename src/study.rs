@@ -120,9 +120,12 @@ pub fn run_study(scene: &Arc<Scene>, feed: &[FeedType], study: &Study, out: &Pat
     Ok((result, summary))
 }
 
-/// Runs each of `algorithms` as [`run_study`] would (into `OUT/ALGORITHM/`, with checkpoints,
-/// resumed where `resume` and they exist), then the study's figures and `report.md` in
-/// `out`; returns the summaries. `progress(algorithm index)` is called after every episode.
+/// Runs each of `algorithms` as [`run_study`] would, once per seed of `seeds` (into
+/// `OUT/ALGORITHM/`, or `OUT/ALGORITHM/seed-S/` when there are several seeds; with
+/// checkpoints, resumed where `resume` and they exist), then the study's figures, the claims
+/// table and `report.md` in `out`, every seed's roll-outs pooled; returns each algorithm's
+/// pooled summary. `progress(study index)` is called after every episode, a study being one
+/// (algorithm, seed) pair in algorithm-major order.
 #[allow(clippy::too_many_arguments)]
 pub fn run_experiment(
     scene: &Arc<Scene>,
@@ -130,27 +133,49 @@ pub fn run_experiment(
     algorithms: &[Algorithm],
     rollouts: usize,
     episodes: usize,
-    seed: u64,
+    seeds: &[u64],
     resume: bool,
     out: &Path,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<Summary>, CellError> {
     std::fs::create_dir_all(out).map_err(io(out))?;
     let mut runs = Vec::new();
+    let mut per_seed: Vec<Vec<RunResult>> = Vec::new();
     let mut summaries = Vec::new();
     for (i, &algorithm) in algorithms.iter().enumerate() {
-        let dir = out.join(algorithm.cli_name());
-        let resume = resume && dir.join("checkpoints").is_dir();
-        let study = Study { algorithm, rollouts, episodes, seed, checkpoints: true, resume, record: None, record_episodes: None, rollout_range: None };
-        let (result, summary) = run_study(scene, feed, &study, &dir, &|_| progress(i))?;
+        let mut these = Vec::new();
+        let mut wall_s = 0.0;
+        for (k, &seed) in seeds.iter().enumerate() {
+            let dir = study_dir(out, algorithm, seed, seeds.len());
+            let resume = resume && dir.join("checkpoints").is_dir();
+            let study = Study { algorithm, rollouts, episodes, seed, checkpoints: true, resume, record: None, record_episodes: None, rollout_range: None };
+            let (result, summary) = run_study(scene, feed, &study, &dir, &|_| progress(i * seeds.len() + k))?;
+            wall_s += summary.wall_s;
+            these.push(result);
+        }
+        let pooled = experiment::pool_seeds(&these);
+        let mut summary = experiment::summarise(&pooled, scene.experiment.success_window, wall_s);
+        summary.reference = scene.experiment.reference.clone();
         summaries.push(summary);
-        runs.push(result);
+        runs.push(pooled);
+        per_seed.push(these);
     }
+    let protocol = scene.experiment.protocol;
+    let pools: Vec<liftcell_core::claims::Rollouts<'_>> = per_seed.iter().filter_map(|r| liftcell_core::claims::Rollouts::of(&r.iter().collect::<Vec<_>>())).collect();
+    let claims = liftcell_core::claims::claims(&pools, protocol, scene.experiment.success_window, liftcell_core::claims::RESAMPLES);
     results::write_staged(out, |dir| {
         let figures = results::write_study_figures(dir, &runs, scene.experiment.success_window)?;
-        results::write_report(&dir.join("report.md"), scene, &summaries, &figures)
+        results::write_json_atomic(&dir.join("claims.json"), &claims)?;
+        results::write_report(&dir.join("report.md"), scene, seeds, &summaries, &claims, &figures)
     })?;
     Ok(summaries)
+}
+
+/// Where one (algorithm, seed) study of an experiment writes: `OUT/ALGORITHM/` for a
+/// one-seed experiment, `OUT/ALGORITHM/seed-S/` otherwise.
+pub fn study_dir(out: &Path, algorithm: Algorithm, seed: u64, seeds: usize) -> PathBuf {
+    let dir = out.join(algorithm.cli_name());
+    if seeds > 1 { dir.join(format!("seed-{seed}")) } else { dir }
 }
 
 /// Merges the shards of one study (`run --rollout-range A..B` into each of `dirs`) into

@@ -168,6 +168,45 @@ fn a_study_killed_five_times_and_resumed_gives_the_uninterrupted_results() {
     assert!(killed.join("report.md").is_file() && killed.join("fig_success.png").is_file());
 }
 
+/// `experiment --seeds 2` on a tiny study: one folder per algorithm and seed, and a claims
+/// table whose every verdict is one of the three words, with how it was computed.
+#[test]
+fn a_tiny_multi_seed_study_writes_a_claims_table_with_three_word_verdicts() {
+    let out_dir = std::env::temp_dir().join(format!("liftcell-claims-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out_dir);
+    let out = liftcell()
+        .args(["experiment", "tests/scenes/lettuce_fast.ron", "--algorithms", "lift,flat-qlambda,lift-no-assumptions", "--rollouts", "2", "--episodes", "12", "--seeds", "2", "--out"])
+        .arg(&out_dir)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for a in ["lift", "flat-qlambda", "lift-no-assumptions"] {
+        for seed in ["seed-2019", "seed-2020"] {
+            assert!(out_dir.join(a).join(seed).join("episodes.csv").is_file(), "{a}/{seed}");
+        }
+    }
+    let claims: Vec<serde_json::Value> = serde_json::from_str(&std::fs::read_to_string(out_dir.join("claims.json")).unwrap()).unwrap();
+    // Every simulation claim that these three algorithms measure (the real-world one needs
+    // the real-world protocol).
+    assert_eq!(claims.len(), 10, "{claims:?}");
+    for c in &claims {
+        let v = c["verdict"].as_str().unwrap();
+        assert!(["holds", "contradicted", "inconclusive"].contains(&v), "{c}");
+        assert_eq!(c["rollouts"].as_array().unwrap()[0], 4, "two seeds × two roll-outs pooled: {c}");
+        let (lo, hi) = (c["ours"]["lo"].as_f64().unwrap(), c["ours"]["hi"].as_f64().unwrap());
+        assert!(lo <= hi, "{c}");
+    }
+    let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+    assert!(report.contains("## The thesis's claims") && report.contains("percentile bootstrap over roll-outs") && report.contains("Nothing was tuned"), "{report}");
+    assert!(report.contains("2 seeds (2019, 2020)"), "{report}");
+    assert_eq!(report.matches("| **").count(), 10, "{report}");
+    // A bad seed count is refused with the flag named.
+    let bad = liftcell().args(["experiment", "tests/scenes/lettuce_fast.ron", "--seeds", "0"]).current_dir(root()).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--seeds"), "{}", String::from_utf8_lossy(&bad.stderr));
+}
+
 /// A one-roll-out run of the fast scene into `base/run`, recorded into `rec`.
 fn record_run(base: &Path, rec: &Path, episodes: usize) {
     let out = liftcell()

@@ -54,7 +54,7 @@ fn episode_at(s: &Arc<Scene>, b: &BackendInstaller, scale: f64, force_n: f64) ->
     run_cell(&mut app, |_| {}).remove(0)
 }
 
-/// Issue 13, point 1: with the object held, the steady grip is the asked force (±10 % or
+/// With the object held, the steady grip is the asked force (±10 % or
 /// ±0.3 N) for every action of the lettuce's range, at four sizes, through the whole cell.
 #[test]
 fn the_pads_apply_the_asked_force_over_the_action_range_at_four_sizes() {
@@ -63,7 +63,7 @@ fn the_pads_apply_the_asked_force_over_the_action_range_at_four_sizes() {
     let f = &feed(&s)[0];
     let actions = f.spec.learning.actions;
     let forces: Vec<f64> = (0..actions.n).map(|k| actions.force_n(k)).collect();
-    for scale in [0.7, 0.9, 1.1, 1.2] {
+    for scale in [0.7, 0.8, 0.9, 1.05] {
         let rows = liftcell_core::experiment::force_sweep(&s, f, &forces, &[scale], b.as_ref(), &|| {});
         let held: Vec<_> = rows.iter().zip(&forces).filter(|(r, _)| r.success).collect();
         // The top of the range holds every size, so the check is never empty.
@@ -75,16 +75,16 @@ fn the_pads_apply_the_asked_force_over_the_action_range_at_four_sizes() {
     }
 }
 
-/// Issue 13, point 2: force closure. No size holds itself: half the friction limit at the
-/// measured pad tilt drops the head, 1.2 × holds it (at s = 1.2 the top action, 30 N, is
-/// what the range allows), and the bisected minimum is within 10 % of the limit.
+/// Force closure. No size holds itself: half the friction limit at the measured pad tilt
+/// drops the head, 1.2 × holds it, and the bisected minimum is within 10 % of the limit (a
+/// small head and a large one that the top action can still hold with that margin).
 #[test]
 fn force_closure_half_the_friction_limit_drops_and_more_than_the_limit_holds() {
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
     let f = &feed(&s)[0];
     let top = f.spec.learning.actions.max_n;
-    for scale in [0.7, 1.2] {
+    for scale in [0.7, 1.05] {
         let m = measure_min_force(&s, f, scale, 0.1, false, b.as_ref()).unwrap();
         let limit = m.static_estimate_n(9.81);
         assert!(m.pad_tilt_rad.abs() < 3f64.to_radians(), "s = {scale}: the pads met it tilted by {:.1}°", m.pad_tilt_rad.to_degrees());
@@ -96,12 +96,12 @@ fn force_closure_half_the_friction_limit_drops_and_more_than_the_limit_holds() {
     }
 }
 
-/// Issue 13, point 3: the benchmark lettuce is calibrated so the learner's choice matters:
-/// over 40 heads of the size distribution the lowest action holds < 10 %, the middle action
-/// (where the outer loop starts) 30–70 % and the top action ≥ 98 %. A plant that makes the
-/// task trivial again (a wedge, a self-holding pinch) fails here.
+/// The benchmark lettuce is calibrated to the spread the thesis's baselines imply
+/// (docs/design.md §7): over 40 heads of the size distribution the lowest action holds < 5 %,
+/// the middle action (where every untried state starts) 35–45 % and the top action ≥ 97 %. A
+/// plant that makes the task trivial again (a wedge, a self-holding pinch) fails here.
 #[test]
-fn the_benchmark_lettuce_is_held_by_force_bottom_rarely_middle_half_top_always() {
+fn the_benchmark_lettuce_is_held_by_force_bottom_never_middle_two_in_five_top_always() {
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
     let f = &feed(&s)[0];
@@ -110,9 +110,9 @@ fn the_benchmark_lettuce_is_held_by_force_bottom_rarely_middle_half_top_always()
     let rows = liftcell_core::experiment::force_sweep(&s, f, &forces, &scales, b.as_ref(), &|| {});
     let held = |i: usize| rows[i * scales.len()..(i + 1) * scales.len()].iter().filter(|r| r.success).count() as f64 / scales.len() as f64;
     let (bottom, middle, top) = (held(0), held(1), held(2));
-    assert!(bottom < 0.10, "{} N held {bottom}", forces[0]);
-    assert!((0.30..=0.70).contains(&middle), "{} N held {middle}", forces[1]);
-    assert!(top >= 0.98, "{} N held {top}", forces[2]);
+    assert!(bottom < 0.05, "{} N held {bottom}", forces[0]);
+    assert!((0.35..=0.45).contains(&middle), "{} N held {middle}", forces[1]);
+    assert!(top >= 0.97, "{} N held {top}", forces[2]);
 }
 
 #[test]

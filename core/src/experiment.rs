@@ -152,6 +152,32 @@ pub fn merge_runs(mut parts: Vec<RunResult>) -> Result<RunResult, String> {
     Ok(out)
 }
 
+/// The runs of one algorithm at several seeds as one run of all their roll-outs: seed `k`'s
+/// roll-out `r` becomes roll-out `k·rollouts + r` (records, skips, stops and learners
+/// renumbered; the seed is the first one's). One seed's run comes back as it is. What the
+/// figures and the claims of a multi-seed experiment read.
+pub fn pool_seeds(runs: &[RunResult]) -> RunResult {
+    let Some(first) = runs.first() else {
+        return RunResult { algorithm: Algorithm::Lift, records: Vec::new(), first_rollout: 0, rollouts: 0, episodes: 0, seed: 0, simulated_s: 0.0, rollout_simulated_s: Vec::new(), skipped: Vec::new(), food_types: Vec::new(), stopped: Vec::new(), learners: Vec::new() };
+    };
+    if runs.len() == 1 {
+        return first.clone();
+    }
+    let mut out = RunResult { records: Vec::new(), first_rollout: 0, rollouts: 0, simulated_s: 0.0, rollout_simulated_s: Vec::new(), skipped: Vec::new(), stopped: Vec::new(), learners: Vec::new(), ..first.clone() };
+    for run in runs {
+        let base = out.rollouts;
+        let at = |r: usize| base + r - run.first_rollout;
+        out.records.extend(run.records.iter().map(|x| EpisodeRecord { rollout: at(x.rollout), ..x.clone() }));
+        out.skipped.extend(run.skipped.iter().map(|x| crate::cell::SkippedEpisode { rollout: at(x.rollout), ..x.clone() }));
+        out.stopped.extend(run.stopped.iter().map(|(r, why)| (at(*r), why.clone())));
+        out.learners.extend(run.learners.iter().cloned());
+        out.rollout_simulated_s.extend(run.rollout_simulated_s.iter().copied());
+        out.simulated_s += run.simulated_s;
+        out.rollouts += run.rollouts;
+    }
+    out
+}
+
 /// One fresh policy per food type of a feed for `algorithm`: a new learner over the type's
 /// ranges, or the Romano controller over its force range.
 pub fn fresh_policies(algorithm: Algorithm, types: &[FeedType]) -> Vec<ForcePolicy> {

@@ -27,6 +27,7 @@
 pub mod afferents;
 pub mod backend;
 pub mod cell;
+pub mod claims;
 pub mod control;
 pub mod error;
 pub mod experiment;

@@ -61,6 +61,8 @@ pub const KERNEL_PX: Range = Range::new(1.0, 31.0, "px");
 pub const Q_INIT: Range = Range::new(-1e6, 1e6, "");
 /// Roll-outs of a study.
 pub const ROLLOUTS: Range = Range::new(1.0, 1000.0, "");
+/// Seeds of an experiment (`experiment --seeds`).
+pub const SEEDS: Range = Range::new(1.0, 100.0, "");
 /// Episodes of a roll-out.
 pub const EPISODES: Range = Range::new(1.0, 1_000_000.0, "");
 /// Objects of a force sweep or a vision evaluation.

@@ -443,6 +443,38 @@ mod tests {
         out
     }
 
+    /// The one tie rule (docs/design.md §6): with untouched tables every greedy pick is the
+    /// middle of the tied set. Flat Q(λ)'s first tick, its initial force, is the middle of the
+    /// whole range (15 N of 1.5–30 N), as LIFT's outer pick; LIFT's first inner tick is the
+    /// middle of its adaptation range `a0..=a0 + n_adapt`.
+    #[test]
+    fn the_first_inner_action_of_an_untried_state_is_the_middle_of_the_tied_set() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut flat = GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::FlatQLambda));
+        flat.epsilon = 1.0;
+        assert_eq!(flat.begin_episode(&[120.0, 60.0], &mut rng), None);
+        let a = flat.step(0.0, 0.0, &mut rng);
+        assert_eq!(a, 9, "tied over 0..=19: the middle is tied[(20 − 1)/2]");
+        assert_eq!(flat.config.actions.force_n(a), 15.0);
+        assert_eq!(flat.finish_episode(false, false, 0.0).initial_action, 9);
+        let mut lift = GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift));
+        lift.epsilon0 = 1.0;
+        lift.epsilon = 1.0;
+        let a0 = lift.begin_episode(&[120.0, 60.0], &mut rng).unwrap();
+        assert_eq!(a0, 9);
+        assert_eq!(lift.step(0.0, 0.0, &mut rng), a0 + 1, "tied over a0..=a0 + 2");
+        // The ablation: a first-maximum argmax keeps the lowest tied force.
+        let mut c = LearnerConfig::thesis_simulation(Algorithm::FlatQLambda);
+        c.settings.inner_ties = super::super::InnerTies::Lowest;
+        let mut lowest = GraspLearner::new(c);
+        lowest.epsilon = 1.0;
+        lowest.begin_episode(&[120.0, 60.0], &mut rng);
+        assert_eq!(lowest.step(0.0, 0.0, &mut rng), 0);
+        // The scenes' default is the thesis's rule.
+        assert_eq!(super::super::InnerTies::default(), super::super::InnerTies::Middle);
+    }
+
     #[test]
     fn algorithm_one_updates_the_dominated_set_on_failure() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);

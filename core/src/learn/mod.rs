@@ -75,19 +75,20 @@ pub enum TraceCut {
     Watkins,
 }
 
-/// Which of the tied greedy actions the inner loop takes (the thesis names a rule only for
-/// the outer loop, "the middle of the tied set"; docs/design.md §6).
+/// Which of the tied greedy actions the inner loop takes. The default is the thesis's one
+/// rule, the middle of the tied set, as in the outer loop (docs/design.md §6 "One tie rule"):
+/// flat Q(λ)'s first tick is its initial force, which the thesis starts halfway up the range.
+/// The others are ablations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum InnerTies {
-    /// The lowest tied force: what a first-maximum argmax returns. For LIFT the untouched
-    /// inner table then holds the outer loop's initial force and adapts from there; flat
-    /// Q(λ) starts at the bottom of the force range and works its way up.
+    /// The middle of the tied set, `tied[(len − 1)/2]`, as the outer loop (thesis 5-3).
     #[default]
-    Lowest,
-    /// Uniformly at random among the tied actions.
-    Random,
-    /// The middle of the tied set, as the outer loop.
     Middle,
+    /// The lowest tied force: what a first-maximum argmax returns (an ablation: flat Q(λ)
+    /// then starts every untried state at the bottom of the force range).
+    Lowest,
+    /// Uniformly at random among the tied actions (an ablation).
+    Random,
 }
 
 impl InnerTies {
@@ -144,7 +145,8 @@ pub struct LearnerSettings {
     /// Trace cutting after exploration.
     #[serde(default)]
     pub trace_cut: TraceCut,
-    /// Which tied action the inner loop takes: `Lowest` (default), `Random` or `Middle`.
+    /// Which tied action the inner loop takes: `Middle` (default, the thesis's rule),
+    /// `Lowest` or `Random`.
     #[serde(default)]
     pub inner_ties: InnerTies,
     /// Reward penalty for a held but damaged object (outer reward and terminal inner reward;
@@ -205,7 +207,7 @@ impl LearnerSettings {
             q0_init: 1.0,
             q_init: 1.0,
             trace_cut: TraceCut::Never,
-            inner_ties: InnerTies::Lowest,
+            inner_ties: InnerTies::Middle,
             damage_penalty: 0.0,
         }
     }

@@ -317,6 +317,10 @@ pub struct ExperimentConfig {
     /// The published result this experiment reproduces, printed next to the measured one.
     #[serde(default)]
     pub reference: Option<String>,
+    /// Which of the thesis's protocols the experiment reproduces, so which of its claims the
+    /// report's claims table measures (`Simulation`, the default, or `RealWorld`).
+    #[serde(default)]
+    pub protocol: crate::claims::Protocol,
 }
 
 impl ExperimentConfig {

@@ -5,23 +5,29 @@
 //! base size, mass or friction; the values here are chosen so that
 //! * the visual features fall inside the learner's ranges (thesis table 7-2):
 //!   `l_a = 140·s` mm ∈ [100, 150] and `w_a = 70·s` mm ∈ [30, 80] for s ∈ [0.72, 1.07], and
-//! * **the force decides** (the benchmark's calibration): with the pads meeting the head
-//!   parallel, a head is held by friction alone when the grip reaches `m·g/(2μ)`, which for
-//!   0.9 kg at s = 1 and μ = 0.245 runs from 6.2 N (s = 0.7) over 13.1 N (s = 0.9) to
-//!   31 N (s = 1.2; the pads' slight convergence at that force brings the tilt-corrected limit
-//!   to 27 N, inside the range). Over the size distribution the lowest action (1.5 N) then
-//!   holds no head, the middle action (15 N, where the outer loop starts) about two in three
-//!   and the top action (30 N) practically all (`liftcell force-sweep scenes/lettuce_sim.ron
-//!   --objects 200`: 0 / 68.5 / 99.5 %; the thesis's own numbers imply such a spread: LIFT
-//!   without assumptions starts at the middle force and held 35 %). μ was set by that sweep:
-//!   0.26 holds 74.5 % at the middle action, 0.24 leaves the largest heads unholdable at 30 N.
+//! * **the force decides**, with the spread the thesis's own baselines imply. LIFT without
+//!   assumptions leaves its untried outer entries tied, so its first episodes all start at
+//!   the middle force (15 N) and read the plant's hold rate there: 35.3 % in the thesis. Flat
+//!   Q(λ), whose untried inner states tie the same way (docs/design.md §6), starts every hold
+//!   there too and held 43.3 %. So about two heads in five held at the middle action of the
+//!   thesis's plant. With the pads meeting the head parallel, a head is held by friction
+//!   alone when the grip reaches `m·g/(2μ)`, which for 0.9 kg at s = 1 and μ = 0.19 runs from
+//!   8.0 N (s = 0.7) over 16.9 N (s = 0.9) to 30.9 N (s = 1.1; the pads' slight convergence
+//!   brings the tilt-corrected limit to 26 N, and the bisected minimum is 28.8 N). Over the
+//!   size distribution the lowest action (1.5 N) then holds no head, the middle action about
+//!   two in five and the top action (30 N) all but the largest (`liftcell force-sweep
+//!   scenes/lettuce_sim.ron --objects 200`: 0 / 40.5 / 99.0 %; heads above s ≈ 1.14, about
+//!   one draw in 150, cannot be held within the range). μ was set by that sweep: 0.20 holds
+//!   47 % at the middle action, 0.185 leaves 97.5 % at the top; the size distribution, the
+//!   learner's tables, the rewards and the action range are the thesis's, untouched.
 //!
-//! μ = 0.245 is a wet, waxy leaf on the pads' silicone (a lubricated contact; dry produce on
+//! μ = 0.19 is a wet, waxy leaf on the pads' silicone (a lubricated contact; dry produce on
 //! rubber reads 0.4–0.6). 0.9 kg is heavier than a real head of this size (1.7 g/cm³): with
-//! a real density (~0.6 g/cm³) the same spread would need μ ≈ 0.09, an ice-like contact. The
+//! a real density (~0.6 g/cm³) the same spread would need μ ≈ 0.07, an ice-like contact. The
 //! two are one choice, the ratio `m/μ` that places the friction limits in the action range;
-//! the soft-body scene (`scenes/lettuce_soft.ron`) keeps μ = 0.5 so its heads have a
-//! bruise-free holding force.
+//! the soft-body scene (`scenes/lettuce_soft.ron`) keeps μ = 0.5, because its question is
+//! another one: whether a head is held *without bruising*, which needs a holding force below
+//! the bruising pressure (a wet μ puts the friction limit of most heads above it).
 //! Draws are clamped to s ∈ [0.6, 1.25] so an extreme draw still fits the open hand.
 //!
 //! Flesh: a whole head gives a few millimetres under a firm pinch (stiffness 4 kN/m, an
@@ -56,7 +62,7 @@ impl FoodType for Lettuce {
             name: "lettuce".into(),
             shape: FoodShape::Cylinder { radius_m: 0.035, length_m: 0.140 },
             mass: Mass::Kg(0.9),
-            friction: 0.245,
+            friction: 0.19,
             scale: ScaleDistribution { mean: 0.9, std: 0.1, min: 0.6, max: 1.25 },
             compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
             damage_pressure_kpa: 40.0,
