@@ -9,11 +9,11 @@ cd "$(dirname "$0")/.."
 root=$PWD
 work=$root/target/viewer-test
 
-echo "== cargo tests"
-cargo test --workspace --release
+echo "== cargo tests (with the ROS 2 feature)"
+cargo test --workspace --release --features liftcell/ros2
 
 echo "== a recording to view and export"
-cargo build --release -p liftcell --quiet
+cargo build --release -p liftcell --features ros2 --quiet
 rm -rf "$work" && mkdir -p "$work/shots"
 # Six LIFT episodes of the thesis cell (seed 2019): the first two are held, the rest dropped.
 ./target/release/liftcell run scenes/lettuce_sim.ron --rollouts 1 --episodes 6 \
@@ -34,6 +34,10 @@ CARGO_TARGET_DIR="$root/target" "$root/target/venv/bin/pip" install --quiet --di
 "$root/target/venv/bin/pip" install --quiet --disable-pip-version-check -r python/requirements-test.txt
 # The Ray tests start a head and a second node on 127.0.0.1 themselves, and stop them.
 "$root/target/venv/bin/python" -m pytest -q python/tests
+
+echo "== ROS 2 against Cyclone DDS, inside a network namespace of the test's own"
+"$root/target/venv/bin/pip" install --quiet --disable-pip-version-check -r tests/ros2/requirements.txt
+LIFTCELL_BIN="$root/target/release/liftcell" tests/ros2/run.sh "$root/target/venv/bin/python" -m pytest -q tests/ros2
 
 echo "== the replay page in Chromium (headless)"
 if ! command -v chromium > /dev/null; then

@@ -11,6 +11,7 @@
 pub mod export;
 pub mod plots;
 pub mod results;
+pub mod ros2;
 pub mod study;
 pub mod tools;
 pub mod view;
@@ -26,6 +27,14 @@ use std::sync::Arc;
 /// its DSACON32m pads, or their emulator (`Sdh`).
 pub fn backends() -> Backends {
     Backends::default().with::<liftcell_sim_rapier::SimRapierPlugin>().with::<liftcell_sdh::SdhPlugin>()
+}
+
+/// The installer of a scene's cells: its backend, with the scene's ROS 2 camera source and
+/// live topics where it asks for them ([`ros2::extend`]; `algorithm` names the episodes'
+/// rows on the live topic).
+pub fn installer(scene: &Scene, feed: &[FeedType], algorithm: liftcell_core::learn::Algorithm) -> Result<Box<liftcell_core::backend::BackendInstaller>, String> {
+    let backend = backends().installer(scene)?;
+    ros2::extend(scene, feed, algorithm, backend)
 }
 
 /// The food types compiled into liftcell (lettuce, courgette); run-time plugins are loaded

@@ -393,6 +393,26 @@ struct SdhEmulatorArgs {
     /// Seed of the fault draws.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Publish the scene's simulated camera over the emulator's world on ROS 2, as a camera
+    /// driver would (16UC1 depth and CameraInfo; the empty support, or the placed object
+    /// lying on it). Needs the `ros2` build.
+    #[arg(long)]
+    ros2_camera: bool,
+    /// The camera node's depth topic.
+    #[arg(long, default_value = "/camera/depth/image_rect_raw")]
+    camera_depth_topic: String,
+    /// The camera node's CameraInfo topic.
+    #[arg(long, default_value = "/camera/depth/camera_info")]
+    camera_info_topic: String,
+    /// The camera node's DDS domain (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    camera_domain: Option<u16>,
+    /// The camera node's frame rate, Hz.
+    #[arg(long, default_value_t = 30.0)]
+    camera_rate: f64,
+    /// Publish reliable instead of best effort.
+    #[arg(long)]
+    camera_reliable: bool,
 }
 
 /// The arguments of `liftcell plugins`.
@@ -486,7 +506,10 @@ fn check(args: CheckArgs) -> Result<()> {
 }
 
 fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
-    let SdhEmulatorArgs { scene, pa_per_count, port_hand, port_tactile, port_world, lockstep, drop_bytes, corrupt_crc, delay_ms, stall_after, stall_ms, disconnect_after, over_temperature, blocked_axis, seed } = args;
+    let SdhEmulatorArgs {
+        scene, pa_per_count, port_hand, port_tactile, port_world, lockstep, drop_bytes, corrupt_crc, delay_ms, stall_after, stall_ms, disconnect_after, over_temperature,
+        blocked_axis, seed, ros2_camera, camera_depth_topic, camera_info_topic, camera_domain, camera_rate, camera_reliable,
+    } = args;
     use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults};
     let (s, _) = load_scene(&scene);
     let faults = Faults {
@@ -516,8 +539,32 @@ fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
         }
         pads = pads.with_pa_per_count(pa);
     }
+    for (flag, topic) in [("--camera-depth-topic", &camera_depth_topic), ("--camera-info-topic", &camera_info_topic)] {
+        if let Err(m) = liftcell_core::scene::check_ros_topic(topic) {
+            refuse(&format!("{flag}: {m}"));
+        }
+    }
+    if !(camera_rate.is_finite() && (0.1..=1000.0).contains(&camera_rate)) {
+        refuse(&format!("--camera-rate: must be in [0.1, 1000] Hz, got {camera_rate}"));
+    }
+    let camera_scene = s.clone();
     let emu = Emulator::start(EmulatorConfig { scene: s, pads, hand_port: port_hand, tactile_port: port_tactile, world_port: port_world, lockstep, faults, seed })
         .map_err(anyhow::Error::msg)?;
+    #[cfg(feature = "ros2")]
+    let _camera = if ros2_camera {
+        let domain = liftcell_core::scene::ros_domain(camera_domain).map_err(|e| anyhow::anyhow!("--camera-domain: {e}"))?;
+        let config = liftcell_ros2::node::CameraNodeConfig { domain, depth: camera_depth_topic.clone(), info: camera_info_topic.clone(), rate_hz: camera_rate, reliable: camera_reliable };
+        let node = liftcell::ros2::emulator_camera(&camera_scene, emu.support_watch(), config).map_err(anyhow::Error::msg)?;
+        out!("sdh-emulator: camera on ROS 2 domain {domain}: {camera_depth_topic}, {camera_info_topic} at {camera_rate} Hz ({})", if camera_reliable { "reliable" } else { "best effort" });
+        Some(node)
+    } else {
+        None
+    };
+    #[cfg(not(feature = "ros2"))]
+    if ros2_camera {
+        let _ = (&camera_scene, camera_domain, camera_reliable);
+        refuse("--ros2-camera: this liftcell was built without ROS 2: build with `cargo build --release --features ros2`");
+    }
     out!(
         "sdh-emulator: hand 127.0.0.1:{}, tactile 127.0.0.1:{}, world 127.0.0.1:{} ({})",
         emu.hand_port,

@@ -14,13 +14,7 @@ use std::path::Path;
 /// Writes a run's files into `out`: episodes.csv, skipped.csv, learners/, success.svg/.png (and
 /// success_by_type.svg/.png for a mixed feed), summary.json; returns the summary.
 pub fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &RunResult, wall: f64) -> Result<Summary, CellError> {
-    let features_of: Vec<Vec<String>> = feed.iter().map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).collect();
-    let mut names: Vec<String> = Vec::new();
-    for n in features_of.iter().flatten() {
-        if !names.contains(n) {
-            names.push(n.clone());
-        }
-    }
+    let (names, features_of) = feature_columns(feed);
     // All or nothing: a write that fails (a full disk) leaves the folder's earlier files.
     write_staged(out, |dir| {
         write_episodes_csv(&dir.join("episodes.csv"), result, &names, &features_of)?;
@@ -37,6 +31,19 @@ pub fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &RunR
     })
 }
 
+/// The feature columns of `episodes.csv` (the union over the feed's types, in order) and
+/// each type's own features.
+pub fn feature_columns(feed: &[FeedType]) -> (Vec<String>, Vec<Vec<String>>) {
+    let features_of: Vec<Vec<String>> = feed.iter().map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).collect();
+    let mut names: Vec<String> = Vec::new();
+    for n in features_of.iter().flatten() {
+        if !names.contains(n) {
+            names.push(n.clone());
+        }
+    }
+    (names, features_of)
+}
+
 /// Writes `episodes.csv` (one row per roll-out × episode; fixed number formatting, so the
 /// same scene and seed give the same bytes).
 /// `feature_names` are the columns (the union over the feed's types); each row fills the
@@ -44,6 +51,15 @@ pub fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &RunR
 pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[String], features_of: &[Vec<String>]) -> Result<(), CellError> {
     let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
     let mut w = csv::Writer::from_path(path).map_err(|e| io(e.into()))?;
+    w.write_record(episode_header(feature_names)).map_err(|e| io(e.into()))?;
+    for r in &result.records {
+        w.write_record(episode_row(result.algorithm, r, feature_names, features_of)).map_err(|e| io(e.into()))?;
+    }
+    w.flush().map_err(io)
+}
+
+/// The columns of `episodes.csv` for these feature columns.
+pub fn episode_header(feature_names: &[String]) -> Vec<String> {
     let mut header: Vec<String> = ["algorithm", "rollout", "episode", "food", "scale"].map(String::from).to_vec();
     header.extend(feature_names.iter().map(|n| format!("{n}_mm")));
     header.extend(
@@ -54,41 +70,42 @@ pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[Stri
         ]
         .map(String::from),
     );
-    w.write_record(&header).map_err(|e| io(e.into()))?;
-    for r in &result.records {
-        let mut row = vec![
-            result.algorithm.cli_name().to_owned(),
-            r.rollout.to_string(),
-            r.episode.to_string(),
-            r.food.clone(),
-            format!("{:.6}", r.scale),
-        ];
-        let own = features_of.get(r.food_index).map(Vec::as_slice).unwrap_or_default();
-        row.extend(feature_names.iter().map(|name| {
-            own.iter().position(|n| n == name).and_then(|i| r.features.get(i)).map(|f| format!("{f:.3}")).unwrap_or_default()
-        }));
-        let l = &r.learning;
-        row.extend([
-            r.initial_action.to_string(),
-            format!("{:.4}", r.initial_force_n),
-            u8::from(r.success).to_string(),
-            r.reason.as_str().to_owned(),
-            format!("{:.6}", l.r0),
-            format!("{:.6}", l.j),
-            format!("{:.6}", l.j_force),
-            format!("{:.6}", l.j_disturbance),
-            format!("{:.4}", r.mean_force_n),
-            format!("{:.4}", r.peak_force_n),
-            r.min_force_n.map(|m| format!("{m:.4}")).unwrap_or_default(),
-            r.min_force_n.filter(|_| r.success).map(|m| format!("{:.4}", r.mean_force_n / m)).unwrap_or_default(),
-            format!("{:.2}", r.peak_pressure_kpa),
-            u8::from(r.damaged).to_string(),
-            r.plastic_volume_mm3.map(|v| format!("{v:.1}")).unwrap_or_default(),
-            u8::from(r.bruised).to_string(),
-        ]);
-        w.write_record(&row).map_err(|e| io(e.into()))?;
-    }
-    w.flush().map_err(io)
+    header
+}
+
+/// One episode's row of `episodes.csv` (the fields of [`episode_header`]).
+pub fn episode_row(algorithm: Algorithm, r: &EpisodeRecord, feature_names: &[String], features_of: &[Vec<String>]) -> Vec<String> {
+    let mut row = vec![algorithm.cli_name().to_owned(), r.rollout.to_string(), r.episode.to_string(), r.food.clone(), format!("{:.6}", r.scale)];
+    let own = features_of.get(r.food_index).map(Vec::as_slice).unwrap_or_default();
+    row.extend(feature_names.iter().map(|name| own.iter().position(|n| n == name).and_then(|i| r.features.get(i)).map(|f| format!("{f:.3}")).unwrap_or_default()));
+    let l = &r.learning;
+    row.extend([
+        r.initial_action.to_string(),
+        format!("{:.4}", r.initial_force_n),
+        u8::from(r.success).to_string(),
+        r.reason.as_str().to_owned(),
+        format!("{:.6}", l.r0),
+        format!("{:.6}", l.j),
+        format!("{:.6}", l.j_force),
+        format!("{:.6}", l.j_disturbance),
+        format!("{:.4}", r.mean_force_n),
+        format!("{:.4}", r.peak_force_n),
+        r.min_force_n.map(|m| format!("{m:.4}")).unwrap_or_default(),
+        r.min_force_n.filter(|_| r.success).map(|m| format!("{:.4}", r.mean_force_n / m)).unwrap_or_default(),
+        format!("{:.2}", r.peak_pressure_kpa),
+        u8::from(r.damaged).to_string(),
+        r.plastic_volume_mm3.map(|v| format!("{v:.1}")).unwrap_or_default(),
+        u8::from(r.bruised).to_string(),
+    ]);
+    row
+}
+
+/// One CSV line of `fields` (quoted as the csv crate quotes them in `episodes.csv`).
+pub fn csv_line(fields: &[String]) -> String {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let _ = w.write_record(fields);
+    let bytes = w.into_inner().unwrap_or_default();
+    String::from_utf8_lossy(&bytes).trim_end_matches(['\r', '\n']).to_owned()
 }
 
 /// Writes `skipped.csv`: the draws the vision pipeline could not measure, and why.

@@ -65,7 +65,7 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CellError + '_ {
 /// `skipped.csv`, `learners/` and the success plots into `out` (all or nothing); returns the
 /// run and its summary. `progress(rollout)` is called after every finished episode.
 pub fn run_study(scene: &Arc<Scene>, feed: &[FeedType], study: &Study, out: &Path, progress: &(dyn Fn(usize) + Sync)) -> Result<(RunResult, Summary), CellError> {
-    let mut backend = crate::backends().installer(scene).map_err(CellError::Backend)?;
+    let mut backend = crate::installer(scene, feed, study.algorithm).map_err(CellError::Backend)?;
     if let Some(dir) = &study.record {
         if study.rollouts != 1 && study.record_episodes.is_none() {
             return Err(CellError::Backend("a whole recording holds one roll-out: run it with one, or choose episodes of roll-out 0 to record".into()));

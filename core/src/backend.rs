@@ -125,7 +125,15 @@ pub struct DepthFrames {
     pub intrinsics: Option<crate::vision::Intrinsics>,
     /// The episode generation these frames belong to.
     pub generation: u64,
+    /// The frames' own time stamps (reference, object), ns since the Unix epoch, where a
+    /// camera gave them (a ROS 2 driver's header stamps; the simulated camera has none).
+    pub stamps_ns: Option<[u64; 2]>,
 }
+
+/// A person runs the cell (`operator: Manual` on a real hand): a camera source asks them to
+/// clear the support before it takes the reference frame. Inserted by the backend.
+#[derive(Resource, Debug, Clone, Copy, Default)]
+pub struct ManualOperator;
 
 /// Standard gravity, m/s²: what the cell's friction limits use unless the backend says
 /// otherwise ([`Gravity`]).
@@ -316,10 +324,10 @@ impl Backends {
 }
 
 /// Registers the contract's messages in a cell and rotates their buffers once per tick,
-/// after `Spawn` (the cell's schedule is not bevy's main one, so nothing else would).
+/// after `Observe` (the cell's schedule is not bevy's main one, so nothing else would).
 pub(crate) fn install_messages(app: &mut App) {
     app.init_resource::<Messages<ObjectDue>>().init_resource::<Messages<Load>>();
-    app.add_systems(crate::cell::Tick, rotate_messages.after(CellSystems::Spawn));
+    app.add_systems(crate::cell::Tick, rotate_messages.after(CellSystems::Observe));
 }
 
 fn rotate_messages(mut due: ResMut<Messages<ObjectDue>>, mut load: ResMut<Messages<Load>>) {

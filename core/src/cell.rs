@@ -64,8 +64,14 @@ pub enum CellSystems {
     Step,
     /// Episode bookkeeping.
     Episode,
+    /// A camera source that is not the backend's takes the new episode's reference frame
+    /// (the empty support), before the object is placed.
+    Reference,
     /// Backend spawns the new object.
     Spawn,
+    /// A camera source that is not the backend's takes the frame with the object, and fills
+    /// the camera's `DepthFrames`; live publishers read the finished tick.
+    Observe,
 }
 
 /// The scene this cell runs.
@@ -427,7 +433,9 @@ pub fn build_cell(
             CellSystems::Act,
             CellSystems::Step,
             CellSystems::Episode,
+            CellSystems::Reference,
             CellSystems::Spawn,
+            CellSystems::Observe,
         )
             .chain(),
     );

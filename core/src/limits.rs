@@ -73,6 +73,12 @@ pub const SCALE: Range = Range::new(0.05, 20.0, "");
 pub const RESOLUTION_N: Range = Range::new(1e-3, 10.0, "N");
 /// A camera height above the support, m.
 pub const CAMERA_HEIGHT_M: Range = Range::new(0.05, 20.0, "m");
+/// A camera's frame age bound and its silence timeout, s.
+pub const CAMERA_WAIT_S: Range = Range::new(1e-3, 600.0, "s");
+/// Largest depth image a camera source takes, bytes (a 4096 × 4096 32FC1 frame).
+pub const MAX_DEPTH_IMAGE_BYTES: u64 = 64 << 20;
+/// Largest depth image side a camera source takes, px.
+pub const MAX_DEPTH_IMAGE_SIDE_PX: u32 = 4096;
 /// A probability.
 pub const PROBABILITY: Range = Range::new(0.0, 1.0, "");
 /// An injected delay or stall of the emulator, ms.

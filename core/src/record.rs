@@ -100,6 +100,10 @@ pub struct TickRecord {
     /// Intrinsics of the depth frames saved for this generation, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub intrinsics: Option<Intrinsics>,
+    /// The saved frames' own time stamps (reference, object), ns since the Unix epoch, where
+    /// the camera gave them (a ROS 2 driver's header stamps).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame_stamps_ns: Option<[u64; 2]>,
     /// The backend's pressure on the food this tick, kPa (damage accounting), if it reports one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub food_kpa: Option<f64>,
@@ -287,7 +291,8 @@ pub fn record_tick(
     }
 }
 
-type HandView<'a> = (&'a JointState, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a crate::afferents::Afferents, &'a crate::backend::LinkPoses);
+/// The hand's components a tick's record reads.
+pub type HandView<'a> = (&'a JointState, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a crate::afferents::Afferents, &'a crate::backend::LinkPoses);
 
 /// Writes one tick's line (and, on the tick an object was placed, its depth frames).
 #[allow(clippy::too_many_arguments)]
@@ -303,31 +308,62 @@ fn record_line(
 ) {
     let spawned = placed.is_some();
     let mut intrinsics = None;
+    let mut frame_stamps_ns = None;
     if let Some(generation) = placed {
         if let Some(f) = cameras.iter().find(|f| f.generation == generation && f.intrinsics.is_some()) {
             let base = rec.dir.join("frames").join(format!("gen-{generation}"));
             let saved = f.reference.write_png(&base.with_extension("reference.png")).and_then(|_| f.object.write_png(&base.with_extension("object.png")));
             match saved {
-                Ok(()) => intrinsics = f.intrinsics,
+                Ok(()) => {
+                    intrinsics = f.intrinsics;
+                    frame_stamps_ns = f.stamps_ns;
+                }
                 Err(e) => {
                     rec.error.get_or_insert(e);
                 }
             }
         }
     }
-    let line = TickRecord {
+    let links = rec.kinematics.as_ref().map(|(k, names)| (k.as_ref(), names.as_slice()));
+    let mut line = tick_record(clock, episode, (joints, frame, cmd, food, ctrl, aff, link_poses), objects, links);
+    line.rng_after_spawn = spawned.then(|| rng.0.clone());
+    line.intrinsics = intrinsics;
+    line.frame_stamps_ns = frame_stamps_ns;
+    line.episode = rec.episode_of.get(&episode.generation).copied();
+    let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|t| writeln!(rec.ticks, "{t}").map_err(|e| e.to_string()));
+    match written {
+        Ok(()) => rec.ticks_written += 1,
+        Err(e) => {
+            rec.error.get_or_insert(e);
+        }
+    }
+}
+
+/// The tick as a recording's line (and the live bridge's messages) see it: sensor frames,
+/// commands, forces, phase, link and object poses (links through `kinematics`, the links'
+/// names in its walk order, where given). What only a recording knows (the generator's
+/// state, saved frames, the episode index) is left empty.
+pub fn tick_record(
+    clock: &crate::cell::Clock,
+    episode: &EpisodeState,
+    (joints, frame, cmd, food, ctrl, aff, link_poses): HandView<'_>,
+    objects: &Query<&crate::backend::ObjectPose>,
+    kinematics: Option<(&crate::kinematics::HandKinematics, &[String])>,
+) -> TickRecord {
+    TickRecord {
         tick: clock.tick,
         position_rad: joints.position_rad,
         velocity_rad_s: joints.velocity_rad_s,
         pads: frame.pads.to_vec(),
         commands: cmd.joints,
         generation: episode.generation,
-        rng_after_spawn: spawned.then(|| rng.0.clone()),
-        intrinsics,
+        rng_after_spawn: None,
+        intrinsics: None,
+        frame_stamps_ns: None,
         food_kpa: food.peak_kpa,
         food_plastic_mm3: food.plastic_mm3,
         load_released: Some(ctrl.load_released),
-        episode: rec.episode_of.get(&episode.generation).copied(),
+        episode: None,
         phase: Some(format!("{:?}", ctrl.phase)),
         forces: Some(TickForces {
             desired_n: episode.desired_force_n,
@@ -338,22 +374,15 @@ fn record_line(
             left_contact: aff.left_contact,
             right_contact: aff.right_contact,
         }),
-        links: rec.kinematics.as_ref().map_or_else(Vec::new, |(k, names)| world_links(k, names, &joints.position_rad, &link_poses.0)),
+        links: kinematics.map_or_else(Vec::new, |(k, names)| world_links(k, names, &joints.position_rad, &link_poses.0)),
         object_pose: objects.iter().find_map(|p| p.0).map(|p| p.map(|v| v as f32)),
-    };
-    let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|t| writeln!(rec.ticks, "{t}").map_err(|e| e.to_string()));
-    match written {
-        Ok(()) => rec.ticks_written += 1,
-        Err(e) => {
-            rec.error.get_or_insert(e);
-        }
     }
 }
 
-/// Every link's world pose: the backend's where it reports one (by name), else its parent's
+/// Every link's world pose (what the recording and the live bridge write): the backend's where it reports one (by name), else its parent's
 /// (as recorded) times the link's pose relative to it by the kinematics; the palm and links
 /// under it without a report, the kinematics on the cell's mount.
-fn world_links(k: &crate::kinematics::HandKinematics, names: &[String], q: &[f64; NUM_JOINTS], reported: &[(String, [f64; 7])]) -> Vec<[f32; 7]> {
+pub fn world_links(k: &crate::kinematics::HandKinematics, names: &[String], q: &[f64; NUM_JOINTS], reported: &[(String, [f64; 7])]) -> Vec<[f32; 7]> {
     use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
     let iso = |p: &[f64; 7]| Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_quaternion(Quaternion::new(p[6], p[3], p[4], p[5])));
     let fk = k.link_poses(q);
@@ -379,7 +408,7 @@ pub fn pose7(p: &nalgebra::Isometry3<f64>) -> [f32; 7] {
 /// Adds the recorder to a cell (its system runs after the whole tick).
 pub fn install_recorder(app: &mut App, recorder: Recorder) {
     app.insert_resource(recorder);
-    app.add_systems(Tick, record_tick.after(CellSystems::Spawn));
+    app.add_systems(Tick, record_tick.after(CellSystems::Observe));
 }
 
 /// Whether a recording is complete: its end marker is there and names as many ticks as

@@ -144,7 +144,7 @@ fn replay_spawn(
         let base = replay.dir.join("frames").join(format!("gen-{}", t.generation));
         let read = |suffix: &str| DepthImage::read_png(&base.with_extension(suffix));
         match (read("reference.png"), read("object.png")) {
-            (Ok(reference), Ok(image)) => *frames = DepthFrames { reference, object: image, intrinsics: Some(k), generation: object.generation },
+            (Ok(reference), Ok(image)) => *frames = DepthFrames { reference, object: image, intrinsics: Some(k), generation: object.generation, stamps_ns: None },
             (Err(e), _) | (_, Err(e)) => replay.missing_frames.push(format!("gen-{}: {e}", t.generation)),
         }
     }

@@ -165,6 +165,82 @@ pub struct CameraConfig {
     pub position_m: Vec<f64>,
     /// Point the optical axis goes through, m (x, y, z).
     pub look_at_m: Vec<f64>,
+    /// Where the depth frames come from: the backend's simulated camera (`Simulated`, the
+    /// default) or a ROS 2 camera driver (`Ros2(…)`, on any backend).
+    #[serde(default)]
+    pub source: CameraSource,
+}
+
+/// Where the cell's depth frames come from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub enum CameraSource {
+    /// The backend renders them (the simulation's camera model above the support).
+    #[default]
+    Simulated,
+    /// A ROS 2 camera driver: `sensor_msgs/Image` depth frames (16UC1 in mm or 32FC1 in m,
+    /// REP 118) and their `sensor_msgs/CameraInfo` (the intrinsics come from its K).
+    Ros2(Ros2Camera),
+}
+
+impl CameraSource {
+    /// The ROS 2 camera, if the frames come from one.
+    pub fn ros2(&self) -> Option<&Ros2Camera> {
+        match self {
+            CameraSource::Ros2(r) => Some(r),
+            CameraSource::Simulated => None,
+        }
+    }
+}
+
+/// A ROS 2 depth camera (docs/ros2.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ros2Camera {
+    /// The depth image topic, e.g. `/camera/depth/image_rect_raw`.
+    pub depth: String,
+    /// Its CameraInfo topic, e.g. `/camera/depth/camera_info`.
+    pub info: String,
+    /// The DDS domain; absent: `ROS_DOMAIN_ID`, else 0, as the ROS 2 tools read it.
+    #[serde(default)]
+    pub domain: Option<u16>,
+    /// A frame whose time stamp is older than this when it is used is not used, s.
+    #[serde(default = "default_max_age_s")]
+    pub max_age_s: f64,
+    /// How long the cell waits for a usable frame before the camera counts as lost (the
+    /// episode ends as a fault, the study keeps what it has), s.
+    #[serde(default = "default_camera_timeout_s")]
+    pub timeout_s: f64,
+}
+
+fn default_max_age_s() -> f64 {
+    0.5
+}
+
+fn default_camera_timeout_s() -> f64 {
+    5.0
+}
+
+/// The cell live on ROS 2 (`live: Some((…))`): its joint states, transforms, pads, forces,
+/// phase and episodes published while it runs (docs/ros2.md lists the topics).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct LiveConfig {
+    /// The DDS domain; absent: `ROS_DOMAIN_ID`, else 0.
+    #[serde(default)]
+    pub domain: Option<u16>,
+}
+
+/// The DDS domain a ROS 2 tool would use: the scene's, else `ROS_DOMAIN_ID`, else 0. An
+/// unreadable `ROS_DOMAIN_ID` is an error naming it.
+pub fn ros_domain(scene_domain: Option<u16>) -> Result<u16, String> {
+    if let Some(d) = scene_domain {
+        return Ok(d);
+    }
+    match std::env::var("ROS_DOMAIN_ID") {
+        Ok(v) if v.trim().is_empty() => Ok(0),
+        Ok(v) => v.trim().parse::<u16>().ok().filter(|d| *d <= 232).ok_or_else(|| format!("ROS_DOMAIN_ID={v}: expected a domain id 0–232")),
+        Err(_) => Ok(0),
+    }
 }
 
 /// How the feed picks the next object's type.
@@ -354,6 +430,9 @@ pub struct Scene {
     pub hand: HandConfig,
     /// The camera.
     pub camera: CameraConfig,
+    /// The cell live on ROS 2 (absent: nothing is published).
+    #[serde(default)]
+    pub live: Option<LiveConfig>,
     /// The food feed.
     pub food: FeedConfig,
     /// Where visual features come from.
@@ -583,6 +662,29 @@ impl Scene {
                 bad(name, format!("expected 3 finite coordinates [x, y, z] in metres, got {v:?}"));
             }
         }
+        if let Some(r) = self.camera.source.ros2() {
+            for (name, topic) in [("camera.source.depth", &r.depth), ("camera.source.info", &r.info)] {
+                if let Err(m) = check_ros_topic(topic) {
+                    bad(name, m);
+                }
+            }
+            if r.depth == r.info {
+                bad("camera.source.info", "must be another topic than the depth image's".into());
+            }
+            for (name, v) in [("camera.source.max_age_s", r.max_age_s), ("camera.source.timeout_s", r.timeout_s)] {
+                if let Some(m) = crate::limits::CAMERA_WAIT_S.check(v) {
+                    bad(name, m);
+                }
+            }
+            if matches!(r.domain, Some(d) if d > 232) {
+                bad("camera.source.domain", format!("must be a DDS domain id 0–232, got {}", r.domain.unwrap_or_default()));
+            }
+        }
+        if let Some(LiveConfig { domain: Some(d) }) = &self.live {
+            if *d > 232 {
+                bad("live.domain", format!("must be a DDS domain id 0–232, got {d}"));
+            }
+        }
         let pads = &self.hand.pads;
         for (name, v) in [("hand.pads.texel_width_mm", pads.texel_width_mm), ("hand.pads.texel_height_mm", pads.texel_height_mm)] {
             if !positive(v) {
@@ -741,3 +843,13 @@ pub fn find_plugin(entry: &Path) -> Result<PathBuf, String> {
     })
 }
 
+
+/// A ROS 2 topic name as the cell accepts it: absolute, of `[A-Za-z0-9_/]`, no empty or
+/// digit-led token (the ROS 2 name rules, without substitutions).
+pub fn check_ros_topic(topic: &str) -> Result<(), String> {
+    let ok = topic.starts_with('/')
+        && topic.len() > 1
+        && !topic.ends_with('/')
+        && topic.split('/').skip(1).all(|t| !t.is_empty() && !t.starts_with(|c: char| c.is_ascii_digit()) && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'));
+    if ok { Ok(()) } else { Err(format!("`{topic}` is not an absolute ROS 2 topic name (for example /camera/depth/image_rect_raw)")) }
+}

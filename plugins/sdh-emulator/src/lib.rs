@@ -124,6 +124,36 @@ struct Hand {
     events: Vec<(f64, String)>,
     start: Instant,
     rng: rand_chacha::ChaCha8Rng,
+    /// What a camera over the support sees: the placed object lying there (shape, x, y, yaw),
+    /// from `Place` until `Clear`.
+    on_support: Option<SupportView>,
+    /// Objects placed so far (the support pose of each is drawn from its own stream).
+    placements: u64,
+}
+
+/// Reads what a camera over the emulator's support sees, from any thread.
+#[derive(Clone)]
+pub struct SupportWatch(Arc<Shared>);
+
+impl SupportWatch {
+    /// The placed object lying on the support, or `None` for the empty support.
+    pub fn view(&self) -> Option<SupportView> {
+        self.0.lock().on_support
+    }
+}
+
+/// The object lying on the support as a camera above it sees it (the simulated protocol:
+/// the object in view at a random spot, ±3 cm, and yaw, before it goes into the hand).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupportView {
+    /// The object's shape (scaled).
+    pub shape: liftcell_core::food::FoodShape,
+    /// Position on the support, m.
+    pub x_m: f64,
+    /// Position on the support, m.
+    pub y_m: f64,
+    /// Yaw about the vertical, rad.
+    pub yaw_rad: f64,
 }
 
 impl Hand {
@@ -210,6 +240,16 @@ impl Hand {
 
     fn place(&mut self, obj: &PlaceObject) {
         self.world = SimWorld::build(&self.model, &self.settings, self.rate_hz, &self.pregrasp, Some(&obj.sample()));
+        // Its own stream per placement: the camera's view never moves the physics' noise.
+        let mut view_rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0x5EE_0000 + self.placements);
+        self.placements += 1;
+        use rand::Rng;
+        self.on_support = Some(SupportView {
+            shape: obj.shape,
+            x_m: view_rng.random_range(-0.03..0.03),
+            y_m: view_rng.random_range(-0.03..0.03),
+            yaw_rad: view_rng.random_range(-std::f64::consts::FRAC_PI_2..std::f64::consts::FRAC_PI_2),
+        });
         self.host_loads = false;
         self.ref_v = [0.0; NUM_AXES];
         self.target_v = [0.0; NUM_AXES];
@@ -359,6 +399,8 @@ impl Emulator {
             events: Vec::new(),
             start: now,
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(config.seed),
+            on_support: None,
+            placements: 0,
         };
         hand.target_p = hand.positions_deg();
         let shared = Arc::new(Shared { hand: Mutex::new(hand), ticked: Condvar::new(), quit: AtomicBool::new(false), lockstep: config.lockstep });
@@ -403,6 +445,17 @@ impl Emulator {
     /// Places an object.
     pub fn place(&self, obj: &PlaceObject) {
         self.shared.lock().place(obj);
+    }
+
+    /// What a camera over the support sees now: the placed object lying there, or the empty
+    /// support (before the first `Place`, and after `Clear`).
+    pub fn support_view(&self) -> Option<SupportView> {
+        self.shared.lock().on_support
+    }
+
+    /// A handle that reads [`Emulator::support_view`] from another thread (a camera node).
+    pub fn support_watch(&self) -> SupportWatch {
+        SupportWatch(self.shared.clone())
     }
 
     /// Stops every thread.
@@ -1050,6 +1103,12 @@ fn serve_world(mut stream: TcpStream, shared: Arc<Shared>) {
                     h.host_loads = true;
                     h.world.set_gravity(released);
                     h.event(format!("load {}", if released { "released" } else { "supported" }));
+                    serde_json::json!({ "ok": true })
+                }
+                Ok(WorldRequest::Clear) => {
+                    let mut h = shared.lock();
+                    h.on_support = None;
+                    h.event("support cleared");
                     serde_json::json!({ "ok": true })
                 }
                 Ok(WorldRequest::Status) => serde_json::to_value(shared.lock().status()).unwrap_or_default(),

@@ -24,7 +24,7 @@ use crate::sdh_wire::{self, BinaryRequest, NUM_AXES, code};
 use crate::tactile::TactileClient;
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
-use liftcell_core::backend::{Backend, BackendFault, Load, ObjectDue};
+use liftcell_core::backend::{Backend, BackendFault, Load, ManualOperator, ObjectDue};
 use liftcell_core::cell::{CellSystems, Hand, SceneConfig, Tick};
 use liftcell_core::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, TactileFrame, firmware_deg_to_thesis_rad, thesis_rad_to_firmware_deg};
 use crate::settings::{Operator, SdhController, SdhProtocol, SdhSettings, Timing};
@@ -107,12 +107,16 @@ impl Plugin for SdhPlugin {
     fn build(&self, app: &mut App) {
         let rate_hz = app.world().resource::<SceneConfig>().0.controller.rate_hz;
         app.insert_resource(SdhBackend { settings: self.settings.clone(), rate_hz, driver: std::sync::Mutex::new(None), tried: false, next_tick: None });
+        if matches!(self.settings.operator, Operator::Manual) {
+            app.insert_resource(ManualOperator);
+        }
         app.add_systems(
             Tick,
             (
                 sense.in_set(CellSystems::Sense),
                 act.in_set(CellSystems::Act),
                 step.in_set(CellSystems::Step),
+                clear_support.in_set(CellSystems::Episode).after(liftcell_core::cell::start_episode),
                 spawn.in_set(CellSystems::Spawn),
             ),
         );
@@ -361,6 +365,21 @@ pub fn step(mut backend: ResMut<SdhBackend>) {
     }
     // After a long stall do not try to catch up.
     backend.next_tick = Some(if Instant::now() > next + period { Instant::now() + period } else { next + period });
+}
+
+/// Episode: before a camera source takes a new episode's reference frame, the emulator's
+/// operator takes the last object off the support (`Clear` on the world port), so the frame
+/// shows the empty support (the thesis's protocol: a reference frame without the object,
+/// then the object arrives). A person (`operator: Manual`) is asked by the camera source.
+pub fn clear_support(scene: Res<SceneConfig>, mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, mut due: MessageReader<ObjectDue>) {
+    if due.read().last().is_none() || fault.0.is_some() || scene.0.camera.source.ros2().is_none() || scene.0.features != liftcell_core::scene::FeatureSource::Vision {
+        return;
+    }
+    let Some(d) = backend.driver().as_mut() else { return };
+    let Some(w) = d.world.as_mut() else { return };
+    if let Err(e) = w.call(&WorldRequest::Clear) {
+        lose(&mut backend, &mut fault, format!("emulator world port: {e}"));
+    }
 }
 
 /// Spawn: the operator places the episode's object.

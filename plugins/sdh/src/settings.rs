@@ -142,8 +142,8 @@ pub fn check(sdh: &SdhSettings, scene: &Scene) -> Vec<(String, String)> {
     if !(sdh.position_gain_per_s.is_finite() && sdh.position_gain_per_s > 0.0) {
         bad("backend.position_gain_per_s", format!("must be positive, got {}", sdh.position_gain_per_s));
     }
-    if scene.features == FeatureSource::Vision {
-        bad("features", "the SDH backend has no camera driver yet: use GroundTruth (the object placed by the operator) until one lands".into());
+    if scene.features == FeatureSource::Vision && scene.camera.source.ros2().is_none() {
+        bad("features", "a real hand has no simulated camera: with `features: Vision` give the cell a camera, `camera: (source: Ros2((depth: \"/camera/depth/image_rect_raw\", info: \"/camera/depth/camera_info\")), …)`, or use GroundTruth (the object's size from the operator's feed)".into());
     }
     out
 }

@@ -147,6 +147,9 @@ pub enum WorldRequest {
         /// Whether the object now hangs in the grip.
         released: bool,
     },
+    /// The operator takes the object off the support: a camera over the support sees it
+    /// empty until the next `Place` (the physics keeps its world as it is).
+    Clear,
     /// Report the status.
     Status,
 }

@@ -135,6 +135,7 @@ fn unit_normal(rng: &mut impl Rng) -> f64 {
 ///     model: CameraModel::RealSenseD435,
 ///     position_m: vec![0.0, 0.0, 0.5],
 ///     look_at_m: vec![0.0, 0.0, 0.0],
+///     source: Default::default(),
 /// });
 /// let lettuce = LyingObject::on_support(&FoodShape::Cylinder { radius_m: 0.035, length_m: 0.14 }, 0.0, 0.0, 0.0);
 /// let depth = cam.render_exact(Some(&lettuce));
@@ -340,7 +341,7 @@ mod tests {
     use rand::SeedableRng;
 
     fn camera(model: CameraModel, height: f64) -> DepthCamera {
-        DepthCamera::new(&CameraConfig { model, position_m: vec![0.0, 0.0, height], look_at_m: vec![0.0, 0.0, 0.0] })
+        DepthCamera::new(&CameraConfig { model, position_m: vec![0.0, 0.0, height], look_at_m: vec![0.0, 0.0, 0.0], source: Default::default() })
     }
 
     #[test]

@@ -166,9 +166,11 @@ pub fn spawn_episode_world(
         fault.0 = Some(format!("the soft body of `{}` could not be built: {e}", object.sample.type_name));
     }
     sim.world = Some(world);
-    if let (FeatureSource::Vision, Ok(mut frames)) = (s.features, cameras.single_mut()) {
+    // With a camera source of its own (a ROS 2 driver) the frames come from there.
+    let simulated = s.camera.source == liftcell_core::scene::CameraSource::Simulated;
+    if let (FeatureSource::Vision, true, Ok(mut frames)) = (s.features, simulated, cameras.single_mut()) {
         let (reference, image) = render_frames(&sim.camera, &object.sample.shape, &mut rng.0);
-        *frames = DepthFrames { reference, object: image, intrinsics: Some(sim.camera.intrinsics()), generation: object.generation };
+        *frames = DepthFrames { reference, object: image, intrinsics: Some(sim.camera.intrinsics()), generation: object.generation, stamps_ns: None };
     }
 }
 

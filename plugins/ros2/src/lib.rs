@@ -1,0 +1,44 @@
+//! liftcell-ros2: the cell on ROS 2, from a pure-Rust client (no ROS installation needed).
+//!
+//! * [`msgs`]: the ROS 2 messages liftcell writes and reads, one definition each, shared by
+//!   `liftcell export --mcap` and the live bridge; [`topics`]: a tick as those messages.
+//! * [`frames`]: a `sensor_msgs/Image` + `CameraInfo` pair made into the cell's depth frame,
+//!   with every way it can be wrong an error.
+//! * With the `dds` feature (ros2-client on RustDDS):
+//!   - [`camera`]: the ROS 2 camera source, on any backend (`camera: (source: Ros2((…)))`);
+//!   - [`live`]: the cell's state published while it runs (`live: Some((…))`);
+//!   - [`node`]: a camera node that publishes depth frames as a driver does (what
+//!     `liftcell sdh-emulator --ros2-camera` uses to show the emulator's world).
+//!
+//! docs/ros2.md holds the topics, their types and QoS, and how a RealSense user starts.
+
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod frames;
+pub mod msgs;
+pub mod topics;
+
+#[cfg(feature = "dds")]
+pub mod camera;
+#[cfg(feature = "dds")]
+pub mod live;
+#[cfg(feature = "dds")]
+pub mod node;
+
+#[cfg(feature = "dds")]
+mod dds {
+    use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions};
+
+    /// A ROS 2 node on `domain` named `name` (in the `/liftcell` namespace).
+    pub fn node(domain: u16, name: &str) -> Result<Node, String> {
+        let context = Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| format!("DDS domain {domain}: {e:?}"))?;
+        let name = NodeName::new("/liftcell", name).map_err(|e| format!("node name {name}: {e:?}"))?;
+        context.new_node(name, NodeOptions::new().enable_rosout(false)).map_err(|e| format!("ROS 2 node: {e:?}"))
+    }
+
+    /// The wall clock, ns since the Unix epoch.
+    pub fn now_ns() -> u64 {
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+    }
+}

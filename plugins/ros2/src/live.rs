@@ -1,0 +1,227 @@
+//! The cell live on ROS 2 (`live: Some((…))`): what a ROS 2 tool (RViz, Foxglove,
+//! `ros2 topic echo`) sees while the cell runs. Every tick the cell hands a copy of the tick
+//! (the recording's [`TickRecord`], made by the same function) to a publisher thread over a
+//! bounded queue, so the control loop never waits for the network; the thread turns it into
+//! the messages of [`crate::topics::tick_messages`] (the same as `export --mcap`) and
+//! publishes them. Each episode's depth frames and its `episodes.csv` row follow when they
+//! exist. A full queue drops ticks rather than slowing the tick (counted).
+
+use crate::msgs::{CameraInfo, CellMessage, Float64, Image, JointState, StringMsg, TfMessage, Time, UInt16MultiArray};
+use crate::topics::{CellNames, episode_message, frame_messages, tick_messages};
+use bevy_app::{App, Plugin};
+use bevy_ecs::prelude::*;
+use liftcell_core::backend::{DepthFrames, FoodPressure, LinkPoses, ObjectPose};
+use liftcell_core::cell::{CellSystems, Clock, EpisodeLog, EpisodeRecord, EpisodeState, Hand, Tick};
+use liftcell_core::control::GraspController;
+use liftcell_core::hand::{JointCommand, JointState as HandJoints, TactileFrame};
+use liftcell_core::record::{TickRecord, tick_record};
+use ros2_client::qos::{Durability, History};
+use ros2_client::{Node, Publisher, QosProfile};
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Mutex};
+
+/// Formats an episode's `episodes.csv` header line and row (the CLI's results writer).
+pub type EpisodeRow = Arc<dyn Fn(&EpisodeRecord) -> (String, String) + Send + Sync>;
+
+/// What the cell hands the publisher thread.
+pub enum LiveItem {
+    /// A finished tick.
+    Tick(Box<TickRecord>, Time),
+    /// An episode's depth frames (reference, object) with their stamps and intrinsics.
+    Frames(Box<(liftcell_core::vision::DepthImage, liftcell_core::vision::DepthImage)>, liftcell_core::vision::Intrinsics, [Time; 2]),
+    /// A finished episode's header line and row.
+    Episode(String, String),
+}
+
+/// The publisher side: the queue into the thread, and what was dropped.
+pub struct LiveLink {
+    tx: Mutex<SyncSender<LiveItem>>,
+    /// Items dropped because the queue was full.
+    pub dropped: AtomicU64,
+    /// Items published.
+    pub published: Arc<AtomicU64>,
+}
+
+/// Ticks the queue holds before it drops (about 8 s at 30 Hz).
+pub const QUEUE: usize = 256;
+
+impl LiveLink {
+    /// Starts the publisher thread on `domain`.
+    pub fn start(domain: u16, names: CellNames) -> Result<Arc<Self>, String> {
+        let mut node = crate::dds::node(domain, "cell")?;
+        let mut publishers: HashMap<String, AnyPublisher> = HashMap::new();
+        for (topic, m) in every_topic() {
+            publishers.insert(topic.clone(), publisher(&mut node, &topic, &m)?);
+        }
+        let (tx, rx) = sync_channel(QUEUE);
+        let published = Arc::new(AtomicU64::new(0));
+        let count = published.clone();
+        std::thread::Builder::new()
+            .name("liftcell-live".into())
+            .spawn(move || publish_loop(node, publishers, names, rx, &count))
+            .map_err(|e| format!("live publisher thread: {e}"))?;
+        Ok(Arc::new(Self { tx: Mutex::new(tx), dropped: AtomicU64::new(0), published }))
+    }
+
+    /// Hands an item to the thread without waiting.
+    pub fn send(&self, item: LiveItem) {
+        let Ok(tx) = self.tx.lock() else { return };
+        if let Err(TrySendError::Full(_)) = tx.try_send(item) {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+enum AnyPublisher {
+    Joints(Publisher<JointState>),
+    Tf(Publisher<TfMessage>),
+    Pad(Publisher<UInt16MultiArray>),
+    Force(Publisher<Float64>),
+    Text(Publisher<StringMsg>),
+    Image(Publisher<Image>),
+    Info(Publisher<CameraInfo>),
+}
+
+/// The QoS of the live topics (docs/ros2.md): reliable, volatile, the last 10 kept (`/tf`
+/// the last 100, as tf2's broadcaster).
+pub fn live_qos(topic: &str) -> QosProfile {
+    let depth = if topic == crate::topics::TF { 100 } else { 10 };
+    QosProfile::publisher_default().durability(Durability::Volatile).history(History::KeepLast { depth })
+}
+
+fn publisher(node: &mut Node, topic: &str, m: &CellMessage) -> Result<AnyPublisher, String> {
+    let qos = live_qos(topic);
+    let t = node.create_topic(&crate::camera::ros_name(topic)?, crate::camera::type_name(m.type_name()), &qos).map_err(|e| format!("{topic}: {e:?}"))?;
+    let e = |e| format!("{topic}: {e:?}");
+    Ok(match m {
+        CellMessage::Joints(_) => AnyPublisher::Joints(node.create_publisher(&t, None).map_err(e)?),
+        CellMessage::Tf(_) => AnyPublisher::Tf(node.create_publisher(&t, None).map_err(e)?),
+        CellMessage::Pad(_) => AnyPublisher::Pad(node.create_publisher(&t, None).map_err(e)?),
+        CellMessage::Force(_) => AnyPublisher::Force(node.create_publisher(&t, None).map_err(e)?),
+        CellMessage::Text(_) => AnyPublisher::Text(node.create_publisher(&t, None).map_err(e)?),
+        CellMessage::Image(_) => AnyPublisher::Image(node.create_publisher(&t, None).map_err(e)?),
+        CellMessage::Info(_) => AnyPublisher::Info(node.create_publisher(&t, None).map_err(e)?),
+    })
+}
+
+fn publish(p: &AnyPublisher, m: CellMessage) -> bool {
+    match (p, m) {
+        (AnyPublisher::Joints(p), CellMessage::Joints(m)) => p.publish(m).is_ok(),
+        (AnyPublisher::Tf(p), CellMessage::Tf(m)) => p.publish(m).is_ok(),
+        (AnyPublisher::Pad(p), CellMessage::Pad(m)) => p.publish(m).is_ok(),
+        (AnyPublisher::Force(p), CellMessage::Force(m)) => p.publish(m).is_ok(),
+        (AnyPublisher::Text(p), CellMessage::Text(m)) => p.publish(m).is_ok(),
+        (AnyPublisher::Image(p), CellMessage::Image(m)) => p.publish(m).is_ok(),
+        (AnyPublisher::Info(p), CellMessage::Info(m)) => p.publish(m).is_ok(),
+        _ => false,
+    }
+}
+
+/// Every live topic with a message of its type: the publishers are made before the first
+/// tick, so that subscribers discover them while the cell starts and miss nothing of it.
+fn every_topic() -> Vec<(String, CellMessage)> {
+    use crate::topics as t;
+    let mut v = vec![
+        (t::JOINT_STATES.to_owned(), CellMessage::Joints(JointState::default())),
+        (t::TF.to_owned(), CellMessage::Tf(TfMessage::default())),
+        (t::DESIRED_FORCE.to_owned(), CellMessage::Force(Float64::default())),
+        (t::GRASP_FORCE.to_owned(), CellMessage::Force(Float64::default())),
+        (t::DISTURBANCE.to_owned(), CellMessage::Force(Float64::default())),
+        (t::PHASE.to_owned(), CellMessage::Text(StringMsg::default())),
+        (t::EPISODE.to_owned(), CellMessage::Text(StringMsg::default())),
+        (t::DEPTH_IMAGE.to_owned(), CellMessage::Image(Image::default())),
+        (t::DEPTH_REFERENCE.to_owned(), CellMessage::Image(Image::default())),
+        (t::CAMERA_INFO.to_owned(), CellMessage::Info(CameraInfo::default())),
+    ];
+    v.extend((0..liftcell_core::hand::NUM_PADS).map(|m| (t::pad_topic(m), CellMessage::Pad(UInt16MultiArray::default()))));
+    v
+}
+
+fn publish_loop(mut node: Node, mut publishers: HashMap<String, AnyPublisher>, names: CellNames, rx: Receiver<LiveItem>, count: &AtomicU64) {
+    while let Ok(item) = rx.recv() {
+        let messages = match item {
+            LiveItem::Tick(t, stamp) => tick_messages(&t, &names, stamp),
+            LiveItem::Frames(pair, k, stamps) => frame_messages(stamps, &pair.0, &pair.1, &k),
+            LiveItem::Episode(header, row) => vec![(crate::topics::EPISODE.to_owned(), episode_message(&header, &row))],
+        };
+        for (topic, m) in messages {
+            if !publishers.contains_key(&topic) {
+                match publisher(&mut node, &topic, &m) {
+                    Ok(p) => {
+                        publishers.insert(topic.clone(), p);
+                    }
+                    Err(e) => {
+                        eprintln!("live: {e}");
+                        continue;
+                    }
+                }
+            }
+            if publishers.get(&topic).is_some_and(|p| publish(p, m)) {
+                count.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+}
+
+/// The live bridge in a cell.
+#[derive(Resource, Clone)]
+pub struct LiveBridge {
+    /// The publisher side.
+    pub link: Arc<LiveLink>,
+    kinematics: Option<(Arc<liftcell_core::kinematics::HandKinematics>, Vec<String>)>,
+    row: EpisodeRow,
+    episodes_sent: usize,
+    frames_sent: u64,
+}
+
+/// Installs the live bridge in a cell.
+#[derive(Clone)]
+pub struct LivePlugin {
+    /// The publisher side (one per process, shared by its cells).
+    pub link: Arc<LiveLink>,
+    /// The hand's kinematics and link names (the `/tf` frames), if the URDF has them.
+    pub kinematics: Option<(Arc<liftcell_core::kinematics::HandKinematics>, Vec<String>)>,
+    /// The `episodes.csv` row of an episode.
+    pub row: EpisodeRow,
+}
+
+impl Plugin for LivePlugin {
+    fn build(&self, app: &mut App) {
+        app.insert_resource(LiveBridge { link: self.link.clone(), kinematics: self.kinematics.clone(), row: self.row.clone(), episodes_sent: 0, frames_sent: 0 });
+        app.add_systems(Tick, publish_tick.in_set(CellSystems::Observe).after(crate::camera::take_object));
+    }
+}
+
+type LiveHand<'a> = (&'a HandJoints, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a liftcell_core::afferents::Afferents, &'a LinkPoses);
+
+/// Observe: hands the finished tick (and any new frames or finished episode) to the thread.
+pub fn publish_tick(
+    mut bridge: ResMut<LiveBridge>,
+    clock: Res<Clock>,
+    episode: Res<EpisodeState>,
+    log: Res<EpisodeLog>,
+    hands: Query<LiveHand<'_>, With<Hand>>,
+    objects: Query<&ObjectPose>,
+    cameras: Query<&DepthFrames>,
+) {
+    let now = Time::now();
+    if let Ok(f) = cameras.single() {
+        if f.generation > bridge.frames_sent && f.intrinsics.is_some() {
+            bridge.frames_sent = f.generation;
+            let stamps = f.stamps_ns.map_or([now, now], |s| s.map(Time::from_ns));
+            bridge.link.send(LiveItem::Frames(Box::new((f.reference.clone(), f.object.clone())), f.intrinsics.unwrap_or(liftcell_core::vision::Intrinsics { fx: 1.0, fy: 1.0, cx: 0.0, cy: 0.0 }), stamps));
+        }
+    }
+    if let Ok(hand) = hands.single() {
+        let links = bridge.kinematics.as_ref().map(|(k, names)| (k.as_ref(), names.as_slice()));
+        let t = tick_record(&clock, &episode, hand, &objects, links);
+        bridge.link.send(LiveItem::Tick(Box::new(t), now));
+    }
+    while bridge.episodes_sent < log.records.len() {
+        let (header, row) = (bridge.row)(&log.records[bridge.episodes_sent]);
+        bridge.episodes_sent += 1;
+        bridge.link.send(LiveItem::Episode(header, row));
+    }
+}
