@@ -120,6 +120,18 @@ fn camera_and_vision(c: &mut Criterion) {
     let k = cam.intrinsics();
     let vp = feed[0].spec.vision;
     c.bench_function("vision pipeline on a 640×480 pair", |b| b.iter(|| black_box(liftcell_core::vision::detect(&reference, &object, &k, &vp).ok())));
+    // A ROS 2 camera's frame, from the bytes that arrive (CDR of a 16UC1 sensor_msgs/Image)
+    // to the features: decode, the REP 118 checks and conversion, the vision pipeline.
+    let header = liftcell_ros2::msgs::Header { stamp: liftcell_ros2::msgs::Time::from_ns(1), frame_id: "camera_depth_optical_frame".into() };
+    let wire = liftcell_ros2::msgs::encode(&liftcell_ros2::msgs::depth_image(header.clone(), &object)).expect("encode");
+    let info = liftcell_ros2::msgs::CameraInfo::pinhole(header, object.width as u32, object.height as u32, &k);
+    c.bench_function("ROS 2 depth frame (640×480 16UC1, as received) to the features", |b| {
+        b.iter(|| {
+            let img: liftcell_ros2::msgs::Image = liftcell_ros2::msgs::decode(black_box(&wire)).expect("decode");
+            let (frame, k) = liftcell_ros2::frames::depth_frame(&img, Some(&info)).expect("frame");
+            black_box(liftcell_core::vision::detect(&reference, &frame, &k, &vp).ok())
+        })
+    });
     // The pair for the OpenCV comparison (benches/opencv_pipeline.py).
     let dir = std::env::temp_dir().join("liftcell-bench-frames");
     if std::fs::create_dir_all(&dir).is_ok() {

@@ -27,8 +27,9 @@ pub type EpisodeRow = Arc<dyn Fn(&EpisodeRecord) -> (String, String) + Send + Sy
 
 /// What the cell hands the publisher thread.
 pub enum LiveItem {
-    /// A finished tick.
-    Tick(Box<TickRecord>, Time),
+    /// A finished tick, with the links' poses the backend reported (the thread completes
+    /// the rest through the kinematics, off the control loop).
+    Tick(Box<TickRecord>, Time, Vec<(String, [f64; 7])>),
     /// An episode's depth frames (reference, object) with their stamps and intrinsics.
     Frames(Box<(liftcell_core::vision::DepthImage, liftcell_core::vision::DepthImage)>, liftcell_core::vision::Intrinsics, [Time; 2]),
     /// A finished episode's header line and row.
@@ -38,6 +39,8 @@ pub enum LiveItem {
 /// The publisher side: the queue into the thread, and what was dropped.
 pub struct LiveLink {
     tx: Mutex<SyncSender<LiveItem>>,
+    /// Items in the queue (the control loop skips a tick's copy when it is full).
+    queued: Arc<AtomicU64>,
     /// Items dropped because the queue was full.
     pub dropped: AtomicU64,
     /// Items published.
@@ -49,7 +52,7 @@ pub const QUEUE: usize = 256;
 
 impl LiveLink {
     /// Starts the publisher thread on `domain`.
-    pub fn start(domain: u16, names: CellNames) -> Result<Arc<Self>, String> {
+    pub fn start(domain: u16, names: CellNames, kinematics: Option<(Arc<liftcell_core::kinematics::HandKinematics>, Vec<String>)>) -> Result<Arc<Self>, String> {
         let mut node = crate::dds::node(domain, "cell")?;
         let mut publishers: HashMap<String, AnyPublisher> = HashMap::new();
         for (topic, m) in every_topic() {
@@ -57,19 +60,31 @@ impl LiveLink {
         }
         let (tx, rx) = sync_channel(QUEUE);
         let published = Arc::new(AtomicU64::new(0));
-        let count = published.clone();
+        let queued = Arc::new(AtomicU64::new(0));
+        let (count, q) = (published.clone(), queued.clone());
         std::thread::Builder::new()
             .name("liftcell-live".into())
-            .spawn(move || publish_loop(node, publishers, names, rx, &count))
+            .spawn(move || publish_loop(node, publishers, names, kinematics, rx, &count, &q))
             .map_err(|e| format!("live publisher thread: {e}"))?;
-        Ok(Arc::new(Self { tx: Mutex::new(tx), dropped: AtomicU64::new(0), published }))
+        Ok(Arc::new(Self { tx: Mutex::new(tx), queued, dropped: AtomicU64::new(0), published }))
+    }
+
+    /// Whether the queue is full (the next item would be dropped).
+    pub fn full(&self) -> bool {
+        self.queued.load(Ordering::Relaxed) as usize >= QUEUE
     }
 
     /// Hands an item to the thread without waiting.
     pub fn send(&self, item: LiveItem) {
         let Ok(tx) = self.tx.lock() else { return };
-        if let Err(TrySendError::Full(_)) = tx.try_send(item) {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
+        match tx.try_send(item) {
+            Ok(()) => {
+                self.queued.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(TrySendError::Full(_)) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(TrySendError::Disconnected(_)) => {}
         }
     }
 }
@@ -139,10 +154,24 @@ fn every_topic() -> Vec<(String, CellMessage)> {
     v
 }
 
-fn publish_loop(mut node: Node, mut publishers: HashMap<String, AnyPublisher>, names: CellNames, rx: Receiver<LiveItem>, count: &AtomicU64) {
+fn publish_loop(
+    mut node: Node,
+    mut publishers: HashMap<String, AnyPublisher>,
+    names: CellNames,
+    kinematics: Option<(Arc<liftcell_core::kinematics::HandKinematics>, Vec<String>)>,
+    rx: Receiver<LiveItem>,
+    count: &AtomicU64,
+    queued: &AtomicU64,
+) {
     while let Ok(item) = rx.recv() {
+        queued.fetch_sub(1, Ordering::Relaxed);
         let messages = match item {
-            LiveItem::Tick(t, stamp) => tick_messages(&t, &names, stamp),
+            LiveItem::Tick(mut t, stamp, reported) => {
+                if let Some((k, link_names)) = &kinematics {
+                    t.links = liftcell_core::record::world_links(k, link_names, &t.position_rad, &reported);
+                }
+                tick_messages(&t, &names, stamp)
+            }
             LiveItem::Frames(pair, k, stamps) => frame_messages(stamps, &pair.0, &pair.1, &k),
             LiveItem::Episode(header, row) => vec![(crate::topics::EPISODE.to_owned(), episode_message(&header, &row))],
         };
@@ -170,7 +199,6 @@ fn publish_loop(mut node: Node, mut publishers: HashMap<String, AnyPublisher>, n
 pub struct LiveBridge {
     /// The publisher side.
     pub link: Arc<LiveLink>,
-    kinematics: Option<(Arc<liftcell_core::kinematics::HandKinematics>, Vec<String>)>,
     row: EpisodeRow,
     episodes_sent: usize,
     frames_sent: u64,
@@ -181,15 +209,13 @@ pub struct LiveBridge {
 pub struct LivePlugin {
     /// The publisher side (one per process, shared by its cells).
     pub link: Arc<LiveLink>,
-    /// The hand's kinematics and link names (the `/tf` frames), if the URDF has them.
-    pub kinematics: Option<(Arc<liftcell_core::kinematics::HandKinematics>, Vec<String>)>,
     /// The `episodes.csv` row of an episode.
     pub row: EpisodeRow,
 }
 
 impl Plugin for LivePlugin {
     fn build(&self, app: &mut App) {
-        app.insert_resource(LiveBridge { link: self.link.clone(), kinematics: self.kinematics.clone(), row: self.row.clone(), episodes_sent: 0, frames_sent: 0 });
+        app.insert_resource(LiveBridge { link: self.link.clone(), row: self.row.clone(), episodes_sent: 0, frames_sent: 0 });
         app.add_systems(Tick, publish_tick.in_set(CellSystems::Observe).after(crate::camera::take_object));
     }
 }
@@ -214,10 +240,11 @@ pub fn publish_tick(
             bridge.link.send(LiveItem::Frames(Box::new((f.reference.clone(), f.object.clone())), f.intrinsics.unwrap_or(liftcell_core::vision::Intrinsics { fx: 1.0, fy: 1.0, cx: 0.0, cy: 0.0 }), stamps));
         }
     }
-    if let Ok(hand) = hands.single() {
-        let links = bridge.kinematics.as_ref().map(|(k, names)| (k.as_ref(), names.as_slice()));
-        let t = tick_record(&clock, &episode, hand, &objects, links);
-        bridge.link.send(LiveItem::Tick(Box::new(t), now));
+    // A full queue drops this tick: skip copying it at all.
+    if let (Ok(hand), false) = (hands.single(), bridge.link.full()) {
+        let reported = hand.6.0.clone();
+        let t = tick_record(&clock, &episode, hand, &objects, None);
+        bridge.link.send(LiveItem::Tick(Box::new(t), now, reported));
     }
     while bridge.episodes_sent < log.records.len() {
         let (header, row) = (bridge.row)(&log.records[bridge.episodes_sent]);
