@@ -194,8 +194,11 @@ fn a_tiny_multi_seed_study_writes_a_claims_table_with_three_word_verdicts() {
         let v = c["verdict"].as_str().unwrap();
         assert!(["holds", "contradicted", "inconclusive"].contains(&v), "{c}");
         assert_eq!(c["rollouts"].as_array().unwrap()[0], 4, "two seeds × two roll-outs pooled: {c}");
-        let (lo, hi) = (c["ours"]["lo"].as_f64().unwrap(), c["ours"]["hi"].as_f64().unwrap());
-        assert!(lo <= hi, "{c}");
+        // A statistic the study cannot give (NaN, written as null) is inconclusive, never a verdict.
+        match (c["ours"]["lo"].as_f64(), c["ours"]["hi"].as_f64()) {
+            (Some(lo), Some(hi)) => assert!(lo <= hi, "{c}"),
+            _ => assert_eq!(v, "inconclusive", "{c}"),
+        }
     }
     let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
     assert!(report.contains("## The thesis's claims") && report.contains("percentile bootstrap over roll-outs") && report.contains("Nothing was tuned"), "{report}");

@@ -252,7 +252,9 @@ fn j_force(x: &EpisodeRecord) -> f64 {
 pub fn claims(runs: &[Rollouts<'_>], protocol: Protocol, window: usize, resamples: usize) -> Vec<ClaimRow> {
     let get = |a: Algorithm| runs.iter().find(|r| r.algorithm == a && !r.seqs.is_empty());
     let mut rows = Vec::new();
-    let w = window.max(1);
+    // As the summary's windows: never longer than the roll-outs.
+    let longest = runs.iter().flat_map(|r| r.seqs.iter().map(Vec::len)).max().unwrap_or(0);
+    let w = window.min(longest).max(1);
     let first = 0..w;
     let one = |r: &Rollouts<'_>, stat: &dyn Fn(&Rollouts<'_>, &[usize]) -> f64| {
         bootstrap_interval(&[r.seqs.len()], resamples, BOOTSTRAP_SEED, |idx| stat(r, &idx[0]))

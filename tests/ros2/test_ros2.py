@@ -149,24 +149,26 @@ def test_a_bad_frame_is_a_clear_fault_with_bounded_memory_and_no_panic(tmp_path,
     assert p.peak_mb < 1500, p.peak_mb
 
 
-def test_a_100_mb_frame_is_never_taken(tmp_path):
-    # The DDS layer does not hand such a sample on (and the cell's decoder refuses more than
+def test_a_100_mb_frame_is_never_taken_and_memory_stays_bounded(tmp_path):
+    # Python takes ~10 s to send one 100 MB frame; the patient scene waits 30 s for one. The
+    # DDS layer does not hand such a sample on (and the cell's decoder refuses more than
     # 64 MiB before it copies a pixel: plugins/ros2/src/msgs.rs): the cell sees no frame and
-    # says so, within the scene's timeout, without a panic. Its memory is NOT bounded here:
-    # RustDDS keeps the fragments of such samples (2.5–4 GB measured; README, Known gaps).
+    # says so within the scene's timeout, with bounded memory and without a panic.
     cam = peer.Camera(DOMAIN, mode="huge", rate_hz=1.0).start()
     try:
         started = time.monotonic()
-        p, out, _ = run_cell(tmp_path, episodes=2)
+        p, out, _ = run_cell(tmp_path, episodes=2, scene="tests/scenes/ros2_camera_patient.ron")
         took = time.monotonic() - started
     finally:
+        sent = cam.published
         cam.stop()
+    assert sent >= 1, "the peer sent no 100 MB frame while the cell waited"
     assert p.returncode != 0
     assert "panicked" not in p.stderr, p.stderr
     assert "no frame arrived on /camera/depth/image_rect_raw" in p.stderr or "byte bound" in p.stderr, p.stderr
     assert not (out / "episodes.csv").exists()
-    assert took < 60, took
-    print(f"peak resident memory with 100 MB frames: {p.peak_mb:.0f} MB; {p.stderr[:300]}")
+    assert took < 90, took
+    assert p.peak_mb < 1500, p.peak_mb
 
 
 def test_a_one_kilohertz_camera_is_measured_with_bounded_memory(tmp_path):

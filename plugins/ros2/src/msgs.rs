@@ -41,14 +41,16 @@ pub struct Header {
     pub frame_id: String,
 }
 
-/// The pixel bytes of an [`Image`], read with a bound: a sample that declares more than
-/// [`liftcell_core::limits::MAX_DEPTH_IMAGE_BYTES`] is refused before anything is allocated.
+/// The pixel bytes of an [`Image`] (`uint8[]`), written and read as one block (the CDR
+/// serializer and deserializer of the DDS stack take a byte sequence whole, so a 640 × 480
+/// frame is one copy, not 614,400 element calls), with a bound: a sample that declares more
+/// than [`liftcell_core::limits::MAX_DEPTH_IMAGE_BYTES`] is refused before it is copied.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct ImageData(pub Vec<u8>);
 
 impl Serialize for ImageData {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_seq(&self.0)
+        s.serialize_bytes(&self.0)
     }
 }
 
@@ -59,6 +61,13 @@ impl<'de> Deserialize<'de> for ImageData {
             type Value = ImageData;
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
                 write!(f, "at most {} image bytes", liftcell_core::limits::MAX_DEPTH_IMAGE_BYTES)
+            }
+            fn visit_bytes<E: serde::de::Error>(self, v: &[u8]) -> Result<ImageData, E> {
+                let cap = liftcell_core::limits::MAX_DEPTH_IMAGE_BYTES as usize;
+                if v.len() > cap {
+                    return Err(E::custom(format!("image of {} bytes: more than the {cap}-byte bound", v.len())));
+                }
+                Ok(ImageData(v.to_vec()))
             }
             fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<ImageData, A::Error> {
                 let cap = liftcell_core::limits::MAX_DEPTH_IMAGE_BYTES as usize;
@@ -76,7 +85,7 @@ impl<'de> Deserialize<'de> for ImageData {
                 Ok(ImageData(v))
             }
         }
-        d.deserialize_seq(Bounded)
+        d.deserialize_bytes(Bounded)
     }
 }
 
@@ -447,8 +456,11 @@ mod tests {
         let mut b = encode(&Image { encoding: "16UC1".into(), ..Default::default() }).unwrap();
         b.truncate(b.len() - 4);
         b.extend_from_slice(&100_000_000u32.to_le_bytes());
-        let e = decode::<Image>(&b).unwrap_err();
-        assert!(e.contains("100000000 bytes"), "{e}");
+        assert!(decode::<Image>(&b).is_err());
+        // And one that holds more than the bound is refused before its pixels are copied.
+        let big = Image { encoding: "16UC1".into(), data: ImageData(vec![0; (liftcell_core::limits::MAX_DEPTH_IMAGE_BYTES + 1) as usize]), ..Default::default() };
+        let e = decode::<Image>(&encode(&big).unwrap()).unwrap_err();
+        assert!(e.contains("byte bound"), "{e}");
     }
 
     #[test]
