@@ -86,7 +86,8 @@ class Camera:
 
     good (16UC1), small (16UC1 of a 64 × 48 sensor), float (32FC1), rgb8 (a colour encoding), mismatch (CameraInfo of another
     size), zero (all-zero depth), nan (all-NaN 32FC1), noinfo (no CameraInfo), huge (a 100 MB
-    image), and `stop_after` requests it falls silent.
+    image), laggy (frames delivered a second after their capture), and `stop_after`
+    requests it falls silent.
     """
 
     def __init__(self, domain, mode="good", reliable=False, rate_hz=30.0, stop_after=None):
@@ -101,6 +102,7 @@ class Camera:
         self.with_box = False
         self.requests = []
         self.published = 0
+        self._late = []
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
 
@@ -125,7 +127,7 @@ class Camera:
         if mode == "small":
             w, h, f = SMALL
             return image(t, scene(self.with_box, geometry=SMALL), "16UC1"), camera_info(t, w, h, f)
-        if mode == "float":
+        if mode in ("float",):
             return image(t, scene(self.with_box, "32FC1"), "32FC1"), camera_info(t)
         if mode == "rgb8":
             rgb = np.zeros((HEIGHT, WIDTH, 3), dtype=np.uint8)
@@ -148,10 +150,18 @@ class Camera:
                 time.sleep(0.01)
                 continue
             img, info = self._frame(looked - 0.005)
-            if info is not None:
-                self.info_w.write(info)
-            self.img_w.write(img)
-            self.published += 1
+            if self.mode == "laggy":
+                # Delivered a second late: each frame goes out with the one captured 30 later.
+                self._late.append((img, info))
+                if len(self._late) < int(self.rate_hz):
+                    img = None
+                else:
+                    img, info = self._late.pop(0)
+            if img is not None:
+                if info is not None:
+                    self.info_w.write(info)
+                self.img_w.write(img)
+                self.published += 1
             next_t += period
             delay = next_t - time.monotonic()
             if delay > 0:

@@ -128,6 +128,7 @@ BAD = {
     "zero": "not one pixel holds a valid depth",
     "nan": "not one pixel holds a valid depth",
     "noinfo": "no CameraInfo has arrived",
+    "laggy": "older than max_age_s",
 }
 
 
@@ -204,3 +205,37 @@ def test_a_camera_that_stops_mid_study_ends_it_as_a_fault_and_keeps_what_was_don
     assert summary["stopped"] and "camera lost" in summary["stopped"][0][1]
     assert (out / "learners" / "rollout-0.json").is_file()
     assert took < 60, took
+
+
+def test_the_real_world_experiment_runs_with_vision_against_the_emulator_and_its_camera_node(tmp_path):
+    # The SDH backend (the emulator behind it) with its depth frames from the emulator's
+    # camera node over ROS 2, and the cell live: the domain from ROS_DOMAIN_ID, as the ROS 2
+    # tools read it.
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), RUST_BACKTRACE="0")
+    emulator = subprocess.Popen(
+        [BIN, "sdh-emulator", "--scene", "scenes/courgette_sim.ron", "--lockstep", "--ros2-camera"],
+        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    watch = peer.Watcher(DOMAIN).start()
+    out = tmp_path / "out"
+    try:
+        time.sleep(1.0)
+        p = subprocess.run(
+            [BIN, "run", "scenes/courgette_real_vision.ron", "--episodes", "4", "--out", str(out), "--no-checkpoints"],
+            cwd=ROOT, env=env, capture_output=True, text=True, timeout=240,
+        )
+        time.sleep(1.0)
+    finally:
+        watch.stop()
+        emulator.kill()
+        emulator.communicate()
+    assert p.returncode == 0, p.stderr
+    rows = episodes_csv(out)
+    assert len(rows) == 12, len(rows)  # the scene's 3 roll-outs
+    # The courgettes measured from the frames that came over ROS 2: 215–250 × 45–55 mm.
+    for r in rows:
+        assert 200.0 < float(r["l_a_mm"]) < 262.0 and 40.0 < float(r["w_a_mm"]) < 60.0, r
+    assert watch.got["joint_states"] and len(watch.got["joint_states"][0].name) == 7
+    with open(out / "episodes.csv") as f:
+        lines = f.read().splitlines()
+    assert sorted(s.data.split("\n")[1] for s in watch.got["episode"]) == sorted(lines[1:])

@@ -571,3 +571,36 @@ fn the_emulated_pads_send_counts_at_the_real_dsa_scale() {
     let at_sim = read * PadCalibration::default().pressure_pa_per_count / dsa.pressure_pa_per_count;
     assert!(at_sim > 4.0 * truth, "read at 400 Pa per count: {at_sim:.2} N");
 }
+
+/// The camera's view of the support through the world port, as a camera node reads it: the
+/// empty support at first, the object lying there from `place` (at a spot and yaw of its
+/// own, the same for the same placement), and empty again after `clear` (`"clear"` on the
+/// wire).
+#[test]
+fn the_support_a_camera_sees_follows_place_and_clear() {
+    use liftcell_core::food::{Compliance, FoodShape};
+    use liftcell_sdh_emulator::{PlaceObject, WorldRequest};
+    let emu = emulator(true, Faults::default());
+    let watch = emu.support_watch();
+    assert_eq!(watch.view(), None, "the support starts empty");
+    let mut world = WorldClient::connect(emu.world_port, Duration::from_secs(5)).unwrap();
+    let obj = PlaceObject {
+        food: "courgette".into(),
+        shape: FoodShape::Capsule { radius_m: 0.025, length_m: 0.235 },
+        mass_kg: 0.318,
+        friction: 0.6,
+        compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
+        damage_pressure_kpa: 60.0,
+        soft: None,
+    };
+    assert_eq!(world.call(&WorldRequest::Place(obj.clone())).unwrap()["ok"], true);
+    let v = watch.view().expect("the placed object is in view");
+    assert_eq!(v.shape, obj.shape);
+    assert!(v.x_m.abs() <= 0.03 && v.y_m.abs() <= 0.03 && v.yaw_rad.abs() <= std::f64::consts::FRAC_PI_2);
+    assert_eq!(serde_json::to_string(&WorldRequest::Clear).unwrap(), "\"clear\"");
+    assert_eq!(world.call(&WorldRequest::Clear).unwrap()["ok"], true);
+    assert_eq!(watch.view(), None, "cleared");
+    // The next placement lies elsewhere (its own draw).
+    assert_eq!(world.call(&WorldRequest::Place(obj)).unwrap()["ok"], true);
+    assert_ne!(watch.view().map(|v| v.x_m), Some(v.x_m));
+}
