@@ -239,3 +239,30 @@ def test_the_real_world_experiment_runs_with_vision_against_the_emulator_and_its
     with open(out / "episodes.csv") as f:
         lines = f.read().splitlines()
     assert sorted(s.data.split("\n")[1] for s in watch.got["episode"]) == sorted(lines[1:])
+
+
+def test_a_person_at_the_cell_is_asked_to_clear_the_support_before_each_reference_frame(tmp_path):
+    # `operator: Manual`: before each reference frame the camera source asks the person to
+    # clear the support, then the hand backend asks for the object; each waits for Enter.
+    # The person here answers twice, then walks away (stdin closes): a clean fault.
+    env = dict(os.environ, RUST_BACKTRACE="0")
+    emulator = subprocess.Popen(
+        [BIN, "sdh-emulator", "--scene", "scenes/courgette_sim.ron", "--lockstep", "--ros2-camera", "--camera-domain", str(DOMAIN)],
+        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    out = tmp_path / "out"
+    try:
+        time.sleep(1.0)
+        p = subprocess.run(
+            [BIN, "run", "tests/scenes/ros2_manual.ron", "--out", str(out), "--no-checkpoints"],
+            cwd=ROOT, env=env, input="\n\n", capture_output=True, text=True, timeout=120,
+        )
+    finally:
+        emulator.kill()
+        emulator.communicate()
+    clear = p.stderr.find("take everything off the support")
+    place = p.stderr.find("place a courgette")
+    assert 0 <= clear < place, p.stderr
+    assert "panicked" not in p.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert any("operator's input closed" in why for _, why in summary["stopped"]), summary["stopped"]
