@@ -51,4 +51,9 @@ if ! command -v chromium > /dev/null; then
 fi
 (cd tests/viewer && npm ci --no-audit --no-fund --silent)
 node tests/viewer/browser.mjs "$work/replay.html" "$work/shots"
+# A recording whose strings are markup and script: the page must show them as text only.
+rm -rf "$work/hostile"
+"$root/target/venv/bin/python" tests/viewer/make_hostile.py "$work/rec" "$work/hostile"
+./target/release/liftcell view "$work/hostile" --out "$work/hostile.html"
+node tests/viewer/hostile.mjs "$work/hostile.html"
 echo "all tests passed"

@@ -190,8 +190,18 @@
   const cp = $("plot"), gp = cp.getContext("2d");
   // Drawn in this order: the grasp force over the two fingers it averages.
   const SERIES = [["left finger", 3, "#90be6d", []], ["right finger", 4, "#b5838d", []], ["F̃_g (FA-I)", 2, "#f72585", []], ["F_g (SA-I)", 1, "#4cc9f0", []], ["desired F", 0, "#ffd166", [6, 3]]];
-  $("legend").innerHTML = SERIES.map(([n, , c]) => `<span><i style="background:${c}"></i>${n}</span>`).join("") +
-    Object.entries(PHASE_COLOURS).map(([p, c]) => `<span><i style="background:${c.replace(/0\.1\d\)/, "0.8)")};height:10px"></i>${p}</span>`).join("");
+  // Text goes in as text, never as markup: a recording's strings cannot run in this page.
+  const swatch = (label, colour, height) => {
+    const s = document.createElement("span"), i = document.createElement("i");
+    i.style.background = colour;
+    if (height) i.style.height = height;
+    s.append(i, label);
+    return s;
+  };
+  $("legend").replaceChildren(
+    ...SERIES.map(([n, , c]) => swatch(n, c)),
+    ...Object.entries(PHASE_COLOURS).map(([p, c]) => swatch(p, c.replace(/0\.1\d\)/, "0.8)"), "10px")),
+  );
   const PLOT = { l: 42, r: 10, t: 8, b: 22 };
   function plotX(i) { const n = Math.max(1, ep().ticks.length - 1); return PLOT.l + ((cp.width - PLOT.l - PLOT.r) * i) / n; }
   function drawPlot() {
@@ -230,14 +240,30 @@
   function header() {
     const e = ep(), o = e.object, r = e.record;
     const feats = r && e.feature_names ? e.feature_names.map((n, i) => `${n} ${Number(r.features[i]).toFixed(1)} mm`).join(", ") : "–";
-    const outcome = r ? (r.success ? `<span class="ok">held</span>` : `<span class="bad">not held</span> (${r.reason})`) : "running";
-    $("summary").innerHTML = `<span id="h-food">${o.food}</span><span>scale ${o.scale.toFixed(3)}</span><span>${o.mass_kg.toFixed(3)} kg, μ ${o.friction}</span>` +
-      `<span>features: ${feats}</span><span>initial action ${r ? r.initial_action : "–"} (${r ? r.initial_force_n.toFixed(2) : "–"} N)</span><span id="h-outcome">${outcome}</span>`;
+    const span = (text, cls, id) => {
+      const x = document.createElement("span");
+      x.textContent = text;
+      if (cls) x.className = cls;
+      if (id) x.id = id;
+      return x;
+    };
+    const outcome = span("", null, "h-outcome");
+    if (!r) outcome.textContent = "running";
+    else if (r.success) outcome.append(span("held", "ok"));
+    else outcome.append(span("not held", "bad"), ` (${r.reason})`);
+    $("summary").replaceChildren(
+      span(String(o.food), null, "h-food"),
+      span(`scale ${Number(o.scale).toFixed(3)}`),
+      span(`${Number(o.mass_kg).toFixed(3)} kg, μ ${o.friction}`),
+      span(`features: ${feats}`),
+      span(`initial action ${r ? r.initial_action : "–"} (${r ? Number(r.initial_force_n).toFixed(2) : "–"} N)`),
+      outcome,
+    );
     $("title").textContent = `${DATA.title} — episode ${e.episode}`;
   }
   function vision() {
     const v = ep().vision, host = $("vision"), res = $("vision-result");
-    host.innerHTML = ""; res.textContent = "";
+    host.replaceChildren(); res.textContent = "";
     if (!v) { host.textContent = "no depth frames recorded for this episode (features: GroundTruth)"; return; }
     for (const [key, caption] of [["reference", "reference depth"], ["object", "object depth"], ["difference", "difference"], ["threshold", "thresholded"], ["contour", "contour, principal axis, a b c"]]) {
       if (!v.images[key]) continue;

@@ -207,9 +207,15 @@ fn list(v: &[usize]) -> String {
     v.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")
 }
 
-/// The whole page: the template with the script and the data inline.
+/// The whole page: the template with the script and the data inline. The page's Content
+/// Security Policy runs exactly its own script, named by its SHA-256 (no `'unsafe-inline'`),
+/// and the data sits in a JSON block that never runs; the script puts the data's strings in
+/// as text, so nothing a recording holds can run when the page is opened.
 pub fn render_page(data: &Value) -> Result<String, String> {
+    use base64::Engine as _;
+    use sha2::Digest as _;
     // Inside a <script> element nothing may close it: `</` is written `<\/` (valid JSON).
     let json = serde_json::to_string(data).map_err(|e| e.to_string())?.replace("</", "<\\/");
-    Ok(TEMPLATE.replacen("/*LIFTCELL_SCRIPT*/", SCRIPT, 1).replacen("/*LIFTCELL_DATA*/", &json, 1))
+    let hash = base64::engine::general_purpose::STANDARD.encode(sha2::Sha256::digest(SCRIPT.as_bytes()));
+    Ok(TEMPLATE.replacen("LIFTCELL_SCRIPT_SHA256", &hash, 1).replacen("/*LIFTCELL_SCRIPT*/", SCRIPT, 1).replacen("/*LIFTCELL_DATA*/", &json, 1))
 }

@@ -50,6 +50,19 @@ fn a_recorded_run_views_as_one_self_contained_page_and_exports_as_mcap() {
         assert!(!html.contains(remote), "the page reaches out: {remote}");
     }
     assert!(html.contains("Content-Security-Policy") && html.contains("window.liftcellViewer"));
+    // The policy runs the page's own script by its hash, nothing inline besides.
+    let csp = &html[html.find("Content-Security-Policy").unwrap()..];
+    let csp = &csp[..csp.find('>').unwrap()];
+    assert!(!csp.contains("script-src 'unsafe-inline'"), "{csp}");
+    let script_start = html.rfind("<script>").unwrap() + "<script>".len();
+    let script = &html[script_start..script_start + html[script_start..].find("</script>").unwrap()];
+    let hash = {
+        use base64::Engine as _;
+        use sha2::Digest as _;
+        base64::engine::general_purpose::STANDARD.encode(sha2::Sha256::digest(script.as_bytes()))
+    };
+    assert!(csp.contains(&format!("'sha256-{hash}'")), "{csp}");
+    assert!(!html.contains(".innerHTML"), "the page puts text in as text");
     // The data block parses and holds every tick of both episodes.
     let start = html.find("type=\"application/json\">").unwrap() + "type=\"application/json\">".len();
     let end = start + html[start..].find("</script>").unwrap();
