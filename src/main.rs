@@ -778,6 +778,7 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
 
 fn view(args: ViewArgs) -> Result<()> {
     let ViewArgs { recording, episode, out } = args;
+    results::check_output("--out", &out, &[&recording]).map_err(anyhow::Error::msg)?;
     let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
     let (s, feed) = load_scene(&rec.meta.scene);
     let episodes = match episode {
@@ -803,14 +804,21 @@ fn merge(args: MergeArgs) -> Result<()> {
 
 fn export(args: ExportArgs) -> Result<()> {
     let ExportArgs { recording, mcap } = args;
+    results::check_output("--mcap", &mcap, &[&recording]).map_err(anyhow::Error::msg)?;
     let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
     let (s, _) = load_scene(&rec.meta.scene);
-    let tmp = mcap.with_extension("mcap.tmp");
+    // Written beside the target under a name no other run uses, renamed into place whole;
+    // removed if anything fails.
+    let (tmp, file) = results::temp_beside(&mcap).with_context(|| format!("writing {}", mcap.display()))?;
+    drop(file);
     let n = liftcell::export::export_mcap(&recording, &rec, &s, &tmp).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         anyhow::anyhow!("{}: {e}", mcap.display())
     })?;
-    std::fs::rename(&tmp, &mcap).with_context(|| format!("writing {}", mcap.display()))?;
+    if let Err(e) = std::fs::rename(&tmp, &mcap) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("writing {}", mcap.display()));
+    }
     eprintln!("wrote {} ({n} messages, {} ticks)", mcap.display(), rec.ticks.len());
     Ok(())
 }

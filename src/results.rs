@@ -9,7 +9,7 @@ use liftcell_core::experiment::{RunResult, Summary, across_rollouts, metric_curv
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
 use serde::Serialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Writes a run's files into `out`: episodes.csv, skipped.csv, learners/, success.svg/.png (and
 /// success_by_type.svg/.png for a mixed feed), summary.json; returns the summary.
@@ -301,13 +301,7 @@ pub fn write_learners(dir: &Path, result: &RunResult) -> Result<(), CellError> {
 
 /// Writes text atomically (temp file + rename): a crash never leaves half a page.
 pub fn write_text_atomic(path: &Path, text: &str) -> Result<(), CellError> {
-    let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
-    let tmp = path.with_extension("tmp");
-    if let Err(e) = std::fs::write(&tmp, text) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io(e));
-    }
-    std::fs::rename(&tmp, path).map_err(io)
+    write_atomic(path, |f| std::io::Write::write_all(f, text.as_bytes())).map_err(|e| CellError::Io { path: path.to_owned(), source: e })
 }
 
 /// Writes any serialisable value as pretty JSON, atomically (temp file + rename), so a crash
@@ -315,14 +309,76 @@ pub fn write_text_atomic(path: &Path, text: &str) -> Result<(), CellError> {
 pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), CellError> {
     let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
     let text = serde_json::to_string_pretty(value).map_err(|e| io(std::io::Error::other(e)))?;
-    let tmp = path.with_extension("json.tmp");
-    if let Err(e) = std::fs::write(&tmp, text + "\n") {
-        // A full disk leaves no half-written temp file behind.
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io(e));
-    }
-    std::fs::rename(&tmp, path).map_err(io)
+    // A full disk leaves no half-written temp file behind.
+    write_atomic(path, |f| std::io::Write::write_all(f, (text + "\n").as_bytes())).map_err(io)
 }
+
+/// Refuses an output path that would destroy something: one that exists and is not a
+/// regular file (a directory, a device, a FIFO, a symbolic link — replaced, they would be
+/// gone), or one inside a folder the same command reads (`inputs`: a recording). `flag`
+/// names the option in the message.
+pub fn check_output(flag: &str, out: &Path, inputs: &[&Path]) -> Result<(), String> {
+    if let Ok(m) = std::fs::symlink_metadata(out) {
+        if !m.file_type().is_file() {
+            let what = if m.file_type().is_symlink() {
+                "a symbolic link"
+            } else if m.is_dir() {
+                "a directory"
+            } else {
+                "not a regular file (a device, a FIFO or a socket)"
+            };
+            return Err(format!("{flag} {}: is {what}; write to a regular file or a new path", out.display()));
+        }
+    }
+    let absolute = |p: &Path| -> PathBuf {
+        let p = if p.is_absolute() { p.to_owned() } else { std::env::current_dir().map(|d| d.join(p)).unwrap_or_else(|_| p.to_owned()) };
+        // The folder resolved (links and `..`), the last component as written.
+        match (p.parent().and_then(|d| std::fs::canonicalize(d).ok()), p.file_name()) {
+            (Some(d), Some(n)) => d.join(n),
+            _ => p,
+        }
+    };
+    let target = absolute(out);
+    for input in inputs {
+        let input = std::fs::canonicalize(input).unwrap_or_else(|_| absolute(input));
+        if target == input || target.starts_with(&input) {
+            return Err(format!("{flag} {}: lies inside {}, which this command reads; write somewhere else", out.display(), input.display()));
+        }
+    }
+    Ok(())
+}
+
+/// A temporary file beside `path` that no other run uses (`.NAME.PID.N.tmp`, created
+/// exclusively), for writing `path` whole and renaming it into place.
+pub fn temp_beside(path: &Path) -> std::io::Result<(PathBuf, std::fs::File)> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    loop {
+        let tmp = dir.join(format!(".{name}.{}.{}.tmp", std::process::id(), N.fetch_add(1, Ordering::Relaxed)));
+        match std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp) {
+            Ok(f) => return Ok((tmp, f)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// Writes `path` whole: into [`temp_beside`], then renamed over it; the temporary file is
+/// removed when anything fails.
+pub fn write_atomic(path: &Path, write: impl FnOnce(&mut std::fs::File) -> std::io::Result<()>) -> std::io::Result<()> {
+    let (tmp, mut f) = temp_beside(path)?;
+    let done = write(&mut f).and_then(|_| f.sync_all()).and_then(|_| {
+        drop(f);
+        std::fs::rename(&tmp, path)
+    });
+    if done.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    done
+}
+
 
 /// The folder a run's results are written into before they are moved into place.
 pub const STAGING_DIR: &str = ".staging";

@@ -121,3 +121,51 @@ fn chosen_episodes_of_a_multi_roll_out_run_are_recorded_alone_and_not_replayed()
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("episode 2 is not in the recording (it holds 1, 3)"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `view` and `export` never write over one of their own inputs, nor over anything but a
+/// regular file or a new path; their temporary file is their own (an existing `notes.tmp`
+/// beside the output survives) and none is left behind.
+#[test]
+fn an_output_that_is_an_input_or_not_a_regular_file_is_refused_and_nothing_is_destroyed() {
+    let dir = temp("outputs");
+    let (rec, out) = (dir.join("rec"), dir.join("out"));
+    run(&["run", "tests/scenes/lettuce_fast.ron", "--episodes", "1", "--record", rec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-checkpoints"]);
+    let refused = |args: &[&str], why: &str| {
+        let o = liftcell().args(args).current_dir(root()).output().unwrap();
+        assert!(!o.status.success(), "{args:?} was accepted");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(why), "{args:?}: {err}");
+    };
+    let r = rec.to_str().unwrap();
+    for input in ["meta.json", "ticks.jsonl", "end.json"] {
+        let target = rec.join(input);
+        let before = std::fs::read(&target).unwrap();
+        refused(&["view", r, "--out", target.to_str().unwrap()], "which this command reads");
+        refused(&["export", r, "--mcap", target.to_str().unwrap()], "which this command reads");
+        assert_eq!(std::fs::read(&target).unwrap(), before, "{input} was touched");
+    }
+    // A FIFO, a symbolic link and a directory stay what they are.
+    let fifo = dir.join("fifo");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let kept = dir.join("kept.html");
+    std::fs::write(&kept, "mine").unwrap();
+    let link = dir.join("link.html");
+    std::os::unix::fs::symlink(&kept, &link).unwrap();
+    for (path, why) in [(&fifo, "not a regular file"), (&link, "a symbolic link"), (&dir, "a directory")] {
+        refused(&["view", r, "--out", path.to_str().unwrap()], why);
+        refused(&["export", r, "--mcap", path.to_str().unwrap()], why);
+    }
+    use std::os::unix::fs::FileTypeExt as _;
+    assert!(std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+    assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+    assert_eq!(std::fs::read_to_string(&kept).unwrap(), "mine");
+    // A device node is refused the same way, by what it is (checked without writing to one).
+    assert!(liftcell::results::check_output("--out", Path::new("/dev/null"), &[]).unwrap_err().contains("not a regular file"));
+    // Another file's temporary name is not this command's.
+    std::fs::write(dir.join("notes.tmp"), "someone's").unwrap();
+    run(&["view", r, "--out", dir.join("notes.html").to_str().unwrap()]);
+    run(&["export", r, "--mcap", dir.join("notes.mcap").to_str().unwrap()]);
+    assert_eq!(std::fs::read_to_string(dir.join("notes.tmp")).unwrap(), "someone's");
+    let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n.ends_with(".tmp") && n != "notes.tmp").collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
+}
