@@ -69,8 +69,11 @@ pub fn export_mcap(dir: &Path, rec: &Recorded, scene: &Scene, out: &Path) -> Res
         let stamp = Time::from_ns(t_ns);
         if let Some(k) = t.intrinsics {
             let base = dir.join("frames").join(format!("gen-{}", t.generation));
-            let reference = DepthImage::read_png(&base.with_extension("reference.png"))?;
-            let object = DepthImage::read_png(&base.with_extension("object.png"))?;
+            let read = |name: &str| {
+                let p = base.with_extension(name);
+                DepthImage::read_png(&p).map_err(|e| format!("{}: the recording's depth frame is unreadable: {e}", p.display()))
+            };
+            let (reference, object) = (read("reference.png")?, read("object.png")?);
             for (topic, m) in frame_messages([stamp, stamp], &reference, &object, &k) {
                 o.write(&topic, t_ns, &m)?;
             }

@@ -52,7 +52,34 @@ impl Recorded {
         if objects.is_empty() {
             return Err(format!("{}: no objects.jsonl: the recording predates what `view` and `export` need (record it again)", dir.display()));
         }
+        // A cut or emptied recording is never shown (or exported) as whole.
+        liftcell_core::record::check_complete(dir, ticks.len()).map_err(|e| format!("{}: {e}", dir.display()))?;
+        Self::check_shapes(&ticks).map_err(|e| format!("{}: ticks.jsonl {e}", dir.display()))?;
         Ok(Self { meta, ticks, objects, episodes })
+    }
+
+    /// What every tick must hold for a page or an MCAP to say the truth: the six pads with
+    /// their texel counts, and ticks in order, each once.
+    fn check_shapes(ticks: &[TickRecord]) -> Result<(), String> {
+        use liftcell_core::hand::{NUM_PADS, pad_cells};
+        let mut last: Option<u64> = None;
+        for (i, t) in ticks.iter().enumerate() {
+            let line = i + 1;
+            if t.pads.len() != NUM_PADS {
+                return Err(format!("line {line}: {} pads, the hand has {NUM_PADS}", t.pads.len()));
+            }
+            for (m, texels) in t.pads.iter().enumerate() {
+                let (cols, rows) = pad_cells(m);
+                if texels.len() != cols * rows {
+                    return Err(format!("line {line}: pad {m} holds {} texels, it has {cols} × {rows}", texels.len()));
+                }
+            }
+            if last.is_some_and(|l| t.tick <= l) {
+                return Err(format!("line {line}: tick {} comes after tick {} (shuffled or duplicated ticks)", t.tick, last.unwrap_or_default()));
+            }
+            last = Some(t.tick);
+        }
+        Ok(())
     }
 
     /// The recorded episode indices, in order.
@@ -98,12 +125,16 @@ fn depth_png(d: &DepthImage, (lo, hi): (u16, u16)) -> Result<String, String> {
 }
 
 /// The vision panel of one episode: the depth pair, the pipeline's stages, its result.
-fn vision_panel(dir: &Path, generation: u64, tick: Option<&TickRecord>, params: &VisionParams) -> Value {
+fn vision_panel(dir: &Path, generation: u64, tick: Option<&TickRecord>, params: &VisionParams) -> Result<Value, String> {
+    // No intrinsics on the placing tick: no frames were recorded (features: GroundTruth).
+    let Some(k) = tick.and_then(|t| t.intrinsics) else { return Ok(Value::Null) };
     let base = dir.join("frames").join(format!("gen-{generation}"));
-    let (Ok(reference), Ok(object)) = (DepthImage::read_png(&base.with_extension("reference.png")), DepthImage::read_png(&base.with_extension("object.png"))) else {
-        return Value::Null;
+    // Recorded but unreadable is an error, never "no frames".
+    let read = |name: &str| {
+        let p = base.with_extension(name);
+        DepthImage::read_png(&p).map_err(|e| format!("{}: the recording's depth frame is unreadable: {e}", p.display()))
     };
-    let Some(k) = tick.and_then(|t| t.intrinsics) else { return Value::Null };
+    let (reference, object) = (read("reference.png")?, read("object.png")?);
     let stages = std::env::temp_dir().join(format!("liftcell-view-stages-{}-{}", std::process::id(), rand_suffix()));
     let result = write_debug_images(&reference, &object, &k, params, &stages);
     let mut images = serde_json::Map::new();
@@ -126,7 +157,7 @@ fn vision_panel(dir: &Path, generation: u64, tick: Option<&TickRecord>, params: 
         Ok(Err(e)) => json!({ "error": e.to_string() }),
         Err(e) => json!({ "error": e }),
     };
-    json!({ "images": images, "result": result })
+    Ok(json!({ "images": images, "result": result }))
 }
 
 #[derive(Serialize)]
@@ -188,7 +219,7 @@ pub fn page_data(dir: &Path, rec: &Recorded, scene: &Scene, feed: &[FeedType], e
             "object": object,
             "record": record,
             "feature_names": feature_names,
-            "vision": vision_panel(dir, object.generation, ticks.iter().find(|t| t.intrinsics.is_some()).copied(), &vision),
+            "vision": vision_panel(dir, object.generation, ticks.iter().find(|t| t.intrinsics.is_some()).copied(), &vision)?,
             "ticks": views,
         }));
     }

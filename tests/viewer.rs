@@ -169,3 +169,51 @@ fn an_output_that_is_an_input_or_not_a_regular_file_is_refused_and_nothing_is_de
     let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n.ends_with(".tmp") && n != "notes.tmp").collect();
     assert!(left.is_empty(), "temporary files left: {left:?}");
 }
+
+/// `view` and `export` read a recording against its own `end.json` and its shapes: a cut
+/// or emptied `ticks.jsonl`, shuffled or duplicated ticks, a pad of the wrong size and
+/// unreadable depth frames are each refused with what is wrong, never shown as whole.
+#[test]
+fn a_broken_recording_is_refused_by_view_and_export_with_what_is_wrong() {
+    let dir = temp("broken");
+    let (rec, out) = (dir.join("rec"), dir.join("out"));
+    run(&["run", "tests/scenes/lettuce_fast.ron", "--episodes", "2", "--record", rec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-checkpoints"]);
+    let ticks = std::fs::read_to_string(rec.join("ticks.jsonl")).unwrap();
+    let lines: Vec<&str> = ticks.lines().collect();
+    let broken = |name: &str, edit: &dyn Fn(&Path)| {
+        let copy = dir.join(name);
+        assert!(Command::new("cp").arg("-r").arg(&rec).arg(&copy).status().unwrap().success());
+        edit(&copy);
+        copy
+    };
+    let cases: Vec<(PathBuf, &str)> = vec![
+        (broken("cut", &|d| std::fs::write(d.join("ticks.jsonl"), lines[..lines.len() / 3].join("\n") + "\n").unwrap()), "recording incomplete"),
+        (broken("empty", &|d| std::fs::write(d.join("ticks.jsonl"), "").unwrap()), "recording incomplete"),
+        (broken("shuffled", &|d| {
+            let mut l = lines.clone();
+            l.swap(10, 11);
+            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+        }), "shuffled or duplicated"),
+        (broken("pads", &|d| {
+            let mut t: serde_json::Value = serde_json::from_str(lines[5]).unwrap();
+            t["pads"][1] = serde_json::json!(vec![0u16; 5000]);
+            let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+            l[5] = t.to_string();
+            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+        }), "holds 5000 texels"),
+        (broken("frames", &|d| {
+            let frame = std::fs::read_dir(d.join("frames")).unwrap().map(|e| e.unwrap().path()).find(|p| p.to_string_lossy().ends_with("object.png")).unwrap();
+            std::fs::write(frame, b"not a png").unwrap()
+        }), "unreadable"),
+    ];
+    for (copy, why) in cases {
+        for (cmd, flag, file) in [("view", "--out", "page.html"), ("export", "--mcap", "x.mcap")] {
+            let target = dir.join(format!("{}-{file}", copy.file_name().unwrap().to_string_lossy()));
+            let o = liftcell().args([cmd, copy.to_str().unwrap(), flag, target.to_str().unwrap()]).current_dir(root()).output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(!o.status.success(), "{cmd} accepted the {} recording", copy.display());
+            assert!(err.contains(why), "{cmd} {}: {err}", copy.display());
+            assert!(!target.exists(), "{cmd} wrote {}", target.display());
+        }
+    }
+}
