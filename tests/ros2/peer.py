@@ -81,7 +81,23 @@ def image(t, arr, encoding):
     )
 
 
-class Camera:
+class Loop:
+    """A background thread running `_run` until `stop`."""
+
+    def _start_thread(self):
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def start(self):
+        self.thread.start()
+        return self
+
+    def stop(self):
+        self._stop.set()
+        self.thread.join(timeout=10)
+
+
+class Camera(Loop):
     """A camera driver on `domain`. `mode` picks what it publishes:
 
     good (16UC1), small (16UC1 of a 64 × 48 sensor), float (32FC1), rgb8 (a colour encoding), mismatch (CameraInfo of another
@@ -103,16 +119,7 @@ class Camera:
         self.requests = []
         self.published = 0
         self._late = []
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-
-    def start(self):
-        self.thread.start()
-        return self
-
-    def stop(self):
-        self._stop.set()
-        self.thread.join(timeout=10)
+        self._start_thread()
 
     def _frame(self, t):
         mode = self.mode
@@ -170,7 +177,7 @@ class Camera:
                 next_t = time.monotonic()
 
 
-class Watcher:
+class Watcher(Loop):
     """Subscribes to the cell's live topics and keeps what arrives."""
 
     TOPICS = {
@@ -188,16 +195,10 @@ class Watcher:
         qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(1000), Policy.Durability.Volatile)
         self.readers = {k: DataReader(self.dp, Topic(self.dp, t, ty), qos=qos) for k, (t, ty) in self.TOPICS.items()}
         self.got = {k: [] for k in self.TOPICS}
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-
-    def start(self):
-        self.thread.start()
-        return self
+        self._start_thread()
 
     def stop(self):
-        self._stop.set()
-        self.thread.join(timeout=10)
+        super().stop()
         self._drain()
 
     def _drain(self):

@@ -9,6 +9,7 @@
 import { chromium } from "playwright-core";
 import { pathToFileURL } from "node:url";
 import path from "node:path";
+import { check, fail } from "./check.mjs";
 import fs from "node:fs";
 
 const [page_path, shots] = process.argv.slice(2);
@@ -16,14 +17,6 @@ if (!page_path || !shots) {
   console.error("usage: node browser.mjs REPLAY.html SCREENSHOT_DIR");
   process.exit(2);
 }
-const fail = (what) => {
-  console.error(`FAIL: ${what}`);
-  process.exit(1);
-};
-const check = (ok, what) => {
-  if (!ok) fail(what);
-  console.log(`ok: ${what}`);
-};
 
 const browser = await chromium.launch({ executablePath: process.env.CHROMIUM || "/usr/bin/chromium", headless: true, args: ["--no-sandbox"] });
 try {

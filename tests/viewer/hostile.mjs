@@ -5,16 +5,9 @@
 import { chromium } from "playwright-core";
 import { pathToFileURL } from "node:url";
 import path from "node:path";
+import { check, fail } from "./check.mjs";
 
 const [page_path] = process.argv.slice(2);
-const fail = (what) => {
-  console.error(`FAIL: ${what}`);
-  process.exit(1);
-};
-const check = (ok, what) => {
-  if (!ok) fail(what);
-  console.log(`ok: ${what}`);
-};
 const browser = await chromium.launch({ executablePath: process.env.CHROMIUM || "/usr/bin/chromium", headless: true, args: ["--no-sandbox"] });
 try {
   const page = await browser.newPage();
