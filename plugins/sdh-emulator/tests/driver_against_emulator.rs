@@ -372,19 +372,11 @@ fn every_controller_type_and_both_protocols_drive_the_cell() {
 /// fault out of range, a request longer than the limit.
 #[test]
 fn the_world_port_refuses_bad_requests_and_keeps_answering() {
-    use liftcell_core::food::{Compliance, FoodShape, SoftBody};
+    use liftcell_core::food::{FoodShape, SoftBody};
     use liftcell_sdh_emulator::{PlaceObject, WorldRequest};
     let emu = emulator(false, Faults::default());
     let mut world = WorldClient::connect(emu.world_port, Duration::from_secs(5)).unwrap();
-    let good = PlaceObject {
-        food: "courgette".into(),
-        shape: FoodShape::Capsule { radius_m: 0.025, length_m: 0.235 },
-        mass_kg: 0.318,
-        friction: 0.6,
-        compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
-        damage_pressure_kpa: 60.0,
-        soft: None,
-    };
+    let good = courgette_to_place();
     let tissue = SoftBody { young_modulus_kpa: 2000.0, poisson_ratio: 0.35, yield_stress_kpa: 250.0, bruise_volume_mm3: 200.0, cell_mm: 10.0 };
     let bad = [
         (PlaceObject { shape: FoodShape::Capsule { radius_m: -0.025, length_m: 0.235 }, ..good.clone() }, "radius_m"),
@@ -520,22 +512,12 @@ fn the_tactile_controller_answers_sensitivity_and_threshold_as_the_vendor_librar
 /// Pa per count would read 5.6 times too much.
 #[test]
 fn the_emulated_pads_send_counts_at_the_real_dsa_scale() {
-    use liftcell_core::food::{Compliance, FoodShape};
     use liftcell_core::hand::{PadCalibration, pad_index, Finger, PadPart};
-    use liftcell_sdh_emulator::PlaceObject;
     let _serial = serial();
     // Lockstep: each velocity command runs one physics tick, whose frame the controller then
     // pushes, so the frame and the status describe the same tick.
     let emu = emulator(true, Faults::default());
-    emu.place(&PlaceObject {
-        food: "courgette".into(),
-        shape: FoodShape::Capsule { radius_m: 0.025, length_m: 0.235 },
-        mass_kg: 0.318,
-        friction: 0.6,
-        compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
-        damage_pressure_kpa: 60.0,
-        soft: None,
-    });
+    emu.place(&courgette_to_place());
     let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Binary, T).unwrap();
     let mut t = TactileClient::connect(&tcp(emu.tactile_port), T).unwrap();
     t.start_push(1).unwrap();
@@ -578,21 +560,12 @@ fn the_emulated_pads_send_counts_at_the_real_dsa_scale() {
 /// wire).
 #[test]
 fn the_support_a_camera_sees_follows_place_and_clear() {
-    use liftcell_core::food::{Compliance, FoodShape};
-    use liftcell_sdh_emulator::{PlaceObject, WorldRequest};
+    use liftcell_sdh_emulator::WorldRequest;
     let emu = emulator(true, Faults::default());
     let watch = emu.support_watch();
     assert_eq!(watch.view(), None, "the support starts empty");
     let mut world = WorldClient::connect(emu.world_port, Duration::from_secs(5)).unwrap();
-    let obj = PlaceObject {
-        food: "courgette".into(),
-        shape: FoodShape::Capsule { radius_m: 0.025, length_m: 0.235 },
-        mass_kg: 0.318,
-        friction: 0.6,
-        compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
-        damage_pressure_kpa: 60.0,
-        soft: None,
-    };
+    let obj = courgette_to_place();
     assert_eq!(world.call(&WorldRequest::Place(obj.clone())).unwrap()["ok"], true);
     let v = watch.view().expect("the placed object is in view");
     assert_eq!(v.shape, obj.shape);
@@ -603,4 +576,18 @@ fn the_support_a_camera_sees_follows_place_and_clear() {
     // The next placement lies elsewhere (its own draw).
     assert_eq!(world.call(&WorldRequest::Place(obj)).unwrap()["ok"], true);
     assert_ne!(watch.view().map(|v| v.x_m), Some(v.x_m));
+}
+
+/// The middle courgette of the real-world protocol, as a world-port `place` request.
+fn courgette_to_place() -> liftcell_sdh_emulator::PlaceObject {
+    use liftcell_core::food::{Compliance, FoodShape};
+    liftcell_sdh_emulator::PlaceObject {
+        food: "courgette".into(),
+        shape: FoodShape::Capsule { radius_m: 0.025, length_m: 0.235 },
+        mass_kg: 0.318,
+        friction: 0.6,
+        compliance: Compliance { stiffness_n_per_m: 4000.0, damping_ratio: 1.0 },
+        damage_pressure_kpa: 60.0,
+        soft: None,
+    }
 }
