@@ -782,11 +782,19 @@ fn view(args: ViewArgs) -> Result<()> {
     let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
     let (s, feed) = load_scene(&rec.meta.scene);
     let episodes = match episode {
-        Some(list) => list,
+        Some(list) => {
+            // Each episode once, in the order asked; a page holds at most 30.
+            let mut seen = std::collections::BTreeSet::new();
+            let list: Vec<usize> = list.into_iter().filter(|e| seen.insert(*e)).collect();
+            if list.len() > liftcell::view::MAX_PAGE_EPISODES {
+                refuse(&format!("--episode: {} episodes, a page holds at most {}", list.len(), liftcell::view::MAX_PAGE_EPISODES));
+            }
+            list
+        }
         None if rec.objects.len() <= 30 => rec.episode_indices(),
         None => refuse(&format!("{} holds {} episodes: choose up to 30 with --episode (for example --episode {})", recording.display(), rec.objects.len(), rec.episode_indices()[0])),
     };
-    let data = liftcell::view::page_data(&recording, &rec, &s, &feed, &episodes).map_err(|e| anyhow::anyhow!("--episode: {e}"))?;
+    let data = liftcell::view::page_data(&recording, &rec, &s, &feed, &episodes).map_err(anyhow::Error::msg)?;
     let page = liftcell::view::render_page(&data).map_err(anyhow::Error::msg)?;
     results::write_text_atomic(&out, &page)?;
     eprintln!("wrote {} ({:.1} MB, {} episode(s))", out.display(), page.len() as f64 / 1e6, episodes.len());

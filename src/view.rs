@@ -31,11 +31,14 @@ pub struct Recorded {
 }
 
 fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, String> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
+    match std::fs::metadata(path) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
         Err(e) => return Err(format!("{}: {e}", path.display())),
-    };
+        Ok(m) if !m.is_file() => return Err(format!("{}: not a regular file (a FIFO or a device is never read)", path.display())),
+        Ok(m) if m.len() > MAX_RECORDING_FILE_BYTES => return Err(format!("{}: {} bytes, more than a recording's {MAX_RECORDING_FILE_BYTES}-byte bound", path.display(), m.len())),
+        Ok(_) => {}
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     text.lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
@@ -43,9 +46,26 @@ fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, Str
         .collect()
 }
 
+/// Largest file of a recording `view` and `export` read, bytes (a 300-episode roll-out's
+/// `ticks.jsonl` is about 60 MB).
+pub const MAX_RECORDING_FILE_BYTES: u64 = 2 << 30;
+/// Most episodes one page shows.
+pub const MAX_PAGE_EPISODES: usize = 30;
+
 impl Recorded {
     /// Reads a recording folder (`run --record`).
     pub fn read(dir: &Path) -> Result<Self, String> {
+        for f in ["meta.json", "ticks.jsonl", "end.json"] {
+            let p = dir.join(f);
+            if let Ok(m) = std::fs::metadata(&p) {
+                if !m.is_file() {
+                    return Err(format!("{}: not a regular file (a FIFO or a device is never read)", p.display()));
+                }
+                if m.len() > MAX_RECORDING_FILE_BYTES {
+                    return Err(format!("{}: {} bytes, more than a recording's {MAX_RECORDING_FILE_BYTES}-byte bound", p.display(), m.len()));
+                }
+            }
+        }
         let (meta, ticks) = liftcell_core::record::read_recording(dir)?;
         let objects = read_jsonl(&dir.join("objects.jsonl"))?;
         let episodes = read_jsonl(&dir.join("episodes.jsonl"))?;
@@ -183,7 +203,7 @@ pub fn page_data(dir: &Path, rec: &Recorded, scene: &Scene, feed: &[FeedType], e
     let mut out = Vec::new();
     for &e in episodes {
         let Some(object) = rec.objects.iter().find(|o| o.episode == e) else {
-            return Err(format!("episode {e} is not in the recording (it holds {})", list(&rec.episode_indices())));
+            return Err(format!("--episode: episode {e} is not in the recording (it holds {})", list(&rec.episode_indices())));
         };
         let ticks = rec.ticks_of(e);
         let food = feed.iter().find(|t| t.spec.name == object.food);

@@ -217,3 +217,71 @@ fn a_broken_recording_is_refused_by_view_and_export_with_what_is_wrong() {
         }
     }
 }
+
+/// Reads with bounds: a recording file that is a FIFO or a device is refused, not read; a
+/// depth frame that declares 15000 × 15000 px is refused from its header; `--episode`
+/// asked 400 times for the same episode makes a page of one, and more than 30 is refused.
+#[test]
+fn reads_are_bounded_fifos_and_devices_are_refused_and_the_episode_list_is_capped() {
+    let dir = temp("bounds");
+    let (rec, out) = (dir.join("rec"), dir.join("out"));
+    run(&["run", "tests/scenes/lettuce_fast.ron", "--episodes", "2", "--record", rec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-checkpoints"]);
+    let copy = |name: &str| {
+        let c = dir.join(name);
+        assert!(Command::new("cp").arg("-r").arg(&rec).arg(&c).status().unwrap().success());
+        c
+    };
+    let refused = |args: &[&str], why: &str| {
+        let o = liftcell().args(args).current_dir(root()).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(why), "{args:?}: {err}");
+    };
+    let fifo = copy("fifo");
+    std::fs::remove_file(fifo.join("objects.jsonl")).unwrap();
+    assert!(Command::new("mkfifo").arg(fifo.join("objects.jsonl")).status().unwrap().success());
+    let zero = copy("zero");
+    std::fs::remove_file(zero.join("ticks.jsonl")).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", zero.join("ticks.jsonl")).unwrap();
+    for bad in [&fifo, &zero] {
+        let page = dir.join("page.html");
+        refused(&["view", bad.to_str().unwrap(), "--out", page.to_str().unwrap()], "not a regular file");
+        refused(&["export", bad.to_str().unwrap(), "--mcap", dir.join("x.mcap").to_str().unwrap()], "not a regular file");
+    }
+    // A PNG header that declares 15000 × 15000 px of 16-bit grey, and nothing behind it.
+    let huge = copy("huge");
+    let frame = std::fs::read_dir(huge.join("frames")).unwrap().map(|e| e.unwrap().path()).find(|p| p.to_string_lossy().ends_with("object.png")).unwrap();
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend_from_slice(&15000u32.to_be_bytes());
+    ihdr.extend_from_slice(&15000u32.to_be_bytes());
+    ihdr.extend_from_slice(&[16, 0, 0, 0, 0]);
+    let crc = {
+        let mut c = 0xFFFF_FFFFu32;
+        for &b in &ihdr {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            }
+        }
+        !c
+    };
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    png.extend_from_slice(&13u32.to_be_bytes());
+    png.extend_from_slice(&ihdr);
+    png.extend_from_slice(&crc.to_be_bytes());
+    // An empty IDAT and the end: the header is all there is.
+    png.extend_from_slice(&[0, 0, 0, 0, b'I', b'D', b'A', b'T', 0x35, 0xAF, 0x06, 0x1E]);
+    png.extend_from_slice(&[0, 0, 0, 0, b'I', b'E', b'N', b'D', 0xAE, 0x42, 0x60, 0x82]);
+    std::fs::write(&frame, png).unwrap();
+    refused(&["view", huge.to_str().unwrap(), "--out", dir.join("huge.html").to_str().unwrap()], "at most 4096 px");
+    refused(&["export", huge.to_str().unwrap(), "--mcap", dir.join("huge.mcap").to_str().unwrap()], "at most 4096 px");
+    // The episode list: each once, at most 30.
+    let r = rec.to_str().unwrap();
+    let one = dir.join("one.html");
+    let many = vec!["0"; 400].join(",");
+    run(&["view", r, "--episode", &many, "--out", one.to_str().unwrap()]);
+    let single = dir.join("single.html");
+    run(&["view", r, "--episode", "0", "--out", single.to_str().unwrap()]);
+    assert_eq!(std::fs::metadata(&one).unwrap().len(), std::fs::metadata(&single).unwrap().len(), "400 × episode 0 is one episode");
+    let thirty_one = (0..31).map(|e| e.to_string()).collect::<Vec<_>>().join(",");
+    refused(&["view", r, "--episode", &thirty_one, "--out", dir.join("31.html").to_str().unwrap()], "at most 30");
+}

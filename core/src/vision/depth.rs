@@ -68,12 +68,14 @@ impl DepthImage {
             Ok(_) => {}
         }
         // By content, not by extension: a PNG named `.dat` is still a PNG.
-        let img = image::ImageReader::open(path)
-            .map_err(|e| format!("{}: {e}", path.display()))?
-            .with_guessed_format()
-            .map_err(|e| format!("{}: {e}", path.display()))?
-            .decode()
-            .map_err(|e| format!("{}: not a readable PNG: {e}", path.display()))?;
+        let open = || image::ImageReader::open(path).map_err(|e| format!("{}: {e}", path.display()))?.with_guessed_format().map_err(|e| format!("{}: {e}", path.display()));
+        // The size from the header first: a small file may declare a huge image.
+        let (w, h) = open()?.into_dimensions().map_err(|e| format!("{}: not a readable PNG: {e}", path.display()))?;
+        let side = crate::limits::MAX_DEPTH_IMAGE_SIDE_PX;
+        if w > side || h > side {
+            return Err(format!("{}: a {w}×{h} px depth image: each side must be at most {side} px", path.display()));
+        }
+        let img = open()?.decode().map_err(|e| format!("{}: not a readable PNG: {e}", path.display()))?;
         let luma = match img {
             image::DynamicImage::ImageLuma16(l) => l,
             other => return Err(format!("{}: expected a 16-bit grayscale depth PNG, got {:?}", path.display(), other.color())),
