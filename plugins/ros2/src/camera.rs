@@ -21,7 +21,7 @@
 //! best effort (sensor data QoS) and reliable alike, and keeps at most one frame of each
 //! topic in memory however fast the driver publishes.
 
-use crate::frames::{FrameError, depth_frame};
+use crate::frames::depth_frame;
 use crate::msgs::{CameraInfo, Image, StringMsg};
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
@@ -161,7 +161,7 @@ impl CameraLink {
                     let info = self.latest_info.lock().ok().and_then(|l| l.clone());
                     match depth_frame(&img, info.as_ref()) {
                         Ok((image, intrinsics)) => return Ok(Frame { image, intrinsics, stamp_ns: stamp }),
-                        Err(e @ FrameError::NoInfo) | Err(e) => last_problem = Some(e.to_string()),
+                        Err(e) => last_problem = Some(e.to_string()),
                     }
                 }
             }
