@@ -30,13 +30,21 @@ pub struct Recorded {
     pub episodes: Vec<EpisodeRecord>,
 }
 
-fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, String> {
+/// Whether a recording's file is there to read: `Ok(false)` when absent, an error when it is
+/// not a regular file (a FIFO or a device is never read) or beyond the size bound.
+fn readable(path: &Path) -> Result<bool, String> {
     match std::fs::metadata(path) {
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(format!("{}: {e}", path.display())),
-        Ok(m) if !m.is_file() => return Err(format!("{}: not a regular file (a FIFO or a device is never read)", path.display())),
-        Ok(m) if m.len() > MAX_RECORDING_FILE_BYTES => return Err(format!("{}: {} bytes, more than a recording's {MAX_RECORDING_FILE_BYTES}-byte bound", path.display(), m.len())),
-        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+        Err(e) => Err(format!("{}: {e}", path.display())),
+        Ok(m) if !m.is_file() => Err(format!("{}: not a regular file (a FIFO or a device is never read)", path.display())),
+        Ok(m) if m.len() > MAX_RECORDING_FILE_BYTES => Err(format!("{}: {} bytes, more than a recording's {MAX_RECORDING_FILE_BYTES}-byte bound", path.display(), m.len())),
+        Ok(_) => Ok(true),
+    }
+}
+
+fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, String> {
+    if !readable(path)? {
+        return Ok(Vec::new());
     }
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     text.lines()
@@ -56,15 +64,7 @@ impl Recorded {
     /// Reads a recording folder (`run --record`).
     pub fn read(dir: &Path) -> Result<Self, String> {
         for f in ["meta.json", "ticks.jsonl", "end.json"] {
-            let p = dir.join(f);
-            if let Ok(m) = std::fs::metadata(&p) {
-                if !m.is_file() {
-                    return Err(format!("{}: not a regular file (a FIFO or a device is never read)", p.display()));
-                }
-                if m.len() > MAX_RECORDING_FILE_BYTES {
-                    return Err(format!("{}: {} bytes, more than a recording's {MAX_RECORDING_FILE_BYTES}-byte bound", p.display(), m.len()));
-                }
-            }
+            readable(&dir.join(f))?;
         }
         let (meta, ticks) = liftcell_core::record::read_recording(dir)?;
         let objects = read_jsonl(&dir.join("objects.jsonl"))?;

@@ -75,15 +75,12 @@ impl CameraLink {
     pub fn open(config: &Ros2Camera, domain: u16) -> Result<Self, String> {
         let mut node = crate::dds::node(domain, "camera_source")?;
         let qos = QosProfile::subscription_default().reliability_best_effort().durability(Durability::Volatile).history(History::KeepLast { depth: 1 });
-        let topic = |node: &mut Node, name: &str, ty: &str| node.create_topic(&ros_name(name)?, type_name(ty), &qos).map_err(|e| format!("{name}: {e:?}"));
-        let image_topic = topic(&mut node, &config.depth, crate::msgs::types::IMAGE)?;
-        let info_topic = topic(&mut node, &config.info, crate::msgs::types::CAMERA_INFO)?;
+        let image_topic = crate::dds::topic(&mut node, &config.depth, crate::msgs::types::IMAGE, &qos)?;
+        let info_topic = crate::dds::topic(&mut node, &config.info, crate::msgs::types::CAMERA_INFO, &qos)?;
         let image = node.create_subscription::<Image>(&image_topic, Some(qos.clone())).map_err(|e| format!("{}: {e:?}", config.depth))?;
         let info = node.create_subscription::<CameraInfo>(&info_topic, Some(qos.clone())).map_err(|e| format!("{}: {e:?}", config.info))?;
         let request_qos = QosProfile::publisher_default().durability(Durability::Volatile).history(History::KeepLast { depth: 10 });
-        let request_topic = node
-            .create_topic(&ros_name(crate::topics::CAMERA_REQUEST)?, type_name(crate::msgs::types::STRING), &request_qos)
-            .map_err(|e| format!("{}: {e:?}", crate::topics::CAMERA_REQUEST))?;
+        let request_topic = crate::dds::topic(&mut node, crate::topics::CAMERA_REQUEST, crate::msgs::types::STRING, &request_qos)?;
         let request = node.create_publisher::<StringMsg>(&request_topic, None).map_err(|e| format!("{e:?}"))?;
         Ok(Self { config: config.clone(), _node: Mutex::new(node), image: Mutex::new(image), info: Mutex::new(info), request: Mutex::new(request), latest_info: Mutex::new(None) })
     }

@@ -39,6 +39,11 @@ mod dds {
 
     /// The wall clock, ns since the Unix epoch.
     pub fn now_ns() -> u64 {
-        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+        crate::msgs::Time::now().ns()
+    }
+
+    /// The topic `name` (absolute) of ROS 2 type `ty` (`pkg/msg/Name`) on `node`.
+    pub fn topic(node: &mut Node, name: &str, ty: &str, qos: &ros2_client::QosProfile) -> Result<ros2_client::dds::rustdds::Topic, String> {
+        node.create_topic(&crate::camera::ros_name(name)?, crate::camera::type_name(ty), qos).map_err(|e| format!("{name}: {e:?}"))
     }
 }

@@ -108,7 +108,7 @@ pub fn live_qos(topic: &str) -> QosProfile {
 
 fn publisher(node: &mut Node, topic: &str, m: &CellMessage) -> Result<AnyPublisher, String> {
     let qos = live_qos(topic);
-    let t = node.create_topic(&crate::camera::ros_name(topic)?, crate::camera::type_name(m.type_name()), &qos).map_err(|e| format!("{topic}: {e:?}"))?;
+    let t = crate::dds::topic(node, topic, m.type_name(), &qos)?;
     let e = |e| format!("{topic}: {e:?}");
     Ok(match m {
         CellMessage::Joints(_) => AnyPublisher::Joints(node.create_publisher(&t, None).map_err(e)?),

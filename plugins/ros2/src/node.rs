@@ -46,9 +46,8 @@ impl CameraNode {
         let mut node = crate::dds::node(config.domain, "camera_node")?;
         let base = QosProfile::publisher_default().durability(Durability::Volatile).history(History::KeepLast { depth: 1 });
         let qos = if config.reliable { base } else { base.reliability_best_effort() };
-        let topic = |node: &mut ros2_client::Node, name: &str, ty: &str| node.create_topic(&crate::camera::ros_name(name)?, crate::camera::type_name(ty), &qos).map_err(|e| format!("{name}: {e:?}"));
-        let image_topic = topic(&mut node, &config.depth, crate::msgs::types::IMAGE)?;
-        let info_topic = topic(&mut node, &config.info, crate::msgs::types::CAMERA_INFO)?;
+        let image_topic = crate::dds::topic(&mut node, &config.depth, crate::msgs::types::IMAGE, &qos)?;
+        let info_topic = crate::dds::topic(&mut node, &config.info, crate::msgs::types::CAMERA_INFO, &qos)?;
         let image: Publisher<Image> = node.create_publisher(&image_topic, None).map_err(|e| format!("{e:?}"))?;
         let info: Publisher<CameraInfo> = node.create_publisher(&info_topic, None).map_err(|e| format!("{e:?}"))?;
         let stop = Arc::new(AtomicBool::new(false));
