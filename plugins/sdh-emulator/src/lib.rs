@@ -44,6 +44,41 @@ pub const ALIM: [f64; NUM_AXES] = liftcell_sdh::safety::ACCELERATION_LIMITS_DEG_
 /// Frames per second the emulated DSACON32m pushes for any requested rate > 0.
 pub const PUSH_FPS: f64 = 30.0;
 
+/// One of the firmware's grasps (`selgrip=N`, then `grip=close,velocity`; the vendor
+/// library's `GripHand`). The SDH2 firmware's own postures are not public: these are this
+/// project's (docs/sdh_protocol.md §1 "Grasps"), firmware axis order, degrees.
+#[derive(Debug, Clone, Copy)]
+struct Grasp {
+    name: &'static str,
+    /// Close ratio 0.
+    open: [f64; NUM_AXES],
+    /// Close ratio 1.
+    closed: [f64; NUM_AXES],
+}
+
+/// The four grasps, in the library's `eGraspId` order. With the library's finger geometry
+/// (86.5 and 68.5 mm links, the bases 38.1 mm from the palm's centre) the closed postures
+/// leave 7–19 mm between the fingertips, never crossing them.
+const GRASPS: [Grasp; 4] = [
+    // Centrical: base rotation 60°, all three fingers point at the palm's centre; the
+    // fingertips meet there, 7 mm short of it.
+    Grasp { name: "centrical", open: [60.0, -30.0, 30.0, -30.0, 30.0, -30.0, 30.0], closed: [60.0, 5.0, 15.0, 5.0, 15.0, 5.0, 15.0] },
+    // Parallel: rotation 0°, fingers 1 and 3 side by side against the thumb; proximal and
+    // distal turn by equal and opposite angles, so the distal pads stay upright and parallel.
+    Grasp { name: "parallel", open: [0.0, -30.0, 30.0, -30.0, 30.0, -30.0, 30.0], closed: [0.0, 16.0, -16.0, 16.0, -16.0, 16.0, -16.0] },
+    // Cylindrical: rotation 0°, the distal links bent in to wrap a cylinder about 2 cm across.
+    Grasp { name: "cylindrical", open: [0.0, -40.0, 40.0, -40.0, 40.0, -40.0, 40.0], closed: [0.0, -10.0, 40.0, -10.0, 40.0, -10.0, 40.0] },
+    // Spherical: rotation 60°, the fingers wrap towards the centre.
+    Grasp { name: "spherical", open: [60.0, -40.0, 40.0, -40.0, 40.0, -40.0, 40.0], closed: [60.0, -10.0, 50.0, -10.0, 50.0, -10.0, 50.0] },
+];
+
+/// The speed of `selgrip`'s move to the grasp's open posture, °/s (the library gives none).
+const SELGRIP_VELOCITY_DEG_S: f64 = 50.0;
+/// The fastest `grip` (the library's `grip_max_velocity`), °/s.
+const GRIP_MAX_VELOCITY_DEG_S: f64 = 100.0;
+/// A blocking move (`selgrip`, `grip`) that has not ended after this long answers E6.
+const GRIP_TIMEOUT: Duration = Duration::from_secs(30);
+
 fn issues_reply(issues: &[(String, String)]) -> serde_json::Value {
     serde_json::json!({ "ok": false, "error": issues.iter().map(|(f, m)| format!("{f}: {m}")).collect::<Vec<_>>().join("; ") })
 }
@@ -82,6 +117,11 @@ enum Controller {
     VelocityAcceleration = 2,
 }
 
+/// The pose controller's default target velocity, °/s, and every controller's default
+/// target acceleration, °/s² (the vendor library's documentation of `SetController`).
+const POSE_DEFAULT_VELOCITY_DEG_S: f64 = 40.0;
+const DEFAULT_ACCELERATION_DEG_S2: f64 = 100.0;
+
 impl Controller {
     fn from_code(c: u8) -> Option<Self> {
         match c {
@@ -111,6 +151,12 @@ struct Hand {
     pose_move: bool,
     /// Per-axis speed of the running pose move, °/s (all axes end together).
     move_v: [f64; NUM_AXES],
+    /// The running pose move stops each finger at its first contact (a `grip`).
+    stop_on_contact: bool,
+    /// The grasp `selgrip` selected (`None`: none yet, the centrical is used).
+    grasp: Option<usize>,
+    /// A person's fingertip on each pad, N (WorldRequest::Press).
+    press_n: [f64; NUM_PADS],
     /// The velocity profile (`vp`): 0 sin², 1 ramp.
     vp: u8,
     ilim: [f64; NUM_AXES],
@@ -199,6 +245,18 @@ impl Hand {
     /// asked to move at 0 °/s would never arrive (not in the vendor's documents; refused
     /// here with a range error rather than run at a made-up speed).
     fn begin_move(&mut self) -> Result<f64, ErrorCode> {
+        let v = self.target_v;
+        let t = self.plan_move(&v)?;
+        if !self.power.iter().all(|&p| p) {
+            self.event("m: enabling all axes");
+        }
+        self.power = [true; NUM_AXES];
+        Ok(t)
+    }
+
+    /// Starts a coordinated move from the measured angles to `target_p`, each axis at most at
+    /// its speed in `v_deg_s`, all ending together. Returns its duration, s.
+    fn plan_move(&mut self, v_deg_s: &[f64; NUM_AXES]) -> Result<f64, ErrorCode> {
         if self.faults.over_temperature {
             return Err(ErrorCode::OVER_TEMPERATURE);
         }
@@ -209,18 +267,50 @@ impl Hand {
             if d < 1e-6 {
                 continue;
             }
-            let v = self.target_v[a].abs();
+            let v = v_deg_s[a].abs();
             if v < 1e-9 {
                 return Err(ErrorCode::RANGE);
             }
             t = t.max(d / v);
         }
-        if !self.power.iter().all(|&p| p) {
-            self.event("m: enabling all axes");
-        }
-        self.power = [true; NUM_AXES];
         self.move_v = std::array::from_fn(|a| if t > 0.0 { (self.target_p[a] - q[a]).abs() / t } else { 0.0 });
         self.pose_move = t > 0.0;
+        self.stop_on_contact = false;
+        Ok(t)
+    }
+
+    /// `selgrip=N`: every axis on, a move to grasp N's open posture, then the base rotation
+    /// (axis 0) off: its self-locking gear holds it while the fingers grip. Returns the move's
+    /// duration, s; the caller answers once it has ended.
+    fn select_grasp(&mut self, n: usize) -> Result<f64, ErrorCode> {
+        let grasp = GRASPS.get(n).ok_or(ErrorCode::RANGE)?;
+        self.target_p = grasp.open;
+        let t = self.plan_move(&[SELGRIP_VELOCITY_DEG_S; NUM_AXES])?;
+        self.power = [true; NUM_AXES];
+        self.grasp = Some(n);
+        self.event(format!("selgrip {} ({})", n, grasp.name));
+        Ok(t)
+    }
+
+    /// `grip=close,velocity`: the finger axes on, a move of the fingers to the selected
+    /// grasp's posture at `close` (0 open … 1 closed, interpolated axis by axis), the fastest
+    /// axis at `velocity` °/s, each finger stopping where one of its pads first touches.
+    fn grip(&mut self, close: f64, velocity: f64) -> Result<f64, ErrorCode> {
+        // Before any selgrip the centrical grasp is selected.
+        let n = self.grasp.unwrap_or(0);
+        if !(close.is_finite() && (0.0..=1.0).contains(&close) && velocity.is_finite() && velocity > 0.0 && velocity <= GRIP_MAX_VELOCITY_DEG_S) {
+            return Err(ErrorCode::RANGE);
+        }
+        let g = GRASPS[n];
+        let q = self.positions_deg();
+        // The base rotation stays where selgrip put it.
+        self.target_p = std::array::from_fn(|a| if a == 0 { q[0] } else { g.open[a] + close * (g.closed[a] - g.open[a]) });
+        let t = self.plan_move(&[velocity; NUM_AXES])?;
+        self.stop_on_contact = true;
+        for p in &mut self.power[1..] {
+            *p = true;
+        }
+        self.event(format!("grip {close:.2} at {velocity:.1} deg/s"));
         Ok(t)
     }
 
@@ -231,10 +321,49 @@ impl Hand {
         self.ref_v = [0.0; NUM_AXES];
     }
 
+    /// `con=N`: a new controller type with its default targets, as the vendor library
+    /// documents for firmware ≥ 0.0.2.7: the pose controller 40 °/s, 100 °/s² and target
+    /// angles 0°; the velocity controllers 0 °/s (and 100 °/s² with acceleration). A running
+    /// move ends.
+    fn set_controller(&mut self, c: Controller) {
+        self.end_move();
+        self.controller = c;
+        match c {
+            Controller::Pose => {
+                self.target_v = [POSE_DEFAULT_VELOCITY_DEG_S; NUM_AXES];
+                self.target_a = [DEFAULT_ACCELERATION_DEG_S2; NUM_AXES];
+                self.target_p = [0.0; NUM_AXES];
+            }
+            Controller::Velocity => self.target_v = [0.0; NUM_AXES],
+            Controller::VelocityAcceleration => {
+                self.target_v = [0.0; NUM_AXES];
+                self.target_a = [DEFAULT_ACCELERATION_DEG_S2; NUM_AXES];
+            }
+        }
+        self.event(format!("controller {c:?}"));
+    }
+
+    /// `stop`: "stop movement of all axes but keep controllers on" (the vendor library's
+    /// words). The axes stay powered and every move ends. Under the pose controller the target
+    /// velocities are the speed of the next `m`, so they stay as set: the vendor's demo
+    /// `demo-simple2` sets them once, stops a move half-way and moves again without setting
+    /// them anew. Under the velocity controllers the target velocities *are* the motion, so a
+    /// stop sets them to zero (with acceleration limits the axes brake at those limits).
+    fn stop(&mut self) {
+        self.cancel_move();
+        if self.controller == Controller::Pose {
+            self.ref_v = [0.0; NUM_AXES];
+        } else {
+            self.target_v = [0.0; NUM_AXES];
+        }
+        self.event("stop");
+    }
+
     /// Drops a pose move without touching the reference velocity (a velocity command takes
     /// over from the current motion).
     fn cancel_move(&mut self) {
         self.pose_move = false;
+        self.stop_on_contact = false;
         self.move_v = [0.0; NUM_AXES];
     }
 
@@ -251,6 +380,7 @@ impl Hand {
             yaw_rad: view_rng.random_range(-std::f64::consts::FRAC_PI_2..std::f64::consts::FRAC_PI_2),
         });
         self.host_loads = false;
+        self.press_n = [0.0; NUM_PADS];
         self.ref_v = [0.0; NUM_AXES];
         self.target_v = [0.0; NUM_AXES];
         self.event(format!("placed {} ({:.3} kg)", obj.food, obj.mass_kg));
@@ -289,6 +419,18 @@ impl Hand {
         self.world.command(&cmd);
         self.world.step_tick();
         self.world.read_texels(&self.cal, &mut self.texels.pads);
+        self.apply_presses();
+        if self.pose_move && self.stop_on_contact {
+            // A gripping finger stops where it touches: its target becomes where it is.
+            let q = self.positions_deg();
+            for f in 0..3 {
+                if self.cal.in_contact(&self.texels.pads[2 * f]) || self.cal.in_contact(&self.texels.pads[2 * f + 1]) {
+                    for a in [1 + 2 * f, 2 + 2 * f] {
+                        self.target_p[a] = q[a];
+                    }
+                }
+            }
+        }
         // Without a host that says when (WorldRequest::Load), the support is taken away once
         // both fingertips hold the object.
         let touching = |p: usize| self.cal.in_contact(&self.texels.pads[p]);
@@ -296,6 +438,35 @@ impl Hand {
             self.world.set_gravity(true);
         }
         self.ticks += 1;
+    }
+
+    /// Adds each pressing fingertip to its pad's texels: a disc of `PRESS_DIAMETER_MM` in
+    /// the pad's middle, the force spread over the texels whose centres lie inside it.
+    fn apply_presses(&mut self) {
+        for (p, &force) in self.press_n.iter().enumerate() {
+            if force <= 0.0 {
+                continue;
+            }
+            let (nx, ny) = pad_cells(p);
+            let (w, h) = (self.cal.texel_width_mm, self.cal.texel_height_mm);
+            let r = liftcell_sdh::world::PRESS_DIAMETER_MM / 2.0;
+            let inside = |x: usize, y: usize| {
+                let dx = (x as f64 + 0.5 - nx as f64 / 2.0) * w;
+                let dy = (y as f64 + 0.5 - ny as f64 / 2.0) * h;
+                dx * dx + dy * dy <= r * r
+            };
+            let n = (0..ny).flat_map(|y| (0..nx).map(move |x| (x, y))).filter(|&(x, y)| inside(x, y)).count().max(1);
+            let raw = self.cal.force_to_raw(force / n as f64);
+            let pad = &mut self.texels.pads[p];
+            for y in 0..ny {
+                for x in 0..nx {
+                    if inside(x, y) {
+                        let t = &mut pad[y * nx + x];
+                        *t = t.saturating_add(raw).min(dsa_wire::TEXEL_MAX);
+                    }
+                }
+            }
+        }
     }
 
     fn timestamp_ms(&self) -> u32 {
@@ -306,12 +477,18 @@ impl Hand {
         FullFrame { timestamp_ms: self.timestamp_ms(), pads: self.texels.pads.clone() }
     }
 
+    /// The host's connection closed: every move ends and every axis is powered off. Under
+    /// the velocity controllers the target velocities are the motion, so they become zero
+    /// (a later power-on does not move); under the pose controller they are the speed of the
+    /// next `m` and stay, as on `stop`.
     fn disconnect(&mut self) {
         self.power = [false; NUM_AXES];
-        self.target_v = [0.0; NUM_AXES];
-        self.ref_v = [0.0; NUM_AXES];
+        self.end_move();
+        if self.controller != Controller::Pose {
+            self.target_v = [0.0; NUM_AXES];
+        }
         self.connected = false;
-        self.event("connection closed: velocity zero, power off");
+        self.event("connection closed: motion stopped, power off");
     }
 
     fn status(&self) -> Status {
@@ -365,7 +542,9 @@ impl Emulator {
     pub fn start(config: EmulatorConfig) -> Result<Self, String> {
         // The emulator's physics is the simulation's: its scene must select `Sim((…))`.
         let plugin = <liftcell_sim_rapier::SimRapierPlugin as liftcell_core::backend::Backend>::from_scene(&config.scene).map_err(|e| format!("emulator scene: {e}"))?;
-        let settings = plugin.settings();
+        // A real SDH moves all seven axes, whatever a pinch uses: the emulated hand simulates
+        // every servo even where the scene's own cell fuses the idle joints.
+        let settings = &SimSettings { lock_idle_joints: false, ..plugin.settings().clone() };
         let model = Arc::new(plugin.model().clone());
         let pregrasp = config.scene.pregrasp();
         let rate_hz = config.scene.controller.rate_hz;
@@ -380,13 +559,18 @@ impl Emulator {
             cal: config.pads,
             host_loads: false,
             power: [false; NUM_AXES],
-            controller: Controller::Velocity,
-            target_v: [0.0; NUM_AXES],
-            target_a: [100.0; NUM_AXES],
+            // At power-up the firmware runs the pose controller with its defaults: the
+            // vendor's demos that set no controller (demo-simple-withtiming) move with them.
+            controller: Controller::Pose,
+            target_v: [POSE_DEFAULT_VELOCITY_DEG_S; NUM_AXES],
+            target_a: [DEFAULT_ACCELERATION_DEG_S2; NUM_AXES],
             ref_v: [0.0; NUM_AXES],
             target_p: [0.0; NUM_AXES],
             pose_move: false,
             move_v: [0.0; NUM_AXES],
+            stop_on_contact: false,
+            grasp: None,
+            press_n: [0.0; NUM_PADS],
             vp: 0,
             ilim: [0.5; NUM_AXES],
             ticks: 0,
@@ -709,6 +893,29 @@ fn apply_set(shared: &Shared, name: &str, values: &[f64; NUM_AXES]) -> Result<[f
     Ok(out)
 }
 
+/// Waits for the running pose move to end, as the firmware does before it answers `selgrip`
+/// and `grip` (the vendor library calls them sequential whatever its caller asks). In
+/// lockstep this thread runs the physics itself, tick by tick. E6 (timeout) after
+/// `GRIP_TIMEOUT`, and the move is dropped.
+fn wait_move(shared: &Shared) -> Result<(), ErrorCode> {
+    let deadline = Instant::now() + GRIP_TIMEOUT;
+    let mut h = shared.lock();
+    while h.pose_move {
+        if shared.quit.load(Ordering::Relaxed) || Instant::now() > deadline {
+            h.end_move();
+            h.event("blocking move: timeout");
+            return Err(ErrorCode::TIMEOUT);
+        }
+        if shared.lockstep {
+            h.step();
+            shared.ticked.notify_all();
+        } else {
+            h = shared.ticked.wait_timeout(h, Duration::from_millis(100)).map(|(g, _)| g).unwrap_or_else(|p| p.into_inner().0);
+        }
+    }
+    Ok(())
+}
+
 /// In lockstep, a pose move (`m`) of the pose controller advances the physics one tick, as
 /// a velocity command does for the velocity controllers.
 fn lockstep_move(shared: &Shared) {
@@ -775,7 +982,7 @@ fn handle_ascii(shared: &Shared, line: &str) -> Reply {
         ("con", None) => text(format!("CON={}\r\n", shared.lock().controller as u8)),
         ("con", Some(b)) => match b.parse::<u8>() {
             Ok(c) if let Some(con) = Controller::from_code(c) => {
-                shared.lock().controller = con;
+                shared.lock().set_controller(con);
                 text(format!("CON={c}\r\n"))
             }
             Ok(_) => err(ErrorCode::RANGE),
@@ -796,10 +1003,35 @@ fn handle_ascii(shared: &Shared, line: &str) -> Reply {
             lockstep_move(shared);
             text(format!("M={t:.2}s\r\n"))
         }
+        ("selgrip", Some(b)) => {
+            let Ok(n) = b.parse::<usize>() else { return err(ErrorCode::COMMAND_FORMAT) };
+            let started = shared.lock().select_grasp(n);
+            match started.and_then(|t| wait_move(shared).map(|()| t)) {
+                Ok(t) => {
+                    let mut h = shared.lock();
+                    // The grasp's base rotation is set: its gear holds it, its motor is off.
+                    h.power[0] = false;
+                    h.event("selgrip done: axis 0 off");
+                    text(format!("SELGRIP={t:.2},{n}\r\n"))
+                }
+                Err(c) => err(c),
+            }
+        }
+        ("grip", Some(b)) => {
+            let parsed: Result<Vec<f64>, _> = b.split(',').map(|x| x.trim().parse::<f64>()).collect();
+            let (close, velocity) = match parsed.as_deref() {
+                Ok([c, v]) => (*c, *v),
+                Ok([_]) => return err(ErrorCode::NOT_ENOUGH_PARAMETERS),
+                _ => return err(ErrorCode::COMMAND_FORMAT),
+            };
+            let started = shared.lock().grip(close, velocity);
+            match started.and_then(|t| wait_move(shared).map(|()| t)) {
+                Ok(t) => text(format!("GRIP={t:.2},{close}\r\n")),
+                Err(c) => err(c),
+            }
+        }
         ("stop", None) => {
-            let mut h = shared.lock();
-            h.end_move();
-            h.target_v = [0.0; NUM_AXES];
+            shared.lock().stop();
             text("STOP\r\n".into())
         }
         ("vp", None) => text(format!("VP={}\r\n", shared.lock().vp)),
@@ -854,9 +1086,7 @@ fn handle_binary(shared: &Shared, req: &BinaryRequest) -> Reply {
             respond(ErrorCode::SUCCESS, [t; NUM_AXES])
         }
         (code::STOP, _) => {
-            let mut h = shared.lock();
-            h.pose_move = false;
-            h.target_v = [0.0; NUM_AXES];
+            shared.lock().stop();
             respond(ErrorCode::SUCCESS, [0.0; NUM_AXES])
         }
         (code::CON, Some(v)) => {
@@ -864,7 +1094,7 @@ fn handle_binary(shared: &Shared, req: &BinaryRequest) -> Reply {
             let Some(con) = (0.0..=2.0).contains(&c).then(|| Controller::from_code(c as u8)).flatten() else {
                 return respond(ErrorCode::RANGE, [0.0; NUM_AXES]);
             };
-            shared.lock().controller = con;
+            shared.lock().set_controller(con);
             respond(ErrorCode::SUCCESS, [f64::from(c); NUM_AXES])
         }
         (code::VP, Some(_)) => respond(ErrorCode::SUCCESS, [0.0; NUM_AXES]),
@@ -1110,6 +1340,17 @@ fn serve_world(mut stream: TcpStream, shared: Arc<Shared>) {
                     h.on_support = None;
                     h.event("support cleared");
                     serde_json::json!({ "ok": true })
+                }
+                Ok(WorldRequest::Press(press)) => {
+                    let issues = press.check();
+                    if issues.is_empty() {
+                        let mut h = shared.lock();
+                        h.press_n[press.pad] = press.force_n;
+                        h.event(format!("press pad {} with {:.1} N", press.pad, press.force_n));
+                        serde_json::json!({ "ok": true })
+                    } else {
+                        issues_reply(&issues)
+                    }
                 }
                 Ok(WorldRequest::Status) => serde_json::to_value(shared.lock().status()).unwrap_or_default(),
                 Err(e) => serde_json::json!({ "ok": false, "error": e.to_string() }),

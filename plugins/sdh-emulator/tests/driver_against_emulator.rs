@@ -96,6 +96,8 @@ fn every_ascii_command_form_and_error_is_answered() {
 fn the_binary_protocol_moves_the_emulated_hand() {
     let emu = emulator(false, Faults::default());
     let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Binary, T).unwrap();
+    // Velocity control (the firmware powers up with the pose controller).
+    h.set_controller(liftcell_sdh::settings::SdhController::Velocity).unwrap();
     h.power(true).unwrap();
     let before = h.get("pos").unwrap();
     // Close finger 0's proximal joint (firmware axis 1) for a while.
@@ -187,6 +189,8 @@ fn after_link_loss_the_hand_stops_at_once_and_powers_off() {
     let emu = emulator(false, Faults::default());
     let mut world = WorldClient::connect(emu.world_port, T).unwrap();
     let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Binary, T).unwrap();
+    // Velocity control (the firmware powers up with the pose controller).
+    h.set_controller(liftcell_sdh::settings::SdhController::Velocity).unwrap();
     h.power(true).unwrap();
     let mut v = [0.0; 7];
     v[1] = 10.0;
@@ -212,6 +216,8 @@ fn a_silent_control_loop_is_stopped_by_the_dead_man_then_powered_off() {
     let emu = emulator(false, Faults::default());
     let mut world = WorldClient::connect(emu.world_port, T).unwrap();
     let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Ascii, T).unwrap();
+    // Velocity control (the firmware powers up with the pose controller).
+    h.set_controller(liftcell_sdh::settings::SdhController::Velocity).unwrap();
     h.power(true).unwrap();
     struct S(liftcell_sdh::link::Link);
     impl Stopper for S {
@@ -519,6 +525,8 @@ fn the_emulated_pads_send_counts_at_the_real_dsa_scale() {
     let emu = emulator(true, Faults::default());
     emu.place(&courgette_to_place());
     let mut h = HandClient::connect(&tcp(emu.hand_port), SdhProtocol::Binary, T).unwrap();
+    // Velocity control (the firmware powers up with the pose controller).
+    h.set_controller(liftcell_sdh::settings::SdhController::Velocity).unwrap();
     let mut t = TactileClient::connect(&tcp(emu.tactile_port), T).unwrap();
     t.start_push(1).unwrap();
     h.power(true).unwrap();

@@ -8,6 +8,8 @@ pub struct ErrorCode(pub u8);
 impl ErrorCode {
     /// Success.
     pub const SUCCESS: ErrorCode = ErrorCode(0);
+    /// Timeout.
+    pub const TIMEOUT: ErrorCode = ErrorCode(6);
     /// Not enough parameters.
     pub const NOT_ENOUGH_PARAMETERS: ErrorCode = ErrorCode(11);
     /// Unknown command.
@@ -37,6 +39,7 @@ impl ErrorCode {
     pub fn name(self) -> &'static str {
         match self.0 {
             0 => "success",
+            6 => "timeout",
             11 => "not enough parameters",
             13 => "unknown command",
             14 => "command format error",

@@ -150,8 +150,44 @@ pub enum WorldRequest {
     /// The operator takes the object off the support: a camera over the support sees it
     /// empty until the next `Place` (the physics keeps its world as it is).
     Clear,
+    /// A person presses one tactile pad with a fingertip, as the vendor's demo
+    /// `demo-contact-grasping` asks ("press any tactile sensor"): a disc
+    /// [`PRESS_DIAMETER_MM`] across in the pad's middle, the force spread evenly over it, on
+    /// top of what the physics presses there. It lasts until a press of that pad with
+    /// `force_n: 0` lifts it, or the next `place`.
+    Press(Press),
     /// Report the status.
     Status,
+}
+
+/// The diameter of a fingertip pressing a pad ([`WorldRequest::Press`]), mm.
+pub const PRESS_DIAMETER_MM: f64 = 12.0;
+
+/// The largest force a pressing fingertip is allowed, N.
+pub const PRESS_MAX_FORCE_N: f64 = 50.0;
+
+/// A fingertip on one pad ([`WorldRequest::Press`]).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Press {
+    /// The pad, DSA matrix order (0–5: finger·2 + 0 proximal, 1 distal).
+    pub pad: usize,
+    /// The force, N (0 lifts the fingertip).
+    pub force_n: f64,
+}
+
+impl Press {
+    /// Every value problem, as `(field, message)`.
+    pub fn check(&self) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        if self.pad >= NUM_PADS {
+            out.push(("press.pad".to_owned(), format!("{} is not a pad: 0 to {}", self.pad, NUM_PADS - 1)));
+        }
+        if !(self.force_n.is_finite() && (0.0..=PRESS_MAX_FORCE_N).contains(&self.force_n)) {
+            out.push(("press.force_n".to_owned(), format!("{} is outside 0 to {PRESS_MAX_FORCE_N} N", self.force_n)));
+        }
+        out
+    }
 }
 
 /// The emulator's status (world port).
