@@ -141,7 +141,15 @@ impl LinkStopper {
 }
 
 impl Stopper for LinkStopper {
+    /// `stop` ends a pose move under every controller (the pose controller's `v` is only the
+    /// speed of the next move, and `stop` keeps it); `v = 0` then stops the velocity
+    /// controllers' motion on a firmware that did not take the `stop`.
     fn stop(&mut self) {
+        let stop = match self.protocol {
+            SdhProtocol::Binary => BinaryRequest::scalar(code::STOP, 0.0).encode(self.link.is_serial()),
+            SdhProtocol::Ascii => b"stop\r\n".to_vec(),
+        };
+        let _ = self.link.send(&stop);
         self.send_all("v", [0.0; NUM_AXES]);
     }
     fn power_off(&mut self) {
