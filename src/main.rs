@@ -625,6 +625,9 @@ fn vision(args: VisionArgs) -> Result<()> {
     let k = Intrinsics::parse(&intrinsics).map_err(|e| anyhow::anyhow!("--intrinsics: {e}"))?;
     let r = DepthImage::read_png(&reference).map_err(anyhow::Error::msg)?;
     let o = DepthImage::read_png(&object).map_err(anyhow::Error::msg)?;
+    if let Some((field, m)) = k.check(r.width, r.height).into_iter().next() {
+        refuse(&format!("--intrinsics: {field} {m}"));
+    }
     let p = VisionParams::default();
     let result = match debug_dir {
         Some(dir) => write_debug_images(&r, &o, &k, &p, &dir).map_err(anyhow::Error::msg)?,
@@ -760,11 +763,11 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
     let Some(seeds) = (0..seeds as u64).map(|k| seed.checked_add(k)).collect::<Option<Vec<u64>>>() else {
         refuse(&format!("--seed {seed} with --seeds {seeds} runs past the largest seed"));
     };
-    guard_output(&out, resume, force, "another study")?;
+    guard_output(&out, resume, force, "another study");
     let mut labels = Vec::new();
     for a in &algorithms {
         for &sd in &seeds {
-            guard_output(&liftcell::study::study_dir(&out, *a, sd, seeds.len()), resume, force, "another study's run")?;
+            guard_output(&liftcell::study::study_dir(&out, *a, sd, seeds.len()), resume, force, "another study's run");
             labels.push(if seeds.len() > 1 { format!("{} seed {sd}", a.cli_name()) } else { a.cli_name().to_owned() });
         }
     }
@@ -803,7 +806,7 @@ fn view(args: ViewArgs) -> Result<()> {
 
 fn merge(args: MergeArgs) -> Result<()> {
     let MergeArgs { shards, out, force } = args;
-    guard_output(&out, false, force, "another run")?;
+    guard_output(&out, false, force, "another run");
     let summary = liftcell::study::merge_shards(&shards, &out).map_err(anyhow::Error::msg)?;
     out!("{}", serde_json::to_string_pretty(&summary)?);
     eprintln!("merged {} shards ({} roll-outs) into {}", shards.len(), summary.rollouts, out.display());
@@ -858,28 +861,23 @@ fn run(args: RunArgs) -> Result<()> {
         None => s.learner.algorithm,
     };
     let (rollouts, episodes, seed) = size.resolve(&s)?;
-    let rollout_range = rollout_range.map(|r| parse_range(&r, rollouts));
-    guard_output(&out, resume, force, "another run")?;
-    if let Some(dir) = &record {
-        if rollouts != 1 && record_episodes.is_none() {
-            bail!("--record records one whole roll-out: add --rollouts 1, or choose episodes of roll-out 0 with --record-episodes");
-        }
-        if let Some(e) = record_episodes.iter().flatten().find(|&&e| e >= episodes) {
-            refuse(&format!("--record-episodes: episode {e} is not in the run (episodes 0–{})", episodes - 1));
-        }
-        if dir.join("meta.json").exists() && !force {
-            refuse(&format!("{} holds a recording: pass --force to replace it, or record into another folder", dir.display()));
-        }
-    }
-    if no_checkpoints && resume {
-        bail!("--resume needs the checkpoints that --no-checkpoints turns off");
-    }
-    if resume && !out.join("checkpoints").is_dir() {
-        bail!("--resume: no checkpoints in {} (run without --resume first)", out.join("checkpoints").display());
-    }
-    let shown = rollout_range.clone().unwrap_or(0..rollouts);
-    let first = shown.start;
+    let rollout_range = rollout_range.map(|r| parse_range(&r));
     let study = liftcell::study::Study { algorithm, rollouts, episodes, seed, checkpoints: !no_checkpoints, resume, record, record_episodes, rollout_range };
+    if let Err(r) = study.check() {
+        refuse(&r.flag());
+    }
+    guard_output(&out, resume, force, "another run");
+    if resume && !out.join("checkpoints").is_dir() {
+        refuse(&format!("--resume: no checkpoints in {} (run without --resume first)", out.join("checkpoints").display()));
+    }
+    if let Some(dir) = &study.record
+        && dir.join("meta.json").exists()
+        && !force
+    {
+        refuse(&format!("{} holds a recording: pass --force to replace it, or record into another folder", dir.display()));
+    }
+    let shown = study.rollout_range.clone().unwrap_or(0..rollouts);
+    let first = shown.start;
     let (_multi, bars) = episode_bars(shown.map(|r| format!("roll-out {r}")).collect(), episodes as u64);
     let (result, summary) = liftcell::study::run_study(&s, &feed, &study, &out, &|r| bars[r - first].inc(1))?;
     bars.iter().for_each(ProgressBar::finish);
@@ -902,12 +900,12 @@ fn run(args: RunArgs) -> Result<()> {
     Ok(())
 }
 
-/// `A..B` of a study of `rollouts` roll-outs, refused (exit 2) unless `A < B ≤ rollouts`.
-fn parse_range(text: &str, rollouts: usize) -> std::ops::Range<usize> {
+/// `A..B` (roll-outs A to B−1), refused (exit 2) unless it reads as one; whether it lies in
+/// the study is the study's check.
+fn parse_range(text: &str) -> std::ops::Range<usize> {
     let parsed = text.split_once("..").and_then(|(a, b)| Some((a.trim().parse::<usize>().ok()?, b.trim().parse::<usize>().ok()?)));
     match parsed {
-        Some((a, b)) if a < b && b <= rollouts => a..b,
-        Some((a, b)) => refuse(&format!("--rollout-range: {a}..{b} is not a non-empty part of the study's 0..{rollouts} roll-outs (raise --rollouts for a bigger study)")),
+        Some((a, b)) => a..b,
         None => refuse(&format!("--rollout-range: expected A..B (roll-outs A to B−1, e.g. 0..5), got `{text}`")),
     }
 }
@@ -930,24 +928,18 @@ fn episode_bars(labels: Vec<String>, len: u64) -> (MultiProgress, Vec<ProgressBa
     (multi, bars)
 }
 
-/// Refuses (exit 2) to start a run in a folder that holds another run's results or
-/// checkpoints unless told to continue it (`--resume`) or to replace it (`--force`); with
-/// `--force` the old checkpoints go (the old results stay until the new ones replace them).
-fn guard_output(out: &Path, resume: bool, force: bool, what: &str) -> Result<()> {
-    if resume || !results::holds_a_run(out) {
-        return Ok(());
+/// The results folder's rule (`liftcell::study::prepare_out`), refused (exit 2) with the
+/// command line's words for its remedies.
+fn guard_output(out: &Path, resume: bool, force: bool, what: &str) {
+    if let Err(r) = liftcell::study::prepare_out(out, resume, force, what) {
+        match r.param {
+            "out" if results::holds_a_run(out) && !force => refuse(&format!(
+                "{} holds {what} (summary.json, episodes.csv or checkpoints/): pass --resume to continue it, --force to replace it, or another --out",
+                out.display()
+            )),
+            _ => refuse(&r.flag()),
+        }
     }
-    if !force {
-        refuse(&format!(
-            "{} holds {what} (summary.json, episodes.csv or checkpoints/): pass --resume to continue it, --force to replace it, or another --out",
-            out.display()
-        ));
-    }
-    let cp = out.join("checkpoints");
-    if cp.is_dir() {
-        std::fs::remove_dir_all(&cp).with_context(|| format!("removing {}", cp.display()))?;
-    }
-    Ok(())
 }
 
 /// A flag's value against its bound in `liftcell_core::limits`: refused (exit 2) with the

@@ -42,16 +42,156 @@ pub struct Study {
     pub rollout_range: Option<std::ops::Range<usize>>,
 }
 
+/// A request a study refuses, named by its parameter: a front end shows it as its own
+/// spelling of that parameter (`--rollouts` on the command line, `rollouts=` in Python), with
+/// the same message.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Refusal {
+    /// The parameter, as Python names it (`rollouts`, `rollout_range`, `out`).
+    pub param: &'static str,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl Refusal {
+    fn new(param: &'static str, message: impl Into<String>) -> Self {
+        Self { param, message: message.into() }
+    }
+
+    /// As the command line says it: `--rollouts: …`.
+    pub fn flag(&self) -> String {
+        format!("--{}: {}", self.param.replace('_', "-"), self.message)
+    }
+
+    /// As a keyword argument: `rollouts: …`.
+    pub fn keyword(&self) -> String {
+        format!("{}: {}", self.param, self.message)
+    }
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.keyword())
+    }
+}
+
+impl Study {
+    /// Every front end's check of a study's size and parts before anything runs: the bounds
+    /// of `liftcell_core::limits`, a shard inside the study, a recording of episodes that
+    /// exist in a roll-out this run runs. [`run_study`] refuses what this refuses.
+    pub fn check(&self) -> Result<(), Refusal> {
+        use liftcell_core::limits;
+        if let Some(m) = limits::ROLLOUTS.check_count(self.rollouts as u64) {
+            return Err(Refusal::new("rollouts", m));
+        }
+        if let Some(m) = limits::EPISODES.check_count(self.episodes as u64) {
+            return Err(Refusal::new("episodes", m));
+        }
+        if let Some(m) = limits::check_study_size(self.rollouts as u64, self.episodes as u64) {
+            return Err(Refusal::new("episodes", m));
+        }
+        if let Some(r) = &self.rollout_range
+            && !(r.start < r.end && r.end <= self.rollouts)
+        {
+            return Err(Refusal::new("rollout_range", format!("{}..{} is not a non-empty part of the study's 0..{} roll-outs", r.start, r.end, self.rollouts)));
+        }
+        if self.resume && !self.checkpoints {
+            return Err(Refusal::new("resume", "needs the checkpoints, which this run turns off"));
+        }
+        if self.record_episodes.is_some() && self.record.is_none() {
+            return Err(Refusal::new("record_episodes", "needs a recording folder (record)"));
+        }
+        if self.record.is_some() {
+            let runs_rollout_0 = self.rollout_range.as_ref().is_none_or(|r| r.start == 0);
+            match &self.record_episodes {
+                None if self.rollouts != 1 => {
+                    return Err(Refusal::new("record", "a whole recording holds one roll-out: run one, or choose episodes of roll-out 0 to record (record_episodes)"));
+                }
+                Some(_) if !runs_rollout_0 => {
+                    return Err(Refusal::new("record_episodes", "the episodes recorded are roll-out 0's, which this shard does not run: record in the shard that starts at roll-out 0"));
+                }
+                Some(list) => {
+                    if list.is_empty() {
+                        return Err(Refusal::new("record_episodes", "no episode named"));
+                    }
+                    if let Some(e) = list.iter().find(|&&e| e >= self.episodes) {
+                        return Err(Refusal::new("record_episodes", format!("episode {e} is not in the run (episodes 0–{})", self.episodes - 1)));
+                    }
+                    let mut seen = std::collections::BTreeSet::new();
+                    if let Some(e) = list.iter().find(|&&e| !seen.insert(e)) {
+                        return Err(Refusal::new("record_episodes", format!("episode {e} is named twice")));
+                    }
+                }
+                None => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Readies `out` for a run, a merge or a study, by the one rule every front end follows:
+/// refused if it is an empty path, or something other than a folder; refused if it holds
+/// another run's results or checkpoints (`summary.json`, `episodes.csv`, `checkpoints/`,
+/// `report.md`), unless the run continues it (`resume`: whatever checkpoints are there) or
+/// replaces it (`force`, and then
+/// the old checkpoints go; the old results stay until the new ones replace them). `what`
+/// names what may be there ("another run").
+pub fn prepare_out(out: &Path, resume: bool, force: bool, what: &str) -> Result<(), Refusal> {
+    if out.as_os_str().is_empty() {
+        return Err(Refusal::new("out", "an empty path: name the results folder"));
+    }
+    if out.exists() && !out.is_dir() {
+        return Err(Refusal::new("out", format!("{} is not a folder", out.display())));
+    }
+    if resume || !results::holds_a_run(out) {
+        return Ok(());
+    }
+    if !force {
+        return Err(Refusal::new("out", format!("{} holds {what} (summary.json, episodes.csv or checkpoints/): continue it (resume), replace it (force), or choose another folder", out.display())));
+    }
+    let cp = out.join("checkpoints");
+    if cp.is_dir() {
+        std::fs::remove_dir_all(&cp).map_err(|e| Refusal::new("out", format!("removing {}: {e}", cp.display())))?;
+    }
+    Ok(())
+}
+
 /// What a shard of a study leaves beside its results (`shard.json`): the run whole, for
 /// [`merge_shards`].
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Shard {
     /// The scene file.
     pub scene: PathBuf,
+    /// The whole study's roll-outs (the shard runs part of them).
+    #[serde(default)]
+    pub study_rollouts: usize,
+    /// [`study_fingerprint`] of the study the shard is part of.
+    #[serde(default)]
+    pub fingerprint: String,
     /// Wall-clock seconds of the shard.
     pub wall_s: f64,
     /// The shard's run.
     pub run: RunResult,
+}
+
+/// What a study's results depend on, as a SHA-256: the composed scene (every include
+/// resolved) and its backend, the food types' descriptors as the feed resolved them (compiled
+/// in or run-time plugins, overrides applied), their learners, the algorithm, seed, episodes
+/// and roll-outs, and this liftcell's version. Shards of one study share it; a scene edited
+/// between shards, another plugin or another liftcell gives another.
+pub fn study_fingerprint(scene: &Scene, feed: &[FeedType], algorithm: Algorithm, seed: u64, episodes: usize, rollouts: usize) -> String {
+    use sha2::Digest as _;
+    let mut h = sha2::Sha256::new();
+    for part in [scene.composed.text.as_str(), &scene.backend.as_ron(), algorithm.cli_name(), env!("CARGO_PKG_VERSION")] {
+        h.update(part.as_bytes());
+        h.update([0]);
+    }
+    h.update(format!("{seed}\0{episodes}\0{rollouts}\0").as_bytes());
+    for t in feed {
+        h.update(serde_json::to_string(&(&t.spec, t.weight, &t.learner)).unwrap_or_default().as_bytes());
+        h.update([0]);
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// The file a shard writes beside its results.
@@ -65,11 +205,9 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CellError + '_ {
 /// `skipped.csv`, `learners/` and the success plots into `out` (all or nothing); returns the
 /// run and its summary. `progress(rollout)` is called after every finished episode.
 pub fn run_study(scene: &Arc<Scene>, feed: &[FeedType], study: &Study, out: &Path, progress: &(dyn Fn(usize) + Sync)) -> Result<(RunResult, Summary), CellError> {
+    study.check().map_err(|r| CellError::Backend(r.keyword()))?;
     let mut backend = crate::installer(scene, feed, study.algorithm).map_err(CellError::Backend)?;
     if let Some(dir) = &study.record {
-        if study.rollouts != 1 && study.record_episodes.is_none() {
-            return Err(CellError::Backend("a whole recording holds one roll-out: run it with one, or choose episodes of roll-out 0 to record".into()));
-        }
         let meta = RecordingMeta {
             scene: std::fs::canonicalize(&scene.source).unwrap_or_else(|_| scene.source.clone()),
             algorithm: study.algorithm.cli_name().to_owned(),
@@ -114,7 +252,7 @@ pub fn run_study(scene: &Arc<Scene>, feed: &[FeedType], study: &Study, out: &Pat
     let wall_s = start.elapsed().as_secs_f64();
     if study.rollout_range.is_some() {
         // A shard leaves its run whole beside its results, for `merge_shards`.
-        results::write_staged(out, |dir| results::write_json_atomic(&dir.join(SHARD_FILE), &Shard { scene: scene.source.clone(), wall_s, run: result.clone() }))?;
+        results::write_staged(out, |dir| results::write_json_atomic(&dir.join(SHARD_FILE), &Shard { scene: scene.source.clone(), study_rollouts: study.rollouts, fingerprint: study_fingerprint(scene, feed, study.algorithm, study.seed, study.episodes, study.rollouts), wall_s, run: result.clone() }))?;
     }
     let summary = results::write_run_outputs(out, scene, feed, &result, wall_s)?;
     Ok((result, summary))
@@ -193,11 +331,33 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<Summary, String> {
     if let Some(other) = shards.iter().find(|s| s.scene != scene_path) {
         return Err(format!("the shards are of different scenes: {} and {}", scene_path.display(), other.scene.display()));
     }
+    // Every shard is checked against itself and against the study it names before any is
+    // trusted: a hand-edited or truncated shard.json is refused, never merged.
+    let first = &shards[0];
+    for (d, s) in dirs.iter().zip(&shards) {
+        let at = |m: String| format!("{}: {m}", d.join(SHARD_FILE).display());
+        if s.fingerprint.is_empty() || s.study_rollouts == 0 {
+            return Err(at("written by an older liftcell (no study size or fingerprint): run the shard again".into()));
+        }
+        if (s.study_rollouts, &s.fingerprint) != (first.study_rollouts, &first.fingerprint) {
+            return Err(at(format!("another study than {}'s: the scene, its plugins, the algorithm, seed, size or liftcell differ", dirs[0].display())));
+        }
+        if !(s.wall_s.is_finite() && s.wall_s >= 0.0) {
+            return Err(at(format!("wall_s {} is not a duration", s.wall_s)));
+        }
+        s.run.check(s.study_rollouts).map_err(at)?;
+    }
+    let study_rollouts = first.study_rollouts;
+    let shards_fingerprint = first.fingerprint.clone();
     let wall_s: f64 = shards.iter().map(|s| s.wall_s).sum();
     let merged = experiment::merge_runs(shards.into_iter().map(|s| s.run).collect())?;
+    if merged.rollouts != study_rollouts {
+        return Err(format!("roll-outs {}..{study_rollouts} are missing: the study has {study_rollouts} roll-outs", merged.rollouts));
+    }
     let (scene, feed) = crate::load_scene(&scene_path).map_err(|e| e.to_string())?;
-    if merged.food_types != feed.iter().map(|t| t.spec.name.clone()).collect::<Vec<_>>() {
-        return Err(format!("{} now feeds other food types than the shards were run with", scene_path.display()));
+    let now = study_fingerprint(&scene, &feed, merged.algorithm, merged.seed, merged.episodes, study_rollouts);
+    if now != shards_fingerprint {
+        return Err(format!("{} (or a food type's plugin, or liftcell) has changed since the shards ran: run them again", scene_path.display()));
     }
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     results::write_run_outputs(out, &scene, &feed, &merged, wall_s).map_err(|e| e.to_string())

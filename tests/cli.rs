@@ -608,3 +608,98 @@ fn shards_merge_into_the_whole_study() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--rollout-range: 2..5 is not a non-empty part"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `merge` trusts no shard: each carries its study's size and a fingerprint of the composed
+/// scene, its food types and liftcell, and every record is checked. A part of a study, a
+/// scene edited between shards and hand-edited `shard.json` files are refused, and nothing
+/// is written.
+#[test]
+fn merge_refuses_a_partial_study_an_edited_scene_and_edited_shards() {
+    let dir = std::env::temp_dir().join(format!("liftcell-shard-trust-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("scene.ron");
+    let write_scene = |name: &str| {
+        let include = root().join("scenes/lettuce_sim.ron");
+        std::fs::write(&scene, format!("Scene(include: [{:?}], name: {name:?}, experiment: (rollouts: 1, episodes: 3))", include.display().to_string())).unwrap();
+    };
+    write_scene("trust");
+    let run = |range: &str, out: &str| {
+        let o = liftcell().args(["run"]).arg(&scene).args(["--rollouts", "3", "--episodes", "3", "--seed", "5", "--no-checkpoints", "--rollout-range", range, "--out"]).arg(dir.join(out)).current_dir(root()).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let merge = |parts: &[&str], out: &str| {
+        let mut c = liftcell();
+        c.arg("merge");
+        for p in parts {
+            c.arg(dir.join(p));
+        }
+        let o = c.arg("--out").arg(dir.join(out)).current_dir(root()).output().unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    run("0..1", "a");
+    run("1..3", "b");
+    assert_eq!(merge(&["a", "b"], "whole").0, Some(0));
+    // A part of the study is not the study.
+    let (code, err) = merge(&["a"], "part");
+    assert_eq!(code, Some(1));
+    assert!(err.contains("roll-outs 1..3 are missing: the study has 3 roll-outs"), "{err}");
+    // The scene edited between the shards.
+    write_scene("trust, edited");
+    run("1..3", "b-edited");
+    let (code, err) = merge(&["a", "b-edited"], "edited");
+    assert_eq!(code, Some(1));
+    assert!(err.contains("another study"), "{err}");
+    // Edited after every shard ran: the shards agree, the scene does not.
+    let (code, err) = merge(&["a", "b"], "edited-after");
+    assert_eq!(code, Some(1));
+    assert!(err.contains("has changed since the shards ran"), "{err}");
+    write_scene("trust");
+    // Hand-edited shards.
+    let original: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("b/shard.json")).unwrap()).unwrap();
+    type Edit = fn(&mut serde_json::Value);
+    let edits: [(&str, Edit, &str); 7] = [
+        ("a record deleted", |v| drop(v["run"]["records"].as_array_mut().unwrap().remove(2)), "roll-out 1 ends after 2 of its 3 episodes"),
+        ("a record duplicated", |v| {
+            let r = v["run"]["records"][0].clone();
+            v["run"]["records"].as_array_mut().unwrap().insert(1, r);
+        }, "roll-out 1 expects episode 1 here"),
+        ("roll-out 999", |v| v["run"]["records"][0]["rollout"] = 999.into(), "the roll-out is not in this part's 1..3"),
+        ("food index 7", |v| v["run"]["records"][0]["food_index"] = 7.into(), "food index 7 is not `lettuce`"),
+        ("a learner dropped", |v| drop(v["run"]["learners"].as_array_mut().unwrap().pop()), "1 learners for 2 roll-outs"),
+        ("a force of −1e308", |v| v["run"]["records"][0]["mean_force_n"] = serde_json::json!(-1e308), "below zero"),
+        ("no fingerprint", |v| v["fingerprint"] = "".into(), "written by an older liftcell"),
+    ];
+    for (what, edit, expected) in edits {
+        let mut v = original.clone();
+        edit(&mut v);
+        std::fs::write(dir.join("b/shard.json"), serde_json::to_vec(&v).unwrap()).unwrap();
+        let (code, err) = merge(&["a", "b"], "edited-shard");
+        assert_eq!(code, Some(1), "{what}: {err}");
+        assert!(err.contains(expected), "{what}: {err}");
+        assert!(!dir.join("edited-shard").exists(), "{what}: something was written");
+    }
+    std::fs::write(dir.join("b/shard.json"), serde_json::to_vec(&original).unwrap()).unwrap();
+    assert_eq!(merge(&["a", "b"], "again").0, Some(0));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A shard that does not run roll-out 0 has nothing to record (`--record-episodes` records
+/// roll-out 0's episodes): refused before anything runs, instead of an empty recording.
+#[test]
+fn a_recording_of_roll_out_0_in_a_shard_without_it_is_refused() {
+    let dir = std::env::temp_dir().join(format!("liftcell-shard-record-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let o = liftcell()
+        .args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "2", "--episodes", "2", "--rollout-range", "1..2", "--record"])
+        .arg(dir.join("rec"))
+        .args(["--record-episodes", "0", "--out"])
+        .arg(dir.join("out"))
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--record-episodes: the episodes recorded are roll-out 0's, which this shard does not run"), "{err}");
+    assert!(!dir.join("rec").exists() && !dir.join("out").exists());
+}

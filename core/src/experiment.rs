@@ -113,6 +113,66 @@ pub fn run_rollout_range(
     Ok(run_rollouts_with(scene, feed, algorithm, range, episodes, seed, backend, progress, Some((checkpoints, &fingerprint, snaps))))
 }
 
+impl RunResult {
+    /// The first way this run is not one a study writes: roll-outs outside `0..study_rollouts`,
+    /// a learner per roll-out missing, records that are not each roll-out's episodes
+    /// `0, 1, …` in order (all of them unless the roll-out stopped early), a food index that
+    /// is not its food, a number that is not finite, a force below zero. What `merge` checks
+    /// of every shard before it trusts one.
+    pub fn check(&self, study_rollouts: usize) -> Result<(), String> {
+        let range = self.first_rollout..self.first_rollout + self.rollouts;
+        if self.rollouts == 0 || range.end > study_rollouts {
+            return Err(format!("roll-outs {}..{} are not a part of the study's 0..{study_rollouts}", range.start, range.end));
+        }
+        if self.learners.len() != self.rollouts {
+            return Err(format!("{} learners for {} roll-outs", self.learners.len(), self.rollouts));
+        }
+        if !(self.simulated_s.is_finite() && self.simulated_s >= 0.0) || self.rollout_simulated_s.iter().any(|t| !(t.is_finite() && *t >= 0.0)) {
+            return Err(format!("simulated time {} is not a duration", self.simulated_s));
+        }
+        let mut next = range.clone().map(|r| (r, 0usize)).collect::<Vec<_>>();
+        for (i, rec) in self.records.iter().enumerate() {
+            let at = |m: String| format!("record {i} (roll-out {}, episode {}): {m}", rec.rollout, rec.episode);
+            let Some(k) = range.contains(&rec.rollout).then(|| rec.rollout - range.start) else {
+                return Err(at(format!("the roll-out is not in this part's {}..{}", range.start, range.end)));
+            };
+            if let Some(&(r, n)) = next[..k].iter().find(|&&(r, n)| n < self.expected_episodes(r)) {
+                return Err(at(format!("roll-out {r} ends after {n} of its {} episodes", self.expected_episodes(r))));
+            }
+            if next[k].1 != rec.episode || rec.episode >= self.episodes {
+                return Err(at(format!("out of order: roll-out {} expects episode {} here", rec.rollout, next[k].1)));
+            }
+            next[k].1 += 1;
+            if self.food_types.get(rec.food_index) != Some(&rec.food) {
+                return Err(at(format!("food index {} is not `{}` in this study's feed {:?}", rec.food_index, rec.food, self.food_types)));
+            }
+            let numbers = [rec.scale, rec.initial_force_n, rec.mean_force_n, rec.peak_force_n, rec.peak_pressure_kpa, rec.pad_tilt_rad];
+            if numbers.iter().chain(&rec.features).chain(rec.min_force_n.iter()).chain(rec.plastic_volume_mm3.iter()).any(|v| !v.is_finite()) {
+                return Err(at("a number is not finite".into()));
+            }
+            if [rec.initial_force_n, rec.mean_force_n, rec.peak_force_n, rec.peak_pressure_kpa].iter().chain(rec.min_force_n.iter()).any(|&v| v < 0.0) || rec.scale <= 0.0 {
+                return Err(at("a force, pressure or scale below zero".into()));
+            }
+        }
+        if let Some((r, n)) = next.iter().find(|&&(r, n)| n != self.expected_episodes(r)) {
+            return Err(format!("roll-out {r} holds {n} of its {} episodes", self.expected_episodes(*r)));
+        }
+        if let Some(s) = self.skipped.iter().find(|s| !range.contains(&s.rollout) || s.episode >= self.episodes) {
+            return Err(format!("a skipped episode ({}, {}) is not in this part", s.rollout, s.episode));
+        }
+        Ok(())
+    }
+
+    /// The episodes roll-out `r` holds: all of them, or as many as it ran before it stopped.
+    fn expected_episodes(&self, r: usize) -> usize {
+        if self.stopped.iter().any(|(s, _)| *s == r) {
+            self.records.iter().filter(|x| x.rollout == r).count().min(self.episodes)
+        } else {
+            self.episodes
+        }
+    }
+}
+
 /// Merges the runs of roll-out ranges that together make a whole study, `0..N` with no gap
 /// or overlap (same algorithm, seed, episodes and feed), into the study's run: the same
 /// records, skips, stops, learners and simulated time, in roll-out order, as if it had run

@@ -57,6 +57,8 @@ pub const OPEN_ITERATIONS: Range = Range::new(0.0, 100.0, "");
 pub const MEDIAN_WINDOW_PX: Range = Range::new(1.0, 101.0, "px");
 /// Opening kernel, px.
 pub const KERNEL_PX: Range = Range::new(1.0, 31.0, "px");
+/// A pinhole camera's focal length, px (a 640 px wide image at 1e5 px sees 0.4°).
+pub const FOCAL_PX: Range = Range::new(1.0, 100_000.0, "px");
 /// Initial table values.
 pub const Q_INIT: Range = Range::new(-1e6, 1e6, "");
 /// Roll-outs of a study.

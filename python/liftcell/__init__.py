@@ -19,7 +19,7 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional, Tuple, Union
+from typing import Any, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -124,18 +124,24 @@ def run(
     out: PathLike = "results",
     rollout_range: Optional[Tuple[int, int]] = None,
     record: Optional[PathLike] = None,
+    record_episodes: Optional[Sequence[int]] = None,
+    force: bool = False,
 ) -> dict:
     """``liftcell run``: writes episodes.csv, summary.json, learners/ and the plots into
     ``out`` and returns the summary. ``rollout_range=(a, b)`` runs roll-outs a..b−1 only (a
     shard; ``merge`` puts shards together); ``record`` records a one-roll-out study as
-    ``run --record`` does."""
+    ``run --record`` does (``record_episodes``: only these episodes of roll-out 0, in a run of
+    any size). Every value goes through the CLI's checks: ``ValueError`` with the CLI's
+    message. An ``out`` that holds another run is refused unless ``force=True``."""
     rec = None if record is None else os.fspath(record)
-    return json.loads(_liftcell.run(_scene(scene), algorithm, rollouts, episodes, seed, os.fspath(out), rollout_range, rec))
+    eps = None if record_episodes is None else [int(e) for e in record_episodes]
+    return json.loads(_liftcell.run(_scene(scene), algorithm, rollouts, episodes, seed, os.fspath(out), rollout_range, rec, eps, bool(force)))
 
 
-def merge(shards, out: PathLike) -> dict:
-    """``liftcell merge``: the shards' folders into the whole study's files in ``out``."""
-    return json.loads(_liftcell.merge([os.fspath(s) for s in shards], os.fspath(out)))
+def merge(shards, out: PathLike, force: bool = False) -> dict:
+    """``liftcell merge``: the shards' folders into the whole study's files in ``out`` (one
+    that holds another run is refused unless ``force=True``)."""
+    return json.loads(_liftcell.merge([os.fspath(s) for s in shards], os.fspath(out), bool(force)))
 
 
 def load_episodes(directory: PathLike) -> Any:

@@ -14,6 +14,7 @@ one step is one whole episode, the action the initial force, the reward the oute
 from __future__ import annotations
 
 import json
+import numbers
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -143,6 +144,13 @@ class InitialForceEnv(_FoodEnv):
         return self._features(obs), float(reward), obs.fault is None, obs.fault is not None, info
 
 
+def _count(name: str, value) -> int:
+    """A count given from Python: an integer (``1.5`` is not two envs, nor one)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    return int(value)
+
+
 class GraspVectorEnv(gym.vector.VectorEnv):
     """``num_envs`` Grasp-v0 cells stepped together in Rust, each on a thread of its own, the
     GIL released while they run; env ``i`` draws roll-out stream ``i`` of the seed. One
@@ -175,8 +183,8 @@ class GraspVectorEnv(gym.vector.VectorEnv):
         threads: Optional[int] = None,
     ):
         self._proto = GraspEnv(scene, food, continuous, observe_texels, initial_action)
-        self.num_envs = int(num_envs)
-        self.batch_size = self.num_envs if batch_size is None else int(batch_size)
+        self.num_envs = _count("num_envs", num_envs)
+        self.batch_size = self.num_envs if batch_size is None else _count("batch_size", batch_size)
         if not 1 <= self.batch_size <= self.num_envs:
             raise ValueError(f"batch_size {self.batch_size} is outside 1..{self.num_envs}")
         self._threads = threads
@@ -198,7 +206,12 @@ class GraspVectorEnv(gym.vector.VectorEnv):
         return self._cells.reset()
 
     def step(self, actions):
-        return self._cells.step(actions)
+        return self._started().step(actions)
+
+    def _started(self):
+        if self._cells is None:
+            raise gym.error.ResetNeeded("call reset() (or async_reset()) before stepping the envs")
+        return self._cells
 
     # The asynchronous interface, as EnvPool's: `send` gives some envs their actions and
     # returns at once, `recv` gives the first `batch_size` envs to finish, with
@@ -215,18 +228,18 @@ class GraspVectorEnv(gym.vector.VectorEnv):
         """Gives the envs ``env_id`` (default all) their actions and returns at once. An env
         whose last step has not been received is refused (``ValueError``), as is a bad
         action, and then no env moves. The step after an env's episode ended resets it."""
-        self._cells.send(actions, env_id)
+        self._started().send(actions, env_id)
 
     def recv(self):
         """The first ``batch_size`` envs to finish, in the order they finished:
         ``(observations, rewards, terminated, truncated, info)``, ``info["env_id"]`` the envs."""
-        return self._cells.recv(self.batch_size)
+        return self._started().recv(self.batch_size)
 
     @property
     def last_timing(self):
         """The last step's ``(wall s of the cells' parallel part, s of the slowest cell's own
         work)``."""
-        return self._cells.last_timing
+        return self._started().last_timing
 
 
 gym.register(id="liftcell/Grasp-v0", entry_point="liftcell.envs:GraspEnv")

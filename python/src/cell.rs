@@ -50,6 +50,8 @@ pub struct CellCore {
     episodes_done: usize,
     /// The cell's own LIFT learner chooses the forces (else the force comes from Python).
     learns: bool,
+    /// The food type's largest grasp force, N: a desired force is within [0, this].
+    max_force_n: f64,
 }
 
 fn hand<C: Component + Clone>(app: &mut SubApp) -> C {
@@ -68,10 +70,11 @@ impl CellCore {
         } else {
             ForcePolicy::Fixed { force_n: 0.0 }
         };
+        let max_force_n = t.spec.max_grasp_force_n;
         let feed = FoodFeed::new(vec![t], scene.food.order);
         let mut app = build_cell(scene.clone(), feed, vec![policy], rollout, episodes, seed, &backend);
         let app = std::mem::take(app.main_mut());
-        Ok(Self { app, episodes_done: 0, learns })
+        Ok(Self { app, episodes_done: 0, learns, max_force_n })
     }
 
     /// The episode's initial action is `a0` (the cell's learner adapts from it).
@@ -92,6 +95,15 @@ impl CellCore {
         self.app.update();
         let record = self.finished();
         Ok((self.snapshot(), record))
+    }
+
+    /// A force from Python: finite and within [0, the food type's largest grasp force], as
+    /// `liftcell trace --force` takes it.
+    fn check_force(&self, what: &str, force_n: f64) -> Result<(), String> {
+        match liftcell_core::limits::Range::new(0.0, self.max_force_n, "N").check(force_n) {
+            Some(m) => Err(format!("{what}: {m}")),
+            None => Ok(()),
+        }
     }
 
     fn set_force(&mut self, force_n: f64) {
@@ -147,6 +159,7 @@ impl CellCore {
 
     /// Starts the next episode at `initial_force` and runs it until the pads grip.
     pub fn reset(&mut self, initial_force: f64) -> Result<Step, String> {
+        self.check_force("initial force", initial_force)?;
         self.set_force(initial_force);
         self.run_until(|c| c.phase() == Phase::Holding)
     }
@@ -163,9 +176,7 @@ impl CellCore {
 
     /// One control tick at desired force `force` (N).
     pub fn tick(&mut self, force: f64) -> Result<Step, String> {
-        if !force.is_finite() {
-            return Err(format!("the desired force must be finite, got {force}"));
-        }
+        self.check_force("desired force", force)?;
         self.set_force(force);
         self.app.update();
         let record = self.finished();

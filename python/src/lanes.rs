@@ -77,6 +77,10 @@ struct Shared<C, I, O> {
     caller_asleep: AtomicUsize,
     /// Held while cells are checked and queued, so that two senders cannot both send a cell.
     sending: Mutex<()>,
+    /// Held by the one caller collecting results (`recv`, or `run` from its send to its last
+    /// result): a second thread's `recv` waits for it, then finds what is left to receive (or
+    /// raises), instead of taking a `run`'s results and leaving that `run` waiting for ever.
+    receiving: Mutex<()>,
     sleep: Mutex<()>,
     wake: Condvar,
     finished: Condvar,
@@ -192,6 +196,7 @@ impl<C: Send + 'static, I: Send + 'static, O: Send + 'static> Lanes<C, I, O> {
             helpers_asleep: AtomicUsize::new(0),
             caller_asleep: AtomicUsize::new(0),
             sending: Mutex::new(()),
+            receiving: Mutex::new(()),
             sleep: Mutex::new(()),
             wake: Condvar::new(),
             finished: Condvar::new(),
@@ -254,6 +259,7 @@ impl<C, I, O> Lanes<C, I, O> {
     /// caller runs queued cells itself while it waits (short ones only, where there are
     /// helpers, unless `all` says that every result is waited for anyway).
     pub fn recv(&self, k: usize) -> Result<Received<O>, String> {
+        let _one_receiver = lock(&self.shared.receiving);
         self.receive(k, false)
     }
 
@@ -298,6 +304,7 @@ impl<C, I, O> Lanes<C, I, O> {
     pub fn run(&self, inputs: Vec<I>) -> Result<(Vec<Result<O, String>>, Duration), String> {
         let s = &self.shared;
         assert_eq!(inputs.len(), s.cells.len(), "one input per cell");
+        let _one_receiver = lock(&s.receiving);
         if self.in_flight() > 0 {
             return Err(format!("{} envs are still running (sent, not received): receive them first", self.in_flight()));
         }

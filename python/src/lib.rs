@@ -100,7 +100,7 @@ fn load_scene(path: PathBuf) -> PyResult<PyScene> {
 /// `liftcell run`: the scene's study of `algorithm` into `out` (episodes.csv, summary.json,
 /// learners, plots); returns the summary as JSON. The GIL is released while it runs.
 #[pyfunction]
-#[pyo3(signature = (scene, algorithm = None, rollouts = None, episodes = None, seed = None, out = PathBuf::from("results"), rollout_range = None, record = None))]
+#[pyo3(signature = (scene, algorithm = None, rollouts = None, episodes = None, seed = None, out = PathBuf::from("results"), rollout_range = None, record = None, record_episodes = None, force = false))]
 #[allow(clippy::too_many_arguments)]
 fn run(
     py: Python<'_>,
@@ -112,6 +112,8 @@ fn run(
     out: PathBuf,
     rollout_range: Option<(usize, usize)>,
     record: Option<PathBuf>,
+    record_episodes: Option<Vec<usize>>,
+    force: bool,
 ) -> PyResult<String> {
     let algorithm = match algorithm {
         Some(name) => Algorithm::from_cli_name(name).ok_or_else(|| PyValueError::new_err(format!("unknown algorithm `{name}`: lift, flat-qlambda, lift-no-assumptions, lift-cmaes or romano")))?,
@@ -126,13 +128,17 @@ fn run(
         checkpoints: false,
         resume: false,
         record,
-        record_episodes: None,
+        record_episodes,
         rollout_range: rollout_range.map(|(a, b)| a..b),
     };
-    if let Some(r) = &study.rollout_range
-        && !(r.start < r.end && r.end <= study.rollouts)
+    // The CLI's checks, with the same messages (`rollouts: …` for `--rollouts: …`).
+    study.check().map_err(|r| PyValueError::new_err(r.keyword()))?;
+    out_ready(&out, force)?;
+    if let Some(dir) = &study.record
+        && dir.join("meta.json").exists()
+        && !force
     {
-        return Err(PyValueError::new_err(format!("rollout_range {}..{} is not a non-empty part of 0..{}", r.start, r.end, study.rollouts)));
+        return Err(PyValueError::new_err(format!("record: {} holds a recording: pass force=True to replace it, or record into another folder", dir.display())));
     }
     let (s, feed) = (scene.scene.clone(), scene.feed.clone());
     let summary = py.detach(move || liftcell::study::run_study(&s, &feed, &study, &out, &|_| {}).map(|(_, summary)| summary));
@@ -143,9 +149,23 @@ fn run(
 /// Merges the shards of a study (`run(..., rollout_range=(a, b))` into each folder) into `out`;
 /// returns the summary as JSON.
 #[pyfunction]
-fn merge(py: Python<'_>, shards: Vec<PathBuf>, out: PathBuf) -> PyResult<String> {
+#[pyo3(signature = (shards, out, force = false))]
+fn merge(py: Python<'_>, shards: Vec<PathBuf>, out: PathBuf, force: bool) -> PyResult<String> {
+    out_ready(&out, force)?;
     let summary = py.detach(move || liftcell::study::merge_shards(&shards, &out)).map_err(PyValueError::new_err)?;
     serde_json::to_string(&summary).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+/// The results folder's rule, as the CLI's `--out` and `--force` follow it: an empty path,
+/// a file, or a folder holding another run's results is refused unless `force`.
+fn out_ready(out: &std::path::Path, force: bool) -> PyResult<()> {
+    liftcell::study::prepare_out(out, false, force, "another run").map_err(|r| {
+        if r.param == "out" && !force && liftcell::results::holds_a_run(out) {
+            PyValueError::new_err(format!("out: {} holds another run (summary.json, episodes.csv or checkpoints/): pass force=True to replace it, or another out", out.display()))
+        } else {
+            PyValueError::new_err(r.keyword())
+        }
+    })
 }
 
 /// The vision pipeline on a reference and an object depth image (`width × height` little-endian
@@ -164,14 +184,18 @@ fn measure(py: Python<'_>, reference: &[u8], object: &[u8], width: usize, height
     };
     let (r, o) = (image(reference, "reference")?, image(object, "object")?);
     let (fx, fy, cx, cy) = intrinsics;
-    if ![fx, fy, cx, cy].iter().all(|v| v.is_finite()) || fx <= 0.0 || fy <= 0.0 {
-        return Err(PyValueError::new_err(format!("intrinsics: expected finite fx, fy > 0 and cx, cy, got {intrinsics:?}")));
+    let k = Intrinsics { fx, fy, cx, cy };
+    // The bounds of liftcell_core::limits, as for a scene's camera and `liftcell vision`.
+    if let Some((field, m)) = k.check(width, height).into_iter().next() {
+        return Err(PyValueError::new_err(format!("intrinsics: {field} {m}")));
     }
     let p: VisionParams = match params {
         Some(text) => serde_json::from_str(text).map_err(|e| PyValueError::new_err(format!("params: {e}")))?,
         None => VisionParams::default(),
     };
-    let k = Intrinsics { fx, fy, cx, cy };
+    if let Some((field, m)) = p.check().into_iter().next() {
+        return Err(PyValueError::new_err(format!("params: {field} {m}")));
+    }
     let found = py.detach(|| detect(&r, &o, &k, &p));
     match found {
         Ok(objects) => serde_json::to_string(&objects).map_err(|e| PyValueError::new_err(e.to_string())),

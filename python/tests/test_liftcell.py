@@ -344,3 +344,143 @@ def test_a_vector_env_dropped_with_steps_in_flight_goes_quietly():
     w = liftcell.GraspVectorEnv(SCENE, num_envs=2)
     obs, _ = w.reset(seed=1)
     assert obs.shape == (2, 6)
+
+
+# The CLI's bounds and rules, from Python: the same checks, the same messages, ValueError.
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"rollouts": 10**9}, r"rollouts: must be within \[1, 1000\], got 1000000000"),
+        ({"rollouts": 0}, r"rollouts: must be within \[1, 1000\], got 0"),
+        ({"episodes": 10**12}, r"episodes: must be within \[1, 1000000\], got 1000000000000"),
+        ({"rollouts": 1000, "episodes": 0}, r"episodes: must be within \[1, 1000000\], got 0"),
+        ({"rollouts": 1000, "episodes": 1000000}, r"episodes: 1000 roll-outs × 1000000 episodes"),
+        ({"rollouts": 2, "rollout_range": (1, 3)}, r"rollout_range: 1..3 is not a non-empty part of the study's 0..2"),
+        ({"rollouts": 2, "record": "R"}, r"record: a whole recording holds one roll-out"),
+        ({"rollouts": 2, "rollout_range": (1, 2), "record": "R", "record_episodes": [0]}, r"record_episodes: the episodes recorded are roll-out 0's"),
+        ({"rollouts": 1, "episodes": 3, "record": "R", "record_episodes": [0, 0]}, r"record_episodes: episode 0 is named twice"),
+        ({"rollouts": 1, "episodes": 3, "record": "R", "record_episodes": [3]}, r"record_episodes: episode 3 is not in the run"),
+        ({"out": ""}, r"out: an empty path"),
+    ],
+)
+def test_run_refuses_what_the_cli_refuses_before_anything_runs(tmp_path, monkeypatch, kwargs, message):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ValueError, match=message):
+        liftcell.run(FAST, **{"out": tmp_path / "out", **kwargs})
+    # Nothing was written: no results, no recording.
+    assert not (tmp_path / "out").exists() and not (tmp_path / "R").exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_cli_gives_the_same_message_for_the_same_value(tmp_path):
+    import subprocess
+
+    cli = ROOT / "target" / "release" / "liftcell"
+    if not cli.exists():
+        pytest.fail(f"{cli} is not built (cargo build --release -p liftcell)")
+    done = subprocess.run([str(cli), "run", FAST, "--rollouts", "0", "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert done.returncode == 2
+    assert "--rollouts: must be within [1, 1000], got 0" in done.stderr
+    with pytest.raises(ValueError) as e:
+        liftcell.run(FAST, rollouts=0, out=tmp_path / "o")
+    assert str(e.value) == "rollouts: must be within [1, 1000], got 0"
+
+
+def test_run_and_merge_never_replace_a_run_without_force(tmp_path):
+    liftcell.run(FAST, rollouts=1, episodes=2, seed=4, out=tmp_path / "a")
+    before = (tmp_path / "a" / "episodes.csv").read_bytes()
+    with pytest.raises(ValueError, match=r"holds another run .*force=True"):
+        liftcell.run(FAST, rollouts=1, episodes=3, seed=5, out=tmp_path / "a")
+    assert (tmp_path / "a" / "episodes.csv").read_bytes() == before
+    liftcell.run(FAST, rollouts=1, episodes=3, seed=5, out=tmp_path / "a", force=True)
+    assert (tmp_path / "a" / "episodes.csv").read_bytes() != before
+    liftcell.run(FAST, rollouts=2, episodes=2, seed=4, out=tmp_path / "s0", rollout_range=(0, 1))
+    liftcell.run(FAST, rollouts=2, episodes=2, seed=4, out=tmp_path / "s1", rollout_range=(1, 2))
+    with pytest.raises(ValueError, match="holds another run"):
+        liftcell.merge([tmp_path / "s0", tmp_path / "s1"], tmp_path / "a")
+    liftcell.merge([tmp_path / "s0", tmp_path / "s1"], tmp_path / "a", force=True)
+    (tmp_path / "f").write_text("a file")
+    with pytest.raises(ValueError, match="out: .* is not a folder"):
+        liftcell.merge([tmp_path / "s0", tmp_path / "s1"], tmp_path / "f")
+    assert (tmp_path / "f").read_text() == "a file"
+
+
+@pytest.mark.parametrize(
+    "params, message",
+    [
+        ({"median_window_px": 10**12}, r"median_window_px must be within \[1, 101\] px"),
+        ({"median_window_px": 10**5}, r"median_window_px must be within \[1, 101\] px"),
+        ({"open_iterations": 10**6}, r"open_iterations must be within \[0, 100\]"),
+        ({"min_area_px": 10.0, "max_area_px": 5.0}, r"min_area_px"),
+    ],
+)
+def test_vision_measure_checks_its_parameters_before_it_runs(params, message):
+    reference = np.full((480, 640), 600, dtype=np.uint16)
+    with pytest.raises(ValueError, match=message):
+        liftcell.vision.measure(reference, reference, (385.0, 385.0, 320.0, 240.0), params=params)
+
+
+@pytest.mark.parametrize(
+    "k, message",
+    [
+        ((1e-9, 385.0, 320.0, 240.0), r"intrinsics: fx must be within \[1, 100000\] px"),
+        ((385.0, 1e12, 320.0, 240.0), r"intrinsics: fy must be within"),
+        ((385.0, 385.0, 1e12, 240.0), r"intrinsics: cx must be within \[0, 640\] px"),
+        ((385.0, 385.0, 320.0, -5.0), r"intrinsics: cy must be within \[0, 480\] px"),
+    ],
+)
+def test_vision_measure_refuses_absurd_intrinsics(k, message):
+    reference = np.full((480, 640), 600, dtype=np.uint16)
+    with pytest.raises(ValueError, match=message):
+        liftcell.vision.measure(reference, reference, k)
+
+
+@pytest.mark.parametrize("force", [float("nan"), float("inf"), -1e9, -50.0, 1e9])
+def test_the_cell_refuses_a_force_outside_the_food_types_range(force):
+    cell = liftcell.Cell(SCENE, seed=1)
+    with pytest.raises(ValueError, match=r"initial force: must be within \[0, "):
+        cell.reset(force)
+    cell.reset()
+    with pytest.raises(ValueError, match=r"desired force: must be within \[0, "):
+        cell.tick(force)
+
+
+def test_a_vector_env_refuses_a_fractional_count_and_a_step_before_reset():
+    with pytest.raises(ValueError, match="num_envs must be an integer, got 1.5"):
+        liftcell.GraspVectorEnv(SCENE, num_envs=1.5)
+    with pytest.raises(ValueError, match="batch_size must be an integer"):
+        liftcell.GraspVectorEnv(SCENE, num_envs=2, batch_size=1.0)
+    v = liftcell.GraspVectorEnv(SCENE, num_envs=2)
+    for call in (lambda: v.step(np.array([3, 3])), lambda: v.send([3, 3]), lambda: v.recv()):
+        with pytest.raises(gym.error.ResetNeeded):
+            call()
+
+
+def test_recv_on_another_thread_never_leaves_a_step_waiting_for_ever():
+    """Thread A loops step() while thread B calls recv(): B must not take A's results (A's
+    step would wait for ever); B waits for A's step and then raises, or gets nothing."""
+    import threading
+
+    v = liftcell.GraspVectorEnv(SCENE, num_envs=2, batch_size=1)
+    v.reset(seed=3)
+    steps, errors = [], []
+
+    def a():
+        for _ in range(60):
+            steps.append(v.step(np.array([3, 3])))
+
+    def b():
+        for _ in range(200):
+            try:
+                v.recv()
+            except ValueError as e:
+                errors.append(str(e))
+
+    ta, tb = threading.Thread(target=a, daemon=True), threading.Thread(target=b, daemon=True)
+    ta.start(), tb.start()
+    ta.join(timeout=300), tb.join(timeout=300)
+    assert not ta.is_alive() and not tb.is_alive(), "a call blocked for ever"
+    assert len(steps) == 60
+    assert errors and all("envs running" in e for e in errors)

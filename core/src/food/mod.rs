@@ -352,18 +352,8 @@ impl FoodSpec {
         if let Some(soft) = &self.soft {
             out.extend(soft.check_mesh(&self.shape, &format!("{prefix}.soft")));
         }
-        let v = &self.vision;
-        for (field, m) in [
-            ("vision.open_iterations", crate::limits::OPEN_ITERATIONS.check_count(v.open_iterations as u64)),
-            ("vision.median_window_px", crate::limits::MEDIAN_WINDOW_PX.check_count(v.median_window_px as u64)),
-            ("vision.kernel_px", crate::limits::KERNEL_PX.check_count(u64::from(v.kernel_px))),
-        ] {
-            if let Some(m) = m {
-                out.push((format!("{prefix}.{field}"), m));
-            }
-        }
-        if !(v.min_area_px.is_finite() && v.max_area_px.is_finite() && 0.0 <= v.min_area_px && v.min_area_px < v.max_area_px) {
-            out.push((format!("{prefix}.vision"), format!("contour areas must satisfy 0 ≤ min_area_px < max_area_px, got [{}, {}]", v.min_area_px, v.max_area_px)));
+        for (field, m) in self.vision.check() {
+            out.push((format!("{prefix}.vision.{field}"), m));
         }
         out.extend(check_learning(&self.learning, &format!("{prefix}.learning")));
         if self.learning.actions.max_n > self.max_grasp_force_n {

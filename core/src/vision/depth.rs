@@ -18,6 +18,23 @@ pub struct Intrinsics {
 }
 
 impl Intrinsics {
+    /// Every value problem for a `width × height` image, as `(field, message)`: focal
+    /// lengths within `crate::limits::FOCAL_PX` and the principal point on the image.
+    pub fn check(&self, width: usize, height: usize) -> Vec<(&'static str, String)> {
+        let mut out = Vec::new();
+        for (field, v) in [("fx", self.fx), ("fy", self.fy)] {
+            if let Some(m) = crate::limits::FOCAL_PX.check(v) {
+                out.push((field, m));
+            }
+        }
+        for (field, v, side) in [("cx", self.cx, width), ("cy", self.cy, height)] {
+            if let Some(m) = crate::limits::Range::new(0.0, side as f64, "px").check(v) {
+                out.push((field, format!("{m} (the principal point lies on the {width} × {height} image)")));
+            }
+        }
+        out
+    }
+
     /// The 3D point (mm, camera frame) of pixel `(u, v)` at z-depth `z_mm`.
     pub fn deproject(&self, u: f64, v: f64, z_mm: f64) -> [f64; 3] {
         [(u - self.cx) * z_mm / self.fx, (v - self.cy) * z_mm / self.fy, z_mm]

@@ -33,6 +33,26 @@ impl Default for VisionParams {
     }
 }
 
+impl VisionParams {
+    /// Every value problem, as `(field, message)`: the bounds of `crate::limits`, and a
+    /// contour-area range that keeps something. The scene's food types, `liftcell vision`
+    /// and Python's `vision.measure` all check parameters here.
+    pub fn check(&self) -> Vec<(&'static str, String)> {
+        let mut out: Vec<(&'static str, String)> = [
+            ("open_iterations", crate::limits::OPEN_ITERATIONS.check_count(self.open_iterations as u64)),
+            ("median_window_px", crate::limits::MEDIAN_WINDOW_PX.check_count(self.median_window_px as u64)),
+            ("kernel_px", crate::limits::KERNEL_PX.check_count(u64::from(self.kernel_px))),
+        ]
+        .into_iter()
+        .filter_map(|(f, m)| m.map(|m| (f, m)))
+        .collect();
+        if !(self.min_area_px.is_finite() && self.max_area_px.is_finite() && 0.0 <= self.min_area_px && self.min_area_px < self.max_area_px) {
+            out.push(("min_area_px", format!("contour areas must satisfy 0 ≤ min_area_px < max_area_px, got [{}, {}]", self.min_area_px, self.max_area_px)));
+        }
+        out
+    }
+}
+
 /// Why no features came out. Each is an answer the episode handles, never a panic.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum VisionError {
