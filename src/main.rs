@@ -784,6 +784,7 @@ fn view(args: ViewArgs) -> Result<()> {
     results::check_output("--out", &out, &[&recording]).map_err(anyhow::Error::msg)?;
     let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
     let (s, feed) = load_scene(&rec.meta.scene);
+    rec.check_links(&s).map_err(|e| anyhow::anyhow!("{}: {e}", recording.display()))?;
     let episodes = match episode {
         Some(list) => {
             // Each episode once, in the order asked; a page holds at most 30.
@@ -818,6 +819,7 @@ fn export(args: ExportArgs) -> Result<()> {
     results::check_output("--mcap", &mcap, &[&recording]).map_err(anyhow::Error::msg)?;
     let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
     let (s, _) = load_scene(&rec.meta.scene);
+    rec.check_links(&s).map_err(|e| anyhow::anyhow!("{}: {e}", recording.display()))?;
     // Written beside the target under a name no other run uses, renamed into place whole;
     // removed if anything fails.
     let (tmp, file) = results::temp_beside(&mcap).with_context(|| format!("writing {}", mcap.display()))?;

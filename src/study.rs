@@ -323,7 +323,7 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<Summary, String> {
     let mut shards = Vec::new();
     for d in dirs {
         let path = d.join(SHARD_FILE);
-        let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e} (write shards with `run --rollout-range A..B`)", path.display()))?;
+        let text = liftcell_core::record::read_bounded(&path, liftcell_core::record::MAX_RECORDING_FILE_BYTES).map_err(|e| format!("{e} (write shards with `run --rollout-range A..B`)"))?;
         let shard: Shard = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
         shards.push(shard);
     }

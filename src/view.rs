@@ -30,76 +30,39 @@ pub struct Recorded {
     pub episodes: Vec<EpisodeRecord>,
 }
 
-/// Whether a recording's file is there to read: `Ok(false)` when absent, an error when it is
-/// not a regular file (a FIFO or a device is never read) or beyond the size bound.
-fn readable(path: &Path) -> Result<bool, String> {
-    match std::fs::metadata(path) {
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
-        Err(e) => Err(format!("{}: {e}", path.display())),
-        Ok(m) if !m.is_file() => Err(format!("{}: not a regular file (a FIFO or a device is never read)", path.display())),
-        Ok(m) if m.len() > MAX_RECORDING_FILE_BYTES => Err(format!("{}: {} bytes, more than a recording's {MAX_RECORDING_FILE_BYTES}-byte bound", path.display(), m.len())),
-        Ok(_) => Ok(true),
-    }
-}
+use liftcell_core::record::read_jsonl;
 
-fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, String> {
-    if !readable(path)? {
-        return Ok(Vec::new());
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    text.lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| serde_json::from_str(l).map_err(|e| format!("{}:{}: {e}", path.display(), i + 1)))
-        .collect()
-}
-
-/// Largest file of a recording `view` and `export` read, bytes (a 300-episode roll-out's
-/// `ticks.jsonl` is about 60 MB).
-pub const MAX_RECORDING_FILE_BYTES: u64 = 2 << 30;
 /// Most episodes one page shows.
 pub const MAX_PAGE_EPISODES: usize = 30;
 
 impl Recorded {
-    /// Reads a recording folder (`run --record`).
+    /// Reads a recording folder (`run --record`) through the one reader `replay` uses too
+    /// (`liftcell_core::record::read_recording`: bounded regular files, each tick's shape),
+    /// and refuses what a page or an MCAP could not show truthfully: no objects, a cut
+    /// recording (against its own `end.json`), ticks of a generation no object names.
     pub fn read(dir: &Path) -> Result<Self, String> {
-        for f in ["meta.json", "ticks.jsonl", "end.json"] {
-            readable(&dir.join(f))?;
-        }
         let (meta, ticks) = liftcell_core::record::read_recording(dir)?;
-        let objects = read_jsonl(&dir.join("objects.jsonl"))?;
+        let objects: Vec<ObjectRecord> = read_jsonl(&dir.join("objects.jsonl"))?;
         let episodes = read_jsonl(&dir.join("episodes.jsonl"))?;
         if objects.is_empty() {
             return Err(format!("{}: no objects.jsonl: the recording predates what `view` and `export` need (record it again)", dir.display()));
         }
         // A cut or emptied recording is never shown (or exported) as whole.
         liftcell_core::record::check_complete(dir, ticks.len()).map_err(|e| format!("{}: {e}", dir.display()))?;
-        Self::check_shapes(&ticks).map_err(|e| format!("{}: ticks.jsonl {e}", dir.display()))?;
+        let known: std::collections::BTreeSet<u64> = objects.iter().map(|o| o.generation).collect();
+        if let Some((i, t)) = ticks.iter().enumerate().find(|(_, t)| t.generation > 0 && !known.contains(&t.generation)) {
+            return Err(format!("{}: ticks.jsonl line {}: tick {} is of object generation {}, which objects.jsonl does not name", dir.display(), i + 1, t.tick, t.generation));
+        }
         Ok(Self { meta, ticks, objects, episodes })
     }
 
-    /// What every tick must hold for a page or an MCAP to say the truth: the six pads with
-    /// their texel counts, and ticks in order, each once.
-    fn check_shapes(ticks: &[TickRecord]) -> Result<(), String> {
-        use liftcell_core::hand::{NUM_PADS, pad_cells};
-        let mut last: Option<u64> = None;
-        for (i, t) in ticks.iter().enumerate() {
-            let line = i + 1;
-            if t.pads.len() != NUM_PADS {
-                return Err(format!("line {line}: {} pads, the hand has {NUM_PADS}", t.pads.len()));
-            }
-            for (m, texels) in t.pads.iter().enumerate() {
-                let (cols, rows) = pad_cells(m);
-                if texels.len() != cols * rows {
-                    return Err(format!("line {line}: pad {m} holds {} texels, it has {cols} × {rows}", texels.len()));
-                }
-            }
-            if last.is_some_and(|l| t.tick <= l) {
-                return Err(format!("line {line}: tick {} comes after tick {} (shuffled or duplicated ticks)", t.tick, last.unwrap_or_default()));
-            }
-            last = Some(t.tick);
+    /// Checks the recorded link poses against the scene's hand: one per URDF link, or none.
+    pub fn check_links(&self, scene: &Scene) -> Result<(), String> {
+        let shapes = liftcell_core::kinematics::link_shapes(&scene.urdf_path()).map_err(|e| e.to_string())?;
+        match self.ticks.iter().find(|t| !t.links.is_empty() && t.links.len() != shapes.len()) {
+            Some(t) => Err(format!("tick {} holds {} link poses; the scene's hand ({}) has {} links", t.tick, t.links.len(), scene.urdf_path().display(), shapes.len())),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// The recorded episode indices, in order.

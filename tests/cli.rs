@@ -679,6 +679,13 @@ fn merge_refuses_a_partial_study_an_edited_scene_and_edited_shards() {
         assert!(err.contains(expected), "{what}: {err}");
         assert!(!dir.join("edited-shard").exists(), "{what}: something was written");
     }
+    // A shard.json that is a FIFO is refused, never read (it would hang).
+    std::fs::remove_file(dir.join("b/shard.json")).unwrap();
+    assert!(Command::new("mkfifo").arg(dir.join("b/shard.json")).status().unwrap().success());
+    let (code, err) = merge(&["a", "b"], "fifo");
+    assert_eq!(code, Some(1));
+    assert!(err.contains("not a regular file"), "{err}");
+    std::fs::remove_file(dir.join("b/shard.json")).unwrap();
     std::fs::write(dir.join("b/shard.json"), serde_json::to_vec(&original).unwrap()).unwrap();
     assert_eq!(merge(&["a", "b"], "again").0, Some(0));
     let _ = std::fs::remove_dir_all(&dir);

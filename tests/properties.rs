@@ -261,3 +261,115 @@ fn the_scene_loader_survives_mutated_scenes() {
         Err(_) => panic!("the scene loader did not answer 3,000 mutated scenes within 300 s"),
     }
 }
+
+/// Mutated recordings and shards (issue 30): 2,000 mutations of a real recording's
+/// `ticks.jsonl` (byte flips, cuts, lines duplicated, dropped or swapped, hostile tokens) read
+/// through the reader `view`, `export` and `replay` share, and 2,000 of a real shard's run
+/// (a record's field set to a hostile value, records dropped or duplicated) checked as
+/// `merge` checks it. Each answers with an error, or with what it was given: every line a
+/// tick, in order (nothing dropped silently), every record of the study in place. None panics.
+#[test]
+fn mutated_recordings_and_shards_are_refused_or_read_faithfully() {
+    use liftcell_core::experiment::RunResult;
+    use liftcell_core::record::{TickRecord, check_ticks, jsonl_from};
+    use rand::{Rng, SeedableRng};
+    let dir = std::env::temp_dir().join(format!("liftcell-prop-recordings-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let cli = |args: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_liftcell")).args(args).current_dir(root()).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    };
+    let (rec, out, shard) = (dir.join("rec"), dir.join("out"), dir.join("shard"));
+    cli(&["run", "tests/scenes/lettuce_fast.ron", "--episodes", "2", "--record", rec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-checkpoints"]);
+    cli(&["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "3", "--episodes", "3", "--rollout-range", "1..3", "--out", shard.to_str().unwrap(), "--no-checkpoints"]);
+    let ticks = std::fs::read_to_string(rec.join("ticks.jsonl")).unwrap();
+    let shard_json: serde_json::Value = serde_json::from_slice(&std::fs::read(shard.join("shard.json")).unwrap()).unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(30);
+        let lines: Vec<&str> = ticks.lines().collect();
+        const TOKENS: &[&str] = &["NaN", "1e308", "-1", "18446744073709551615", "null", "[]", "{}", "\"x\"", ",", "]", "\n", "\u{0}"];
+        let (mut refused, mut read) = (0usize, 0usize);
+        for _ in 0..2000 {
+            let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+            match rng.random_range(0..4) {
+                0 => {
+                    let i = rng.random_range(0..l.len());
+                    l.insert(i, l[i].clone());
+                }
+                1 => {
+                    l.remove(rng.random_range(0..l.len()));
+                }
+                2 => {
+                    let (a, b) = (rng.random_range(0..l.len()), rng.random_range(0..l.len()));
+                    l.swap(a, b);
+                }
+                _ => {
+                    let i = rng.random_range(0..l.len());
+                    let mut bytes = l[i].clone().into_bytes();
+                    let at = rng.random_range(0..bytes.len());
+                    match rng.random_range(0..3) {
+                        0 => bytes[at] = rng.random(),
+                        1 => bytes.truncate(at),
+                        _ => {
+                            let t = TOKENS[rng.random_range(0..TOKENS.len())].as_bytes();
+                            bytes.splice(at..at, t.iter().copied());
+                        }
+                    }
+                    l[i] = String::from_utf8_lossy(&bytes).into_owned();
+                }
+            }
+            let text = l.join("\n");
+            let answer = std::panic::catch_unwind(|| jsonl_from::<TickRecord, _>(text.as_bytes(), "ticks.jsonl").and_then(|t| check_ticks(&t).map(|()| t)));
+            match answer {
+                Err(_) => return tx.send(Err(format!("the recording reader panicked on:\n{}", &text[..text.len().min(2000)]))).unwrap(),
+                Ok(Err(_)) => refused += 1,
+                Ok(Ok(t)) => {
+                    let lines = text.lines().filter(|x| !x.trim().is_empty()).count();
+                    if t.len() != lines || t.windows(2).any(|w| w[0].tick >= w[1].tick) {
+                        return tx.send(Err(format!("{} ticks read from {lines} lines, or out of order, without an error", t.len()))).unwrap();
+                    }
+                    read += 1;
+                }
+            }
+        }
+        let hostile = [serde_json::json!(-1e308), serde_json::json!(1e308), serde_json::json!(-1), serde_json::json!(999), serde_json::json!(7), serde_json::json!(null), serde_json::json!("x"), serde_json::json!(0)];
+        let fields = ["rollout", "episode", "food_index", "mean_force_n", "peak_force_n", "min_force_n", "scale", "initial_force_n", "peak_pressure_kpa", "food"];
+        let n_records = shard_json["run"]["records"].as_array().unwrap().len();
+        for _ in 0..2000 {
+            let mut v = shard_json.clone();
+            let records = v["run"]["records"].as_array_mut().unwrap();
+            match rng.random_range(0..3) {
+                0 => drop(records.remove(rng.random_range(0..records.len()))),
+                1 => {
+                    let r = records[rng.random_range(0..records.len())].clone();
+                    let at = rng.random_range(0..=records.len());
+                    records.insert(at, r);
+                }
+                _ => {
+                    let i = rng.random_range(0..records.len());
+                    records[i][fields[rng.random_range(0..fields.len())]] = hostile[rng.random_range(0..hostile.len())].clone();
+                }
+            }
+            let answer = std::panic::catch_unwind(|| serde_json::from_value::<RunResult>(v["run"].clone()).map_err(|e| e.to_string()).and_then(|r| r.check(3).map(|()| r)));
+            match answer {
+                Err(_) => return tx.send(Err("the shard check panicked".into())).unwrap(),
+                Ok(Err(_)) => refused += 1,
+                Ok(Ok(r)) => {
+                    // Accepted: every episode of both roll-outs in place, every number sane.
+                    if r.records.len() != n_records || r.records.iter().any(|x| !(x.mean_force_n.is_finite() && x.mean_force_n >= 0.0) || x.food_index >= r.food_types.len()) {
+                        return tx.send(Err(format!("a broken shard passed the check: {} records", r.records.len()))).unwrap();
+                    }
+                    read += 1;
+                }
+            }
+        }
+        let _ = tx.send(Ok((refused, read)));
+    });
+    match rx.recv_timeout(Duration::from_secs(300)) {
+        Ok(Ok((refused, read))) => assert!(refused > 1000 && read > 0, "{refused} refused, {read} read"),
+        Ok(Err(e)) => panic!("{e}"),
+        Err(_) => panic!("the readers did not answer 4,000 mutations within 300 s"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

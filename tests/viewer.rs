@@ -201,12 +201,52 @@ fn a_broken_recording_is_refused_by_view_and_export_with_what_is_wrong() {
             l[5] = t.to_string();
             std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
         }), "holds 5000 texels"),
+        (broken("links", &|d| {
+            let mut t: serde_json::Value = serde_json::from_str(lines[7]).unwrap();
+            t["links"].as_array_mut().unwrap().truncate(5);
+            let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+            l[7] = t.to_string();
+            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+        }), "5 link poses"),
+        (broken("all-links", &|d| {
+            // Every tick with 5 link poses: consistent, but not the scene's hand.
+            let l: Vec<String> = lines.iter().map(|s| {
+                let mut t: serde_json::Value = serde_json::from_str(s).unwrap();
+                t["links"].as_array_mut().unwrap().truncate(5);
+                t.to_string()
+            }).collect();
+            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+        }), "holds 5 link poses; the scene's hand"),
+        (broken("generation", &|d| {
+            let mut t: serde_json::Value = serde_json::from_str(lines[20]).unwrap();
+            t["generation"] = 77.into();
+            let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+            l[20] = t.to_string();
+            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+        }), "object generation 77, which objects.jsonl does not name"),
+        (broken("duplicated", &|d| {
+            let mut l = lines.clone();
+            l.insert(12, lines[12]);
+            l.pop();
+            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+        }), "shuffled or duplicated"),
+        (broken("long-line", &|d| {
+            let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+            l[3] = format!("{{\"pad\": \"{}\"}}", "x".repeat(2 << 20));
+            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+        }), "a line longer than 1048576 bytes"),
         (broken("frames", &|d| {
             let frame = std::fs::read_dir(d.join("frames")).unwrap().map(|e| e.unwrap().path()).find(|p| p.to_string_lossy().ends_with("object.png")).unwrap();
             std::fs::write(frame, b"not a png").unwrap()
         }), "unreadable"),
     ];
     for (copy, why) in cases {
+        // `replay` reads through the same reader: what the tick shapes refuse, it refuses too.
+        if ["shuffled", "pads", "links", "duplicated", "long-line"].iter().any(|n| copy.ends_with(n)) {
+            let o = liftcell().args(["replay", copy.to_str().unwrap()]).current_dir(root()).output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(!o.status.success() && err.contains(why), "replay {}: {err}", copy.display());
+        }
         for (cmd, flag, file) in [("view", "--out", "page.html"), ("export", "--mcap", "x.mcap")] {
             let target = dir.join(format!("{}-{file}", copy.file_name().unwrap().to_string_lossy()));
             let o = liftcell().args([cmd, copy.to_str().unwrap(), flag, target.to_str().unwrap()]).current_dir(root()).output().unwrap();

@@ -411,32 +411,133 @@ pub fn install_recorder(app: &mut App, recorder: Recorder) {
     app.add_systems(Tick, record_tick.after(CellSystems::Observe));
 }
 
+/// Largest file of a recording that is read, bytes (a 300-episode roll-out's `ticks.jsonl`
+/// is about 60 MB).
+pub const MAX_RECORDING_FILE_BYTES: u64 = 2 << 30;
+/// Longest line of a recording's JSON-lines files, bytes (a tick is about 3 KB).
+pub const MAX_RECORDING_LINE_BYTES: usize = 1 << 20;
+/// Largest `meta.json` or `end.json`, bytes.
+const MAX_SMALL_FILE_BYTES: u64 = 1 << 20;
+
+/// Whether a file of a recording (or a shard) is there to read: `Ok(false)` when absent, an
+/// error when it is not a regular file (a FIFO or a device is never read) or is larger than
+/// `max` bytes.
+pub fn regular_file(path: &Path, max: u64) -> Result<bool, String> {
+    match std::fs::metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+        Err(e) => Err(format!("{}: {e}", path.display())),
+        Ok(m) if !m.is_file() => Err(format!("{}: not a regular file (a FIFO or a device is never read)", path.display())),
+        Ok(m) if m.len() > max => Err(format!("{}: {} bytes, more than the {max}-byte bound", path.display(), m.len())),
+        Ok(_) => Ok(true),
+    }
+}
+
+/// A whole regular file of at most `max` bytes as text (absent, a FIFO, a device or a larger
+/// file is an error that names it). What every reader of a recording or a shard goes through.
+pub fn read_bounded(path: &Path, max: u64) -> Result<String, String> {
+    if !regular_file(path, max)? {
+        return Err(format!("{}: no such file", path.display()));
+    }
+    // The size is checked again on the read itself: a file that grows meanwhile stops at the bound.
+    let mut text = String::new();
+    let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    std::io::Read::read_to_string(&mut std::io::Read::take(file, max + 1), &mut text).map_err(|e| format!("{}: {e}", path.display()))?;
+    if text.len() as u64 > max {
+        return Err(format!("{}: more than the {max}-byte bound", path.display()));
+    }
+    Ok(text)
+}
+
+/// The values of a JSON-lines file, each line at most [`MAX_RECORDING_LINE_BYTES`], the file
+/// at most [`MAX_RECORDING_FILE_BYTES`] and regular (absent: none). Errors name the file and
+/// the line.
+pub fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, String> {
+    if !regular_file(path, MAX_RECORDING_FILE_BYTES)? {
+        return Ok(Vec::new());
+    }
+    let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    jsonl_from(std::io::BufReader::new(std::io::Read::take(file, MAX_RECORDING_FILE_BYTES)), &path.display().to_string())
+}
+
+/// The values of JSON lines read from `reader` (named `name` in errors), each line at most
+/// [`MAX_RECORDING_LINE_BYTES`]; blank lines are skipped.
+pub fn jsonl_from<T: serde::de::DeserializeOwned, R: BufRead>(mut reader: R, name: &str) -> Result<Vec<T>, String> {
+    let mut out = Vec::new();
+    let mut line = Vec::new();
+    for number in 1.. {
+        line.clear();
+        // At most one byte past the bound per line: a line without an end is never read whole.
+        let n = std::io::Read::take(&mut reader, MAX_RECORDING_LINE_BYTES as u64 + 1).read_until(b'\n', &mut line).map_err(|e| format!("{name}:{number}: {e}"))?;
+        if n == 0 {
+            break;
+        }
+        if line.len() > MAX_RECORDING_LINE_BYTES {
+            return Err(format!("{name}:{number}: a line longer than {MAX_RECORDING_LINE_BYTES} bytes"));
+        }
+        let text = std::str::from_utf8(&line).map_err(|e| format!("{name}:{number}: {e}"))?;
+        if text.trim().is_empty() {
+            continue;
+        }
+        out.push(serde_json::from_str(text).map_err(|e| format!("{name}:{number}: {e}"))?);
+    }
+    Ok(out)
+}
+
 /// Whether a recording is complete: its end marker is there and names as many ticks as
 /// `ticks.jsonl` holds. `Err` says what is missing.
 pub fn check_complete(dir: &Path, ticks: usize) -> Result<RecordingEnd, String> {
     let path = dir.join("end.json");
-    let end: RecordingEnd = match std::fs::read_to_string(&path) {
-        Ok(t) => serde_json::from_str(&t).map_err(|e| format!("recording incomplete: {} is unreadable ({e})", path.display()))?,
-        Err(_) => return Err(format!("recording incomplete: no {} (the recorded run did not finish, or its files were cut)", path.display())),
-    };
+    if !regular_file(&path, MAX_SMALL_FILE_BYTES)? {
+        return Err(format!("recording incomplete: no {} (the recorded run did not finish, or its files were cut)", path.display()));
+    }
+    let end: RecordingEnd = serde_json::from_str(&read_bounded(&path, MAX_SMALL_FILE_BYTES)?).map_err(|e| format!("recording incomplete: {} is unreadable ({e})", path.display()))?;
     if end.ticks as usize != ticks {
         return Err(format!("recording incomplete: ticks.jsonl holds {ticks} ticks, the run recorded {}", end.ticks));
     }
     Ok(end)
 }
 
-/// Reads a recording's meta and ticks.
+/// Reads a recording's meta and ticks, and checks each tick's shape: the six pads with their
+/// texel counts, ticks in order and each once, one link count for every tick, finite link
+/// and object poses. `view`, `export` and `replay` all read a recording here.
 pub fn read_recording(dir: &Path) -> Result<(RecordingMeta, Vec<TickRecord>), String> {
-    let meta: RecordingMeta = serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).map_err(|e| format!("{}: {e}", dir.join("meta.json").display()))?)
-        .map_err(|e| format!("{}: {e}", dir.join("meta.json").display()))?;
-    let file = std::fs::File::open(dir.join("ticks.jsonl")).map_err(|e| format!("{}: {e}", dir.join("ticks.jsonl").display()))?;
-    let mut ticks = Vec::new();
-    for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
-        let line = line.map_err(|e| format!("ticks.jsonl line {}: {e}", i + 1))?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        ticks.push(serde_json::from_str(&line).map_err(|e| format!("ticks.jsonl line {}: {e}", i + 1))?);
+    let meta_path = dir.join("meta.json");
+    let meta: RecordingMeta = serde_json::from_str(&read_bounded(&meta_path, MAX_SMALL_FILE_BYTES)?).map_err(|e| format!("{}: {e}", meta_path.display()))?;
+    let ticks_path = dir.join("ticks.jsonl");
+    if !regular_file(&ticks_path, MAX_RECORDING_FILE_BYTES)? {
+        return Err(format!("{}: no such file", ticks_path.display()));
     }
+    let ticks: Vec<TickRecord> = read_jsonl(&ticks_path)?;
+    check_ticks(&ticks).map_err(|e| format!("{}: {e}", ticks_path.display()))?;
     Ok((meta, ticks))
+}
+
+/// What every tick of a recording must hold for a page, an MCAP or a replay to say the truth.
+pub fn check_ticks(ticks: &[TickRecord]) -> Result<(), String> {
+    use crate::hand::{NUM_PADS, pad_cells};
+    let mut last: Option<u64> = None;
+    let links = ticks.iter().find(|t| !t.links.is_empty()).map_or(0, |t| t.links.len());
+    for (i, t) in ticks.iter().enumerate() {
+        let line = i + 1;
+        if t.pads.len() != NUM_PADS {
+            return Err(format!("line {line}: {} pads, the hand has {NUM_PADS}", t.pads.len()));
+        }
+        for (m, texels) in t.pads.iter().enumerate() {
+            let (cols, rows) = pad_cells(m);
+            if texels.len() != cols * rows {
+                return Err(format!("line {line}: pad {m} holds {} texels, it has {cols} × {rows}", texels.len()));
+            }
+        }
+        if last.is_some_and(|l| t.tick <= l) {
+            return Err(format!("line {line}: tick {} comes after tick {} (shuffled or duplicated ticks)", t.tick, last.unwrap_or_default()));
+        }
+        last = Some(t.tick);
+        if !t.links.is_empty() && t.links.len() != links {
+            return Err(format!("line {line}: {} link poses, the recording's first has {links}", t.links.len()));
+        }
+        if t.links.iter().chain(t.object_pose.iter()).flatten().any(|v| !v.is_finite()) {
+            return Err(format!("line {line}: a link or object pose that is not finite"));
+        }
+    }
+    Ok(())
 }
