@@ -717,7 +717,7 @@ fn force_sweep(args: ForceSweepArgs) -> Result<()> {
     let scales = experiment::sweep_scales(&food, objects, seed);
     let backend = backend_for(&s)?;
     let bar = ProgressBar::new((forces.len() * objects) as u64);
-    let records = experiment::force_sweep(&s, &food, &forces, &scales, backend.as_ref(), &|| bar.inc(1));
+    let records = experiment::force_sweep(&s, &food, &forces, &scales, backend.as_ref(), &|| bar.inc(1)).map_err(anyhow::Error::msg)?;
     bar.finish_and_clear();
     let table = liftcell::tools::force_sweep_table(&food.spec.name, &forces, &scales, &records);
     out!("{}", serde_json::to_string_pretty(&table)?);

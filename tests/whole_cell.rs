@@ -64,7 +64,7 @@ fn the_pads_apply_the_asked_force_over_the_action_range_at_four_sizes() {
     let actions = f.spec.learning.actions;
     let forces: Vec<f64> = (0..actions.n).map(|k| actions.force_n(k)).collect();
     for scale in [0.7, 0.8, 0.9, 1.05] {
-        let rows = liftcell_core::experiment::force_sweep(&s, f, &forces, &[scale], b.as_ref(), &|| {});
+        let rows = liftcell_core::experiment::force_sweep(&s, f, &forces, &[scale], b.as_ref(), &|| {}).unwrap();
         let held: Vec<_> = rows.iter().zip(&forces).filter(|(r, _)| r.success).collect();
         // The top of the range holds every size, so the check is never empty.
         assert!(rows.last().is_some_and(|r| r.success), "s = {scale}: the top action dropped the head");
@@ -107,7 +107,7 @@ fn the_benchmark_lettuce_is_held_by_force_bottom_never_middle_two_in_five_top_al
     let f = &feed(&s)[0];
     let forces = liftcell_core::experiment::sweep_forces(&f.spec.learning.actions);
     let scales = liftcell_core::experiment::sweep_scales(f, 40, 2019);
-    let rows = liftcell_core::experiment::force_sweep(&s, f, &forces, &scales, b.as_ref(), &|| {});
+    let rows = liftcell_core::experiment::force_sweep(&s, f, &forces, &scales, b.as_ref(), &|| {}).unwrap();
     let held = |i: usize| rows[i * scales.len()..(i + 1) * scales.len()].iter().filter(|r| r.success).count() as f64 / scales.len() as f64;
     let (bottom, middle, top) = (held(0), held(1), held(2));
     assert!(bottom < 0.05, "{} N held {bottom}", forces[0]);

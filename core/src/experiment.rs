@@ -508,8 +508,7 @@ pub fn measure_min_force(
 /// The forces a force sweep tries by default: the bottom, middle and top *action* of the
 /// food's range (the middle one is where the outer loop's tie rule starts, `(n − 1)/2`).
 pub fn sweep_forces(actions: &crate::learn::ActionSpace) -> Vec<f64> {
-    let n = actions.n.max(1);
-    vec![actions.force_n(0), actions.force_n((n - 1) / 2), actions.force_n(n - 1)]
+    vec![actions.force_n(0), actions.force_n(actions.middle()), actions.force_n(actions.n.max(1) - 1)]
 }
 
 /// `objects` scales drawn from the food's size distribution with `seed` (the same draw for
@@ -521,8 +520,10 @@ pub fn sweep_scales(food: &FeedType, objects: usize, seed: u64) -> Vec<f64> {
 }
 
 /// One episode per (force, scale) with that constant desired force, in parallel; rows in
-/// `forces`-major order (`records[i·scales.len() + j]` is force `i`, scale `j`).
-pub fn force_sweep(scene: &Arc<Scene>, food: &FeedType, forces: &[f64], scales: &[f64], backend: &BackendInstaller, progress: &(dyn Fn() + Sync)) -> Vec<EpisodeRecord> {
+/// `forces`-major order (`records[i·scales.len() + j]` is force `i`, scale `j`). An episode
+/// that gives no record (its cell skipped or stopped it) is an error naming its force and
+/// scale: the table is never silently short, nor silently empty.
+pub fn force_sweep(scene: &Arc<Scene>, food: &FeedType, forces: &[f64], scales: &[f64], backend: &BackendInstaller, progress: &(dyn Fn() + Sync)) -> Result<Vec<EpisodeRecord>, String> {
     let jobs: Vec<(f64, f64)> = forces.iter().flat_map(|&f| scales.iter().map(move |&sc| (f, sc))).collect();
     jobs.par_iter()
         .map(|&(force_n, scale)| {
@@ -530,10 +531,9 @@ pub fn force_sweep(scene: &Arc<Scene>, food: &FeedType, forces: &[f64], scales: 
             let mut app = build_cell(scene.clone(), feed, vec![ForcePolicy::Fixed { force_n }], 0, 1, 0, backend);
             let r = run_cell(&mut app, |_| {}).into_iter().next();
             progress();
-            r
+            r.ok_or_else(|| format!("the episode at {force_n} N, scale {scale} gave no record (skipped or stopped by its backend)"))
         })
-        .collect::<Option<Vec<_>>>()
-        .unwrap_or_default()
+        .collect()
 }
 
 /// Mean and standard deviation (population) of a sample.

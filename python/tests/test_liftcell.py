@@ -484,3 +484,17 @@ def test_recv_on_another_thread_never_leaves_a_step_waiting_for_ever():
     assert not ta.is_alive() and not tb.is_alive(), "a call blocked for ever"
     assert len(steps) == 60
     assert errors and all("envs running" in e for e in errors)
+
+
+def test_merge_from_python_refuses_a_part_of_a_study_and_an_edited_shard(tmp_path):
+    liftcell.run(FAST, rollouts=2, episodes=2, seed=4, out=tmp_path / "a", rollout_range=(0, 1))
+    liftcell.run(FAST, rollouts=2, episodes=2, seed=4, out=tmp_path / "b", rollout_range=(1, 2))
+    with pytest.raises(ValueError, match="roll-outs 1..2 are missing: the study has 2 roll-outs"):
+        liftcell.merge([tmp_path / "a"], tmp_path / "part")
+    shard = tmp_path / "b" / "shard.json"
+    edited = json.loads(shard.read_text())
+    edited["run"]["records"][0]["food_index"] = 7
+    shard.write_text(json.dumps(edited))
+    with pytest.raises(ValueError, match="food index 7 is not"):
+        liftcell.merge([tmp_path / "a", tmp_path / "b"], tmp_path / "m")
+    assert not (tmp_path / "part").exists() and not (tmp_path / "m").exists()
