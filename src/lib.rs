@@ -32,7 +32,11 @@ pub fn backends() -> Backends {
 /// The installer of a scene's cells: its backend, with the scene's ROS 2 camera source and
 /// live topics where it asks for them ([`ros2::extend`]; `algorithm` names the episodes'
 /// rows on the live topic).
-pub fn installer(scene: &Scene, feed: &[FeedType], algorithm: liftcell_core::learn::Algorithm) -> Result<Box<liftcell_core::backend::BackendInstaller>, String> {
+pub fn installer(
+    scene: &Scene,
+    feed: &[FeedType],
+    algorithm: liftcell_core::learn::Algorithm,
+) -> Result<Box<liftcell_core::backend::BackendInstaller>, String> {
     let backend = backends().installer(scene)?;
     ros2::extend(scene, feed, algorithm, backend)
 }

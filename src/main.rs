@@ -4,8 +4,8 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-use liftcell_core::cell::BackendInstaller;
 use liftcell::results;
+use liftcell_core::cell::BackendInstaller;
 use liftcell_core::experiment;
 use liftcell_core::food::FoodOrigin;
 use liftcell_core::learn::Algorithm;
@@ -433,7 +433,6 @@ struct ProbePluginArgs {
     path: PathBuf,
 }
 
-
 /// Loads a scene and resolves its feed (loading its plugins); on failure prints every
 /// problem and exits with status 2.
 fn load_scene(path: &Path) -> (Arc<Scene>, Vec<FeedType>) {
@@ -450,9 +449,11 @@ fn load_scene(path: &Path) -> (Arc<Scene>, Vec<FeedType>) {
 fn pick_food(scene: &Scene, feed: &[FeedType], name: Option<&str>) -> Result<FeedType> {
     match name {
         None => feed.first().cloned().with_context(|| format!("{}: the feed is empty", scene.source.display())),
-        Some(n) => feed.iter().find(|t| t.spec.name == n).cloned().with_context(|| {
-            format!("--food: the scene feeds {}, not `{n}`", feed.iter().map(|t| t.spec.name.as_str()).collect::<Vec<_>>().join(", "))
-        }),
+        Some(n) => feed
+            .iter()
+            .find(|t| t.spec.name == n)
+            .cloned()
+            .with_context(|| format!("--food: the scene feeds {}, not `{n}`", feed.iter().map(|t| t.spec.name.as_str()).collect::<Vec<_>>().join(", "))),
     }
 }
 
@@ -507,8 +508,27 @@ fn check(args: CheckArgs) -> Result<()> {
 
 fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
     let SdhEmulatorArgs {
-        scene, pa_per_count, port_hand, port_tactile, port_world, lockstep, drop_bytes, corrupt_crc, delay_ms, stall_after, stall_ms, disconnect_after, over_temperature,
-        blocked_axis, seed, ros2_camera, camera_depth_topic, camera_info_topic, camera_domain, camera_rate, camera_reliable,
+        scene,
+        pa_per_count,
+        port_hand,
+        port_tactile,
+        port_world,
+        lockstep,
+        drop_bytes,
+        corrupt_crc,
+        delay_ms,
+        stall_after,
+        stall_ms,
+        disconnect_after,
+        over_temperature,
+        blocked_axis,
+        seed,
+        ros2_camera,
+        camera_depth_topic,
+        camera_info_topic,
+        camera_domain,
+        camera_rate,
+        camera_reliable,
     } = args;
     use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults};
     let (s, _) = load_scene(&scene);
@@ -548,14 +568,24 @@ fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
         refuse(&format!("--camera-rate: must be in [0.1, 1000] Hz, got {camera_rate}"));
     }
     let camera_scene = s.clone();
-    let emu = Emulator::start(EmulatorConfig { scene: s, pads, hand_port: port_hand, tactile_port: port_tactile, world_port: port_world, lockstep, faults, seed })
-        .map_err(anyhow::Error::msg)?;
+    let emu =
+        Emulator::start(EmulatorConfig { scene: s, pads, hand_port: port_hand, tactile_port: port_tactile, world_port: port_world, lockstep, faults, seed })
+            .map_err(anyhow::Error::msg)?;
     #[cfg(feature = "ros2")]
     let _camera = if ros2_camera {
         let domain = liftcell_core::scene::ros_domain(camera_domain).map_err(|e| anyhow::anyhow!("--camera-domain: {e}"))?;
-        let config = liftcell_ros2::node::CameraNodeConfig { domain, depth: camera_depth_topic.clone(), info: camera_info_topic.clone(), rate_hz: camera_rate, reliable: camera_reliable };
+        let config = liftcell_ros2::node::CameraNodeConfig {
+            domain,
+            depth: camera_depth_topic.clone(),
+            info: camera_info_topic.clone(),
+            rate_hz: camera_rate,
+            reliable: camera_reliable,
+        };
         let node = liftcell::ros2::emulator_camera(&camera_scene, emu.support_watch(), config).map_err(anyhow::Error::msg)?;
-        out!("sdh-emulator: camera on ROS 2 domain {domain}: {camera_depth_topic}, {camera_info_topic} at {camera_rate} Hz ({})", if camera_reliable { "reliable" } else { "best effort" });
+        out!(
+            "sdh-emulator: camera on ROS 2 domain {domain}: {camera_depth_topic}, {camera_info_topic} at {camera_rate} Hz ({})",
+            if camera_reliable { "reliable" } else { "best effort" }
+        );
         Some(node)
     } else {
         None
@@ -753,7 +783,10 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
     let (s, feed) = load_scene(&scene);
     let algorithms: Vec<Algorithm> = algorithms
         .split(',')
-        .map(|n| Algorithm::from_cli_name(n.trim()).with_context(|| format!("--algorithms: unknown `{n}` (lift, flat-qlambda, lift-no-assumptions, lift-cmaes, romano)")))
+        .map(|n| {
+            Algorithm::from_cli_name(n.trim())
+                .with_context(|| format!("--algorithms: unknown `{n}` (lift, flat-qlambda, lift-no-assumptions, lift-cmaes, romano)"))
+        })
         .collect::<Result<_>>()?;
     let (rollouts, episodes, seed) = size.resolve(&s)?;
     let seeds = count_in("--seeds", seeds, liftcell_core::limits::SEEDS);
@@ -796,7 +829,12 @@ fn view(args: ViewArgs) -> Result<()> {
             list
         }
         None if rec.objects.len() <= 30 => rec.episode_indices(),
-        None => refuse(&format!("{} holds {} episodes: choose up to 30 with --episode (for example --episode {})", recording.display(), rec.objects.len(), rec.episode_indices()[0])),
+        None => refuse(&format!(
+            "{} holds {} episodes: choose up to 30 with --episode (for example --episode {})",
+            recording.display(),
+            rec.objects.len(),
+            rec.episode_indices()[0]
+        )),
     };
     let data = liftcell::view::page_data(&recording, &rec, &s, &feed, &episodes).map_err(anyhow::Error::msg)?;
     let page = liftcell::view::render_page(&data).map_err(anyhow::Error::msg)?;

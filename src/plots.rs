@@ -45,7 +45,8 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart, series:
     root.fill(&WHITE).map_err(e)?;
     let x_max = series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).fold(1.0f64, f64::max);
     // A moving average has no value before its first full window: draw only where it has.
-    let series: Vec<Series> = series.iter().map(|s| Series { label: s.label.clone(), points: s.points.iter().copied().filter(|p| p.1.is_finite()).collect() }).collect();
+    let series: Vec<Series> =
+        series.iter().map(|s| Series { label: s.label.clone(), points: s.points.iter().copied().filter(|p| p.1.is_finite()).collect() }).collect();
     let (y_lo, y_hi) = chart.y_range.unwrap_or_else(|| {
         let lo = series.iter().flat_map(|s| s.points.iter().map(|p| p.1 - p.2)).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
         let hi = series.iter().flat_map(|s| s.points.iter().map(|p| p.1 + p.2)).filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);

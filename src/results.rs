@@ -64,9 +64,22 @@ pub fn episode_header(feature_names: &[String]) -> Vec<String> {
     header.extend(feature_names.iter().map(|n| format!("{n}_mm")));
     header.extend(
         [
-            "initial_action", "initial_force_n", "success", "reason", "r0", "J", "J_force", "J_disturbance",
-            "mean_force_n", "peak_force_n", "min_force_n", "force_over_minimum", "peak_pressure_kpa", "damaged",
-            "plastic_volume_mm3", "bruised",
+            "initial_action",
+            "initial_force_n",
+            "success",
+            "reason",
+            "r0",
+            "J",
+            "J_force",
+            "J_disturbance",
+            "mean_force_n",
+            "peak_force_n",
+            "min_force_n",
+            "force_over_minimum",
+            "peak_pressure_kpa",
+            "damaged",
+            "plastic_volume_mm3",
+            "bruised",
         ]
         .map(String::from),
     );
@@ -77,7 +90,9 @@ pub fn episode_header(feature_names: &[String]) -> Vec<String> {
 pub fn episode_row(algorithm: Algorithm, r: &EpisodeRecord, feature_names: &[String], features_of: &[Vec<String>]) -> Vec<String> {
     let mut row = vec![algorithm.cli_name().to_owned(), r.rollout.to_string(), r.episode.to_string(), r.food.clone(), format!("{:.6}", r.scale)];
     let own = features_of.get(r.food_index).map(Vec::as_slice).unwrap_or_default();
-    row.extend(feature_names.iter().map(|name| own.iter().position(|n| n == name).and_then(|i| r.features.get(i)).map(|f| format!("{f:.3}")).unwrap_or_default()));
+    row.extend(
+        feature_names.iter().map(|name| own.iter().position(|n| n == name).and_then(|i| r.features.get(i)).map(|f| format!("{f:.3}")).unwrap_or_default()),
+    );
     let l = &r.learning;
     row.extend([
         r.initial_action.to_string(),
@@ -199,7 +214,10 @@ pub fn write_report(path: &Path, scene: &Scene, seeds: &[u64], summaries: &[Summ
             [one] => format!("seed {one}"),
             _ => format!("{} seeds ({}) × {per_seed} roll-outs, pooled", seeds.len(), seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")),
         };
-        md.push_str(&format!("{} roll-outs × {} episodes, {seeds_text}, {}-episode windows; mean ± std over roll-outs.\n\n", s.rollouts, s.episodes, s.figures.success_window));
+        md.push_str(&format!(
+            "{} roll-outs × {} episodes, {seeds_text}, {}-episode windows; mean ± std over roll-outs.\n\n",
+            s.rollouts, s.episodes, s.figures.success_window
+        ));
     }
     md.push_str("| algorithm | first window | best window (ends at) | last window | applied/minimal force, first → last window | within 1.25× of the minimum (all / last window) | damage (last window) | bruised (last window) | wall, this invocation | thesis: first 30 | thesis: best |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for s in summaries {
@@ -284,11 +302,8 @@ pub fn write_learners(dir: &Path, result: &RunResult) -> Result<(), CellError> {
     std::fs::create_dir_all(dir).map_err(|e| CellError::Io { path: dir.to_owned(), source: e })?;
     for (i, learners) in result.learners.iter().enumerate() {
         let r = result.first_rollout + i;
-        let types: Vec<serde_json::Value> = learners
-            .iter()
-            .zip(&result.food_types)
-            .map(|(l, food)| serde_json::json!({ "food": food, "learner": l }))
-            .collect();
+        let types: Vec<serde_json::Value> =
+            learners.iter().zip(&result.food_types).map(|(l, food)| serde_json::json!({ "food": food, "learner": l })).collect();
         let doc = serde_json::json!({ "rollout": r, "algorithm": result.algorithm.cli_name(), "types": types });
         let text = serde_json::to_string(&doc).map_err(|e| CellError::Io { path: dir.to_owned(), source: std::io::Error::other(e) })?;
         let path = dir.join(format!("rollout-{r}.json"));
@@ -379,7 +394,6 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&mut std::fs::File) -> std::
     done
 }
 
-
 /// The folder a run's results are written into before they are moved into place.
 pub const STAGING_DIR: &str = ".staging";
 
@@ -432,7 +446,20 @@ mod tests {
     fn a_roll_out_stopped_early_still_gets_its_summary_and_figures() {
         let mut records: Vec<EpisodeRecord> = (0..10).map(|e| record(0, e, e % 2 == 0)).collect();
         records.push(record(1, 0, true));
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, first_rollout: 0, rollout_simulated_s: vec![], skipped: vec![], food_types: vec!["x".into()], stopped: vec![(1, "link lost".into())], learners: vec![] };
+        let result = RunResult {
+            algorithm: Algorithm::Lift,
+            records,
+            rollouts: 2,
+            episodes: 10,
+            seed: 0,
+            simulated_s: 1.0,
+            first_rollout: 0,
+            rollout_simulated_s: vec![],
+            skipped: vec![],
+            food_types: vec!["x".into()],
+            stopped: vec![(1, "link lost".into())],
+            learners: vec![],
+        };
         let dir = std::env::temp_dir().join(format!("liftcell-stopped-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let s = summarise(&result, 3, 0.0);

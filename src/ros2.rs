@@ -64,7 +64,11 @@ pub fn extend(scene: &Scene, _feed: &[FeedType], _algorithm: Algorithm, backend:
 /// simulated camera renders the support as the emulator's operator left it (the empty
 /// support, or the placed object lying on it), published as a camera driver would.
 #[cfg(feature = "ros2")]
-pub fn emulator_camera(scene: &Scene, watch: liftcell_sdh_emulator::SupportWatch, config: liftcell_ros2::node::CameraNodeConfig) -> Result<liftcell_ros2::node::CameraNode, String> {
+pub fn emulator_camera(
+    scene: &Scene,
+    watch: liftcell_sdh_emulator::SupportWatch,
+    config: liftcell_ros2::node::CameraNodeConfig,
+) -> Result<liftcell_ros2::node::CameraNode, String> {
     use rand::SeedableRng;
     let camera = liftcell_sim_rapier::camera::DepthCamera::new(&scene.camera);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(scene.experiment.seed);

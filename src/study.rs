@@ -105,10 +105,16 @@ impl Study {
             let runs_rollout_0 = self.rollout_range.as_ref().is_none_or(|r| r.start == 0);
             match &self.record_episodes {
                 None if self.rollouts != 1 => {
-                    return Err(Refusal::new("record", "a whole recording holds one roll-out: run one, or choose episodes of roll-out 0 to record (record_episodes)"));
+                    return Err(Refusal::new(
+                        "record",
+                        "a whole recording holds one roll-out: run one, or choose episodes of roll-out 0 to record (record_episodes)",
+                    ));
                 }
                 Some(_) if !runs_rollout_0 => {
-                    return Err(Refusal::new("record_episodes", "the episodes recorded are roll-out 0's, which this shard does not run: record in the shard that starts at roll-out 0"));
+                    return Err(Refusal::new(
+                        "record_episodes",
+                        "the episodes recorded are roll-out 0's, which this shard does not run: record in the shard that starts at roll-out 0",
+                    ));
                 }
                 Some(list) => {
                     if list.is_empty() {
@@ -147,7 +153,13 @@ pub fn prepare_out(out: &Path, resume: bool, force: bool, what: &str) -> Result<
         return Ok(());
     }
     if !force {
-        return Err(Refusal::new("out", format!("{} holds {what} (summary.json, episodes.csv or checkpoints/): continue it (resume), replace it (force), or choose another folder", out.display())));
+        return Err(Refusal::new(
+            "out",
+            format!(
+                "{} holds {what} (summary.json, episodes.csv or checkpoints/): continue it (resume), replace it (force), or choose another folder",
+                out.display()
+            ),
+        ));
     }
     let cp = out.join("checkpoints");
     if cp.is_dir() {
@@ -204,7 +216,13 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CellError + '_ {
 /// Runs `study` on the scene's backend and writes `episodes.csv`, `summary.json`,
 /// `skipped.csv`, `learners/` and the success plots into `out` (all or nothing); returns the
 /// run and its summary. `progress(rollout)` is called after every finished episode.
-pub fn run_study(scene: &Arc<Scene>, feed: &[FeedType], study: &Study, out: &Path, progress: &(dyn Fn(usize) + Sync)) -> Result<(RunResult, Summary), CellError> {
+pub fn run_study(
+    scene: &Arc<Scene>,
+    feed: &[FeedType],
+    study: &Study,
+    out: &Path,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<(RunResult, Summary), CellError> {
     study.check().map_err(|r| CellError::Backend(r.keyword()))?;
     let mut backend = crate::installer(scene, feed, study.algorithm).map_err(CellError::Backend)?;
     if let Some(dir) = &study.record {
@@ -252,7 +270,18 @@ pub fn run_study(scene: &Arc<Scene>, feed: &[FeedType], study: &Study, out: &Pat
     let wall_s = start.elapsed().as_secs_f64();
     if study.rollout_range.is_some() {
         // A shard leaves its run whole beside its results, for `merge_shards`.
-        results::write_staged(out, |dir| results::write_json_atomic(&dir.join(SHARD_FILE), &Shard { scene: scene.source.clone(), study_rollouts: study.rollouts, fingerprint: study_fingerprint(scene, feed, study.algorithm, study.seed, study.episodes, study.rollouts), wall_s, run: result.clone() }))?;
+        results::write_staged(out, |dir| {
+            results::write_json_atomic(
+                &dir.join(SHARD_FILE),
+                &Shard {
+                    scene: scene.source.clone(),
+                    study_rollouts: study.rollouts,
+                    fingerprint: study_fingerprint(scene, feed, study.algorithm, study.seed, study.episodes, study.rollouts),
+                    wall_s,
+                    run: result.clone(),
+                },
+            )
+        })?;
     }
     let summary = results::write_run_outputs(out, scene, feed, &result, wall_s)?;
     Ok((result, summary))
@@ -299,7 +328,8 @@ pub fn run_experiment(
         per_seed.push(these);
     }
     let protocol = scene.experiment.protocol;
-    let pools: Vec<liftcell_core::claims::Rollouts<'_>> = per_seed.iter().filter_map(|r| liftcell_core::claims::Rollouts::of(&r.iter().collect::<Vec<_>>())).collect();
+    let pools: Vec<liftcell_core::claims::Rollouts<'_>> =
+        per_seed.iter().filter_map(|r| liftcell_core::claims::Rollouts::of(&r.iter().collect::<Vec<_>>())).collect();
     let claims = liftcell_core::claims::claims(&pools, protocol, scene.experiment.success_window, liftcell_core::claims::RESAMPLES);
     results::write_staged(out, |dir| {
         let figures = results::write_study_figures(dir, &runs, scene.experiment.success_window)?;
@@ -323,7 +353,8 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<Summary, String> {
     let mut shards = Vec::new();
     for d in dirs {
         let path = d.join(SHARD_FILE);
-        let text = liftcell_core::record::read_bounded(&path, liftcell_core::record::MAX_RECORDING_FILE_BYTES).map_err(|e| format!("{e} (write shards with `run --rollout-range A..B`)"))?;
+        let text = liftcell_core::record::read_bounded(&path, liftcell_core::record::MAX_RECORDING_FILE_BYTES)
+            .map_err(|e| format!("{e} (write shards with `run --rollout-range A..B`)"))?;
         let shard: Shard = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
         shards.push(shard);
     }

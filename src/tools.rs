@@ -119,9 +119,25 @@ pub fn trace(scene: &Scene, food: FeedType, force_n: f64, scale: f64, settled: b
         let p = |i: usize| nan(pos.map(|p| f64::from([p.x, p.y, p.z][i])), 4);
         row(format!(
             "{tick},{:?},{},{des:.3},{:.3},{:.3},{:.3},{:.3},{},{},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{},{}",
-            c.phase, c.load_released, a.grasp_force_n, a.disturbance_n, a.left_force_n, a.right_force_n,
-            a.left_contact, a.right_contact, j.position_rad[3], j.position_rad[4], j.position_rad[5], j.position_rad[6],
-            p(0), p(1), p(2), nan(tilt.map(f64::to_degrees), 2), nan(kpa, 1), nan(other, 3), nan(plastic, 1)
+            c.phase,
+            c.load_released,
+            a.grasp_force_n,
+            a.disturbance_n,
+            a.left_force_n,
+            a.right_force_n,
+            a.left_contact,
+            a.right_contact,
+            j.position_rad[3],
+            j.position_rad[4],
+            j.position_rad[5],
+            j.position_rad[6],
+            p(0),
+            p(1),
+            p(2),
+            nan(tilt.map(f64::to_degrees), 2),
+            nan(kpa, 1),
+            nan(other, 3),
+            nan(plastic, 1)
         ));
         if let Some(why) = &w.resource::<liftcell_core::backend::BackendFault>().0 {
             return Err(format!("the backend stopped at tick {tick}: {why}"));

@@ -51,7 +51,13 @@ impl Recorded {
         liftcell_core::record::check_complete(dir, ticks.len()).map_err(|e| format!("{}: {e}", dir.display()))?;
         let known: std::collections::BTreeSet<u64> = objects.iter().map(|o| o.generation).collect();
         if let Some((i, t)) = ticks.iter().enumerate().find(|(_, t)| t.generation > 0 && !known.contains(&t.generation)) {
-            return Err(format!("{}: ticks.jsonl line {}: tick {} is of object generation {}, which objects.jsonl does not name", dir.display(), i + 1, t.tick, t.generation));
+            return Err(format!(
+                "{}: ticks.jsonl line {}: tick {} is of object generation {}, which objects.jsonl does not name",
+                dir.display(),
+                i + 1,
+                t.tick,
+                t.generation
+            ));
         }
         Ok(Self { meta, ticks, objects, episodes })
     }
@@ -60,7 +66,13 @@ impl Recorded {
     pub fn check_links(&self, scene: &Scene) -> Result<(), String> {
         let shapes = liftcell_core::kinematics::link_shapes(&scene.urdf_path()).map_err(|e| e.to_string())?;
         match self.ticks.iter().find(|t| !t.links.is_empty() && t.links.len() != shapes.len()) {
-            Some(t) => Err(format!("tick {} holds {} link poses; the scene's hand ({}) has {} links", t.tick, t.links.len(), scene.urdf_path().display(), shapes.len())),
+            Some(t) => Err(format!(
+                "tick {} holds {} link poses; the scene's hand ({}) has {} links",
+                t.tick,
+                t.links.len(),
+                scene.urdf_path().display(),
+                shapes.len()
+            )),
             None => Ok(()),
         }
     }
@@ -175,15 +187,26 @@ pub fn page_data(dir: &Path, rec: &Recorded, scene: &Scene, feed: &[FeedType], e
         let views: Vec<TickView> = ticks
             .iter()
             .map(|t| {
-                let f = t.forces.unwrap_or(liftcell_core::record::TickForces { desired_n: 0.0, grasp_n: 0.0, disturbance_n: 0.0, left_n: 0.0, right_n: 0.0, left_contact: false, right_contact: false });
-                let faces = [liftcell_core::hand::pad_index(liftcell_core::hand::Finger::F3, liftcell_core::hand::PadPart::Distal), liftcell_core::hand::pad_index(liftcell_core::hand::Finger::F1, liftcell_core::hand::PadPart::Distal)]
-                    .iter()
-                    .filter_map(|&k| kin.pad_face(&t.position_rad, k))
-                    .map(|(c, n)| {
-                        let (c, n) = (mount * c, mount.rotation * n);
-                        [c.x, c.y, c.z, n.x, n.y, n.z].map(|v| round(v, 4))
-                    })
-                    .collect();
+                let f = t.forces.unwrap_or(liftcell_core::record::TickForces {
+                    desired_n: 0.0,
+                    grasp_n: 0.0,
+                    disturbance_n: 0.0,
+                    left_n: 0.0,
+                    right_n: 0.0,
+                    left_contact: false,
+                    right_contact: false,
+                });
+                let faces = [
+                    liftcell_core::hand::pad_index(liftcell_core::hand::Finger::F3, liftcell_core::hand::PadPart::Distal),
+                    liftcell_core::hand::pad_index(liftcell_core::hand::Finger::F1, liftcell_core::hand::PadPart::Distal),
+                ]
+                .iter()
+                .filter_map(|&k| kin.pad_face(&t.position_rad, k))
+                .map(|(c, n)| {
+                    let (c, n) = (mount * c, mount.rotation * n);
+                    [c.x, c.y, c.z, n.x, n.y, n.z].map(|v| round(v, 4))
+                })
+                .collect();
                 TickView {
                     t: t.tick,
                     phase: t.phase.clone().unwrap_or_default(),

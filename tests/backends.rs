@@ -7,11 +7,11 @@
 //! ends the running episode as `link_lost`.
 
 use bevy_app::App;
+use liftcell_core::backend::{Backend, Backends};
 use liftcell_core::backend::{BackendFault, Load, ObjectDue};
 use liftcell_core::cell::{BackendInstaller, EpisodeRecord, FoodFeed, ForcePolicy, Hand, build_cell, run_cell};
 use liftcell_core::control::{EndReason, GraspController, Phase};
 use liftcell_core::hand::{JointState, NUM_PADS, TactileFrame, pad_cells};
-use liftcell_core::backend::{Backend, Backends};
 use liftcell_core::scene::{FeedType, Scene};
 use liftcell_sdh::SdhPlugin;
 use liftcell_sdh::settings::{Endpoint, Operator};
@@ -77,7 +77,13 @@ fn weak_drops_strong_holds(s: &Scene, feed: &[FeedType], backend: &BackendInstal
     for (seen, want) in [(&weak, EndReason::Dropped), (&strong, EndReason::Held)] {
         assert_eq!(seen.records.len(), 1);
         assert_eq!(seen.objects_due, 1, "one ObjectDue per episode");
-        assert_eq!(seen.releases, 1, "the load is released once per gripped episode: {:?} after {} ticks", seen.records.iter().map(|e| e.reason).collect::<Vec<_>>(), seen.ticks);
+        assert_eq!(
+            seen.releases,
+            1,
+            "the load is released once per gripped episode: {:?} after {} ticks",
+            seen.records.iter().map(|e| e.reason).collect::<Vec<_>>(),
+            seen.ticks
+        );
         assert_eq!(seen.records[0].reason, want, "at {} N", seen.records[0].initial_force_n);
     }
     (weak, strong)
@@ -195,4 +201,3 @@ fn pull_cable_while_holding(hands: Query<&GraspController>, mut fault: ResMut<Ba
         fault.0.get_or_insert_with(|| "cable pulled (test)".into());
     }
 }
-

@@ -14,12 +14,7 @@ fn root() -> &'static Path {
 #[test]
 fn render_then_vision_recovers_the_object() {
     let dir = std::env::temp_dir().join(format!("liftcell-cli-{}", std::process::id()));
-    let out = liftcell()
-        .args(["render", "scenes/lettuce_sim.ron", "--scale", "1.0", "--seed", "4", "--out"])
-        .arg(&dir)
-        .current_dir(root())
-        .output()
-        .unwrap();
+    let out = liftcell().args(["render", "scenes/lettuce_sim.ron", "--scale", "1.0", "--seed", "4", "--out"]).arg(&dir).current_dir(root()).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let k: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("intrinsics.json")).unwrap()).unwrap();
     let intrinsics = format!("{},{},{},{}", k["fx"], k["fy"], k["cx"], k["cy"]);
@@ -141,7 +136,13 @@ fn a_run_killed_five_times_and_resumed_gives_the_uninterrupted_results() {
     assert_eq!(std::fs::read(whole.join("episodes.csv")).unwrap(), std::fs::read(killed.join("episodes.csv")).unwrap());
     assert_eq!(summary_without_wall(&whole), summary_without_wall(&killed));
     // A checkpoint of another run is refused, not silently mixed in.
-    let out = liftcell().args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "2", "--episodes", "6", "--seed", "6", "--out"]).arg(&killed).arg("--resume").current_dir(root()).output().unwrap();
+    let out = liftcell()
+        .args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "2", "--episodes", "6", "--seed", "6", "--out"])
+        .arg(&killed)
+        .arg("--resume")
+        .current_dir(root())
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("different run"), "{}", String::from_utf8_lossy(&out.stderr));
 }
@@ -152,7 +153,17 @@ fn a_study_killed_five_times_and_resumed_gives_the_uninterrupted_results() {
     let (whole, killed) = (base.join("whole"), base.join("killed"));
     let _ = std::fs::remove_dir_all(&base);
     let args = [
-        "experiment", "tests/scenes/lettuce_fast.ron", "--algorithms", "lift,flat-qlambda,romano", "--rollouts", "2", "--episodes", "30", "--seed", "8", "--out",
+        "experiment",
+        "tests/scenes/lettuce_fast.ron",
+        "--algorithms",
+        "lift,flat-qlambda,romano",
+        "--rollouts",
+        "2",
+        "--episodes",
+        "30",
+        "--seed",
+        "8",
+        "--out",
     ];
     let out = liftcell().args(args).arg(&whole).current_dir(root()).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -175,7 +186,19 @@ fn a_tiny_multi_seed_study_writes_a_claims_table_with_three_word_verdicts() {
     let out_dir = std::env::temp_dir().join(format!("liftcell-claims-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out_dir);
     let out = liftcell()
-        .args(["experiment", "tests/scenes/lettuce_fast.ron", "--algorithms", "lift,flat-qlambda,lift-no-assumptions", "--rollouts", "2", "--episodes", "12", "--seeds", "2", "--out"])
+        .args([
+            "experiment",
+            "tests/scenes/lettuce_fast.ron",
+            "--algorithms",
+            "lift,flat-qlambda,lift-no-assumptions",
+            "--rollouts",
+            "2",
+            "--episodes",
+            "12",
+            "--seeds",
+            "2",
+            "--out",
+        ])
         .arg(&out_dir)
         .current_dir(root())
         .output()
@@ -201,7 +224,10 @@ fn a_tiny_multi_seed_study_writes_a_claims_table_with_three_word_verdicts() {
         }
     }
     let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
-    assert!(report.contains("## The thesis's claims") && report.contains("percentile bootstrap over roll-outs") && report.contains("Nothing was tuned"), "{report}");
+    assert!(
+        report.contains("## The thesis's claims") && report.contains("percentile bootstrap over roll-outs") && report.contains("Nothing was tuned"),
+        "{report}"
+    );
     assert!(report.contains("2 seeds (2019, 2020)"), "{report}");
     assert_eq!(report.matches("| **").count(), 10, "{report}");
     // A bad seed count is refused with the flag named.
@@ -294,11 +320,8 @@ fn courgette_real_runs_end_to_end_against_the_emulator_started_here() {
 
 #[test]
 fn force_sweep_reports_held_and_bruised_shares_per_force() {
-    let out = liftcell()
-        .args(["force-sweep", "scenes/lettuce_soft.ron", "--forces", "6,30", "--objects", "3", "--seed", "5"])
-        .current_dir(root())
-        .output()
-        .unwrap();
+    let out =
+        liftcell().args(["force-sweep", "scenes/lettuce_soft.ron", "--forces", "6,30", "--objects", "3", "--seed", "5"]).current_dir(root()).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = v["forces"].as_array().unwrap();
@@ -320,7 +343,13 @@ fn a_run_refuses_a_folder_holding_another_run_and_never_overwrites_a_recording()
     let _ = std::fs::remove_dir_all(&base);
     let (out_dir, rec) = (base.join("run"), base.join("rec"));
     let run = |seed: &str, extra: &[&str]| {
-        liftcell().args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "2", "--seed", seed, "--out"]).arg(&out_dir).args(extra).current_dir(root()).output().unwrap()
+        liftcell()
+            .args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "2", "--seed", seed, "--out"])
+            .arg(&out_dir)
+            .args(extra)
+            .current_dir(root())
+            .output()
+            .unwrap()
     };
     let first = run("3", &[]);
     assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
@@ -339,11 +368,17 @@ fn a_run_refuses_a_folder_holding_another_run_and_never_overwrites_a_recording()
     // A recording is refused the same way.
     let record = |force: bool| {
         let mut c = liftcell();
-        c.args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "1", "--force", "--out"]).arg(base.join("rec-run")).arg("--record").arg(&rec);
+        c.args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "1", "--force", "--out"])
+            .arg(base.join("rec-run"))
+            .arg("--record")
+            .arg(&rec);
         if !force {
             // `--force` above is for the output folder; without it the recording is guarded too.
             c = liftcell();
-            c.args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "1", "--out"]).arg(base.join("rec-run-2")).arg("--record").arg(&rec);
+            c.args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "1", "--out"])
+                .arg(base.join("rec-run-2"))
+                .arg("--record")
+                .arg(&rec);
         }
         c.current_dir(root()).output().unwrap()
     };
@@ -575,7 +610,9 @@ fn shards_merge_into_the_whole_study() {
     let _ = std::fs::remove_dir_all(&dir);
     let run = |extra: &[&str], out: &str| {
         let mut c = liftcell();
-        c.args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "3", "--episodes", "4", "--seed", "11", "--no-checkpoints", "--out"]).arg(dir.join(out)).args(extra);
+        c.args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "3", "--episodes", "4", "--seed", "11", "--no-checkpoints", "--out"])
+            .arg(dir.join(out))
+            .args(extra);
         let o = c.current_dir(root()).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     };
@@ -603,7 +640,12 @@ fn shards_merge_into_the_whole_study() {
     let gap = liftcell().arg("merge").arg(dir.join("b")).arg("--out").arg(dir.join("gap")).current_dir(root()).output().unwrap();
     assert_eq!(gap.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&gap.stderr).contains("roll-outs 0..1 are missing"), "{}", String::from_utf8_lossy(&gap.stderr));
-    let bad = liftcell().args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "3", "--rollout-range", "2..5", "--out"]).arg(dir.join("bad")).current_dir(root()).output().unwrap();
+    let bad = liftcell()
+        .args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "3", "--rollout-range", "2..5", "--out"])
+        .arg(dir.join("bad"))
+        .current_dir(root())
+        .output()
+        .unwrap();
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--rollout-range: 2..5 is not a non-empty part"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -621,11 +663,19 @@ fn merge_refuses_a_partial_study_an_edited_scene_and_edited_shards() {
     let scene = dir.join("scene.ron");
     let write_scene = |name: &str| {
         let include = root().join("scenes/lettuce_sim.ron");
-        std::fs::write(&scene, format!("Scene(include: [{:?}], name: {name:?}, experiment: (rollouts: 1, episodes: 3))", include.display().to_string())).unwrap();
+        std::fs::write(&scene, format!("Scene(include: [{:?}], name: {name:?}, experiment: (rollouts: 1, episodes: 3))", include.display().to_string()))
+            .unwrap();
     };
     write_scene("trust");
     let run = |range: &str, out: &str| {
-        let o = liftcell().args(["run"]).arg(&scene).args(["--rollouts", "3", "--episodes", "3", "--seed", "5", "--no-checkpoints", "--rollout-range", range, "--out"]).arg(dir.join(out)).current_dir(root()).output().unwrap();
+        let o = liftcell()
+            .args(["run"])
+            .arg(&scene)
+            .args(["--rollouts", "3", "--episodes", "3", "--seed", "5", "--no-checkpoints", "--rollout-range", range, "--out"])
+            .arg(dir.join(out))
+            .current_dir(root())
+            .output()
+            .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     };
     let merge = |parts: &[&str], out: &str| {
@@ -660,10 +710,14 @@ fn merge_refuses_a_partial_study_an_edited_scene_and_edited_shards() {
     type Edit = fn(&mut serde_json::Value);
     let edits: [(&str, Edit, &str); 7] = [
         ("a record deleted", |v| drop(v["run"]["records"].as_array_mut().unwrap().remove(2)), "roll-out 1 ends after 2 of its 3 episodes"),
-        ("a record duplicated", |v| {
-            let r = v["run"]["records"][0].clone();
-            v["run"]["records"].as_array_mut().unwrap().insert(1, r);
-        }, "roll-out 1 expects episode 1 here"),
+        (
+            "a record duplicated",
+            |v| {
+                let r = v["run"]["records"][0].clone();
+                v["run"]["records"].as_array_mut().unwrap().insert(1, r);
+            },
+            "roll-out 1 expects episode 1 here",
+        ),
         ("roll-out 999", |v| v["run"]["records"][0]["rollout"] = 999.into(), "the roll-out is not in this part's 1..3"),
         ("food index 7", |v| v["run"]["records"][0]["food_index"] = 7.into(), "food index 7 is not `lettuce`"),
         ("a learner dropped", |v| drop(v["run"]["learners"].as_array_mut().unwrap().pop()), "1 learners for 2 roll-outs"),

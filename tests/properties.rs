@@ -97,7 +97,8 @@ static REFUSED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize:
 
 fn accepted_scenes_run(dir: &Path, case: usize, value_override: &str, limit: Duration) -> Result<(), TestCaseError> {
     let path = dir.join(format!("case-{case}.ron"));
-    let text = format!("Scene(include: [\"{}\"], name: \"prop\", features: GroundTruth, {value_override})", root().join("tests/scenes/lettuce_fast.ron").display());
+    let text =
+        format!("Scene(include: [\"{}\"], name: \"prop\", features: GroundTruth, {value_override})", root().join("tests/scenes/lettuce_fast.ron").display());
     std::fs::write(&path, text).unwrap();
     let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Scene::load_with_feed(&path, &mut liftcell::foods(), &liftcell::backends())));
     let Ok(loaded) = loaded else { return Err(TestCaseError::fail(format!("loading panicked: {value_override}"))) };
@@ -167,11 +168,7 @@ static RAN: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new
 
 #[test]
 fn any_flag_value_runs_or_is_refused_with_exit_2() {
-    let flags = (
-        prop_oneof![Just("trace"), Just("render")],
-        prop_oneof![hostile_f64(), 0.5..1.3f64],
-        prop_oneof![hostile_f64(), 0.0..30.0f64],
-    );
+    let flags = (prop_oneof![Just("trace"), Just("render")], prop_oneof![hostile_f64(), 0.5..1.3f64], prop_oneof![hostile_f64(), 0.0..30.0f64]);
     let out_dir = std::env::temp_dir().join(format!("liftcell-prop-flags-{}", std::process::id()));
     runner(32)
         .run(&flags, |(command, scale, force)| {
@@ -218,7 +215,30 @@ fn the_scene_loader_survives_mutated_scenes() {
             }
         }
     }
-    const TOKENS: &[&str] = &["NaN", "inf", "-inf", "1e308", "-1", "18446744073709551615", "4294967296", "(", ")", "[", "]", ",", ":", "\"", "include: [\"cells/sdh_sim.ron\"]", "Some(", "None", "0.0", "//", "/*", "\u{0}", "é"];
+    const TOKENS: &[&str] = &[
+        "NaN",
+        "inf",
+        "-inf",
+        "1e308",
+        "-1",
+        "18446744073709551615",
+        "4294967296",
+        "(",
+        ")",
+        "[",
+        "]",
+        ",",
+        ":",
+        "\"",
+        "include: [\"cells/sdh_sim.ron\"]",
+        "Some(",
+        "None",
+        "0.0",
+        "//",
+        "/*",
+        "\u{0}",
+        "é",
+    ];
     let at = root().join("scenes/fuzz.ron");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(18);
     let (tx, rx) = std::sync::mpsc::channel();
@@ -244,7 +264,9 @@ fn the_scene_loader_survives_mutated_scenes() {
                 }
             }
             let Ok(s) = String::from_utf8(text) else { continue };
-            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Scene::from_str_with_feed(&s, &at, &mut liftcell::foods(), &liftcell::backends()).map(|_| ())));
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                Scene::from_str_with_feed(&s, &at, &mut liftcell::foods(), &liftcell::backends()).map(|_| ())
+            }));
             match result {
                 Ok(_) => answered += 1,
                 Err(_) => {
@@ -281,7 +303,19 @@ fn mutated_recordings_and_shards_are_refused_or_read_faithfully() {
     };
     let (rec, out, shard) = (dir.join("rec"), dir.join("out"), dir.join("shard"));
     cli(&["run", "tests/scenes/lettuce_fast.ron", "--episodes", "2", "--record", rec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-checkpoints"]);
-    cli(&["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "3", "--episodes", "3", "--rollout-range", "1..3", "--out", shard.to_str().unwrap(), "--no-checkpoints"]);
+    cli(&[
+        "run",
+        "tests/scenes/lettuce_fast.ron",
+        "--rollouts",
+        "3",
+        "--episodes",
+        "3",
+        "--rollout-range",
+        "1..3",
+        "--out",
+        shard.to_str().unwrap(),
+        "--no-checkpoints",
+    ]);
     let ticks = std::fs::read_to_string(rec.join("ticks.jsonl")).unwrap();
     let shard_json: serde_json::Value = serde_json::from_slice(&std::fs::read(shard.join("shard.json")).unwrap()).unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
@@ -333,8 +367,18 @@ fn mutated_recordings_and_shards_are_refused_or_read_faithfully() {
                 }
             }
         }
-        let hostile = [serde_json::json!(-1e308), serde_json::json!(1e308), serde_json::json!(-1), serde_json::json!(999), serde_json::json!(7), serde_json::json!(null), serde_json::json!("x"), serde_json::json!(0)];
-        let fields = ["rollout", "episode", "food_index", "mean_force_n", "peak_force_n", "min_force_n", "scale", "initial_force_n", "peak_pressure_kpa", "food"];
+        let hostile = [
+            serde_json::json!(-1e308),
+            serde_json::json!(1e308),
+            serde_json::json!(-1),
+            serde_json::json!(999),
+            serde_json::json!(7),
+            serde_json::json!(null),
+            serde_json::json!("x"),
+            serde_json::json!(0),
+        ];
+        let fields =
+            ["rollout", "episode", "food_index", "mean_force_n", "peak_force_n", "min_force_n", "scale", "initial_force_n", "peak_pressure_kpa", "food"];
         let n_records = shard_json["run"]["records"].as_array().unwrap().len();
         for _ in 0..2000 {
             let mut v = shard_json.clone();
@@ -351,13 +395,17 @@ fn mutated_recordings_and_shards_are_refused_or_read_faithfully() {
                     records[i][fields[rng.random_range(0..fields.len())]] = hostile[rng.random_range(0..hostile.len())].clone();
                 }
             }
-            let answer = std::panic::catch_unwind(|| serde_json::from_value::<RunResult>(v["run"].clone()).map_err(|e| e.to_string()).and_then(|r| r.check(3).map(|()| r)));
+            let answer = std::panic::catch_unwind(|| {
+                serde_json::from_value::<RunResult>(v["run"].clone()).map_err(|e| e.to_string()).and_then(|r| r.check(3).map(|()| r))
+            });
             match answer {
                 Err(_) => return tx.send(Err("the shard check panicked".into())).unwrap(),
                 Ok(Err(_)) => refused += 1,
                 Ok(Ok(r)) => {
                     // Accepted: every episode of both roll-outs in place, every number sane.
-                    if r.records.len() != n_records || r.records.iter().any(|x| !(x.mean_force_n.is_finite() && x.mean_force_n >= 0.0) || x.food_index >= r.food_types.len()) {
+                    if r.records.len() != n_records
+                        || r.records.iter().any(|x| !(x.mean_force_n.is_finite() && x.mean_force_n >= 0.0) || x.food_index >= r.food_types.len())
+                    {
                         return tx.send(Err(format!("a broken shard passed the check: {} records", r.records.len()))).unwrap();
                     }
                     read += 1;

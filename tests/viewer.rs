@@ -97,7 +97,21 @@ fn a_recorded_run_views_as_one_self_contained_page_and_exports_as_mcap() {
 fn chosen_episodes_of_a_multi_roll_out_run_are_recorded_alone_and_not_replayed() {
     let dir = temp("chosen");
     let (rec, out) = (dir.join("rec"), dir.join("out"));
-    run(&["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "2", "--episodes", "4", "--record", rec.to_str().unwrap(), "--record-episodes", "1,3", "--out", out.to_str().unwrap(), "--no-checkpoints"]);
+    run(&[
+        "run",
+        "tests/scenes/lettuce_fast.ron",
+        "--rollouts",
+        "2",
+        "--episodes",
+        "4",
+        "--record",
+        rec.to_str().unwrap(),
+        "--record-episodes",
+        "1,3",
+        "--out",
+        out.to_str().unwrap(),
+        "--no-checkpoints",
+    ]);
     let objects = lines(&rec.join("objects.jsonl"));
     assert_eq!(objects.iter().map(|o| o["episode"].as_u64().unwrap()).collect::<Vec<_>>(), vec![1, 3]);
     let episodes = lines(&rec.join("episodes.jsonl"));
@@ -117,7 +131,8 @@ fn chosen_episodes_of_a_multi_roll_out_run_are_recorded_alone_and_not_replayed()
     assert!(err.contains("holds episodes 1,3 of roll-out 0 only") && err.contains("replay needs a whole roll-out"), "{err}");
     // view and export read it.
     run(&["view", rec.to_str().unwrap(), "--episode", "3", "--out", dir.join("p.html").to_str().unwrap()]);
-    let bad = liftcell().args(["view", rec.to_str().unwrap(), "--episode", "2", "--out", dir.join("q.html").to_str().unwrap()]).current_dir(root()).output().unwrap();
+    let bad =
+        liftcell().args(["view", rec.to_str().unwrap(), "--episode", "2", "--out", dir.join("q.html").to_str().unwrap()]).current_dir(root()).output().unwrap();
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("episode 2 is not in the recording (it holds 1, 3)"));
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -166,7 +181,11 @@ fn an_output_that_is_an_input_or_not_a_regular_file_is_refused_and_nothing_is_de
     run(&["view", r, "--out", dir.join("notes.html").to_str().unwrap()]);
     run(&["export", r, "--mcap", dir.join("notes.mcap").to_str().unwrap()]);
     assert_eq!(std::fs::read_to_string(dir.join("notes.tmp")).unwrap(), "someone's");
-    let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n.ends_with(".tmp") && n != "notes.tmp").collect();
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp") && n != "notes.tmp")
+        .collect();
     assert!(left.is_empty(), "temporary files left: {left:?}");
 }
 
@@ -189,56 +208,84 @@ fn a_broken_recording_is_refused_by_view_and_export_with_what_is_wrong() {
     let cases: Vec<(PathBuf, &str)> = vec![
         (broken("cut", &|d| std::fs::write(d.join("ticks.jsonl"), lines[..lines.len() / 3].join("\n") + "\n").unwrap()), "recording incomplete"),
         (broken("empty", &|d| std::fs::write(d.join("ticks.jsonl"), "").unwrap()), "recording incomplete"),
-        (broken("shuffled", &|d| {
-            let mut l = lines.clone();
-            l.swap(10, 11);
-            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
-        }), "shuffled or duplicated"),
-        (broken("pads", &|d| {
-            let mut t: serde_json::Value = serde_json::from_str(lines[5]).unwrap();
-            t["pads"][1] = serde_json::json!(vec![0u16; 5000]);
-            let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
-            l[5] = t.to_string();
-            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
-        }), "holds 5000 texels"),
-        (broken("links", &|d| {
-            let mut t: serde_json::Value = serde_json::from_str(lines[7]).unwrap();
-            t["links"].as_array_mut().unwrap().truncate(5);
-            let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
-            l[7] = t.to_string();
-            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
-        }), "5 link poses"),
-        (broken("all-links", &|d| {
-            // Every tick with 5 link poses: consistent, but not the scene's hand.
-            let l: Vec<String> = lines.iter().map(|s| {
-                let mut t: serde_json::Value = serde_json::from_str(s).unwrap();
+        (
+            broken("shuffled", &|d| {
+                let mut l = lines.clone();
+                l.swap(10, 11);
+                std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+            }),
+            "shuffled or duplicated",
+        ),
+        (
+            broken("pads", &|d| {
+                let mut t: serde_json::Value = serde_json::from_str(lines[5]).unwrap();
+                t["pads"][1] = serde_json::json!(vec![0u16; 5000]);
+                let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+                l[5] = t.to_string();
+                std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+            }),
+            "holds 5000 texels",
+        ),
+        (
+            broken("links", &|d| {
+                let mut t: serde_json::Value = serde_json::from_str(lines[7]).unwrap();
                 t["links"].as_array_mut().unwrap().truncate(5);
-                t.to_string()
-            }).collect();
-            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
-        }), "holds 5 link poses; the scene's hand"),
-        (broken("generation", &|d| {
-            let mut t: serde_json::Value = serde_json::from_str(lines[20]).unwrap();
-            t["generation"] = 77.into();
-            let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
-            l[20] = t.to_string();
-            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
-        }), "object generation 77, which objects.jsonl does not name"),
-        (broken("duplicated", &|d| {
-            let mut l = lines.clone();
-            l.insert(12, lines[12]);
-            l.pop();
-            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
-        }), "shuffled or duplicated"),
-        (broken("long-line", &|d| {
-            let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
-            l[3] = format!("{{\"pad\": \"{}\"}}", "x".repeat(2 << 20));
-            std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
-        }), "a line longer than 1048576 bytes"),
-        (broken("frames", &|d| {
-            let frame = std::fs::read_dir(d.join("frames")).unwrap().map(|e| e.unwrap().path()).find(|p| p.to_string_lossy().ends_with("object.png")).unwrap();
-            std::fs::write(frame, b"not a png").unwrap()
-        }), "unreadable"),
+                let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+                l[7] = t.to_string();
+                std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+            }),
+            "5 link poses",
+        ),
+        (
+            broken("all-links", &|d| {
+                // Every tick with 5 link poses: consistent, but not the scene's hand.
+                let l: Vec<String> = lines
+                    .iter()
+                    .map(|s| {
+                        let mut t: serde_json::Value = serde_json::from_str(s).unwrap();
+                        t["links"].as_array_mut().unwrap().truncate(5);
+                        t.to_string()
+                    })
+                    .collect();
+                std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+            }),
+            "holds 5 link poses; the scene's hand",
+        ),
+        (
+            broken("generation", &|d| {
+                let mut t: serde_json::Value = serde_json::from_str(lines[20]).unwrap();
+                t["generation"] = 77.into();
+                let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+                l[20] = t.to_string();
+                std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+            }),
+            "object generation 77, which objects.jsonl does not name",
+        ),
+        (
+            broken("duplicated", &|d| {
+                let mut l = lines.clone();
+                l.insert(12, lines[12]);
+                l.pop();
+                std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+            }),
+            "shuffled or duplicated",
+        ),
+        (
+            broken("long-line", &|d| {
+                let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+                l[3] = format!("{{\"pad\": \"{}\"}}", "x".repeat(2 << 20));
+                std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+            }),
+            "a line longer than 1048576 bytes",
+        ),
+        (
+            broken("frames", &|d| {
+                let frame =
+                    std::fs::read_dir(d.join("frames")).unwrap().map(|e| e.unwrap().path()).find(|p| p.to_string_lossy().ends_with("object.png")).unwrap();
+                std::fs::write(frame, b"not a png").unwrap()
+            }),
+            "unreadable",
+        ),
     ];
     for (copy, why) in cases {
         // `replay` reads through the same reader: what the tick shapes refuse, it refuses too.

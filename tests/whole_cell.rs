@@ -1,8 +1,8 @@
 //! Whole-cell runs through the real pipeline (ECS cell + rapier backend + lettuce).
 //! Nothing here measures time; every check is about behaviour.
 
-use liftcell_core::cell::BackendInstaller;
 use liftcell::results::write_episodes_csv;
+use liftcell_core::cell::BackendInstaller;
 use liftcell_core::experiment::{measure_min_force, run_rollouts};
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
@@ -88,7 +88,12 @@ fn force_closure_half_the_friction_limit_drops_and_more_than_the_limit_holds() {
         let m = measure_min_force(&s, f, scale, 0.1, false, b.as_ref()).unwrap();
         let limit = m.static_estimate_n(9.81);
         assert!(m.pad_tilt_rad.abs() < 3f64.to_radians(), "s = {scale}: the pads met it tilted by {:.1}°", m.pad_tilt_rad.to_degrees());
-        assert!((m.min_force_n - limit).abs() <= 0.10 * limit, "s = {scale}: bisected {:.2} N, friction limit {limit:.2} N at {:.2}°", m.min_force_n, m.pad_tilt_rad.to_degrees());
+        assert!(
+            (m.min_force_n - limit).abs() <= 0.10 * limit,
+            "s = {scale}: bisected {:.2} N, friction limit {limit:.2} N at {:.2}°",
+            m.min_force_n,
+            m.pad_tilt_rad.to_degrees()
+        );
         let half = episode_at(&s, b.as_ref(), scale, 0.5 * limit);
         assert!(!half.success, "s = {scale}: half the friction limit ({:.2} N) held the head", 0.5 * limit);
         let above = episode_at(&s, b.as_ref(), scale, (1.2 * limit).min(top));
@@ -177,7 +182,7 @@ fn an_object_out_of_view_is_skipped_then_failed_without_a_panic() {
     use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell};
     use liftcell_core::learn::{GraspLearner, LearnerConfig};
     let feed = FoodFeed::new(feed(&s), s.food.order);
-    let policy = ForcePolicy::Learn(GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift)));
+    let policy = ForcePolicy::Learn(Box::new(GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift))));
     let mut app = build_cell(s.clone(), feed, vec![policy], 0, 1, 0, b.as_ref());
     let records = liftcell_core::cell::run_cell(&mut app, |_| {});
     assert_eq!(records.len(), 1);
@@ -237,7 +242,12 @@ fn slip_bench_soft_just_below_the_friction_limit_drops_and_just_above_holds() {
     assert!(sample.soft.is_some(), "the scene's food is not deformable");
     let m = measure_min_force(&s, f, 0.9, 0.05, true, b.as_ref()).unwrap();
     let (tilted, parallel) = (m.static_estimate_n(9.81), m.mass_kg * 9.81 / (2.0 * m.friction));
-    assert!(m.min_force_n >= 0.95 * tilted && m.min_force_n <= 1.10 * parallel, "bisected {} N, friction limit {tilted} N at {:.1}°, {parallel} N parallel", m.min_force_n, m.pad_tilt_rad.to_degrees());
+    assert!(
+        m.min_force_n >= 0.95 * tilted && m.min_force_n <= 1.10 * parallel,
+        "bisected {} N, friction limit {tilted} N at {:.1}°, {parallel} N parallel",
+        m.min_force_n,
+        m.pad_tilt_rad.to_degrees()
+    );
     let above = drops_below_and_holds_above(&s, b.as_ref(), 0.9, m.min_force_n, "a soft cylinder");
     assert!(above.plastic_volume_mm3.is_some(), "the episode did not account the soft body's damage");
 }
@@ -281,7 +291,7 @@ fn a_faulted_episode_is_recorded_but_teaches_nothing() {
     let b = backend(&s);
     let types = feed(&s);
     let fresh = GraspLearner::new(types[0].learner.clone());
-    let policy = ForcePolicy::Learn(fresh.clone());
+    let policy = ForcePolicy::Learn(Box::new(fresh.clone()));
     let mut app = build_cell(s.clone(), FoodFeed::new(types.clone(), s.food.order), vec![policy], 0, 2, 0, b.as_ref());
     // Run into the hold, then pull the cable.
     for _ in 0..400 {

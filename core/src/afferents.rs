@@ -121,14 +121,7 @@ impl AfferentEncoder {
         let hl = self.left.step(left_force_n);
         let hr = self.right.step(right_force_n);
         let grasp_force_n = 0.5 * (left_force_n + right_force_n);
-        Afferents {
-            left_force_n,
-            right_force_n,
-            grasp_force_n,
-            disturbance_n: hl.abs().max(hr.abs()),
-            left_contact,
-            right_contact,
-        }
+        Afferents { left_force_n, right_force_n, grasp_force_n, disturbance_n: hl.abs().max(hr.abs()), left_contact, right_contact }
     }
 }
 

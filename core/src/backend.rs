@@ -51,8 +51,8 @@
 //! scripted episode through every backend.
 
 use crate::cell::CellSystems;
-use crate::food::FoodSample;
 use crate::error::{SceneError, SceneIssue};
+use crate::food::FoodSample;
 use crate::scene::Scene;
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
@@ -298,9 +298,10 @@ impl Backends {
 
     fn entry(&self, scene: &Scene) -> Result<&BackendEntry, SceneIssue> {
         let name = scene.backend.name();
-        self.entries.iter().find(|e| e.name == name).ok_or_else(|| {
-            scene.issue_at("backend", format!("backend: unknown backend `{name}`, expected one of: {}", self.names().join(", ")))
-        })
+        self.entries
+            .iter()
+            .find(|e| e.name == name)
+            .ok_or_else(|| scene.issue_at("backend", format!("backend: unknown backend `{name}`, expected one of: {}", self.names().join(", "))))
     }
 
     /// Every problem of the scene's backend section, located (none when it is right).

@@ -29,8 +29,8 @@ use crate::backend::{BackendFault, DepthFrames, FoodPressure, Gravity, Load, Obj
 use crate::control::{EndReason, GraspController, Phase, clamp_force};
 use crate::food::FoodSample;
 use crate::hand::{Finger, JointCommand, JointState, PadPart, TactileFrame, pad_index};
-use crate::learn::{EpisodeLearning, GraspLearner};
 use crate::learn::LearnerConfig;
+use crate::learn::{EpisodeLearning, GraspLearner};
 use crate::scene::{CameraConfig, FeatureSource, FeedOrder, FeedType, Scene};
 use bevy_app::App;
 use bevy_ecs::prelude::*;
@@ -140,10 +140,13 @@ impl FoodFeed {
                 use rand::Rng;
                 let total: f64 = self.types.iter().map(|t| t.weight).sum();
                 let mut x = rng.random::<f64>() * total;
-                self.types.iter().position(|t| {
-                    x -= t.weight;
-                    x < 0.0
-                }).unwrap_or(n - 1)
+                self.types
+                    .iter()
+                    .position(|t| {
+                        x -= t.weight;
+                        x < 0.0
+                    })
+                    .unwrap_or(n - 1)
             }
         };
         let t = &self.types[index];
@@ -232,12 +235,6 @@ pub const PRESSURE_TICKS: usize = 3;
 /// After this many consecutive vision failures the episode is counted as failed, so a
 /// broken camera cannot stall a run.
 pub const MAX_VISION_RETRIES: u32 = 20;
-
-impl Default for crate::vision::DepthImage {
-    fn default() -> Self {
-        Self { width: 0, height: 0, data: Vec::new() }
-    }
-}
 
 /// An episode whose object the vision pipeline could not measure: redrawn, and logged here.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -332,7 +329,7 @@ pub struct Camera(pub CameraConfig);
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub enum ForcePolicy {
     /// A learner (LIFT or a baseline).
-    Learn(GraspLearner),
+    Learn(Box<GraspLearner>),
     /// A constant force (min-force bisection, hand-tuned baselines).
     Fixed {
         /// The force, N.
@@ -538,7 +535,15 @@ pub fn restore(app: &mut App, snap: &CellSnapshot) {
     {
         let mut e = world.resource_mut::<EpisodeState>();
         let episodes = e.episodes;
-        *e = EpisodeState { index: snap.index, episodes, generation: snap.generation, vision_failures: snap.vision_failures, idle_ready: true, done: snap.done, ..Default::default() };
+        *e = EpisodeState {
+            index: snap.index,
+            episodes,
+            generation: snap.generation,
+            vision_failures: snap.vision_failures,
+            idle_ready: true,
+            done: snap.done,
+            ..Default::default()
+        };
     }
     world.resource_mut::<Clock>().tick = snap.tick;
     world.resource_mut::<RolloutRng>().0 = snap.rng.clone();
@@ -578,10 +583,7 @@ pub fn run_cell_checkpointed(app: &mut App, mut on_episode: impl FnMut(&EpisodeR
 }
 
 /// Perceive: SA-I / FA-I and pad contact from the raw texels.
-pub fn encode_afferents(
-    scene: Res<SceneConfig>,
-    mut hands: Query<(&TactileFrame, &mut AfferentEncoder, &mut Afferents), With<Hand>>,
-) {
+pub fn encode_afferents(scene: Res<SceneConfig>, mut hands: Query<(&TactileFrame, &mut AfferentEncoder, &mut Afferents), With<Hand>>) {
     let cal = &scene.0.hand.pads;
     for (frame, mut encoder, mut out) in &mut hands {
         let left = &frame.pads[pad_index(Finger::F3, PadPart::Distal)];
@@ -668,11 +670,7 @@ pub fn finish_episode(
         food: sample.as_ref().map(|s| s.type_name.clone()).unwrap_or_default(),
         food_index: type_index,
         scale: sample.as_ref().map_or(0.0, |s| s.scale),
-        features: if episode.features.len() == scene_features {
-            episode.features.clone()
-        } else {
-            vec![f64::NAN; scene_features]
-        },
+        features: if episode.features.len() == scene_features { episode.features.clone() } else { vec![f64::NAN; scene_features] },
         initial_action: learning.initial_action,
         initial_force_n: episode.initial_force_n,
         success,
@@ -762,6 +760,7 @@ pub fn advance_clock(mut clock: ResMut<Clock>) {
 
 /// Episode: when the hand is idle, draw the next object, observe its features and let the
 /// learner pick the initial force; then start closing.
+#[allow(clippy::too_many_arguments, reason = "a bevy system takes the resources and queries it reads and writes as its parameters")]
 pub fn start_episode(
     scene: Res<SceneConfig>,
     kinematics: Res<PinchKinematics>,
@@ -795,18 +794,13 @@ pub fn start_episode(
     }
     let sample = feed.draw(episode.index, &mut rng.0);
     let (features, pending) = match scene.0.features {
-        FeatureSource::GroundTruth => (
-            feed.learner(sample.type_index).features.iter().map(|f| sample.ground_truth_feature_mm(&f.name).unwrap_or(f64::NAN)).collect(),
-            false,
-        ),
+        FeatureSource::GroundTruth => {
+            (feed.learner(sample.type_index).features.iter().map(|f| sample.ground_truth_feature_mm(&f.name).unwrap_or(f64::NAN)).collect(), false)
+        }
         // The backend renders the frames at Spawn; `extract_features` measures them next tick.
         FeatureSource::Vision => (Vec::new(), true),
     };
-    let initial = if pending {
-        None
-    } else {
-        begin_learning(sample.type_index, &features, &mut learners, &mut rng)
-    };
+    let initial = if pending { None } else { begin_learning(sample.type_index, &features, &mut learners, &mut rng) };
     let initial = clamp_force(initial.unwrap_or(0.0), feed.get(sample.type_index).spec.max_grasp_force_n);
     let closing_distal = if pending { None } else { kinematics.closing_distal_rad(&scene.0, sample.ground_truth_feature_mm("w_a")) };
     if let Ok(mut obj) = objects.single_mut() {
@@ -851,6 +845,7 @@ fn begin_learning(type_index: usize, features: &[f64], learners: &mut Query<&mut
 /// features and the learner picks the initial force. A failed measurement skips the draw
 /// (logged in [`EpisodeLog::skipped`]); after [`MAX_VISION_RETRIES`] in a row the episode is
 /// counted as failed.
+#[allow(clippy::too_many_arguments, reason = "a bevy system takes the resources and queries it reads and writes as its parameters")]
 pub fn extract_features(
     scene: Res<SceneConfig>,
     kinematics: Res<PinchKinematics>,

@@ -269,7 +269,17 @@ pub fn claims(runs: &[Rollouts<'_>], protocol: Protocol, window: usize, resample
         }
     };
     #[allow(clippy::too_many_arguments)]
-    fn row(claim: &str, source: &'static str, thesis: &str, statistic: String, ours: Interval, test: Test, scale: f64, unit: &'static str, rollouts: Vec<usize>) -> ClaimRow {
+    fn row(
+        claim: &str,
+        source: &'static str,
+        thesis: &str,
+        statistic: String,
+        ours: Interval,
+        test: Test,
+        scale: f64,
+        unit: &'static str,
+        rollouts: Vec<usize>,
+    ) -> ClaimRow {
         ClaimRow { claim: claim.into(), source, thesis: thesis.into(), statistic, verdict: test.verdict(&ours), ours, test, scale, unit, rollouts }
     }
     match protocol {
@@ -382,7 +392,9 @@ pub fn claims(runs: &[Rollouts<'_>], protocol: Protocol, window: usize, resample
                 }
             }
             if let Some(f) = flat {
-                for (name, metric, failure) in [("r0", r0 as fn(&EpisodeRecord) -> f64, crate::learn::OUTER_FAILURE_REWARD), ("J", j, crate::learn::INNER_FAILURE_REWARD)] {
+                for (name, metric, failure) in
+                    [("r0", r0 as fn(&EpisodeRecord) -> f64, crate::learn::OUTER_FAILURE_REWARD), ("J", j, crate::learn::INNER_FAILURE_REWARD)]
+                {
                     let i = one(f, &improvement(metric));
                     rows.push(row(
                         &format!("{name} does not improve with flat Q(λ)"),

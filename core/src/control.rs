@@ -234,14 +234,7 @@ impl GraspController {
 
     /// One tick of the phase machine from what the hand feels. `desired_force_n` is the force
     /// currently asked for (used by [`LoadRelease::AfterSettle`]).
-    pub fn advance(
-        &mut self,
-        config: &ControllerConfig,
-        afferents: &Afferents,
-        joints: &JointState,
-        pregrasp_rad: &[f64; NUM_JOINTS],
-        desired_force_n: f64,
-    ) {
+    pub fn advance(&mut self, config: &ControllerConfig, afferents: &Afferents, joints: &JointState, pregrasp_rad: &[f64; NUM_JOINTS], desired_force_n: f64) {
         self.just_ended = false;
         self.just_gripped = false;
         self.phase_ticks += 1;
@@ -290,11 +283,7 @@ impl GraspController {
                 }
             }
             Phase::Opening => {
-                let reached = joints
-                    .position_rad
-                    .iter()
-                    .zip(pregrasp_rad)
-                    .all(|(q, q0)| (q - q0).abs() <= config.opening_tolerance_rad);
+                let reached = joints.position_rad.iter().zip(pregrasp_rad).all(|(q, q0)| (q - q0).abs() <= config.opening_tolerance_rad);
                 if reached || f64::from(self.phase_ticks) * dt >= config.opening_timeout_s {
                     self.enter(Phase::Idle);
                 }
@@ -303,13 +292,7 @@ impl GraspController {
     }
 
     /// The joint commands for this tick (docs/design.md §5), already through the safety clamp.
-    pub fn commands(
-        &self,
-        config: &ControllerConfig,
-        afferents: &Afferents,
-        desired_force_n: f64,
-        pregrasp_rad: &[f64; NUM_JOINTS],
-    ) -> JointCommand {
+    pub fn commands(&self, config: &ControllerConfig, afferents: &Afferents, desired_force_n: f64, pregrasp_rad: &[f64; NUM_JOINTS]) -> JointCommand {
         let hold_pose = |j: usize| JointMode::Position { position_rad: pregrasp_rad[j] };
         let mut cmd = JointCommand { joints: std::array::from_fn(hold_pose) };
         match self.phase {

@@ -150,7 +150,9 @@ impl RunResult {
             if numbers.iter().chain(&rec.features).chain(rec.min_force_n.iter()).chain(rec.plastic_volume_mm3.iter()).any(|v| !v.is_finite()) {
                 return Err(at("a number is not finite".into()));
             }
-            if [rec.initial_force_n, rec.mean_force_n, rec.peak_force_n, rec.peak_pressure_kpa].iter().chain(rec.min_force_n.iter()).any(|&v| v < 0.0) || rec.scale <= 0.0 {
+            if [rec.initial_force_n, rec.mean_force_n, rec.peak_force_n, rec.peak_pressure_kpa].iter().chain(rec.min_force_n.iter()).any(|&v| v < 0.0)
+                || rec.scale <= 0.0
+            {
                 return Err(at("a force, pressure or scale below zero".into()));
             }
         }
@@ -165,11 +167,7 @@ impl RunResult {
 
     /// The episodes roll-out `r` holds: all of them, or as many as it ran before it stopped.
     fn expected_episodes(&self, r: usize) -> usize {
-        if self.stopped.iter().any(|(s, _)| *s == r) {
-            self.records.iter().filter(|x| x.rollout == r).count().min(self.episodes)
-        } else {
-            self.episodes
-        }
+        if self.stopped.iter().any(|(s, _)| *s == r) { self.records.iter().filter(|x| x.rollout == r).count().min(self.episodes) } else { self.episodes }
     }
 }
 
@@ -180,14 +178,32 @@ impl RunResult {
 pub fn merge_runs(mut parts: Vec<RunResult>) -> Result<RunResult, String> {
     parts.sort_by_key(|p| p.first_rollout);
     let first = parts.first().ok_or("nothing to merge")?;
-    let mut out = RunResult { records: Vec::new(), first_rollout: 0, rollouts: 0, simulated_s: 0.0, rollout_simulated_s: Vec::new(), skipped: Vec::new(), stopped: Vec::new(), learners: Vec::new(), ..first.clone() };
+    let mut out = RunResult {
+        records: Vec::new(),
+        first_rollout: 0,
+        rollouts: 0,
+        simulated_s: 0.0,
+        rollout_simulated_s: Vec::new(),
+        skipped: Vec::new(),
+        stopped: Vec::new(),
+        learners: Vec::new(),
+        ..first.clone()
+    };
     for p in &parts {
         let same = (p.algorithm, p.seed, p.episodes, &p.food_types) == (out.algorithm, out.seed, out.episodes, &out.food_types);
         if !same {
             return Err(format!(
                 "roll-outs {}..{} are of another study ({} seed {} × {} episodes, feed {:?}; the first is {} seed {} × {} episodes, feed {:?})",
-                p.first_rollout, p.first_rollout + p.rollouts, p.algorithm.cli_name(), p.seed, p.episodes, p.food_types,
-                out.algorithm.cli_name(), out.seed, out.episodes, out.food_types
+                p.first_rollout,
+                p.first_rollout + p.rollouts,
+                p.algorithm.cli_name(),
+                p.seed,
+                p.episodes,
+                p.food_types,
+                out.algorithm.cli_name(),
+                out.seed,
+                out.episodes,
+                out.food_types
             ));
         }
         let next = out.first_rollout + out.rollouts;
@@ -199,7 +215,11 @@ pub fn merge_runs(mut parts: Vec<RunResult>) -> Result<RunResult, String> {
             });
         }
         if p.rollout_simulated_s.len() != p.rollouts {
-            return Err(format!("roll-outs {}..{}: no per-roll-out simulated time (written by an older liftcell)", p.first_rollout, p.first_rollout + p.rollouts));
+            return Err(format!(
+                "roll-outs {}..{}: no per-roll-out simulated time (written by an older liftcell)",
+                p.first_rollout,
+                p.first_rollout + p.rollouts
+            ));
         }
         out.rollouts += p.rollouts;
         out.records.extend(p.records.iter().cloned());
@@ -218,12 +238,35 @@ pub fn merge_runs(mut parts: Vec<RunResult>) -> Result<RunResult, String> {
 /// figures and the claims of a multi-seed experiment read.
 pub fn pool_seeds(runs: &[RunResult]) -> RunResult {
     let Some(first) = runs.first() else {
-        return RunResult { algorithm: Algorithm::Lift, records: Vec::new(), first_rollout: 0, rollouts: 0, episodes: 0, seed: 0, simulated_s: 0.0, rollout_simulated_s: Vec::new(), skipped: Vec::new(), food_types: Vec::new(), stopped: Vec::new(), learners: Vec::new() };
+        return RunResult {
+            algorithm: Algorithm::Lift,
+            records: Vec::new(),
+            first_rollout: 0,
+            rollouts: 0,
+            episodes: 0,
+            seed: 0,
+            simulated_s: 0.0,
+            rollout_simulated_s: Vec::new(),
+            skipped: Vec::new(),
+            food_types: Vec::new(),
+            stopped: Vec::new(),
+            learners: Vec::new(),
+        };
     };
     if runs.len() == 1 {
         return first.clone();
     }
-    let mut out = RunResult { records: Vec::new(), first_rollout: 0, rollouts: 0, simulated_s: 0.0, rollout_simulated_s: Vec::new(), skipped: Vec::new(), stopped: Vec::new(), learners: Vec::new(), ..first.clone() };
+    let mut out = RunResult {
+        records: Vec::new(),
+        first_rollout: 0,
+        rollouts: 0,
+        simulated_s: 0.0,
+        rollout_simulated_s: Vec::new(),
+        skipped: Vec::new(),
+        stopped: Vec::new(),
+        learners: Vec::new(),
+        ..first.clone()
+    };
     for run in runs {
         let base = out.rollouts;
         let at = |r: usize| base + r - run.first_rollout;
@@ -248,7 +291,7 @@ pub fn fresh_policies(algorithm: Algorithm, types: &[FeedType]) -> Vec<ForcePoli
             _ => {
                 let mut config = t.learner.clone();
                 config.settings.algorithm = algorithm;
-                ForcePolicy::Learn(GraspLearner::new(config))
+                ForcePolicy::Learn(Box::new(GraspLearner::new(config)))
             }
         })
         .collect()
@@ -361,13 +404,18 @@ fn run_rollouts_with(
                     (0..snap.records.len()).for_each(|_| progress(r));
                 }
                 let path = cp.dir.join(format!("rollout-{r}.json"));
-                crate::cell::run_cell_checkpointed(&mut app, |_| progress(r), |snap| {
-                    let file = CheckpointFile { fingerprint: (*fingerprint).to_owned(), rollout: r, snapshot: snap.clone() };
-                    if let Err(e) = write_checkpoint(&path, &file)
-                        && !warned.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                crate::cell::run_cell_checkpointed(
+                    &mut app,
+                    |_| progress(r),
+                    |snap| {
+                        let file = CheckpointFile { fingerprint: (*fingerprint).to_owned(), rollout: r, snapshot: snap.clone() };
+                        if let Err(e) = write_checkpoint(&path, &file)
+                            && !warned.swap(true, std::sync::atomic::Ordering::Relaxed)
+                        {
                             eprintln!("warning: cannot write checkpoint {}: {e} (the run goes on)", path.display());
                         }
-                })
+                    },
+                )
             }
         };
         let simulated = app.world().resource::<Clock>().time_s();
@@ -376,7 +424,7 @@ fn run_rollouts_with(
             .query::<&crate::cell::Learner>()
             .iter(app.world())
             .next()
-            .map(|l| l.0.iter().filter_map(|p| if let ForcePolicy::Learn(g) = p { Some(g.clone()) } else { None }).collect())
+            .map(|l| l.0.iter().filter_map(|p| if let ForcePolicy::Learn(g) = p { Some(g.as_ref().clone()) } else { None }).collect())
             .unwrap_or_default();
         let mut log = app.world_mut().resource_mut::<crate::cell::EpisodeLog>();
         let skipped = std::mem::take(&mut log.skipped);
@@ -523,7 +571,14 @@ pub fn sweep_scales(food: &FeedType, objects: usize, seed: u64) -> Vec<f64> {
 /// `forces`-major order (`records[i·scales.len() + j]` is force `i`, scale `j`). An episode
 /// that gives no record (its cell skipped or stopped it) is an error naming its force and
 /// scale: the table is never silently short, nor silently empty.
-pub fn force_sweep(scene: &Arc<Scene>, food: &FeedType, forces: &[f64], scales: &[f64], backend: &BackendInstaller, progress: &(dyn Fn() + Sync)) -> Result<Vec<EpisodeRecord>, String> {
+pub fn force_sweep(
+    scene: &Arc<Scene>,
+    food: &FeedType,
+    forces: &[f64],
+    scales: &[f64],
+    backend: &BackendInstaller,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<EpisodeRecord>, String> {
     let jobs: Vec<(f64, f64)> = forces.iter().flat_map(|&f| scales.iter().map(move |&sc| (f, sc))).collect();
     jobs.par_iter()
         .map(|&(force_n, scale)| {
@@ -874,7 +929,6 @@ pub mod testing {
             bruised: episode % 4 == 1 || episode == 9,
         }
     }
-
 }
 
 #[cfg(test)]
@@ -892,7 +946,20 @@ mod tests {
         for e in 0..10 {
             records.push(record(1, e, e >= 7));
         }
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 2, episodes: 10, seed: 0, simulated_s: 1.0, first_rollout: 0, rollout_simulated_s: vec![], skipped: vec![], food_types: vec!["x".into()], stopped: vec![], learners: vec![] };
+        let result = RunResult {
+            algorithm: Algorithm::Lift,
+            records,
+            rollouts: 2,
+            episodes: 10,
+            seed: 0,
+            simulated_s: 1.0,
+            first_rollout: 0,
+            rollout_simulated_s: vec![],
+            skipped: vec![],
+            food_types: vec!["x".into()],
+            stopped: vec![],
+            learners: vec![],
+        };
         let s = summarise(&result, 3, 0.0);
         assert_eq!(s.figures.success_first_window.mean, 0.0);
         assert_eq!(s.figures.success_last_window.mean, 1.0);
@@ -919,7 +986,20 @@ mod tests {
             .enumerate()
             .map(|(e, (ratio, ok))| EpisodeRecord { mean_force_n: 2.0 * ratio, ..record(0, e, ok) })
             .collect();
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 5, seed: 0, simulated_s: 1.0, first_rollout: 0, rollout_simulated_s: vec![], skipped: vec![], food_types: vec!["x".into()], stopped: vec![], learners: vec![] };
+        let result = RunResult {
+            algorithm: Algorithm::Lift,
+            records,
+            rollouts: 1,
+            episodes: 5,
+            seed: 0,
+            simulated_s: 1.0,
+            first_rollout: 0,
+            rollout_simulated_s: vec![],
+            skipped: vec![],
+            food_types: vec!["x".into()],
+            stopped: vec![],
+            learners: vec![],
+        };
         let f = summarise(&result, 2, 0.0).figures.force_efficiency;
         assert!((f.mean - (1.0 + 1.2 + 1.5 + 3.0) / 4.0).abs() < 1e-12);
         assert!((f.within_1_25 - 0.5).abs() < 1e-12);
@@ -938,7 +1018,20 @@ mod tests {
             r.food_index = e % 2;
             records.push(r);
         }
-        let result = RunResult { algorithm: Algorithm::Lift, records, rollouts: 1, episodes: 12, seed: 0, simulated_s: 1.0, first_rollout: 0, rollout_simulated_s: vec![], skipped: vec![], food_types: vec!["a".into(), "b".into()], stopped: vec![], learners: vec![] };
+        let result = RunResult {
+            algorithm: Algorithm::Lift,
+            records,
+            rollouts: 1,
+            episodes: 12,
+            seed: 0,
+            simulated_s: 1.0,
+            first_rollout: 0,
+            rollout_simulated_s: vec![],
+            skipped: vec![],
+            food_types: vec!["a".into(), "b".into()],
+            stopped: vec![],
+            learners: vec![],
+        };
         let s = summarise(&result, 2, 0.0);
         let (a, b) = (&s.per_type[0], &s.per_type[1]);
         assert_eq!((a.food.as_str(), a.objects_per_rollout), ("a", 6.0));

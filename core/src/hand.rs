@@ -149,9 +149,7 @@ impl JointMode {
     /// True if every number in the command is finite.
     pub fn is_finite(&self) -> bool {
         match *self {
-            JointMode::Velocity { velocity_rad_s, acceleration_rad_s2 } => {
-                velocity_rad_s.is_finite() && acceleration_rad_s2.is_none_or(f64::is_finite)
-            }
+            JointMode::Velocity { velocity_rad_s, acceleration_rad_s2 } => velocity_rad_s.is_finite() && acceleration_rad_s2.is_none_or(f64::is_finite),
             JointMode::Position { position_rad } => position_rad.is_finite(),
         }
     }
@@ -228,12 +226,8 @@ impl PadCalibration {
     /// force formula) imply 0.80 Pa per count times the calibration patch's texel count:
     /// 67 Pa per count for a whole 84-texel pad, within 6 % of this. The contact threshold,
     /// 45 counts, is the same 3.2 kPa as the simulated pads' 8 counts of 400 Pa.
-    pub const DSA: Self = Self {
-        texel_width_mm: 3.4,
-        texel_height_mm: 3.4,
-        pressure_pa_per_count: DSA_RANGE_PA / DSA_OUTPUT_RANGE_COUNTS,
-        contact_threshold_raw: 45,
-    };
+    pub const DSA: Self =
+        Self { texel_width_mm: 3.4, texel_height_mm: 3.4, pressure_pa_per_count: DSA_RANGE_PA / DSA_OUTPUT_RANGE_COUNTS, contact_threshold_raw: 45 };
 
     /// This calibration at another pressure per count, its contact threshold kept at the same
     /// pressure (at least one count).
@@ -265,7 +259,8 @@ impl PadCalibration {
 
     /// Quantises a texel force (N) to a raw 12-bit value, saturating like the real sensor.
     pub fn force_to_raw(&self, force_n: f64) -> u16 {
-        if !(force_n > 0.0) {
+        // NaN and every force at or below zero read nothing.
+        if force_n.is_nan() || force_n <= 0.0 {
             return 0;
         }
         let counts = (force_n / self.force_per_count_n()).round();

@@ -140,7 +140,11 @@ pub fn walk_urdf<'r, S, E>(
     let mut frontier = vec![(root.name.as_str(), state)];
     while let Some((name, state)) = frontier.pop() {
         for j in robot.joints.iter().filter(|j| j.parent.link == name) {
-            let child = robot.links.iter().find(|l| l.name == j.child.link).ok_or_else(|| conv(format!("joint `{}` names a missing child link `{}`", j.name, j.child.link)))?;
+            let child = robot
+                .links
+                .iter()
+                .find(|l| l.name == j.child.link)
+                .ok_or_else(|| conv(format!("joint `{}` names a missing child link `{}`", j.name, j.child.link)))?;
             let next = visit(&state, j, child)?;
             frontier.push((child.name.as_str(), next));
         }
@@ -253,7 +257,11 @@ impl HandKinematics {
             }
             Ok(child_index)
         })?;
-        let pads = pads.into_iter().enumerate().map(|(k, p)| p.ok_or_else(|| conv(format!("no pad link `pad_m{k}` with a box collision")))).collect::<Result<Vec<_>, _>>()?;
+        let pads = pads
+            .into_iter()
+            .enumerate()
+            .map(|(k, p)| p.ok_or_else(|| conv(format!("no pad link `pad_m{k}` with a box collision"))))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Self { links, pads })
     }
 
@@ -355,7 +363,15 @@ mod tests {
         HandKinematics::from_urdf(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/sdh/sdh.urdf"))).unwrap()
     }
 
-    const PRE: [f64; 7] = [std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2, 0.0, -std::f64::consts::FRAC_PI_4, std::f64::consts::FRAC_PI_6, -std::f64::consts::FRAC_PI_4, std::f64::consts::FRAC_PI_6];
+    const PRE: [f64; 7] = [
+        std::f64::consts::FRAC_PI_2,
+        -std::f64::consts::FRAC_PI_2,
+        0.0,
+        -std::f64::consts::FRAC_PI_4,
+        std::f64::consts::FRAC_PI_6,
+        -std::f64::consts::FRAC_PI_4,
+        std::f64::consts::FRAC_PI_6,
+    ];
 
     #[test]
     fn the_parallel_pinch_meets_the_width_with_facing_pads() {

@@ -242,7 +242,7 @@ impl Recorder {
 
 /// Records the tick: runs after every other system of the tick (a tick an object was due
 /// saves its depth frames and the generator's state after the backend drew from it).
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "a bevy system takes the resources and queries it reads and writes as its parameters")]
 pub fn record_tick(
     mut rec: ResMut<Recorder>,
     clock: Res<crate::cell::Clock>,
@@ -250,7 +250,7 @@ pub fn record_tick(
     log: Res<crate::cell::EpisodeLog>,
     rng: Res<RolloutRng>,
     mut due: MessageReader<ObjectDue>,
-    hands: Query<(&JointState, &TactileFrame, &JointCommand, &FoodPressure, &GraspController, &crate::afferents::Afferents, &crate::backend::LinkPoses), With<Hand>>,
+    hands: Query<HandView<'static>, With<Hand>>,
     objects: Query<&crate::backend::ObjectPose>,
     cameras: Query<&DepthFrames>,
 ) {
@@ -260,7 +260,15 @@ pub fn record_tick(
         placed = Some(o.generation);
         if rec.selected(o.generation) {
             let s = &o.sample;
-            let object = ObjectRecord { generation: o.generation, episode: o.episode, food: s.type_name.clone(), scale: s.scale, shape: s.shape, mass_kg: s.mass_kg, friction: s.friction };
+            let object = ObjectRecord {
+                generation: o.generation,
+                episode: o.episode,
+                food: s.type_name.clone(),
+                scale: s.scale,
+                shape: s.shape,
+                mass_kg: s.mass_kg,
+                friction: s.friction,
+            };
             rec.append("objects.jsonl", &object);
         }
     }
@@ -292,7 +300,8 @@ pub fn record_tick(
 }
 
 /// The hand's components a tick's record reads.
-pub type HandView<'a> = (&'a JointState, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a crate::afferents::Afferents, &'a crate::backend::LinkPoses);
+pub type HandView<'a> =
+    (&'a JointState, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a crate::afferents::Afferents, &'a crate::backend::LinkPoses);
 
 /// Writes one tick's line (and, on the tick an object was placed, its depth frames).
 #[allow(clippy::too_many_arguments)]
@@ -309,18 +318,18 @@ fn record_line(
     let spawned = placed.is_some();
     let mut intrinsics = None;
     let mut frame_stamps_ns = None;
-    if let Some(generation) = placed {
-        if let Some(f) = cameras.iter().find(|f| f.generation == generation && f.intrinsics.is_some()) {
-            let base = rec.dir.join("frames").join(format!("gen-{generation}"));
-            let saved = f.reference.write_png(&base.with_extension("reference.png")).and_then(|_| f.object.write_png(&base.with_extension("object.png")));
-            match saved {
-                Ok(()) => {
-                    intrinsics = f.intrinsics;
-                    frame_stamps_ns = f.stamps_ns;
-                }
-                Err(e) => {
-                    rec.error.get_or_insert(e);
-                }
+    if let Some(generation) = placed
+        && let Some(f) = cameras.iter().find(|f| f.generation == generation && f.intrinsics.is_some())
+    {
+        let base = rec.dir.join("frames").join(format!("gen-{generation}"));
+        let saved = f.reference.write_png(&base.with_extension("reference.png")).and_then(|_| f.object.write_png(&base.with_extension("object.png")));
+        match saved {
+            Ok(()) => {
+                intrinsics = f.intrinsics;
+                frame_stamps_ns = f.stamps_ns;
+            }
+            Err(e) => {
+                rec.error.get_or_insert(e);
             }
         }
     }
@@ -384,7 +393,8 @@ pub fn tick_record(
 /// under it without a report, the kinematics on the cell's mount.
 pub fn world_links(k: &crate::kinematics::HandKinematics, names: &[String], q: &[f64; NUM_JOINTS], reported: &[(String, [f64; 7])]) -> Vec<[f32; 7]> {
     use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
-    let iso = |p: &[f64; 7]| Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_quaternion(Quaternion::new(p[6], p[3], p[4], p[5])));
+    let iso =
+        |p: &[f64; 7]| Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_quaternion(Quaternion::new(p[6], p[3], p[4], p[5])));
     let fk = k.link_poses(q);
     let mount = crate::kinematics::palm_mount();
     let mut world: Vec<Isometry3<f64>> = Vec::with_capacity(fk.len());
@@ -467,7 +477,8 @@ pub fn jsonl_from<T: serde::de::DeserializeOwned, R: BufRead>(mut reader: R, nam
     for number in 1.. {
         line.clear();
         // At most one byte past the bound per line: a line without an end is never read whole.
-        let n = std::io::Read::take(&mut reader, MAX_RECORDING_LINE_BYTES as u64 + 1).read_until(b'\n', &mut line).map_err(|e| format!("{name}:{number}: {e}"))?;
+        let n =
+            std::io::Read::take(&mut reader, MAX_RECORDING_LINE_BYTES as u64 + 1).read_until(b'\n', &mut line).map_err(|e| format!("{name}:{number}: {e}"))?;
         if n == 0 {
             break;
         }
@@ -490,7 +501,8 @@ pub fn check_complete(dir: &Path, ticks: usize) -> Result<RecordingEnd, String> 
     if !regular_file(&path, MAX_SMALL_FILE_BYTES)? {
         return Err(format!("recording incomplete: no {} (the recorded run did not finish, or its files were cut)", path.display()));
     }
-    let end: RecordingEnd = serde_json::from_str(&read_bounded(&path, MAX_SMALL_FILE_BYTES)?).map_err(|e| format!("recording incomplete: {} is unreadable ({e})", path.display()))?;
+    let end: RecordingEnd = serde_json::from_str(&read_bounded(&path, MAX_SMALL_FILE_BYTES)?)
+        .map_err(|e| format!("recording incomplete: {} is unreadable ({e})", path.display()))?;
     if end.ticks as usize != ticks {
         return Err(format!("recording incomplete: ticks.jsonl holds {ticks} ticks, the run recorded {}", end.ticks));
     }

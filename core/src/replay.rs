@@ -67,14 +67,7 @@ impl ReplayPlugin {
 impl Plugin for ReplayPlugin {
     fn build(&self, app: &mut App) {
         app.insert_resource(Replay { dir: self.dir.clone(), ticks: (*self.ticks).clone(), ..Default::default() });
-        app.add_systems(
-            Tick,
-            (
-                replay_sense.in_set(CellSystems::Sense),
-                replay_act.in_set(CellSystems::Act),
-                replay_spawn.in_set(CellSystems::Spawn),
-            ),
-        );
+        app.add_systems(Tick, (replay_sense.in_set(CellSystems::Sense), replay_act.in_set(CellSystems::Act), replay_spawn.in_set(CellSystems::Spawn)));
     }
 }
 
@@ -124,17 +117,17 @@ fn replay_act(mut replay: ResMut<Replay>, hands: Query<&JointCommand, With<Hand>
     replay.compared += 1;
 }
 
-fn replay_spawn(
-    mut replay: ResMut<Replay>,
-    mut due: MessageReader<ObjectDue>,
-    mut rng: ResMut<RolloutRng>,
-    mut cameras: Query<&mut DepthFrames>,
-) {
+fn replay_spawn(mut replay: ResMut<Replay>, mut due: MessageReader<ObjectDue>, mut rng: ResMut<RolloutRng>, mut cameras: Query<&mut DepthFrames>) {
     let Some(object) = due.read().last().cloned() else { return };
     let Some(t) = replay.ticks.get(replay.next).cloned() else { return };
     if t.generation != object.generation {
         let (tick, recorded) = (t.tick, t.generation);
-        replay.mismatches.push(Mismatch { tick, what: "object".into(), recorded: format!("generation {recorded}"), replayed: format!("generation {}", object.generation) });
+        replay.mismatches.push(Mismatch {
+            tick,
+            what: "object".into(),
+            recorded: format!("generation {recorded}"),
+            replayed: format!("generation {}", object.generation),
+        });
         return;
     }
     if let Some(state) = t.rng_after_spawn {
@@ -144,7 +137,9 @@ fn replay_spawn(
         let base = replay.dir.join("frames").join(format!("gen-{}", t.generation));
         let read = |suffix: &str| DepthImage::read_png(&base.with_extension(suffix));
         match (read("reference.png"), read("object.png")) {
-            (Ok(reference), Ok(image)) => *frames = DepthFrames { reference, object: image, intrinsics: Some(k), generation: object.generation, stamps_ns: None },
+            (Ok(reference), Ok(image)) => {
+                *frames = DepthFrames { reference, object: image, intrinsics: Some(k), generation: object.generation, stamps_ns: None }
+            }
             (Err(e), _) | (_, Err(e)) => replay.missing_frames.push(format!("gen-{}: {e}", t.generation)),
         }
     }

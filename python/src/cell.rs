@@ -66,7 +66,7 @@ impl CellCore {
         let policy = if learns {
             let mut config = t.learner.clone();
             config.settings.algorithm = Algorithm::Lift;
-            ForcePolicy::Learn(GraspLearner::new(config))
+            ForcePolicy::Learn(Box::new(GraspLearner::new(config)))
         } else {
             ForcePolicy::Fixed { force_n: 0.0 }
         };
@@ -332,4 +332,3 @@ impl PyCell {
         self.core().snapshot().to_dict(py)
     }
 }
-

@@ -48,7 +48,14 @@ impl GraspSpec {
         if a0 >= l.actions.n {
             return Err(PyValueError::new_err(format!("initial_action {a0} is outside 0..{}", l.actions.n - 1)));
         }
-        Ok(Self { actions: l.actions, disturbance: l.disturbance, n_features: l.features.len(), continuous, observe_texels, initial_force_n: l.actions.force_n(a0) })
+        Ok(Self {
+            actions: l.actions,
+            disturbance: l.disturbance,
+            n_features: l.features.len(),
+            continuous,
+            observe_texels,
+            initial_force_n: l.actions.force_n(a0),
+        })
     }
 
     /// Length of one observation: the features, `F_g`, `F̃_g`, two contacts, and the texels.
@@ -306,14 +313,26 @@ impl PyGraspVec {
     #[new]
     #[pyo3(signature = (scene, num_envs, seed = 0, food = None, continuous = false, observe_texels = false, initial_action = None, threads = None))]
     #[allow(clippy::too_many_arguments)]
-    fn new(py: Python<'_>, scene: &PyScene, num_envs: usize, seed: u64, food: Option<&str>, continuous: bool, observe_texels: bool, initial_action: Option<usize>, threads: Option<usize>) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        scene: &PyScene,
+        num_envs: usize,
+        seed: u64,
+        food: Option<&str>,
+        continuous: bool,
+        observe_texels: bool,
+        initial_action: Option<usize>,
+        threads: Option<usize>,
+    ) -> PyResult<Self> {
         if num_envs == 0 || num_envs > 1024 {
             return Err(PyValueError::new_err(format!("num_envs must be in 1..=1024, got {num_envs}")));
         }
         let t = scene.food_or_first(food)?;
         let spec = Arc::new(GraspSpec::new(&t, continuous, observe_texels, initial_action)?);
         let (s, sp) = (scene.scene.clone(), spec.clone());
-        let make = move |rollout: usize| CellCore::new(&s, t.clone(), seed, rollout, 1_000_000, false).map(|core| GraspCell { core, spec: sp.clone(), needs_reset: true });
+        let make = move |rollout: usize| {
+            CellCore::new(&s, t.clone(), seed, rollout, 1_000_000, false).map(|core| GraspCell { core, spec: sp.clone(), needs_reset: true })
+        };
         let lanes = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).min(num_envs);
         let lanes = py.detach(|| Lanes::new(num_envs, lanes, make, GraspCell::run, GraspCell::is_long)).map_err(PyValueError::new_err)?;
         Ok(Self { lanes, n: num_envs, spec, timing: Mutex::new((Duration::ZERO, Duration::ZERO)) })

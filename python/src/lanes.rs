@@ -112,7 +112,10 @@ impl<C, I, O> Shared<C, I, O> {
                 let mut cell = lock(&self.cells[i]);
                 match catch_unwind(AssertUnwindSafe(|| (self.work)(&mut cell, input))) {
                     Ok(r) => r,
-                    Err(p) => Err(format!("the cell panicked: {}", p.downcast_ref::<String>().map(String::as_str).or_else(|| p.downcast_ref::<&str>().copied()).unwrap_or("(no message)"))),
+                    Err(p) => Err(format!(
+                        "the cell panicked: {}",
+                        p.downcast_ref::<String>().map(String::as_str).or_else(|| p.downcast_ref::<&str>().copied()).unwrap_or("(no message)")
+                    )),
                 }
             }
             None => Err("the cell was given no input".into()),
@@ -178,7 +181,10 @@ impl<C: Send + 'static, I: Send + 'static, O: Send + 'static> Lanes<C, I, O> {
             }
             build();
         });
-        let cells = made.into_iter().map(|m| m.into_inner().unwrap_or_else(|p| p.into_inner()).unwrap_or_else(|| Err("a cell was not made".into()))).collect::<Result<Vec<C>, String>>()?;
+        let cells = made
+            .into_iter()
+            .map(|m| m.into_inner().unwrap_or_else(|p| p.into_inner()).unwrap_or_else(|| Err("a cell was not made".into())))
+            .collect::<Result<Vec<C>, String>>()?;
         let shared = Arc::new(Shared {
             inputs: (0..n).map(|_| Mutex::new(None)).collect(),
             outputs: (0..n).map(|_| Mutex::new(None)).collect(),

@@ -116,7 +116,8 @@ fn run(
     force: bool,
 ) -> PyResult<String> {
     let algorithm = match algorithm {
-        Some(name) => Algorithm::from_cli_name(name).ok_or_else(|| PyValueError::new_err(format!("unknown algorithm `{name}`: lift, flat-qlambda, lift-no-assumptions, lift-cmaes or romano")))?,
+        Some(name) => Algorithm::from_cli_name(name)
+            .ok_or_else(|| PyValueError::new_err(format!("unknown algorithm `{name}`: lift, flat-qlambda, lift-no-assumptions, lift-cmaes or romano")))?,
         None => scene.scene.learner.algorithm,
     };
     let e = &scene.scene.experiment;
@@ -138,7 +139,10 @@ fn run(
         && dir.join("meta.json").exists()
         && !force
     {
-        return Err(PyValueError::new_err(format!("record: {} holds a recording: pass force=True to replace it, or record into another folder", dir.display())));
+        return Err(PyValueError::new_err(format!(
+            "record: {} holds a recording: pass force=True to replace it, or record into another folder",
+            dir.display()
+        )));
     }
     let (s, feed) = (scene.scene.clone(), scene.feed.clone());
     let summary = py.detach(move || liftcell::study::run_study(&s, &feed, &study, &out, &|_| {}).map(|(_, summary)| summary));
@@ -161,7 +165,10 @@ fn merge(py: Python<'_>, shards: Vec<PathBuf>, out: PathBuf, force: bool) -> PyR
 fn out_ready(out: &std::path::Path, force: bool) -> PyResult<()> {
     liftcell::study::prepare_out(out, false, force, "another run").map_err(|r| {
         if r.param == "out" && !force && liftcell::results::holds_a_run(out) {
-            PyValueError::new_err(format!("out: {} holds another run (summary.json, episodes.csv or checkpoints/): pass force=True to replace it, or another out", out.display()))
+            PyValueError::new_err(format!(
+                "out: {} holds another run (summary.json, episodes.csv or checkpoints/): pass force=True to replace it, or another out",
+                out.display()
+            ))
         } else {
             PyValueError::new_err(r.keyword())
         }
@@ -174,11 +181,23 @@ fn out_ready(out: &std::path::Path, force: bool) -> PyResult<()> {
 /// objects found, largest first, as JSON — the same as `liftcell vision`.
 #[pyfunction]
 #[pyo3(signature = (reference, object, width, height, intrinsics, params = None))]
-fn measure(py: Python<'_>, reference: &[u8], object: &[u8], width: usize, height: usize, intrinsics: (f64, f64, f64, f64), params: Option<&str>) -> PyResult<String> {
+fn measure(
+    py: Python<'_>,
+    reference: &[u8],
+    object: &[u8],
+    width: usize,
+    height: usize,
+    intrinsics: (f64, f64, f64, f64),
+    params: Option<&str>,
+) -> PyResult<String> {
     use liftcell_core::vision::{DepthImage, Intrinsics, VisionParams, detect};
     let image = |bytes: &[u8], what: &str| -> PyResult<DepthImage> {
         if bytes.len() != 2 * width * height {
-            return Err(PyValueError::new_err(format!("{what}: {} bytes for a {width} × {height} image of u16 (expected {})", bytes.len(), 2 * width * height)));
+            return Err(PyValueError::new_err(format!(
+                "{what}: {} bytes for a {width} × {height} image of u16 (expected {})",
+                bytes.len(),
+                2 * width * height
+            )));
         }
         Ok(DepthImage { width, height, data: bytes.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])).collect() })
     };

@@ -102,8 +102,7 @@ pub fn load(path: &Path) -> Result<PluginFood, LoadError> {
     let library: &'static libloading::Library = Box::leak(Box::new(library));
     // SAFETY: the symbol's type is the ABI's; a library exporting the name with another
     // signature is outside the contract.
-    let entry: libloading::Symbol<'static, EntryFn> =
-        unsafe { library.get(ENTRY_SYMBOL) }.map_err(|_| LoadError::MissingEntry { path: path_buf.clone() })?;
+    let entry: libloading::Symbol<'static, EntryFn> = unsafe { library.get(ENTRY_SYMBOL) }.map_err(|_| LoadError::MissingEntry { path: path_buf.clone() })?;
     // SAFETY: the entry takes no arguments and returns a pointer to static data.
     let ptr = unsafe { entry() };
     if ptr.is_null() {

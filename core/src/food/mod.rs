@@ -119,9 +119,10 @@ impl FoodShape {
             }
         }
         if let FoodShape::Capsule { radius_m, length_m } = *self
-            && length_m < 2.0 * radius_m {
-                out.push((format!("{field}.length_m"), format!("a capsule is at least its diameter long ({} m), got {length_m}", 2.0 * radius_m)));
-            }
+            && length_m < 2.0 * radius_m
+        {
+            out.push((format!("{field}.length_m"), format!("a capsule is at least its diameter long ({} m), got {length_m}", 2.0 * radius_m)));
+        }
         out
     }
 }
@@ -229,7 +230,11 @@ impl SoftBody {
         (nodes > crate::limits::SOFT_NODES).then(|| {
             (
                 format!("{prefix}.cell_mm"),
-                format!("{} mm cells mesh this shape into {nodes} nodes; at most {} (time and memory grow faster than the node count: use larger cells)", self.cell_mm, crate::limits::SOFT_NODES),
+                format!(
+                    "{} mm cells mesh this shape into {nodes} nodes; at most {} (time and memory grow faster than the node count: use larger cells)",
+                    self.cell_mm,
+                    crate::limits::SOFT_NODES
+                ),
             )
         })
     }
@@ -341,7 +346,13 @@ impl FoodSpec {
             bad("damage_pressure_kpa", format!("must be positive, got {}", self.damage_pressure_kpa));
         }
         let soft_issues = match (self.body, &self.soft) {
-            (BodyKind::Soft, None) => vec![(format!("{prefix}.body"), format!("`Soft` needs the tissue: food type `{}` has no soft model; give one with `soft: Some((young_modulus_kpa: …, poisson_ratio: …, yield_stress_kpa: …, bruise_volume_mm3: …))`", self.name))],
+            (BodyKind::Soft, None) => vec![(
+                format!("{prefix}.body"),
+                format!(
+                    "`Soft` needs the tissue: food type `{}` has no soft model; give one with `soft: Some((young_modulus_kpa: …, poisson_ratio: …, yield_stress_kpa: …, bruise_volume_mm3: …))`",
+                    self.name
+                ),
+            )],
             (_, Some(soft)) => soft.check(&format!("{prefix}.soft")),
             _ => Vec::new(),
         };

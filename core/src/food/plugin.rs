@@ -45,12 +45,7 @@ impl PluginFoodType {
         }
         let features = d.features[..count]
             .iter()
-            .map(|f| {
-                Ok(FeatureBins {
-                    name: f.name.as_str().map_err(|e| fail(format!("feature name: {e}")))?.to_owned(),
-                    bins: bins(&f.bins),
-                })
-            })
+            .map(|f| Ok(FeatureBins { name: f.name.as_str().map_err(|e| fail(format!("feature name: {e}")))?.to_owned(), bins: bins(&f.bins) }))
             .collect::<Result<Vec<_>, String>>()?;
         let spec = FoodSpec {
             name,
@@ -72,7 +67,8 @@ impl PluginFoodType {
                 disturbance: bins(&d.disturbance),
             },
             vision: VisionParams {
-                threshold_mm: u16::try_from(d.vision_threshold_mm).map_err(|_| fail(format!("vision_threshold_mm {} is out of range", d.vision_threshold_mm)))?,
+                threshold_mm: u16::try_from(d.vision_threshold_mm)
+                    .map_err(|_| fail(format!("vision_threshold_mm {} is out of range", d.vision_threshold_mm)))?,
                 kernel_px: u8::try_from(d.vision_kernel_px).map_err(|_| fail(format!("vision_kernel_px {} is out of range", d.vision_kernel_px)))?,
                 open_iterations: d.vision_open_iterations as usize,
                 min_area_px: d.vision_min_area_px,

@@ -297,12 +297,8 @@ impl GraspLearner {
     /// Algorithm 1: on failure every feature vector ≥ the observed one (componentwise) and
     /// every `a ≤ a0`; on success every vector ≤ and every `a ≥ a0`.
     fn update_outer_with_assumptions(&mut self, success: bool, a0: usize, r0: impl Fn(usize) -> f64) {
-        let dims: Vec<(usize, usize)> = self
-            .feature_bins
-            .iter()
-            .zip(&self.config.features)
-            .map(|(&b, f)| if success { (0, b) } else { (b, f.bins.bins - 1) })
-            .collect();
+        let dims: Vec<(usize, usize)> =
+            self.feature_bins.iter().zip(&self.config.features).map(|(&b, f)| if success { (0, b) } else { (b, f.bins.bins - 1) }).collect();
         let actions = if success { a0..=self.config.actions.n - 1 } else { 0..=a0 };
         let mut cursor: Vec<usize> = dims.iter().map(|d| d.0).collect();
         loop {

@@ -163,32 +163,32 @@ impl LearnerSettings {
 
     /// Value checks of the scene's `learner:` (field paths start with `learner.`).
     pub fn check(&self, bad: &mut dyn FnMut(&str, String)) {
-    let l = self;
-    for (name, v, lo, hi) in [
-        ("learner.alpha0", l.alpha0, 0.0, 1.0),
-        ("learner.alpha", l.alpha, 0.0, 1.0),
-        ("learner.c_alpha", l.c_alpha, 0.0, 1.0),
-        ("learner.epsilon0", l.epsilon0, 0.0, 1.0),
-        ("learner.epsilon", l.epsilon, 0.0, 1.0),
-        ("learner.c_epsilon", l.c_epsilon, 0.0, 1.0),
-        ("learner.gamma", l.gamma, 0.0, 1.0),
-        ("learner.lambda", l.lambda, 0.0, 1.0),
-    ] {
-        if !(v.is_finite() && v >= lo && v <= hi) {
-            bad(name, format!("must be in [{lo}, {hi}], got {v}"));
+        let l = self;
+        for (name, v, lo, hi) in [
+            ("learner.alpha0", l.alpha0, 0.0, 1.0),
+            ("learner.alpha", l.alpha, 0.0, 1.0),
+            ("learner.c_alpha", l.c_alpha, 0.0, 1.0),
+            ("learner.epsilon0", l.epsilon0, 0.0, 1.0),
+            ("learner.epsilon", l.epsilon, 0.0, 1.0),
+            ("learner.c_epsilon", l.c_epsilon, 0.0, 1.0),
+            ("learner.gamma", l.gamma, 0.0, 1.0),
+            ("learner.lambda", l.lambda, 0.0, 1.0),
+        ] {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                bad(name, format!("must be in [{lo}, {hi}], got {v}"));
+            }
         }
-    }
-    if !(l.damage_penalty.is_finite() && l.damage_penalty >= 0.0) {
-        bad("learner.damage_penalty", format!("must be ≥ 0 (0 = off), got {}", l.damage_penalty));
-    }
-    for (name, v) in [("learner.q0_init", l.q0_init), ("learner.q_init", l.q_init)] {
-        if let Some(m) = crate::limits::Q_INIT.check(v) {
-            bad(name, m);
+        if !(l.damage_penalty.is_finite() && l.damage_penalty >= 0.0) {
+            bad("learner.damage_penalty", format!("must be ≥ 0 (0 = off), got {}", l.damage_penalty));
         }
-    }
-    if l.n_adapt > 1000 {
-        bad("learner.n_adapt", format!("must be within [0, 1000] actions (it is capped by the food's action count anyway), got {}", l.n_adapt));
-    }
+        for (name, v) in [("learner.q0_init", l.q0_init), ("learner.q_init", l.q_init)] {
+            if let Some(m) = crate::limits::Q_INIT.check(v) {
+                bad(name, m);
+            }
+        }
+        if l.n_adapt > 1000 {
+            bad("learner.n_adapt", format!("must be within [0, 1000] actions (it is capped by the food's action count anyway), got {}", l.n_adapt));
+        }
     }
 
     /// The thesis's simulation parameters (tables 7-2 to 7-4) for `algorithm`.

@@ -29,14 +29,7 @@ pub fn greedy(values: &[f64], lo: usize, hi: usize, tie: TieBreak, rng: &mut imp
 /// ε-greedy choice over `values[lo..=hi]`: the greedy action with probability `epsilon`,
 /// otherwise one of the *other* allowed actions uniformly, so that `P(greedy) = ε` exactly.
 /// Returns the action and whether it was greedy.
-pub fn epsilon_greedy(
-    values: &[f64],
-    lo: usize,
-    hi: usize,
-    epsilon: f64,
-    tie: TieBreak,
-    rng: &mut impl Rng,
-) -> (usize, bool) {
+pub fn epsilon_greedy(values: &[f64], lo: usize, hi: usize, epsilon: f64, tie: TieBreak, rng: &mut impl Rng) -> (usize, bool) {
     let g = greedy(values, lo, hi, tie, rng);
     let explore = rng.random::<f64>() >= epsilon;
     if !explore || lo == hi {

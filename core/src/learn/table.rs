@@ -46,7 +46,11 @@ impl serde::Serialize for QTable {
 impl<'de> serde::Deserialize<'de> for QTable {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         let t = SparseTable::deserialize(d)?;
-        let len = t.n_states.checked_mul(t.n_actions).filter(|&n| n <= 100_000_000 && t.n_actions > 0).ok_or_else(|| serde::de::Error::custom("table size out of range"))?;
+        let len = t
+            .n_states
+            .checked_mul(t.n_actions)
+            .filter(|&n| n <= 100_000_000 && t.n_actions > 0)
+            .ok_or_else(|| serde::de::Error::custom("table size out of range"))?;
         let mut values = vec![t.default; len];
         for (i, v) in t.entries {
             *values.get_mut(i).ok_or_else(|| serde::de::Error::custom(format!("entry {i} outside a table of {len}")))? = v;

@@ -115,13 +115,7 @@ impl Composed {
 
     /// The file, line and column (1-based) of byte `offset` of the composed text.
     pub fn position(&self, offset: usize) -> (PathBuf, usize, usize) {
-        let seg = self
-            .segments
-            .iter()
-            .rev()
-            .find(|s| s.start <= offset)
-            .copied()
-            .unwrap_or(Segment { start: 0, end: 0, file: 0, source_start: 0 });
+        let seg = self.segments.iter().rev().find(|s| s.start <= offset).copied().unwrap_or(Segment { start: 0, end: 0, file: 0, source_start: 0 });
         let within = offset.saturating_sub(seg.start).min(seg.end.saturating_sub(seg.start));
         let (file, text) = &self.files[seg.file];
         let (line, col) = line_col(text, seg.source_start + within);
@@ -248,15 +242,16 @@ impl Composed {
         let list_text = self.slice(value_span(&value)).to_owned();
         let includes: Vec<String> = match ron::from_str::<Vec<String>>(&list_text).or_else(|_| ron::from_str::<String>(&list_text).map(|s| vec![s])) {
             Ok(v) => v,
-            Err(_) => return Err(vec![issue(path, kl, kc, "include: expected a file name or a list of file names, e.g. include: [\"cells/sdh_sim.ron\"]".into())]),
+            Err(_) => {
+                return Err(vec![issue(path, kl, kc, "include: expected a file name or a list of file names, e.g. include: [\"cells/sdh_sim.ron\"]".into())]);
+            }
         };
         stack.push(canonical);
         let mut merged: Option<Node> = None;
         for inc in includes {
             let target = super::resolve(path, Path::new(&inc));
-            let text = read_regular(&target).map_err(|e| {
-                vec![issue(path, kl, kc, format!("include: cannot read {} ({e}); paths are relative to the including file", target.display()))]
-            })?;
+            let text = read_regular(&target)
+                .map_err(|e| vec![issue(path, kl, kc, format!("include: cannot read {} ({e}); paths are relative to the including file", target.display()))])?;
             let node = self.fragment(text, &target, stack, Some((path, kl, kc)))?;
             merged = Some(match merged {
                 Some(base) => self.merge(base, node),
@@ -604,7 +599,7 @@ impl Parser<'_> {
             return Err((open, "malformed raw string".into()));
         }
         let close: Vec<u8> = std::iter::once(b'"').chain(std::iter::repeat_n(b'#', hashes)).collect();
-        match self.text[at + 1..].as_bytes().windows(close.len()).position(|w| w == close.as_slice()) {
+        match self.text.as_bytes()[at + 1..].windows(close.len()).position(|w| w == close.as_slice()) {
             Some(p) => Ok(at + 1 + p + close.len()),
             None => Err((open, "this raw string is never closed".into())),
         }

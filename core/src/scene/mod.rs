@@ -26,8 +26,8 @@ use crate::control::{ControllerConfig, LoadRelease};
 use crate::error::{SceneError, SceneIssue};
 use crate::food::{BodyKind, Compliance, FoodLearning, FoodRegistry, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
 use crate::hand::{NUM_JOINTS, PadCalibration};
-pub use crate::learn::LearnerSettings;
 use crate::learn::LearnerConfig;
+pub use crate::learn::LearnerSettings;
 use crate::vision::VisionParams;
 use compose::Composed;
 use serde::{Deserialize, Serialize};
@@ -402,19 +402,19 @@ pub struct ExperimentConfig {
 impl ExperimentConfig {
     /// Value checks of `experiment:`.
     fn check(&self, bad: &mut dyn FnMut(&str, String)) {
-    let e = self;
-    if let Some(m) = crate::limits::ROLLOUTS.check_count(e.rollouts as u64) {
-        bad("experiment.rollouts", m);
-    }
-    if let Some(m) = crate::limits::EPISODES.check_count(e.episodes as u64) {
-        bad("experiment.episodes", m);
-    }
-    if let Some(m) = crate::limits::check_study_size(e.rollouts as u64, e.episodes as u64) {
-        bad("experiment", m);
-    }
-    if e.success_window == 0 {
-        bad("experiment.success_window", "must be at least 1".into());
-    }
+        let e = self;
+        if let Some(m) = crate::limits::ROLLOUTS.check_count(e.rollouts as u64) {
+            bad("experiment.rollouts", m);
+        }
+        if let Some(m) = crate::limits::EPISODES.check_count(e.episodes as u64) {
+            bad("experiment.episodes", m);
+        }
+        if let Some(m) = crate::limits::check_study_size(e.rollouts as u64, e.episodes as u64) {
+            bad("experiment", m);
+        }
+        if e.success_window == 0 {
+            bad("experiment.success_window", "must be at least 1".into());
+        }
     }
 }
 
@@ -480,12 +480,22 @@ impl Scene {
 
     /// [`Scene::load_with_feed`] on scene text that lives at `path` (the scene-loader fuzz
     /// target and its bounded run in the test suite feed it arbitrary text).
-    pub fn from_str_with_feed(text: &str, path: &Path, registry: &mut FoodRegistry, backends: &crate::backend::Backends) -> Result<(Scene, Vec<FeedType>), SceneError> {
+    pub fn from_str_with_feed(
+        text: &str,
+        path: &Path,
+        registry: &mut FoodRegistry,
+        backends: &crate::backend::Backends,
+    ) -> Result<(Scene, Vec<FeedType>), SceneError> {
         let composed = Composed::from_str_at(text, path).map_err(|issues| SceneError { issues })?;
         Self::composed_with_feed(composed, path, registry, backends)
     }
 
-    fn composed_with_feed(composed: Composed, path: &Path, registry: &mut FoodRegistry, backends: &crate::backend::Backends) -> Result<(Scene, Vec<FeedType>), SceneError> {
+    fn composed_with_feed(
+        composed: Composed,
+        path: &Path,
+        registry: &mut FoodRegistry,
+        backends: &crate::backend::Backends,
+    ) -> Result<(Scene, Vec<FeedType>), SceneError> {
         let scene = Self::parse(composed, path)?;
         let mut issues = backends.check(&scene);
         issues.extend(scene.value_issues());
@@ -508,7 +518,9 @@ impl Scene {
             let message = describe_ron_error(&e.code, composed.text_at_line_col(line, col.saturating_sub(1).max(1)));
             // Type errors name the field they are in; unknown/missing-field errors say it.
             let message = match (&e.code, composed.field_path_at_line_col(line, col)) {
-                (ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } | ron::Error::DuplicateStructField { .. }, _) | (_, None) => message,
+                (ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } | ron::Error::DuplicateStructField { .. }, _) | (_, None) => {
+                    message
+                }
                 (_, Some(field)) => format!("{field}: {message}"),
             };
             SceneError { issues: vec![SceneIssue { file, line: l, col: c, message }] }
@@ -600,10 +612,12 @@ impl Scene {
         let mut feed = Vec::new();
         for (i, entry) in self.food.types.iter().enumerate() {
             let Some(food) = registry.get(&entry.food_type) else {
-                issues.push(self.issue_at(
-                    "food.types",
-                    format!("food.types[{i}]: unknown food type `{}`, registered: {}", entry.food_type, registry.names().join(", ")),
-                ));
+                issues.push(
+                    self.issue_at(
+                        "food.types",
+                        format!("food.types[{i}]: unknown food type `{}`, registered: {}", entry.food_type, registry.names().join(", ")),
+                    ),
+                );
                 continue;
             };
             let spec = entry.apply(food.spec());
@@ -612,10 +626,12 @@ impl Scene {
             }
             let learner = self.learner.for_food(&spec.learning);
             if learner.n_inner_entries() > 50_000_000 {
-                issues.push(self.issue_at(
-                    "food.types",
-                    format!("food.types[{i}]: the inner table would have {} entries; at most 50,000,000", learner.n_inner_entries()),
-                ));
+                issues.push(
+                    self.issue_at(
+                        "food.types",
+                        format!("food.types[{i}]: the inner table would have {} entries; at most 50,000,000", learner.n_inner_entries()),
+                    ),
+                );
             }
             feed.push(FeedType { food, spec, weight: entry.weight, learner });
         }
@@ -680,10 +696,10 @@ impl Scene {
                 bad("camera.source.domain", format!("must be a DDS domain id 0–232, got {}", r.domain.unwrap_or_default()));
             }
         }
-        if let Some(LiveConfig { domain: Some(d) }) = &self.live {
-            if *d > 232 {
-                bad("live.domain", format!("must be a DDS domain id 0–232, got {d}"));
-            }
+        if let Some(LiveConfig { domain: Some(d) }) = &self.live
+            && *d > 232
+        {
+            bad("live.domain", format!("must be a DDS domain id 0–232, got {d}"));
         }
         let pads = &self.hand.pads;
         for (name, v) in [("hand.pads.texel_width_mm", pads.texel_width_mm), ("hand.pads.texel_height_mm", pads.texel_height_mm)] {
@@ -727,9 +743,10 @@ impl Scene {
             }
         }
         if let LoadRelease::AfterSettle { tolerance, ticks } = c.load_release
-            && (!positive(tolerance) || ticks == 0) {
-                bad("controller.load_release", "AfterSettle needs tolerance > 0 and ticks ≥ 1".into());
-            }
+            && (!positive(tolerance) || ticks == 0)
+        {
+            bad("controller.load_release", "AfterSettle needs tolerance > 0 and ticks ≥ 1".into());
+        }
         if c.preshape == crate::control::Preshape::ParallelPads
             && urdf.is_file()
             && let Err(e) = crate::kinematics::HandKinematics::cached(&urdf)
@@ -763,11 +780,7 @@ fn byte_of_line_col(text: &str, line: usize, col: usize) -> usize {
 
 /// Resolves `relative` against the folder of `file`.
 pub fn resolve(file: &Path, relative: &Path) -> PathBuf {
-    if relative.is_absolute() {
-        relative.to_owned()
-    } else {
-        file.parent().unwrap_or(Path::new(".")).join(relative)
-    }
+    if relative.is_absolute() { relative.to_owned() } else { file.parent().unwrap_or(Path::new(".")).join(relative) }
 }
 
 fn describe_ron_error(code: &ron::Error, at: &str) -> String {
@@ -780,24 +793,24 @@ fn describe_ron_error(code: &ron::Error, at: &str) -> String {
             return format!("expected a whole number, got a fraction ({number}); write it without a decimal point");
         }
         ron::Error::IntegerOutOfBounds => {
-            return format!("whole number out of range{}: this field takes a whole number ≥ 0 (a count or a size cannot be negative) that fits its type", if number.is_empty() { String::new() } else { format!(" ({number})") });
+            return format!(
+                "whole number out of range{}: this field takes a whole number ≥ 0 (a count or a size cannot be negative) that fits its type",
+                if number.is_empty() { String::new() } else { format!(" ({number})") }
+            );
         }
         _ => {}
     }
     match code {
-        ron::Error::NoSuchStructField { expected, found, outer } => format!(
-            "unknown field `{found}`{}, expected one of: {}",
-            outer.as_ref().map(|o| format!(" in `{o}`")).unwrap_or_default(),
-            expected.join(", ")
-        ),
+        ron::Error::NoSuchStructField { expected, found, outer } => {
+            format!("unknown field `{found}`{}, expected one of: {}", outer.as_ref().map(|o| format!(" in `{o}`")).unwrap_or_default(), expected.join(", "))
+        }
         ron::Error::ExpectedFloat => "expected a number (e.g. 5.0)".into(),
         ron::Error::ExpectedInteger => "expected a whole number (e.g. 300)".into(),
         ron::Error::ExpectedString => "expected a string in double quotes".into(),
         ron::Error::ExpectedBoolean => "expected true or false".into(),
-        ron::Error::MissingStructField { field, outer } => format!(
-            "missing field `{field}`{}",
-            outer.as_ref().map(|o| format!(" in `{o}`")).unwrap_or_default()
-        ),
+        ron::Error::MissingStructField { field, outer } => {
+            format!("missing field `{field}`{}", outer.as_ref().map(|o| format!(" in `{o}`")).unwrap_or_default())
+        }
         other => other.to_string(),
     }
 }
@@ -843,13 +856,15 @@ pub fn find_plugin(entry: &Path) -> Result<PathBuf, String> {
     })
 }
 
-
 /// A ROS 2 topic name as the cell accepts it: absolute, of `[A-Za-z0-9_/]`, no empty or
 /// digit-led token (the ROS 2 name rules, without substitutions).
 pub fn check_ros_topic(topic: &str) -> Result<(), String> {
     let ok = topic.starts_with('/')
         && topic.len() > 1
         && !topic.ends_with('/')
-        && topic.split('/').skip(1).all(|t| !t.is_empty() && !t.starts_with(|c: char| c.is_ascii_digit()) && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'));
+        && topic
+            .split('/')
+            .skip(1)
+            .all(|t| !t.is_empty() && !t.starts_with(|c: char| c.is_ascii_digit()) && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'));
     if ok { Ok(()) } else { Err(format!("`{topic}` is not an absolute ROS 2 topic name (for example /camera/depth/image_rect_raw)")) }
 }

@@ -42,10 +42,7 @@ impl Intrinsics {
 
     /// Parses `fx,fy,cx,cy`.
     pub fn parse(text: &str) -> Result<Self, String> {
-        let v: Vec<f64> = text
-            .split(',')
-            .map(|p| p.trim().parse::<f64>().map_err(|e| format!("`{p}` is not a number: {e}")))
-            .collect::<Result<_, _>>()?;
+        let v: Vec<f64> = text.split(',').map(|p| p.trim().parse::<f64>().map_err(|e| format!("`{p}` is not a number: {e}"))).collect::<Result<_, _>>()?;
         match *v.as_slice() {
             [fx, fy, cx, cy] if fx > 0.0 && fy > 0.0 && cx.is_finite() && cy.is_finite() => Ok(Self { fx, fy, cx, cy }),
             [_, _, _, _] => Err("focal lengths must be positive and the principal point finite".into()),
@@ -55,7 +52,7 @@ impl Intrinsics {
 }
 
 /// A depth image: z-depth in millimetres, row-major, 0 where the sensor has no reading.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct DepthImage {
     /// Width, px.
     pub width: usize,
@@ -85,7 +82,12 @@ impl DepthImage {
             Ok(_) => {}
         }
         // By content, not by extension: a PNG named `.dat` is still a PNG.
-        let open = || image::ImageReader::open(path).map_err(|e| format!("{}: {e}", path.display()))?.with_guessed_format().map_err(|e| format!("{}: {e}", path.display()));
+        let open = || {
+            image::ImageReader::open(path)
+                .map_err(|e| format!("{}: {e}", path.display()))?
+                .with_guessed_format()
+                .map_err(|e| format!("{}: {e}", path.display()))
+        };
         // The size from the header first: a small file may declare a huge image.
         let (w, h) = open()?.into_dimensions().map_err(|e| format!("{}: not a readable PNG: {e}", path.display()))?;
         let side = crate::limits::MAX_DEPTH_IMAGE_SIDE_PX;

@@ -248,12 +248,7 @@ fn check_sizes(r: &DepthImage, o: &DepthImage) -> Result<(), VisionError> {
 /// Difference, threshold and the shift-free opening.
 fn stage_images(reference: &DepthImage, object: &DepthImage, p: &VisionParams) -> Stages {
     let (w, h) = (reference.width, reference.height);
-    let diff: Vec<u16> = reference
-        .data
-        .iter()
-        .zip(&object.data)
-        .map(|(&r, &o)| if r > 0 && o > 0 { r.saturating_sub(o) } else { 0 })
-        .collect();
+    let diff: Vec<u16> = reference.data.iter().zip(&object.data).map(|(&r, &o)| if r > 0 && o > 0 { r.saturating_sub(o) } else { 0 }).collect();
     let threshold = GrayImage::from_fn(w as u32, h as u32, |x, y| Luma([if diff[y as usize * w + x as usize] > p.threshold_mm { 255 } else { 0 }]));
     let opened = open_shift_free(&threshold, p.kernel_px.max(1), p.open_iterations);
     Stages { diff, threshold, opened }
@@ -457,7 +452,15 @@ fn measure(stages: &Stages, object: &DepthImage, k: &Intrinsics, p: &VisionParam
 /// One region's features (docs/design.md §3): the principal axis through the centroid `a`,
 /// the outline points where it and its perpendiculars leave the region, the lengths between
 /// them deprojected with the object's own depth, and the heights at a, b, c.
-fn region_features(regions: &Regions, label: u32, area: f64, stages: &Stages, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<ObjectFeatures, VisionError> {
+fn region_features(
+    regions: &Regions,
+    label: u32,
+    area: f64,
+    stages: &Stages,
+    object: &DepthImage,
+    k: &Intrinsics,
+    p: &VisionParams,
+) -> Result<ObjectFeatures, VisionError> {
     let (w, h) = (object.width, object.height);
     let inside = |x: f64, y: f64| -> bool { regions.label_at(x.round() as i64, y.round() as i64) == label };
     let (a, angle) = principal_axis(regions.moments[label as usize]);

@@ -15,7 +15,7 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-use liftcell_core::food::{BodyKind, Compliance, SoftBody, FoodLearning, FoodSample, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
+use liftcell_core::food::{BodyKind, Compliance, FoodLearning, FoodSample, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
 use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins};
 use rand::Rng;
 

@@ -38,7 +38,7 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-use liftcell_core::food::{BodyKind, Compliance, SoftBody, FoodLearning, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
+use liftcell_core::food::{BodyKind, Compliance, FoodLearning, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
 use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins};
 
 /// A lettuce head as a deformable body (`body: Some(Soft)` in a scene's feed entry).

@@ -29,8 +29,8 @@ use liftcell_core::backend::{BackendFault, DepthFrames, ManualOperator, ObjectDu
 use liftcell_core::cell::{CellSystems, SceneConfig, Tick};
 use liftcell_core::scene::{FeatureSource, Ros2Camera};
 use liftcell_core::vision::{DepthImage, Intrinsics};
-use ros2_client::{MessageTypeName, Name, Node, Publisher, QosProfile, Subscription};
 use ros2_client::qos::{Durability, History};
+use ros2_client::{MessageTypeName, Name, Node, Publisher, QosProfile, Subscription};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -82,7 +82,14 @@ impl CameraLink {
         let request_qos = QosProfile::publisher_default().durability(Durability::Volatile).history(History::KeepLast { depth: 10 });
         let request_topic = crate::dds::topic(&mut node, crate::topics::CAMERA_REQUEST, crate::msgs::types::STRING, &request_qos)?;
         let request = node.create_publisher::<StringMsg>(&request_topic, None).map_err(|e| format!("{e:?}"))?;
-        Ok(Self { config: config.clone(), _node: Mutex::new(node), image: Mutex::new(image), info: Mutex::new(info), request: Mutex::new(request), latest_info: Mutex::new(None) })
+        Ok(Self {
+            config: config.clone(),
+            _node: Mutex::new(node),
+            image: Mutex::new(image),
+            info: Mutex::new(info),
+            request: Mutex::new(request),
+            latest_info: Mutex::new(None),
+        })
     }
 
     /// Waits until the driver is discovered and a frame of any age has arrived (bounded by
@@ -256,7 +263,13 @@ pub fn take_object(
                 ));
                 return;
             }
-            *frames = DepthFrames { reference: reference.image, object: frame.image, intrinsics: Some(frame.intrinsics), generation, stamps_ns: Some([reference.stamp_ns, frame.stamp_ns]) };
+            *frames = DepthFrames {
+                reference: reference.image,
+                object: frame.image,
+                intrinsics: Some(frame.intrinsics),
+                generation,
+                stamps_ns: Some([reference.stamp_ns, frame.stamp_ns]),
+            };
         }
         Err(e) => fault.0 = Some(e),
     }

@@ -52,7 +52,11 @@ pub const QUEUE: usize = 256;
 
 impl LiveLink {
     /// Starts the publisher thread on `domain`.
-    pub fn start(domain: u16, names: CellNames, kinematics: Option<(Arc<liftcell_core::kinematics::HandKinematics>, Vec<String>)>) -> Result<Arc<Self>, String> {
+    pub fn start(
+        domain: u16,
+        names: CellNames,
+        kinematics: Option<(Arc<liftcell_core::kinematics::HandKinematics>, Vec<String>)>,
+    ) -> Result<Arc<Self>, String> {
         let mut node = crate::dds::node(domain, "cell")?;
         let mut publishers: HashMap<String, AnyPublisher> = HashMap::new();
         for (topic, m) in every_topic() {
@@ -129,7 +133,7 @@ fn publish(p: &AnyPublisher, m: CellMessage) -> bool {
         (AnyPublisher::Force(p), CellMessage::Force(m)) => p.publish(m).is_ok(),
         (AnyPublisher::Text(p), CellMessage::Text(m)) => p.publish(m).is_ok(),
         (AnyPublisher::Image(p), CellMessage::Image(m)) => p.publish(m).is_ok(),
-        (AnyPublisher::Info(p), CellMessage::Info(m)) => p.publish(m).is_ok(),
+        (AnyPublisher::Info(p), CellMessage::Info(m)) => p.publish(*m).is_ok(),
         _ => false,
     }
 }
@@ -148,7 +152,7 @@ fn every_topic() -> Vec<(String, CellMessage)> {
         (t::EPISODE.to_owned(), CellMessage::Text(StringMsg::default())),
         (t::DEPTH_IMAGE.to_owned(), CellMessage::Image(Image::default())),
         (t::DEPTH_REFERENCE.to_owned(), CellMessage::Image(Image::default())),
-        (t::CAMERA_INFO.to_owned(), CellMessage::Info(CameraInfo::default())),
+        (t::CAMERA_INFO.to_owned(), CellMessage::Info(Box::default())),
     ];
     v.extend((0..liftcell_core::hand::NUM_PADS).map(|m| (t::pad_topic(m), CellMessage::Pad(UInt16MultiArray::default()))));
     v
@@ -220,7 +224,8 @@ impl Plugin for LivePlugin {
     }
 }
 
-type LiveHand<'a> = (&'a HandJoints, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a liftcell_core::afferents::Afferents, &'a LinkPoses);
+type LiveHand<'a> =
+    (&'a HandJoints, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a liftcell_core::afferents::Afferents, &'a LinkPoses);
 
 /// Observe: hands the finished tick (and any new frames or finished episode) to the thread.
 pub fn publish_tick(
@@ -233,12 +238,17 @@ pub fn publish_tick(
     cameras: Query<&DepthFrames>,
 ) {
     let now = Time::now();
-    if let Ok(f) = cameras.single() {
-        if f.generation > bridge.frames_sent && f.intrinsics.is_some() {
-            bridge.frames_sent = f.generation;
-            let stamps = f.stamps_ns.map_or([now, now], |s| s.map(Time::from_ns));
-            bridge.link.send(LiveItem::Frames(Box::new((f.reference.clone(), f.object.clone())), f.intrinsics.unwrap_or(liftcell_core::vision::Intrinsics { fx: 1.0, fy: 1.0, cx: 0.0, cy: 0.0 }), stamps));
-        }
+    if let Ok(f) = cameras.single()
+        && f.generation > bridge.frames_sent
+        && f.intrinsics.is_some()
+    {
+        bridge.frames_sent = f.generation;
+        let stamps = f.stamps_ns.map_or([now, now], |s| s.map(Time::from_ns));
+        bridge.link.send(LiveItem::Frames(
+            Box::new((f.reference.clone(), f.object.clone())),
+            f.intrinsics.unwrap_or(liftcell_core::vision::Intrinsics { fx: 1.0, fy: 1.0, cx: 0.0, cy: 0.0 }),
+            stamps,
+        ));
     }
     // A full queue drops this tick: skip copying it at all.
     if let (Ok(hand), false) = (hands.single(), bridge.link.full()) {

@@ -317,7 +317,9 @@ fn schema_with(main: &str, deps: &[&str]) -> String {
 pub fn schema(ty: &str) -> Option<String> {
     Some(match ty {
         types::JOINT_STATE => schema_with("std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort", &[HEADER, TIME]),
-        types::IMAGE => schema_with("std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data", &[HEADER, TIME]),
+        types::IMAGE => {
+            schema_with("std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data", &[HEADER, TIME])
+        }
         types::CAMERA_INFO => schema_with(
             "std_msgs/Header header\nuint32 height\nuint32 width\nstring distortion_model\nfloat64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\nuint32 binning_x\nuint32 binning_y\nsensor_msgs/RegionOfInterest roi",
             &[HEADER, TIME, "MSG: sensor_msgs/RegionOfInterest\nuint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify"],
@@ -335,7 +337,10 @@ pub fn schema(ty: &str) -> Option<String> {
         ),
         types::U16_ARRAY => schema_with(
             "std_msgs/MultiArrayLayout layout\nuint16[] data",
-            &["MSG: std_msgs/MultiArrayLayout\nstd_msgs/MultiArrayDimension[] dim\nuint32 data_offset", "MSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride"],
+            &[
+                "MSG: std_msgs/MultiArrayLayout\nstd_msgs/MultiArrayDimension[] dim\nuint32 data_offset",
+                "MSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride",
+            ],
         ),
         types::FLOAT64 => "float64 data".to_owned(),
         types::STRING => "string data".to_owned(),
@@ -360,7 +365,7 @@ pub enum CellMessage {
     /// `/camera/depth/image_raw`, `/camera/depth/reference/image_raw`.
     Image(Image),
     /// `/camera/depth/camera_info`.
-    Info(CameraInfo),
+    Info(Box<CameraInfo>),
 }
 
 impl CellMessage {
@@ -386,7 +391,7 @@ impl CellMessage {
             CellMessage::Force(m) => encode(m),
             CellMessage::Text(m) => encode(m),
             CellMessage::Image(m) => encode(m),
-            CellMessage::Info(m) => encode(m),
+            CellMessage::Info(m) => encode(m.as_ref()),
         }
     }
 }
@@ -430,7 +435,13 @@ mod tests {
 
     #[test]
     fn a_message_round_trips_through_cdr() {
-        let js = JointState { header: Header { stamp: Time { sec: 3, nanosec: 7 }, frame_id: String::new() }, name: vec!["a".into(), "bc".into()], position: vec![0.5, -1.0], velocity: vec![0.0, 2.0], effort: vec![] };
+        let js = JointState {
+            header: Header { stamp: Time { sec: 3, nanosec: 7 }, frame_id: String::new() },
+            name: vec!["a".into(), "bc".into()],
+            position: vec![0.5, -1.0],
+            velocity: vec![0.0, 2.0],
+            effort: vec![],
+        };
         let b = encode(&js).unwrap();
         assert_eq!(&b[..4], &[0, 1, 0, 0]);
         assert_eq!(decode::<JointState>(&b).unwrap(), js);
@@ -445,7 +456,15 @@ mod tests {
         // Float64 aligns to 8 counted after the header: no padding at offset 0.
         assert_eq!(encode(&Float64 { data: 1.0 }).unwrap()[4..], 1.0f64.to_le_bytes());
         // A u32 after a 1-byte string pads to 4.
-        let img = Image { header: Header { stamp: Time::default(), frame_id: String::new() }, height: 1, width: 1, encoding: "16UC1".into(), is_bigendian: 0, step: 2, data: ImageData(vec![1, 2]) };
+        let img = Image {
+            header: Header { stamp: Time::default(), frame_id: String::new() },
+            height: 1,
+            width: 1,
+            encoding: "16UC1".into(),
+            is_bigendian: 0,
+            step: 2,
+            data: ImageData(vec![1, 2]),
+        };
         let b = encode(&img).unwrap();
         assert_eq!(decode::<Image>(&b).unwrap(), img);
     }
@@ -458,7 +477,8 @@ mod tests {
         b.extend_from_slice(&100_000_000u32.to_le_bytes());
         assert!(decode::<Image>(&b).is_err());
         // And one that holds more than the bound is refused before its pixels are copied.
-        let big = Image { encoding: "16UC1".into(), data: ImageData(vec![0; (liftcell_core::limits::MAX_DEPTH_IMAGE_BYTES + 1) as usize]), ..Default::default() };
+        let big =
+            Image { encoding: "16UC1".into(), data: ImageData(vec![0; (liftcell_core::limits::MAX_DEPTH_IMAGE_BYTES + 1) as usize]), ..Default::default() };
         let e = decode::<Image>(&encode(&big).unwrap()).unwrap_err();
         assert!(e.contains("byte bound"), "{e}");
     }

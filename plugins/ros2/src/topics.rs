@@ -3,7 +3,10 @@
 //! and the same run watched live carry the same messages under the same names
 //! (docs/ros2.md lists them with their QoS).
 
-use crate::msgs::{CameraInfo, CellMessage, Float64, Header, JointState, MultiArrayDimension, MultiArrayLayout, Quaternion, StringMsg, TfMessage, Time, Transform, TransformStamped, UInt16MultiArray, Vector3, depth_image};
+use crate::msgs::{
+    CameraInfo, CellMessage, Float64, Header, JointState, MultiArrayDimension, MultiArrayLayout, Quaternion, StringMsg, TfMessage, Time, Transform,
+    TransformStamped, UInt16MultiArray, Vector3, depth_image,
+};
 use liftcell_core::hand::{FIRMWARE_TO_THESIS, NUM_JOINTS, NUM_PADS, pad_cells};
 use liftcell_core::record::TickRecord;
 use liftcell_core::vision::{DepthImage, Intrinsics};
@@ -36,7 +39,7 @@ pub const OPTICAL_FRAME: &str = "camera_depth_optical_frame";
 
 /// The name of pad `m`'s topic: `/tactile/m<M>_<proximal|distal>` (DSA matrix order).
 pub fn pad_topic(m: usize) -> String {
-    format!("/tactile/m{m}_{}", if m % 2 == 0 { "proximal" } else { "distal" })
+    format!("/tactile/m{m}_{}", if m.is_multiple_of(2) { "proximal" } else { "distal" })
 }
 
 /// What naming a tick's messages needs from the hand's URDF: the joint of each thesis axis
@@ -71,7 +74,13 @@ pub fn tick_messages(t: &TickRecord, names: &CellNames, stamp: Time) -> Vec<(Str
     let mut out = Vec::with_capacity(12);
     out.push((
         JOINT_STATES.to_owned(),
-        CellMessage::Joints(JointState { header: header(""), name: names.joints.to_vec(), position: t.position_rad.to_vec(), velocity: t.velocity_rad_s.to_vec(), effort: Vec::new() }),
+        CellMessage::Joints(JointState {
+            header: header(""),
+            name: names.joints.to_vec(),
+            position: t.position_rad.to_vec(),
+            velocity: t.velocity_rad_s.to_vec(),
+            effort: Vec::new(),
+        }),
     ));
     let mut frames: Vec<(&str, [f32; 7])> = names.links.iter().zip(&t.links).map(|(n, p)| (n.as_str(), *p)).collect();
     if let Some(p) = t.object_pose {
@@ -116,7 +125,7 @@ pub fn tick_messages(t: &TickRecord, names: &CellNames, stamp: Time) -> Vec<(Str
 pub fn frame_messages(stamps: [Time; 2], reference: &DepthImage, object: &DepthImage, k: &Intrinsics) -> Vec<(String, CellMessage)> {
     let header = |stamp| Header { stamp, frame_id: OPTICAL_FRAME.to_owned() };
     vec![
-        (CAMERA_INFO.to_owned(), CellMessage::Info(CameraInfo::pinhole(header(stamps[1]), object.width as u32, object.height as u32, k))),
+        (CAMERA_INFO.to_owned(), CellMessage::Info(Box::new(CameraInfo::pinhole(header(stamps[1]), object.width as u32, object.height as u32, k)))),
         (DEPTH_IMAGE.to_owned(), CellMessage::Image(depth_image(header(stamps[1]), object))),
         (DEPTH_REFERENCE.to_owned(), CellMessage::Image(depth_image(header(stamps[0]), reference))),
     ]

@@ -17,13 +17,16 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+use liftcell_core::hand::{
+    Finger, JointMode, NUM_JOINTS, NUM_PADS, PadCalibration, PadPart, TactileFrame, firmware_deg_to_thesis_rad, pad_cells, pad_index,
+    thesis_rad_to_firmware_deg,
+};
+use liftcell_core::scene::Scene;
 use liftcell_sdh::dsa_wire::{self, ControllerInfo, FrameDecoder, FullFrame, MatrixInfo, Packet, SensorInfo, id};
 use liftcell_sdh::errors::{AxisState, ErrorCode};
 use liftcell_sdh::safety::ANGLE_LIMITS_DEG;
 use liftcell_sdh::sdh_wire::{BinaryRequest, BinaryResponse, LineBuffer, NUM_AXES, code};
 pub use liftcell_sdh::world::{Faults, MAX_WORLD_REQUEST, PlaceObject, Status, WorldClient, WorldRequest};
-use liftcell_core::hand::{Finger, JointMode, NUM_JOINTS, NUM_PADS, PadCalibration, PadPart, TactileFrame, firmware_deg_to_thesis_rad, pad_cells, pad_index, thesis_rad_to_firmware_deg};
-use liftcell_core::scene::Scene;
 use liftcell_sim_rapier::SimSettings;
 use liftcell_sim_rapier::model::HandModel;
 use liftcell_sim_rapier::world::SimWorld;
@@ -541,7 +544,8 @@ impl Emulator {
     /// Starts the emulator's threads.
     pub fn start(config: EmulatorConfig) -> Result<Self, String> {
         // The emulator's physics is the simulation's: its scene must select `Sim((…))`.
-        let plugin = <liftcell_sim_rapier::SimRapierPlugin as liftcell_core::backend::Backend>::from_scene(&config.scene).map_err(|e| format!("emulator scene: {e}"))?;
+        let plugin =
+            <liftcell_sim_rapier::SimRapierPlugin as liftcell_core::backend::Backend>::from_scene(&config.scene).map_err(|e| format!("emulator scene: {e}"))?;
         // A real SDH moves all seven axes, whatever a pinch uses: the emulated hand simulates
         // every servo even where the scene's own cell fuses the idle joints.
         let settings = &SimSettings { lock_idle_joints: false, ..plugin.settings().clone() };
@@ -851,7 +855,13 @@ fn apply_set(shared: &Shared, name: &str, values: &[f64; NUM_AXES]) -> Result<[f
             "power" => {
                 let on = values.map(|v| v != 0.0);
                 if on != h.power {
-                    let what = if on.iter().all(|&x| x) { "power on".to_owned() } else if on.iter().all(|&x| !x) { "power off".to_owned() } else { format!("power {on:?}") };
+                    let what = if on.iter().all(|&x| x) {
+                        "power on".to_owned()
+                    } else if on.iter().all(|&x| !x) {
+                        "power off".to_owned()
+                    } else {
+                        format!("power {on:?}")
+                    };
                     h.event(what);
                 }
                 h.power = on;
@@ -1172,9 +1182,10 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
                 _ => tactile_reply(&p, &shared.lock().cal),
             };
             if let Some(r) = reply
-                && write_nonblocking(&mut stream, &r.encode()).is_err() {
-                    return;
-                }
+                && write_nonblocking(&mut stream, &r.encode()).is_err()
+            {
+                return;
+            }
         }
         if !acquiring || rate == 0 {
             std::thread::sleep(Duration::from_millis(1));
@@ -1197,8 +1208,26 @@ fn serve_tactile(mut stream: TcpStream, shared: Arc<Shared>) {
 /// loop-back, sensitivity and threshold, and an error for an unknown id.
 fn tactile_reply(p: &Packet, cal: &PadCalibration) -> Option<Packet> {
     match p.id {
-        id::CONTROLLER_INFO => Some(Packet::new(id::CONTROLLER_INFO, ControllerInfo { error: 0, serial: 4242, hw_version: 1, sw_version: 0x0302, status: 0, features: 1, senscon: 2, interface: 1, can_baud: 1_000_000, can_id: 0x2A }.encode())),
-        id::SENSOR_INFO => Some(Packet::new(id::SENSOR_INFO, SensorInfo { error: 0, matrices: NUM_PADS as u16, generated_by: 0, hw_revision: 1, serial: 4242, features: 0 }.encode())),
+        id::CONTROLLER_INFO => Some(Packet::new(
+            id::CONTROLLER_INFO,
+            ControllerInfo {
+                error: 0,
+                serial: 4242,
+                hw_version: 1,
+                sw_version: 0x0302,
+                status: 0,
+                features: 1,
+                senscon: 2,
+                interface: 1,
+                can_baud: 1_000_000,
+                can_id: 0x2A,
+            }
+            .encode(),
+        )),
+        id::SENSOR_INFO => Some(Packet::new(
+            id::SENSOR_INFO,
+            SensorInfo { error: 0, matrices: NUM_PADS as u16, generated_by: 0, hw_revision: 1, serial: 4242, features: 0 }.encode(),
+        )),
         id::MATRIX_INFO => match p.payload.first().map(|&m| usize::from(m)) {
             Some(m) if m < NUM_PADS => Some(Packet::new(id::MATRIX_INFO, matrix_info(m, cal).encode())),
             _ => Some(Packet::new(id::MATRIX_INFO, {
@@ -1217,14 +1246,20 @@ fn tactile_reply(p: &Packet, cal: &PadCalibration) -> Option<Packet> {
             // The same error word the matrix-info reply uses for a bad index.
             if ok { vec![0, 0] } else { vec![0x01, 0x00] }
         })),
-        id::GET_SENSITIVITY => Some(Packet::new(id::GET_SENSITIVITY, match p.payload.first().map(|&m| usize::from(m)) {
-            Some(m) if m < NUM_PADS => dsa_wire::SensitivityInfo { error: 0, flags: 0, current: 0.5, factory: 0.5 }.encode(),
-            _ => dsa_wire::SensitivityInfo { error: 1, flags: 0, current: 0.0, factory: 0.0 }.encode(),
-        })),
-        id::GET_THRESHOLD => Some(Packet::new(id::GET_THRESHOLD, match p.payload.first().map(|&m| usize::from(m)) {
-            Some(m) if m < NUM_PADS => vec![0, 0, 10, 0],
-            _ => vec![0x01, 0, 0, 0],
-        })),
+        id::GET_SENSITIVITY => Some(Packet::new(
+            id::GET_SENSITIVITY,
+            match p.payload.first().map(|&m| usize::from(m)) {
+                Some(m) if m < NUM_PADS => dsa_wire::SensitivityInfo { error: 0, flags: 0, current: 0.5, factory: 0.5 }.encode(),
+                _ => dsa_wire::SensitivityInfo { error: 1, flags: 0, current: 0.0, factory: 0.0 }.encode(),
+            },
+        )),
+        id::GET_THRESHOLD => Some(Packet::new(
+            id::GET_THRESHOLD,
+            match p.payload.first().map(|&m| usize::from(m)) {
+                Some(m) if m < NUM_PADS => vec![0, 0, 10, 0],
+                _ => vec![0x01, 0, 0, 0],
+            },
+        )),
         _ => Some(Packet::new(p.id, vec![0x01, 0x00])),
     }
 }

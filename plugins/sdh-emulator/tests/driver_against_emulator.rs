@@ -3,18 +3,18 @@
 //! dead-man, corrupted frames, dropped bytes, delays, over-temperature, a blocked axis) and the
 //! thesis's real-world protocol running end to end through the cell.
 
+use liftcell_core::backend::Backend;
 use liftcell_core::cell::BackendInstaller;
 use liftcell_core::experiment::run_rollouts;
 use liftcell_core::learn::Algorithm;
-use liftcell_core::backend::Backend;
 use liftcell_core::scene::{FeedType, Scene};
 use liftcell_sdh::SdhPlugin;
-use liftcell_sdh::settings::{Endpoint, Operator, SdhProtocol};
-use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
 use liftcell_sdh::errors::ErrorCode;
 use liftcell_sdh::hand::{HandClient, HandError};
 use liftcell_sdh::sdh_wire::AsciiLine;
+use liftcell_sdh::settings::{Endpoint, Operator, SdhProtocol};
 use liftcell_sdh::tactile::TactileClient;
+use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
 use std::io::{Read, Write};
 use std::path::Path;
 use std::sync::Arc;
@@ -39,7 +39,17 @@ fn scene(name: &str) -> (Scene, Vec<FeedType>) {
 
 fn emulator(lockstep: bool, faults: Faults) -> Emulator {
     let (sim, _) = scene("courgette_sim.ron");
-    Emulator::start(EmulatorConfig { scene: Arc::new(sim), pads: liftcell_core::hand::PadCalibration::DSA, hand_port: 0, tactile_port: 0, world_port: 0, lockstep, faults, seed: 3 }).unwrap()
+    Emulator::start(EmulatorConfig {
+        scene: Arc::new(sim),
+        pads: liftcell_core::hand::PadCalibration::DSA,
+        hand_port: 0,
+        tactile_port: 0,
+        world_port: 0,
+        lockstep,
+        faults,
+        seed: 3,
+    })
+    .unwrap()
 }
 
 fn tcp(port: u16) -> Endpoint {
@@ -357,7 +367,9 @@ fn a_missing_hand_is_a_reported_fault() {
 fn every_controller_type_and_both_protocols_drive_the_cell() {
     let _serial = serial();
     use liftcell_sdh::settings::SdhController;
-    for (protocol, controller) in [(SdhProtocol::Ascii, SdhController::Pose), (SdhProtocol::Ascii, SdhController::Velocity), (SdhProtocol::Binary, SdhController::Velocity)] {
+    for (protocol, controller) in
+        [(SdhProtocol::Ascii, SdhController::Pose), (SdhProtocol::Ascii, SdhController::Velocity), (SdhProtocol::Binary, SdhController::Velocity)]
+    {
         let emu = emulator(true, Faults::default());
         let (s, feed) = real_scene(&emu, 500);
         let mut s = (*s).clone();
@@ -518,7 +530,7 @@ fn the_tactile_controller_answers_sensitivity_and_threshold_as_the_vendor_librar
 /// Pa per count would read 5.6 times too much.
 #[test]
 fn the_emulated_pads_send_counts_at_the_real_dsa_scale() {
-    use liftcell_core::hand::{PadCalibration, pad_index, Finger, PadPart};
+    use liftcell_core::hand::{Finger, PadCalibration, PadPart, pad_index};
     let _serial = serial();
     // Lockstep: each velocity command runs one physics tick, whose frame the controller then
     // pushes, so the frame and the status describe the same tick.
@@ -587,6 +599,7 @@ fn the_support_a_camera_sees_follows_place_and_clear() {
 }
 
 /// The middle courgette of the real-world protocol, as a world-port `place` request.
+#[allow(clippy::approx_constant, reason = "0.318 kg is the courgette's mass, not 1/π")]
 fn courgette_to_place() -> liftcell_sdh_emulator::PlaceObject {
     use liftcell_core::food::{Compliance, FoodShape};
     liftcell_sdh_emulator::PlaceObject {

@@ -13,10 +13,10 @@
 
 use liftcell_core::backend::Backend;
 use liftcell_core::hand::PadCalibration;
-use liftcell_sdh::tactile::TactileClient;
-use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient, WorldRequest};
 use liftcell_sdh::settings::Endpoint;
+use liftcell_sdh::tactile::TactileClient;
 use liftcell_sdh::world::Press;
+use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient, WorldRequest};
 use std::io::{BufRead, BufReader, Write};
 use std::net::TcpStream;
 use std::path::Path;
@@ -31,7 +31,17 @@ fn emulator(lockstep: bool) -> Emulator {
     let (scene, _) = liftcell_core::scene::Scene::load_with_feed(&path, &mut registry, &backends).unwrap();
     // The scene's own cell fuses the joints a pinch does not use; the emulator must not.
     assert!(liftcell_sim_rapier::SimRapierPlugin::from_scene(&scene).unwrap().settings().lock_idle_joints);
-    Emulator::start(EmulatorConfig { scene: Arc::new(scene), pads: PadCalibration::DSA, hand_port: 0, tactile_port: 0, world_port: 0, lockstep, faults: Faults::default(), seed: 1 }).unwrap()
+    Emulator::start(EmulatorConfig {
+        scene: Arc::new(scene),
+        pads: PadCalibration::DSA,
+        hand_port: 0,
+        tactile_port: 0,
+        world_port: 0,
+        lockstep,
+        faults: Faults::default(),
+        seed: 1,
+    })
+    .unwrap()
 }
 
 /// A raw ASCII connection to the hand port.
@@ -243,7 +253,9 @@ fn a_pressed_pad_reads_the_fingertips_force_over_a_disc_in_its_middle() {
     let emu = emulator(false);
     let mut world = WorldClient::connect(emu.world_port, Duration::from_secs(5)).unwrap();
     // Bad presses are refused with the field named.
-    for (bad, field) in [(Press { pad: 6, force_n: 1.0 }, "press.pad"), (Press { pad: 0, force_n: -1.0 }, "press.force_n"), (Press { pad: 0, force_n: 51.0 }, "press.force_n")] {
+    for (bad, field) in
+        [(Press { pad: 6, force_n: 1.0 }, "press.pad"), (Press { pad: 0, force_n: -1.0 }, "press.force_n"), (Press { pad: 0, force_n: 51.0 }, "press.force_n")]
+    {
         let reply = world.call(&WorldRequest::Press(bad)).unwrap();
         assert_eq!(reply["ok"], false, "{bad:?}");
         assert!(reply["error"].as_str().unwrap().contains(field), "{reply}");

@@ -509,7 +509,19 @@ mod tests {
     /// reply's 11 bytes.
     #[test]
     fn matrix_info_and_sensitivity_bytes_are_as_the_vendor_library_reads_them() {
-        let m = MatrixInfo { error: 0, texel_width_mm: 3.4, texel_height_mm: 3.4, cells_x: 6, cells_y: 13, uid: [0; 6], hw_revision: 1, centre: [0.0; 3], theta: [0.0; 3], full_scale: 4095.0, features: 0 };
+        let m = MatrixInfo {
+            error: 0,
+            texel_width_mm: 3.4,
+            texel_height_mm: 3.4,
+            cells_x: 6,
+            cells_y: 13,
+            uid: [0; 6],
+            hw_revision: 1,
+            centre: [0.0; 3],
+            theta: [0.0; 3],
+            full_scale: 4095.0,
+            features: 0,
+        };
         let bytes = m.encode();
         assert_eq!(bytes.len(), 52);
         assert_eq!(f32::from_le_bytes([bytes[47], bytes[48], bytes[49], bytes[50]]), 4095.0, "read as a float it is 4095, not 5.7e-42");
@@ -581,13 +593,36 @@ mod tests {
 
     #[test]
     fn info_packets_round_trip() {
-        let c = ControllerInfo { error: 0, serial: 1234, hw_version: 1, sw_version: 0x0302, status: 0, features: 1, senscon: 2, interface: 1, can_baud: 1_000_000, can_id: 0x2A };
+        let c = ControllerInfo {
+            error: 0,
+            serial: 1234,
+            hw_version: 1,
+            sw_version: 0x0302,
+            status: 0,
+            features: 1,
+            senscon: 2,
+            interface: 1,
+            can_baud: 1_000_000,
+            can_id: 0x2A,
+        };
         assert_eq!(c.encode().len(), 18);
         assert_eq!(ControllerInfo::decode(&c.encode()).unwrap(), c);
         let s = SensorInfo { error: 0, matrices: 6, generated_by: 1, hw_revision: 2, serial: 99, features: 0 };
         assert_eq!(s.encode().len(), 12);
         assert_eq!(SensorInfo::decode(&s.encode()).unwrap(), s);
-        let m = MatrixInfo { error: 0, texel_width_mm: 3.4, texel_height_mm: 3.4, cells_x: 6, cells_y: 14, uid: [1, 2, 3, 4, 5, 6], hw_revision: 1, centre: [1.0, 2.0, 3.0], theta: [0.0, 90.0, 0.0], full_scale: 4095.0, features: 0 };
+        let m = MatrixInfo {
+            error: 0,
+            texel_width_mm: 3.4,
+            texel_height_mm: 3.4,
+            cells_x: 6,
+            cells_y: 14,
+            uid: [1, 2, 3, 4, 5, 6],
+            hw_revision: 1,
+            centre: [1.0, 2.0, 3.0],
+            theta: [0.0, 90.0, 0.0],
+            full_scale: 4095.0,
+            features: 0,
+        };
         assert_eq!(m.encode().len(), 52);
         assert_eq!(MatrixInfo::decode(&m.encode()).unwrap(), m);
     }

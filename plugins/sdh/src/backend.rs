@@ -16,18 +16,18 @@
 //! can still be reached and reports a [`BackendFault`]: the cell fails the episode, keeps its
 //! records and learner, and ends the run. Reconnecting is explicit: run again.
 
-use crate::world::{PlaceObject, WorldClient, WorldRequest};
 use crate::hand::{HandClient, HandError};
 use crate::link::Link;
 use crate::safety::{ANGLE_LIMITS_DEG, DeadMan, Limits, Stopper};
 use crate::sdh_wire::{self, BinaryRequest, NUM_AXES, code};
+use crate::settings::{Operator, SdhController, SdhProtocol, SdhSettings, Timing};
 use crate::tactile::TactileClient;
+use crate::world::{PlaceObject, WorldClient, WorldRequest};
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
 use liftcell_core::backend::{Backend, BackendFault, Load, ManualOperator, ObjectDue};
 use liftcell_core::cell::{CellSystems, Hand, SceneConfig, Tick};
 use liftcell_core::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, TactileFrame, firmware_deg_to_thesis_rad, thesis_rad_to_firmware_deg};
-use crate::settings::{Operator, SdhController, SdhProtocol, SdhSettings, Timing};
 use liftcell_core::scene::Scene;
 use std::time::{Duration, Instant};
 
@@ -159,7 +159,12 @@ impl Stopper for LinkStopper {
 
 fn limits_of(s: &SdhSettings) -> Limits {
     let arr = |v: &[f64]| -> [f64; NUM_AXES] { std::array::from_fn(|i| v.get(i).copied().unwrap_or(0.0)) };
-    Limits { angle_deg: ANGLE_LIMITS_DEG, velocity_deg_s: arr(&s.max_velocity_deg_s), acceleration_deg_s2: arr(&s.max_acceleration_deg_s2), current_a: s.current_limit_a }
+    Limits {
+        angle_deg: ANGLE_LIMITS_DEG,
+        velocity_deg_s: arr(&s.max_velocity_deg_s),
+        acceleration_deg_s2: arr(&s.max_acceleration_deg_s2),
+        current_a: s.current_limit_a,
+    }
 }
 
 /// Connects both controllers and prepares them: controller type, current limits, power,
@@ -265,7 +270,12 @@ pub fn sense(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, m
 }
 
 /// The commands in firmware order and units: target velocities (°/s) and accelerations.
-pub fn firmware_commands(cmd: &[JointMode; NUM_JOINTS], position_deg: &[f64; NUM_AXES], gain_per_s: f64, default_accel_deg_s2: &[f64; NUM_AXES]) -> ([f64; NUM_AXES], [f64; NUM_AXES]) {
+pub fn firmware_commands(
+    cmd: &[JointMode; NUM_JOINTS],
+    position_deg: &[f64; NUM_AXES],
+    gain_per_s: f64,
+    default_accel_deg_s2: &[f64; NUM_AXES],
+) -> ([f64; NUM_AXES], [f64; NUM_AXES]) {
     let q = firmware_deg_to_thesis_rad(position_deg);
     let mut v_thesis = [0.0; NUM_JOINTS];
     let mut a_thesis = [f64::NAN; NUM_JOINTS];
@@ -330,7 +340,9 @@ pub fn act(mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, han
             SdhController::Pose => {
                 let ahead: [f64; NUM_AXES] = std::array::from_fn(|i| d.position_deg[i] + v[i] * dt);
                 let target = d.limits.clamp_angles(&ahead).unwrap_or(d.position_deg);
-                let speed: [f64; NUM_AXES] = std::array::from_fn(|i| ((target[i] - d.position_deg[i]).abs() / dt).clamp(MIN_POSE_SPEED_DEG_S, d.limits.velocity_deg_s[i].max(MIN_POSE_SPEED_DEG_S)));
+                let speed: [f64; NUM_AXES] = std::array::from_fn(|i| {
+                    ((target[i] - d.position_deg[i]).abs() / dt).clamp(MIN_POSE_SPEED_DEG_S, d.limits.velocity_deg_s[i].max(MIN_POSE_SPEED_DEG_S))
+                });
                 d.hand.set("v", &speed)?;
                 d.hand.set("p", &target)?;
                 d.hand.move_to_targets()?;
@@ -380,7 +392,11 @@ pub fn step(mut backend: ResMut<SdhBackend>) {
 /// shows the empty support (the thesis's protocol: a reference frame without the object,
 /// then the object arrives). A person (`operator: Manual`) is asked by the camera source.
 pub fn clear_support(scene: Res<SceneConfig>, mut backend: ResMut<SdhBackend>, mut fault: ResMut<BackendFault>, mut due: MessageReader<ObjectDue>) {
-    if due.read().last().is_none() || fault.0.is_some() || scene.0.camera.source.ros2().is_none() || scene.0.features != liftcell_core::scene::FeatureSource::Vision {
+    if due.read().last().is_none()
+        || fault.0.is_some()
+        || scene.0.camera.source.ros2().is_none()
+        || scene.0.features != liftcell_core::scene::FeatureSource::Vision
+    {
         return;
     }
     let Some(d) = backend.driver().as_mut() else { return };

@@ -195,30 +195,32 @@ impl HandClient {
     pub fn binary_exchange(&mut self, req: &BinaryRequest) -> Result<BinaryResponse, HandError> {
         let with_crc = self.link.is_serial();
         let name = code::name(req.code).unwrap_or("?").to_owned();
-        self.exchange(&name, &req.encode(with_crc), |this| loop {
-            match BinaryResponse::decode(this.lines.pending(), with_crc) {
-                Ok(Some((resp, used))) => {
-                    this.lines.take(used);
-                    if resp.code != req.code {
+        self.exchange(&name, &req.encode(with_crc), |this| {
+            loop {
+                match BinaryResponse::decode(this.lines.pending(), with_crc) {
+                    Ok(Some((resp, used))) => {
+                        this.lines.take(used);
+                        if resp.code != req.code {
+                            this.stats.bad_messages += 1;
+                            return Parsed::Retry(format!("response to {:#04x} instead of {:#04x}", resp.code, req.code));
+                        }
+                        if resp.status != ErrorCode::SUCCESS {
+                            return Parsed::Done(Err(HandError::Controller { command: name.clone(), code: resp.status }));
+                        }
+                        return Parsed::Done(Ok(resp));
+                    }
+                    Ok(None) => return Parsed::NeedMore,
+                    Err(WireError::UnknownCode(b)) if b < 0x80 => {
+                        // Text where a binary response was due: an ASCII error line?
+                        let Some(line) = this.lines.next_line() else { return Parsed::NeedMore };
+                        if let Ok(AsciiLine::Error(code)) = sdh_wire::parse_ascii_line(&line) {
+                            return Parsed::Done(Err(HandError::Controller { command: name.clone(), code }));
+                        }
+                    }
+                    Err(e) => {
                         this.stats.bad_messages += 1;
-                        return Parsed::Retry(format!("response to {:#04x} instead of {:#04x}", resp.code, req.code));
+                        return Parsed::Retry(e.to_string());
                     }
-                    if resp.status != ErrorCode::SUCCESS {
-                        return Parsed::Done(Err(HandError::Controller { command: name.clone(), code: resp.status }));
-                    }
-                    return Parsed::Done(Ok(resp));
-                }
-                Ok(None) => return Parsed::NeedMore,
-                Err(WireError::UnknownCode(b)) if b < 0x80 => {
-                    // Text where a binary response was due: an ASCII error line?
-                    let Some(line) = this.lines.next_line() else { return Parsed::NeedMore };
-                    if let Ok(AsciiLine::Error(code)) = sdh_wire::parse_ascii_line(&line) {
-                        return Parsed::Done(Err(HandError::Controller { command: name.clone(), code }));
-                    }
-                }
-                Err(e) => {
-                    this.stats.bad_messages += 1;
-                    return Parsed::Retry(e.to_string());
                 }
             }
         })

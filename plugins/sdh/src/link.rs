@@ -44,7 +44,9 @@ impl Link {
                 Ok(Link::Tcp(s))
             }
             #[cfg(not(feature = "serial"))]
-            Endpoint::Serial { path } => Err(io::Error::new(io::ErrorKind::Unsupported, format!("{path}: liftcell-sdh was built without its `serial` feature (TCP only)"))),
+            Endpoint::Serial { path } => {
+                Err(io::Error::new(io::ErrorKind::Unsupported, format!("{path}: liftcell-sdh was built without its `serial` feature (TCP only)")))
+            }
             #[cfg(feature = "serial")]
             Endpoint::Serial { path } => {
                 let p = serialport::new(path, BAUD)

@@ -114,25 +114,27 @@ impl DeadMan {
         let shared = Arc::new(Mutex::new(DeadManState { last_feed: Instant::now(), stopped: false, powered_off: false, quit: false }));
         let s = shared.clone();
         let poll = (stop_after / 4).clamp(Duration::from_millis(1), Duration::from_millis(20));
-        let thread = std::thread::spawn(move || loop {
-            std::thread::sleep(poll);
-            let (do_stop, do_off) = {
-                let Ok(mut st) = s.lock() else { return };
-                if st.quit {
-                    return;
+        let thread = std::thread::spawn(move || {
+            loop {
+                std::thread::sleep(poll);
+                let (do_stop, do_off) = {
+                    let Ok(mut st) = s.lock() else { return };
+                    if st.quit {
+                        return;
+                    }
+                    let silent = st.last_feed.elapsed();
+                    let stop = silent >= stop_after && !st.stopped;
+                    let off = silent >= stop_after + power_off_after && !st.powered_off;
+                    st.stopped |= stop;
+                    st.powered_off |= off;
+                    (stop, off)
+                };
+                if do_stop {
+                    stopper.stop();
                 }
-                let silent = st.last_feed.elapsed();
-                let stop = silent >= stop_after && !st.stopped;
-                let off = silent >= stop_after + power_off_after && !st.powered_off;
-                st.stopped |= stop;
-                st.powered_off |= off;
-                (stop, off)
-            };
-            if do_stop {
-                stopper.stop();
-            }
-            if do_off {
-                stopper.power_off();
+                if do_off {
+                    stopper.power_off();
+                }
             }
         });
         Self { shared, thread: Some(thread) }
@@ -151,7 +153,6 @@ impl DeadMan {
     pub fn powered_off(&self) -> bool {
         self.shared.lock().map(|s| s.powered_off).unwrap_or(true)
     }
-
 }
 
 impl Drop for DeadMan {
@@ -171,12 +172,7 @@ mod tests {
     use std::sync::mpsc;
 
     fn limits() -> Limits {
-        Limits {
-            angle_deg: ANGLE_LIMITS_DEG,
-            velocity_deg_s: VELOCITY_LIMITS_DEG_S,
-            acceleration_deg_s2: ACCELERATION_LIMITS_DEG_S2,
-            current_a: 0.5,
-        }
+        Limits { angle_deg: ANGLE_LIMITS_DEG, velocity_deg_s: VELOCITY_LIMITS_DEG_S, acceleration_deg_s2: ACCELERATION_LIMITS_DEG_S2, current_a: 0.5 }
     }
 
     #[test]

@@ -120,7 +120,10 @@ pub fn check(sdh: &SdhSettings, scene: &Scene) -> Vec<(String, String)> {
             Endpoint::Serial { .. } => {}
         }
     }
-    for (name, v, hw) in [("backend.max_velocity_deg_s", &sdh.max_velocity_deg_s, VELOCITY_LIMITS_DEG_S), ("backend.max_acceleration_deg_s2", &sdh.max_acceleration_deg_s2, ACCELERATION_LIMITS_DEG_S2)] {
+    for (name, v, hw) in [
+        ("backend.max_velocity_deg_s", &sdh.max_velocity_deg_s, VELOCITY_LIMITS_DEG_S),
+        ("backend.max_acceleration_deg_s2", &sdh.max_acceleration_deg_s2, ACCELERATION_LIMITS_DEG_S2),
+    ] {
         if v.len() != 7 {
             bad(name, format!("expected 7 values (firmware axes 0–6), got {}", v.len()));
         } else if let Some((i, x)) = v.iter().enumerate().find(|(i, x)| !(x.is_finite() && **x > 0.0 && **x <= hw[*i])) {

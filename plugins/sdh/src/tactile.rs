@@ -2,8 +2,8 @@
 
 use crate::dsa_wire::{ControllerInfo, FrameDecoder, FullFrame, MatrixInfo, Packet, SensorInfo, flags, id};
 use crate::link::Link;
-use liftcell_core::hand::{NUM_PADS, pad_cells};
 use crate::settings::Endpoint;
+use liftcell_core::hand::{NUM_PADS, pad_cells};
 use std::time::{Duration, Instant};
 
 /// What went wrong with the tactile controller.

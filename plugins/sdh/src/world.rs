@@ -55,7 +55,6 @@ impl Faults {
     }
 }
 
-
 /// The longest world-port request, bytes (a place request is a few hundred).
 pub const MAX_WORLD_REQUEST: usize = 65_536;
 
@@ -90,7 +89,11 @@ impl PlaceObject {
                 bad(f, m);
             }
         }
-        for (f, v) in [("compliance.stiffness_n_per_m", self.compliance.stiffness_n_per_m), ("compliance.damping_ratio", self.compliance.damping_ratio), ("damage_pressure_kpa", self.damage_pressure_kpa)] {
+        for (f, v) in [
+            ("compliance.stiffness_n_per_m", self.compliance.stiffness_n_per_m),
+            ("compliance.damping_ratio", self.compliance.damping_ratio),
+            ("damage_pressure_kpa", self.damage_pressure_kpa),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 bad(f, format!("must be positive, got {v}"));
             }
@@ -212,7 +215,6 @@ pub struct Status {
     #[serde(default)]
     pub pad_force_n: [f64; NUM_PADS],
 }
-
 
 /// The longest world-port reply a client takes, bytes: a status carries up to the
 /// emulator's last 1,000 events (about 60 KB).

@@ -174,10 +174,8 @@ impl DepthCamera {
                 }
             }
         }
-        cam.plane_edges = (0..h)
-            .flat_map(|v| (1..w - 1).map(move |u| v * w + u))
-            .filter(|&i| plane[i - 1] < plane[i] - 0.02 || plane[i + 1] < plane[i] - 0.02)
-            .collect();
+        cam.plane_edges =
+            (0..h).flat_map(|v| (1..w - 1).map(move |u| v * w + u)).filter(|&i| plane[i - 1] < plane[i] - 0.02 || plane[i + 1] < plane[i] - 0.02).collect();
         cam.plane = plane;
         cam
     }

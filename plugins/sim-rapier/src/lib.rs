@@ -25,10 +25,10 @@ use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
 use liftcell_core::backend::{Backend, BackendFault, DepthFrames, FoodPressure, LinkPoses, Load, ObjectDue, ObjectPose};
 use liftcell_core::cell::{CellSystems, Hand, RolloutRng, SceneConfig, Tick};
-use liftcell_core::scene::FeatureSource;
 use liftcell_core::hand::{JointCommand, JointState, TactileFrame};
-pub use settings::{Placement, SimSettings};
+use liftcell_core::scene::FeatureSource;
 use model::HandModel;
+pub use settings::{Placement, SimSettings};
 use std::sync::Arc;
 use world::SimWorld;
 

@@ -91,49 +91,43 @@ impl HandModel {
         let conv = |message: String| KinematicsError::Convention { path: shown.clone(), message };
         let root = kinematics::urdf_root(&robot, conv)?;
         let mut links = vec![Self::link(root, None, None)];
-        kinematics::walk_urdf(
-            &robot,
-            root,
-            (0usize, Pose::IDENTITY),
-            conv,
-            |&(index, offset), j, child| {
-                let origin = offset * pose_of(&j.origin);
-                match j.joint_type {
-                    urdf_rs::JointType::Fixed => {
-                        // Merge into the parent: colliders only (pads carry no mass here).
-                        let pad = kinematics::pad_matrix(child);
-                        for c in &child.collision {
-                            if let urdf_rs::Geometry::Box { size } = &c.geometry {
-                                let [x, y, z] = size.0;
-                                links[index].colliders.push(BoxCollider {
-                                    pose: origin * pose_of(&c.origin),
-                                    half_extents: Vector::new(x as f32, y as f32, z as f32) * 0.5,
-                                    pad,
-                                });
-                            }
+        kinematics::walk_urdf(&robot, root, (0usize, Pose::IDENTITY), conv, |&(index, offset), j, child| {
+            let origin = offset * pose_of(&j.origin);
+            match j.joint_type {
+                urdf_rs::JointType::Fixed => {
+                    // Merge into the parent: colliders only (pads carry no mass here).
+                    let pad = kinematics::pad_matrix(child);
+                    for c in &child.collision {
+                        if let urdf_rs::Geometry::Box { size } = &c.geometry {
+                            let [x, y, z] = size.0;
+                            links[index].colliders.push(BoxCollider {
+                                pose: origin * pose_of(&c.origin),
+                                half_extents: Vector::new(x as f32, y as f32, z as f32) * 0.5,
+                                pad,
+                            });
                         }
-                        Ok((index, origin))
                     }
-                    urdf_rs::JointType::Revolute => {
-                        let firmware_axis = kinematics::firmware_axis(j).map_err(conv)?;
-                        let [ax, ay, az] = j.axis.xyz.0;
-                        let joint = JointModel {
-                            name: j.name.clone(),
-                            origin,
-                            axis: Vector::new(ax as f32, ay as f32, az as f32).normalize(),
-                            lower: j.limit.lower as f32,
-                            upper: j.limit.upper as f32,
-                            effort: j.limit.effort as f32,
-                            velocity: j.limit.velocity as f32,
-                            firmware_axis,
-                        };
-                        links.push(Self::link(child, Some(index), Some(joint)));
-                        Ok((links.len() - 1, Pose::IDENTITY))
-                    }
-                    ref other => Err(conv(format!("joint `{}` has unsupported type {other:?}", j.name))),
+                    Ok((index, origin))
                 }
-            },
-        )?;
+                urdf_rs::JointType::Revolute => {
+                    let firmware_axis = kinematics::firmware_axis(j).map_err(conv)?;
+                    let [ax, ay, az] = j.axis.xyz.0;
+                    let joint = JointModel {
+                        name: j.name.clone(),
+                        origin,
+                        axis: Vector::new(ax as f32, ay as f32, az as f32).normalize(),
+                        lower: j.limit.lower as f32,
+                        upper: j.limit.upper as f32,
+                        effort: j.limit.effort as f32,
+                        velocity: j.limit.velocity as f32,
+                        firmware_axis,
+                    };
+                    links.push(Self::link(child, Some(index), Some(joint)));
+                    Ok((links.len() - 1, Pose::IDENTITY))
+                }
+                ref other => Err(conv(format!("joint `{}` has unsupported type {other:?}", j.name))),
+            }
+        })?;
         let kinematics = HandKinematics::cached(path)?;
         let model = Self { links, kinematics };
         for pad in 0..liftcell_core::hand::NUM_PADS {

@@ -49,15 +49,7 @@ impl PadGeometry {
 /// `skin_m` is the distance over which the pad's elastomer spreads load. If no texel centre is
 /// within the skin (a contact on the pad's very edge), the whole force goes to the texel
 /// nearest the object, so force is never lost.
-pub fn texel_forces(
-    pad: &PadGeometry,
-    pad_pose: &Pose,
-    object: &dyn Shape,
-    object_pose: &Pose,
-    force_n: f64,
-    skin_m: f32,
-    out: &mut Vec<f64>,
-) {
+pub fn texel_forces(pad: &PadGeometry, pad_pose: &Pose, object: &dyn Shape, object_pose: &Pose, force_n: f64, skin_m: f32, out: &mut Vec<f64>) {
     let mut distances = Vec::new();
     if force_n > 0.0 {
         texel_distances(pad, pad_pose, object, object_pose, &mut distances);
@@ -84,7 +76,7 @@ pub fn spread_force(pad: &PadGeometry, distances: &[f32], force_n: f64, skin_m: 
     let n = pad.cells_x * pad.cells_y;
     out.clear();
     out.resize(n, 0.0);
-    if !(force_n > 0.0) || distances.len() != n {
+    if force_n.is_nan() || force_n <= 0.0 || distances.len() != n {
         return;
     }
     let mut total = 0.0f64;

@@ -179,8 +179,8 @@ impl<'a> Mesh<'a> {
         let det = jac.determinant();
         let inv = jac.try_inverse().filter(|_| det > 0.0).ok_or_else(|| format!("a cell of the soft-body mesh is inverted (det J = {det:e})"))?;
         let mut b = nalgebra::SMatrix::<f64, 6, 24>::zeros();
-        for c in 0..8 {
-            let g = inv * Vector3::new(dn[c][0], dn[c][1], dn[c][2]);
+        for (c, d) in dn.iter().enumerate().take(8) {
+            let g = inv * Vector3::new(d[0], d[1], d[2]);
             let col = 3 * c;
             b[(0, col)] = g.x;
             b[(1, col + 1)] = g.y;
@@ -227,7 +227,14 @@ impl Assembled {
         // carries nothing, it only removes the rigid motions from the factorisation.
         let (ci, cj) = (nx / 2, n / 2);
         let id = |i, j, k| mesh.id(i, j, k);
-        let fixed = [3 * id(ci, cj, cj), 3 * id(ci, cj, cj) + 1, 3 * id(ci, cj, cj) + 2, 3 * id(ci + 1, cj, cj) + 1, 3 * id(ci + 1, cj, cj) + 2, 3 * id(ci, cj + 1, cj) + 2];
+        let fixed = [
+            3 * id(ci, cj, cj),
+            3 * id(ci, cj, cj) + 1,
+            3 * id(ci, cj, cj) + 2,
+            3 * id(ci + 1, cj, cj) + 1,
+            3 * id(ci + 1, cj, cj) + 2,
+            3 * id(ci, cj + 1, cj) + 2,
+        ];
         let node_count = mesh.node_count();
         let ndof = 3 * node_count;
         let mut is_fixed = vec![false; ndof];
@@ -292,12 +299,12 @@ impl RigidModes {
         }
         let mut modes = Self { com, g_inv: Matrix6::zeros() };
         let mut g = Matrix6::<f64>::zeros();
-        for node in 0..mesh.node_count() {
+        for (node, &m) in mass.iter().enumerate().take(mesh.node_count()) {
             for dof in 0..3 {
                 let row = modes.row(mesh, node, dof);
                 for a in 0..6 {
                     for b in 0..6 {
-                        g[(a, b)] += mass[node] * row[a] * row[b];
+                        g[(a, b)] += m * row[a] * row[b];
                     }
                 }
             }
@@ -405,9 +412,9 @@ fn unit_load_responses(mesh: &Mesh, assembled: &Assembled, modes: &RigidModes, c
         let node = c.mesh_ids[ci];
         let f = [-c.normals[ci][0], -c.normals[ci][1], -c.normals[ci][2]];
         let mut pt_f = Vector6::<f64>::zeros();
-        for dof in 0..3 {
+        for (dof, &fd) in f.iter().enumerate() {
             let row = modes.row(mesh, node, dof);
-            (0..6).for_each(|a| pt_f[a] += row[a] * f[dof]);
+            (0..6).for_each(|a| pt_f[a] += row[a] * fd);
         }
         let q = g_inv * pt_f;
         for m in 0..node_count {
@@ -557,12 +564,7 @@ impl SoftModel {
         let span = (ra[hi] - ra[lo]).rem_euclid(std::f64::consts::TAU);
         let tr = if span > 0.0 { ((theta - ra[lo]).rem_euclid(std::f64::consts::TAU) / span).clamp(0.0, 1.0) } else { 0.0 };
         let at = |c: usize, r: usize| self.grid[c * m + r];
-        Some([
-            (at(ci, lo), (1.0 - tx) * (1.0 - tr)),
-            (at(ci, hi), (1.0 - tx) * tr),
-            (at(ci + 1, lo), tx * (1.0 - tr)),
-            (at(ci + 1, hi), tx * tr),
-        ])
+        Some([(at(ci, lo), (1.0 - tx) * (1.0 - tr)), (at(ci, hi), (1.0 - tx) * tr), (at(ci + 1, lo), tx * (1.0 - tr)), (at(ci + 1, hi), tx * tr)])
     }
 }
 
@@ -861,11 +863,7 @@ impl SoftFood {
         // Body frame → object frame (see `to_body`).
         let q = [f64::from(local.y) / s, -f64::from(local.x) / s, f64::from(local.z) / s];
         let Some(weights) = self.model.surface_weights(q) else { return 0.0 };
-        weights
-            .iter()
-            .filter(|(i, _)| self.owner[*i] == pad)
-            .map(|&(i, wt)| wt * self.forces[i] / (self.model.areas[i] * s * s))
-            .sum()
+        weights.iter().filter(|(i, _)| self.owner[*i] == pad).map(|&(i, wt)| wt * self.forces[i] / (self.model.areas[i] * s * s)).sum()
     }
 }
 

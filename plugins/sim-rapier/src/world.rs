@@ -9,15 +9,14 @@
 
 use crate::model::{HandModel, LinkModel};
 use crate::sensing::{PadGeometry, spread_force, texel_distances, to_raw};
+use crate::settings::{Placement, SimSettings};
 use crate::soft::{PadContact, SoftFood};
 use liftcell_core::food::{FoodSample, FoodShape};
 use liftcell_core::hand::{FIRMWARE_TO_THESIS, JointMode, NUM_JOINTS, NUM_PADS, PadCalibration, pad_cells};
-use crate::settings::{Placement, SimSettings};
-use rapier3d::dynamics::{
-    GenericJointBuilder, JointAxesMask, JointAxis, MotorModel, ImpulseJointHandle, RigidBodyBuilder, RigidBodyHandle,
-    SpringCoefficients,
-};
 use rapier3d::dynamics::CoefficientCombineRule;
+use rapier3d::dynamics::{
+    GenericJointBuilder, ImpulseJointHandle, JointAxesMask, JointAxis, MotorModel, RigidBodyBuilder, RigidBodyHandle, SpringCoefficients,
+};
 use rapier3d::geometry::{ColliderBuilder, ColliderHandle, Group, InteractionGroups, InteractionTestMode};
 use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::parry::mass_properties::MassProperties;
@@ -253,8 +252,7 @@ impl SimWorld {
         for (index, link) in model.links.iter().enumerate() {
             let pose = poses[index];
             let q0 = link.joint.as_ref().map_or(0.0, |j| (pregrasp[FIRMWARE_TO_THESIS[j.firmware_axis]] as f32).clamp(j.lower, j.upper));
-            let lock = settings.lock_idle_joints
-                && link.joint.as_ref().is_some_and(|j| !PINCH_THESIS_JOINTS.contains(&FIRMWARE_TO_THESIS[j.firmware_axis]));
+            let lock = settings.lock_idle_joints && link.joint.as_ref().is_some_and(|j| !PINCH_THESIS_JOINTS.contains(&FIRMWARE_TO_THESIS[j.firmware_axis]));
             if let (true, Some(parent), Some(j)) = (lock, link.parent, &link.joint) {
                 // Fused into the parent at its pre-grasp angle: no joint for the solver.
                 let body = bodies[parent];
@@ -266,16 +264,11 @@ impl SimWorld {
                 continue;
             }
             let builder = if link.parent.is_none() { RigidBodyBuilder::fixed() } else { RigidBodyBuilder::dynamic() };
-            let body = world.insert_body(
-                builder
-                    .pose(pose)
-                    .can_sleep(false)
-                    .additional_mass_properties(MassProperties::new(
-                        link.com,
-                        link.mass.max(1e-3),
-                        link.inertia.max(Vector::splat(1e-7)) + Vector::splat(if link.parent.is_some() { settings.armature_kg_m2 as f32 } else { 0.0 }),
-                    )),
-            );
+            let body = world.insert_body(builder.pose(pose).can_sleep(false).additional_mass_properties(MassProperties::new(
+                link.com,
+                link.mass.max(1e-3),
+                link.inertia.max(Vector::splat(1e-7)) + Vector::splat(if link.parent.is_some() { settings.armature_kg_m2 as f32 } else { 0.0 }),
+            )));
             bodies.push(body);
             offsets.push(Pose::IDENTITY);
             Self::add_colliders(world, link, body, Pose::IDENTITY, hand_groups, distal_radius, &mut pads);
@@ -289,7 +282,15 @@ impl SimWorld {
 
     /// The revolute joint of a link on its parent's body (which carries the parent link at
     /// `parent_offset`), starting at the pre-grasp angle `q0`, with its servo's state.
-    fn servo(world: &mut PhysicsWorld, j: &crate::model::JointModel, parent: RigidBodyHandle, parent_offset: Pose, body: RigidBodyHandle, q0: f32, settings: &SimSettings) -> Servo {
+    fn servo(
+        world: &mut PhysicsWorld,
+        j: &crate::model::JointModel,
+        parent: RigidBodyHandle,
+        parent_offset: Pose,
+        body: RigidBodyHandle,
+        q0: f32,
+        settings: &SimSettings,
+    ) -> Servo {
         // Align the joint frame's x axis with the URDF axis: rapier revolutes about x.
         let align = Pose::from_rotation(Rotation::from_rotation_arc(Vector::X, j.axis));
         let frame1 = parent_offset * j.origin * align;
@@ -367,10 +368,7 @@ impl SimWorld {
                 ),
                 None => (ColliderBuilder::cuboid(he.x, he.y, he.z), Pose::IDENTITY),
             };
-            let handle = world.insert_collider(
-                shape.position(offset * c.pose * local).density(0.0).friction(1.0).collision_groups(groups).build(),
-                Some(body),
-            );
+            let handle = world.insert_collider(shape.position(offset * c.pose * local).density(0.0).friction(1.0).collision_groups(groups).build(), Some(body));
             if let Some(index) = c.pad {
                 let (cells_x, cells_y) = pad_cells(index);
                 let geometry = PadGeometry {
@@ -413,14 +411,12 @@ impl SimWorld {
         // The body's y axis is the object's length, laid along the world x axis (across the
         // pinch); body −x is the object's width (the pinch direction), z is up.
         let rotation = Rotation::from_rotation_z(-std::f32::consts::FRAC_PI_2);
-        let body = self.world.insert_body(
-            RigidBodyBuilder::dynamic().pose(Pose::from_parts(centre, rotation)).gravity_scale(0.0).can_sleep(false).linear_damping(0.0),
-        );
+        let body = self
+            .world
+            .insert_body(RigidBodyBuilder::dynamic().pose(Pose::from_parts(centre, rotation)).gravity_scale(0.0).can_sleep(false).linear_damping(0.0));
         let shape = match food.shape {
             FoodShape::Cylinder { radius_m, length_m } => ColliderBuilder::cylinder(0.5 * length_m as f32, radius_m as f32),
-            FoodShape::Capsule { radius_m, length_m } => {
-                ColliderBuilder::capsule_y((0.5 * length_m - radius_m).max(0.0) as f32, radius_m as f32)
-            }
+            FoodShape::Capsule { radius_m, length_m } => ColliderBuilder::capsule_y((0.5 * length_m - radius_m).max(0.0) as f32, radius_m as f32),
             FoodShape::Ellipsoid { length_m, width_m, height_m } => {
                 // rapier has no ellipsoid: the convex hull of 24 × 48 points on its surface.
                 let (a, b, c) = (0.5 * length_m as f32, 0.5 * width_m as f32, 0.5 * height_m as f32);
@@ -641,7 +637,9 @@ impl SimWorld {
         for (i, pad) in self.pads.iter().enumerate().take(NUM_PADS) {
             if pad.force_accum > 0.0 && !self.distances[i].is_empty() {
                 let soft_spread = match (&self.soft, object_pose, self.world.colliders.get(pad.collider)) {
-                    (Some(soft), Some(obj), Some(c)) => soft_texels(soft, &obj, i, &pad.geometry, &(*c.position() * pad.frame), pad.force_accum, &mut self.texel_scratch),
+                    (Some(soft), Some(obj), Some(c)) => {
+                        soft_texels(soft, &obj, i, &pad.geometry, &(*c.position() * pad.frame), pad.force_accum, &mut self.texel_scratch)
+                    }
                     _ => false,
                 };
                 if !soft_spread {
@@ -668,7 +666,7 @@ impl SimWorld {
         let stiffness = self.object_compliance.map_or(f64::INFINITY, |c| c.stiffness_n_per_m);
         let mut peak: f64 = 0.0;
         for (i, pad) in self.pads.iter().enumerate().take(NUM_PADS) {
-            if !(pad.force_accum > 0.0) || self.distances[i].is_empty() {
+            if pad.force_accum.is_nan() || pad.force_accum <= 0.0 || self.distances[i].is_empty() {
                 continue;
             }
             let give = (pad.force_accum / stiffness).min(0.02);
@@ -812,7 +810,8 @@ mod tests {
 
     #[test]
     fn a_soft_object_is_indented_and_its_texels_add_up_to_the_contact_force() {
-        let tissue = liftcell_core::food::SoftBody { young_modulus_kpa: 150.0, poisson_ratio: 0.25, yield_stress_kpa: 20.0, bruise_volume_mm3: 500.0, cell_mm: 10.0 };
+        let tissue =
+            liftcell_core::food::SoftBody { young_modulus_kpa: 150.0, poisson_ratio: 0.25, yield_stress_kpa: 20.0, bruise_volume_mm3: 500.0, cell_mm: 10.0 };
         let food = FoodSample { soft: Some(tissue), ..lettuce() };
         // A moderate steady squeeze (the closing servos' torque capped so the grip settles
         // near 10 N per pad, the force a head is held with; at the full 6 N·m the armature-
