@@ -9,6 +9,13 @@ cd "$(dirname "$0")/.."
 root=$PWD
 work=$root/target/viewer-test
 
+echo "== rustfmt and clippy (every warning is an error)"
+cargo fmt --all --check
+cargo fmt --manifest-path python/Cargo.toml --check
+cargo fmt --manifest-path fuzz/Cargo.toml --check
+cargo clippy --workspace --all-targets --release --features liftcell/ros2 -- -D warnings
+CARGO_TARGET_DIR="$root/target" cargo clippy --manifest-path python/Cargo.toml --all-targets --release -- -D warnings
+
 echo "== cargo tests (with the ROS 2 feature)"
 cargo test --workspace --release --features liftcell/ros2
 

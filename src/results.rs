@@ -168,7 +168,9 @@ pub fn write_success_by_type_plot(stem: &Path, result: &RunResult, window: usize
 /// Returns the figure file stems written.
 pub fn write_study_figures(dir: &Path, results: &[RunResult], window: usize) -> Result<Vec<String>, CellError> {
     type Metric = fn(&EpisodeRecord) -> f64;
-    let figures: [(&str, &str, &str, Option<(f64, f64)>, bool, Metric); 6] = [
+    /// File stem, title, y label, y range, smoothed, the metric.
+    type Figure<'a> = (&'a str, &'a str, &'a str, Option<(f64, f64)>, bool, Metric);
+    let figures: [Figure<'_>; 6] = [
         ("success", "success rate (moving average)", "success", Some((0.0, 1.02)), false, |r| f64::from(u8::from(r.success))),
         ("r0", "outer reward r0 (fig. 8-1)", "r0", None, true, |r| r.learning.r0),
         ("J", "return J (fig. 8-2)", "J", None, true, |r| r.learning.j),
@@ -333,17 +335,17 @@ pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), Cell
 /// gone), or one inside a folder the same command reads (`inputs`: a recording). `flag`
 /// names the option in the message.
 pub fn check_output(flag: &str, out: &Path, inputs: &[&Path]) -> Result<(), String> {
-    if let Ok(m) = std::fs::symlink_metadata(out) {
-        if !m.file_type().is_file() {
-            let what = if m.file_type().is_symlink() {
-                "a symbolic link"
-            } else if m.is_dir() {
-                "a directory"
-            } else {
-                "not a regular file (a device, a FIFO or a socket)"
-            };
-            return Err(format!("{flag} {}: is {what}; write to a regular file or a new path", out.display()));
-        }
+    if let Ok(m) = std::fs::symlink_metadata(out)
+        && !m.file_type().is_file()
+    {
+        let what = if m.file_type().is_symlink() {
+            "a symbolic link"
+        } else if m.is_dir() {
+            "a directory"
+        } else {
+            "not a regular file (a device, a FIFO or a socket)"
+        };
+        return Err(format!("{flag} {}: is {what}; write to a regular file or a new path", out.display()));
     }
     let absolute = |p: &Path| -> PathBuf {
         let p = if p.is_absolute() { p.to_owned() } else { std::env::current_dir().map(|d| d.join(p)).unwrap_or_else(|_| p.to_owned()) };

@@ -16,6 +16,7 @@ pub fn wanted(scene: &Scene) -> bool {
 /// `backend` with the scene's ROS 2 camera source and live bridge in each cell. A ROS 2
 /// camera is one camera: its cells run one at a time (the installer becomes exclusive).
 #[cfg(feature = "ros2")]
+#[allow(clippy::boxed_local, reason = "the installer comes boxed from the registry and goes back boxed; the build without ROS 2 has the same signature")]
 pub fn extend(scene: &Scene, feed: &[FeedType], algorithm: Algorithm, backend: Box<BackendInstaller>) -> Result<Box<BackendInstaller>, String> {
     use liftcell_core::scene::ros_domain;
     use liftcell_ros2::camera::{CameraLink, Ros2CameraPlugin};

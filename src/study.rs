@@ -194,7 +194,7 @@ pub struct Shard {
 pub fn study_fingerprint(scene: &Scene, feed: &[FeedType], algorithm: Algorithm, seed: u64, episodes: usize, rollouts: usize) -> String {
     use sha2::Digest as _;
     let mut h = sha2::Sha256::new();
-    for part in [scene.composed.text.as_str(), &scene.backend.as_ron(), algorithm.cli_name(), env!("CARGO_PKG_VERSION")] {
+    for part in [scene.composed.text.as_str(), scene.backend.as_ron(), algorithm.cli_name(), env!("CARGO_PKG_VERSION")] {
         h.update(part.as_bytes());
         h.update([0]);
     }
@@ -240,7 +240,7 @@ pub fn run_study(
             recorder = recorder.with_kinematics(k, shapes.into_iter().map(|s| s.name).collect());
         }
         let recorder = std::sync::Mutex::new(Some(recorder));
-        backend = Box::new(backend.and_then(move |app: &mut bevy_app::App| {
+        *backend = backend.and_then(move |app: &mut bevy_app::App| {
             // Roll-out 0's cell only (the others run beside it, in any order).
             if app.world().resource::<liftcell_core::cell::EpisodeLog>().rollout != 0 {
                 return;
@@ -248,7 +248,7 @@ pub fn run_study(
             if let Some(r) = recorder.lock().ok().and_then(|mut r| r.take()) {
                 install_recorder(app, r);
             }
-        }));
+        });
     }
     std::fs::create_dir_all(out).map_err(io(out))?;
     let start = Instant::now();

@@ -620,6 +620,49 @@ impl Parser<'_> {
     }
 }
 
+/// From `key: [ (a: 1, b: …` up to an offset: the index of the list entry the offset is in and
+/// the last field name written in that entry, if the key's value is a list.
+fn list_entry_field(tail: &str) -> Option<(usize, Option<String>)> {
+    let after_key = tail.find(':').map(|i| &tail[i + 1..])?;
+    let trimmed = after_key.trim_start();
+    let body = trimmed.strip_prefix('[')?;
+    let (mut depth, mut index, mut in_string, mut escaped) = (0i32, 0usize, false, false);
+    let mut ident = String::new();
+    let mut field: Option<String> = None;
+    for c in body.chars() {
+        if in_string {
+            match (escaped, c) {
+                (true, _) => escaped = false,
+                (false, '\\') => escaped = true,
+                (false, '"') => in_string = false,
+                _ => {}
+            }
+            continue;
+        }
+        match c {
+            '"' => in_string = true,
+            '(' | '[' | '{' => {
+                depth += 1;
+                ident.clear();
+            }
+            ')' | ']' | '}' => {
+                depth -= 1;
+                if depth < 0 {
+                    return None;
+                }
+            }
+            ',' if depth == 0 => {
+                index += 1;
+                field = None;
+            }
+            ':' if depth == 1 && !ident.is_empty() => field = Some(std::mem::take(&mut ident)),
+            c if c.is_alphanumeric() || c == '_' => ident.push(c),
+            _ => ident.clear(),
+        }
+    }
+    Some((index, field))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -710,47 +753,4 @@ mod tests {
             assert!(r.is_err(), "{text:?} must be refused");
         }
     }
-}
-
-/// From `key: [ (a: 1, b: …` up to an offset: the index of the list entry the offset is in and
-/// the last field name written in that entry, if the key's value is a list.
-fn list_entry_field(tail: &str) -> Option<(usize, Option<String>)> {
-    let after_key = tail.find(':').map(|i| &tail[i + 1..])?;
-    let trimmed = after_key.trim_start();
-    let body = trimmed.strip_prefix('[')?;
-    let (mut depth, mut index, mut in_string, mut escaped) = (0i32, 0usize, false, false);
-    let mut ident = String::new();
-    let mut field: Option<String> = None;
-    for c in body.chars() {
-        if in_string {
-            match (escaped, c) {
-                (true, _) => escaped = false,
-                (false, '\\') => escaped = true,
-                (false, '"') => in_string = false,
-                _ => {}
-            }
-            continue;
-        }
-        match c {
-            '"' => in_string = true,
-            '(' | '[' | '{' => {
-                depth += 1;
-                ident.clear();
-            }
-            ')' | ']' | '}' => {
-                depth -= 1;
-                if depth < 0 {
-                    return None;
-                }
-            }
-            ',' if depth == 0 => {
-                index += 1;
-                field = None;
-            }
-            ':' if depth == 1 && !ident.is_empty() => field = Some(std::mem::take(&mut ident)),
-            c if c.is_alphanumeric() || c == '_' => ident.push(c),
-            _ => ident.clear(),
-        }
-    }
-    Some((index, field))
 }

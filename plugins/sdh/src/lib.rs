@@ -25,7 +25,9 @@ pub mod settings;
 pub mod tactile;
 pub mod world;
 
+pub use backend::SdhPlugin;
 pub use liftcell_sdh_wire::{crc, dsa_wire, errors, sdh_wire};
+pub use settings::SdhSettings;
 
 #[cfg(test)]
 mod tests {
@@ -37,6 +39,3 @@ mod tests {
         assert_eq!(crate::dsa_wire::NUM_PADS, liftcell_core::hand::NUM_PADS);
     }
 }
-
-pub use backend::SdhPlugin;
-pub use settings::SdhSettings;
