@@ -35,6 +35,33 @@ struct Cli {
     command: Command,
 }
 
+/// An algorithm on the command line, by its one name (`Algorithm::cli_name`): clap lists
+/// the five in `--help` and refuses any other with them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct AlgorithmArg(Algorithm);
+
+/// Every algorithm, in `Algorithm::ALL`'s order.
+const ALGORITHMS: [AlgorithmArg; 5] = {
+    let a = Algorithm::ALL;
+    [AlgorithmArg(a[0]), AlgorithmArg(a[1]), AlgorithmArg(a[2]), AlgorithmArg(a[3]), AlgorithmArg(a[4])]
+};
+
+impl clap::ValueEnum for AlgorithmArg {
+    fn value_variants<'a>() -> &'a [Self] {
+        &ALGORITHMS
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.0.cli_name()))
+    }
+}
+
+impl std::fmt::Display for AlgorithmArg {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.0.cli_name())
+    }
+}
+
 /// How many roll-outs and episodes, and the seed: the scene's unless given.
 #[derive(Args)]
 struct StudySize {
@@ -114,9 +141,9 @@ enum Command {
 struct RunArgs {
     /// The scene file (RON).
     scene: PathBuf,
-    /// lift | flat-qlambda | lift-no-assumptions | lift-cmaes | romano (default: the scene's).
+    /// The algorithm (default: the scene's).
     #[arg(long)]
-    algorithm: Option<String>,
+    algorithm: Option<AlgorithmArg>,
     #[command(flatten)]
     size: StudySize,
     /// Output folder.
@@ -196,9 +223,9 @@ struct ReplayArgs {
 struct ExperimentArgs {
     /// The scene file (RON).
     scene: PathBuf,
-    /// Comma-separated algorithms (default: lift,flat-qlambda,lift-no-assumptions,lift-cmaes,romano).
-    #[arg(long, default_value = "lift,flat-qlambda,lift-no-assumptions,lift-cmaes,romano")]
-    algorithms: String,
+    /// Comma-separated algorithms.
+    #[arg(long, value_delimiter = ',', default_values_t = ALGORITHMS)]
+    algorithms: Vec<AlgorithmArg>,
     #[command(flatten)]
     size: StudySize,
     /// Seeds per algorithm: the study runs at seeds S, S + 1, …, S + N − 1 (S = --seed or the
@@ -769,7 +796,7 @@ fn min_force(args: MinForceArgs) -> Result<()> {
         "mass_kg": m.mass_kg,
         "friction": m.friction,
         "scale": m.scale,
-        "m_g_over_2_mu_n": m.mass_kg * g / (2.0 * m.friction),
+        "m_g_over_2_mu_n": m.parallel_estimate_n(g),
         "pad_tilt_deg": m.pad_tilt_rad.to_degrees(),
         "static_estimate_n": m.static_estimate_n(g),
         "trials": m.trials,
@@ -781,13 +808,7 @@ fn min_force(args: MinForceArgs) -> Result<()> {
 fn experiment(args: ExperimentArgs) -> Result<()> {
     let ExperimentArgs { scene, algorithms, size, seeds, out, resume, force } = args;
     let (s, feed) = load_scene(&scene);
-    let algorithms: Vec<Algorithm> = algorithms
-        .split(',')
-        .map(|n| {
-            Algorithm::from_cli_name(n.trim())
-                .with_context(|| format!("--algorithms: unknown `{n}` (lift, flat-qlambda, lift-no-assumptions, lift-cmaes, romano)"))
-        })
-        .collect::<Result<_>>()?;
+    let algorithms: Vec<Algorithm> = algorithms.into_iter().map(|a| a.0).collect();
     let (rollouts, episodes, seed) = size.resolve(&s)?;
     let seeds = count_in("--seeds", seeds, liftcell_core::limits::SEEDS);
     if let Some(m) = liftcell_core::limits::check_study_size((rollouts * seeds * algorithms.len()) as u64, episodes as u64) {
@@ -893,13 +914,7 @@ fn replay(args: ReplayArgs) -> Result<()> {
 fn run(args: RunArgs) -> Result<()> {
     let RunArgs { scene, algorithm, size, out, resume, no_checkpoints, record, record_episodes, rollout_range, force } = args;
     let (s, feed) = load_scene(&scene);
-    let algorithm = match algorithm {
-        Some(name) => match Algorithm::from_cli_name(&name) {
-            Some(a) => a,
-            None => bail!("unknown algorithm `{name}`: expected lift, flat-qlambda, lift-no-assumptions, lift-cmaes or romano"),
-        },
-        None => s.learner.algorithm,
-    };
+    let algorithm = algorithm.map_or(s.learner.algorithm, |a| a.0);
     let (rollouts, episodes, seed) = size.resolve(&s)?;
     let rollout_range = rollout_range.map(|r| parse_range(&r));
     let study = liftcell::study::Study { algorithm, rollouts, episodes, seed, checkpoints: !no_checkpoints, resume, record, record_episodes, rollout_range };

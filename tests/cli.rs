@@ -764,3 +764,21 @@ fn a_recording_of_roll_out_0_in_a_shard_without_it_is_refused() {
     assert!(err.contains("--record-episodes: the episodes recorded are roll-out 0's, which this shard does not run"), "{err}");
     assert!(!dir.join("rec").exists() && !dir.join("out").exists());
 }
+
+/// The algorithms are named once (`Algorithm::cli_name`): clap lists them in `--help` and
+/// refuses any other name with the list, exit status 2, before anything runs.
+#[test]
+fn an_unknown_algorithm_is_refused_with_the_five_names() {
+    for args in [
+        &["run", "tests/scenes/lettuce_fast.ron", "--algorithm", "sarsa"][..],
+        &["experiment", "tests/scenes/lettuce_fast.ron", "--algorithms", "lift,sarsa"][..],
+    ] {
+        let o = liftcell().args(args).arg("--out").arg(std::env::temp_dir().join("liftcell-never-written")).current_dir(root()).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("'sarsa'") && err.contains("lift, flat-qlambda, lift-no-assumptions, lift-cmaes, romano"), "{err}");
+    }
+    let help = liftcell().args(["experiment", "--help"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&help.stdout).contains("[default: lift flat-qlambda lift-no-assumptions lift-cmaes romano]"));
+    assert!(!std::env::temp_dir().join("liftcell-never-written").exists());
+}

@@ -490,6 +490,11 @@ impl MinForce {
     pub fn static_estimate_n(&self, gravity_m_s2: f64) -> f64 {
         crate::cell::friction_limit_n(self.mass_kg, self.friction, self.pad_tilt_rad, gravity_m_s2)
     }
+
+    /// The textbook limit between parallel pads, `m·g/(2μ)` (the pad tilt ignored).
+    pub fn parallel_estimate_n(&self, gravity_m_s2: f64) -> f64 {
+        crate::cell::friction_limit_n(self.mass_kg, self.friction, 0.0, gravity_m_s2)
+    }
 }
 
 /// Holds or drops: one episode with a constant desired force at a fixed scale.

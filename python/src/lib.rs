@@ -117,7 +117,7 @@ fn run(
 ) -> PyResult<String> {
     let algorithm = match algorithm {
         Some(name) => Algorithm::from_cli_name(name)
-            .ok_or_else(|| PyValueError::new_err(format!("unknown algorithm `{name}`: lift, flat-qlambda, lift-no-assumptions, lift-cmaes or romano")))?,
+            .ok_or_else(|| PyValueError::new_err(format!("algorithm: unknown `{name}`: {}", Algorithm::ALL.map(Algorithm::cli_name).join(", "))))?,
         None => scene.scene.learner.algorithm,
     };
     let e = &scene.scene.experiment;
