@@ -165,6 +165,21 @@ impl RunResult {
         Ok(())
     }
 
+    /// The same study with no roll-outs yet: what merging and pooling fill.
+    fn emptied(&self) -> RunResult {
+        RunResult {
+            records: Vec::new(),
+            first_rollout: 0,
+            rollouts: 0,
+            simulated_s: 0.0,
+            rollout_simulated_s: Vec::new(),
+            skipped: Vec::new(),
+            stopped: Vec::new(),
+            learners: Vec::new(),
+            ..self.clone()
+        }
+    }
+
     /// The episodes roll-out `r` holds: all of them, or as many as it ran before it stopped.
     fn expected_episodes(&self, r: usize) -> usize {
         if self.stopped.iter().any(|(s, _)| *s == r) { self.records.iter().filter(|x| x.rollout == r).count().min(self.episodes) } else { self.episodes }
@@ -178,17 +193,7 @@ impl RunResult {
 pub fn merge_runs(mut parts: Vec<RunResult>) -> Result<RunResult, String> {
     parts.sort_by_key(|p| p.first_rollout);
     let first = parts.first().ok_or("nothing to merge")?;
-    let mut out = RunResult {
-        records: Vec::new(),
-        first_rollout: 0,
-        rollouts: 0,
-        simulated_s: 0.0,
-        rollout_simulated_s: Vec::new(),
-        skipped: Vec::new(),
-        stopped: Vec::new(),
-        learners: Vec::new(),
-        ..first.clone()
-    };
+    let mut out = first.emptied();
     for p in &parts {
         let same = (p.algorithm, p.seed, p.episodes, &p.food_types) == (out.algorithm, out.seed, out.episodes, &out.food_types);
         if !same {
@@ -256,17 +261,7 @@ pub fn pool_seeds(runs: &[RunResult]) -> RunResult {
     if runs.len() == 1 {
         return first.clone();
     }
-    let mut out = RunResult {
-        records: Vec::new(),
-        first_rollout: 0,
-        rollouts: 0,
-        simulated_s: 0.0,
-        rollout_simulated_s: Vec::new(),
-        skipped: Vec::new(),
-        stopped: Vec::new(),
-        learners: Vec::new(),
-        ..first.clone()
-    };
+    let mut out = first.emptied();
     for run in runs {
         let base = out.rollouts;
         let at = |r: usize| base + r - run.first_rollout;
