@@ -559,10 +559,8 @@ fn a_full_disk_keeps_the_earlier_results_whole() {
     let mnt = std::env::temp_dir().join(format!("liftcell-full-{}", std::process::id()));
     std::fs::create_dir_all(&mnt).unwrap();
     let mounted = Command::new("mount").args(["-t", "tmpfs", "-o", "size=1m", "tmpfs"]).arg(&mnt).status().is_ok_and(|s| s.success());
-    if !mounted {
-        eprintln!("a_full_disk_keeps_the_earlier_results_whole: cannot mount a tmpfs here (not root?); covered by the injected-error unit test");
-        return;
-    }
+    // A test that cannot run fails with the reason; it never passes without running.
+    assert!(mounted, "a_full_disk_keeps_the_earlier_results_whole mounts a 1 MiB tmpfs as its full disk and needs root for it (CI runs as root)");
     struct Unmount(std::path::PathBuf);
     impl Drop for Unmount {
         fn drop(&mut self) {

@@ -238,7 +238,7 @@ def test_run_time_food_plugins_load_from_python(monkeypatch):
     dirs = [ROOT / "target" / "release", ROOT / "target" / "release" / "deps"]
     plugin_dir = next((d for d in dirs if (d / "libliftcell_food_bell_pepper.so").is_file()), None)
     if plugin_dir is None:
-        pytest.skip("the bell-pepper plugin is not built (cargo build --release -p liftcell-food-bell-pepper)")
+        pytest.fail("the bell-pepper plugin is not built: run `cargo build --release -p liftcell-food-bell-pepper` first (scripts/test.sh builds it)")
     monkeypatch.setenv("LIFTCELL_PLUGIN_PATH", str(plugin_dir))
     s = liftcell.load_scene(ROOT / "scenes" / "mixed_sim.ron")
     assert "bell-pepper" in s.food_types

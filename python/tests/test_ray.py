@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-ray = pytest.importorskip("ray")
+# Installed by python/requirements-test.txt: a missing Ray is a failure, never a skip.
+import ray  # noqa: E402
 
 import liftcell  # noqa: E402
 

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-tune = pytest.importorskip("ray.tune")
+# Installed by python/requirements-test.txt: a missing Ray Tune is a failure, never a skip.
+from ray import tune  # noqa: E402
 
 import liftcell  # noqa: E402
 
