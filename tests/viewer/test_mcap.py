@@ -15,7 +15,13 @@ from mcap_ros2.decoder import DecoderFactory
 
 RECORDING = Path(os.environ.get("LIFTCELL_RECORDING", ""))
 MCAP = Path(os.environ.get("LIFTCELL_MCAP", ""))
-pytestmark = pytest.mark.skipif(not MCAP.is_file(), reason="LIFTCELL_MCAP not set (run scripts/test.sh)")
+
+# scripts/test.sh makes the recording and its MCAP first: without them the tests fail with
+# that reason (never a skip).
+@pytest.fixture(autouse=True)
+def _the_export_is_there():
+    if not MCAP.is_file() or not RECORDING.is_dir():
+        pytest.fail("LIFTCELL_MCAP and LIFTCELL_RECORDING name no export: run scripts/test.sh, which makes them")
 
 
 def ticks():
