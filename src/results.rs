@@ -442,7 +442,7 @@ mod tests {
     use super::*;
     use liftcell_core::experiment::testing::record;
 
-    /// Issue 18: a roll-out a fault stopped early holds fewer records than `episodes`; the
+    /// A roll-out a fault stopped early holds fewer records than `episodes`; the
     /// summary and every figure are still written (the panic "len is 1 but the index is 1").
     #[test]
     fn a_roll_out_stopped_early_still_gets_its_summary_and_figures() {
@@ -471,7 +471,7 @@ mod tests {
         assert!(dir.join("success.png").is_file() && dir.join("fig_success.png").is_file());
     }
 
-    /// Issue 18: staged results are all or nothing — a write that fails leaves every earlier
+    /// Staged results are all or nothing — a write that fails leaves every earlier
     /// file as it was and no staging folder behind; one that succeeds replaces a results
     /// folder whole (no stale file of an earlier run stays).
     #[test]

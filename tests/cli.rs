@@ -336,7 +336,7 @@ fn force_sweep_reports_held_and_bruised_shares_per_force() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("`lots`"), "{}", String::from_utf8_lossy(&bad.stderr));
 }
 
-/// Issue 18: a run never silently replaces another run's results, nor a recording.
+/// A run never silently replaces another run's results, nor a recording.
 #[test]
 fn a_run_refuses_a_folder_holding_another_run_and_never_overwrites_a_recording() {
     let base = std::env::temp_dir().join(format!("liftcell-guard-{}", std::process::id()));
@@ -390,7 +390,7 @@ fn a_run_refuses_a_folder_holding_another_run_and_never_overwrites_a_recording()
     assert_eq!(std::fs::read(rec.join("ticks.jsonl")).unwrap(), ticks);
 }
 
-/// Issue 18: replay of an empty or cut recording, or one missing a depth frame, says the
+/// Replay of an empty or cut recording, or one missing a depth frame, says the
 /// recording is incomplete instead of "identical".
 #[test]
 fn replay_of_an_empty_cut_or_frameless_recording_says_incomplete() {
@@ -420,7 +420,7 @@ fn replay_of_an_empty_cut_or_frameless_recording_says_incomplete() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("recording incomplete"));
 }
 
-/// Issue 18: `--resume` refuses checkpoints it would mix in wrongly: of more roll-outs than
+/// `--resume` refuses checkpoints it would mix in wrongly: of more roll-outs than
 /// the run has, without learners, or with records out of order.
 #[test]
 fn resume_refuses_stale_or_inconsistent_checkpoints() {
@@ -455,7 +455,7 @@ fn resume_refuses_stale_or_inconsistent_checkpoints() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("inconsistent checkpoint"), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
-/// Issue 18: values `check` used to accept, and flags the commands used to take, that then
+/// Values `check` used to accept, and flags the commands used to take, that then
 /// panicked, never returned or allocated without bound: each is now refused with exit 2, the
 /// field or flag and the allowed range.
 #[test]
@@ -528,7 +528,7 @@ fn extreme_values_and_flags_are_refused_with_their_range() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("not a regular file"));
 }
 
-/// Issue 18: `liftcell trace … | head -1` ends quietly when the pipe closes.
+/// `liftcell trace … | head -1` ends quietly when the pipe closes.
 #[test]
 fn a_closed_pipe_ends_trace_quietly() {
     let mut child = liftcell()
@@ -549,7 +549,7 @@ fn a_closed_pipe_ends_trace_quietly() {
     assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
 }
 
-/// Issue 18: a full disk. The output folder lives on a 1 MiB tmpfs that is filled up before
+/// A full disk. The output folder lives on a 1 MiB tmpfs that is filled up before
 /// a second run replaces the first: the second run fails, and every file of the first is as
 /// it was (no half-written `episodes.csv`, no staging folder or temp file left). Needs root
 /// to mount the tmpfs (the CI machine has it); where the mount is refused the test says so
@@ -600,7 +600,7 @@ fn a_full_disk_keeps_the_earlier_results_whole() {
     assert!(leftovers.is_empty(), "temp files left: {leftovers:?}");
 }
 
-/// Issue 14: a study split into roll-out ranges and merged is the study run whole: the same
+/// A study split into roll-out ranges and merged is the study run whole: the same
 /// `episodes.csv` bytes, the same learners, the same `summary.json` but for the wall time.
 #[test]
 fn shards_merge_into_the_whole_study() {

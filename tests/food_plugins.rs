@@ -62,7 +62,7 @@ fn a_descriptor_with_bad_values_is_refused_field_by_field() {
     for field in ["descriptor.mass", "descriptor.learning.actions.n", "descriptor.max_grasp_force_n"] {
         assert!(err.contains(field), "{field} not named in: {err}");
     }
-    // Vision settings that used to overflow or never return (issue 18).
+    // Vision settings that used to overflow or never return.
     let huge = FoodDescriptor { vision_median_window_px: u32::MAX, vision_open_iterations: u32::MAX, ..d };
     let err = liftcell_core::food::PluginFoodType::from_descriptor(&huge, Path::new("huge.so")).unwrap_err();
     assert!(err.contains("vision.median_window_px") && err.contains("vision.open_iterations"), "{err}");
@@ -102,7 +102,7 @@ fn a_mixed_feed_keeps_one_learner_per_type_and_summarises_each() {
     assert_eq!(total, 15.0);
 }
 
-/// Issue 18: a plugin whose entry point aborts or never returns cannot take the host down:
+/// A plugin whose entry point aborts or never returns cannot take the host down:
 /// `liftcell plugins` probes unknown libraries in a child process with a time limit and
 /// refuses them with the reason; `check` of a scene naming one reports it and exits 2.
 #[test]
@@ -137,7 +137,7 @@ fn a_plugin_that_aborts_or_hangs_is_refused_and_the_host_goes_on() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("crashed the probe process"), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
-/// Issue 18: a run-time plugin may not silently replace a compiled-in food type.
+/// A run-time plugin may not silently replace a compiled-in food type.
 #[test]
 fn a_plugin_may_not_shadow_a_compiled_in_type() {
     #[derive(Debug)]

@@ -1,4 +1,4 @@
-//! Property-based tests over the scene schema's values and the commands' flags (issue 18):
+//! Property-based tests over the scene schema's values and the commands' flags:
 //! whatever number a user writes, the scene is either refused with located messages, or it
 //! is accepted and a cell built from it runs without a panic and within a time bound; a
 //! command given any value either runs or refuses it with exit 2 — never a panic, an abort or
@@ -27,7 +27,7 @@ fn ron_f64(v: f64) -> String {
     }
 }
 
-/// Hostile floats: the special values the rows of issue 18 used, and any finite value.
+/// Hostile floats: the special values that once broke the loader, and any finite value.
 fn hostile_f64() -> impl Strategy<Value = f64> {
     prop_oneof![
         Just(f64::NAN),
@@ -284,7 +284,7 @@ fn the_scene_loader_survives_mutated_scenes() {
     }
 }
 
-/// Mutated recordings and shards (issue 30): 2,000 mutations of a real recording's
+/// Mutated recordings and shards: 2,000 mutations of a real recording's
 /// `ticks.jsonl` (byte flips, cuts, lines duplicated, dropped or swapped, hostile tokens) read
 /// through the reader `view`, `export` and `replay` share, and 2,000 of a real shard's run
 /// (a record's field set to a hostile value, records dropped or duplicated) checked as

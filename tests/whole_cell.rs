@@ -277,7 +277,7 @@ fn a_soft_lettuce_bruises_when_squeezed_hard_and_not_when_held_gently() {
     }
 }
 
-/// Issue 17: a fault teaches the learner nothing. An episode a lost link ends mid-hold is
+/// A fault teaches the learner nothing. An episode a lost link ends mid-hold is
 /// recorded as `link_lost`, its learner gets no outer update (the dominance update would
 /// have marked "too low" on every force up to the one taken), and the summary leaves it out
 /// of the success rates and counts it.

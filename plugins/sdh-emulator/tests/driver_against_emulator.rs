@@ -385,7 +385,7 @@ fn every_controller_type_and_both_protocols_drive_the_cell() {
     }
 }
 
-/// Issue 18: the world port answers every bad request with an error and keeps serving: a
+/// The world port answers every bad request with an error and keeps serving: a
 /// negative radius, mass or friction, a mesh that would not fit in memory, `cell_mm: 0`, a
 /// fault out of range, a request longer than the limit.
 #[test]
@@ -425,7 +425,7 @@ fn the_world_port_refuses_bad_requests_and_keeps_answering() {
     assert!(world.status().is_ok());
 }
 
-/// Issue 17: the emulator behaves as the vendor's SDH library expects (its documented
+/// The emulator behaves as the vendor's SDH library expects (its documented
 /// exchanges): `m` enables the axes itself and answers the move's duration from the
 /// commanded velocities, all axes ending together; a move cut by a power-off is not run by
 /// a later power-on; resting, unpowered axes read 0 °/s and no reference velocity stays
@@ -483,7 +483,7 @@ fn the_emulator_answers_as_the_vendor_library_expects() {
     assert!((8..=60).contains(&frames), "{frames} frames in 1 s at rate word 1");
 }
 
-/// Issue 17: the tactile controller's matrix info carries its full scale as an f32, and the
+/// The tactile controller's matrix info carries its full scale as an f32, and the
 /// sensitivity and threshold commands answer with the lengths the vendor library reads.
 #[test]
 fn the_tactile_controller_answers_sensitivity_and_threshold_as_the_vendor_library_reads_them() {
@@ -524,7 +524,7 @@ fn the_tactile_controller_answers_sensitivity_and_threshold_as_the_vendor_librar
     assert_eq!(ask(Packet::new(id::SET_THRESHOLD, vec![0, 1, 10, 0])), vec![0, 0]);
 }
 
-/// Issue 17, the pressure scale: the emulated pads send counts at the real DSA's 71.4 Pa per
+/// The emulated pads send counts at the real DSA's 71.4 Pa per
 /// count, so a cell reading them with `PadCalibration::DSA` (as `courgette_real.ron` does)
 /// reads the force the simulation applies, and one reading them at the simulated cell's 400
 /// Pa per count would read 5.6 times too much.
