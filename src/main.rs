@@ -925,10 +925,7 @@ fn run(args: RunArgs) -> Result<()> {
     if resume && !out.join("checkpoints").is_dir() {
         refuse(&format!("--resume: no checkpoints in {} (run without --resume first)", out.join("checkpoints").display()));
     }
-    if let Some(dir) = &study.record
-        && dir.join("meta.json").exists()
-        && !force
-    {
+    if let Some(dir) = study.recording_in_the_way(force) {
         refuse(&format!("{} holds a recording: pass --force to replace it, or record into another folder", dir.display()));
     }
     let shown = study.rollout_range.clone().unwrap_or(0..rollouts);
@@ -986,14 +983,10 @@ fn episode_bars(labels: Vec<String>, len: u64) -> (MultiProgress, Vec<ProgressBa
 /// The results folder's rule (`liftcell::study::prepare_out`), refused (exit 2) with the
 /// command line's words for its remedies.
 fn guard_output(out: &Path, resume: bool, force: bool, what: &str) {
-    if let Err(r) = liftcell::study::prepare_out(out, resume, force, what) {
-        match r.param {
-            "out" if results::holds_a_run(out) && !force => refuse(&format!(
-                "{} holds {what} (summary.json, episodes.csv or checkpoints/): pass --resume to continue it, --force to replace it, or another --out",
-                out.display()
-            )),
-            _ => refuse(&r.flag()),
-        }
+    match liftcell::study::prepare_out(out, resume, force, what) {
+        Ok(()) => {}
+        Err(liftcell::study::OutRefusal::Occupied(m)) => refuse(&format!("{m}: pass --resume to continue it, --force to replace it, or another --out")),
+        Err(liftcell::study::OutRefusal::Refused(r)) => refuse(&r.flag()),
     }
 }
 

@@ -440,7 +440,7 @@ pub fn holds_a_run(dir: &Path) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use liftcell_core::experiment::testing::record;
+    use liftcell_core::experiment::testing::{record, run};
 
     /// A roll-out a fault stopped early holds fewer records than `episodes`; the
     /// summary and every figure are still written (the panic "len is 1 but the index is 1").
@@ -448,20 +448,7 @@ mod tests {
     fn a_roll_out_stopped_early_still_gets_its_summary_and_figures() {
         let mut records: Vec<EpisodeRecord> = (0..10).map(|e| record(0, e, e % 2 == 0)).collect();
         records.push(record(1, 0, true));
-        let result = RunResult {
-            algorithm: Algorithm::Lift,
-            records,
-            rollouts: 2,
-            episodes: 10,
-            seed: 0,
-            simulated_s: 1.0,
-            first_rollout: 0,
-            rollout_simulated_s: vec![],
-            skipped: vec![],
-            food_types: vec!["x".into()],
-            stopped: vec![(1, "link lost".into())],
-            learners: vec![],
-        };
+        let result = RunResult { stopped: vec![(1, "link lost".into())], ..run(records, 2, 10) };
         let dir = std::env::temp_dir().join(format!("liftcell-stopped-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let s = summarise(&result, 3, 0.0);

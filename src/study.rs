@@ -133,6 +133,12 @@ impl Study {
         }
         Ok(())
     }
+
+    /// The recording folder this study would write over: one that already holds a recording,
+    /// unless `force` replaces it.
+    pub fn recording_in_the_way(&self, force: bool) -> Option<&Path> {
+        self.record.as_deref().filter(|dir| !force && dir.join("meta.json").exists())
+    }
 }
 
 /// Readies `out` for a run, a merge or a study, by the one rule every front end follows:
@@ -141,31 +147,36 @@ impl Study {
 /// `report.md`), unless the run continues it (`resume`: whatever checkpoints are there) or
 /// replaces it (`force`, and then
 /// the old checkpoints go; the old results stay until the new ones replace them). `what`
-/// names what may be there ("another run").
-pub fn prepare_out(out: &Path, resume: bool, force: bool, what: &str) -> Result<(), Refusal> {
+/// names what may be there ("another run"). An occupied folder is its own answer, so each
+/// front end can name its own remedies.
+pub fn prepare_out(out: &Path, resume: bool, force: bool, what: &str) -> Result<(), OutRefusal> {
     if out.as_os_str().is_empty() {
-        return Err(Refusal::new("out", "an empty path: name the results folder"));
+        return Err(OutRefusal::Refused(Refusal::new("out", "an empty path: name the results folder")));
     }
     if out.exists() && !out.is_dir() {
-        return Err(Refusal::new("out", format!("{} is not a folder", out.display())));
+        return Err(OutRefusal::Refused(Refusal::new("out", format!("{} is not a folder", out.display()))));
     }
     if resume || !results::holds_a_run(out) {
         return Ok(());
     }
     if !force {
-        return Err(Refusal::new(
-            "out",
-            format!(
-                "{} holds {what} (summary.json, episodes.csv or checkpoints/): continue it (resume), replace it (force), or choose another folder",
-                out.display()
-            ),
-        ));
+        return Err(OutRefusal::Occupied(format!("{} holds {what} (summary.json, episodes.csv or checkpoints/)", out.display())));
     }
     let cp = out.join("checkpoints");
     if cp.is_dir() {
-        std::fs::remove_dir_all(&cp).map_err(|e| Refusal::new("out", format!("removing {}: {e}", cp.display())))?;
+        std::fs::remove_dir_all(&cp).map_err(|e| OutRefusal::Refused(Refusal::new("out", format!("removing {}: {e}", cp.display()))))?;
     }
     Ok(())
+}
+
+/// Why [`prepare_out`] refused a results folder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum OutRefusal {
+    /// It holds another run (what, where): continuing or replacing it are the front end's
+    /// own words (`--resume`, `--force`, `force=True`).
+    Occupied(String),
+    /// Anything else.
+    Refused(Refusal),
 }
 
 /// What a shard of a study leaves beside its results (`shard.json`): the run whole, for

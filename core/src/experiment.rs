@@ -130,19 +130,32 @@ impl RunResult {
         if !(self.simulated_s.is_finite() && self.simulated_s >= 0.0) || self.rollout_simulated_s.iter().any(|t| !(t.is_finite() && *t >= 0.0)) {
             return Err(format!("simulated time {} is not a duration", self.simulated_s));
         }
-        let mut next = range.clone().map(|r| (r, 0usize)).collect::<Vec<_>>();
+        // Each roll-out's episodes, counted once: all of them, or as many as it ran before it
+        // stopped.
+        let mut held = vec![0usize; self.rollouts];
+        for rec in self.records.iter().filter(|rec| range.contains(&rec.rollout)) {
+            held[rec.rollout - range.start] += 1;
+        }
+        let expected: Vec<usize> =
+            range.clone().zip(&held).map(|(r, &n)| if self.stopped.iter().any(|(s, _)| *s == r) { n.min(self.episodes) } else { self.episodes }).collect();
+        // Episodes seen so far per roll-out, and the first roll-out not yet complete.
+        let mut next = vec![0usize; self.rollouts];
+        let mut open = 0;
         for (i, rec) in self.records.iter().enumerate() {
             let at = |m: String| format!("record {i} (roll-out {}, episode {}): {m}", rec.rollout, rec.episode);
             let Some(k) = range.contains(&rec.rollout).then(|| rec.rollout - range.start) else {
                 return Err(at(format!("the roll-out is not in this part's {}..{}", range.start, range.end)));
             };
-            if let Some(&(r, n)) = next[..k].iter().find(|&&(r, n)| n < self.expected_episodes(r)) {
-                return Err(at(format!("roll-out {r} ends after {n} of its {} episodes", self.expected_episodes(r))));
+            while open < self.rollouts && next[open] >= expected[open] {
+                open += 1;
             }
-            if next[k].1 != rec.episode || rec.episode >= self.episodes {
-                return Err(at(format!("out of order: roll-out {} expects episode {} here", rec.rollout, next[k].1)));
+            if open < k {
+                return Err(at(format!("roll-out {} ends after {} of its {} episodes", range.start + open, next[open], expected[open])));
             }
-            next[k].1 += 1;
+            if next[k] != rec.episode || rec.episode >= self.episodes {
+                return Err(at(format!("out of order: roll-out {} expects episode {} here", rec.rollout, next[k])));
+            }
+            next[k] += 1;
             if self.food_types.get(rec.food_index) != Some(&rec.food) {
                 return Err(at(format!("food index {} is not `{}` in this study's feed {:?}", rec.food_index, rec.food, self.food_types)));
             }
@@ -156,8 +169,8 @@ impl RunResult {
                 return Err(at("a force, pressure or scale below zero".into()));
             }
         }
-        if let Some((r, n)) = next.iter().find(|&&(r, n)| n != self.expected_episodes(r)) {
-            return Err(format!("roll-out {r} holds {n} of its {} episodes", self.expected_episodes(*r)));
+        if let Some(k) = (0..self.rollouts).find(|&k| next[k] != expected[k]) {
+            return Err(format!("roll-out {} holds {} of its {} episodes", range.start + k, next[k], expected[k]));
         }
         if let Some(s) = self.skipped.iter().find(|s| !range.contains(&s.rollout) || s.episode >= self.episodes) {
             return Err(format!("a skipped episode ({}, {}) is not in this part", s.rollout, s.episode));
@@ -178,11 +191,6 @@ impl RunResult {
             learners: Vec::new(),
             ..self.clone()
         }
-    }
-
-    /// The episodes roll-out `r` holds: all of them, or as many as it ran before it stopped.
-    fn expected_episodes(&self, r: usize) -> usize {
-        if self.stopped.iter().any(|(s, _)| *s == r) { self.records.iter().filter(|x| x.rollout == r).count().min(self.episodes) } else { self.episodes }
     }
 }
 
@@ -929,11 +937,29 @@ pub mod testing {
             bruised: episode % 4 == 1 || episode == 9,
         }
     }
+
+    /// A run of `rollouts` × `episodes` of LIFT at seed 0, feeding food `x`, holding `records`.
+    pub fn run(records: Vec<EpisodeRecord>, rollouts: usize, episodes: usize) -> super::RunResult {
+        super::RunResult {
+            algorithm: crate::learn::Algorithm::Lift,
+            records,
+            rollouts,
+            episodes,
+            seed: 0,
+            simulated_s: 1.0,
+            first_rollout: 0,
+            rollout_simulated_s: vec![],
+            skipped: vec![],
+            food_types: vec!["x".into()],
+            stopped: vec![],
+            learners: vec![],
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::testing::record;
+    use super::testing::{record, run};
     use super::*;
 
     #[test]
@@ -946,20 +972,7 @@ mod tests {
         for e in 0..10 {
             records.push(record(1, e, e >= 7));
         }
-        let result = RunResult {
-            algorithm: Algorithm::Lift,
-            records,
-            rollouts: 2,
-            episodes: 10,
-            seed: 0,
-            simulated_s: 1.0,
-            first_rollout: 0,
-            rollout_simulated_s: vec![],
-            skipped: vec![],
-            food_types: vec!["x".into()],
-            stopped: vec![],
-            learners: vec![],
-        };
+        let result = run(records, 2, 10);
         let s = summarise(&result, 3, 0.0);
         assert_eq!(s.figures.success_first_window.mean, 0.0);
         assert_eq!(s.figures.success_last_window.mean, 1.0);
@@ -986,20 +999,7 @@ mod tests {
             .enumerate()
             .map(|(e, (ratio, ok))| EpisodeRecord { mean_force_n: 2.0 * ratio, ..record(0, e, ok) })
             .collect();
-        let result = RunResult {
-            algorithm: Algorithm::Lift,
-            records,
-            rollouts: 1,
-            episodes: 5,
-            seed: 0,
-            simulated_s: 1.0,
-            first_rollout: 0,
-            rollout_simulated_s: vec![],
-            skipped: vec![],
-            food_types: vec!["x".into()],
-            stopped: vec![],
-            learners: vec![],
-        };
+        let result = run(records, 1, 5);
         let f = summarise(&result, 2, 0.0).figures.force_efficiency;
         assert!((f.mean - (1.0 + 1.2 + 1.5 + 3.0) / 4.0).abs() < 1e-12);
         assert!((f.within_1_25 - 0.5).abs() < 1e-12);
@@ -1018,20 +1018,7 @@ mod tests {
             r.food_index = e % 2;
             records.push(r);
         }
-        let result = RunResult {
-            algorithm: Algorithm::Lift,
-            records,
-            rollouts: 1,
-            episodes: 12,
-            seed: 0,
-            simulated_s: 1.0,
-            first_rollout: 0,
-            rollout_simulated_s: vec![],
-            skipped: vec![],
-            food_types: vec!["a".into(), "b".into()],
-            stopped: vec![],
-            learners: vec![],
-        };
+        let result = RunResult { food_types: vec!["a".into(), "b".into()], ..run(records, 1, 12) };
         let s = summarise(&result, 2, 0.0);
         let (a, b) = (&s.per_type[0], &s.per_type[1]);
         assert_eq!((a.food.as_str(), a.objects_per_rollout), ("a", 6.0));

@@ -135,10 +135,7 @@ fn run(
     // The CLI's checks, with the same messages (`rollouts: …` for `--rollouts: …`).
     study.check().map_err(|r| PyValueError::new_err(r.keyword()))?;
     out_ready(&out, force)?;
-    if let Some(dir) = &study.record
-        && dir.join("meta.json").exists()
-        && !force
-    {
+    if let Some(dir) = study.recording_in_the_way(force) {
         return Err(PyValueError::new_err(format!(
             "record: {} holds a recording: pass force=True to replace it, or record into another folder",
             dir.display()
@@ -163,15 +160,9 @@ fn merge(py: Python<'_>, shards: Vec<PathBuf>, out: PathBuf, force: bool) -> PyR
 /// The results folder's rule, as the CLI's `--out` and `--force` follow it: an empty path,
 /// a file, or a folder holding another run's results is refused unless `force`.
 fn out_ready(out: &std::path::Path, force: bool) -> PyResult<()> {
-    liftcell::study::prepare_out(out, false, force, "another run").map_err(|r| {
-        if r.param == "out" && !force && liftcell::results::holds_a_run(out) {
-            PyValueError::new_err(format!(
-                "out: {} holds another run (summary.json, episodes.csv or checkpoints/): pass force=True to replace it, or another out",
-                out.display()
-            ))
-        } else {
-            PyValueError::new_err(r.keyword())
-        }
+    liftcell::study::prepare_out(out, false, force, "another run").map_err(|r| match r {
+        liftcell::study::OutRefusal::Occupied(m) => PyValueError::new_err(format!("out: {m}: pass force=True to replace it, or another out")),
+        liftcell::study::OutRefusal::Refused(r) => PyValueError::new_err(r.keyword()),
     })
 }
 
