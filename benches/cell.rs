@@ -22,7 +22,7 @@ fn scene() -> (Scene, Vec<liftcell_core::scene::FeedType>) {
 
 fn scene_file(path: &str) -> (Scene, Vec<liftcell_core::scene::FeedType>) {
     let mut registry = liftcell::foods();
-    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join(path), &mut registry, &liftcell::backends()).expect("scene")
+    liftcell::backends().load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join(path), &mut registry).expect("scene")
 }
 
 /// `path` with every food of its feed given `body`.
@@ -90,7 +90,7 @@ fn learner(c: &mut Criterion) {
             black_box(learner.step(5.0 + f64::from(k % 7), f64::from(k % 3), &mut rng))
         })
     });
-    let mut q = QTable::new(entries / config.actions.n, config.actions.n, 1.0);
+    let mut q = QTable::new(entries / config.ranges.actions.n, config.ranges.actions.n, 1.0);
     let mut sparse = SparseTraces::default();
     c.bench_function("trace update, sparse (≤ 150 entries)", |b| {
         b.iter(|| {
@@ -157,7 +157,7 @@ fn episode(c: &mut Criterion) {
         g.bench_function(name, |b| {
             b.iter_batched(
                 || (),
-                |_| black_box(liftcell_core::experiment::run_rollouts(&s, &feed, Algorithm::Lift, 1, 1, 3, &installer, &|_| {})),
+                |_| black_box(liftcell_study::experiment::run_rollouts(&s, &feed, Algorithm::Lift, 1, 1, 3, &installer, &|_| {})),
                 BatchSize::PerIteration,
             )
         });

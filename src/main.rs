@@ -4,12 +4,12 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-use liftcell::results;
-use liftcell_core::cell::BackendInstaller;
-use liftcell_core::experiment;
+use liftcell_core::backend::BackendInstaller;
 use liftcell_core::food::FoodOrigin;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
+use liftcell_study::experiment;
+use liftcell_study::results;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -654,7 +654,7 @@ fn plugins(args: PluginsArgs) -> Result<()> {
     dirs.extend(dir);
     let refused = liftcell::tools::scan_plugins(&mut reg, &dirs);
     if let Some(scene) = scene {
-        let (_, _) = match Scene::load_with_feed(&scene, &mut reg, &liftcell::backends()) {
+        let (_, _) = match liftcell::backends().load_scene(&scene, &mut reg) {
             Ok(x) => x,
             Err(e) => {
                 eprintln!("{e}");
@@ -821,12 +821,12 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
     let mut labels = Vec::new();
     for a in &algorithms {
         for &sd in &seeds {
-            guard_output(&liftcell::study::study_dir(&out, *a, sd, seeds.len()), resume, force, "another study's run");
+            guard_output(&liftcell_study::study::study_dir(&out, *a, sd, seeds.len()), resume, force, "another study's run");
             labels.push(if seeds.len() > 1 { format!("{} seed {sd}", a.cli_name()) } else { a.cli_name().to_owned() });
         }
     }
     let (_multi, bars) = episode_bars(labels, (rollouts * episodes) as u64);
-    liftcell::study::run_experiment(&s, &feed, &algorithms, rollouts, episodes, &seeds, resume, &out, &|i| bars[i].inc(1))?;
+    liftcell_study::study::run_experiment(&s, &feed, &algorithms, rollouts, episodes, &seeds, resume, &out, &|i| bars[i].inc(1))?;
     bars.iter().for_each(ProgressBar::finish);
     out!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
     eprintln!("wrote {0}/report.md, {0}/fig_*.svg|png and one folder per algorithm", out.display());
@@ -867,7 +867,7 @@ fn view(args: ViewArgs) -> Result<()> {
 fn merge(args: MergeArgs) -> Result<()> {
     let MergeArgs { shards, out, force } = args;
     guard_output(&out, false, force, "another run");
-    let summary = liftcell::study::merge_shards(&shards, &out).map_err(anyhow::Error::msg)?;
+    let summary = liftcell_study::study::merge_shards(&shards, &out, liftcell::load_scene).map_err(anyhow::Error::msg)?;
     out!("{}", serde_json::to_string_pretty(&summary)?);
     eprintln!("merged {} shards ({} roll-outs) into {}", shards.len(), summary.rollouts, out.display());
     Ok(())
@@ -897,7 +897,7 @@ fn export(args: ExportArgs) -> Result<()> {
 
 fn replay(args: ReplayArgs) -> Result<()> {
     let ReplayArgs { recording } = args;
-    let report = liftcell::study::replay_recording(&recording).map_err(anyhow::Error::msg)?;
+    let report = liftcell_study::study::replay_recording(&recording, liftcell::load_scene).map_err(anyhow::Error::msg)?;
     out!("{}", serde_json::to_string_pretty(&report)?);
     if let Some(why) = &report.error {
         eprintln!("{}: {why}", recording.display());
@@ -917,7 +917,8 @@ fn run(args: RunArgs) -> Result<()> {
     let algorithm = algorithm.map_or(s.learner.algorithm, |a| a.0);
     let (rollouts, episodes, seed) = size.resolve(&s)?;
     let rollout_range = rollout_range.map(|r| parse_range(&r));
-    let study = liftcell::study::Study { algorithm, rollouts, episodes, seed, checkpoints: !no_checkpoints, resume, record, record_episodes, rollout_range };
+    let study =
+        liftcell_study::study::Study { algorithm, rollouts, episodes, seed, checkpoints: !no_checkpoints, resume, record, record_episodes, rollout_range };
     if let Err(r) = study.check() {
         refuse(&r.flag());
     }
@@ -931,7 +932,7 @@ fn run(args: RunArgs) -> Result<()> {
     let shown = study.rollout_range.clone().unwrap_or(0..rollouts);
     let first = shown.start;
     let (_multi, bars) = episode_bars(shown.map(|r| format!("roll-out {r}")).collect(), episodes as u64);
-    let (result, summary) = liftcell::study::run_study(&s, &feed, &study, &out, &|r| bars[r - first].inc(1))?;
+    let (result, summary) = liftcell_study::study::run_study(&s, &feed, &study, &out, &|r| bars[r - first].inc(1))?;
     bars.iter().for_each(ProgressBar::finish);
     out!("{}", serde_json::to_string_pretty(&summary)?);
     for (r, why) in &result.stopped {
@@ -980,13 +981,13 @@ fn episode_bars(labels: Vec<String>, len: u64) -> (MultiProgress, Vec<ProgressBa
     (multi, bars)
 }
 
-/// The results folder's rule (`liftcell::study::prepare_out`), refused (exit 2) with the
+/// The results folder's rule (`liftcell_study::study::prepare_out`), refused (exit 2) with the
 /// command line's words for its remedies.
 fn guard_output(out: &Path, resume: bool, force: bool, what: &str) {
-    match liftcell::study::prepare_out(out, resume, force, what) {
+    match liftcell_study::study::prepare_out(out, resume, force, what) {
         Ok(()) => {}
-        Err(liftcell::study::OutRefusal::Occupied(m)) => refuse(&format!("{m}: pass --resume to continue it, --force to replace it, or another --out")),
-        Err(liftcell::study::OutRefusal::Refused(r)) => refuse(&r.flag()),
+        Err(liftcell_study::study::OutRefusal::Occupied(m)) => refuse(&format!("{m}: pass --resume to continue it, --force to replace it, or another --out")),
+        Err(liftcell_study::study::OutRefusal::Refused(r)) => refuse(&r.flag()),
     }
 }
 

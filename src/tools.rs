@@ -1,8 +1,9 @@
 //! Tools that inspect a cell: the tick-by-tick trace, the force sweep's table, the vision
 //! pipeline's error on simulated objects, and the plugin scan with its crash-safe probe.
 
-use liftcell_core::cell::{EpisodeRecord, EpisodeState, FoodFeed, ForcePolicy, build_cell};
+use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell};
 use liftcell_core::control::LoadRelease;
+use liftcell_core::episode::{EpisodeRecord, EpisodeState};
 use liftcell_core::food::FoodRegistry;
 use liftcell_core::scene::{FeedType, Scene};
 use std::path::{Path, PathBuf};
@@ -151,7 +152,7 @@ pub fn trace(scene: &Scene, food: FeedType, force_n: f64, scale: f64, settled: b
 
 /// The force sweep's table: per desired force, the share of the `objects` objects held,
 /// bruised and damaged, and the means of the plastic volume, applied force and peak pressure
-/// (`records` as [`liftcell_core::experiment::force_sweep`] returns them: force-major).
+/// (`records` as [`liftcell_study::experiment::force_sweep`] returns them: force-major).
 pub fn force_sweep_table(food: &str, forces: &[f64], scales: &[f64], records: &[EpisodeRecord]) -> serde_json::Value {
     let objects = scales.len();
     let rows: Vec<serde_json::Value> = forces

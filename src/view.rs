@@ -5,7 +5,7 @@
 //! (`src/view.js`, a canvas renderer), so no JavaScript library is bundled.
 
 use base64::Engine as _;
-use liftcell_core::cell::EpisodeRecord;
+use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::hand::{NUM_PADS, pad_cells};
 use liftcell_core::kinematics::{HandKinematics, palm_mount};
 use liftcell_core::record::{ObjectRecord, RecordingMeta, TickRecord};
@@ -183,7 +183,7 @@ pub fn page_data(dir: &Path, rec: &Recorded, scene: &Scene, feed: &[FeedType], e
         let ticks = rec.ticks_of(e);
         let food = feed.iter().find(|t| t.spec.name == object.food);
         let vision = food.map(|t| t.spec.vision).unwrap_or_default();
-        let feature_names: Vec<String> = food.map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).unwrap_or_default();
+        let feature_names: Vec<String> = food.map(|t| t.learner.ranges.features.iter().map(|f| f.name.clone()).collect()).unwrap_or_default();
         let views: Vec<TickView> = ticks
             .iter()
             .map(|t| {

@@ -7,12 +7,15 @@
 //! ends the running episode as `link_lost`.
 
 use bevy_app::App;
+use liftcell_core::backend::BackendInstaller;
 use liftcell_core::backend::{Backend, Backends};
 use liftcell_core::backend::{BackendFault, Load, ObjectDue};
-use liftcell_core::cell::{BackendInstaller, EpisodeRecord, FoodFeed, ForcePolicy, Hand, build_cell, run_cell};
+use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, run_cell};
 use liftcell_core::control::{EndReason, GraspController, Phase};
+use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::hand::{JointState, NUM_PADS, TactileFrame, pad_cells};
 use liftcell_core::scene::{FeedType, Scene};
+use liftcell_core::schedule::Hand;
 use liftcell_sdh::SdhPlugin;
 use liftcell_sdh::settings::{Endpoint, Operator};
 use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
@@ -25,7 +28,7 @@ const WEAK_N: f64 = 2.0;
 const STRONG_N: f64 = 15.0;
 
 fn scene(name: &str) -> (Scene, Vec<FeedType>) {
-    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name), &mut liftcell::foods(), &liftcell::backends()).unwrap()
+    liftcell::backends().load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name), &mut liftcell::foods()).unwrap()
 }
 
 /// One cell running `episodes` episodes at a constant desired force.
@@ -61,11 +64,11 @@ fn run_checked(app: &mut App, max_ticks: usize) -> Seen {
         assert!(joints.position_rad.iter().chain(&joints.velocity_rad_s).all(|v| v.is_finite()), "{joints:?}");
         seen.objects_due += due.read(w.resource::<bevy_ecs::message::Messages<ObjectDue>>()).count();
         seen.releases += load.read(w.resource::<bevy_ecs::message::Messages<Load>>()).filter(|&&m| m == Load::Released).count();
-        if w.resource::<liftcell_core::cell::EpisodeState>().done {
+        if w.resource::<liftcell_core::episode::EpisodeState>().done {
             break;
         }
     }
-    seen.records = app.world().resource::<liftcell_core::cell::EpisodeLog>().records.clone();
+    seen.records = app.world().resource::<liftcell_core::episode::EpisodeLog>().records.clone();
     seen
 }
 
@@ -182,7 +185,7 @@ fn a_lost_link_ends_the_episode_as_link_lost_on_every_backend() {
     // is written where the contract says, so the cell's handling is checked by writing it.
     let (s, feed) = scene("courgette_sim.ron");
     let faulty = sim_backend(&s).and_then(|app: &mut App| {
-        app.add_systems(liftcell_core::cell::Tick, pull_cable_while_holding.in_set(liftcell_core::cell::CellSystems::Sense));
+        app.add_systems(liftcell_core::schedule::Tick, pull_cable_while_holding.in_set(liftcell_core::schedule::CellSystems::Sense));
     });
     let mut app = cell(&s, &feed, STRONG_N, 3, &faulty);
     let records = fault_mid_hold(&mut app);

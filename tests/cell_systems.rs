@@ -7,10 +7,12 @@ use bevy_ecs::message::Messages;
 use bevy_ecs::prelude::*;
 use liftcell_core::afferents::Afferents;
 use liftcell_core::backend::{BackendFault, BackendInstaller, DepthFrames, FoodPressure, Load, ObjectDue};
-use liftcell_core::cell::{self, Clock, EpisodeLog, EpisodeState, FoodFeed, ForcePolicy, Hand, build_cell};
+use liftcell_core::cell::{self, FoodFeed, ForcePolicy, build_cell};
 use liftcell_core::control::{EndReason, GraspController, Phase};
+use liftcell_core::episode::{EpisodeLog, EpisodeState};
 use liftcell_core::hand::{Finger, JointCommand, JointMode, PadPart, TactileFrame, joint, pad_index};
 use liftcell_core::scene::FeatureSource;
+use liftcell_core::schedule::{Clock, Hand};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -59,8 +61,8 @@ fn hand_mut<C: Component<Mutability = bevy_ecs::component::Mutable>>(app: &mut A
 #[test]
 fn encode_afferents_reads_the_two_distal_pads() {
     let mut app = cell();
-    let cal = app.world().resource::<cell::SceneConfig>().0.hand.pads;
-    let mut s = schedule(cell::encode_afferents);
+    let cal = app.world().resource::<liftcell_core::schedule::SceneConfig>().0.hand.pads;
+    let mut s = schedule(liftcell_core::cell::systems::encode_afferents);
     // The filters start from the untouched pads.
     s.run(app.world_mut());
     assert_eq!(hand::<Afferents>(&mut app).grasp_force_n, 0.0);
@@ -87,9 +89,9 @@ fn encode_afferents_reads_the_two_distal_pads() {
 #[test]
 fn track_pressure_keeps_the_sustained_peak_only() {
     let mut app = cell();
-    let pa = app.world().resource::<cell::SceneConfig>().0.hand.pads.pressure_pa_per_count;
+    let pa = app.world().resource::<liftcell_core::schedule::SceneConfig>().0.hand.pads.pressure_pa_per_count;
     hand_mut::<TactileFrame>(&mut app).pads[0][0] = 1000;
-    let mut s = schedule(cell::track_pressure);
+    let mut s = schedule(liftcell_core::cell::systems::track_pressure);
     s.run(app.world_mut());
     // One tick of a high texel is a spike, not damage.
     assert_eq!(app.world().resource::<EpisodeState>().peak_pressure_kpa, 0.0);
@@ -111,7 +113,7 @@ fn advance_phase_ends_a_closing_episode_as_link_lost_on_a_fault() {
     let mut app = cell();
     controller(&mut app).start();
     assert_eq!(controller(&mut app).phase, Phase::Closing);
-    let mut s = schedule(cell::advance_phase);
+    let mut s = schedule(liftcell_core::cell::systems::advance_phase);
     s.run(app.world_mut());
     assert_eq!(controller(&mut app).phase, Phase::Closing, "no contact yet, no timeout");
     app.world_mut().resource_mut::<BackendFault>().0 = Some("cable pulled".into());
@@ -123,7 +125,7 @@ fn advance_phase_ends_a_closing_episode_as_link_lost_on_a_fault() {
 #[test]
 fn start_episode_waits_an_idle_tick_then_announces_the_object() {
     let mut app = cell();
-    let mut s = schedule(cell::start_episode);
+    let mut s = schedule(liftcell_core::cell::systems::start_episode);
     s.run(app.world_mut());
     assert_eq!(app.world().resource::<Messages<ObjectDue>>().len(), 0, "the idle tick between episodes");
     s.run(app.world_mut());
@@ -140,7 +142,7 @@ fn start_episode_waits_an_idle_tick_then_announces_the_object() {
 fn start_episode_stops_the_run_on_a_fault() {
     let mut app = cell();
     app.world_mut().resource_mut::<BackendFault>().0 = Some("no hand".into());
-    let mut s = schedule(cell::start_episode);
+    let mut s = schedule(liftcell_core::cell::systems::start_episode);
     s.run(app.world_mut());
     s.run(app.world_mut());
     assert!(app.world().resource::<EpisodeState>().done);
@@ -158,7 +160,7 @@ fn choose_force_sets_the_policys_force_when_the_pads_grip() {
         c.just_gripped = true;
     }
     hand_mut::<Afferents>(&mut app).grasp_force_n = 3.0;
-    schedule(cell::choose_force).run(app.world_mut());
+    schedule(liftcell_core::cell::systems::choose_force).run(app.world_mut());
     let e = app.world().resource::<EpisodeState>();
     assert_eq!((e.desired_force_n, e.force_peak, e.force_ticks), (FORCE_N, 3.0, 0), "not loaded yet: no force sample");
 }
@@ -166,7 +168,7 @@ fn choose_force_sets_the_policys_force_when_the_pads_grip() {
 #[test]
 fn announce_load_writes_a_message_only_when_the_state_changes() {
     let mut app = cell();
-    let mut s = schedule(cell::announce_load);
+    let mut s = schedule(liftcell_core::cell::systems::announce_load);
     s.run(app.world_mut());
     assert_eq!(app.world().resource::<Messages<Load>>().len(), 0);
     controller(&mut app).load_released = true;
@@ -183,9 +185,9 @@ fn announce_load_writes_a_message_only_when_the_state_changes() {
 #[test]
 fn compute_joint_commands_closes_the_proximal_joints_and_holds_the_rest() {
     let mut app = cell();
-    let v_close = app.world().resource::<cell::SceneConfig>().0.controller.v_close_rad_s;
+    let v_close = app.world().resource::<liftcell_core::schedule::SceneConfig>().0.controller.v_close_rad_s;
     controller(&mut app).start();
-    schedule(cell::compute_joint_commands).run(app.world_mut());
+    schedule(liftcell_core::cell::systems::compute_joint_commands).run(app.world_mut());
     let cmd = hand::<JointCommand>(&mut app).clone();
     for j in [joint::F1_PROXIMAL, joint::F3_PROXIMAL] {
         assert!(matches!(cmd.joints[j], JointMode::Velocity { velocity_rad_s, .. } if velocity_rad_s == v_close), "{:?}", cmd.joints[j]);
@@ -196,7 +198,7 @@ fn compute_joint_commands_closes_the_proximal_joints_and_holds_the_rest() {
 #[test]
 fn advance_clock_counts_ticks() {
     let mut app = cell();
-    let mut s = schedule(cell::advance_clock);
+    let mut s = schedule(liftcell_core::cell::systems::advance_clock);
     s.run(app.world_mut());
     s.run(app.world_mut());
     assert_eq!(app.world().resource::<Clock>().tick, 2);
@@ -206,7 +208,7 @@ fn advance_clock_counts_ticks() {
 fn finish_episode_writes_the_row_and_counts_the_episode() {
     let mut app = cell();
     // The episode as `start_episode` leaves it, then held.
-    let mut start = schedule(cell::start_episode);
+    let mut start = schedule(liftcell_core::cell::systems::start_episode);
     start.run(app.world_mut());
     start.run(app.world_mut());
     {
@@ -221,7 +223,7 @@ fn finish_episode_writes_the_row_and_counts_the_episode() {
         c.outcome = Some(EndReason::Held);
         c.just_ended = true;
     }
-    schedule(cell::finish_episode).run(app.world_mut());
+    schedule(liftcell_core::cell::systems::finish_episode).run(app.world_mut());
     let log = app.world().resource::<EpisodeLog>();
     assert_eq!(log.records.len(), 1);
     let r = &log.records[0];
@@ -230,7 +232,7 @@ fn finish_episode_writes_the_row_and_counts_the_episode() {
     // The friction limit of the held object between parallel pads (no tilt summed), with
     // the cell's gravity.
     let sample = app.world().resource::<EpisodeState>().sample.clone().unwrap();
-    let expected = cell::friction_limit_n(sample.mass_kg, sample.friction, 0.0, liftcell_core::backend::STANDARD_GRAVITY_M_S2);
+    let expected = liftcell_core::episode::friction_limit_n(sample.mass_kg, sample.friction, 0.0, liftcell_core::backend::STANDARD_GRAVITY_M_S2);
     let r = &app.world().resource::<EpisodeLog>().records[0];
     assert_eq!(r.min_force_n, Some(expected));
     assert_eq!(app.world().resource::<EpisodeState>().index, 1);
@@ -239,11 +241,11 @@ fn finish_episode_writes_the_row_and_counts_the_episode() {
 #[test]
 fn extract_features_waits_for_its_frames_and_skips_a_draw_it_cannot_measure() {
     let mut app = cell_with(true);
-    let mut start = schedule(cell::start_episode);
+    let mut start = schedule(liftcell_core::cell::systems::start_episode);
     start.run(app.world_mut());
     start.run(app.world_mut());
     assert!(app.world().resource::<EpisodeState>().features_pending);
-    let mut s = schedule(cell::extract_features);
+    let mut s = schedule(liftcell_core::cell::systems::extract_features);
     // No frames of this episode yet (the camera still holds generation 0).
     s.run(app.world_mut());
     assert!(app.world().resource::<EpisodeState>().features_pending);

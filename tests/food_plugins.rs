@@ -1,11 +1,11 @@
 //! Food types from the outside: the bell pepper loaded from its `cdylib` at run time, a plugin
 //! built against another ABI refused, a mixed feed learning one value-function pair per type.
 
-use liftcell_core::cell::BackendInstaller;
-use liftcell_core::experiment::{run_rollouts, summarise};
+use liftcell_core::backend::BackendInstaller;
 use liftcell_core::food::{FoodShape, Mass};
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{Scene, find_plugin};
+use liftcell_study::experiment::{run_rollouts, summarise};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -77,10 +77,10 @@ fn backend(scene: &Scene) -> Box<BackendInstaller> {
 #[test]
 fn a_mixed_feed_keeps_one_learner_per_type_and_summarises_each() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mixed_sim.ron");
-    let (scene, feed) = Scene::load_with_feed(&path, &mut liftcell::foods(), &liftcell::backends()).unwrap();
+    let (scene, feed) = liftcell::backends().load_scene(&path, &mut liftcell::foods()).unwrap();
     assert_eq!(feed.iter().map(|t| t.spec.name.as_str()).collect::<Vec<_>>(), ["lettuce", "courgette", "bell-pepper"]);
     // Each type brings its own ranges: the courgette learns over the thesis's real-world table.
-    assert_eq!((feed[0].learner.actions.n, feed[1].learner.actions.n, feed[2].learner.actions.n), (20, 10, 10));
+    assert_eq!((feed[0].learner.ranges.actions.n, feed[1].learner.ranges.actions.n, feed[2].learner.ranges.actions.n), (20, 10, 10));
     let scene = Arc::new(scene);
     let r = run_rollouts(&scene, &feed, Algorithm::Lift, 1, 15, 7, backend(&scene).as_ref(), &|_| {});
     let types: std::collections::BTreeSet<&str> = r.records.iter().map(|e| e.food.as_str()).collect();

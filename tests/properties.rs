@@ -100,7 +100,7 @@ fn accepted_scenes_run(dir: &Path, case: usize, value_override: &str, limit: Dur
     let text =
         format!("Scene(include: [\"{}\"], name: \"prop\", features: GroundTruth, {value_override})", root().join("tests/scenes/lettuce_fast.ron").display());
     std::fs::write(&path, text).unwrap();
-    let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Scene::load_with_feed(&path, &mut liftcell::foods(), &liftcell::backends())));
+    let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| liftcell::backends().load_scene(&path, &mut liftcell::foods())));
     let Ok(loaded) = loaded else { return Err(TestCaseError::fail(format!("loading panicked: {value_override}"))) };
     let (scene, feed) = match loaded {
         Err(e) => {
@@ -264,9 +264,8 @@ fn the_scene_loader_survives_mutated_scenes() {
                 }
             }
             let Ok(s) = String::from_utf8(text) else { continue };
-            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                Scene::from_str_with_feed(&s, &at, &mut liftcell::foods(), &liftcell::backends()).map(|_| ())
-            }));
+            let result =
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| liftcell::backends().scene_from_str(&s, &at, &mut liftcell::foods()).map(|_| ())));
             match result {
                 Ok(_) => answered += 1,
                 Err(_) => {
@@ -292,8 +291,8 @@ fn the_scene_loader_survives_mutated_scenes() {
 /// tick, in order (nothing dropped silently), every record of the study in place. None panics.
 #[test]
 fn mutated_recordings_and_shards_are_refused_or_read_faithfully() {
-    use liftcell_core::experiment::RunResult;
     use liftcell_core::record::{TickRecord, check_ticks, jsonl_from};
+    use liftcell_study::experiment::RunResult;
     use rand::{Rng, SeedableRng};
     let dir = std::env::temp_dir().join(format!("liftcell-prop-recordings-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

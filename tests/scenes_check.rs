@@ -40,7 +40,7 @@ fn every_broken_scene_is_refused_with_its_exact_error_line() {
         if path.extension().is_none_or(|e| e != "ron") {
             continue;
         }
-        let err = match Scene::load_with_feed(&path, &mut liftcell::foods(), &liftcell::backends()) {
+        let err = match liftcell::backends().load_scene(&path, &mut liftcell::foods()) {
             Ok(_) => {
                 failures.push(format!("{} was accepted", path.display()));
                 continue;
@@ -68,7 +68,7 @@ fn every_broken_scene_is_refused_with_its_exact_error_line() {
 #[test]
 fn several_problems_are_reported_together() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/broken/two_problems.ron");
-    let err = Scene::load_with_feed(&path, &mut liftcell::foods(), &liftcell::backends()).unwrap_err();
+    let err = liftcell::backends().load_scene(&path, &mut liftcell::foods()).unwrap_err();
     assert_eq!(err.issues.len(), 2, "{err}");
     assert!(err.issues.iter().all(|i| i.file == path), "{err}");
 }
@@ -76,15 +76,15 @@ fn several_problems_are_reported_together() {
 #[test]
 fn the_shipped_scenes_are_valid() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let (scene, feed) = Scene::load_with_feed(&root.join("scenes/lettuce_sim.ron"), &mut liftcell::foods(), &liftcell::backends()).unwrap();
-    assert_eq!(feed[0].learner.actions.n, 20);
-    assert_eq!(feed[0].learner.features[0].bins.bins, 10);
+    let (scene, feed) = liftcell::backends().load_scene(&root.join("scenes/lettuce_sim.ron"), &mut liftcell::foods()).unwrap();
+    assert_eq!(feed[0].learner.ranges.actions.n, 20);
+    assert_eq!(feed[0].learner.ranges.features[0].bins.bins, 10);
     assert_eq!(scene.experiment.rollouts, 10);
     // The URDF named in the shared cell resolves against the cell file, not the scene.
     assert!(scene.urdf_path().is_file(), "{}", scene.urdf_path().display());
-    let (scene, feed) = Scene::load_with_feed(&root.join("scenes/courgette_sim.ron"), &mut liftcell::foods(), &liftcell::backends()).unwrap();
+    let (scene, feed) = liftcell::backends().load_scene(&root.join("scenes/courgette_sim.ron"), &mut liftcell::foods()).unwrap();
     assert_eq!((scene.experiment.rollouts, scene.experiment.episodes, scene.experiment.success_window), (3, 50, 10));
-    assert_eq!((feed[0].learner.actions.n, feed[0].learner.settings.q0_init, feed[0].learner.settings.epsilon0), (10, 10.0, 1.0));
+    assert_eq!((feed[0].learner.ranges.actions.n, feed[0].learner.settings.q0_init, feed[0].learner.settings.epsilon0), (10, 10.0, 1.0));
     // Overridden field by field: the rest of the shared cell's learner is kept.
     assert_eq!((feed[0].learner.settings.alpha0, feed[0].learner.settings.gamma), (0.4, 0.99));
 }
@@ -101,7 +101,7 @@ fn every_shipped_scene_passes_check() {
             continue;
         }
         let mut reg = liftcell::foods();
-        match Scene::load_with_feed(&path, &mut reg, &liftcell::backends()) {
+        match liftcell::backends().load_scene(&path, &mut reg) {
             Ok((scene, feed)) => {
                 assert!(!feed.is_empty(), "{}: no food", path.display());
                 assert!(scene.urdf_path().is_file(), "{}: {}", path.display(), scene.urdf_path().display());

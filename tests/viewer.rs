@@ -175,7 +175,7 @@ fn an_output_that_is_an_input_or_not_a_regular_file_is_refused_and_nothing_is_de
     assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
     assert_eq!(std::fs::read_to_string(&kept).unwrap(), "mine");
     // A device node is refused the same way, by what it is (checked without writing to one).
-    assert!(liftcell::results::check_output("--out", Path::new("/dev/null"), &[]).unwrap_err().contains("not a regular file"));
+    assert!(liftcell_study::results::check_output("--out", Path::new("/dev/null"), &[]).unwrap_err().contains("not a regular file"));
     // Another file's temporary name is not this command's.
     std::fs::write(dir.join("notes.tmp"), "someone's").unwrap();
     run(&["view", r, "--out", dir.join("notes.html").to_str().unwrap()]);

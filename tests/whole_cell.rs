@@ -1,11 +1,11 @@
 //! Whole-cell runs through the real pipeline (ECS cell + rapier backend + lettuce).
 //! Nothing here measures time; every check is about behaviour.
 
-use liftcell::results::write_episodes_csv;
-use liftcell_core::cell::BackendInstaller;
-use liftcell_core::experiment::{measure_min_force, run_rollouts};
+use liftcell_core::backend::BackendInstaller;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
+use liftcell_study::experiment::{measure_min_force, run_rollouts};
+use liftcell_study::results::write_episodes_csv;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -29,7 +29,7 @@ fn same_scene_and_seed_give_the_same_episodes_csv() {
     let dir = std::env::temp_dir().join(format!("liftcell-det-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let f = feed(&s);
-    let names: Vec<String> = f[0].learner.features.iter().map(|f| f.name.clone()).collect();
+    let names: Vec<String> = f[0].learner.ranges.features.iter().map(|f| f.name.clone()).collect();
     let mut files = Vec::new();
     for run in 0..2 {
         let r = run_rollouts(&s, &f, Algorithm::Lift, 2, 3, 11, b.as_ref(), &|_| {});
@@ -41,13 +41,13 @@ fn same_scene_and_seed_give_the_same_episodes_csv() {
     assert_eq!(files[0], files[1]);
     // Another seed draws other heads.
     let other = run_rollouts(&s, &f, Algorithm::Lift, 2, 3, 12, b.as_ref(), &|_| {});
-    let scales = |r: &liftcell_core::experiment::RunResult| r.records.iter().map(|e| e.scale).collect::<Vec<_>>();
+    let scales = |r: &liftcell_study::experiment::RunResult| r.records.iter().map(|e| e.scale).collect::<Vec<_>>();
     let first = run_rollouts(&s, &f, Algorithm::Lift, 2, 3, 11, b.as_ref(), &|_| {});
     assert_ne!(scales(&other), scales(&first));
 }
 
 /// One episode of the real cell with a constant desired force at a fixed scale.
-fn episode_at(s: &Arc<Scene>, b: &BackendInstaller, scale: f64, force_n: f64) -> liftcell_core::cell::EpisodeRecord {
+fn episode_at(s: &Arc<Scene>, b: &BackendInstaller, scale: f64, force_n: f64) -> liftcell_core::episode::EpisodeRecord {
     use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, run_cell};
     let feed = FoodFeed::fixed(feed(s), 0, scale);
     let mut app = build_cell(s.clone(), feed, vec![ForcePolicy::Fixed { force_n }], 0, 1, 0, b);
@@ -64,7 +64,7 @@ fn the_pads_apply_the_asked_force_over_the_action_range_at_four_sizes() {
     let actions = f.spec.learning.actions;
     let forces: Vec<f64> = (0..actions.n).map(|k| actions.force_n(k)).collect();
     for scale in [0.7, 0.8, 0.9, 1.05] {
-        let rows = liftcell_core::experiment::force_sweep(&s, f, &forces, &[scale], b.as_ref(), &|| {}).unwrap();
+        let rows = liftcell_study::experiment::force_sweep(&s, f, &forces, &[scale], b.as_ref(), &|| {}).unwrap();
         let held: Vec<_> = rows.iter().zip(&forces).filter(|(r, _)| r.success).collect();
         // The top of the range holds every size, so the check is never empty.
         assert!(rows.last().is_some_and(|r| r.success), "s = {scale}: the top action dropped the head");
@@ -110,9 +110,9 @@ fn the_benchmark_lettuce_is_held_by_force_bottom_never_middle_two_in_five_top_al
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
     let f = &feed(&s)[0];
-    let forces = liftcell_core::experiment::sweep_forces(&f.spec.learning.actions);
-    let scales = liftcell_core::experiment::sweep_scales(f, 40, 2019);
-    let rows = liftcell_core::experiment::force_sweep(&s, f, &forces, &scales, b.as_ref(), &|| {}).unwrap();
+    let forces = liftcell_study::experiment::sweep_forces(&f.spec.learning.actions);
+    let scales = liftcell_study::experiment::sweep_scales(f, 40, 2019);
+    let rows = liftcell_study::experiment::force_sweep(&s, f, &forces, &scales, b.as_ref(), &|| {}).unwrap();
     let held = |i: usize| rows[i * scales.len()..(i + 1) * scales.len()].iter().filter(|r| r.success).count() as f64 / scales.len() as f64;
     let (bottom, middle, top) = (held(0), held(1), held(2));
     assert!(bottom < 0.05, "{} N held {bottom}", forces[0]);
@@ -187,14 +187,14 @@ fn an_object_out_of_view_is_skipped_then_failed_without_a_panic() {
     let records = liftcell_core::cell::run_cell(&mut app, |_| {});
     assert_eq!(records.len(), 1);
     assert_eq!(records[0].reason, liftcell_core::control::EndReason::VisionFailed);
-    let log = app.world().resource::<liftcell_core::cell::EpisodeLog>();
-    assert_eq!(log.skipped.len(), liftcell_core::cell::MAX_VISION_RETRIES as usize);
+    let log = app.world().resource::<liftcell_core::episode::EpisodeLog>();
+    assert_eq!(log.skipped.len(), liftcell_core::episode::MAX_VISION_RETRIES as usize);
     assert!(log.skipped[0].reason.contains("no object"), "{}", log.skipped[0].reason);
 }
 
 /// The slip bench's verdict: 0.85 × `limit` drops `what` at `scale` and 1.15 × holds it;
 /// returns the held episode.
-fn drops_below_and_holds_above(s: &Arc<Scene>, b: &BackendInstaller, scale: f64, limit: f64, what: &str) -> liftcell_core::cell::EpisodeRecord {
+fn drops_below_and_holds_above(s: &Arc<Scene>, b: &BackendInstaller, scale: f64, limit: f64, what: &str) -> liftcell_core::episode::EpisodeRecord {
     let below = episode_at(s, b, scale, 0.85 * limit);
     assert!(!below.success, "{:.2} N held {what} whose minimal force is {limit:.2} N", 0.85 * limit);
     let above = episode_at(s, b, scale, 1.15 * limit);
@@ -263,13 +263,13 @@ fn a_soft_lettuce_bruises_when_squeezed_hard_and_not_when_held_gently() {
     let hard: Vec<_> = scales.iter().map(|&sc| episode_at(&s, b.as_ref(), sc, top)).collect();
     // 8 N: above the friction limit of every one of these heads (4–7 N at μ = 0.5).
     let gentle: Vec<_> = scales.iter().map(|&sc| episode_at(&s, b.as_ref(), sc, 8.0)).collect();
-    let bruised = |v: &[liftcell_core::cell::EpisodeRecord]| v.iter().filter(|r| r.bruised).count();
+    let bruised = |v: &[liftcell_core::episode::EpisodeRecord]| v.iter().filter(|r| r.bruised).count();
     assert!(hard.iter().chain(&gentle).all(|r| r.plastic_volume_mm3.is_some()));
     assert!(gentle.iter().all(|r| r.success), "8 N dropped a head: {gentle:?}");
     assert!(bruised(&hard) * 2 >= hard.len(), "{top} N bruised {} of {}: {hard:?}", bruised(&hard), hard.len());
     assert!(bruised(&gentle) <= 1, "8 N bruised {} of {}: {gentle:?}", bruised(&gentle), gentle.len());
     // The pinch squeezes harder when asked to (the scene's drives carry their armature).
-    let mean = |v: &[liftcell_core::cell::EpisodeRecord]| v.iter().map(|r| r.mean_force_n).sum::<f64>() / v.len() as f64;
+    let mean = |v: &[liftcell_core::episode::EpisodeRecord]| v.iter().map(|r| r.mean_force_n).sum::<f64>() / v.len() as f64;
     assert!(mean(&hard) > 1.5 * mean(&gentle), "grasp force {} N at {top} N desired, {} N at 8 N", mean(&hard), mean(&gentle));
     for r in hard.iter().chain(&gentle) {
         let threshold = liftcell_food_lettuce::SOFT.bruise_volume_mm3;
@@ -311,7 +311,7 @@ fn a_faulted_episode_is_recorded_but_teaches_nothing() {
     let ForcePolicy::Learn(l) = learner else { panic!("not a learner") };
     let (after, before) = (serde_json::to_value(&l).unwrap(), serde_json::to_value(&fresh).unwrap());
     assert_eq!(after["q0"], before["q0"], "the outer table learned from a lost link");
-    let result = liftcell_core::experiment::RunResult {
+    let result = liftcell_study::experiment::RunResult {
         algorithm: liftcell_core::learn::Algorithm::Lift,
         records,
         rollouts: 1,
@@ -325,7 +325,7 @@ fn a_faulted_episode_is_recorded_but_teaches_nothing() {
         stopped: vec![(0, "cable pulled (test)".into())],
         learners: vec![],
     };
-    let summary = liftcell_core::experiment::summarise(&result, 1, 0.0);
+    let summary = liftcell_study::experiment::summarise(&result, 1, 0.0);
     assert_eq!(summary.faulted_episodes, 1);
     assert!(summary.figures.success_first_window.mean.is_nan(), "a faulted episode counted in the success rate: {:?}", summary.figures.success_first_window);
 }

@@ -6,7 +6,7 @@
 //! or the emulator behind it) and the replay of a recording ([`crate::replay::ReplayPlugin`]).
 //!
 //! # Where it runs
-//! A backend adds systems to four of the cell's sets ([`crate::cell::CellSystems`]) only,
+//! A backend adds systems to four of the cell's sets ([`crate::schedule::CellSystems`]) only,
 //! every tick, in this order within the pipeline:
 //!
 //! | set | the backend … |
@@ -24,7 +24,7 @@
 //! * [`Load`] (`Act`): the controller released the load (the simulation switches gravity on,
 //!   a real cell's support is taken away) or took it back at the episode's end. Written on
 //!   the tick the state changes.
-//! * [`crate::cell::SceneConfig`], [`crate::cell::RolloutRng`] (the roll-out's one random
+//! * [`crate::schedule::SceneConfig`], [`crate::schedule::RolloutRng`] (the roll-out's one random
 //!   stream: a backend that draws from it, as the simulated camera does, draws in `Spawn`).
 //!
 //! # What it writes
@@ -50,12 +50,15 @@
 //! into each roll-out's cell. The conformance suite in `tests/backends.rs` runs the same
 //! scripted episode through every backend.
 
-use crate::cell::CellSystems;
 use crate::error::{SceneError, SceneIssue};
+use crate::food::FoodRegistry;
 use crate::food::FoodSample;
-use crate::scene::Scene;
+use crate::scene::compose::Composed;
+use crate::scene::{FeedType, Scene};
+use crate::schedule::CellSystems;
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
+use std::path::Path;
 
 pub use crate::hand::{JointCommand, JointState, TactileFrame};
 
@@ -291,6 +294,29 @@ impl Backends {
         self
     }
 
+    /// Reads and checks a scene, its backend section with the backend it names among these,
+    /// and resolves its feed against `registry` (loading the plugins it lists): every problem
+    /// of the file, its backend and its food types, reported together.
+    pub fn load_scene(&self, path: &Path, registry: &mut FoodRegistry) -> Result<(Scene, Vec<FeedType>), SceneError> {
+        let composed = Composed::load(path).map_err(|issues| SceneError { issues })?;
+        self.scene_with_feed(composed, path, registry)
+    }
+
+    /// [`Backends::load_scene`] on scene text that lives at `path` (the scene-loader fuzz
+    /// target and its bounded run in the test suite feed it arbitrary text).
+    pub fn scene_from_str(&self, text: &str, path: &Path, registry: &mut FoodRegistry) -> Result<(Scene, Vec<FeedType>), SceneError> {
+        let composed = Composed::from_str_at(text, path).map_err(|issues| SceneError { issues })?;
+        self.scene_with_feed(composed, path, registry)
+    }
+
+    fn scene_with_feed(&self, composed: Composed, path: &Path, registry: &mut FoodRegistry) -> Result<(Scene, Vec<FeedType>), SceneError> {
+        let scene = Scene::parse(composed, path)?;
+        let mut issues = self.check(&scene);
+        issues.extend(scene.value_issues());
+        let feed = scene.resolve_feed_issues(registry, &mut issues);
+        if issues.is_empty() { Ok((scene, feed)) } else { Err(SceneError { issues }) }
+    }
+
     /// The names, in the order added.
     pub fn names(&self) -> Vec<&'static str> {
         self.entries.iter().map(|e| e.name).collect()
@@ -328,7 +354,7 @@ impl Backends {
 /// after `Observe` (the cell's schedule is not bevy's main one, so nothing else would).
 pub(crate) fn install_messages(app: &mut App) {
     app.init_resource::<Messages<ObjectDue>>().init_resource::<Messages<Load>>();
-    app.add_systems(crate::cell::Tick, rotate_messages.after(CellSystems::Observe));
+    app.add_systems(crate::schedule::Tick, rotate_messages.after(CellSystems::Observe));
 }
 
 fn rotate_messages(mut due: ResMut<Messages<ObjectDue>>, mut load: ResMut<Messages<Load>>) {

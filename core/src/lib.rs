@@ -27,10 +27,9 @@
 pub mod afferents;
 pub mod backend;
 pub mod cell;
-pub mod claims;
 pub mod control;
+pub mod episode;
 pub mod error;
-pub mod experiment;
 pub mod food;
 pub mod hand;
 pub mod kinematics;
@@ -39,6 +38,7 @@ pub mod limits;
 pub mod record;
 pub mod replay;
 pub mod scene;
+pub mod schedule;
 pub mod vision;
 
 pub use error::{CellError, SceneError, SceneIssue};

@@ -11,9 +11,10 @@
 //! [`crate::replay::ReplayPlugin`] is the backend that feeds a recording back into a fresh cell.
 
 use crate::backend::{DepthFrames, FoodPressure, ObjectDue};
-use crate::cell::{CellSystems, EpisodeState, Hand, RolloutRng, Tick};
 use crate::control::GraspController;
+use crate::episode::EpisodeState;
 use crate::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, TactileFrame};
+use crate::schedule::{CellSystems, Hand, RolloutRng, Tick};
 use crate::vision::Intrinsics;
 use bevy_app::App;
 use bevy_ecs::prelude::*;
@@ -245,9 +246,9 @@ impl Recorder {
 #[allow(clippy::too_many_arguments, reason = "a bevy system takes the resources and queries it reads and writes as its parameters")]
 pub fn record_tick(
     mut rec: ResMut<Recorder>,
-    clock: Res<crate::cell::Clock>,
+    clock: Res<crate::schedule::Clock>,
     episode: Res<EpisodeState>,
-    log: Res<crate::cell::EpisodeLog>,
+    log: Res<crate::episode::EpisodeLog>,
     rng: Res<RolloutRng>,
     mut due: MessageReader<ObjectDue>,
     hands: Query<HandView<'static>, With<Hand>>,
@@ -307,7 +308,7 @@ pub type HandView<'a> =
 #[allow(clippy::too_many_arguments)]
 fn record_line(
     rec: &mut Recorder,
-    clock: &crate::cell::Clock,
+    clock: &crate::schedule::Clock,
     episode: &EpisodeState,
     rng: &RolloutRng,
     placed: Option<u64>,
@@ -353,7 +354,7 @@ fn record_line(
 /// names in its walk order, where given). What only a recording knows (the generator's
 /// state, saved frames, the episode index) is left empty.
 pub fn tick_record(
-    clock: &crate::cell::Clock,
+    clock: &crate::schedule::Clock,
     episode: &EpisodeState,
     (joints, frame, cmd, food, ctrl, aff, link_poses): HandView<'_>,
     objects: &Query<&crate::backend::ObjectPose>,

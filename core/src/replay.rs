@@ -9,9 +9,10 @@
 //! every load release must come out the same; a difference is reported with its tick.
 
 use crate::backend::{DepthFrames, FoodPressure, Load, ObjectDue};
-use crate::cell::{CellSystems, EpisodeState, Hand, RolloutRng, Tick};
+use crate::episode::EpisodeState;
 use crate::hand::{JointCommand, JointState, NUM_JOINTS, NUM_PADS, TactileFrame};
 use crate::record::TickRecord;
+use crate::schedule::{CellSystems, Hand, RolloutRng, Tick};
 use crate::vision::DepthImage;
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;

@@ -10,5 +10,5 @@ fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };
     let mut registry = liftcell::foods();
     let at = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/fuzz.ron"));
-    let _ = liftcell_core::scene::Scene::from_str_with_feed(text, at, &mut registry, &liftcell::backends());
+    let _ = liftcell::backends().scene_from_str(text, at, &mut registry);
 });

@@ -7,7 +7,9 @@ use bevy_ecs::entity::Entity;
 use bevy_ecs::query::With;
 use liftcell_core::afferents::Afferents;
 use liftcell_core::backend::{BackendFault, BackendInstaller, Gravity};
-use liftcell_core::cell::{self, EpisodeLog, EpisodeRecord, EpisodeState, FoodFeed, ForcePolicy, Hand, Learner, build_cell};
+use liftcell_core::cell::{FoodFeed, ForcePolicy, Learner, build_cell};
+use liftcell_core::episode::{EpisodeLog, EpisodeRecord, EpisodeState};
+use liftcell_core::schedule::Hand;
 use liftcell_core::control::{GraspController, Phase};
 use liftcell_core::hand::{JointState, NUM_JOINTS, NUM_PADS, TactileFrame, pad_cells};
 use liftcell_core::learn::{ActionSpace, Algorithm, GraspLearner};
@@ -62,7 +64,7 @@ fn hand<C: Component + Clone>(app: &mut SubApp) -> C {
 
 impl CellCore {
     pub fn new(scene: &Arc<Scene>, t: FeedType, seed: u64, rollout: usize, episodes: usize, learns: bool) -> Result<Self, String> {
-        let backend: Box<BackendInstaller> = liftcell::backends().installer(scene)?;
+        let backend: Box<BackendInstaller> = liftcell_study::backends().installer(scene)?;
         let policy = if learns {
             let mut config = t.learner.clone();
             config.settings.algorithm = Algorithm::Lift;
@@ -83,7 +85,7 @@ impl CellCore {
         let mut learner = w.query::<&mut Learner>().iter_mut(w).next().ok_or("the cell has no learner")?;
         let Some(ForcePolicy::Learn(l)) = learner.0.first_mut() else { return Err("the cell does not learn (Cell(..., learns=True))".into()) };
         l.choose_initial(a0);
-        let force = l.config().actions.force_n(a0.min(l.config().actions.n - 1));
+        let force = l.config().ranges.actions.force_n(a0.min(l.config().ranges.actions.n - 1));
         let mut e = w.resource_mut::<EpisodeState>();
         e.desired_force_n = force;
         e.initial_force_n = force;
@@ -202,7 +204,7 @@ impl CellCore {
             phase: c.phase,
             loaded: c.load_released,
             peak_pressure_kpa: episode.peak_pressure_kpa,
-            min_force_parallel_n: episode.sample.as_ref().map(|s| cell::friction_limit_n(s.mass_kg, s.friction, 0.0, gravity)),
+            min_force_parallel_n: episode.sample.as_ref().map(|s| liftcell_core::episode::friction_limit_n(s.mass_kg, s.friction, 0.0, gravity)),
             fault: w.resource::<BackendFault>().0.clone(),
         }
     }

@@ -91,7 +91,7 @@ impl PyScene {
 /// Python executable, or in `LIFTCELL_PLUGIN_PATH`.
 #[pyfunction]
 fn load_scene(path: PathBuf) -> PyResult<PyScene> {
-    match liftcell::load_scene_unprobed(&path) {
+    match liftcell_study::load_scene_unprobed(&path) {
         Ok((scene, feed)) => Ok(PyScene { scene: Arc::new(scene), feed }),
         Err(e) => Err(SceneError::new_err(e.to_string())),
     }
@@ -121,7 +121,7 @@ fn run(
         None => scene.scene.learner.algorithm,
     };
     let e = &scene.scene.experiment;
-    let study = liftcell::study::Study {
+    let study = liftcell_study::study::Study {
         algorithm,
         rollouts: rollouts.unwrap_or(e.rollouts),
         episodes: episodes.unwrap_or(e.episodes),
@@ -142,7 +142,7 @@ fn run(
         )));
     }
     let (s, feed) = (scene.scene.clone(), scene.feed.clone());
-    let summary = py.detach(move || liftcell::study::run_study(&s, &feed, &study, &out, &|_| {}).map(|(_, summary)| summary));
+    let summary = py.detach(move || liftcell_study::study::run_study(&s, &feed, &study, &out, &|_| {}).map(|(_, summary)| summary));
     let summary = summary.map_err(|e| PyValueError::new_err(e.to_string()))?;
     serde_json::to_string(&summary).map_err(|e| PyValueError::new_err(e.to_string()))
 }
@@ -153,16 +153,16 @@ fn run(
 #[pyo3(signature = (shards, out, force = false))]
 fn merge(py: Python<'_>, shards: Vec<PathBuf>, out: PathBuf, force: bool) -> PyResult<String> {
     out_ready(&out, force)?;
-    let summary = py.detach(move || liftcell::study::merge_shards(&shards, &out)).map_err(PyValueError::new_err)?;
+    let summary = py.detach(move || liftcell_study::study::merge_shards(&shards, &out, liftcell_study::load_scene_unprobed)).map_err(PyValueError::new_err)?;
     serde_json::to_string(&summary).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
 /// The results folder's rule, as the CLI's `--out` and `--force` follow it: an empty path,
 /// a file, or a folder holding another run's results is refused unless `force`.
 fn out_ready(out: &std::path::Path, force: bool) -> PyResult<()> {
-    liftcell::study::prepare_out(out, false, force, "another run").map_err(|r| match r {
-        liftcell::study::OutRefusal::Occupied(m) => PyValueError::new_err(format!("out: {m}: pass force=True to replace it, or another out")),
-        liftcell::study::OutRefusal::Refused(r) => PyValueError::new_err(r.keyword()),
+    liftcell_study::study::prepare_out(out, false, force, "another run").map_err(|r| match r {
+        liftcell_study::study::OutRefusal::Occupied(m) => PyValueError::new_err(format!("out: {m}: pass force=True to replace it, or another out")),
+        liftcell_study::study::OutRefusal::Refused(r) => PyValueError::new_err(r.keyword()),
     })
 }
 

@@ -16,7 +16,7 @@ mod plugin;
 
 pub use plugin::PluginFoodType;
 
-use crate::learn::{ActionSpace, Discretiser, FeatureBins};
+use crate::learn::{Discretiser, LearnerRanges};
 use crate::vision::VisionParams;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
@@ -263,20 +263,6 @@ impl SoftBody {
     }
 }
 
-/// The ranges one food type's learner discretises (thesis tables 7-2 and 7-3).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FoodLearning {
-    /// The force actions.
-    pub actions: ActionSpace,
-    /// The visual features of the outer state, in order.
-    pub features: Vec<FeatureBins>,
-    /// Discretisation of the grasp force, N.
-    pub grasp_force: Discretiser,
-    /// Discretisation of the force disturbance, N.
-    pub disturbance: Discretiser,
-}
-
 /// Everything the cell needs to know about one kind of produce.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -304,7 +290,7 @@ pub struct FoodSpec {
     /// The largest grasp force ever commanded for this food, N (docs/design.md §5 safety).
     pub max_grasp_force_n: f64,
     /// Its learner's ranges.
-    pub learning: FoodLearning,
+    pub learning: LearnerRanges,
     /// Its vision pipeline settings.
     pub vision: VisionParams,
 }
@@ -379,7 +365,7 @@ impl FoodSpec {
 
 /// Checks a learner's ranges: at least two actions in an increasing force range, every
 /// discretisation with bins and an increasing range, known feature names.
-pub fn check_learning(l: &FoodLearning, prefix: &str) -> Vec<(String, String)> {
+pub fn check_learning(l: &LearnerRanges, prefix: &str) -> Vec<(String, String)> {
     let mut out = Vec::new();
     if l.actions.n < 2 {
         out.push((format!("{prefix}.actions.n"), format!("needs at least 2 actions, got {}", l.actions.n)));

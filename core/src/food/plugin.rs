@@ -1,8 +1,8 @@
 //! Food types loaded at run time: a `liftcell-food-abi` descriptor turned into a
 //! [`FoodSpec`] and checked like a compiled-in one.
 
-use super::{BodyKind, Compliance, FoodLearning, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
-use crate::learn::{ActionSpace, Discretiser, FeatureBins};
+use super::{BodyKind, Compliance, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution};
+use crate::learn::{ActionSpace, Discretiser, FeatureBins, LearnerRanges};
 use crate::vision::VisionParams;
 use liftcell_food_abi as abi;
 use std::path::{Path, PathBuf};
@@ -60,7 +60,7 @@ impl PluginFoodType {
             body: BodyKind::Rigid,
             soft: None,
             max_grasp_force_n: d.max_grasp_force_n,
-            learning: FoodLearning {
+            learning: LearnerRanges {
                 actions: ActionSpace { n: d.actions_n as usize, min_n: d.actions_min_n, max_n: d.actions_max_n },
                 features,
                 grasp_force: bins(&d.grasp_force),

@@ -76,8 +76,8 @@ impl GraspLearner {
     /// A fresh learner with tables at their initial values.
     pub fn new(config: LearnerConfig) -> Self {
         let n0 = config.n_outer_states();
-        let q0 = QTable::new(n0, config.actions.n, config.settings.q0_init);
-        let q = QTable::new(n0 * config.grasp_force.bins * config.disturbance.bins, config.actions.n, config.settings.q_init);
+        let q0 = QTable::new(n0, config.ranges.actions.n, config.settings.q0_init);
+        let q = QTable::new(n0 * config.ranges.grasp_force.bins * config.ranges.disturbance.bins, config.ranges.actions.n, config.settings.q_init);
         Self {
             alpha0: config.settings.alpha0,
             alpha: config.settings.alpha,
@@ -87,15 +87,15 @@ impl GraspLearner {
             q,
             traces: SparseTraces::default(),
             feature_bins: Vec::new(),
-            range: (0, config.actions.n - 1),
+            range: (0, config.ranges.actions.n - 1),
             pending: None,
             episode: EpisodeLearning::default(),
             // Weights of `a0 = w0 + Σ wᵢ·xᵢ` (action index units, features scaled to
             // [−1, 1]): start at the middle action, a quarter of the range per step.
             cmaes: (config.settings.algorithm == Algorithm::LiftCmaEs).then(|| {
-                let mut mean = vec![0.0; config.features.len() + 1];
-                mean[0] = (config.actions.n - 1) as f64 / 2.0;
-                super::CmaEs::new(mean, (config.actions.n - 1) as f64 / 4.0)
+                let mut mean = vec![0.0; config.ranges.features.len() + 1];
+                mean[0] = (config.ranges.actions.n - 1) as f64 / 2.0;
+                super::CmaEs::new(mean, (config.ranges.actions.n - 1) as f64 / 4.0)
             }),
             cmaes_overshoot: 0.0,
             config,
@@ -128,13 +128,13 @@ impl GraspLearner {
     }
 
     fn outer_index(&self, bins: &[usize]) -> usize {
-        bins.iter().zip(&self.config.features).fold(0, |acc, (&b, f)| acc * f.bins.bins + b)
+        bins.iter().zip(&self.config.ranges.features).fold(0, |acc, (&b, f)| acc * f.bins.bins + b)
     }
 
     fn inner_state(&self, grasp_force_n: f64, disturbance_n: f64) -> (usize, usize) {
-        let f = self.config.grasp_force.bin(grasp_force_n);
-        let fd = self.config.disturbance.bin(disturbance_n);
-        let s = (self.episode.outer_state * self.config.grasp_force.bins + f) * self.config.disturbance.bins + fd;
+        let f = self.config.ranges.grasp_force.bin(grasp_force_n);
+        let fd = self.config.ranges.disturbance.bin(disturbance_n);
+        let s = (self.episode.outer_state * self.config.ranges.grasp_force.bins + f) * self.config.ranges.disturbance.bins + fd;
         (s, fd)
     }
 
@@ -144,9 +144,9 @@ impl GraspLearner {
     pub fn begin_episode(&mut self, features: &[f64], rng: &mut impl Rng) -> Option<usize> {
         self.traces.clear();
         self.pending = None;
-        self.feature_bins = features.iter().zip(&self.config.features).map(|(&x, f)| f.bins.bin(x)).collect();
+        self.feature_bins = features.iter().zip(&self.config.ranges.features).map(|(&x, f)| f.bins.bin(x)).collect();
         self.episode = EpisodeLearning { outer_state: self.outer_index(&self.feature_bins), ..Default::default() };
-        let n = self.config.actions.n;
+        let n = self.config.ranges.actions.n;
         match self.config.settings.algorithm {
             // (A learner is never built for the Romano controller; if one is, it acts flat.)
             Algorithm::FlatQLambda | Algorithm::Romano => {
@@ -163,7 +163,7 @@ impl GraspLearner {
             Algorithm::LiftCmaEs => {
                 let x: Vec<f64> = features
                     .iter()
-                    .zip(&self.config.features)
+                    .zip(&self.config.ranges.features)
                     .map(|(&f, fb)| (2.0 * (f - fb.bins.min) / (fb.bins.max - fb.bins.min) - 1.0).clamp(-1.0, 1.0))
                     .map(|v| if v.is_finite() { v } else { 0.0 })
                     .collect();
@@ -186,7 +186,7 @@ impl GraspLearner {
     /// usual). Call it after [`GraspLearner::begin_episode`] and before the first inner step;
     /// `a0` beyond the action range is clamped.
     pub fn choose_initial(&mut self, a0: usize) {
-        let n = self.config.actions.n;
+        let n = self.config.ranges.actions.n;
         let a0 = a0.min(n - 1);
         self.episode.initial_action = a0;
         self.range = match self.config.settings.algorithm {
@@ -197,7 +197,7 @@ impl GraspLearner {
 
     /// Per-tick reward for having taken `action` and then observed disturbance bin `fd`.
     fn tick_reward(&self, action: usize, fd: usize) -> (f64, f64) {
-        inner_reward_parts(self.config.actions.fraction(action), fd, self.config.disturbance.bins)
+        inner_reward_parts(self.config.ranges.actions.fraction(action), fd, self.config.ranges.disturbance.bins)
     }
 
     /// One Q(λ) backup of the pending transition into `next` (`None` = terminal) with `reward`.
@@ -242,7 +242,7 @@ impl GraspLearner {
     /// `damaged` (the food was bruised) costs a held episode the configured
     /// `damage_penalty` in both rewards.
     pub fn finish_episode(&mut self, success: bool, damaged: bool, disturbance_n: f64) -> EpisodeLearning {
-        let fd = self.config.disturbance.bin(disturbance_n);
+        let fd = self.config.ranges.disturbance.bin(disturbance_n);
         let penalty = if success && damaged { self.config.settings.damage_penalty } else { 0.0 };
         let reward = match (success, self.pending) {
             (true, Some(p)) => {
@@ -258,7 +258,7 @@ impl GraspLearner {
             self.backup(reward, None);
         }
         let a0 = self.episode.initial_action;
-        let n = self.config.actions.n;
+        let n = self.config.ranges.actions.n;
         // A bruise at force a0 is a bruise at any higher force too, so the dominance update
         // carries the penalty to every a ≥ a0 it touches.
         let r0 = |a: usize| if success { 1.0 - 0.5 * a as f64 / (n - 1) as f64 - penalty } else { OUTER_FAILURE_REWARD };
@@ -298,8 +298,8 @@ impl GraspLearner {
     /// every `a ≤ a0`; on success every vector ≤ and every `a ≥ a0`.
     fn update_outer_with_assumptions(&mut self, success: bool, a0: usize, r0: impl Fn(usize) -> f64) {
         let dims: Vec<(usize, usize)> =
-            self.feature_bins.iter().zip(&self.config.features).map(|(&b, f)| if success { (0, b) } else { (b, f.bins.bins - 1) }).collect();
-        let actions = if success { a0..=self.config.actions.n - 1 } else { 0..=a0 };
+            self.feature_bins.iter().zip(&self.config.ranges.features).map(|(&b, f)| if success { (0, b) } else { (b, f.bins.bins - 1) }).collect();
+        let actions = if success { a0..=self.config.ranges.actions.n - 1 } else { 0..=a0 };
         let mut cursor: Vec<usize> = dims.iter().map(|d| d.0).collect();
         loop {
             let s0 = self.outer_index(&cursor);
@@ -419,11 +419,11 @@ mod tests {
 
     fn small(algorithm: Algorithm) -> LearnerConfig {
         let mut c = LearnerConfig::thesis_simulation(algorithm);
-        c.features = vec![
+        c.ranges.features = vec![
             FeatureBins { name: "l_a".into(), bins: Discretiser { min: 0.0, max: 3.0, bins: 3 } },
             FeatureBins { name: "w_a".into(), bins: Discretiser { min: 0.0, max: 3.0, bins: 3 } },
         ];
-        c.actions.n = 5;
+        c.ranges.actions.n = 5;
         c
     }
 
@@ -452,7 +452,7 @@ mod tests {
         assert_eq!(flat.begin_episode(&[120.0, 60.0], &mut rng), None);
         let a = flat.step(0.0, 0.0, &mut rng);
         assert_eq!(a, 9, "tied over 0..=19: the middle is tied[(20 − 1)/2]");
-        assert_eq!(flat.config.actions.force_n(a), 15.0);
+        assert_eq!(flat.config.ranges.actions.force_n(a), 15.0);
         assert_eq!(flat.finish_episode(false, false, 0.0).initial_action, 9);
         let mut lift = GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift));
         lift.epsilon0 = 1.0;

@@ -113,7 +113,7 @@ pub struct FeatureBins {
 }
 
 /// The learner's algorithm and parameters (thesis table 7-4), the scene's `learner:`. The
-/// discretisation ranges come from each food type ([`crate::food::FoodLearning`]), so a mixed cell learns one pair of value functions
+/// discretisation ranges come from each food type ([`LearnerRanges`]), so a mixed cell learns one pair of value functions
 /// per type.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -157,8 +157,8 @@ pub struct LearnerSettings {
 
 impl LearnerSettings {
     /// The full learner configuration for one food type's ranges.
-    pub fn for_food(&self, l: &crate::food::FoodLearning) -> LearnerConfig {
-        LearnerConfig { settings: self.clone(), actions: l.actions, features: l.features.clone(), grasp_force: l.grasp_force, disturbance: l.disturbance }
+    pub fn for_food(&self, ranges: &LearnerRanges) -> LearnerConfig {
+        LearnerConfig { settings: self.clone(), ranges: ranges.clone() }
     }
 
     /// Value checks of the scene's `learner:` (field paths start with `learner.`).
@@ -213,13 +213,11 @@ impl LearnerSettings {
     }
 }
 
-/// Every parameter of one food type's learner (thesis tables 7-2 to 7-4): the scene's
-/// settings and the type's ranges.
+/// The ranges one food type's learner discretises (thesis tables 7-2 and 7-3): a food type's
+/// `learning:`, and the second half of each [`LearnerConfig`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LearnerConfig {
-    /// The algorithm and its parameters (the scene's `learner:`).
-    #[serde(flatten)]
-    pub settings: LearnerSettings,
+#[serde(deny_unknown_fields)]
+pub struct LearnerRanges {
     /// The force actions.
     pub actions: ActionSpace,
     /// The visual features of the outer state, in order.
@@ -230,15 +228,50 @@ pub struct LearnerConfig {
     pub disturbance: Discretiser,
 }
 
+/// Every parameter of one food type's learner (thesis tables 7-2 to 7-4): the scene's
+/// settings and the type's ranges. Its JSON is one flat object (both halves' fields side by
+/// side), as checkpoints and `learner.json` have always written it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "FlatLearnerConfig")]
+pub struct LearnerConfig {
+    /// The algorithm and its parameters (the scene's `learner:`).
+    #[serde(flatten)]
+    pub settings: LearnerSettings,
+    /// The food type's ranges.
+    #[serde(flatten)]
+    pub ranges: LearnerRanges,
+}
+
+/// [`LearnerConfig`]'s JSON as read: two flattened structs that both deny unknown fields
+/// cannot be read by serde directly (each would see the other's fields).
+#[derive(Deserialize)]
+struct FlatLearnerConfig {
+    #[serde(flatten)]
+    settings: LearnerSettings,
+    actions: ActionSpace,
+    features: Vec<FeatureBins>,
+    grasp_force: Discretiser,
+    disturbance: Discretiser,
+}
+
+impl From<FlatLearnerConfig> for LearnerConfig {
+    fn from(f: FlatLearnerConfig) -> Self {
+        Self {
+            settings: f.settings,
+            ranges: LearnerRanges { actions: f.actions, features: f.features, grasp_force: f.grasp_force, disturbance: f.disturbance },
+        }
+    }
+}
+
 impl LearnerConfig {
     /// Number of discrete outer states (product of the feature bins).
     pub fn n_outer_states(&self) -> usize {
-        self.features.iter().map(|f| f.bins.bins).product()
+        self.ranges.features.iter().map(|f| f.bins.bins).product()
     }
 
     /// Number of entries of the inner table.
     pub fn n_inner_entries(&self) -> usize {
-        self.n_outer_states() * self.grasp_force.bins * self.disturbance.bins * self.actions.n
+        self.n_outer_states() * self.ranges.grasp_force.bins * self.ranges.disturbance.bins * self.ranges.actions.n
     }
 
     /// The thesis's simulation parameters (tables 7-2 to 7-4) for `algorithm`, with its
@@ -246,13 +279,15 @@ impl LearnerConfig {
     pub fn thesis_simulation(algorithm: Algorithm) -> Self {
         Self {
             settings: LearnerSettings::thesis_simulation(algorithm),
-            actions: ActionSpace { n: 20, min_n: 1.5, max_n: 30.0 },
-            features: vec![
-                FeatureBins { name: "l_a".into(), bins: Discretiser { min: 100.0, max: 150.0, bins: 10 } },
-                FeatureBins { name: "w_a".into(), bins: Discretiser { min: 30.0, max: 80.0, bins: 10 } },
-            ],
-            grasp_force: Discretiser { min: 0.0, max: 30.0, bins: 10 },
-            disturbance: Discretiser { min: 0.0, max: 30.0, bins: 10 },
+            ranges: LearnerRanges {
+                actions: ActionSpace { n: 20, min_n: 1.5, max_n: 30.0 },
+                features: vec![
+                    FeatureBins { name: "l_a".into(), bins: Discretiser { min: 100.0, max: 150.0, bins: 10 } },
+                    FeatureBins { name: "w_a".into(), bins: Discretiser { min: 30.0, max: 80.0, bins: 10 } },
+                ],
+                grasp_force: Discretiser { min: 0.0, max: 30.0, bins: 10 },
+                disturbance: Discretiser { min: 0.0, max: 30.0, bins: 10 },
+            },
         }
     }
 }

@@ -24,10 +24,10 @@ pub mod compose;
 use crate::afferents::AfferentOptions;
 use crate::control::{ControllerConfig, LoadRelease};
 use crate::error::{SceneError, SceneIssue};
-use crate::food::{BodyKind, Compliance, FoodLearning, FoodRegistry, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
+use crate::food::{BodyKind, Compliance, FoodRegistry, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
 use crate::hand::{NUM_JOINTS, PadCalibration};
-use crate::learn::LearnerConfig;
 pub use crate::learn::LearnerSettings;
+use crate::learn::{LearnerConfig, LearnerRanges};
 use crate::vision::VisionParams;
 use compose::Composed;
 use serde::{Deserialize, Serialize};
@@ -292,7 +292,7 @@ pub struct FeedEntry {
     pub max_grasp_force_n: Option<f64>,
     /// Override: the learner's ranges for this type.
     #[serde(default)]
-    pub learning: Option<FoodLearning>,
+    pub learning: Option<LearnerRanges>,
     /// Override: vision settings for this type.
     #[serde(default)]
     pub vision: Option<VisionParams>,
@@ -396,7 +396,7 @@ pub struct ExperimentConfig {
     /// Which of the thesis's protocols the experiment reproduces, so which of its claims the
     /// report's claims table measures (`Simulation`, the default, or `RealWorld`).
     #[serde(default)]
-    pub protocol: crate::claims::Protocol,
+    pub protocol: Protocol,
 }
 
 impl ExperimentConfig {
@@ -454,10 +454,21 @@ pub struct Scene {
     pub composed: Arc<Composed>,
 }
 
+/// Which protocol of the thesis a study reproduces, so which of its claims apply (the
+/// scene's `experiment.protocol`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Protocol {
+    /// The simulated experiment (10 × 300, lettuce): claims of §8-1.
+    #[default]
+    Simulation,
+    /// The real-world experiment (3 × 50, courgettes, 10-episode windows): claim of §8-2.
+    RealWorld,
+}
+
 impl Scene {
     /// Reads, composes and checks a scene file (everything but the backend section and the
     /// food types, which need the backends and the foods a program has: see
-    /// [`Scene::load_with_feed`]).
+    /// [`crate::backend::Backends::load_scene`]).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let composed = Composed::load(path).map_err(|issues| SceneError { issues })?;
         Self::from_composed(composed, path)
@@ -470,46 +481,13 @@ impl Scene {
         Self::from_composed(composed, path)
     }
 
-    /// Reads and checks a scene, its backend section with the backend it names among
-    /// `backends`, and resolves its feed against `registry` (loading the plugins it lists):
-    /// every problem of the file, its backend and its food types, reported together.
-    pub fn load_with_feed(path: &Path, registry: &mut FoodRegistry, backends: &crate::backend::Backends) -> Result<(Scene, Vec<FeedType>), SceneError> {
-        let composed = Composed::load(path).map_err(|issues| SceneError { issues })?;
-        Self::composed_with_feed(composed, path, registry, backends)
-    }
-
-    /// [`Scene::load_with_feed`] on scene text that lives at `path` (the scene-loader fuzz
-    /// target and its bounded run in the test suite feed it arbitrary text).
-    pub fn from_str_with_feed(
-        text: &str,
-        path: &Path,
-        registry: &mut FoodRegistry,
-        backends: &crate::backend::Backends,
-    ) -> Result<(Scene, Vec<FeedType>), SceneError> {
-        let composed = Composed::from_str_at(text, path).map_err(|issues| SceneError { issues })?;
-        Self::composed_with_feed(composed, path, registry, backends)
-    }
-
-    fn composed_with_feed(
-        composed: Composed,
-        path: &Path,
-        registry: &mut FoodRegistry,
-        backends: &crate::backend::Backends,
-    ) -> Result<(Scene, Vec<FeedType>), SceneError> {
-        let scene = Self::parse(composed, path)?;
-        let mut issues = backends.check(&scene);
-        issues.extend(scene.value_issues());
-        let feed = scene.resolve_feed_issues(registry, &mut issues);
-        if issues.is_empty() { Ok((scene, feed)) } else { Err(SceneError { issues }) }
-    }
-
     fn from_composed(composed: Composed, path: &Path) -> Result<Scene, SceneError> {
         let scene = Self::parse(composed, path)?;
         let issues = scene.value_issues();
         if issues.is_empty() { Ok(scene) } else { Err(SceneError { issues }) }
     }
 
-    fn parse(composed: Composed, path: &Path) -> Result<Scene, SceneError> {
+    pub(crate) fn parse(composed: Composed, path: &Path) -> Result<Scene, SceneError> {
         let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
         let mut scene: Scene = options.from_str(&composed.text).map_err(|e| {
             let (line, col) = (e.span.start.line.max(1), e.span.start.col.max(1));
@@ -580,7 +558,7 @@ impl Scene {
         })
     }
 
-    fn value_issues(&self) -> Vec<SceneIssue> {
+    pub(crate) fn value_issues(&self) -> Vec<SceneIssue> {
         self.check().into_iter().map(|(field, message)| self.issue_at(&field, format!("{field}: {message}"))).collect()
     }
 
@@ -598,7 +576,7 @@ impl Scene {
         if issues.is_empty() { Ok(feed) } else { Err(SceneError { issues }) }
     }
 
-    fn resolve_feed_issues(&self, registry: &mut FoodRegistry, issues: &mut Vec<SceneIssue>) -> Vec<FeedType> {
+    pub(crate) fn resolve_feed_issues(&self, registry: &mut FoodRegistry, issues: &mut Vec<SceneIssue>) -> Vec<FeedType> {
         for plugin in &self.food.plugins {
             match find_plugin(plugin) {
                 Ok(path) => {

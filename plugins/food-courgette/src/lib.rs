@@ -15,8 +15,8 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-use liftcell_core::food::{BodyKind, Compliance, FoodLearning, FoodSample, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
-use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins};
+use liftcell_core::food::{BodyKind, Compliance, FoodSample, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
+use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins, LearnerRanges};
 use rand::Rng;
 
 /// The three courgettes: `(mass kg, length m, width m)`.
@@ -58,7 +58,7 @@ impl FoodType for Courgette {
             soft: Some(SOFT),
             max_grasp_force_n: 15.0,
             // Thesis tables 7-2 and 7-3, real world.
-            learning: FoodLearning {
+            learning: LearnerRanges {
                 actions: ActionSpace { n: 10, min_n: 1.5, max_n: 15.0 },
                 features: vec![
                     FeatureBins { name: "l_a".into(), bins: Discretiser { min: 210.0, max: 235.0, bins: 3 } },

@@ -38,8 +38,8 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-use liftcell_core::food::{BodyKind, Compliance, FoodLearning, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
-use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins};
+use liftcell_core::food::{BodyKind, Compliance, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
+use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins, LearnerRanges};
 
 /// A lettuce head as a deformable body (`body: Some(Soft)` in a scene's feed entry).
 pub const SOFT: SoftBody = SoftBody { young_modulus_kpa: 150.0, poisson_ratio: 0.25, yield_stress_kpa: 20.0, bruise_volume_mm3: 5000.0, cell_mm: 10.0 };
@@ -70,7 +70,7 @@ impl FoodType for Lettuce {
             soft: Some(SOFT),
             max_grasp_force_n: 30.0,
             // Thesis tables 7-2 and 7-3, simulation.
-            learning: FoodLearning {
+            learning: LearnerRanges {
                 actions: ActionSpace { n: 20, min_n: 1.5, max_n: 30.0 },
                 features: vec![
                     FeatureBins { name: "l_a".into(), bins: Discretiser { min: 100.0, max: 150.0, bins: 10 } },

@@ -4,8 +4,7 @@
 //! thesis's real-world protocol running end to end through the cell.
 
 use liftcell_core::backend::Backend;
-use liftcell_core::cell::BackendInstaller;
-use liftcell_core::experiment::run_rollouts;
+use liftcell_core::backend::BackendInstaller;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
 use liftcell_sdh::SdhPlugin;
@@ -15,6 +14,7 @@ use liftcell_sdh::sdh_wire::AsciiLine;
 use liftcell_sdh::settings::{Endpoint, Operator, SdhProtocol};
 use liftcell_sdh::tactile::TactileClient;
 use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
+use liftcell_study::experiment::run_rollouts;
 use std::io::{Read, Write};
 use std::path::Path;
 use std::sync::Arc;
@@ -34,7 +34,7 @@ fn backends() -> liftcell_core::backend::Backends {
 }
 
 fn scene(name: &str) -> (Scene, Vec<FeedType>) {
-    Scene::load_with_feed(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes").join(name), &mut registry(), &backends()).unwrap()
+    backends().load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes").join(name), &mut registry()).unwrap()
 }
 
 fn emulator(lockstep: bool, faults: Faults) -> Emulator {

@@ -28,7 +28,7 @@ fn emulator(lockstep: bool) -> Emulator {
     registry.register(Arc::new(liftcell_food_courgette::Courgette));
     let backends = liftcell_core::backend::Backends::default().with::<liftcell_sdh::SdhPlugin>().with::<liftcell_sim_rapier::SimRapierPlugin>();
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/courgette_sim.ron");
-    let (scene, _) = liftcell_core::scene::Scene::load_with_feed(&path, &mut registry, &backends).unwrap();
+    let (scene, _) = backends.load_scene(&path, &mut registry).unwrap();
     // The scene's own cell fuses the joints a pinch does not use; the emulator must not.
     assert!(liftcell_sim_rapier::SimRapierPlugin::from_scene(&scene).unwrap().settings().lock_idle_joints);
     Emulator::start(EmulatorConfig {

@@ -26,9 +26,9 @@ use crate::world::{PlaceObject, WorldClient, WorldRequest};
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
 use liftcell_core::backend::{Backend, BackendFault, Load, ManualOperator, ObjectDue};
-use liftcell_core::cell::{CellSystems, Hand, SceneConfig, Tick};
 use liftcell_core::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, TactileFrame, firmware_deg_to_thesis_rad, thesis_rad_to_firmware_deg};
 use liftcell_core::scene::Scene;
+use liftcell_core::schedule::{CellSystems, Hand, SceneConfig, Tick};
 use std::time::{Duration, Instant};
 
 /// Slowest speed a pose move is asked for, °/s: an axis with nothing to do still gets a
@@ -116,7 +116,7 @@ impl Plugin for SdhPlugin {
                 sense.in_set(CellSystems::Sense),
                 act.in_set(CellSystems::Act),
                 step.in_set(CellSystems::Step),
-                clear_support.in_set(CellSystems::Episode).after(liftcell_core::cell::start_episode),
+                clear_support.in_set(CellSystems::Episode).after(liftcell_core::cell::systems::start_episode),
                 spawn.in_set(CellSystems::Spawn),
             ),
         );

@@ -1,11 +1,11 @@
 //! A run's result files: `episodes.csv`, `skipped.csv`, `summary.json`, the learners, the
 //! success plots, a study's figures and `report.md`, each written all or nothing.
 
+use crate::claims::ClaimRow;
+use crate::experiment::{RunResult, Summary, across_rollouts, metric_curve, moving_average, sequences, success_curves, success_of, summarise};
 use crate::plots;
-use liftcell_core::cell::EpisodeRecord;
-use liftcell_core::claims::ClaimRow;
+use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::error::CellError;
-use liftcell_core::experiment::{RunResult, Summary, across_rollouts, metric_curve, moving_average, sequences, success_curves, success_of, summarise};
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
 use serde::Serialize;
@@ -34,7 +34,7 @@ pub fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &RunR
 /// The feature columns of `episodes.csv` (the union over the feed's types, in order) and
 /// each type's own features.
 pub fn feature_columns(feed: &[FeedType]) -> (Vec<String>, Vec<Vec<String>>) {
-    let features_of: Vec<Vec<String>> = feed.iter().map(|t| t.learner.features.iter().map(|f| f.name.clone()).collect()).collect();
+    let features_of: Vec<Vec<String>> = feed.iter().map(|t| t.learner.ranges.features.iter().map(|f| f.name.clone()).collect()).collect();
     let mut names: Vec<String> = Vec::new();
     for n in features_of.iter().flatten() {
         if !names.contains(n) {
@@ -205,7 +205,7 @@ pub fn thesis_numbers(algorithm: Algorithm) -> Option<(&'static str, &'static st
 }
 
 /// Writes `report.md` for a study: the headline table next to the thesis's (every seed's
-/// roll-outs pooled), the claims table (`claims`, [`liftcell_core::claims`]) with how it was
+/// roll-outs pooled), the claims table (`claims`, [`crate::claims`]) with how it was
 /// computed, and the figures.
 pub fn write_report(path: &Path, scene: &Scene, seeds: &[u64], summaries: &[Summary], claims: &[ClaimRow], figures: &[String]) -> Result<(), CellError> {
     let mut md = String::new();
@@ -292,7 +292,7 @@ pub fn claims_table(claims: &[ClaimRow]) -> String {
         }
         md.push('\n');
     }
-    md.push_str(&liftcell_core::claims::method(liftcell_core::claims::RESAMPLES));
+    md.push_str(&crate::claims::method(crate::claims::RESAMPLES));
     md.push('\n');
     md
 }
@@ -440,7 +440,7 @@ pub fn holds_a_run(dir: &Path) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use liftcell_core::experiment::testing::{record, run};
+    use crate::experiment::testing::{record, run};
 
     /// A roll-out a fault stopped early holds fewer records than `episodes`; the
     /// summary and every figure are still written (the panic "len is 1 but the index is 1").

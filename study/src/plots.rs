@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use std::path::Path;
 
 /// The font the PNG backend draws text with (DejaVu Sans, `assets/fonts/`).
-static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// Makes the bundled font the `sans-serif` of every chart (text is measured with it even in
 /// SVG). Idempotent.

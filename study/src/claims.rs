@@ -12,7 +12,7 @@
 //! docs/design.md §8 "The claims".
 //!
 //! ```
-//! use liftcell_core::claims::{bootstrap_interval, Verdict, Test};
+//! use crate::claims::{bootstrap_interval, Verdict, Test};
 //! // The mean of 0..10 is 4.5; its 95 % interval is around it.
 //! let x: Vec<f64> = (0..10).map(f64::from).collect();
 //! let i = bootstrap_interval(&[x.len()], 2000, 7, |idx| idx[0].iter().map(|&k| x[k]).sum::<f64>() / idx[0].len() as f64);
@@ -20,9 +20,10 @@
 //! assert_eq!(Test::Above(0.0).verdict(&i), Verdict::Holds);
 //! ```
 
-use crate::cell::EpisodeRecord;
 use crate::experiment::{RunResult, moving_average, sequences, success_of};
-use crate::learn::Algorithm;
+use liftcell_core::episode::EpisodeRecord;
+use liftcell_core::learn::Algorithm;
+use liftcell_core::scene::Protocol;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
@@ -214,17 +215,6 @@ pub struct ClaimRow {
     pub rollouts: Vec<usize>,
 }
 
-/// Which protocol of the thesis a study reproduces, so which of its claims apply (the
-/// scene's `experiment.protocol`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
-pub enum Protocol {
-    /// The simulated experiment (10 × 300, lettuce): claims of §8-1.
-    #[default]
-    Simulation,
-    /// The real-world experiment (3 × 50, courgettes, 10-episode windows): claim of §8-2.
-    RealWorld,
-}
-
 /// The margin of a "does not improve" claim: a tenth of what one failure costs in the metric
 /// (success: 1 → 0.1; r0: the failure reward −10 → 1; J: the inner failure reward −1000 → 100).
 pub const NO_IMPROVEMENT_SHARE: f64 = 0.1;
@@ -393,7 +383,7 @@ pub fn claims(runs: &[Rollouts<'_>], protocol: Protocol, window: usize, resample
             }
             if let Some(f) = flat {
                 for (name, metric, failure) in
-                    [("r0", r0 as fn(&EpisodeRecord) -> f64, crate::learn::OUTER_FAILURE_REWARD), ("J", j, crate::learn::INNER_FAILURE_REWARD)]
+                    [("r0", r0 as fn(&EpisodeRecord) -> f64, liftcell_core::learn::OUTER_FAILURE_REWARD), ("J", j, liftcell_core::learn::INNER_FAILURE_REWARD)]
                 {
                     let i = one(f, &improvement(metric));
                     rows.push(row(

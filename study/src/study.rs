@@ -4,11 +4,12 @@
 //! ([`run_experiment`]); and the replay of a recording against the controller and learner
 //! ([`replay_recording`]). Progress is reported through callbacks; nothing here prints.
 
+use crate::experiment::{self, Checkpoints, RunResult, Summary};
 use crate::results;
 use liftcell_core::backend::BackendInstaller;
-use liftcell_core::cell::{EpisodeRecord, FoodFeed, build_cell, run_cell};
+use liftcell_core::cell::{FoodFeed, build_cell, run_cell};
+use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::error::CellError;
-use liftcell_core::experiment::{self, Checkpoints, RunResult, Summary};
 use liftcell_core::learn::Algorithm;
 use liftcell_core::record::{Recorder, RecordingMeta, install_recorder};
 use liftcell_core::replay::{Mismatch, Replay, ReplayPlugin};
@@ -253,7 +254,7 @@ pub fn run_study(
         let recorder = std::sync::Mutex::new(Some(recorder));
         *backend = backend.and_then(move |app: &mut bevy_app::App| {
             // Roll-out 0's cell only (the others run beside it, in any order).
-            if app.world().resource::<liftcell_core::cell::EpisodeLog>().rollout != 0 {
+            if app.world().resource::<liftcell_core::episode::EpisodeLog>().rollout != 0 {
                 return;
             }
             if let Some(r) = recorder.lock().ok().and_then(|mut r| r.take()) {
@@ -339,9 +340,8 @@ pub fn run_experiment(
         per_seed.push(these);
     }
     let protocol = scene.experiment.protocol;
-    let pools: Vec<liftcell_core::claims::Rollouts<'_>> =
-        per_seed.iter().filter_map(|r| liftcell_core::claims::Rollouts::of(&r.iter().collect::<Vec<_>>())).collect();
-    let claims = liftcell_core::claims::claims(&pools, protocol, scene.experiment.success_window, liftcell_core::claims::RESAMPLES);
+    let pools: Vec<crate::claims::Rollouts<'_>> = per_seed.iter().filter_map(|r| crate::claims::Rollouts::of(&r.iter().collect::<Vec<_>>())).collect();
+    let claims = crate::claims::claims(&pools, protocol, scene.experiment.success_window, crate::claims::RESAMPLES);
     results::write_staged(out, |dir| {
         let figures = results::write_study_figures(dir, &runs, scene.experiment.success_window)?;
         results::write_json_atomic(&dir.join("claims.json"), &claims)?;
@@ -360,7 +360,7 @@ pub fn study_dir(out: &Path, algorithm: Algorithm, seed: u64, seeds: usize) -> P
 /// Merges the shards of one study (`run --rollout-range A..B` into each of `dirs`) into
 /// `out`: the files the whole study writes, `episodes.csv` byte for byte and `summary.json`
 /// but for its wall time (the shards' sum). Returns the merged run's summary.
-pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<Summary, String> {
+pub fn merge_shards(dirs: &[PathBuf], out: &Path, load: SceneLoader) -> Result<Summary, String> {
     let mut shards = Vec::new();
     for d in dirs {
         let path = d.join(SHARD_FILE);
@@ -396,7 +396,7 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<Summary, String> {
     if merged.rollouts != study_rollouts {
         return Err(format!("roll-outs {}..{study_rollouts} are missing: the study has {study_rollouts} roll-outs", merged.rollouts));
     }
-    let (scene, feed) = crate::load_scene(&scene_path).map_err(|e| e.to_string())?;
+    let (scene, feed) = load(&scene_path).map_err(|e| e.to_string())?;
     let now = study_fingerprint(&scene, &feed, merged.algorithm, merged.seed, merged.episodes, study_rollouts);
     if now != shards_fingerprint {
         return Err(format!("{} (or a food type's plugin, or liftcell) has changed since the shards ran: run them again", scene_path.display()));
@@ -404,6 +404,11 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<Summary, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     results::write_run_outputs(out, &scene, &feed, &merged, wall_s).map_err(|e| e.to_string())
 }
+
+/// How a front end reads a scene and its feed: the CLI probes run-time plugins in a child
+/// process first (`liftcell::load_scene`), Python loads them in its own
+/// ([`crate::load_scene_unprobed`]).
+pub type SceneLoader = fn(&Path) -> Result<(Scene, Vec<FeedType>), liftcell_core::error::SceneError>;
 
 /// What a replay found.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -433,7 +438,7 @@ pub struct ReplayReport {
 /// frames and compares every command. A recording cut short or empty is reported as not
 /// identical, with the reason (a check that cannot fail is no check); an error when it is
 /// unreadable or its scene no longer loads.
-pub fn replay_recording(recording: &Path) -> Result<ReplayReport, String> {
+pub fn replay_recording(recording: &Path, load: SceneLoader) -> Result<ReplayReport, String> {
     let (meta, ticks) = liftcell_core::record::read_recording(recording)?;
     if let Some(only) = &meta.only_episodes {
         return Err(format!(
@@ -455,7 +460,7 @@ pub fn replay_recording(recording: &Path) -> Result<ReplayReport, String> {
             error: Some(why),
         });
     }
-    let (s, feed) = crate::load_scene(&meta.scene).map_err(|e| e.to_string())?;
+    let (s, feed) = load(&meta.scene).map_err(|e| e.to_string())?;
     let s = Arc::new(s);
     let algorithm = Algorithm::from_cli_name(&meta.algorithm).ok_or_else(|| format!("recording: unknown algorithm `{}`", meta.algorithm))?;
     let n_ticks = ticks.len();

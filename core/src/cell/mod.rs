@@ -1,0 +1,149 @@
+//! The cell: one ECS world per roll-out, and the one ordered tick pipeline every plugin adds
+//! its systems into.
+//!
+//! # The tick (30 Hz)
+//! [`CellSystems`] is chained once, here, and never re-ordered by a plugin:
+//!
+//! | set | who | what |
+//! |---|---|---|
+//! | `Sense` | backend | fill [`JointState`] and [`TactileFrame`] from the hand |
+//! | `Perceive` | core | afferents: SA-I `F_g`, FA-I `F̃_g`, pad contact |
+//! | `Judge` | core | advance the phase machine; success / failure; once per episode, the vision pipeline on the frames |
+//! | `Learn` | core | at an episode's end: terminal backup, outer update, log the row |
+//! | `Decide` | core | the learner re-picks the desired force (holding ticks) |
+//! | `Control` | core | joint commands for the phase, through the safety clamp |
+//! | `Act` | backend | send the commands (sim: motor targets; real hand: the wire) |
+//! | `Step` | backend | advance time by one tick (sim: physics sub-steps) |
+//! | `Episode` | core | start the next episode when the hand is back at pre-grasp |
+//! | `Spawn` | backend | put the new episode's object in place; with `features: Vision`, fill the camera's [`DepthFrames`] |
+//!
+//! # The backend contract
+//! Written once, in [`crate::backend`] and [`crate::schedule`]: the sets a backend adds systems to (`Sense`, `Act`,
+//! `Step`, `Spawn`), what it reads ([`JointCommand`], the [`ObjectDue`] and [`Load`]
+//! messages) and what it writes ([`JointState`], [`TactileFrame`], and optionally
+//! [`FoodPressure`], [`DepthFrames`], [`BackendFault`]). Nothing above the backend knows
+//! which backend runs.
+//!
+//! # Its parts
+//! * [`build_cell`] and [`run_cell`] (here): one roll-out's world and its loop;
+//! * [`feed`]: which object comes next;
+//! * [`policy`]: what chooses the force (a learner, a constant, Romano's controller);
+//! * [`snapshot`]: the state carried between episodes (checkpoints);
+//! * [`systems`]: the core systems of the tick, in their sets.
+
+pub mod feed;
+pub mod policy;
+pub mod snapshot;
+pub mod systems;
+
+pub use feed::FoodFeed;
+pub use policy::{ForcePolicy, Learner, RomanoController};
+pub use snapshot::{CellSnapshot, restore, run_cell_checkpointed, snapshot};
+
+use crate::afferents::{AfferentEncoder, Afferents};
+use crate::backend::{BackendFault, BackendInstaller, DepthFrames, FoodPressure, Gravity};
+use crate::control::GraspController;
+use crate::episode::{EpisodeLog, EpisodeRecord, EpisodeState};
+use crate::hand::{JointCommand, JointState, TactileFrame};
+use crate::scene::Scene;
+use crate::schedule::{Camera, CellSystems, Clock, FoodObject, Hand, RolloutRng, SceneConfig, Tick};
+use bevy_app::App;
+use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::ScheduleLabel;
+use std::sync::Arc;
+use systems::*;
+
+/// The hand's kinematics, read from the scene's URDF when the controller needs them
+/// ([`Preshape::ParallelPads`](crate::control::Preshape::ParallelPads)).
+#[derive(Resource, Clone, Default)]
+pub struct PinchKinematics(pub Option<Arc<crate::kinematics::HandKinematics>>);
+
+impl PinchKinematics {
+    /// The distal angle at which the pinch's pads meet an object `width_mm` wide parallel,
+    /// when the scene asks for that preshape and the width is within reach.
+    pub fn closing_distal_rad(&self, scene: &Scene, width_mm: Option<f64>) -> Option<f64> {
+        let k = self.0.as_ref()?;
+        k.parallel_pinch(&scene.pregrasp(), width_mm? * 1e-3).map(|p| p.distal_rad)
+    }
+}
+/// Builds one roll-out's cell: resources, the hand, object, camera and learner entities, the
+/// core systems in their sets, and the backend. `app.update()` then runs one tick.
+pub fn build_cell(
+    scene: Arc<Scene>,
+    feed: FoodFeed,
+    policies: Vec<ForcePolicy>,
+    rollout: usize,
+    episodes: usize,
+    seed: u64,
+    backend: &BackendInstaller,
+) -> App {
+    let mut app = App::empty();
+    app.add_schedule(Schedule::new(Tick));
+    app.main_mut().update_schedule = Some(Tick.intern());
+    app.configure_sets(
+        Tick,
+        (
+            CellSystems::Sense,
+            CellSystems::Perceive,
+            CellSystems::Judge,
+            CellSystems::Learn,
+            CellSystems::Decide,
+            CellSystems::Control,
+            CellSystems::Act,
+            CellSystems::Step,
+            CellSystems::Episode,
+            CellSystems::Reference,
+            CellSystems::Spawn,
+            CellSystems::Observe,
+        )
+            .chain(),
+    );
+    let rate = scene.controller.rate_hz;
+    app.insert_resource(Clock { tick: 0, dt_s: 1.0 / rate })
+        .insert_resource(RolloutRng::new(seed, rollout as u64))
+        .insert_resource(EpisodeState { episodes, ..Default::default() })
+        .insert_resource(EpisodeLog { records: Vec::new(), skipped: Vec::new(), rollout, stopped: None })
+        .insert_resource(feed)
+        .insert_resource(BackendFault::default())
+        .init_resource::<Gravity>()
+        .insert_resource(SceneConfig(scene.clone()));
+    // `check` has read the URDF; a scene that cannot be read here keeps the thesis's law.
+    let kinematics = (scene.controller.preshape == crate::control::Preshape::ParallelPads)
+        .then(|| crate::kinematics::HandKinematics::cached(&scene.urdf_path()).ok())
+        .flatten();
+    app.insert_resource(PinchKinematics(kinematics));
+    let world = app.world_mut();
+    world.spawn((
+        Hand,
+        JointState { position_rad: scene.pregrasp(), ..Default::default() },
+        JointCommand::default(),
+        TactileFrame::default(),
+        Afferents::default(),
+        AfferentEncoder::new(&scene.afferents, rate),
+        GraspController::default(),
+        FoodPressure::default(),
+        crate::backend::LinkPoses::default(),
+    ));
+    world.spawn((FoodObject::default(), crate::backend::ObjectPose::default()));
+    world.spawn((Camera(scene.camera.clone()), DepthFrames::default()));
+    world.spawn(Learner(policies));
+    app.add_systems(
+        Tick,
+        (
+            (encode_afferents, track_pressure).in_set(CellSystems::Perceive),
+            (advance_phase, extract_features).chain().in_set(CellSystems::Judge),
+            finish_episode.in_set(CellSystems::Learn),
+            choose_force.in_set(CellSystems::Decide),
+            (announce_load, compute_joint_commands).in_set(CellSystems::Control),
+            (advance_clock, start_episode).chain().in_set(CellSystems::Episode),
+        ),
+    );
+    crate::backend::install_messages(&mut app);
+    backend.install(&mut app);
+    app
+}
+
+/// Runs ticks until every episode is done; `on_episode` sees each finished row.
+pub fn run_cell(app: &mut App, on_episode: impl FnMut(&EpisodeRecord)) -> Vec<EpisodeRecord> {
+    run_cell_checkpointed(app, on_episode, |_| {})
+}
