@@ -51,12 +51,12 @@ impl<W: std::io::Write + std::io::Seek> Out<W> {
     }
 }
 
-/// Writes the recording as MCAP; returns the number of messages. The messages are the live
+/// Writes the recording as MCAP into `out` (the CLI gives it the temporary file of an atomic
+/// write); returns the number of messages. The messages are the live
 /// bridge's ([`liftcell_ros2::topics`]), stamped with the tick's time.
-pub fn export_mcap(dir: &Path, rec: &Recorded, scene: &Scene, out: &Path) -> Result<u32, String> {
+pub fn export_mcap(dir: &Path, rec: &Recorded, scene: &Scene, out: &mut std::fs::File) -> Result<u32, String> {
     let names = CellNames::of_urdf(&scene.urdf_path())?;
-    let file = std::fs::File::create(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let w = mcap::Writer::new(std::io::BufWriter::new(file)).map_err(|e| e.to_string())?;
+    let w = mcap::Writer::new(std::io::BufWriter::new(out)).map_err(|e| e.to_string())?;
     let mut o = Out { w, channels: BTreeMap::new(), schema_ids: BTreeMap::new(), sequence: 0 };
     for name in liftcell_ros2::msgs::types::ALL {
         let text = liftcell_ros2::msgs::schema(name).unwrap_or_default();
@@ -83,5 +83,6 @@ pub fn export_mcap(dir: &Path, rec: &Recorded, scene: &Scene, out: &Path) -> Res
         }
     }
     o.w.finish().map_err(|e| e.to_string())?;
+    std::io::Write::flush(&mut o.w.into_inner()).map_err(|e| e.to_string())?;
     Ok(o.sequence)
 }

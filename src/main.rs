@@ -1,7 +1,7 @@
 //! The `liftcell` command line: run learning experiments, measure minimal holding forces,
 //! check scenes. Thin by design: everything it does lives in the library crates.
 
-use anyhow::{Context, Result, bail};
+use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use liftcell_core::backend::BackendInstaller;
@@ -11,21 +11,110 @@ use liftcell_core::scene::{FeedType, Scene};
 use liftcell_study::experiment;
 use liftcell_study::results;
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::sync::Arc;
 
 /// `println!` that a closed pipe (`liftcell trace … | head -1`) ends quietly with status 0
-/// instead of a panic, and any other write error ends with its message.
+/// instead of a panic, and any other write error ends the command with its message.
 macro_rules! out {
     ($($t:tt)*) => {{
         use std::io::Write as _;
-        if let Err(e) = writeln!(std::io::stdout().lock(), $($t)*) {
-            if e.kind() == std::io::ErrorKind::BrokenPipe {
-                std::process::exit(0);
-            }
-            eprintln!("error: writing to standard output: {e}");
-            std::process::exit(1);
-        }
+        writeln!(std::io::stdout().lock(), $($t)*).map_err(Failure::stdout)?;
     }};
+}
+
+/// How a command that does not succeed ends: what it prints and its exit status, decided in
+/// one place ([`Failure::exit`]). 2: the input was refused before anything ran; 1: it ran and
+/// failed, or found that what it checks does not hold; 3: a plugin probe's library failed to
+/// load; 0: standard output was closed (`| head`).
+#[derive(Debug)]
+enum Failure {
+    /// A flag or a file outside what the command accepts (exit 2), printed `error: …`.
+    Refused(String),
+    /// A scene's problems (exit 2), each at its `file:line:col`.
+    Scene(liftcell_core::error::SceneError),
+    /// The answer is already on standard output and says it failed (vision found no object, a
+    /// replay differs): exit 1, nothing more to print.
+    Reported,
+    /// The plugin probe's child: the library did not load (exit 3).
+    Probe(String),
+    /// Standard output was closed by its reader: exit 0, quietly.
+    ClosedPipe,
+    /// It ran and failed (exit 1).
+    Failed(anyhow::Error),
+}
+
+type Result<T, E = Failure> = std::result::Result<T, E>;
+
+impl Failure {
+    fn stdout(e: std::io::Error) -> Self {
+        if e.kind() == std::io::ErrorKind::BrokenPipe { Failure::ClosedPipe } else { Failure::Failed(anyhow::anyhow!("writing to standard output: {e}")) }
+    }
+
+    /// Prints the failure and gives the exit status.
+    fn exit(self) -> ExitCode {
+        match self {
+            Failure::Refused(m) => {
+                eprintln!("error: {m}");
+                ExitCode::from(2)
+            }
+            Failure::Scene(e) => {
+                eprintln!("{e}");
+                ExitCode::from(2)
+            }
+            Failure::Reported => ExitCode::from(1),
+            Failure::Probe(m) => {
+                eprintln!("{m}");
+                ExitCode::from(3)
+            }
+            Failure::ClosedPipe => ExitCode::SUCCESS,
+            Failure::Failed(e) => {
+                eprintln!("Error: {e:?}");
+                ExitCode::from(1)
+            }
+        }
+    }
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure::Failed(e)
+    }
+}
+
+impl From<liftcell_core::error::SceneError> for Failure {
+    fn from(e: liftcell_core::error::SceneError) -> Self {
+        Failure::Scene(e)
+    }
+}
+
+impl From<liftcell_study::study::Refusal> for Failure {
+    fn from(r: liftcell_study::study::Refusal) -> Self {
+        Failure::Refused(r.flag())
+    }
+}
+
+impl From<liftcell_study::StudyError> for Failure {
+    fn from(e: liftcell_study::StudyError) -> Self {
+        use liftcell_study::StudyError;
+        match e {
+            StudyError::Scene(e) => Failure::Scene(e),
+            StudyError::Refused(r) => Failure::Refused(r.flag()),
+            e => Failure::Failed(e.into()),
+        }
+    }
+}
+
+impl From<serde_json::Error> for Failure {
+    fn from(e: serde_json::Error) -> Self {
+        Failure::Failed(e.into())
+    }
+}
+
+impl From<ron::Error> for Failure {
+    fn from(e: ron::Error) -> Self {
+        Failure::Failed(e.into())
+    }
 }
 
 #[derive(Parser)]
@@ -79,10 +168,10 @@ struct StudySize {
 impl StudySize {
     /// `(rollouts, episodes, seed)` with the scene's defaults; refuses zero roll-outs or episodes.
     fn resolve(&self, s: &liftcell_core::scene::Scene) -> Result<(usize, usize, u64)> {
-        let rollouts = count_in("--rollouts", self.rollouts.unwrap_or(s.experiment.rollouts), liftcell_core::limits::ROLLOUTS);
-        let episodes = count_in("--episodes", self.episodes.unwrap_or(s.experiment.episodes), liftcell_core::limits::EPISODES);
+        let rollouts = count_in("--rollouts", self.rollouts.unwrap_or(s.experiment.rollouts), liftcell_core::limits::ROLLOUTS)?;
+        let episodes = count_in("--episodes", self.episodes.unwrap_or(s.experiment.episodes), liftcell_core::limits::EPISODES)?;
         if let Some(m) = liftcell_core::limits::check_study_size(rollouts as u64, episodes as u64) {
-            refuse(&m);
+            return Err(Failure::Refused(m));
         }
         Ok((rollouts, episodes, self.seed.unwrap_or(s.experiment.seed)))
     }
@@ -460,38 +549,36 @@ struct ProbePluginArgs {
     path: PathBuf,
 }
 
-/// Loads a scene and resolves its feed (loading its plugins); on failure prints every
-/// problem and exits with status 2.
-fn load_scene(path: &Path) -> (Arc<Scene>, Vec<FeedType>) {
-    match liftcell::load_scene(path) {
-        Ok((s, feed)) => (Arc::new(s), feed),
-        Err(e) => {
-            eprintln!("{e}");
-            std::process::exit(2);
-        }
-    }
+/// Loads a scene and resolves its feed (loading its plugins); every problem of it refused.
+fn load_scene(path: &Path) -> Result<(Arc<Scene>, Vec<FeedType>)> {
+    let (s, feed) = liftcell::load_scene(path)?;
+    Ok((Arc::new(s), feed))
 }
 
 /// The feed type named `--food` (default: the first).
 fn pick_food(scene: &Scene, feed: &[FeedType], name: Option<&str>) -> Result<FeedType> {
     match name {
-        None => feed.first().cloned().with_context(|| format!("{}: the feed is empty", scene.source.display())),
-        Some(n) => feed
-            .iter()
-            .find(|t| t.spec.name == n)
-            .cloned()
-            .with_context(|| format!("--food: the scene feeds {}, not `{n}`", feed.iter().map(|t| t.spec.name.as_str()).collect::<Vec<_>>().join(", "))),
+        None => feed.first().cloned().ok_or_else(|| Failure::Refused(format!("{}: the feed is empty", scene.source.display()))),
+        Some(n) => feed.iter().find(|t| t.spec.name == n).cloned().ok_or_else(|| {
+            Failure::Refused(format!("--food: the scene feeds {}, not `{n}`", feed.iter().map(|t| t.spec.name.as_str()).collect::<Vec<_>>().join(", ")))
+        }),
     }
 }
 
 /// The installer of the backend the scene selects.
 fn backend_for(scene: &Scene) -> Result<Box<BackendInstaller>> {
-    liftcell::backends().installer(scene).map_err(anyhow::Error::msg)
+    liftcell::backends().installer(scene).map_err(|e| Failure::Scene(e.located(scene)))
 }
 
-fn main() -> Result<()> {
-    let cli = Cli::parse();
-    match cli.command {
+fn main() -> ExitCode {
+    match command(Cli::parse().command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => f.exit(),
+    }
+}
+
+fn command(command: Command) -> Result<()> {
+    match command {
         Command::Check(args) => check(args),
         Command::SdhEmulator(args) => sdh_emulator(args),
         Command::ProbePlugin(args) => probe_plugin(args),
@@ -513,13 +600,9 @@ fn main() -> Result<()> {
 
 fn check(args: CheckArgs) -> Result<()> {
     let CheckArgs { scene, print } = args;
-    let (s, feed) = load_scene(&scene);
+    let (s, feed) = load_scene(&scene)?;
     // Building the backend reads its own files (the simulation's URDF model).
-    if let Err(e) = liftcell::backends().installer(&s) {
-        let field = if e.starts_with("hand.urdf") { "hand.urdf" } else { "backend" };
-        eprintln!("{}", s.issue_at(field, e));
-        std::process::exit(2);
-    }
+    backend_for(&s)?;
     if print {
         out!("// composed from: {}", s.composed.files().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
         out!("{}", s.composed.text);
@@ -558,7 +641,7 @@ fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
         camera_reliable,
     } = args;
     use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults};
-    let (s, _) = load_scene(&scene);
+    let (s, _) = load_scene(&scene)?;
     let faults = Faults {
         drop_byte_probability: drop_bytes,
         corrupt_crc_probability: corrupt_crc,
@@ -577,22 +660,22 @@ fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
             "faults.delay_ms" => "--delay-ms",
             _ => "--stall-ms",
         };
-        refuse(&format!("{flag}: {m}"));
+        return Err(Failure::Refused(format!("{flag}: {m}")));
     }
     let mut pads = liftcell_core::hand::PadCalibration::DSA;
     if let Some(pa) = pa_per_count {
         if let Some(m) = liftcell_core::limits::PAD_PA_PER_COUNT.check(pa) {
-            refuse(&format!("--pa-per-count: {m}"));
+            return Err(Failure::Refused(format!("--pa-per-count: {m}")));
         }
         pads = pads.with_pa_per_count(pa);
     }
     for (flag, topic) in [("--camera-depth-topic", &camera_depth_topic), ("--camera-info-topic", &camera_info_topic)] {
         if let Err(m) = liftcell_core::scene::check_ros_topic(topic) {
-            refuse(&format!("{flag}: {m}"));
+            return Err(Failure::Refused(format!("{flag}: {m}")));
         }
     }
     if !(camera_rate.is_finite() && (0.1..=1000.0).contains(&camera_rate)) {
-        refuse(&format!("--camera-rate: must be in [0.1, 1000] Hz, got {camera_rate}"));
+        return Err(Failure::Refused(format!("--camera-rate: must be in [0.1, 1000] Hz, got {camera_rate}")));
     }
     let camera_scene = s.clone();
     let emu =
@@ -620,7 +703,7 @@ fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
     #[cfg(not(feature = "ros2"))]
     if ros2_camera {
         let _ = (&camera_scene, camera_domain, camera_reliable);
-        refuse("--ros2-camera: this liftcell was built without ROS 2: build with `cargo build --release --features ros2`");
+        return Err(Failure::Refused("--ros2-camera: this liftcell was built without ROS 2: build with `cargo build --release --features ros2`".into()));
     }
     out!(
         "sdh-emulator: hand 127.0.0.1:{}, tactile 127.0.0.1:{}, world 127.0.0.1:{} ({})",
@@ -638,13 +721,7 @@ fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
 fn probe_plugin(args: ProbePluginArgs) -> Result<()> {
     let ProbePluginArgs { path } = args;
     // The child side of `probe_plugin`: load without probing again.
-    match liftcell::foods().load_plugin(&path) {
-        Ok(_) => Ok(()),
-        Err(e) => {
-            eprintln!("{e}");
-            std::process::exit(3);
-        }
-    }
+    liftcell::foods().load_plugin(&path).map(|_| ()).map_err(Failure::Probe)
 }
 
 fn plugins(args: PluginsArgs) -> Result<()> {
@@ -654,13 +731,7 @@ fn plugins(args: PluginsArgs) -> Result<()> {
     dirs.extend(dir);
     let refused = liftcell::tools::scan_plugins(&mut reg, &dirs);
     if let Some(scene) = scene {
-        let (_, _) = match liftcell::backends().load_scene(&scene, &mut reg) {
-            Ok(x) => x,
-            Err(e) => {
-                eprintln!("{e}");
-                std::process::exit(2);
-            }
-        };
+        liftcell::backends().load_scene(&scene, &mut reg)?;
     }
     out!("{:<14} {:<9} from", "food type", "version");
     for (food, origin) in reg.entries() {
@@ -683,7 +754,7 @@ fn vision(args: VisionArgs) -> Result<()> {
     let r = DepthImage::read_png(&reference).map_err(anyhow::Error::msg)?;
     let o = DepthImage::read_png(&object).map_err(anyhow::Error::msg)?;
     if let Some((field, m)) = k.check(r.width, r.height).into_iter().next() {
-        refuse(&format!("--intrinsics: {field} {m}"));
+        return Err(Failure::Refused(format!("--intrinsics: {field} {m}")));
     }
     let p = VisionParams::default();
     let result = match debug_dir {
@@ -697,52 +768,36 @@ fn vision(args: VisionArgs) -> Result<()> {
         }
         Err(e) => {
             out!("{}", serde_json::to_string_pretty(&serde_json::json!({ "objects": [], "error": e.to_string() }))?);
-            std::process::exit(1);
+            Err(Failure::Reported)
         }
     }
 }
 
 fn render(args: RenderArgs) -> Result<()> {
     let RenderArgs { scene, food, out, scale, seed } = args;
-    use rand::SeedableRng;
-    let (s, feed) = load_scene(&scene);
+    let (s, feed) = load_scene(&scene)?;
     let food = pick_food(&s, &feed, food.as_deref())?;
-    let spec = &food.spec;
-    let sample = liftcell_core::food::FoodSample::at_scale(spec, flag_in("--scale", scale.unwrap_or(spec.scale.mean), liftcell_core::limits::SCALE));
-    let cam = liftcell_sim_rapier::camera::DepthCamera::new(&s.camera);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let (reference, object) = liftcell_sim_rapier::render_frames(&cam, &sample.shape, &mut rng);
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    reference.write_png(&out.join("reference.png")).map_err(anyhow::Error::msg)?;
-    object.write_png(&out.join("object.png")).map_err(anyhow::Error::msg)?;
-    let k = cam.intrinsics();
-    results::write_json_atomic(&out.join("intrinsics.json"), &k)?;
-    let truth = serde_json::json!({
-        "food": sample.type_name,
-        "scale": sample.scale,
-        "l_a_mm": sample.ground_truth_feature_mm("l_a"),
-        "w_a_mm": sample.ground_truth_feature_mm("w_a"),
-    });
-    results::write_json_atomic(&out.join("truth.json"), &truth)?;
+    let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE)?;
+    let k = liftcell::tools::render(&s, &food, scale, seed, &out)?;
     out!("wrote {0}/reference.png, {0}/object.png, {0}/intrinsics.json (--intrinsics {1},{2},{3},{4})", out.display(), k.fx, k.fy, k.cx, k.cy);
     Ok(())
 }
 
 fn vision_eval(args: VisionEvalArgs) -> Result<()> {
     let VisionEvalArgs { scene, food, objects, model, height, seed } = args;
-    let (s, feed) = load_scene(&scene);
+    let (s, feed) = load_scene(&scene)?;
     let food = pick_food(&s, &feed, food.as_deref())?;
     let mut s = (*s).clone();
     match model.as_deref() {
         Some("d435") => s.camera.model = liftcell_core::scene::CameraModel::RealSenseD435,
         Some("xtion") => s.camera.model = liftcell_core::scene::CameraModel::AsusXtion,
-        Some(other) => bail!("--model: expected d435 or xtion, got `{other}`"),
+        Some(other) => return Err(Failure::Refused(format!("--model: expected d435 or xtion, got `{other}`"))),
         None => {}
     }
     if let Some(h) = height {
-        s.camera.position_m = vec![0.0, 0.0, flag_in("--height", h, liftcell_core::limits::CAMERA_HEIGHT_M)];
+        s.camera.position_m = vec![0.0, 0.0, flag_in("--height", h, liftcell_core::limits::CAMERA_HEIGHT_M)?];
     }
-    let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS);
+    let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS)?;
     let report = liftcell::tools::vision_eval(&s, &food, objects, seed);
     out!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
@@ -750,27 +805,41 @@ fn vision_eval(args: VisionEvalArgs) -> Result<()> {
 
 fn trace(args: TraceArgs) -> Result<()> {
     let TraceArgs { scene, food, force, scale, settled } = args;
-    let (s, feed) = load_scene(&scene);
+    let (s, feed) = load_scene(&scene)?;
     let food = pick_food(&s, &feed, food.as_deref())?;
-    flag_in("--force", force, liftcell_core::limits::Range::new(0.0, food.spec.max_grasp_force_n, "N"));
-    let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE);
+    flag_in("--force", force, liftcell_core::limits::Range::new(0.0, food.spec.max_grasp_force_n, "N"))?;
+    let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE)?;
     out!("{}", liftcell::tools::TRACE_HEADER);
-    liftcell::tools::trace(&s, food, force, scale, settled, |row| out!("{row}")).map_err(anyhow::Error::msg)?;
+    let row = |row: String| {
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), "{row}")
+    };
+    liftcell::tools::trace(&s, food, force, scale, settled, row).map_err(|e| match e {
+        liftcell::tools::TraceError::Write(e) => Failure::stdout(e),
+        liftcell::tools::TraceError::Backend(e) => Failure::Scene(e.located(&s)),
+        e => Failure::Failed(e.into()),
+    })?;
     Ok(())
 }
 
 fn force_sweep(args: ForceSweepArgs) -> Result<()> {
     let ForceSweepArgs { scene, food, forces, objects, seed } = args;
-    let (s, feed) = load_scene(&scene);
+    let (s, feed) = load_scene(&scene)?;
     let food = pick_food(&s, &feed, food.as_deref())?;
     let forces: Vec<f64> = match forces {
         Some(list) => list
             .split(',')
-            .map(|f| f.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v >= 0.0).with_context(|| format!("--forces: `{f}` is not a force in N")))
+            .map(|f| {
+                f.trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite() && *v >= 0.0)
+                    .ok_or_else(|| Failure::Refused(format!("--forces: `{f}` is not a force in N")))
+            })
             .collect::<Result<_>>()?,
         None => experiment::sweep_forces(&food.spec.learning.actions),
     };
-    let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS);
+    let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS)?;
     let scales = experiment::sweep_scales(&food, objects, seed);
     let backend = backend_for(&s)?;
     let bar = ProgressBar::new((forces.len() * objects) as u64);
@@ -783,10 +852,10 @@ fn force_sweep(args: ForceSweepArgs) -> Result<()> {
 
 fn min_force(args: MinForceArgs) -> Result<()> {
     let MinForceArgs { scene, food, scale, resolution, settled } = args;
-    let (s, feed) = load_scene(&scene);
+    let (s, feed) = load_scene(&scene)?;
     let food = pick_food(&s, &feed, food.as_deref())?;
-    let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE);
-    let resolution = flag_in("--resolution", resolution, liftcell_core::limits::RESOLUTION_N);
+    let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE)?;
+    let resolution = flag_in("--resolution", resolution, liftcell_core::limits::RESOLUTION_N)?;
     let backend = backend_for(&s)?;
     let m = experiment::measure_min_force(&s, &food, scale, resolution, settled, backend.as_ref())?;
     let g = backend.gravity_m_s2;
@@ -807,21 +876,15 @@ fn min_force(args: MinForceArgs) -> Result<()> {
 
 fn experiment(args: ExperimentArgs) -> Result<()> {
     let ExperimentArgs { scene, algorithms, size, seeds, out, resume, force } = args;
-    let (s, feed) = load_scene(&scene);
+    let (s, feed) = load_scene(&scene)?;
     let algorithms: Vec<Algorithm> = algorithms.into_iter().map(|a| a.0).collect();
     let (rollouts, episodes, seed) = size.resolve(&s)?;
-    let seeds = count_in("--seeds", seeds, liftcell_core::limits::SEEDS);
-    if let Some(m) = liftcell_core::limits::check_study_size((rollouts * seeds * algorithms.len()) as u64, episodes as u64) {
-        refuse(&format!("--seeds {seeds}: {m}"));
-    }
-    let Some(seeds) = (0..seeds as u64).map(|k| seed.checked_add(k)).collect::<Option<Vec<u64>>>() else {
-        refuse(&format!("--seed {seed} with --seeds {seeds} runs past the largest seed"));
-    };
-    guard_output(&out, resume, force, "another study");
+    let seeds = liftcell_study::study::experiment_seeds(seed, seeds, algorithms.len(), rollouts, episodes)?;
+    guard_output(&out, resume, force, "another study")?;
     let mut labels = Vec::new();
     for a in &algorithms {
         for &sd in &seeds {
-            guard_output(&liftcell_study::study::study_dir(&out, *a, sd, seeds.len()), resume, force, "another study's run");
+            guard_output(&liftcell_study::study::study_dir(&out, *a, sd, seeds.len()), resume, force, "another study's run")?;
             labels.push(if seeds.len() > 1 { format!("{} seed {sd}", a.cli_name()) } else { a.cli_name().to_owned() });
         }
     }
@@ -837,7 +900,7 @@ fn view(args: ViewArgs) -> Result<()> {
     let ViewArgs { recording, episode, out } = args;
     results::check_output("--out", &out, &[&recording]).map_err(anyhow::Error::msg)?;
     let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
-    let (s, feed) = load_scene(&rec.meta.scene);
+    let (s, feed) = load_scene(&rec.meta.scene)?;
     rec.check_links(&s).map_err(|e| anyhow::anyhow!("{}: {e}", recording.display()))?;
     let episodes = match episode {
         Some(list) => {
@@ -845,17 +908,19 @@ fn view(args: ViewArgs) -> Result<()> {
             let mut seen = std::collections::BTreeSet::new();
             let list: Vec<usize> = list.into_iter().filter(|e| seen.insert(*e)).collect();
             if list.len() > liftcell::view::MAX_PAGE_EPISODES {
-                refuse(&format!("--episode: {} episodes, a page holds at most {}", list.len(), liftcell::view::MAX_PAGE_EPISODES));
+                return Err(Failure::Refused(format!("--episode: {} episodes, a page holds at most {}", list.len(), liftcell::view::MAX_PAGE_EPISODES)));
             }
             list
         }
         None if rec.objects.len() <= 30 => rec.episode_indices(),
-        None => refuse(&format!(
-            "{} holds {} episodes: choose up to 30 with --episode (for example --episode {})",
-            recording.display(),
-            rec.objects.len(),
-            rec.episode_indices()[0]
-        )),
+        None => {
+            return Err(Failure::Refused(format!(
+                "{} holds {} episodes: choose up to 30 with --episode (for example --episode {})",
+                recording.display(),
+                rec.objects.len(),
+                rec.episode_indices()[0]
+            )));
+        }
     };
     let data = liftcell::view::page_data(&recording, &rec, &s, &feed, &episodes).map_err(anyhow::Error::msg)?;
     let page = liftcell::view::render_page(&data).map_err(anyhow::Error::msg)?;
@@ -866,7 +931,7 @@ fn view(args: ViewArgs) -> Result<()> {
 
 fn merge(args: MergeArgs) -> Result<()> {
     let MergeArgs { shards, out, force } = args;
-    guard_output(&out, false, force, "another run");
+    guard_output(&out, false, force, "another run")?;
     let summary = liftcell_study::study::merge_shards(&shards, &out, liftcell::load_scene).map_err(anyhow::Error::msg)?;
     out!("{}", serde_json::to_string_pretty(&summary)?);
     eprintln!("merged {} shards ({} roll-outs) into {}", shards.len(), summary.rollouts, out.display());
@@ -877,20 +942,16 @@ fn export(args: ExportArgs) -> Result<()> {
     let ExportArgs { recording, mcap } = args;
     results::check_output("--mcap", &mcap, &[&recording]).map_err(anyhow::Error::msg)?;
     let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
-    let (s, _) = load_scene(&rec.meta.scene);
+    let (s, _) = load_scene(&rec.meta.scene)?;
     rec.check_links(&s).map_err(|e| anyhow::anyhow!("{}: {e}", recording.display()))?;
     // Written beside the target under a name no other run uses, renamed into place whole;
     // removed if anything fails.
-    let (tmp, file) = results::temp_beside(&mcap).with_context(|| format!("writing {}", mcap.display()))?;
-    drop(file);
-    let n = liftcell::export::export_mcap(&recording, &rec, &s, &tmp).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        anyhow::anyhow!("{}: {e}", mcap.display())
-    })?;
-    if let Err(e) = std::fs::rename(&tmp, &mcap) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e).with_context(|| format!("writing {}", mcap.display()));
-    }
+    let mut n = 0;
+    results::write_atomic(&mcap, |f| {
+        n = liftcell::export::export_mcap(&recording, &rec, &s, f).map_err(std::io::Error::other)?;
+        Ok(())
+    })
+    .with_context(|| format!("writing {}", mcap.display()))?;
     eprintln!("wrote {} ({n} messages, {} ticks)", mcap.display(), rec.ticks.len());
     Ok(())
 }
@@ -906,28 +967,24 @@ fn replay(args: ReplayArgs) -> Result<()> {
         eprintln!("{}: recording incomplete: {} depth frame file(s) missing, first {first}", recording.display(), report.missing_frames.len());
     }
     if !report.identical {
-        std::process::exit(1);
+        return Err(Failure::Reported);
     }
     Ok(())
 }
 
 fn run(args: RunArgs) -> Result<()> {
     let RunArgs { scene, algorithm, size, out, resume, no_checkpoints, record, record_episodes, rollout_range, force } = args;
-    let (s, feed) = load_scene(&scene);
+    let (s, feed) = load_scene(&scene)?;
     let algorithm = algorithm.map_or(s.learner.algorithm, |a| a.0);
     let (rollouts, episodes, seed) = size.resolve(&s)?;
-    let rollout_range = rollout_range.map(|r| parse_range(&r));
+    let rollout_range = rollout_range.map(|r| parse_range(&r)).transpose()?;
     let study =
         liftcell_study::study::Study { algorithm, rollouts, episodes, seed, checkpoints: !no_checkpoints, resume, record, record_episodes, rollout_range };
-    if let Err(r) = study.check() {
-        refuse(&r.flag());
-    }
-    guard_output(&out, resume, force, "another run");
-    if resume && !out.join("checkpoints").is_dir() {
-        refuse(&format!("--resume: no checkpoints in {} (run without --resume first)", out.join("checkpoints").display()));
-    }
+    study.check()?;
+    guard_output(&out, resume, force, "another run")?;
+    study.check_resume(&out)?;
     if let Some(dir) = study.recording_in_the_way(force) {
-        refuse(&format!("{} holds a recording: pass --force to replace it, or record into another folder", dir.display()));
+        return Err(Failure::Refused(format!("{} holds a recording: pass --force to replace it, or record into another folder", dir.display())));
     }
     let shown = study.rollout_range.clone().unwrap_or(0..rollouts);
     let first = shown.start;
@@ -955,11 +1012,11 @@ fn run(args: RunArgs) -> Result<()> {
 
 /// `A..B` (roll-outs A to B−1), refused (exit 2) unless it reads as one; whether it lies in
 /// the study is the study's check.
-fn parse_range(text: &str) -> std::ops::Range<usize> {
+fn parse_range(text: &str) -> Result<std::ops::Range<usize>> {
     let parsed = text.split_once("..").and_then(|(a, b)| Some((a.trim().parse::<usize>().ok()?, b.trim().parse::<usize>().ok()?)));
     match parsed {
-        Some((a, b)) => a..b,
-        None => refuse(&format!("--rollout-range: expected A..B (roll-outs A to B−1, e.g. 0..5), got `{text}`")),
+        Some((a, b)) => Ok(a..b),
+        None => Err(Failure::Refused(format!("--rollout-range: expected A..B (roll-outs A to B−1, e.g. 0..5), got `{text}`"))),
     }
 }
 
@@ -983,33 +1040,29 @@ fn episode_bars(labels: Vec<String>, len: u64) -> (MultiProgress, Vec<ProgressBa
 
 /// The results folder's rule (`liftcell_study::study::prepare_out`), refused (exit 2) with the
 /// command line's words for its remedies.
-fn guard_output(out: &Path, resume: bool, force: bool, what: &str) {
+fn guard_output(out: &Path, resume: bool, force: bool, what: &str) -> Result<()> {
     match liftcell_study::study::prepare_out(out, resume, force, what) {
-        Ok(()) => {}
-        Err(liftcell_study::study::OutRefusal::Occupied(m)) => refuse(&format!("{m}: pass --resume to continue it, --force to replace it, or another --out")),
-        Err(liftcell_study::study::OutRefusal::Refused(r)) => refuse(&r.flag()),
+        Ok(()) => Ok(()),
+        Err(liftcell_study::study::OutRefusal::Occupied(m)) => {
+            Err(Failure::Refused(format!("{m}: pass --resume to continue it, --force to replace it, or another --out")))
+        }
+        Err(liftcell_study::study::OutRefusal::Refused(r)) => Err(r.into()),
     }
 }
 
 /// A flag's value against its bound in `liftcell_core::limits`: refused (exit 2) with the
 /// flag's name and the range.
-fn flag_in(flag: &str, v: f64, range: liftcell_core::limits::Range) -> f64 {
-    if let Some(m) = range.check(v) {
-        refuse(&format!("{flag}: {m}"));
+fn flag_in(flag: &str, v: f64, range: liftcell_core::limits::Range) -> Result<f64> {
+    match range.check(v) {
+        Some(m) => Err(Failure::Refused(format!("{flag}: {m}"))),
+        None => Ok(v),
     }
-    v
 }
 
 /// A count flag against its bound.
-fn count_in(flag: &str, v: usize, range: liftcell_core::limits::Range) -> usize {
-    if let Some(m) = range.check_count(v as u64) {
-        refuse(&format!("{flag}: {m}"));
+fn count_in(flag: &str, v: usize, range: liftcell_core::limits::Range) -> Result<usize> {
+    match range.check_count(v as u64) {
+        Some(m) => Err(Failure::Refused(format!("{flag}: {m}"))),
+        None => Ok(v),
     }
-    v
-}
-
-/// Bad input: the message and exit status 2, nothing run.
-fn refuse(message: &str) -> ! {
-    eprintln!("error: {message}");
-    std::process::exit(2)
 }

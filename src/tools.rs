@@ -87,11 +87,40 @@ pub fn scan_plugins(registry: &mut FoodRegistry, dirs: &[PathBuf]) -> Vec<String
 pub const TRACE_HEADER: &str =
     "tick,phase,loaded,f_des,f_g,f_dist,left_n,right_n,left_contact,right_contact,q3,q4,q5,q6,obj_x,obj_y,obj_z,tilt_deg,food_kpa,non_pad_n,plastic_mm3";
 
+/// Why a trace ended early.
+#[derive(Debug, thiserror::Error)]
+pub enum TraceError {
+    /// The scene's backend could not be built.
+    #[error("{0}")]
+    Backend(#[from] liftcell_core::backend::BackendError),
+    /// The cell has no single hand to trace.
+    #[error("the cell: {0}")]
+    Cell(String),
+    /// The backend lost its hardware.
+    #[error("the backend stopped at tick {tick}: {why}")]
+    Stopped {
+        /// The tick it stopped at.
+        tick: usize,
+        /// Its reason.
+        why: String,
+    },
+    /// A row could not be written.
+    #[error("writing a row: {0}")]
+    Write(#[from] std::io::Error),
+}
+
 /// One episode at a constant desired force, tick by tick, as CSV rows under [`TRACE_HEADER`]
 /// (at most 2,000 ticks); an error when the backend faults (no hand there). Any backend: the object's pose, the pads' tilt and the force on the
 /// rest of the hand come from the simulation when it runs (empty otherwise); `settled` swaps
 /// the scene's load release for [`LoadRelease::SETTLED`].
-pub fn trace(scene: &Scene, food: FeedType, force_n: f64, scale: f64, settled: bool, mut row: impl FnMut(String)) -> Result<(), String> {
+pub fn trace(
+    scene: &Scene,
+    food: FeedType,
+    force_n: f64,
+    scale: f64,
+    settled: bool,
+    mut row: impl FnMut(String) -> std::io::Result<()>,
+) -> Result<(), TraceError> {
     let mut s = scene.clone();
     if settled {
         s.controller.load_release = LoadRelease::SETTLED;
@@ -110,7 +139,7 @@ pub fn trace(scene: &Scene, food: FeedType, force_n: f64, scale: f64, settled: b
     for tick in 0..2000 {
         app.update();
         let w = app.world_mut();
-        let (c, a, j, fp) = q.single(w).map_err(|e| e.to_string())?;
+        let (c, a, j, fp) = q.single(w).map_err(|e| TraceError::Cell(e.to_string()))?;
         let (c, a, j, kpa, plastic) = (c.clone(), a.clone(), j.clone(), fp.peak_kpa, fp.plastic_mm3);
         let des = w.resource::<EpisodeState>().desired_force_n;
         let physics = w.get_resource::<liftcell_sim_rapier::SimBackend>().and_then(|sim| sim.world.as_ref());
@@ -139,9 +168,9 @@ pub fn trace(scene: &Scene, food: FeedType, force_n: f64, scale: f64, settled: b
             nan(kpa, 1),
             nan(other, 3),
             nan(plastic, 1)
-        ));
+        ))?;
         if let Some(why) = &w.resource::<liftcell_core::backend::BackendFault>().0 {
-            return Err(format!("the backend stopped at tick {tick}: {why}"));
+            return Err(TraceError::Stopped { tick, why: why.clone() });
         }
         if w.resource::<EpisodeState>().done {
             break;
@@ -235,4 +264,32 @@ pub fn vision_eval(s: &Scene, food: &FeedType, n: usize, seed: u64) -> serde_jso
         "w_a_abs_error_mm": stats(&mut ew),
         "angle_abs_error_deg": stats(&mut ea),
     })
+}
+
+/// Renders the simulated camera's pair of depth frames of one object of `food` at `scale`
+/// (the empty support and the object on it) into `out`: `reference.png`, `object.png`,
+/// `intrinsics.json` and the object's true size (`truth.json`). Returns the intrinsics.
+pub fn render(scene: &Scene, food: &FeedType, scale: f64, seed: u64, out: &Path) -> Result<liftcell_core::vision::Intrinsics, liftcell_study::StudyError> {
+    use liftcell_study::{StudyError, results};
+    use rand::SeedableRng;
+    let io = |path: &Path, e: String| StudyError::Io { path: path.to_owned(), source: std::io::Error::other(e) };
+    let sample = liftcell_core::food::FoodSample::at_scale(&food.spec, scale);
+    let cam = liftcell_sim_rapier::camera::DepthCamera::new(&scene.camera);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let (reference, object) = liftcell_sim_rapier::render_frames(&cam, &sample.shape, &mut rng);
+    std::fs::create_dir_all(out).map_err(|e| StudyError::Io { path: out.to_owned(), source: e })?;
+    for (name, image) in [("reference.png", &reference), ("object.png", &object)] {
+        let path = out.join(name);
+        image.write_png(&path).map_err(|e| io(&path, e))?;
+    }
+    let k = cam.intrinsics();
+    results::write_json_atomic(&out.join("intrinsics.json"), &k)?;
+    let truth = serde_json::json!({
+        "food": sample.type_name,
+        "scale": sample.scale,
+        "l_a_mm": sample.ground_truth_feature_mm("l_a"),
+        "w_a_mm": sample.ground_truth_feature_mm("w_a"),
+    });
+    results::write_json_atomic(&out.join("truth.json"), &truth)?;
+    Ok(k)
 }

@@ -7,7 +7,7 @@ use bevy_ecs::message::Messages;
 use bevy_ecs::prelude::*;
 use liftcell_core::afferents::Afferents;
 use liftcell_core::backend::{BackendFault, BackendInstaller, DepthFrames, FoodPressure, Load, ObjectDue};
-use liftcell_core::cell::{self, FoodFeed, ForcePolicy, build_cell};
+use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell};
 use liftcell_core::control::{EndReason, GraspController, Phase};
 use liftcell_core::episode::{EpisodeLog, EpisodeState};
 use liftcell_core::hand::{Finger, JointCommand, JointMode, PadPart, TactileFrame, joint, pad_index};

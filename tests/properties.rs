@@ -5,7 +5,6 @@
 //! a hang. Bounded: a fixed number of cases from a fixed seed, each with a time limit.
 
 use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell};
-use liftcell_core::scene::Scene;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use std::path::Path;
@@ -117,7 +116,7 @@ fn accepted_scenes_run(dir: &Path, case: usize, value_override: &str, limit: Dur
     let label = value_override.to_owned();
     std::thread::spawn(move || {
         let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            let installer = liftcell::backends().installer(&scene)?;
+            let installer = liftcell::backends().installer(&scene).map_err(|e| e.to_string())?;
             let feed = FoodFeed::fixed(feed, 0, 0.9);
             let mut app = build_cell(scene.clone(), feed, vec![ForcePolicy::Fixed { force_n: 10.0 }], 0, 1, 0, &installer);
             for _ in 0..60 {

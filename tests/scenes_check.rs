@@ -4,7 +4,6 @@
 //! Nothing may panic. `LIFTCELL_BLESS=1 cargo test --test scenes_check` rewrites the
 //! `.expect` files from the current output (review the diff before committing).
 
-use liftcell_core::scene::Scene;
 use std::path::Path;
 
 /// `pattern` with `*` wildcards matches `text` exactly.

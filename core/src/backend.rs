@@ -154,6 +154,34 @@ impl Default for Gravity {
     }
 }
 
+/// Why a backend could not be built for a scene.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BackendError {
+    /// The scene's `backend:` section is wrong, or names no backend this program has
+    /// (located at `file:line:col`).
+    #[error("{0}")]
+    Scene(#[from] SceneError),
+    /// A file or value the scene names cannot be used by the backend (the simulation cannot
+    /// read the hand's URDF): the scene's field, and why.
+    #[error("{field}: {message}")]
+    Field {
+        /// The scene's field path (`hand.urdf`).
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl BackendError {
+    /// The error located in the scene's file: a [`BackendError::Field`] at its field.
+    pub fn located(self, scene: &Scene) -> SceneError {
+        match self {
+            BackendError::Scene(e) => e,
+            BackendError::Field { field, message } => SceneError { issues: vec![scene.issue_at(&field, format!("{field}: {message}"))] },
+        }
+    }
+}
+
 /// A backend a scene selects with `backend: NAME((settings…))`: a bevy plugin that keeps the
 /// contract above, with its own settings type and their checks. Core knows no backend's
 /// settings: it keeps the `backend:` section as written ([`BackendSection`]) and the backend
@@ -177,7 +205,7 @@ pub trait Backend: Plugin + Clone {
 
     /// Builds the plugin from checked settings; an error when the backend's own files (a URDF)
     /// cannot be read.
-    fn from_settings(settings: Self::Settings, scene: &Scene) -> Result<Self, String>;
+    fn from_settings(settings: Self::Settings, scene: &Scene) -> Result<Self, BackendError>;
 
     /// The gravity of the backend's world, m/s².
     fn gravity_m_s2(_settings: &Self::Settings) -> f64 {
@@ -200,8 +228,8 @@ pub trait Backend: Plugin + Clone {
     }
 
     /// [`Backend::scene_settings`], then [`Backend::from_settings`].
-    fn from_scene(scene: &Scene) -> Result<Self, String> {
-        let settings = Self::scene_settings(scene).map_err(|e| e.to_string())?;
+    fn from_scene(scene: &Scene) -> Result<Self, BackendError> {
+        let settings = Self::scene_settings(scene)?;
         Self::from_settings(settings, scene)
     }
 }
@@ -276,7 +304,7 @@ pub struct Backends {
 struct BackendEntry {
     name: &'static str,
     check: fn(&Scene) -> Vec<SceneIssue>,
-    build: fn(&Scene) -> Result<Box<BackendInstaller>, String>,
+    build: fn(&Scene) -> Result<Box<BackendInstaller>, BackendError>,
 }
 
 impl Backends {
@@ -285,8 +313,8 @@ impl Backends {
         fn check<B: Backend>(scene: &Scene) -> Vec<SceneIssue> {
             B::scene_settings(scene).err().map(|e| e.issues).unwrap_or_default()
         }
-        fn build<B: Backend>(scene: &Scene) -> Result<Box<BackendInstaller>, String> {
-            let settings = B::scene_settings(scene).map_err(|e| e.to_string())?;
+        fn build<B: Backend>(scene: &Scene) -> Result<Box<BackendInstaller>, BackendError> {
+            let settings = B::scene_settings(scene)?;
             let gravity = B::gravity_m_s2(&settings);
             Ok(installer_with(B::from_settings(settings, scene)?, gravity))
         }
@@ -339,8 +367,8 @@ impl Backends {
     }
 
     /// The installer of the backend the scene selects.
-    pub fn installer(&self, scene: &Scene) -> Result<Box<BackendInstaller>, String> {
-        let entry = self.entry(scene).map_err(|i| i.to_string())?;
+    pub fn installer(&self, scene: &Scene) -> Result<Box<BackendInstaller>, BackendError> {
+        let entry = self.entry(scene).map_err(|i| BackendError::Scene(SceneError { issues: vec![i] }))?;
         (entry.build)(scene)
     }
 

@@ -40,28 +40,3 @@ impl fmt::Display for SceneError {
         Ok(())
     }
 }
-
-/// Errors of the cell runtime and the experiment runner.
-#[derive(Debug, thiserror::Error)]
-pub enum CellError {
-    /// The scene is invalid.
-    #[error("{0}")]
-    Scene(#[from] SceneError),
-    /// The backend failed to build or step.
-    #[error("backend: {0}")]
-    Backend(String),
-    /// Writing results failed.
-    #[error("writing {path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// A checkpoint that cannot be used.
-    #[error("checkpoint: {0}")]
-    Checkpoint(String),
-    /// A bisection could not bracket the minimal force.
-    #[error("min-force: {0}")]
-    MinForce(String),
-}

@@ -41,4 +41,4 @@ pub mod scene;
 pub mod schedule;
 pub mod vision;
 
-pub use error::{CellError, SceneError, SceneIssue};
+pub use error::{SceneError, SceneIssue};

@@ -8,12 +8,12 @@ use bevy_ecs::query::With;
 use liftcell_core::afferents::Afferents;
 use liftcell_core::backend::{BackendFault, BackendInstaller, Gravity};
 use liftcell_core::cell::{FoodFeed, ForcePolicy, Learner, build_cell};
-use liftcell_core::episode::{EpisodeLog, EpisodeRecord, EpisodeState};
-use liftcell_core::schedule::Hand;
 use liftcell_core::control::{GraspController, Phase};
+use liftcell_core::episode::{EpisodeLog, EpisodeRecord, EpisodeState};
 use liftcell_core::hand::{JointState, NUM_JOINTS, NUM_PADS, TactileFrame, pad_cells};
 use liftcell_core::learn::{ActionSpace, Algorithm, GraspLearner};
 use liftcell_core::scene::{FeedType, Scene};
+use liftcell_core::schedule::Hand;
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -64,7 +64,7 @@ fn hand<C: Component + Clone>(app: &mut SubApp) -> C {
 
 impl CellCore {
     pub fn new(scene: &Arc<Scene>, t: FeedType, seed: u64, rollout: usize, episodes: usize, learns: bool) -> Result<Self, String> {
-        let backend: Box<BackendInstaller> = liftcell_study::backends().installer(scene)?;
+        let backend: Box<BackendInstaller> = liftcell_study::backends().installer(scene).map_err(|e| e.to_string())?;
         let policy = if learns {
             let mut config = t.learner.clone();
             config.settings.algorithm = Algorithm::Lift;

@@ -5,8 +5,8 @@
 //! interface (`send`, `recv`, as EnvPool's) lets the envs that are ready step on while
 //! another resets.
 
-use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::control::EndReason;
+use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::learn::{ActionSpace, Discretiser, INNER_FAILURE_REWARD, inner_reward_parts};
 use liftcell_core::scene::FeedType;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};

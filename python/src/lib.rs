@@ -133,7 +133,7 @@ fn run(
         rollout_range: rollout_range.map(|(a, b)| a..b),
     };
     // The CLI's checks, with the same messages (`rollouts: …` for `--rollouts: …`).
-    study.check().map_err(|r| PyValueError::new_err(r.keyword()))?;
+    study.check().map_err(|r| study_error(r.into()))?;
     out_ready(&out, force)?;
     if let Some(dir) = study.recording_in_the_way(force) {
         return Err(PyValueError::new_err(format!(
@@ -143,7 +143,7 @@ fn run(
     }
     let (s, feed) = (scene.scene.clone(), scene.feed.clone());
     let summary = py.detach(move || liftcell_study::study::run_study(&s, &feed, &study, &out, &|_| {}).map(|(_, summary)| summary));
-    let summary = summary.map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let summary = summary.map_err(study_error)?;
     serde_json::to_string(&summary).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
@@ -153,7 +153,7 @@ fn run(
 #[pyo3(signature = (shards, out, force = false))]
 fn merge(py: Python<'_>, shards: Vec<PathBuf>, out: PathBuf, force: bool) -> PyResult<String> {
     out_ready(&out, force)?;
-    let summary = py.detach(move || liftcell_study::study::merge_shards(&shards, &out, liftcell_study::load_scene_unprobed)).map_err(PyValueError::new_err)?;
+    let summary = py.detach(move || liftcell_study::study::merge_shards(&shards, &out, liftcell_study::load_scene_unprobed)).map_err(study_error)?;
     serde_json::to_string(&summary).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
@@ -228,4 +228,14 @@ fn _liftcell(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(merge, m)?)?;
     m.add_function(wrap_pyfunction!(measure, m)?)?;
     Ok(())
+}
+
+/// A study's error as Python raises it: a file that cannot be read or written is `OSError`;
+/// everything else (a refused parameter, by its keyword; a bad scene; shards that do not make
+/// a study) is `ValueError`.
+fn study_error(e: liftcell_study::StudyError) -> PyErr {
+    match e {
+        liftcell_study::StudyError::Io { .. } => pyo3::exceptions::PyOSError::new_err(e.to_string()),
+        e => PyValueError::new_err(e.to_string()),
+    }
 }

@@ -12,7 +12,7 @@
 //! docs/design.md §8 "The claims".
 //!
 //! ```
-//! use crate::claims::{bootstrap_interval, Verdict, Test};
+//! use liftcell_study::claims::{bootstrap_interval, Verdict, Test};
 //! // The mean of 0..10 is 4.5; its 95 % interval is around it.
 //! let x: Vec<f64> = (0..10).map(f64::from).collect();
 //! let i = bootstrap_interval(&[x.len()], 2000, 7, |idx| idx[0].iter().map(|&k| x[k]).sum::<f64>() / idx[0].len() as f64);

@@ -17,11 +17,14 @@
 #![warn(missing_docs)]
 
 pub mod claims;
+pub mod error;
 pub mod experiment;
 pub mod plots;
 pub mod results;
 pub mod ros2;
 pub mod study;
+
+pub use error::StudyError;
 
 use liftcell_core::backend::{BackendInstaller, Backends};
 use liftcell_core::error::SceneError;
@@ -40,9 +43,9 @@ pub fn backends() -> Backends {
 /// The installer of a scene's cells: its backend, with the scene's ROS 2 camera source and
 /// live topics where it asks for them ([`ros2::extend`]; `algorithm` names the episodes'
 /// rows on the live topic).
-pub fn installer(scene: &Scene, feed: &[FeedType], algorithm: Algorithm) -> Result<Box<BackendInstaller>, String> {
+pub fn installer(scene: &Scene, feed: &[FeedType], algorithm: Algorithm) -> Result<Box<BackendInstaller>, StudyError> {
     let backend = backends().installer(scene)?;
-    ros2::extend(scene, feed, algorithm, backend)
+    ros2::extend(scene, feed, algorithm, backend).map_err(StudyError::Ros2)
 }
 
 /// The food types compiled into liftcell (lettuce, courgette); run-time plugins are loaded

@@ -1,7 +1,7 @@
 //! Line charts with ±1 standard-deviation bands, as SVG and PNG (plotters; the PNG text uses
 //! the bundled DejaVu Sans, so no system fonts are needed).
 
-use liftcell_core::error::CellError;
+use crate::error::StudyError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -87,8 +87,8 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart, series:
 }
 
 /// Writes `STEM.svg` and `STEM.png` (900 × 540).
-pub fn write_chart(stem: &Path, chart: &Chart, series: &[Series]) -> Result<(), CellError> {
-    let io = |path: &Path, msg: String| CellError::Io { path: path.to_owned(), source: std::io::Error::other(msg) };
+pub fn write_chart(stem: &Path, chart: &Chart, series: &[Series]) -> Result<(), StudyError> {
+    let io = |path: &Path, msg: String| StudyError::Io { path: path.to_owned(), source: std::io::Error::other(msg) };
     let (w, h) = (900u32, 540u32);
     register_font();
     let svg = stem.with_extension("svg");

@@ -2,10 +2,10 @@
 //! success plots, a study's figures and `report.md`, each written all or nothing.
 
 use crate::claims::ClaimRow;
+use crate::error::StudyError;
 use crate::experiment::{RunResult, Summary, across_rollouts, metric_curve, moving_average, sequences, success_curves, success_of, summarise};
 use crate::plots;
 use liftcell_core::episode::EpisodeRecord;
-use liftcell_core::error::CellError;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
 use serde::Serialize;
@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 /// Writes a run's files into `out`: episodes.csv, skipped.csv, learners/, success.svg/.png (and
 /// success_by_type.svg/.png for a mixed feed), summary.json; returns the summary.
-pub fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &RunResult, wall: f64) -> Result<Summary, CellError> {
+pub fn write_run_outputs(out: &Path, s: &Scene, feed: &[FeedType], result: &RunResult, wall: f64) -> Result<Summary, StudyError> {
     let (names, features_of) = feature_columns(feed);
     // All or nothing: a write that fails (a full disk) leaves the folder's earlier files.
     write_staged(out, |dir| {
@@ -48,8 +48,8 @@ pub fn feature_columns(feed: &[FeedType]) -> (Vec<String>, Vec<Vec<String>>) {
 /// same scene and seed give the same bytes).
 /// `feature_names` are the columns (the union over the feed's types); each row fills the
 /// features its type's learner uses (`features_of[food_index]`) and leaves the rest empty.
-pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[String], features_of: &[Vec<String>]) -> Result<(), CellError> {
-    let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[String], features_of: &[Vec<String>]) -> Result<(), StudyError> {
+    let io = |e: std::io::Error| StudyError::Io { path: path.to_owned(), source: e };
     let mut w = csv::Writer::from_path(path).map_err(|e| io(e.into()))?;
     w.write_record(episode_header(feature_names)).map_err(|e| io(e.into()))?;
     for r in &result.records {
@@ -124,8 +124,8 @@ pub fn csv_line(fields: &[String]) -> String {
 }
 
 /// Writes `skipped.csv`: the draws the vision pipeline could not measure, and why.
-pub fn write_skipped_csv(path: &Path, result: &RunResult) -> Result<(), CellError> {
-    let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+pub fn write_skipped_csv(path: &Path, result: &RunResult) -> Result<(), StudyError> {
+    let io = |e: std::io::Error| StudyError::Io { path: path.to_owned(), source: e };
     let mut w = csv::Writer::from_path(path).map_err(|e| io(e.into()))?;
     w.write_record(["rollout", "episode", "reason"]).map_err(|e| io(e.into()))?;
     for k in &result.skipped {
@@ -136,7 +136,7 @@ pub fn write_skipped_csv(path: &Path, result: &RunResult) -> Result<(), CellErro
 
 /// Writes `STEM.svg` and `STEM.png`: the moving-average success over episodes, mean ± std
 /// over roll-outs.
-pub fn write_success_plot(stem: &Path, result: &RunResult, window: usize) -> Result<(), CellError> {
+pub fn write_success_plot(stem: &Path, result: &RunResult, window: usize) -> Result<(), StudyError> {
     let points = across_rollouts(&success_curves(result, window));
     let title = format!("{}: {window}-episode success, {} roll-outs", result.algorithm.cli_name(), result.rollouts);
     let series = [plots::Series { label: "mean ± std over roll-outs".into(), points }];
@@ -146,7 +146,7 @@ pub fn write_success_plot(stem: &Path, result: &RunResult, window: usize) -> Res
 /// Writes `STEM.svg` and `STEM.png` for a mixed feed: each food type's moving-average success
 /// over its own sequence of objects (the `k`-th lettuce of each roll-out, …), mean ± std over
 /// roll-outs, one colour per type.
-pub fn write_success_by_type_plot(stem: &Path, result: &RunResult, window: usize) -> Result<(), CellError> {
+pub fn write_success_by_type_plot(stem: &Path, result: &RunResult, window: usize) -> Result<(), StudyError> {
     let series: Vec<plots::Series> = result
         .food_types
         .iter()
@@ -166,7 +166,7 @@ pub fn write_success_by_type_plot(stem: &Path, result: &RunResult, window: usize
 /// `J_disturbance` (learners only) and the moving-average success and applied/minimal force
 /// (every algorithm), mean ± std over roll-outs, all algorithms on shared axes; SVG and PNG.
 /// Returns the figure file stems written.
-pub fn write_study_figures(dir: &Path, results: &[RunResult], window: usize) -> Result<Vec<String>, CellError> {
+pub fn write_study_figures(dir: &Path, results: &[RunResult], window: usize) -> Result<Vec<String>, StudyError> {
     type Metric = fn(&EpisodeRecord) -> f64;
     /// File stem, title, y label, y range, smoothed, the metric.
     type Figure<'a> = (&'a str, &'a str, &'a str, Option<(f64, f64)>, bool, Metric);
@@ -207,7 +207,7 @@ pub fn thesis_numbers(algorithm: Algorithm) -> Option<(&'static str, &'static st
 /// Writes `report.md` for a study: the headline table next to the thesis's (every seed's
 /// roll-outs pooled), the claims table (`claims`, [`crate::claims`]) with how it was
 /// computed, and the figures.
-pub fn write_report(path: &Path, scene: &Scene, seeds: &[u64], summaries: &[Summary], claims: &[ClaimRow], figures: &[String]) -> Result<(), CellError> {
+pub fn write_report(path: &Path, scene: &Scene, seeds: &[u64], summaries: &[Summary], claims: &[ClaimRow], figures: &[String]) -> Result<(), StudyError> {
     let mut md = String::new();
     md.push_str(&format!("# Study: {}\n\n", scene.name));
     if let Some(s) = summaries.first() {
@@ -262,7 +262,7 @@ pub fn write_report(path: &Path, scene: &Scene, seeds: &[u64], summaries: &[Summ
         md.push_str(&format!("![{f}]({f}.png)\n\n"));
     }
     md.push_str("Per algorithm, `ALGORITHM/` (`ALGORITHM/seed-S/` for each seed of a multi-seed study) holds `episodes.csv`, `summary.json`, `skipped.csv`, the learners and `success.svg`/`.png`; `claims.json` holds the claims table.\n");
-    std::fs::write(path, md).map_err(|e| CellError::Io { path: path.to_owned(), source: e })
+    write_text_atomic(path, &md)
 }
 
 /// The report's claims section: one row per claim the study's algorithms can measure, then
@@ -300,31 +300,29 @@ pub fn claims_table(claims: &[ClaimRow]) -> String {
 /// Writes each roll-out's final learners to `DIR/rollout-R.json` (`{"rollout", "algorithm",
 /// "types": [{"food", "learner"}]}`; tables sparse), atomically: what a study keeps even when
 /// a fault stopped it.
-pub fn write_learners(dir: &Path, result: &RunResult) -> Result<(), CellError> {
-    std::fs::create_dir_all(dir).map_err(|e| CellError::Io { path: dir.to_owned(), source: e })?;
+pub fn write_learners(dir: &Path, result: &RunResult) -> Result<(), StudyError> {
+    std::fs::create_dir_all(dir).map_err(|e| StudyError::Io { path: dir.to_owned(), source: e })?;
     for (i, learners) in result.learners.iter().enumerate() {
         let r = result.first_rollout + i;
         let types: Vec<serde_json::Value> =
             learners.iter().zip(&result.food_types).map(|(l, food)| serde_json::json!({ "food": food, "learner": l })).collect();
         let doc = serde_json::json!({ "rollout": r, "algorithm": result.algorithm.cli_name(), "types": types });
-        let text = serde_json::to_string(&doc).map_err(|e| CellError::Io { path: dir.to_owned(), source: std::io::Error::other(e) })?;
+        let text = serde_json::to_string(&doc).map_err(|e| StudyError::Io { path: dir.to_owned(), source: std::io::Error::other(e) })?;
         let path = dir.join(format!("rollout-{r}.json"));
-        let tmp = path.with_extension("json.tmp");
-        std::fs::write(&tmp, text).map_err(|e| CellError::Io { path: tmp.clone(), source: e })?;
-        std::fs::rename(&tmp, &path).map_err(|e| CellError::Io { path: path.clone(), source: e })?;
+        write_atomic(&path, |f| std::io::Write::write_all(f, text.as_bytes())).map_err(|e| StudyError::Io { path: path.clone(), source: e })?;
     }
     Ok(())
 }
 
 /// Writes text atomically (temp file + rename): a crash never leaves half a page.
-pub fn write_text_atomic(path: &Path, text: &str) -> Result<(), CellError> {
-    write_atomic(path, |f| std::io::Write::write_all(f, text.as_bytes())).map_err(|e| CellError::Io { path: path.to_owned(), source: e })
+pub fn write_text_atomic(path: &Path, text: &str) -> Result<(), StudyError> {
+    write_atomic(path, |f| std::io::Write::write_all(f, text.as_bytes())).map_err(|e| StudyError::Io { path: path.to_owned(), source: e })
 }
 
 /// Writes any serialisable value as pretty JSON, atomically (temp file + rename), so a crash
 /// never leaves half a results file.
-pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), CellError> {
-    let io = |e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), StudyError> {
+    let io = |e: std::io::Error| StudyError::Io { path: path.to_owned(), source: e };
     let text = serde_json::to_string_pretty(value).map_err(|e| io(std::io::Error::other(e)))?;
     // A full disk leaves no half-written temp file behind.
     write_atomic(path, |f| std::io::Write::write_all(f, (text + "\n").as_bytes())).map_err(io)
@@ -382,11 +380,22 @@ pub fn temp_beside(path: &Path) -> std::io::Result<(PathBuf, std::fs::File)> {
     }
 }
 
-/// Writes `path` whole: into [`temp_beside`], then renamed over it; the temporary file is
-/// removed when anything fails.
+/// Writes `path` whole: into [`temp_beside`], synced to the disk, then renamed over it; the
+/// temporary file is removed when anything fails. Every file liftcell writes whole goes
+/// through here or [`replace_whole`].
 pub fn write_atomic(path: &Path, write: impl FnOnce(&mut std::fs::File) -> std::io::Result<()>) -> std::io::Result<()> {
+    write_whole(path, write, true)
+}
+
+/// [`write_atomic`] without waiting for the disk: for a file rewritten after every episode (a
+/// checkpoint), where a crash may lose the newest but never leaves a torn one.
+pub fn replace_whole(path: &Path, write: impl FnOnce(&mut std::fs::File) -> std::io::Result<()>) -> std::io::Result<()> {
+    write_whole(path, write, false)
+}
+
+fn write_whole(path: &Path, write: impl FnOnce(&mut std::fs::File) -> std::io::Result<()>, durable: bool) -> std::io::Result<()> {
     let (tmp, mut f) = temp_beside(path)?;
-    let done = write(&mut f).and_then(|_| f.sync_all()).and_then(|_| {
+    let done = write(&mut f).and_then(|_| if durable { f.sync_all() } else { Ok(()) }).and_then(|_| {
         drop(f);
         std::fs::rename(&tmp, path)
     });
@@ -403,9 +412,9 @@ pub const STAGING_DIR: &str = ".staging";
 /// and only when it has written everything are its entries moved over their namesakes in
 /// `out` (a rename on one filesystem needs no space). If writing fails — a full disk, a
 /// write error — the staging folder is removed and every earlier file of `out` is as it was.
-pub fn write_staged<T>(out: &Path, write: impl FnOnce(&Path) -> Result<T, CellError>) -> Result<T, CellError> {
+pub fn write_staged<T>(out: &Path, write: impl FnOnce(&Path) -> Result<T, StudyError>) -> Result<T, StudyError> {
     let staging = out.join(STAGING_DIR);
-    let io = |path: &Path, e: std::io::Error| CellError::Io { path: path.to_owned(), source: e };
+    let io = |path: &Path, e: std::io::Error| StudyError::Io { path: path.to_owned(), source: e };
     if staging.exists() {
         std::fs::remove_dir_all(&staging).map_err(|e| io(&staging, e))?;
     }
@@ -470,7 +479,7 @@ mod tests {
         std::fs::write(out.join("learners/rollout-1.json"), "stale").unwrap();
         let failed = write_staged(&out, |dir| {
             std::fs::write(dir.join("summary.json"), "new").unwrap();
-            Err::<(), _>(CellError::Io { path: dir.join("episodes.csv"), source: std::io::Error::other("No space left on device") })
+            Err::<(), _>(StudyError::Io { path: dir.join("episodes.csv"), source: std::io::Error::other("No space left on device") })
         });
         assert!(failed.is_err());
         assert_eq!(std::fs::read_to_string(out.join("summary.json")).unwrap(), "old");
@@ -478,7 +487,7 @@ mod tests {
         write_staged(&out, |dir| {
             std::fs::write(dir.join("summary.json"), "new").unwrap();
             std::fs::create_dir_all(dir.join("learners")).unwrap();
-            std::fs::write(dir.join("learners/rollout-0.json"), "fresh").map_err(|e| CellError::Io { path: dir.to_owned(), source: e })
+            std::fs::write(dir.join("learners/rollout-0.json"), "fresh").map_err(|e| StudyError::Io { path: dir.to_owned(), source: e })
         })
         .unwrap();
         assert_eq!(std::fs::read_to_string(out.join("summary.json")).unwrap(), "new");

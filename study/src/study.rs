@@ -4,12 +4,12 @@
 //! ([`run_experiment`]); and the replay of a recording against the controller and learner
 //! ([`replay_recording`]). Progress is reported through callbacks; nothing here prints.
 
+use crate::error::StudyError;
 use crate::experiment::{self, Checkpoints, RunResult, Summary};
 use crate::results;
 use liftcell_core::backend::BackendInstaller;
 use liftcell_core::cell::{FoodFeed, build_cell, run_cell};
 use liftcell_core::episode::EpisodeRecord;
-use liftcell_core::error::CellError;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::record::{Recorder, RecordingMeta, install_recorder};
 use liftcell_core::replay::{Mismatch, Replay, ReplayPlugin};
@@ -70,6 +70,8 @@ impl Refusal {
     }
 }
 
+impl std::error::Error for Refusal {}
+
 impl std::fmt::Display for Refusal {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.keyword())
@@ -77,6 +79,15 @@ impl std::fmt::Display for Refusal {
 }
 
 impl Study {
+    /// A study that resumes needs its checkpoints in `out/checkpoints`.
+    pub fn check_resume(&self, out: &Path) -> Result<(), Refusal> {
+        let dir = out.join("checkpoints");
+        if self.resume && !dir.is_dir() {
+            return Err(Refusal::new("resume", format!("no checkpoints in {} (run without resuming first)", dir.display())));
+        }
+        Ok(())
+    }
+
     /// Every front end's check of a study's size and parts before anything runs: the bounds
     /// of `liftcell_core::limits`, a shard inside the study, a recording of episodes that
     /// exist in a roll-out this run runs. [`run_study`] refuses what this refuses.
@@ -221,8 +232,8 @@ pub fn study_fingerprint(scene: &Scene, feed: &[FeedType], algorithm: Algorithm,
 /// The file a shard writes beside its results.
 pub const SHARD_FILE: &str = "shard.json";
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CellError + '_ {
-    move |source| CellError::Io { path: path.to_owned(), source }
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StudyError + '_ {
+    move |source| StudyError::Io { path: path.to_owned(), source }
 }
 
 /// Runs `study` on the scene's backend and writes `episodes.csv`, `summary.json`,
@@ -234,9 +245,10 @@ pub fn run_study(
     study: &Study,
     out: &Path,
     progress: &(dyn Fn(usize) + Sync),
-) -> Result<(RunResult, Summary), CellError> {
-    study.check().map_err(|r| CellError::Backend(r.keyword()))?;
-    let mut backend = crate::installer(scene, feed, study.algorithm).map_err(CellError::Backend)?;
+) -> Result<(RunResult, Summary), StudyError> {
+    study.check()?;
+    study.check_resume(out)?;
+    let mut backend = crate::installer(scene, feed, study.algorithm)?;
     if let Some(dir) = &study.record {
         let meta = RecordingMeta {
             scene: std::fs::canonicalize(&scene.source).unwrap_or_else(|_| scene.source.clone()),
@@ -267,13 +279,10 @@ pub fn run_study(
     let Study { algorithm, rollouts, episodes, seed, .. } = *study;
     let cp = if study.checkpoints {
         let dir = out.join("checkpoints");
-        if study.resume && !dir.is_dir() {
-            return Err(CellError::Checkpoint(format!("no checkpoints in {} to resume from (run without resuming first)", dir.display())));
-        }
         Some(Checkpoints { dir, resume: study.resume })
     } else {
         if study.resume {
-            return Err(CellError::Checkpoint("resuming needs the checkpoints this study does not write".into()));
+            return Err(StudyError::Checkpoint("resuming needs the checkpoints this study does not write".into()));
         }
         None
     };
@@ -316,7 +325,7 @@ pub fn run_experiment(
     resume: bool,
     out: &Path,
     progress: &(dyn Fn(usize) + Sync),
-) -> Result<Vec<Summary>, CellError> {
+) -> Result<Vec<Summary>, StudyError> {
     std::fs::create_dir_all(out).map_err(io(out))?;
     let mut runs = Vec::new();
     let mut per_seed: Vec<Vec<RunResult>> = Vec::new();
@@ -350,6 +359,22 @@ pub fn run_experiment(
     Ok(summaries)
 }
 
+/// The seeds of an experiment of `n` seeds from `first`, checked with its size (`algorithms`
+/// × `n` studies of `rollouts` × `episodes`): the seed count within its bound, the whole
+/// within the study limit, and no seed past the largest.
+pub fn experiment_seeds(first: u64, n: usize, algorithms: usize, rollouts: usize, episodes: usize) -> Result<Vec<u64>, Refusal> {
+    if let Some(m) = liftcell_core::limits::SEEDS.check_count(n as u64) {
+        return Err(Refusal::new("seeds", m));
+    }
+    if let Some(m) = liftcell_core::limits::check_study_size((rollouts * n * algorithms) as u64, episodes as u64) {
+        return Err(Refusal::new("seeds", format!("{n}: {m}")));
+    }
+    (0..n as u64)
+        .map(|k| first.checked_add(k))
+        .collect::<Option<Vec<u64>>>()
+        .ok_or_else(|| Refusal::new("seed", format!("{first} with {n} seeds runs past the largest seed")))
+}
+
 /// Where one (algorithm, seed) study of an experiment writes: `OUT/ALGORITHM/` for a
 /// one-seed experiment, `OUT/ALGORITHM/seed-S/` otherwise.
 pub fn study_dir(out: &Path, algorithm: Algorithm, seed: u64, seeds: usize) -> PathBuf {
@@ -360,18 +385,18 @@ pub fn study_dir(out: &Path, algorithm: Algorithm, seed: u64, seeds: usize) -> P
 /// Merges the shards of one study (`run --rollout-range A..B` into each of `dirs`) into
 /// `out`: the files the whole study writes, `episodes.csv` byte for byte and `summary.json`
 /// but for its wall time (the shards' sum). Returns the merged run's summary.
-pub fn merge_shards(dirs: &[PathBuf], out: &Path, load: SceneLoader) -> Result<Summary, String> {
+pub fn merge_shards(dirs: &[PathBuf], out: &Path, load: SceneLoader) -> Result<Summary, StudyError> {
     let mut shards = Vec::new();
     for d in dirs {
         let path = d.join(SHARD_FILE);
         let text = liftcell_core::record::read_bounded(&path, liftcell_core::record::MAX_RECORDING_FILE_BYTES)
-            .map_err(|e| format!("{e} (write shards with `run --rollout-range A..B`)"))?;
-        let shard: Shard = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(|e| StudyError::Shards(format!("{e} (write shards with `run --rollout-range A..B`)")))?;
+        let shard: Shard = serde_json::from_str(&text).map_err(|e| StudyError::Shards(format!("{}: {e}", path.display())))?;
         shards.push(shard);
     }
-    let scene_path = shards.first().map(|s| s.scene.clone()).ok_or("nothing to merge: name the shards' folders")?;
+    let scene_path = shards.first().map(|s| s.scene.clone()).ok_or_else(|| StudyError::Shards("nothing to merge: name the shards' folders".into()))?;
     if let Some(other) = shards.iter().find(|s| s.scene != scene_path) {
-        return Err(format!("the shards are of different scenes: {} and {}", scene_path.display(), other.scene.display()));
+        return Err(StudyError::Shards(format!("the shards are of different scenes: {} and {}", scene_path.display(), other.scene.display())));
     }
     // Every shard is checked against itself and against the study it names before any is
     // trusted: a hand-edited or truncated shard.json is refused, never merged.
@@ -379,30 +404,36 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path, load: SceneLoader) -> Result<S
     for (d, s) in dirs.iter().zip(&shards) {
         let at = |m: String| format!("{}: {m}", d.join(SHARD_FILE).display());
         if s.fingerprint.is_empty() || s.study_rollouts == 0 {
-            return Err(at("written by an older liftcell (no study size or fingerprint): run the shard again".into()));
+            return Err(StudyError::Shards(at("written by an older liftcell (no study size or fingerprint): run the shard again".into())));
         }
         if (s.study_rollouts, &s.fingerprint) != (first.study_rollouts, &first.fingerprint) {
-            return Err(at(format!("another study than {}'s: the scene, its plugins, the algorithm, seed, size or liftcell differ", dirs[0].display())));
+            return Err(StudyError::Shards(at(format!(
+                "another study than {}'s: the scene, its plugins, the algorithm, seed, size or liftcell differ",
+                dirs[0].display()
+            ))));
         }
         if !(s.wall_s.is_finite() && s.wall_s >= 0.0) {
-            return Err(at(format!("wall_s {} is not a duration", s.wall_s)));
+            return Err(StudyError::Shards(at(format!("wall_s {} is not a duration", s.wall_s))));
         }
-        s.run.check(s.study_rollouts).map_err(at)?;
+        s.run.check(s.study_rollouts).map_err(|e| StudyError::Shards(at(e)))?;
     }
     let study_rollouts = first.study_rollouts;
     let shards_fingerprint = first.fingerprint.clone();
     let wall_s: f64 = shards.iter().map(|s| s.wall_s).sum();
-    let merged = experiment::merge_runs(shards.into_iter().map(|s| s.run).collect())?;
+    let merged = experiment::merge_runs(shards.into_iter().map(|s| s.run).collect()).map_err(StudyError::Shards)?;
     if merged.rollouts != study_rollouts {
-        return Err(format!("roll-outs {}..{study_rollouts} are missing: the study has {study_rollouts} roll-outs", merged.rollouts));
+        return Err(StudyError::Shards(format!("roll-outs {}..{study_rollouts} are missing: the study has {study_rollouts} roll-outs", merged.rollouts)));
     }
-    let (scene, feed) = load(&scene_path).map_err(|e| e.to_string())?;
+    let (scene, feed) = load(&scene_path)?;
     let now = study_fingerprint(&scene, &feed, merged.algorithm, merged.seed, merged.episodes, study_rollouts);
     if now != shards_fingerprint {
-        return Err(format!("{} (or a food type's plugin, or liftcell) has changed since the shards ran: run them again", scene_path.display()));
+        return Err(StudyError::Shards(format!(
+            "{} (or a food type's plugin, or liftcell) has changed since the shards ran: run them again",
+            scene_path.display()
+        )));
     }
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    results::write_run_outputs(out, &scene, &feed, &merged, wall_s).map_err(|e| e.to_string())
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    results::write_run_outputs(out, &scene, &feed, &merged, wall_s)
 }
 
 /// How a front end reads a scene and its feed: the CLI probes run-time plugins in a child
@@ -438,14 +469,14 @@ pub struct ReplayReport {
 /// frames and compares every command. A recording cut short or empty is reported as not
 /// identical, with the reason (a check that cannot fail is no check); an error when it is
 /// unreadable or its scene no longer loads.
-pub fn replay_recording(recording: &Path, load: SceneLoader) -> Result<ReplayReport, String> {
-    let (meta, ticks) = liftcell_core::record::read_recording(recording)?;
+pub fn replay_recording(recording: &Path, load: SceneLoader) -> Result<ReplayReport, StudyError> {
+    let (meta, ticks) = liftcell_core::record::read_recording(recording).map_err(StudyError::Recording)?;
     if let Some(only) = &meta.only_episodes {
-        return Err(format!(
+        return Err(StudyError::Recording(format!(
             "{}: this recording holds episodes {} of roll-out 0 only (`run --record-episodes`): replay needs a whole roll-out (`run --record` with one roll-out); `liftcell view` and `liftcell export` read it",
             recording.display(),
             only.iter().map(usize::to_string).collect::<Vec<_>>().join(",")
-        ));
+        )));
     }
     if let Err(why) = liftcell_core::record::check_complete(recording, ticks.len()) {
         return Ok(ReplayReport {
@@ -460,9 +491,10 @@ pub fn replay_recording(recording: &Path, load: SceneLoader) -> Result<ReplayRep
             error: Some(why),
         });
     }
-    let (s, feed) = load(&meta.scene).map_err(|e| e.to_string())?;
+    let (s, feed) = load(&meta.scene)?;
     let s = Arc::new(s);
-    let algorithm = Algorithm::from_cli_name(&meta.algorithm).ok_or_else(|| format!("recording: unknown algorithm `{}`", meta.algorithm))?;
+    let algorithm =
+        Algorithm::from_cli_name(&meta.algorithm).ok_or_else(|| StudyError::Recording(format!("recording: unknown algorithm `{}`", meta.algorithm)))?;
     let n_ticks = ticks.len();
     let plugin = ReplayPlugin::new(recording, ticks);
     // The recorded backend's gravity, so the minimal forces are those of the run.

@@ -98,7 +98,7 @@ impl Backend for SdhPlugin {
         crate::settings::check(settings, scene)
     }
 
-    fn from_settings(settings: SdhSettings, _scene: &Scene) -> Result<Self, String> {
+    fn from_settings(settings: SdhSettings, _scene: &Scene) -> Result<Self, liftcell_core::backend::BackendError> {
         Ok(Self::new(settings))
     }
 }

@@ -23,7 +23,7 @@ pub mod world;
 
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
-use liftcell_core::backend::{Backend, BackendFault, DepthFrames, FoodPressure, LinkPoses, Load, ObjectDue, ObjectPose};
+use liftcell_core::backend::{Backend, BackendError, BackendFault, DepthFrames, FoodPressure, LinkPoses, Load, ObjectDue, ObjectPose};
 use liftcell_core::hand::{JointCommand, JointState, TactileFrame};
 use liftcell_core::scene::FeatureSource;
 use liftcell_core::schedule::{CellSystems, Hand, RolloutRng, SceneConfig, Tick};
@@ -75,8 +75,8 @@ impl Backend for SimRapierPlugin {
         settings::check(settings, scene)
     }
 
-    fn from_settings(settings: SimSettings, scene: &liftcell_core::scene::Scene) -> Result<Self, String> {
-        Self::new(settings, scene).map_err(|e| format!("hand.urdf: {e}"))
+    fn from_settings(settings: SimSettings, scene: &liftcell_core::scene::Scene) -> Result<Self, BackendError> {
+        Self::new(settings, scene).map_err(|e| BackendError::Field { field: "hand.urdf".into(), message: e.to_string() })
     }
 
     fn gravity_m_s2(settings: &SimSettings) -> f64 {

@@ -1,8 +1,8 @@
 //! Per-roll-out checkpoints: written after every episode, picked up by `--resume` only for
 //! the same run (its fingerprint).
 
+use crate::error::StudyError;
 use liftcell_core::cell::CellSnapshot;
-use liftcell_core::error::CellError;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::Scene;
 use serde::Serialize;
@@ -40,24 +40,19 @@ pub fn run_fingerprint(scene: &Scene, algorithm: Algorithm, seed: u64, episodes:
 
 pub(crate) fn write_checkpoint(path: &Path, file: &CheckpointFile) -> std::io::Result<()> {
     let text = serde_json::to_string(file).map_err(std::io::Error::other)?;
-    let tmp = path.with_extension("json.tmp");
-    if let Err(e) = std::fs::write(&tmp, text) {
-        // A full disk leaves no half-written temp file behind; the last good checkpoint stays.
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
-    std::fs::rename(&tmp, path)
+    // A full disk leaves no half-written temp file behind; the last good checkpoint stays.
+    crate::results::replace_whole(path, |f| std::io::Write::write_all(f, text.as_bytes()))
 }
 
-pub(crate) fn read_checkpoint(path: &Path, fingerprint: &str, rollout: usize) -> Result<Option<CellSnapshot>, CellError> {
+pub(crate) fn read_checkpoint(path: &Path, fingerprint: &str, rollout: usize) -> Result<Option<CellSnapshot>, StudyError> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(CellError::Io { path: path.to_owned(), source: e }),
+        Err(e) => return Err(StudyError::Io { path: path.to_owned(), source: e }),
     };
-    let file: CheckpointFile = serde_json::from_str(&text).map_err(|e| CellError::Checkpoint(format!("{}: unreadable checkpoint ({e})", path.display())))?;
+    let file: CheckpointFile = serde_json::from_str(&text).map_err(|e| StudyError::Checkpoint(format!("{}: unreadable checkpoint ({e})", path.display())))?;
     if file.fingerprint != fingerprint || file.rollout != rollout {
-        return Err(CellError::Checkpoint(format!(
+        return Err(StudyError::Checkpoint(format!(
             "{}: written by a different run (scene, algorithm, seed or episode count changed); remove it or choose another --out",
             path.display()
         )));
@@ -69,8 +64,8 @@ pub(crate) fn read_checkpoint(path: &Path, fingerprint: &str, rollout: usize) ->
 /// A checkpoint that parses may still not be a roll-out's state: records out of order,
 /// duplicated or of another roll-out, a count that disagrees with them, no learners. Such a
 /// snapshot would resume into wrong success rates, so it is refused with what is wrong.
-pub(crate) fn check_snapshot(snap: &CellSnapshot, path: &Path, rollout: usize) -> Result<(), CellError> {
-    let bad = |why: String| Err(CellError::Checkpoint(format!("{}: inconsistent checkpoint: {why}; remove it or run without --resume", path.display())));
+pub(crate) fn check_snapshot(snap: &CellSnapshot, path: &Path, rollout: usize) -> Result<(), StudyError> {
+    let bad = |why: String| Err(StudyError::Checkpoint(format!("{}: inconsistent checkpoint: {why}; remove it or run without --resume", path.display())));
     if snap.policies.is_empty() {
         return bad("it holds no learner (`policies` is empty)".into());
     }

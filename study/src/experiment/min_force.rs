@@ -1,10 +1,10 @@
 //! The minimal holding force of an object (bisection over constant forces) and force sweeps.
 
+use crate::error::StudyError;
 use liftcell_core::backend::BackendInstaller;
 use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, run_cell};
 use liftcell_core::control::LoadRelease;
 use liftcell_core::episode::EpisodeRecord;
-use liftcell_core::error::CellError;
 use liftcell_core::scene::{FeedType, Scene};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -59,7 +59,7 @@ pub fn measure_min_force(
     resolution_n: f64,
     quasi_static: bool,
     backend: &BackendInstaller,
-) -> Result<MinForce, CellError> {
+) -> Result<MinForce, StudyError> {
     let mut scene = scene.clone();
     // A constant force needs no features: skip rendering and measuring them.
     scene.features = liftcell_core::scene::FeatureSource::GroundTruth;
@@ -80,7 +80,7 @@ pub fn measure_min_force(
         trials += 1;
         hi *= 0.8;
         if hi < lo + resolution_n {
-            return Err(CellError::MinForce(format!(
+            return Err(StudyError::MinForce(format!(
                 "the object (scale {scale:.3}, {:.3} kg) is not held at any constant force up to the food's maximum {} N",
                 sample.mass_kg, spec.max_grasp_force_n
             )));

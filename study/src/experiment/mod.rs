@@ -20,11 +20,11 @@ pub use checkpoint::{Checkpoints, run_fingerprint};
 pub use metrics::*;
 pub use min_force::*;
 
+use crate::error::StudyError;
 use checkpoint::{CheckpointFile, read_checkpoint, write_checkpoint};
 use liftcell_core::backend::BackendInstaller;
 use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, run_cell};
 use liftcell_core::episode::EpisodeRecord;
-use liftcell_core::error::CellError;
 use liftcell_core::learn::{Algorithm, GraspLearner};
 use liftcell_core::scene::{FeedType, Scene};
 use liftcell_core::schedule::Clock;
@@ -96,12 +96,12 @@ pub fn run_rollout_range(
     backend: &BackendInstaller,
     progress: &(dyn Fn(usize) + Sync),
     checkpoints: Option<&Checkpoints>,
-) -> Result<RunResult, CellError> {
+) -> Result<RunResult, StudyError> {
     let Some(checkpoints) = checkpoints else {
         return Ok(run_rollouts_with(scene, feed, algorithm, range, episodes, seed, backend, progress, None));
     };
     let rollouts = range.end;
-    std::fs::create_dir_all(&checkpoints.dir).map_err(|e| CellError::Io { path: checkpoints.dir.clone(), source: e })?;
+    std::fs::create_dir_all(&checkpoints.dir).map_err(|e| StudyError::Io { path: checkpoints.dir.clone(), source: e })?;
     let fingerprint = run_fingerprint(scene, algorithm, seed, episodes);
     if checkpoints.resume {
         // Checkpoints of roll-outs this run would not continue: resuming with fewer roll-outs
@@ -114,7 +114,7 @@ pub fn run_rollout_range(
             .filter(|&r| !range.contains(&r))
             .collect();
         if let Some(&max) = beyond.iter().max() {
-            return Err(CellError::Checkpoint(format!(
+            return Err(StudyError::Checkpoint(format!(
                 "{} holds checkpoints of {} roll-outs, this run has {rollouts}: resume with --rollouts {}",
                 checkpoints.dir.display(),
                 max + 1,

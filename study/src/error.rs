@@ -1,0 +1,54 @@
+//! The study crate's error: what can stop a study, a merge, a replay or a results file, by
+//! kind, so that a front end decides what to do (the CLI's exit status, Python's exception)
+//! without reading the message.
+
+use crate::study::Refusal;
+use liftcell_core::backend::BackendError;
+use liftcell_core::error::SceneError;
+use std::path::PathBuf;
+
+/// Why a study, a merge, a replay or the writing of its files failed.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// The scene is invalid (every problem, located at `file:line:col`).
+    #[error("{0}")]
+    Scene(#[from] SceneError),
+    /// The scene's backend could not be built.
+    #[error("{0}")]
+    Backend(#[from] BackendError),
+    /// A request outside the study's bounds (the CLI says it with its flag, Python with the
+    /// keyword).
+    #[error("{0}")]
+    Refused(#[from] Refusal),
+    /// A scene that asks for ROS 2 where it cannot be had (not built in, no camera, no domain).
+    #[error("{0}")]
+    Ros2(String),
+    /// Reading or writing a file failed.
+    #[error("writing {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A checkpoint that cannot be used.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+    /// A bisection could not bracket the minimal force, or a sweep's episode gave no row.
+    #[error("min-force: {0}")]
+    MinForce(String),
+    /// Shards that do not make one whole study.
+    #[error("{0}")]
+    Shards(String),
+    /// A recording that cannot be replayed.
+    #[error("{0}")]
+    Recording(String),
+}
+
+impl StudyError {
+    /// The input was refused before anything ran (a bad scene, a value outside its bounds):
+    /// the CLI's exit status 2, where any other failure is 1.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(self, StudyError::Scene(_) | StudyError::Refused(_) | StudyError::Backend(_))
+    }
+}
