@@ -157,7 +157,19 @@ fn episode(c: &mut Criterion) {
         g.bench_function(name, |b| {
             b.iter_batched(
                 || (),
-                |_| black_box(liftcell_study::experiment::run_rollouts(&s, &feed, Algorithm::Lift, 1, 1, 3, &installer, &|_| {})),
+                |_| {
+                    black_box(
+                        liftcell_study::experiment::Experiment {
+                            scene: &s,
+                            feed: &feed,
+                            algorithm: Algorithm::Lift,
+                            episodes: 1,
+                            seed: 3,
+                            backend: &installer,
+                        }
+                        .rollouts(1, &|_| {}),
+                    )
+                },
                 BatchSize::PerIteration,
             )
         });

@@ -1,7 +1,7 @@
 //! Tools that inspect a cell: the tick-by-tick trace, the force sweep's table, the vision
 //! pipeline's error on simulated objects, and the plugin scan with its crash-safe probe.
 
-use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell};
+use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy};
 use liftcell_core::control::LoadRelease;
 use liftcell_core::episode::{EpisodeRecord, EpisodeState};
 use liftcell_core::food::FoodRegistry;
@@ -128,19 +128,13 @@ pub fn trace(
     let s = Arc::new(s);
     let backend = crate::backends().installer(&s)?;
     let feed = FoodFeed::fixed(vec![food], 0, scale);
-    let mut app = build_cell(s, feed, vec![ForcePolicy::Fixed { force_n }], 0, 1, 0, &backend);
-    let mut q = app.world_mut().query::<(
-        &liftcell_core::control::GraspController,
-        &liftcell_core::afferents::Afferents,
-        &liftcell_core::hand::JointState,
-        &liftcell_core::backend::FoodPressure,
-    )>();
+    let mut app = CellBuilder::new(s, feed, vec![ForcePolicy::Fixed { force_n }]).rollout(0).episodes(1).seed(0).build(&backend);
     let nan = |v: Option<f64>, digits: usize| v.filter(|v| v.is_finite()).map(|v| format!("{v:.digits$}")).unwrap_or_default();
     for tick in 0..2000 {
         app.update();
         let w = app.world_mut();
-        let (c, a, j, fp) = q.single(w).map_err(|e| TraceError::Cell(e.to_string()))?;
-        let (c, a, j, kpa, plastic) = (c.clone(), a.clone(), j.clone(), fp.peak_kpa, fp.plastic_mm3);
+        let h = liftcell_core::cell::hand_state(w).ok_or_else(|| TraceError::Cell("no single hand with its components".into()))?;
+        let (c, a, j, kpa, plastic) = (h.controller, h.afferents, h.joints, h.food.peak_kpa, h.food.plastic_mm3);
         let des = w.resource::<EpisodeState>().desired_force_n;
         let physics = w.get_resource::<liftcell_sim_rapier::SimBackend>().and_then(|sim| sim.world.as_ref());
         let pos = physics.and_then(|x| x.object_position());

@@ -10,7 +10,7 @@ use bevy_app::App;
 use liftcell_core::backend::BackendInstaller;
 use liftcell_core::backend::{Backend, Backends};
 use liftcell_core::backend::{BackendFault, Load, ObjectDue};
-use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, run_cell};
+use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy, run_cell};
 use liftcell_core::control::{EndReason, GraspController, Phase};
 use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::hand::{JointState, NUM_PADS, TactileFrame, pad_cells};
@@ -19,21 +19,23 @@ use liftcell_core::schedule::Hand;
 use liftcell_sdh::SdhPlugin;
 use liftcell_sdh::settings::{Endpoint, Operator};
 use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
-use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
+
+mod common;
+use common::scene;
 
 /// The bottom and the top of the courgette's force range, N.
 const WEAK_N: f64 = 2.0;
 const STRONG_N: f64 = 15.0;
 
-fn scene(name: &str) -> (Scene, Vec<FeedType>) {
-    liftcell::backends().load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name), &mut liftcell::foods()).unwrap()
-}
-
 /// One cell running `episodes` episodes at a constant desired force.
 fn cell(s: &Scene, feed: &[FeedType], force_n: f64, episodes: usize, backend: &BackendInstaller) -> App {
-    build_cell(Arc::new(s.clone()), FoodFeed::new(feed.to_vec(), s.food.order), vec![ForcePolicy::Fixed { force_n }], 0, episodes, 2019, backend)
+    CellBuilder::new(Arc::new(s.clone()), FoodFeed::new(feed.to_vec(), s.food.order), vec![ForcePolicy::Fixed { force_n }])
+        .rollout(0)
+        .episodes(episodes)
+        .seed(2019)
+        .build(backend)
 }
 
 /// What the contract promises, tick by tick, and the episodes the cell recorded.

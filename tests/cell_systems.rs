@@ -7,7 +7,7 @@ use bevy_ecs::message::Messages;
 use bevy_ecs::prelude::*;
 use liftcell_core::afferents::Afferents;
 use liftcell_core::backend::{BackendFault, BackendInstaller, DepthFrames, FoodPressure, Load, ObjectDue};
-use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell};
+use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy};
 use liftcell_core::control::{EndReason, GraspController, Phase};
 use liftcell_core::episode::{EpisodeLog, EpisodeState};
 use liftcell_core::hand::{Finger, JointCommand, JointMode, PadPart, TactileFrame, joint, pad_index};
@@ -25,7 +25,7 @@ fn cell_with(vision: bool) -> App {
     let (mut scene, feed) = liftcell::load_scene_unprobed(&path).unwrap();
     scene.features = if vision { FeatureSource::Vision } else { FeatureSource::GroundTruth };
     let feed = FoodFeed::fixed(feed, 0, 1.0);
-    build_cell(Arc::new(scene), feed, vec![ForcePolicy::Fixed { force_n: FORCE_N }], 0, 3, 7, &BackendInstaller::new(|_| {}))
+    CellBuilder::new(Arc::new(scene), feed, vec![ForcePolicy::Fixed { force_n: FORCE_N }]).rollout(0).episodes(3).seed(7).build(&BackendInstaller::new(|_| {}))
 }
 
 fn cell() -> App {

@@ -3,13 +3,8 @@
 use std::path::Path;
 use std::process::Command;
 
-fn liftcell() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_liftcell"))
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::{liftcell, root};
 
 #[test]
 fn render_then_vision_recovers_the_object() {

@@ -1,13 +1,15 @@
 //! Food types from the outside: the bell pepper loaded from its `cdylib` at run time, a plugin
 //! built against another ABI refused, a mixed feed learning one value-function pair per type.
 
-use liftcell_core::backend::BackendInstaller;
 use liftcell_core::food::{FoodShape, Mass};
 use liftcell_core::learn::Algorithm;
-use liftcell_core::scene::{Scene, find_plugin};
-use liftcell_study::experiment::{run_rollouts, summarise};
+use liftcell_core::scene::find_plugin;
+use liftcell_study::experiment::{Experiment, summarise};
 use std::path::Path;
 use std::sync::Arc;
+
+mod common;
+use common::backend;
 
 #[test]
 fn the_bell_pepper_loads_from_its_shared_library() {
@@ -70,10 +72,6 @@ fn a_descriptor_with_bad_values_is_refused_field_by_field() {
     assert!(liftcell_core::food::PluginFoodType::from_descriptor(&bad_shape, Path::new("odd.so")).unwrap_err().contains("unknown shape family 9"));
 }
 
-fn backend(scene: &Scene) -> Box<BackendInstaller> {
-    liftcell::backends().installer(scene).unwrap()
-}
-
 #[test]
 fn a_mixed_feed_keeps_one_learner_per_type_and_summarises_each() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mixed_sim.ron");
@@ -82,7 +80,8 @@ fn a_mixed_feed_keeps_one_learner_per_type_and_summarises_each() {
     // Each type brings its own ranges: the courgette learns over the thesis's real-world table.
     assert_eq!((feed[0].learner.ranges.actions.n, feed[1].learner.ranges.actions.n, feed[2].learner.ranges.actions.n), (20, 10, 10));
     let scene = Arc::new(scene);
-    let r = run_rollouts(&scene, &feed, Algorithm::Lift, 1, 15, 7, backend(&scene).as_ref(), &|_| {});
+    let r =
+        Experiment { scene: &scene, feed: &feed, algorithm: Algorithm::Lift, episodes: 15, seed: 7, backend: backend(&scene).as_ref() }.rollouts(1, &|_| {});
     let types: std::collections::BTreeSet<&str> = r.records.iter().map(|e| e.food.as_str()).collect();
     assert_eq!(types.len(), 3, "fifteen random draws should see all three types: {types:?}");
     for e in &r.records {

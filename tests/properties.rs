@@ -4,16 +4,15 @@
 //! command given any value either runs or refuses it with exit 2 — never a panic, an abort or
 //! a hang. Bounded: a fixed number of cases from a fixed seed, each with a time limit.
 
-use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell};
+use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::root;
 
 /// A number as RON writes it (`NaN`, `inf`, `1e308`).
 fn ron_f64(v: f64) -> String {
@@ -118,7 +117,7 @@ fn accepted_scenes_run(dir: &Path, case: usize, value_override: &str, limit: Dur
         let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             let installer = liftcell::backends().installer(&scene).map_err(|e| e.to_string())?;
             let feed = FoodFeed::fixed(feed, 0, 0.9);
-            let mut app = build_cell(scene.clone(), feed, vec![ForcePolicy::Fixed { force_n: 10.0 }], 0, 1, 0, &installer);
+            let mut app = CellBuilder::new(scene.clone(), feed, vec![ForcePolicy::Fixed { force_n: 10.0 }]).rollout(0).episodes(1).seed(0).build(&installer);
             for _ in 0..60 {
                 app.update();
             }

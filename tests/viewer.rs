@@ -7,13 +7,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn liftcell() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_liftcell"))
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::{liftcell, root};
 
 fn temp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("liftcell-viewer-{name}-{}", std::process::id()));

@@ -4,10 +4,13 @@
 use liftcell_core::backend::BackendInstaller;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
-use liftcell_study::experiment::{measure_min_force, run_rollouts};
+use liftcell_study::experiment::{Experiment, measure_min_force};
 use liftcell_study::results::write_episodes_csv;
 use std::path::Path;
 use std::sync::Arc;
+
+mod common;
+use common::backend;
 
 fn scene(name: &str) -> Arc<Scene> {
     Arc::new(Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes").join(name)).unwrap())
@@ -16,10 +19,6 @@ fn scene(name: &str) -> Arc<Scene> {
 /// The scene's resolved feed.
 fn feed(s: &Scene) -> Vec<FeedType> {
     s.resolve_feed(&mut liftcell::foods()).unwrap()
-}
-
-fn backend(scene: &Scene) -> Box<BackendInstaller> {
-    liftcell::backends().installer(scene).unwrap()
 }
 
 #[test]
@@ -32,7 +31,7 @@ fn same_scene_and_seed_give_the_same_episodes_csv() {
     let names: Vec<String> = f[0].learner.ranges.features.iter().map(|f| f.name.clone()).collect();
     let mut files = Vec::new();
     for run in 0..2 {
-        let r = run_rollouts(&s, &f, Algorithm::Lift, 2, 3, 11, b.as_ref(), &|_| {});
+        let r = Experiment { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 3, seed: 11, backend: b.as_ref() }.rollouts(2, &|_| {});
         assert_eq!(r.records.len(), 6);
         let path = dir.join(format!("episodes-{run}.csv"));
         write_episodes_csv(&path, &r, &names, std::slice::from_ref(&names)).unwrap();
@@ -40,17 +39,17 @@ fn same_scene_and_seed_give_the_same_episodes_csv() {
     }
     assert_eq!(files[0], files[1]);
     // Another seed draws other heads.
-    let other = run_rollouts(&s, &f, Algorithm::Lift, 2, 3, 12, b.as_ref(), &|_| {});
+    let other = Experiment { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 3, seed: 12, backend: b.as_ref() }.rollouts(2, &|_| {});
     let scales = |r: &liftcell_study::experiment::RunResult| r.records.iter().map(|e| e.scale).collect::<Vec<_>>();
-    let first = run_rollouts(&s, &f, Algorithm::Lift, 2, 3, 11, b.as_ref(), &|_| {});
+    let first = Experiment { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 3, seed: 11, backend: b.as_ref() }.rollouts(2, &|_| {});
     assert_ne!(scales(&other), scales(&first));
 }
 
 /// One episode of the real cell with a constant desired force at a fixed scale.
 fn episode_at(s: &Arc<Scene>, b: &BackendInstaller, scale: f64, force_n: f64) -> liftcell_core::episode::EpisodeRecord {
-    use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, run_cell};
+    use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy, run_cell};
     let feed = FoodFeed::fixed(feed(s), 0, scale);
-    let mut app = build_cell(s.clone(), feed, vec![ForcePolicy::Fixed { force_n }], 0, 1, 0, b);
+    let mut app = CellBuilder::new(s.clone(), feed, vec![ForcePolicy::Fixed { force_n }]).rollout(0).episodes(1).seed(0).build(b);
     run_cell(&mut app, |_| {}).remove(0)
 }
 
@@ -142,7 +141,8 @@ fn lift_learns_to_hold_more_often_with_a_higher_return() {
     // and inner (J, eq. 5-8: success, low force, low disturbance).
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
-    let r = run_rollouts(&s, &feed(&s), Algorithm::Lift, 4, 200, 2019, b.as_ref(), &|_| {});
+    let f = feed(&s);
+    let r = Experiment { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 200, seed: 2019, backend: b.as_ref() }.rollouts(4, &|_| {});
     let part = |lo: usize, hi: usize| {
         let x: Vec<_> = r.records.iter().filter(|e| e.episode >= lo && e.episode < hi).collect();
         let n = x.len() as f64;
@@ -163,7 +163,8 @@ fn vision_in_the_loop_measures_the_true_size() {
     let s = scene("lettuce_fast.ron");
     assert_eq!(s.features, liftcell_core::scene::FeatureSource::Vision);
     let b = backend(&s);
-    let r = run_rollouts(&s, &feed(&s), Algorithm::Lift, 1, 4, 5, b.as_ref(), &|_| {});
+    let f = feed(&s);
+    let r = Experiment { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 4, seed: 5, backend: b.as_ref() }.rollouts(1, &|_| {});
     for e in &r.records {
         let (l, w) = (140.0 * e.scale, 70.0 * e.scale);
         assert!((e.features[0] - l).abs() < 3.0, "l_a {} vs {l}", e.features[0]);
@@ -179,11 +180,11 @@ fn an_object_out_of_view_is_skipped_then_failed_without_a_panic() {
     s.camera.look_at_m = vec![2.0, 0.0, 0.0];
     let s = Arc::new(s);
     let b = backend(&s);
-    use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell};
+    use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy};
     use liftcell_core::learn::{GraspLearner, LearnerConfig};
     let feed = FoodFeed::new(feed(&s), s.food.order);
     let policy = ForcePolicy::Learn(Box::new(GraspLearner::new(LearnerConfig::thesis_simulation(Algorithm::Lift))));
-    let mut app = build_cell(s.clone(), feed, vec![policy], 0, 1, 0, b.as_ref());
+    let mut app = CellBuilder::new(s.clone(), feed, vec![policy]).rollout(0).episodes(1).seed(0).build(b.as_ref());
     let records = liftcell_core::cell::run_cell(&mut app, |_| {});
     assert_eq!(records.len(), 1);
     assert_eq!(records[0].reason, liftcell_core::control::EndReason::VisionFailed);
@@ -284,7 +285,7 @@ fn a_soft_lettuce_bruises_when_squeezed_hard_and_not_when_held_gently() {
 #[test]
 fn a_faulted_episode_is_recorded_but_teaches_nothing() {
     use liftcell_core::backend::BackendFault;
-    use liftcell_core::cell::{FoodFeed, ForcePolicy, Learner, build_cell, run_cell};
+    use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy, Learner, run_cell};
     use liftcell_core::control::{EndReason, GraspController, Phase};
     use liftcell_core::learn::GraspLearner;
     let s = scene("lettuce_fast.ron");
@@ -292,7 +293,7 @@ fn a_faulted_episode_is_recorded_but_teaches_nothing() {
     let types = feed(&s);
     let fresh = GraspLearner::new(types[0].learner.clone());
     let policy = ForcePolicy::Learn(Box::new(fresh.clone()));
-    let mut app = build_cell(s.clone(), FoodFeed::new(types.clone(), s.food.order), vec![policy], 0, 2, 0, b.as_ref());
+    let mut app = CellBuilder::new(s.clone(), FoodFeed::new(types.clone(), s.food.order), vec![policy]).rollout(0).episodes(2).seed(0).build(b.as_ref());
     // Run into the hold, then pull the cable.
     for _ in 0..400 {
         app.update();

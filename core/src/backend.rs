@@ -50,6 +50,7 @@
 //! into each roll-out's cell. The conformance suite in `tests/backends.rs` runs the same
 //! scripted episode through every backend.
 
+use crate::error::Issues;
 use crate::error::{SceneError, SceneIssue};
 use crate::food::FoodRegistry;
 use crate::food::FoodSample;
@@ -201,7 +202,7 @@ pub trait Backend: Plugin + Clone {
 
     /// Every value check of the settings against the scene, as `(field path, message)`, the
     /// path starting with `backend.` (for example `backend.physics_hz`).
-    fn check(settings: &Self::Settings, scene: &Scene) -> Vec<(String, String)>;
+    fn check(settings: &Self::Settings, scene: &Scene) -> Issues;
 
     /// Builds the plugin from checked settings; an error when the backend's own files (a URDF)
     /// cannot be read.

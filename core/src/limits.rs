@@ -97,6 +97,13 @@ pub const SOFT_NODES: u64 = 5_000;
 /// contour search need an interior).
 pub const MIN_IMAGE_SIDE_PX: u32 = 8;
 
+/// Entries one food type's inner value table may have (outer states × grasp-force bins ×
+/// disturbance bins × actions): 50 million f64 entries, with their traces, are about 0.8 GB.
+pub const INNER_ENTRIES: u64 = 50_000_000;
+/// Extra actions the inner loop may take above the initial one (`learner.n_adapt`; the food's
+/// action count caps it anyway).
+pub const N_ADAPT: Range = Range::new(0.0, 1000.0, "actions");
+
 /// Record count a run may hold in memory: roll-outs × episodes.
 pub const RECORDS: u64 = 20_000_000;
 

@@ -305,7 +305,7 @@ pub type HandView<'a> =
     (&'a JointState, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a crate::afferents::Afferents, &'a crate::backend::LinkPoses);
 
 /// Writes one tick's line (and, on the tick an object was placed, its depth frames).
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "the tick's line reads what the recording system hands it: its resources and queries")]
 fn record_line(
     rec: &mut Recorder,
     clock: &crate::schedule::Clock,

@@ -2,18 +2,14 @@
 //! builds it and reads its state into a [`Snapshot`]; [`PyCell`] is the low-level `Cell` class.
 
 use bevy_app::SubApp;
-use bevy_ecs::component::Component;
-use bevy_ecs::entity::Entity;
-use bevy_ecs::query::With;
 use liftcell_core::afferents::Afferents;
 use liftcell_core::backend::{BackendFault, BackendInstaller, Gravity};
-use liftcell_core::cell::{FoodFeed, ForcePolicy, Learner, build_cell};
+use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy, Learner};
 use liftcell_core::control::{GraspController, Phase};
 use liftcell_core::episode::{EpisodeLog, EpisodeRecord, EpisodeState};
-use liftcell_core::hand::{JointState, NUM_JOINTS, NUM_PADS, TactileFrame, pad_cells};
+use liftcell_core::hand::{NUM_JOINTS, NUM_PADS, pad_cells};
 use liftcell_core::learn::{ActionSpace, Algorithm, GraspLearner};
 use liftcell_core::scene::{FeedType, Scene};
-use liftcell_core::schedule::Hand;
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -56,12 +52,6 @@ pub struct CellCore {
     max_force_n: f64,
 }
 
-fn hand<C: Component + Clone>(app: &mut SubApp) -> C {
-    let w = app.world_mut();
-    let e = w.query_filtered::<Entity, With<Hand>>().single(w).expect("the cell has one hand");
-    w.get::<C>(e).expect("the hand has its components").clone()
-}
-
 impl CellCore {
     pub fn new(scene: &Arc<Scene>, t: FeedType, seed: u64, rollout: usize, episodes: usize, learns: bool) -> Result<Self, String> {
         let backend: Box<BackendInstaller> = liftcell_study::backends().installer(scene).map_err(|e| e.to_string())?;
@@ -74,7 +64,7 @@ impl CellCore {
         };
         let max_force_n = t.spec.max_grasp_force_n;
         let feed = FoodFeed::new(vec![t], scene.food.order);
-        let mut app = build_cell(scene.clone(), feed, vec![policy], rollout, episodes, seed, &backend);
+        let mut app = CellBuilder::new(scene.clone(), feed, vec![policy]).rollout(rollout).episodes(episodes).seed(seed).build(&backend);
         let app = std::mem::take(app.main_mut());
         Ok(Self { app, episodes_done: 0, learns, max_force_n })
     }
@@ -125,7 +115,7 @@ impl CellCore {
     }
 
     fn phase(&mut self) -> Phase {
-        hand::<GraspController>(&mut self.app).phase
+        liftcell_core::cell::hand_state(self.app.world_mut()).expect("the cell has one hand with its components").controller.phase
     }
 
     fn finished(&mut self) -> Option<EpisodeRecord> {
@@ -187,18 +177,17 @@ impl CellCore {
 
     /// The cell's state now.
     pub fn snapshot(&mut self) -> Snapshot {
-        let hand = self.app.world_mut().query_filtered::<Entity, With<Hand>>().single(self.app.world()).expect("the cell has one hand");
+        let h = liftcell_core::cell::hand_state(self.app.world_mut()).expect("the cell has one hand with its components");
         let w = self.app.world();
         let episode = w.resource::<EpisodeState>();
         let gravity = w.resource::<Gravity>().0;
-        let c = w.get::<GraspController>(hand).expect("the hand has its controller");
-        let j = w.get::<JointState>(hand).expect("the hand has its joint state");
+        let (c, j) = (&h.controller, &h.joints);
         Snapshot {
             episode: episode.index,
             features: episode.features.clone(),
             desired_force_n: episode.desired_force_n,
-            afferents: w.get::<Afferents>(hand).expect("the hand has its afferents").clone(),
-            texels: w.get::<TactileFrame>(hand).expect("the hand has its tactile frame").pads.clone(),
+            afferents: h.afferents.clone(),
+            texels: h.tactile.pads.clone(),
             position_rad: j.position_rad,
             velocity_rad_s: j.velocity_rad_s,
             phase: c.phase,

@@ -312,7 +312,7 @@ impl PyGraspVec {
     /// cells are stepped in (default one per core, at most one per cell).
     #[new]
     #[pyo3(signature = (scene, num_envs, seed = 0, food = None, continuous = false, observe_texels = false, initial_action = None, threads = None))]
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments, reason = "a Python constructor's keyword arguments are its parameters")]
     fn new(
         py: Python<'_>,
         scene: &PyScene,

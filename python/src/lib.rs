@@ -101,7 +101,7 @@ fn load_scene(path: PathBuf) -> PyResult<PyScene> {
 /// learners, plots); returns the summary as JSON. The GIL is released while it runs.
 #[pyfunction]
 #[pyo3(signature = (scene, algorithm = None, rollouts = None, episodes = None, seed = None, out = PathBuf::from("results"), rollout_range = None, record = None, record_episodes = None, force = false))]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, reason = "a Python function's keyword arguments are its parameters: `liftcell run`'s flags")]
 fn run(
     py: Python<'_>,
     scene: &PyScene,

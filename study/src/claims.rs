@@ -258,7 +258,7 @@ pub fn claims(runs: &[Rollouts<'_>], protocol: Protocol, window: usize, resample
             r.range_mean(idx, n.saturating_sub(w)..n, metric) - r.range_mean(idx, 0..w, metric)
         }
     };
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments, reason = "one row of the claims table: each argument is one of its columns")]
     fn row(
         claim: &str,
         source: &'static str,

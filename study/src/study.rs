@@ -8,7 +8,7 @@ use crate::error::StudyError;
 use crate::experiment::{self, Checkpoints, RunResult, Summary};
 use crate::results;
 use liftcell_core::backend::BackendInstaller;
-use liftcell_core::cell::{FoodFeed, build_cell, run_cell};
+use liftcell_core::cell::{CellBuilder, FoodFeed, run_cell};
 use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::record::{Recorder, RecordingMeta, install_recorder};
@@ -287,7 +287,7 @@ pub fn run_study(
         None
     };
     let range = study.rollout_range.clone().unwrap_or(0..rollouts);
-    let result = experiment::run_rollout_range(scene, feed, algorithm, range, episodes, seed, &backend, progress, cp.as_ref())?;
+    let result = experiment::Experiment { scene, feed, algorithm, episodes, seed, backend: &backend }.range(range, progress, cp.as_ref())?;
     let wall_s = start.elapsed().as_secs_f64();
     if study.rollout_range.is_some() {
         // A shard leaves its run whole beside its results, for `merge_shards`.
@@ -308,24 +308,37 @@ pub fn run_study(
     Ok((result, summary))
 }
 
-/// Runs each of `algorithms` as [`run_study`] would, once per seed of `seeds` (into
+/// What `liftcell experiment` compares: algorithms × seeds, each a study of `rollouts` ×
+/// `episodes` (the seeds from [`experiment_seeds`]).
+#[derive(Debug, Clone)]
+pub struct Comparison {
+    /// The algorithms, in the report's order.
+    pub algorithms: Vec<Algorithm>,
+    /// Roll-outs per study.
+    pub rollouts: usize,
+    /// Episodes per roll-out.
+    pub episodes: usize,
+    /// The seeds.
+    pub seeds: Vec<u64>,
+    /// Continue each study from its checkpoints where they exist.
+    pub resume: bool,
+}
+
+/// Runs each of `plan.algorithms` as [`run_study`] would, once per seed of `seeds` (into
 /// `OUT/ALGORITHM/`, or `OUT/ALGORITHM/seed-S/` when there are several seeds; with
 /// checkpoints, resumed where `resume` and they exist), then the study's figures, the claims
 /// table and `report.md` in `out`, every seed's roll-outs pooled; returns each algorithm's
 /// pooled summary. `progress(study index)` is called after every episode, a study being one
 /// (algorithm, seed) pair in algorithm-major order.
-#[allow(clippy::too_many_arguments)]
 pub fn run_experiment(
     scene: &Arc<Scene>,
     feed: &[FeedType],
-    algorithms: &[Algorithm],
-    rollouts: usize,
-    episodes: usize,
-    seeds: &[u64],
-    resume: bool,
+    plan: &Comparison,
     out: &Path,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<Summary>, StudyError> {
+    let Comparison { algorithms, rollouts, episodes, seeds, resume } = plan;
+    let (rollouts, episodes, resume) = (*rollouts, *episodes, *resume);
     std::fs::create_dir_all(out).map_err(io(out))?;
     let mut runs = Vec::new();
     let mut per_seed: Vec<Vec<RunResult>> = Vec::new();
@@ -507,7 +520,7 @@ pub fn replay_recording(recording: &Path, load: SceneLoader) -> Result<ReplayRep
     types.iter_mut().for_each(|t| t.learner.settings.algorithm = algorithm);
     let policies = experiment::fresh_policies(algorithm, &types);
     let cell_feed = FoodFeed::new(types, s.food.order);
-    let mut app = build_cell(s.clone(), cell_feed, policies, meta.rollout, meta.episodes, meta.seed, &installer);
+    let mut app = CellBuilder::new(s.clone(), cell_feed, policies).rollout(meta.rollout).episodes(meta.episodes).seed(meta.seed).build(&installer);
     let records: Vec<EpisodeRecord> = run_cell(&mut app, |_| {});
     let r = app.world().resource::<Replay>();
     Ok(ReplayReport {

@@ -25,7 +25,7 @@
 //! which backend runs.
 //!
 //! # Its parts
-//! * [`build_cell`] and [`run_cell`] (here): one roll-out's world and its loop;
+//! * [`CellBuilder`] and [`run_cell`] (here): one roll-out's world and its loop;
 //! * [`feed`]: which object comes next;
 //! * [`policy`]: what chooses the force (a learner, a constant, Romano's controller);
 //! * [`snapshot`]: the state carried between episodes (checkpoints);
@@ -66,17 +66,62 @@ impl PinchKinematics {
         k.parallel_pinch(&scene.pregrasp(), width_mm? * 1e-3).map(|p| p.distal_rad)
     }
 }
-/// Builds one roll-out's cell: resources, the hand, object, camera and learner entities, the
-/// core systems in their sets, and the backend. `app.update()` then runs one tick.
-pub fn build_cell(
+
+/// One roll-out's cell, as a study, a tool, a test or Python builds it: the scene, its feed
+/// and one force policy per food type; roll-out 0, one episode and the scene's seed unless
+/// set.
+///
+/// ```no_run
+/// # use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy};
+/// # fn f(scene: std::sync::Arc<liftcell_core::scene::Scene>, feed: FoodFeed, backend: &liftcell_core::backend::BackendInstaller) {
+/// let mut app = CellBuilder::new(scene, feed, vec![ForcePolicy::Fixed { force_n: 10.0 }]).episodes(3).seed(7).build(backend);
+/// app.update(); // one tick
+/// # }
+/// ```
+#[derive(Debug, Clone)]
+pub struct CellBuilder {
     scene: Arc<Scene>,
     feed: FoodFeed,
     policies: Vec<ForcePolicy>,
     rollout: usize,
     episodes: usize,
     seed: u64,
-    backend: &BackendInstaller,
-) -> App {
+}
+
+impl CellBuilder {
+    /// A cell of `scene` fed by `feed`, its forces chosen by `policies` (one per food type).
+    pub fn new(scene: Arc<Scene>, feed: FoodFeed, policies: Vec<ForcePolicy>) -> Self {
+        let seed = scene.experiment.seed;
+        Self { scene, feed, policies, rollout: 0, episodes: 1, seed }
+    }
+
+    /// Roll-out `rollout` of the study: its random stream and the index its rows carry.
+    pub fn rollout(mut self, rollout: usize) -> Self {
+        self.rollout = rollout;
+        self
+    }
+
+    /// Episodes to run.
+    pub fn episodes(mut self, episodes: usize) -> Self {
+        self.episodes = episodes;
+        self
+    }
+
+    /// The seed.
+    pub fn seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    /// Builds the cell: resources, the hand, object, camera and learner entities, the core
+    /// systems in their sets, and the backend. `app.update()` then runs one tick.
+    pub fn build(self, backend: &BackendInstaller) -> App {
+        let CellBuilder { scene, feed, policies, rollout, episodes, seed } = self;
+        build_cell(scene, feed, policies, rollout, episodes, seed, backend)
+    }
+}
+
+fn build_cell(scene: Arc<Scene>, feed: FoodFeed, policies: Vec<ForcePolicy>, rollout: usize, episodes: usize, seed: u64, backend: &BackendInstaller) -> App {
     let mut app = App::empty();
     app.add_schedule(Schedule::new(Tick));
     app.main_mut().update_schedule = Some(Tick.intern());
@@ -146,4 +191,38 @@ pub fn build_cell(
 /// Runs ticks until every episode is done; `on_episode` sees each finished row.
 pub fn run_cell(app: &mut App, on_episode: impl FnMut(&EpisodeRecord)) -> Vec<EpisodeRecord> {
     run_cell_checkpointed(app, on_episode, |_| {})
+}
+
+/// The hand entity's state after a tick, read in one call: what tools, tests and Python look
+/// at (its joints, the command sent, the raw texels, the afferents, the controller and the
+/// food pressure its backend reported).
+#[derive(Debug, Clone)]
+pub struct HandState {
+    /// Joint angles and velocities.
+    pub joints: JointState,
+    /// The joint command of this tick.
+    pub command: JointCommand,
+    /// Raw texels of the six pads.
+    pub tactile: TactileFrame,
+    /// SA-I / FA-I signals and pad contact.
+    pub afferents: Afferents,
+    /// The phase machine.
+    pub controller: GraspController,
+    /// The food's own pressure, where the backend knows it.
+    pub food: FoodPressure,
+}
+
+/// The hand's state in `world` (a cell built by [`CellBuilder`]); `None` when the world holds
+/// no single hand.
+pub fn hand_state(world: &mut World) -> Option<HandState> {
+    let mut q = world.query_filtered::<(&JointState, &JointCommand, &TactileFrame, &Afferents, &GraspController, &FoodPressure), With<Hand>>();
+    let (joints, command, tactile, afferents, controller, food) = q.single(world).ok()?;
+    Some(HandState {
+        joints: joints.clone(),
+        command: command.clone(),
+        tactile: tactile.clone(),
+        afferents: afferents.clone(),
+        controller: controller.clone(),
+        food: *food,
+    })
 }

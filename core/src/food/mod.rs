@@ -16,6 +16,7 @@ mod plugin;
 
 pub use plugin::PluginFoodType;
 
+use crate::error::Issues;
 use crate::learn::{Discretiser, LearnerRanges};
 use crate::vision::VisionParams;
 use rand_distr::{Distribution, Normal};
@@ -104,8 +105,8 @@ impl FoodShape {
     }
 
     /// `(field, message)` for every dimension that is not a usable size.
-    pub fn check(&self, field: &str) -> Vec<(String, String)> {
-        let mut out = Vec::new();
+    pub fn check(&self, field: &str) -> Issues {
+        let mut out = Issues::new();
         let positive = |v: f64| v.is_finite() && v > 0.0;
         let dims: Vec<(&str, f64)> = match *self {
             FoodShape::Cylinder { radius_m, length_m } | FoodShape::Capsule { radius_m, length_m } => vec![("radius_m", radius_m), ("length_m", length_m)],
@@ -113,15 +114,15 @@ impl FoodShape {
         };
         for (name, v) in dims {
             if !positive(v) {
-                out.push((format!("{field}.{name}"), format!("must be a positive length in metres, got {v}")));
+                out.push(format!("{field}.{name}"), format!("must be a positive length in metres, got {v}"));
             } else if v > 1.0 {
-                out.push((format!("{field}.{name}"), format!("{v} m is larger than any hand can hold; lengths are in metres")));
+                out.push(format!("{field}.{name}"), format!("{v} m is larger than any hand can hold; lengths are in metres"));
             }
         }
         if let FoodShape::Capsule { radius_m, length_m } = *self
             && length_m < 2.0 * radius_m
         {
-            out.push((format!("{field}.length_m"), format!("a capsule is at least its diameter long ({} m), got {length_m}", 2.0 * radius_m)));
+            out.push(format!("{field}.length_m"), format!("a capsule is at least its diameter long ({} m), got {length_m}", 2.0 * radius_m));
         }
         out
     }
@@ -240,9 +241,9 @@ impl SoftBody {
     }
 
     /// `(field, message)` for every value that is not usable, fields under `prefix`.
-    pub fn check(&self, prefix: &str) -> Vec<(String, String)> {
-        let mut out = Vec::new();
-        let mut bad = |field: &str, msg: String| out.push((format!("{prefix}.{field}"), msg));
+    pub fn check(&self, prefix: &str) -> Issues {
+        let mut out = Issues::new();
+        let mut bad = |field: &str, msg: String| out.push(format!("{prefix}.{field}"), msg);
         let positive = |v: f64| v.is_finite() && v > 0.0;
         if !positive(self.young_modulus_kpa) || self.young_modulus_kpa > 1e6 {
             bad("young_modulus_kpa", format!("must be in (0, 1e6] kPa (food is softer than 1 GPa), got {}", self.young_modulus_kpa));
@@ -300,9 +301,9 @@ pub const FEATURE_NAMES: [&str; 7] = ["l_a", "w_a", "w_b", "w_c", "h_a", "h_b", 
 
 impl FoodSpec {
     /// `(field, message)` for every value that is not usable, fields under `prefix`.
-    pub fn check(&self, prefix: &str) -> Vec<(String, String)> {
+    pub fn check(&self, prefix: &str) -> Issues {
         let mut out = self.shape.check(&format!("{prefix}.shape"));
-        let mut bad = |field: &str, msg: String| out.push((format!("{prefix}.{field}"), msg));
+        let mut bad = |field: &str, msg: String| out.push(format!("{prefix}.{field}"), msg);
         let positive = |v: f64| v.is_finite() && v > 0.0;
         match self.mass {
             Mass::Kg(m) if !positive(m) => bad("mass", format!("mass must be positive, got {m} kg")),
@@ -332,15 +333,19 @@ impl FoodSpec {
             bad("damage_pressure_kpa", format!("must be positive, got {}", self.damage_pressure_kpa));
         }
         let soft_issues = match (self.body, &self.soft) {
-            (BodyKind::Soft, None) => vec![(
-                format!("{prefix}.body"),
-                format!(
-                    "`Soft` needs the tissue: food type `{}` has no soft model; give one with `soft: Some((young_modulus_kpa: …, poisson_ratio: …, yield_stress_kpa: …, bruise_volume_mm3: …))`",
-                    self.name
-                ),
-            )],
+            (BodyKind::Soft, None) => {
+                let mut i = Issues::new();
+                i.push(
+                    format!("{prefix}.body"),
+                    format!(
+                        "`Soft` needs the tissue: food type `{}` has no soft model; give one with `soft: Some((young_modulus_kpa: …, poisson_ratio: …, yield_stress_kpa: …, bruise_volume_mm3: …))`",
+                        self.name
+                    ),
+                );
+                i
+            }
             (_, Some(soft)) => soft.check(&format!("{prefix}.soft")),
-            _ => Vec::new(),
+            _ => Issues::new(),
         };
         if !positive(self.max_grasp_force_n) {
             bad("max_grasp_force_n", format!("must be positive, got {}", self.max_grasp_force_n));
@@ -350,14 +355,14 @@ impl FoodSpec {
             out.extend(soft.check_mesh(&self.shape, &format!("{prefix}.soft")));
         }
         for (field, m) in self.vision.check() {
-            out.push((format!("{prefix}.vision.{field}"), m));
+            out.push(format!("{prefix}.vision.{field}"), m);
         }
         out.extend(check_learning(&self.learning, &format!("{prefix}.learning")));
         if self.learning.actions.max_n > self.max_grasp_force_n {
-            out.push((
+            out.push(
                 format!("{prefix}.learning.actions.max_n"),
                 format!("{} N exceeds the food's max_grasp_force_n ({} N)", self.learning.actions.max_n, self.max_grasp_force_n),
-            ));
+            );
         }
         out
     }
@@ -365,28 +370,28 @@ impl FoodSpec {
 
 /// Checks a learner's ranges: at least two actions in an increasing force range, every
 /// discretisation with bins and an increasing range, known feature names.
-pub fn check_learning(l: &LearnerRanges, prefix: &str) -> Vec<(String, String)> {
-    let mut out = Vec::new();
+pub fn check_learning(l: &LearnerRanges, prefix: &str) -> Issues {
+    let mut out = Issues::new();
     if l.actions.n < 2 {
-        out.push((format!("{prefix}.actions.n"), format!("needs at least 2 actions, got {}", l.actions.n)));
+        out.push(format!("{prefix}.actions.n"), format!("needs at least 2 actions, got {}", l.actions.n));
     }
     if !(l.actions.min_n.is_finite() && l.actions.max_n.is_finite() && l.actions.min_n >= 0.0 && l.actions.min_n < l.actions.max_n) {
-        out.push((format!("{prefix}.actions"), format!("force range must satisfy 0 ≤ min_n < max_n, got [{}, {}]", l.actions.min_n, l.actions.max_n)));
+        out.push(format!("{prefix}.actions"), format!("force range must satisfy 0 ≤ min_n < max_n, got [{}, {}]", l.actions.min_n, l.actions.max_n));
     }
     for (field, d) in [("grasp_force", &l.grasp_force), ("disturbance", &l.disturbance)] {
         if let Some(msg) = bins_issue(d) {
-            out.push((format!("{prefix}.{field}"), msg));
+            out.push(format!("{prefix}.{field}"), msg);
         }
     }
     if l.features.is_empty() {
-        out.push((format!("{prefix}.features"), "needs at least one visual feature".into()));
+        out.push(format!("{prefix}.features"), "needs at least one visual feature");
     }
     for f in &l.features {
         if let Some(msg) = bins_issue(&f.bins) {
-            out.push((format!("{prefix}.features"), format!("feature `{}`: {msg}", f.name)));
+            out.push(format!("{prefix}.features"), format!("feature `{}`: {msg}", f.name));
         }
         if !FEATURE_NAMES.contains(&f.name.as_str()) {
-            out.push((format!("{prefix}.features"), format!("unknown feature `{}`, expected one of {}", f.name, FEATURE_NAMES.join(", "))));
+            out.push(format!("{prefix}.features"), format!("unknown feature `{}`, expected one of {}", f.name, FEATURE_NAMES.join(", ")));
         }
     }
     out
@@ -599,6 +604,6 @@ mod tests {
     fn capsules_shorter_than_their_diameter_are_refused() {
         let issues = FoodShape::Capsule { radius_m: 0.05, length_m: 0.06 }.check("food.shape");
         assert_eq!(issues.len(), 1);
-        assert!(issues[0].1.contains("diameter"));
+        assert!(issues.iter().next().is_some_and(|(_, m)| m.contains("diameter")));
     }
 }

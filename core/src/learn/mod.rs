@@ -19,6 +19,7 @@ pub use policy::{TieBreak, epsilon_greedy, greedy};
 pub use space::{ActionSpace, Discretiser};
 pub use table::{DenseTraces, QTable, SparseTraces, Traces};
 
+use crate::error::Issues;
 use serde::{Deserialize, Serialize};
 
 /// Which learning algorithm drives the desired grasp force.
@@ -162,7 +163,7 @@ impl LearnerSettings {
     }
 
     /// Value checks of the scene's `learner:` (field paths start with `learner.`).
-    pub fn check(&self, bad: &mut dyn FnMut(&str, String)) {
+    pub fn check(&self, bad: &mut Issues) {
         let l = self;
         for (name, v, lo, hi) in [
             ("learner.alpha0", l.alpha0, 0.0, 1.0),
@@ -175,19 +176,19 @@ impl LearnerSettings {
             ("learner.lambda", l.lambda, 0.0, 1.0),
         ] {
             if !(v.is_finite() && v >= lo && v <= hi) {
-                bad(name, format!("must be in [{lo}, {hi}], got {v}"));
+                bad.push(name, format!("must be in [{lo}, {hi}], got {v}"));
             }
         }
         if !(l.damage_penalty.is_finite() && l.damage_penalty >= 0.0) {
-            bad("learner.damage_penalty", format!("must be ≥ 0 (0 = off), got {}", l.damage_penalty));
+            bad.push("learner.damage_penalty", format!("must be ≥ 0 (0 = off), got {}", l.damage_penalty));
         }
         for (name, v) in [("learner.q0_init", l.q0_init), ("learner.q_init", l.q_init)] {
             if let Some(m) = crate::limits::Q_INIT.check(v) {
-                bad(name, m);
+                bad.push(name, m);
             }
         }
-        if l.n_adapt > 1000 {
-            bad("learner.n_adapt", format!("must be within [0, 1000] actions (it is capped by the food's action count anyway), got {}", l.n_adapt));
+        if let Some(m) = crate::limits::N_ADAPT.check_count(l.n_adapt as u64) {
+            bad.push("learner.n_adapt", format!("{m} (it is capped by the food's action count anyway)"));
         }
     }
 

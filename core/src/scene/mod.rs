@@ -23,6 +23,7 @@ pub mod compose;
 
 use crate::afferents::AfferentOptions;
 use crate::control::{ControllerConfig, LoadRelease};
+use crate::error::Issues;
 use crate::error::{SceneError, SceneIssue};
 use crate::food::{BodyKind, Compliance, FoodRegistry, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
 use crate::hand::{NUM_JOINTS, PadCalibration};
@@ -401,19 +402,19 @@ pub struct ExperimentConfig {
 
 impl ExperimentConfig {
     /// Value checks of `experiment:`.
-    fn check(&self, bad: &mut dyn FnMut(&str, String)) {
+    fn check(&self, bad: &mut Issues) {
         let e = self;
         if let Some(m) = crate::limits::ROLLOUTS.check_count(e.rollouts as u64) {
-            bad("experiment.rollouts", m);
+            bad.push("experiment.rollouts", m);
         }
         if let Some(m) = crate::limits::EPISODES.check_count(e.episodes as u64) {
-            bad("experiment.episodes", m);
+            bad.push("experiment.episodes", m);
         }
         if let Some(m) = crate::limits::check_study_size(e.rollouts as u64, e.episodes as u64) {
-            bad("experiment", m);
+            bad.push("experiment", m);
         }
         if e.success_window == 0 {
-            bad("experiment.success_window", "must be at least 1".into());
+            bad.push("experiment.success_window", "must be at least 1");
         }
     }
 }
@@ -493,14 +494,8 @@ impl Scene {
             let (line, col) = (e.span.start.line.max(1), e.span.start.col.max(1));
             let (file, l, c) = composed.position_of_line_col(line, col);
             // From one character before the stop: the sign of `-1`, the `1` of `1.5`.
-            let message = describe_ron_error(&e.code, composed.text_at_line_col(line, col.saturating_sub(1).max(1)));
-            // Type errors name the field they are in; unknown/missing-field errors say it.
-            let message = match (&e.code, composed.field_path_at_line_col(line, col)) {
-                (ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } | ron::Error::DuplicateStructField { .. }, _) | (_, None) => {
-                    message
-                }
-                (_, Some(field)) => format!("{field}: {message}"),
-            };
+            let at = composed.text_at_line_col(line, col.saturating_sub(1).max(1));
+            let message = ron_message(&e.code, at, composed.field_path_at_line_col(line, col), |m| m);
             SceneError { issues: vec![SceneIssue { file, line: l, col: c, message }] }
         })?;
         scene.source = path.to_owned();
@@ -547,13 +542,7 @@ impl Scene {
             let offset = inner_offset + byte_of_line_col(inner, e.span.start.line.max(1), e.span.start.col.max(1));
             let (file, line, col) = self.composed.position(offset);
             let before = self.composed.text.get(offset.saturating_sub(1)..).unwrap_or("");
-            let message = describe_ron_error(&e.code, before);
-            let message = match (&e.code, self.composed.field_path_at_offset(offset)) {
-                (ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } | ron::Error::DuplicateStructField { .. }, _) | (_, None) => {
-                    format!("backend: {message}")
-                }
-                (_, Some(field)) => format!("{field}: {message}"),
-            };
+            let message = ron_message(&e.code, before, self.composed.field_path_at_offset(offset), |m| format!("backend: {m}"));
             SceneError { issues: vec![SceneIssue { file, line, col, message }] }
         })
     }
@@ -603,13 +592,11 @@ impl Scene {
                 issues.push(self.issue_at(&field, format!("{field}: {message} (type `{}`)", entry.food_type)));
             }
             let learner = self.learner.for_food(&spec.learning);
-            if learner.n_inner_entries() > 50_000_000 {
-                issues.push(
-                    self.issue_at(
-                        "food.types",
-                        format!("food.types[{i}]: the inner table would have {} entries; at most 50,000,000", learner.n_inner_entries()),
-                    ),
-                );
+            if learner.n_inner_entries() as u64 > crate::limits::INNER_ENTRIES {
+                issues.push(self.issue_at(
+                    "food.types",
+                    format!("food.types[{i}]: the inner table would have {} entries; at most {}", learner.n_inner_entries(), crate::limits::INNER_ENTRIES),
+                ));
             }
             feed.push(FeedType { food, spec, weight: entry.weight, learner });
         }
@@ -627,77 +614,76 @@ impl Scene {
     }
 
     /// Every value check, as `(field path, message)`.
-    fn check(&self) -> Vec<(String, String)> {
-        let mut out = Vec::new();
-        let mut bad = |field: &str, msg: String| out.push((field.to_owned(), msg));
-        self.check_hand_and_camera(&mut bad);
-        self.check_controller(&mut bad);
-        self.check_feed(&mut bad);
-        self.learner.check(&mut bad);
-        self.experiment.check(&mut bad);
+    fn check(&self) -> Issues {
+        let mut out = Issues::new();
+        self.check_hand_and_camera(&mut out);
+        self.check_controller(&mut out);
+        self.check_feed(&mut out);
+        self.learner.check(&mut out);
+        self.experiment.check(&mut out);
         out
     }
 
     /// The URDF, the pre-grasp posture, the pads' calibration and the camera's placement.
-    fn check_hand_and_camera(&self, bad: &mut dyn FnMut(&str, String)) {
+    fn check_hand_and_camera(&self, bad: &mut Issues) {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         let urdf = self.urdf_path();
         if !urdf.is_file() {
-            bad("hand.urdf", format!("no URDF file at {} (paths are relative to the file that names them)", urdf.display()));
+            bad.push("hand.urdf", format!("no URDF file at {} (paths are relative to the file that names them)", urdf.display()));
         }
         if self.hand.pregrasp_rad.len() != NUM_JOINTS {
-            bad("hand.pregrasp_rad", format!("expected {NUM_JOINTS} joint angles (thesis order θ0…θ6), got {}", self.hand.pregrasp_rad.len()));
+            bad.push("hand.pregrasp_rad", format!("expected {NUM_JOINTS} joint angles (thesis order θ0…θ6), got {}", self.hand.pregrasp_rad.len()));
         }
         if self.hand.pregrasp_rad.iter().any(|v| !v.is_finite()) {
-            bad("hand.pregrasp_rad", "every angle must be finite".into());
+            bad.push("hand.pregrasp_rad", "every angle must be finite");
         }
         for (name, v) in [("camera.position_m", &self.camera.position_m), ("camera.look_at_m", &self.camera.look_at_m)] {
             if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
-                bad(name, format!("expected 3 finite coordinates [x, y, z] in metres, got {v:?}"));
+                bad.push(name, format!("expected 3 finite coordinates [x, y, z] in metres, got {v:?}"));
             }
         }
         if let Some(r) = self.camera.source.ros2() {
             for (name, topic) in [("camera.source.depth", &r.depth), ("camera.source.info", &r.info)] {
                 if let Err(m) = check_ros_topic(topic) {
-                    bad(name, m);
+                    bad.push(name, m);
                 }
             }
             if r.depth == r.info {
-                bad("camera.source.info", "must be another topic than the depth image's".into());
+                bad.push("camera.source.info", "must be another topic than the depth image's");
             }
             for (name, v) in [("camera.source.max_age_s", r.max_age_s), ("camera.source.timeout_s", r.timeout_s)] {
                 if let Some(m) = crate::limits::CAMERA_WAIT_S.check(v) {
-                    bad(name, m);
+                    bad.push(name, m);
                 }
             }
             if matches!(r.domain, Some(d) if d > 232) {
-                bad("camera.source.domain", format!("must be a DDS domain id 0–232, got {}", r.domain.unwrap_or_default()));
+                bad.push("camera.source.domain", format!("must be a DDS domain id 0–232, got {}", r.domain.unwrap_or_default()));
             }
         }
         if let Some(LiveConfig { domain: Some(d) }) = &self.live
             && *d > 232
         {
-            bad("live.domain", format!("must be a DDS domain id 0–232, got {d}"));
+            bad.push("live.domain", format!("must be a DDS domain id 0–232, got {d}"));
         }
         let pads = &self.hand.pads;
         for (name, v) in [("hand.pads.texel_width_mm", pads.texel_width_mm), ("hand.pads.texel_height_mm", pads.texel_height_mm)] {
             if !positive(v) {
-                bad(name, format!("must be positive, got {v}"));
+                bad.push(name, format!("must be positive, got {v}"));
             }
         }
         // The same bound as `sdh-emulator --pa-per-count`.
         if let Some(m) = crate::limits::PAD_PA_PER_COUNT.check(pads.pressure_pa_per_count) {
-            bad("hand.pads.pressure_pa_per_count", m);
+            bad.push("hand.pads.pressure_pa_per_count", m);
         }
     }
 
     /// Rates, durations, gains, the load release, and the kinematics a preshape needs.
-    fn check_controller(&self, bad: &mut dyn FnMut(&str, String)) {
+    fn check_controller(&self, bad: &mut Issues) {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         let urdf = self.urdf_path();
         let c = &self.controller;
         if let Some(m) = crate::limits::CONTROL_RATE_HZ.check(c.rate_hz) {
-            bad("controller.rate_hz", m);
+            bad.push("controller.rate_hz", m);
         }
         for (name, v) in [
             ("controller.hold_s", c.hold_s),
@@ -706,7 +692,7 @@ impl Scene {
             ("controller.opening_timeout_s", c.opening_timeout_s),
         ] {
             if let Some(m) = crate::limits::DURATION_S.check(v) {
-                bad(name, m);
+                bad.push(name, m);
             }
         }
         for (name, v) in [
@@ -717,33 +703,33 @@ impl Scene {
             ("controller.max_joint_velocity_rad_s", c.max_joint_velocity_rad_s),
         ] {
             if !positive(v) {
-                bad(name, format!("must be positive, got {v}"));
+                bad.push(name, format!("must be positive, got {v}"));
             }
         }
         if let LoadRelease::AfterSettle { tolerance, ticks } = c.load_release
             && (!positive(tolerance) || ticks == 0)
         {
-            bad("controller.load_release", "AfterSettle needs tolerance > 0 and ticks ≥ 1".into());
+            bad.push("controller.load_release", "AfterSettle needs tolerance > 0 and ticks ≥ 1");
         }
         if c.preshape == crate::control::Preshape::ParallelPads
             && urdf.is_file()
             && let Err(e) = crate::kinematics::HandKinematics::cached(&urdf)
         {
-            bad("controller.preshape", format!("ParallelPads needs the hand's kinematics: {e}"));
+            bad.push("controller.preshape", format!("ParallelPads needs the hand's kinematics: {e}"));
         }
     }
 
     /// The feed's entries (their types are checked against the registry later).
-    fn check_feed(&self, bad: &mut dyn FnMut(&str, String)) {
+    fn check_feed(&self, bad: &mut Issues) {
         if self.food.types.is_empty() {
-            bad("food.types", "the feed needs at least one food type".into());
+            bad.push("food.types", "the feed needs at least one food type");
         }
         for (i, t) in self.food.types.iter().enumerate() {
             if !(t.weight.is_finite() && t.weight > 0.0) {
-                bad(&format!("food.types[{i}].weight"), format!("must be positive, got {}", t.weight));
+                bad.push(format!("food.types[{i}].weight"), format!("must be positive, got {}", t.weight));
             }
             if self.food.types[..i].iter().any(|u| u.food_type == t.food_type) {
-                bad(&format!("food.types[{i}]"), format!("`{}` is listed twice", t.food_type));
+                bad.push(format!("food.types[{i}]"), format!("`{}` is listed twice", t.food_type));
             }
         }
     }
@@ -759,6 +745,20 @@ fn byte_of_line_col(text: &str, line: usize, col: usize) -> usize {
 /// Resolves `relative` against the folder of `file`.
 pub fn resolve(file: &Path, relative: &Path) -> PathBuf {
     if relative.is_absolute() { relative.to_owned() } else { file.parent().unwrap_or(Path::new(".")).join(relative) }
+}
+
+/// A RON syntax or type error in the scene's words ([`describe_ron_error`]), named by the
+/// field it is in; the field errors that name their field themselves (unknown, missing,
+/// duplicate) and errors outside any field are worded by `outside`. The scene's parse and the
+/// backend section's both say their errors through here.
+fn ron_message(code: &ron::Error, at: &str, field: Option<String>, outside: impl FnOnce(String) -> String) -> String {
+    let message = describe_ron_error(code, at);
+    match (code, field) {
+        (ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } | ron::Error::DuplicateStructField { .. }, _) | (_, None) => {
+            outside(message)
+        }
+        (_, Some(field)) => format!("{field}: {message}"),
+    }
 }
 
 fn describe_ron_error(code: &ron::Error, at: &str) -> String {

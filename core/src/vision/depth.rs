@@ -1,5 +1,6 @@
 //! Depth images (16-bit, millimetres, 0 = no reading) and pinhole intrinsics.
 
+use crate::error::Issues;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -20,16 +21,16 @@ pub struct Intrinsics {
 impl Intrinsics {
     /// Every value problem for a `width × height` image, as `(field, message)`: focal
     /// lengths within `crate::limits::FOCAL_PX` and the principal point on the image.
-    pub fn check(&self, width: usize, height: usize) -> Vec<(&'static str, String)> {
-        let mut out = Vec::new();
+    pub fn check(&self, width: usize, height: usize) -> Issues {
+        let mut out = Issues::new();
         for (field, v) in [("fx", self.fx), ("fy", self.fy)] {
             if let Some(m) = crate::limits::FOCAL_PX.check(v) {
-                out.push((field, m));
+                out.push(field, m);
             }
         }
         for (field, v, side) in [("cx", self.cx, width), ("cy", self.cy, height)] {
             if let Some(m) = crate::limits::Range::new(0.0, side as f64, "px").check(v) {
-                out.push((field, format!("{m} (the principal point lies on the {width} × {height} image)")));
+                out.push(field, format!("{m} (the principal point lies on the {width} × {height} image)"));
             }
         }
         out

@@ -1,6 +1,7 @@
 //! The depth pipeline itself.
 
 use super::depth::{DepthImage, Intrinsics};
+use crate::error::Issues;
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use imageproc::contours::{BorderType, find_contours};
 use imageproc::morphology::{Mask, grayscale_dilate, grayscale_erode};
@@ -37,17 +38,13 @@ impl VisionParams {
     /// Every value problem, as `(field, message)`: the bounds of `crate::limits`, and a
     /// contour-area range that keeps something. The scene's food types, `liftcell vision`
     /// and Python's `vision.measure` all check parameters here.
-    pub fn check(&self) -> Vec<(&'static str, String)> {
-        let mut out: Vec<(&'static str, String)> = [
-            ("open_iterations", crate::limits::OPEN_ITERATIONS.check_count(self.open_iterations as u64)),
-            ("median_window_px", crate::limits::MEDIAN_WINDOW_PX.check_count(self.median_window_px as u64)),
-            ("kernel_px", crate::limits::KERNEL_PX.check_count(u64::from(self.kernel_px))),
-        ]
-        .into_iter()
-        .filter_map(|(f, m)| m.map(|m| (f, m)))
-        .collect();
+    pub fn check(&self) -> Issues {
+        let mut out = Issues::new();
+        out.count("open_iterations", self.open_iterations as u64, crate::limits::OPEN_ITERATIONS);
+        out.count("median_window_px", self.median_window_px as u64, crate::limits::MEDIAN_WINDOW_PX);
+        out.count("kernel_px", u64::from(self.kernel_px), crate::limits::KERNEL_PX);
         if !(self.min_area_px.is_finite() && self.max_area_px.is_finite() && 0.0 <= self.min_area_px && self.min_area_px < self.max_area_px) {
-            out.push(("min_area_px", format!("contour areas must satisfy 0 ≤ min_area_px < max_area_px, got [{}, {}]", self.min_area_px, self.max_area_px)));
+            out.push("min_area_px", format!("contour areas must satisfy 0 ≤ min_area_px < max_area_px, got [{}, {}]", self.min_area_px, self.max_area_px));
         }
         out
     }

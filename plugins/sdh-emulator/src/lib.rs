@@ -82,7 +82,7 @@ const GRIP_MAX_VELOCITY_DEG_S: f64 = 100.0;
 /// A blocking move (`selgrip`, `grip`) that has not ended after this long answers E6.
 const GRIP_TIMEOUT: Duration = Duration::from_secs(30);
 
-fn issues_reply(issues: &[(String, String)]) -> serde_json::Value {
+fn issues_reply(issues: &liftcell_core::error::Issues) -> serde_json::Value {
     serde_json::json!({ "ok": false, "error": issues.iter().map(|(f, m)| format!("{f}: {m}")).collect::<Vec<_>>().join("; ") })
 }
 

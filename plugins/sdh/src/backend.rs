@@ -26,6 +26,7 @@ use crate::world::{PlaceObject, WorldClient, WorldRequest};
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
 use liftcell_core::backend::{Backend, BackendFault, Load, ManualOperator, ObjectDue};
+use liftcell_core::error::Issues;
 use liftcell_core::hand::{JointCommand, JointMode, JointState, NUM_JOINTS, TactileFrame, firmware_deg_to_thesis_rad, thesis_rad_to_firmware_deg};
 use liftcell_core::scene::Scene;
 use liftcell_core::schedule::{CellSystems, Hand, SceneConfig, Tick};
@@ -94,7 +95,7 @@ impl Backend for SdhPlugin {
     const EXCLUSIVE: bool = true;
     type Settings = SdhSettings;
 
-    fn check(settings: &SdhSettings, scene: &Scene) -> Vec<(String, String)> {
+    fn check(settings: &SdhSettings, scene: &Scene) -> Issues {
         crate::settings::check(settings, scene)
     }
 

@@ -1,6 +1,7 @@
 //! The real hand's scene settings: `backend: Sdh((…))`.
 
 use crate::safety::{ACCELERATION_LIMITS_DEG_S2, VELOCITY_LIMITS_DEG_S};
+use liftcell_core::error::Issues;
 use liftcell_core::scene::{FeatureSource, Scene};
 use serde::{Deserialize, Serialize};
 
@@ -102,21 +103,21 @@ pub struct SdhSettings {
 
 /// Every value check of the settings against the scene, as `(field path, message)`: limits
 /// inside the SDH's own (docs/sdh_protocol.md §1).
-pub fn check(sdh: &SdhSettings, scene: &Scene) -> Vec<(String, String)> {
-    let mut out = Vec::new();
-    let mut bad = |field: &str, msg: String| out.push((field.to_owned(), msg));
+pub fn check(sdh: &SdhSettings, scene: &Scene) -> Issues {
+    let mut out = Issues::new();
+    let bad = &mut out;
 
     for (name, e) in [("backend.hand", &sdh.hand), ("backend.tactile", &sdh.tactile)] {
         match e {
             Endpoint::Tcp { host, port } => {
                 if host.trim().is_empty() {
-                    bad(name, "a TCP endpoint needs a host address".into());
+                    bad.push(name, "a TCP endpoint needs a host address");
                 }
                 if *port == 0 {
-                    bad(name, "port 0 is not a port".into());
+                    bad.push(name, "port 0 is not a port");
                 }
             }
-            Endpoint::Serial { path } if path.trim().is_empty() => bad(name, "a serial endpoint needs a device path".into()),
+            Endpoint::Serial { path } if path.trim().is_empty() => bad.push(name, "a serial endpoint needs a device path"),
             Endpoint::Serial { .. } => {}
         }
     }
@@ -125,28 +126,28 @@ pub fn check(sdh: &SdhSettings, scene: &Scene) -> Vec<(String, String)> {
         ("backend.max_acceleration_deg_s2", &sdh.max_acceleration_deg_s2, ACCELERATION_LIMITS_DEG_S2),
     ] {
         if v.len() != 7 {
-            bad(name, format!("expected 7 values (firmware axes 0–6), got {}", v.len()));
+            bad.push(name, format!("expected 7 values (firmware axes 0–6), got {}", v.len()));
         } else if let Some((i, x)) = v.iter().enumerate().find(|(i, x)| !(x.is_finite() && **x > 0.0 && **x <= hw[*i])) {
-            bad(name, format!("axis {i}: {x} is outside (0, {}] (the SDH's own limit)", hw[i]));
+            bad.push(name, format!("axis {i}: {x} is outside (0, {}] (the SDH's own limit)", hw[i]));
         }
     }
     if !(sdh.current_limit_a.is_finite() && sdh.current_limit_a > 0.0 && sdh.current_limit_a <= 1.0) {
-        bad("backend.current_limit_a", format!("must be in (0, 1] A, got {}", sdh.current_limit_a));
+        bad.push("backend.current_limit_a", format!("must be in (0, 1] A, got {}", sdh.current_limit_a));
     }
     if sdh.dead_man_ms == 0 || sdh.dead_man_ms > 1000 {
-        bad("backend.dead_man_ms", format!("must be in 1–1000 ms, got {}", sdh.dead_man_ms));
+        bad.push("backend.dead_man_ms", format!("must be in 1–1000 ms, got {}", sdh.dead_man_ms));
     }
     if sdh.power_off_ms == 0 || sdh.power_off_ms > 5000 {
-        bad("backend.power_off_ms", format!("must be in 1–5000 ms, got {}", sdh.power_off_ms));
+        bad.push("backend.power_off_ms", format!("must be in 1–5000 ms, got {}", sdh.power_off_ms));
     }
     if sdh.reply_timeout_ms == 0 || sdh.reply_timeout_ms > 5000 {
-        bad("backend.reply_timeout_ms", format!("must be in 1–5000 ms, got {}", sdh.reply_timeout_ms));
+        bad.push("backend.reply_timeout_ms", format!("must be in 1–5000 ms, got {}", sdh.reply_timeout_ms));
     }
     if !(sdh.position_gain_per_s.is_finite() && sdh.position_gain_per_s > 0.0) {
-        bad("backend.position_gain_per_s", format!("must be positive, got {}", sdh.position_gain_per_s));
+        bad.push("backend.position_gain_per_s", format!("must be positive, got {}", sdh.position_gain_per_s));
     }
     if scene.features == FeatureSource::Vision && scene.camera.source.ros2().is_none() {
-        bad("features", "a real hand has no simulated camera: with `features: Vision` give the cell a camera, `camera: (source: Ros2((depth: \"/camera/depth/image_rect_raw\", info: \"/camera/depth/camera_info\")), …)`, or use GroundTruth (the object's size from the operator's feed)".into());
+        bad.push("features", "a real hand has no simulated camera: with `features: Vision` give the cell a camera, `camera: (source: Ros2((depth: \"/camera/depth/image_rect_raw\", info: \"/camera/depth/camera_info\")), …)`, or use GroundTruth (the object's size from the operator's feed)");
     }
     out
 }

@@ -5,6 +5,7 @@
 //! simulation behind it.
 
 use crate::sdh_wire::NUM_AXES;
+use liftcell_core::error::Issues;
 use liftcell_core::food::{Compliance, FoodSample, FoodShape};
 use liftcell_core::hand::NUM_PADS;
 use serde::{Deserialize, Serialize};
@@ -36,19 +37,19 @@ pub struct Faults {
 
 impl Faults {
     /// `(field, message)` for every value out of range.
-    pub fn check(&self) -> Vec<(String, String)> {
-        let mut out = Vec::new();
+    pub fn check(&self) -> Issues {
+        let mut out = Issues::new();
         for (f, v) in [("drop_byte_probability", self.drop_byte_probability), ("corrupt_crc_probability", self.corrupt_crc_probability)] {
             if let Some(m) = liftcell_core::limits::PROBABILITY.check(v) {
-                out.push((format!("faults.{f}"), m));
+                out.push(format!("faults.{f}"), m);
             }
         }
         if let Some(a) = self.blocked_axis.filter(|&a| a >= NUM_AXES) {
-            out.push(("faults.blocked_axis".into(), format!("must be a firmware axis 0–{}, got {a}", NUM_AXES - 1)));
+            out.push("faults.blocked_axis", format!("must be a firmware axis 0–{}, got {a}", NUM_AXES - 1));
         }
         for (f, v) in [("delay_ms", self.delay_ms), ("stall_ms", self.stall_ms)] {
             if let Some(m) = liftcell_core::limits::FAULT_DELAY_MS.check_count(v) {
-                out.push((format!("faults.{f}"), m));
+                out.push(format!("faults.{f}"), m);
             }
         }
         out
@@ -81,9 +82,9 @@ pub struct PlaceObject {
 impl PlaceObject {
     /// `(field, message)` for every value the simulation cannot use (the bounds of
     /// `liftcell_core::limits`, as for a scene's food).
-    pub fn check(&self) -> Vec<(String, String)> {
+    pub fn check(&self) -> Issues {
         let mut out = self.shape.check("place.shape");
-        let mut bad = |f: &str, m: String| out.push((format!("place.{f}"), m));
+        let mut bad = |f: &str, m: String| out.push(format!("place.{f}"), m);
         for (f, v, range) in [("mass_kg", self.mass_kg, liftcell_core::limits::MASS_KG), ("friction", self.friction, liftcell_core::limits::FRICTION)] {
             if let Some(m) = range.check(v) {
                 bad(f, m);
@@ -181,13 +182,13 @@ pub struct Press {
 
 impl Press {
     /// Every value problem, as `(field, message)`.
-    pub fn check(&self) -> Vec<(String, String)> {
-        let mut out = Vec::new();
+    pub fn check(&self) -> Issues {
+        let mut out = Issues::new();
         if self.pad >= NUM_PADS {
-            out.push(("press.pad".to_owned(), format!("{} is not a pad: 0 to {}", self.pad, NUM_PADS - 1)));
+            out.push("press.pad".to_owned(), format!("{} is not a pad: 0 to {}", self.pad, NUM_PADS - 1));
         }
         if !(self.force_n.is_finite() && (0.0..=PRESS_MAX_FORCE_N).contains(&self.force_n)) {
-            out.push(("press.force_n".to_owned(), format!("{} is outside 0 to {PRESS_MAX_FORCE_N} N", self.force_n)));
+            out.push("press.force_n".to_owned(), format!("{} is outside 0 to {PRESS_MAX_FORCE_N} N", self.force_n));
         }
         out
     }

@@ -24,6 +24,7 @@ pub mod world;
 use bevy_app::{App, Plugin};
 use bevy_ecs::prelude::*;
 use liftcell_core::backend::{Backend, BackendError, BackendFault, DepthFrames, FoodPressure, LinkPoses, Load, ObjectDue, ObjectPose};
+use liftcell_core::error::Issues;
 use liftcell_core::hand::{JointCommand, JointState, TactileFrame};
 use liftcell_core::scene::FeatureSource;
 use liftcell_core::schedule::{CellSystems, Hand, RolloutRng, SceneConfig, Tick};
@@ -71,7 +72,7 @@ impl Backend for SimRapierPlugin {
     const NAME: &'static str = "Sim";
     type Settings = SimSettings;
 
-    fn check(settings: &SimSettings, scene: &liftcell_core::scene::Scene) -> Vec<(String, String)> {
+    fn check(settings: &SimSettings, scene: &liftcell_core::scene::Scene) -> Issues {
         settings::check(settings, scene)
     }
 

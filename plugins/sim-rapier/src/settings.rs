@@ -1,6 +1,7 @@
 //! The simulation's scene settings: `backend: Sim((…))`.
 
 use liftcell_core::control::Preshape;
+use liftcell_core::error::Issues;
 use liftcell_core::limits::Range;
 use liftcell_core::scene::Scene;
 use serde::{Deserialize, Serialize};
@@ -149,23 +150,23 @@ impl Default for SimSettings {
 }
 
 /// Every value check of the settings against the scene, as `(field path, message)`.
-pub fn check(s: &SimSettings, scene: &Scene) -> Vec<(String, String)> {
-    let mut out = Vec::new();
-    let mut bad = |field: &str, msg: String| out.push((field.to_owned(), msg));
+pub fn check(s: &SimSettings, scene: &Scene) -> Issues {
+    let mut out = Issues::new();
+    let bad = &mut out;
     let positive = |v: f64| v.is_finite() && v > 0.0;
     if let Some(m) = PHYSICS_RATE_HZ.check(s.physics_hz) {
-        bad("backend.physics_hz", m);
+        bad.push("backend.physics_hz", m);
     } else if positive(scene.controller.rate_hz) {
         let ratio = s.physics_hz / scene.controller.rate_hz;
         if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() < 1.0 {
-            bad("backend.physics_hz", format!("must be a whole multiple of controller.rate_hz ({}), got {}", scene.controller.rate_hz, s.physics_hz));
+            bad.push("backend.physics_hz", format!("must be a whole multiple of controller.rate_hz ({}), got {}", scene.controller.rate_hz, s.physics_hz));
         }
     }
     if let Some(m) = SOLVER_ITERATIONS.check_count(s.solver_iterations as u64) {
-        bad("backend.solver_iterations", m);
+        bad.push("backend.solver_iterations", m);
     }
     if let Some(m) = SOLVER_ITERATIONS.check_count(s.free_solver_iterations as u64) {
-        bad("backend.free_solver_iterations", m);
+        bad.push("backend.free_solver_iterations", m);
     }
     for (name, v) in [
         ("backend.contact_natural_frequency_hz", s.contact_natural_frequency_hz),
@@ -177,20 +178,20 @@ pub fn check(s: &SimSettings, scene: &Scene) -> Vec<(String, String)> {
         ("backend.length_unit_m", s.length_unit_m),
     ] {
         if !positive(v) {
-            bad(name, format!("must be positive, got {v}"));
+            bad.push(name, format!("must be positive, got {v}"));
         }
     }
     if !(s.servo_damping_nms_per_rad.is_finite() && s.servo_damping_nms_per_rad >= 0.0) {
-        bad("backend.servo_damping_nms_per_rad", format!("must be ≥ 0, got {}", s.servo_damping_nms_per_rad));
+        bad.push("backend.servo_damping_nms_per_rad", format!("must be ≥ 0, got {}", s.servo_damping_nms_per_rad));
     }
     if let Some(r) = s.distal_pad_radius_mm.filter(|r| !(r.is_finite() && *r > 25.0)) {
-        bad("backend.distal_pad_radius_mm", format!("must be above 25 mm (half the pad length) or None, got {r}"));
+        bad.push("backend.distal_pad_radius_mm", format!("must be above 25 mm (half the pad length) or None, got {r}"));
     }
     if !(s.pad_skin_mm.is_finite() && s.pad_skin_mm > 0.0) {
-        bad("backend.pad_skin_mm", format!("must be positive, got {}", s.pad_skin_mm));
+        bad.push("backend.pad_skin_mm", format!("must be positive, got {}", s.pad_skin_mm));
     }
     if s.placement == Placement::ParallelPinch && scene.controller.preshape != Preshape::ParallelPads {
-        bad("backend.placement", "ParallelPinch places the object where parallel pads meet it: it needs `controller: (preshape: ParallelPads)`".into());
+        bad.push("backend.placement", "ParallelPinch places the object where parallel pads meet it: it needs `controller: (preshape: ParallelPads)`");
     }
     out
 }

@@ -2,7 +2,7 @@
 
 use crate::error::StudyError;
 use liftcell_core::backend::BackendInstaller;
-use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, run_cell};
+use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy, run_cell};
 use liftcell_core::control::LoadRelease;
 use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::scene::{FeedType, Scene};
@@ -44,7 +44,7 @@ impl MinForce {
 /// Holds or drops: one episode with a constant desired force at a fixed scale.
 fn holds(scene: &Arc<Scene>, feed: &FoodFeed, force_n: f64, backend: &BackendInstaller) -> Option<EpisodeRecord> {
     let policies = vec![ForcePolicy::Fixed { force_n }; feed.types.len()];
-    let mut app = build_cell(scene.clone(), feed.clone(), policies, 0, 1, 0, backend);
+    let mut app = CellBuilder::new(scene.clone(), feed.clone(), policies).rollout(0).episodes(1).seed(0).build(backend);
     run_cell(&mut app, |_| {}).into_iter().next().filter(|r| r.success)
 }
 
@@ -132,7 +132,7 @@ pub fn force_sweep(
     jobs.par_iter()
         .map(|&(force_n, scale)| {
             let feed = FoodFeed::fixed(vec![food.clone()], 0, scale);
-            let mut app = build_cell(scene.clone(), feed, vec![ForcePolicy::Fixed { force_n }], 0, 1, 0, backend);
+            let mut app = CellBuilder::new(scene.clone(), feed, vec![ForcePolicy::Fixed { force_n }]).rollout(0).episodes(1).seed(0).build(backend);
             let r = run_cell(&mut app, |_| {}).into_iter().next();
             progress();
             r.ok_or_else(|| format!("the episode at {force_n} N, scale {scale} gave no record (skipped or stopped by its backend)"))

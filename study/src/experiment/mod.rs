@@ -4,7 +4,7 @@
 //! Each roll-out is its own cell (its own world, learner and random stream), so roll-outs run
 //! on as many threads as rayon has and the results do not depend on how many that is.
 //!
-//! * here: [`RunResult`] and the runners ([`run_rollouts`], [`run_rollout_range`]), merging
+//! * here: [`RunResult`] and the runners ([`Experiment::rollouts`], [`Experiment::range`]), merging
 //!   shards ([`merge_runs`]) and seeds ([`pool_seeds`]);
 //! * [`checkpoint`]: per-roll-out checkpoints and the run's fingerprint;
 //! * [`min_force`]: the minimal holding force and force sweeps;
@@ -23,7 +23,7 @@ pub use min_force::*;
 use crate::error::StudyError;
 use checkpoint::{CheckpointFile, read_checkpoint, write_checkpoint};
 use liftcell_core::backend::BackendInstaller;
-use liftcell_core::cell::{FoodFeed, ForcePolicy, build_cell, run_cell};
+use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy, run_cell};
 use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::learn::{Algorithm, GraspLearner};
 use liftcell_core::scene::{FeedType, Scene};
@@ -63,71 +63,69 @@ pub struct RunResult {
     pub learners: Vec<Vec<GraspLearner>>,
 }
 
-/// Runs `rollouts` independent roll-outs of `episodes` episodes with `algorithm`.
-/// `progress(rollout)` is called after every finished episode.
-#[allow(clippy::too_many_arguments)]
-pub fn run_rollouts(
-    scene: &Arc<Scene>,
-    feed: &[FeedType],
-    algorithm: Algorithm,
-    rollouts: usize,
-    episodes: usize,
-    seed: u64,
-    backend: &BackendInstaller,
-    progress: &(dyn Fn(usize) + Sync),
-) -> RunResult {
-    run_rollouts_with(scene, feed, algorithm, 0..rollouts, episodes, seed, backend, progress, None)
+/// One experiment: roll-outs of `episodes` episodes of one algorithm at one seed, on one
+/// backend. Roll-out `r` always uses stream `r` of the seed, so a study split into ranges and
+/// merged ([`merge_runs`]) is the study run whole.
+#[derive(Clone, Copy)]
+pub struct Experiment<'a> {
+    /// The scene.
+    pub scene: &'a Arc<Scene>,
+    /// Its resolved feed.
+    pub feed: &'a [FeedType],
+    /// The algorithm every food type's learner runs.
+    pub algorithm: Algorithm,
+    /// Episodes per roll-out.
+    pub episodes: usize,
+    /// The seed.
+    pub seed: u64,
+    /// The backend each roll-out's cell is built with.
+    pub backend: &'a BackendInstaller,
 }
 
-/// Roll-outs `range` of a study (roll-out `r` always uses stream `r` of the seed, so a study
-/// split into ranges and merged, [`merge_runs`], is the study run whole). With checkpoints,
-/// after every episode each roll-out's snapshot is written atomically (temp file + rename) to
-/// `checkpoints.dir`; with `resume` a roll-out continues from its snapshot, so a killed run
-/// finishes with the same results as an uninterrupted one. `progress(rollout)` is called
-/// after every finished episode.
-#[allow(clippy::too_many_arguments)]
-pub fn run_rollout_range(
-    scene: &Arc<Scene>,
-    feed: &[FeedType],
-    algorithm: Algorithm,
-    range: std::ops::Range<usize>,
-    episodes: usize,
-    seed: u64,
-    backend: &BackendInstaller,
-    progress: &(dyn Fn(usize) + Sync),
-    checkpoints: Option<&Checkpoints>,
-) -> Result<RunResult, StudyError> {
-    let Some(checkpoints) = checkpoints else {
-        return Ok(run_rollouts_with(scene, feed, algorithm, range, episodes, seed, backend, progress, None));
-    };
-    let rollouts = range.end;
-    std::fs::create_dir_all(&checkpoints.dir).map_err(|e| StudyError::Io { path: checkpoints.dir.clone(), source: e })?;
-    let fingerprint = run_fingerprint(scene, algorithm, seed, episodes);
-    if checkpoints.resume {
-        // Checkpoints of roll-outs this run would not continue: resuming with fewer roll-outs
-        // than the stopped run had would leave their results behind as if they belonged.
-        let beyond: Vec<usize> = std::fs::read_dir(&checkpoints.dir)
-            .into_iter()
-            .flatten()
-            .flatten()
-            .filter_map(|e| e.file_name().to_str()?.strip_prefix("rollout-")?.strip_suffix(".json")?.parse::<usize>().ok())
-            .filter(|&r| !range.contains(&r))
-            .collect();
-        if let Some(&max) = beyond.iter().max() {
-            return Err(StudyError::Checkpoint(format!(
-                "{} holds checkpoints of {} roll-outs, this run has {rollouts}: resume with --rollouts {}",
-                checkpoints.dir.display(),
-                max + 1,
-                max + 1
-            )));
+impl Experiment<'_> {
+    /// Runs roll-outs `0..rollouts`. `progress(rollout)` is called after every finished
+    /// episode.
+    pub fn rollouts(&self, rollouts: usize, progress: &(dyn Fn(usize) + Sync)) -> RunResult {
+        self.run(0..rollouts, progress, None)
+    }
+
+    /// Roll-outs `range` of a study. With checkpoints, after every episode each roll-out's
+    /// snapshot is written atomically (temp file + rename) to `checkpoints.dir`; with `resume`
+    /// a roll-out continues from its snapshot, so a killed run finishes with the same results
+    /// as an uninterrupted one. `progress(rollout)` is called after every finished episode.
+    pub fn range(&self, range: std::ops::Range<usize>, progress: &(dyn Fn(usize) + Sync), checkpoints: Option<&Checkpoints>) -> Result<RunResult, StudyError> {
+        let Some(checkpoints) = checkpoints else {
+            return Ok(self.run(range, progress, None));
+        };
+        let rollouts = range.end;
+        std::fs::create_dir_all(&checkpoints.dir).map_err(|e| StudyError::Io { path: checkpoints.dir.clone(), source: e })?;
+        let fingerprint = run_fingerprint(self.scene, self.algorithm, self.seed, self.episodes);
+        if checkpoints.resume {
+            // Checkpoints of roll-outs this run would not continue: resuming with fewer roll-outs
+            // than the stopped run had would leave their results behind as if they belonged.
+            let beyond: Vec<usize> = std::fs::read_dir(&checkpoints.dir)
+                .into_iter()
+                .flatten()
+                .flatten()
+                .filter_map(|e| e.file_name().to_str()?.strip_prefix("rollout-")?.strip_suffix(".json")?.parse::<usize>().ok())
+                .filter(|&r| !range.contains(&r))
+                .collect();
+            if let Some(&max) = beyond.iter().max() {
+                return Err(StudyError::Checkpoint(format!(
+                    "{} holds checkpoints of {} roll-outs, this run has {rollouts}: resume with --rollouts {}",
+                    checkpoints.dir.display(),
+                    max + 1,
+                    max + 1
+                )));
+            }
         }
+        let mut snaps = Vec::with_capacity(range.len());
+        for r in range.clone() {
+            let path = checkpoints.dir.join(format!("rollout-{r}.json"));
+            snaps.push(if checkpoints.resume { read_checkpoint(&path, &fingerprint, r)? } else { None });
+        }
+        Ok(self.run(range, progress, Some((checkpoints, &fingerprint, snaps))))
     }
-    let mut snaps = Vec::with_capacity(range.len());
-    for r in range.clone() {
-        let path = checkpoints.dir.join(format!("rollout-{r}.json"));
-        snaps.push(if checkpoints.resume { read_checkpoint(&path, &fingerprint, r)? } else { None });
-    }
-    Ok(run_rollouts_with(scene, feed, algorithm, range, episodes, seed, backend, progress, Some((checkpoints, &fingerprint, snaps))))
 }
 
 impl RunResult {
@@ -317,96 +315,106 @@ pub fn fresh_policies(algorithm: Algorithm, types: &[FeedType]) -> Vec<ForcePoli
         .collect()
 }
 
-#[allow(clippy::too_many_arguments)]
-fn run_rollouts_with(
-    scene: &Arc<Scene>,
-    feed: &[FeedType],
-    algorithm: Algorithm,
-    range: std::ops::Range<usize>,
-    episodes: usize,
-    seed: u64,
-    backend: &BackendInstaller,
-    progress: &(dyn Fn(usize) + Sync),
-    checkpoints: Option<(&Checkpoints, &str, Vec<Option<liftcell_core::cell::CellSnapshot>>)>,
-) -> RunResult {
-    let first = range.start;
-    let mut types = feed.to_vec();
-    for t in &mut types {
-        t.learner.settings.algorithm = algorithm;
-    }
-    let warned = std::sync::atomic::AtomicBool::new(false);
-    let one = |r: usize| {
-        let policies = fresh_policies(algorithm, &types);
-        let feed = FoodFeed::new(types.clone(), scene.food.order);
-        let mut app = build_cell(scene.clone(), feed, policies, r, episodes, seed, backend);
-        let records = match &checkpoints {
-            None => run_cell(&mut app, |_| progress(r)),
-            Some((cp, fingerprint, snaps)) => {
-                if let Some(snap) = snaps.get(r - first).and_then(Option::as_ref) {
-                    liftcell_core::cell::restore(&mut app, snap);
-                    (0..snap.records.len()).for_each(|_| progress(r));
+impl Experiment<'_> {
+    fn run(
+        &self,
+        range: std::ops::Range<usize>,
+        progress: &(dyn Fn(usize) + Sync),
+        checkpoints: Option<(&Checkpoints, &str, Vec<Option<liftcell_core::cell::CellSnapshot>>)>,
+    ) -> RunResult {
+        let Experiment { scene, feed, algorithm, episodes, seed, backend } = *self;
+        let first = range.start;
+        let mut types = feed.to_vec();
+        for t in &mut types {
+            t.learner.settings.algorithm = algorithm;
+        }
+        let warned = std::sync::atomic::AtomicBool::new(false);
+        let one = |r: usize| {
+            let policies = fresh_policies(algorithm, &types);
+            let feed = FoodFeed::new(types.clone(), scene.food.order);
+            let mut app = CellBuilder::new(scene.clone(), feed, policies).rollout(r).episodes(episodes).seed(seed).build(backend);
+            let records = match &checkpoints {
+                None => run_cell(&mut app, |_| progress(r)),
+                Some((cp, fingerprint, snaps)) => {
+                    if let Some(snap) = snaps.get(r - first).and_then(Option::as_ref) {
+                        liftcell_core::cell::restore(&mut app, snap);
+                        (0..snap.records.len()).for_each(|_| progress(r));
+                    }
+                    let path = cp.dir.join(format!("rollout-{r}.json"));
+                    liftcell_core::cell::run_cell_checkpointed(
+                        &mut app,
+                        |_| progress(r),
+                        |snap| {
+                            let file = CheckpointFile { fingerprint: (*fingerprint).to_owned(), rollout: r, snapshot: snap.clone() };
+                            if let Err(e) = write_checkpoint(&path, &file)
+                                && !warned.swap(true, std::sync::atomic::Ordering::Relaxed)
+                            {
+                                eprintln!("warning: cannot write checkpoint {}: {e} (the run goes on)", path.display());
+                            }
+                        },
+                    )
                 }
-                let path = cp.dir.join(format!("rollout-{r}.json"));
-                liftcell_core::cell::run_cell_checkpointed(
-                    &mut app,
-                    |_| progress(r),
-                    |snap| {
-                        let file = CheckpointFile { fingerprint: (*fingerprint).to_owned(), rollout: r, snapshot: snap.clone() };
-                        if let Err(e) = write_checkpoint(&path, &file)
-                            && !warned.swap(true, std::sync::atomic::Ordering::Relaxed)
-                        {
-                            eprintln!("warning: cannot write checkpoint {}: {e} (the run goes on)", path.display());
-                        }
-                    },
-                )
-            }
+            };
+            let simulated = app.world().resource::<Clock>().time_s();
+            let learners: Vec<GraspLearner> = app
+                .world_mut()
+                .query::<&liftcell_core::cell::Learner>()
+                .iter(app.world())
+                .next()
+                .map(|l| l.0.iter().filter_map(|p| if let ForcePolicy::Learn(g) = p { Some(g.as_ref().clone()) } else { None }).collect())
+                .unwrap_or_default();
+            let mut log = app.world_mut().resource_mut::<liftcell_core::episode::EpisodeLog>();
+            let skipped = std::mem::take(&mut log.skipped);
+            let stopped = log.stopped.take();
+            Rollout { records, simulated_s: simulated, skipped, stopped, learners }
         };
-        let simulated = app.world().resource::<Clock>().time_s();
-        let learners: Vec<GraspLearner> = app
-            .world_mut()
-            .query::<&liftcell_core::cell::Learner>()
-            .iter(app.world())
-            .next()
-            .map(|l| l.0.iter().filter_map(|p| if let ForcePolicy::Learn(g) = p { Some(g.as_ref().clone()) } else { None }).collect())
-            .unwrap_or_default();
-        let mut log = app.world_mut().resource_mut::<liftcell_core::episode::EpisodeLog>();
-        let skipped = std::mem::take(&mut log.skipped);
-        let stopped = log.stopped.take();
-        Rollout { records, simulated_s: simulated, skipped, stopped, learners }
-    };
-    // One real hand serves one roll-out at a time, and a fault ends the study (reconnecting
-    // is the user's explicit decision); simulated roll-outs run in parallel.
-    let per_rollout: Vec<Rollout> = if backend.exclusive {
-        let mut out = Vec::new();
-        for r in range.clone() {
-            let result = one(r);
-            let stop = result.stopped.is_some();
-            out.push(result);
-            if stop {
-                break;
+        // One real hand serves one roll-out at a time, and a fault ends the study (reconnecting
+        // is the user's explicit decision); simulated roll-outs run in parallel.
+        let per_rollout: Vec<Rollout> = if backend.exclusive {
+            let mut out = Vec::new();
+            for r in range.clone() {
+                let result = one(r);
+                let stop = result.stopped.is_some();
+                out.push(result);
+                if stop {
+                    break;
+                }
+            }
+            out
+        } else {
+            range.clone().into_par_iter().map(one).collect()
+        };
+        let rollout_simulated_s: Vec<f64> = per_rollout.iter().map(|x| x.simulated_s).collect();
+        let simulated_s = rollout_simulated_s.iter().sum();
+        let rollouts = per_rollout.len();
+        let mut records = Vec::new();
+        let mut skipped = Vec::new();
+        let mut stopped = Vec::new();
+        let mut learners = Vec::new();
+        for (i, Rollout { records: r, skipped: k, stopped: why, learners: l, .. }) in per_rollout.into_iter().enumerate() {
+            records.extend(r);
+            skipped.extend(k);
+            learners.push(l);
+            if let Some(why) = why {
+                stopped.push((first + i, why));
             }
         }
-        out
-    } else {
-        range.clone().into_par_iter().map(one).collect()
-    };
-    let rollout_simulated_s: Vec<f64> = per_rollout.iter().map(|x| x.simulated_s).collect();
-    let simulated_s = rollout_simulated_s.iter().sum();
-    let rollouts = per_rollout.len();
-    let mut records = Vec::new();
-    let mut skipped = Vec::new();
-    let mut stopped = Vec::new();
-    let mut learners = Vec::new();
-    for (i, Rollout { records: r, skipped: k, stopped: why, learners: l, .. }) in per_rollout.into_iter().enumerate() {
-        records.extend(r);
-        skipped.extend(k);
-        learners.push(l);
-        if let Some(why) = why {
-            stopped.push((first + i, why));
+        let food_types = feed.iter().map(|t| t.spec.name.clone()).collect();
+        RunResult {
+            algorithm,
+            records,
+            first_rollout: first,
+            rollouts,
+            episodes,
+            seed,
+            simulated_s,
+            rollout_simulated_s,
+            skipped,
+            food_types,
+            stopped,
+            learners,
         }
     }
-    let food_types = feed.iter().map(|t| t.spec.name.clone()).collect();
-    RunResult { algorithm, records, first_rollout: first, rollouts, episodes, seed, simulated_s, rollout_simulated_s, skipped, food_types, stopped, learners }
 }
 
 /// What one roll-out's cell left at its end.
