@@ -262,3 +262,78 @@ fn extract_features_waits_for_its_frames_and_skips_a_draw_it_cannot_measure() {
     assert_eq!(app.world().resource::<EpisodeLog>().skipped.len(), 1);
     assert_eq!(controller(&mut app).phase, Phase::Idle);
 }
+
+/// The first food type of a shipped scene.
+fn food_of(scene: &str) -> liftcell_core::scene::FeedType {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(scene);
+    liftcell::load_scene_unprobed(&path).unwrap().1.remove(0)
+}
+
+#[test]
+fn the_feed_draws_fixed_single_cycled_and_weighted_objects() {
+    use liftcell_core::scene::FeedOrder;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    let (lettuce, courgette) = (food_of("lettuce_sim.ron"), food_of("courgette_sim.ron"));
+    // Fixed: the named type at the named scale in every episode, and no random draw.
+    let fixed = FoodFeed::fixed(vec![lettuce.clone(), courgette.clone()], 1, 1.2);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let untouched = rng.clone();
+    for e in 0..3 {
+        let s = fixed.draw(e, &mut rng);
+        assert_eq!((s.type_index, s.type_name.as_str(), s.scale), (1, "courgette", 1.2));
+    }
+    assert_eq!(rng, untouched, "a fixed object draws nothing");
+    // One type: the stream is the object's alone (no draw for the type).
+    let single = FoodFeed::new(vec![lettuce.clone()], FeedOrder::Random);
+    let (mut a, mut b) = (ChaCha8Rng::seed_from_u64(2), ChaCha8Rng::seed_from_u64(2));
+    let drawn = single.draw(0, &mut a);
+    let alone = lettuce.food.sample(&lettuce.spec, &mut b);
+    assert_eq!((drawn.type_index, drawn.scale), (0, alone.scale));
+    assert_eq!(a, b);
+    // Cycle: episode e gets type e mod n.
+    let cycle = FoodFeed::new(vec![lettuce.clone(), courgette.clone()], FeedOrder::Cycle);
+    let types: Vec<usize> = (0..5).map(|e| cycle.draw(e, &mut rng).type_index).collect();
+    assert_eq!(types, [0, 1, 0, 1, 0]);
+    // Random: in proportion to the weights (3 : 1).
+    let (mut l, mut c) = (lettuce, courgette);
+    (l.weight, c.weight) = (3.0, 1.0);
+    let random = FoodFeed::new(vec![l, c], FeedOrder::Random);
+    let n = 4000;
+    let share = (0..n).filter(|&e| random.draw(e, &mut rng).type_index == 0).count() as f64 / n as f64;
+    assert!((share - 0.75).abs() < 0.03, "lettuce share {share}, weights 3 : 1");
+}
+
+#[test]
+fn a_snapshot_restored_into_a_fresh_cell_continues_the_roll_out_exactly() {
+    use liftcell_core::cell::{CellSnapshot, restore, run_cell, run_cell_checkpointed};
+    use liftcell_core::learn::Algorithm;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/lettuce_sim.ron");
+    let (scene, feed) = liftcell::load_scene_unprobed(&path).unwrap();
+    let scene = Arc::new(scene);
+    let backend = liftcell::backends().installer(&scene).unwrap();
+    let build = || {
+        let policies = liftcell_study::experiment::fresh_policies(Algorithm::Lift, &feed);
+        CellBuilder::new(scene.clone(), FoodFeed::new(feed.clone(), scene.food.order), policies).rollout(3).episodes(4).seed(11).build(&backend)
+    };
+    let whole = run_cell(&mut build(), |_| {});
+    assert_eq!(whole.len(), 4);
+    // Stopped after two episodes: the snapshot of that boundary, through its JSON.
+    let mut taken: Option<String> = None;
+    let mut first = build();
+    run_cell_checkpointed(
+        &mut first,
+        |_| {},
+        |snap| {
+            if snap.records.len() == 2 && taken.is_none() {
+                taken = Some(serde_json::to_string(snap).unwrap());
+            }
+        },
+    );
+    let snap: CellSnapshot = serde_json::from_str(&taken.expect("a snapshot after the second episode")).unwrap();
+    assert_eq!((snap.index, snap.records.len(), snap.done), (2, 2, false));
+    let mut resumed = build();
+    restore(&mut resumed, &snap);
+    let records = run_cell(&mut resumed, |_| {});
+    assert_eq!(records, whole, "the resumed roll-out differs from the uninterrupted one");
+}

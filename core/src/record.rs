@@ -554,3 +554,43 @@ pub fn check_ticks(ticks: &[TickRecord]) -> Result<(), String> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, PartialEq, Deserialize)]
+    struct Row {
+        n: u32,
+    }
+
+    #[test]
+    fn json_lines_skip_blank_lines_and_name_the_line_of_a_bad_one() {
+        let text = "{\"n\": 1}\n\n  \n{\"n\": 2}\n";
+        let rows: Vec<Row> = jsonl_from(text.as_bytes(), "t.jsonl").unwrap();
+        assert_eq!(rows, [Row { n: 1 }, Row { n: 2 }]);
+        let err = jsonl_from::<Row, _>("{\"n\": 1}\n{\"n\": \"two\"}\n".as_bytes(), "t.jsonl").unwrap_err();
+        assert!(err.starts_with("t.jsonl:2: "), "{err}");
+        // A line past the bound is refused without being read whole.
+        let long = format!("{{\"n\": 1, \"pad\": \"{}\"}}\n", "x".repeat(MAX_RECORDING_LINE_BYTES));
+        let err = jsonl_from::<Row, _>(long.as_bytes(), "t.jsonl").unwrap_err();
+        assert!(err.contains("t.jsonl:1: a line longer than"), "{err}");
+    }
+
+    #[test]
+    fn a_bounded_read_refuses_what_is_absent_too_large_or_not_a_regular_file() {
+        let dir = std::env::temp_dir().join(format!("liftcell-record-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("meta.json");
+        std::fs::write(&file, "0123456789").unwrap();
+        assert_eq!(read_bounded(&file, 10).unwrap(), "0123456789");
+        assert!(read_bounded(&file, 9).unwrap_err().contains("more than the 9-byte bound"));
+        assert!(read_bounded(&dir.join("none.json"), 10).unwrap_err().contains("no such file"));
+        assert!(read_bounded(&dir, 10).unwrap_err().contains("not a regular file"));
+        assert!(!regular_file(&dir.join("none.json"), 10).unwrap(), "absent is not an error");
+        // A missing ticks file is no ticks, a missing meta an error.
+        assert!(read_jsonl::<Row>(&dir.join("ticks.jsonl")).unwrap().is_empty());
+        assert!(read_recording(&dir.join("nothing")).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

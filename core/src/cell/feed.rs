@@ -40,7 +40,7 @@ impl FoodFeed {
 
     /// Draws the next object. A single-type feed draws nothing for the type, so its random
     /// stream is that of the object alone.
-    pub(crate) fn draw(&self, episode: usize, rng: &mut dyn rand::RngCore) -> FoodSample {
+    pub fn draw(&self, episode: usize, rng: &mut dyn rand::RngCore) -> FoodSample {
         if let Some((i, s)) = self.fixed {
             let mut sample = FoodSample::at_scale(&self.get(i).spec, s);
             sample.type_index = i;
