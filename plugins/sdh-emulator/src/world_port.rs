@@ -40,7 +40,7 @@ pub(crate) fn serve_world(mut stream: TcpStream, shared: Arc<Shared>) {
 /// The answer to one request line of the world port (JSON in, JSON out): `{"ok": true}`, the
 /// status, or `{"ok": false, "error": …}` naming what is wrong.
 pub(crate) fn world_reply(shared: &Shared, line: &str) -> serde_json::Value {
-    match serde_json::from_str::<WorldRequest>(&line) {
+    match serde_json::from_str::<WorldRequest>(line) {
         Ok(WorldRequest::Place(obj)) => {
             let issues = obj.check();
             if issues.is_empty() {
