@@ -159,15 +159,8 @@ fn episode(c: &mut Criterion) {
                 || (),
                 |_| {
                     black_box(
-                        liftcell_study::experiment::Experiment {
-                            scene: &s,
-                            feed: &feed,
-                            algorithm: Algorithm::Lift,
-                            episodes: 1,
-                            seed: 3,
-                            backend: &installer,
-                        }
-                        .rollouts(1, &|_| {}),
+                        liftcell_study::rollouts::RolloutPlan { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 1, seed: 3, backend: &installer }
+                            .rollouts(1, &|_| {}),
                     )
                 },
                 BatchSize::PerIteration,

@@ -25,6 +25,26 @@ use std::path::Path;
 
 pub use liftcell_ros2::topics::pad_topic;
 
+/// Why an MCAP could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// The scene's hand (its URDF) cannot be read for the topics' names.
+    #[error("the scene's hand: {0}")]
+    Hand(String),
+    /// A depth frame the recording names cannot be read.
+    #[error("the recording's depth frame is unreadable: {0}")]
+    Frame(#[source] liftcell_core::vision::DepthError),
+    /// A message that cannot be encoded.
+    #[error("encoding a message: {0}")]
+    Encode(String),
+    /// The MCAP writer failed (the disk, most often).
+    #[error("writing the MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// Flushing the file failed.
+    #[error("writing the MCAP: {0}")]
+    Io(#[from] std::io::Error),
+}
+
 struct Out<W: std::io::Write + std::io::Seek> {
     w: mcap::Writer<W>,
     channels: BTreeMap<String, u16>,
@@ -33,34 +53,34 @@ struct Out<W: std::io::Write + std::io::Seek> {
 }
 
 impl<W: std::io::Write + std::io::Seek> Out<W> {
-    fn channel(&mut self, topic: &str, ty: &'static str) -> Result<u16, String> {
+    fn channel(&mut self, topic: &str, ty: &'static str) -> Result<u16, ExportError> {
         if let Some(&c) = self.channels.get(topic) {
             return Ok(c);
         }
-        let schema = *self.schema_ids.get(ty).ok_or_else(|| format!("no schema {ty}"))?;
-        let c = self.w.add_channel(schema, topic, "cdr", &BTreeMap::new()).map_err(|e| e.to_string())?;
+        let schema = *self.schema_ids.get(ty).ok_or_else(|| ExportError::Encode(format!("no schema {ty}")))?;
+        let c = self.w.add_channel(schema, topic, "cdr", &BTreeMap::new())?;
         self.channels.insert(topic.to_owned(), c);
         Ok(c)
     }
-    fn write(&mut self, topic: &str, t_ns: u64, m: &CellMessage) -> Result<(), String> {
+    fn write(&mut self, topic: &str, t_ns: u64, m: &CellMessage) -> Result<(), ExportError> {
         let channel_id = self.channel(topic, m.type_name())?;
         self.sequence += 1;
-        let data = m.encode()?;
+        let data = m.encode().map_err(ExportError::Encode)?;
         let header = mcap::records::MessageHeader { channel_id, sequence: self.sequence, log_time: t_ns, publish_time: t_ns };
-        self.w.write_to_known_channel(&header, &data).map_err(|e| e.to_string())
+        Ok(self.w.write_to_known_channel(&header, &data)?)
     }
 }
 
 /// Writes the recording as MCAP into `out` (the CLI gives it the temporary file of an atomic
 /// write); returns the number of messages. The messages are the live
 /// bridge's ([`liftcell_ros2::topics`]), stamped with the tick's time.
-pub fn export_mcap(dir: &Path, rec: &Recorded, scene: &Scene, out: &mut std::fs::File) -> Result<u32, String> {
-    let names = CellNames::of_urdf(&scene.urdf_path())?;
-    let w = mcap::Writer::new(std::io::BufWriter::new(out)).map_err(|e| e.to_string())?;
+pub fn export_mcap(dir: &Path, rec: &Recorded, scene: &Scene, out: &mut std::fs::File) -> Result<u32, ExportError> {
+    let names = CellNames::of_urdf(&scene.urdf_path()).map_err(ExportError::Hand)?;
+    let w = mcap::Writer::new(std::io::BufWriter::new(out))?;
     let mut o = Out { w, channels: BTreeMap::new(), schema_ids: BTreeMap::new(), sequence: 0 };
     for name in liftcell_ros2::msgs::types::ALL {
         let text = liftcell_ros2::msgs::schema(name).unwrap_or_default();
-        let id = o.w.add_schema(name, "ros2msg", text.as_bytes()).map_err(|e| e.to_string())?;
+        let id = o.w.add_schema(name, "ros2msg", text.as_bytes())?;
         o.schema_ids.insert(name, id);
     }
     let ns_per_tick = 1e9 / scene.controller.rate_hz;
@@ -71,7 +91,7 @@ pub fn export_mcap(dir: &Path, rec: &Recorded, scene: &Scene, out: &mut std::fs:
             let base = dir.join("frames").join(format!("gen-{}", t.generation));
             let read = |name: &str| {
                 let p = base.with_extension(name);
-                DepthImage::read_png(&p).map_err(|e| format!("{}: the recording's depth frame is unreadable: {e}", p.display()))
+                DepthImage::read_png(&p).map_err(ExportError::Frame)
             };
             let (reference, object) = (read("reference.png")?, read("object.png")?);
             for (topic, m) in frame_messages([stamp, stamp], &reference, &object, &k) {
@@ -82,7 +102,7 @@ pub fn export_mcap(dir: &Path, rec: &Recorded, scene: &Scene, out: &mut std::fs:
             o.write(&topic, t_ns, &m)?;
         }
     }
-    o.w.finish().map_err(|e| e.to_string())?;
-    std::io::Write::flush(&mut o.w.into_inner()).map_err(|e| e.to_string())?;
+    o.w.finish()?;
+    std::io::Write::flush(&mut o.w.into_inner())?;
     Ok(o.sequence)
 }

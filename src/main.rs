@@ -8,8 +8,8 @@ use liftcell_core::backend::BackendInstaller;
 use liftcell_core::food::FoodOrigin;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
-use liftcell_study::experiment;
 use liftcell_study::results;
+use liftcell_study::rollouts;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -105,17 +105,25 @@ impl From<liftcell_study::StudyError> for Failure {
     }
 }
 
-impl From<serde_json::Error> for Failure {
-    fn from(e: serde_json::Error) -> Self {
-        Failure::Failed(e.into())
-    }
+/// Errors of a command that ran and failed (exit 1), whatever their kind.
+macro_rules! failed_from {
+    ($($e:ty),*) => {$(
+        impl From<$e> for Failure {
+            fn from(e: $e) -> Self {
+                Failure::Failed(e.into())
+            }
+        }
+    )*};
 }
 
-impl From<ron::Error> for Failure {
-    fn from(e: ron::Error) -> Self {
-        Failure::Failed(e.into())
-    }
-}
+failed_from!(
+    serde_json::Error,
+    ron::Error,
+    liftcell::view::ViewError,
+    liftcell::export::ExportError,
+    liftcell_core::record::RecordingError,
+    liftcell::tools::TraceError
+);
 
 #[derive(Parser)]
 #[command(name = "liftcell", version, about = "Robot cells that learn to grasp food with minimal force (LIFT)")]
@@ -750,9 +758,9 @@ fn plugins(args: PluginsArgs) -> Result<()> {
 fn vision(args: VisionArgs) -> Result<()> {
     let VisionArgs { reference, object, intrinsics, debug_dir } = args;
     use liftcell_core::vision::{DepthImage, Intrinsics, VisionParams, detect, write_debug_images};
-    let k = Intrinsics::parse(&intrinsics).map_err(|e| anyhow::anyhow!("--intrinsics: {e}"))?;
-    let r = DepthImage::read_png(&reference).map_err(anyhow::Error::msg)?;
-    let o = DepthImage::read_png(&object).map_err(anyhow::Error::msg)?;
+    let k = Intrinsics::parse(&intrinsics).map_err(|e| Failure::Refused(format!("--intrinsics: {e}")))?;
+    let r = DepthImage::read_png(&reference).map_err(|e| Failure::Refused(format!("--reference: {e}")))?;
+    let o = DepthImage::read_png(&object).map_err(|e| Failure::Refused(format!("--object: {e}")))?;
     if let Some((field, m)) = k.check(r.width, r.height).into_iter().next() {
         return Err(Failure::Refused(format!("--intrinsics: {field} {m}")));
     }
@@ -837,13 +845,13 @@ fn force_sweep(args: ForceSweepArgs) -> Result<()> {
                     .ok_or_else(|| Failure::Refused(format!("--forces: `{f}` is not a force in N")))
             })
             .collect::<Result<_>>()?,
-        None => experiment::sweep_forces(&food.spec.learning.actions),
+        None => rollouts::sweep_forces(&food.spec.learning.actions),
     };
     let objects = count_in("--objects", objects, liftcell_core::limits::OBJECTS)?;
-    let scales = experiment::sweep_scales(&food, objects, seed);
+    let scales = rollouts::sweep_scales(&food, objects, seed);
     let backend = backend_for(&s)?;
     let bar = ProgressBar::new((forces.len() * objects) as u64);
-    let records = experiment::force_sweep(&s, &food, &forces, &scales, backend.as_ref(), &|| bar.inc(1)).map_err(anyhow::Error::msg)?;
+    let records = rollouts::force_sweep(&s, &food, &forces, &scales, backend.as_ref(), &|| bar.inc(1))?;
     bar.finish_and_clear();
     let table = liftcell::tools::force_sweep_table(&food.spec.name, &forces, &scales, &records);
     out!("{}", serde_json::to_string_pretty(&table)?);
@@ -857,7 +865,7 @@ fn min_force(args: MinForceArgs) -> Result<()> {
     let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE)?;
     let resolution = flag_in("--resolution", resolution, liftcell_core::limits::RESOLUTION_N)?;
     let backend = backend_for(&s)?;
-    let m = experiment::measure_min_force(&s, &food, scale, resolution, settled, backend.as_ref())?;
+    let m = rollouts::measure_min_force(&s, &food, scale, resolution, settled, backend.as_ref())?;
     let g = backend.gravity_m_s2;
     let out = serde_json::json!({
         "food": food.spec.name,
@@ -889,7 +897,7 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
         }
     }
     let (_multi, bars) = episode_bars(labels, (rollouts * episodes) as u64);
-    let plan = liftcell_study::study::Comparison { algorithms, rollouts, episodes, seeds, resume };
+    let plan = liftcell_study::study::Experiment { algorithms, rollouts, episodes, seeds, resume };
     liftcell_study::study::run_experiment(&s, &feed, &plan, &out, &|i| bars[i].inc(1))?;
     bars.iter().for_each(ProgressBar::finish);
     out!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
@@ -899,10 +907,10 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
 
 fn view(args: ViewArgs) -> Result<()> {
     let ViewArgs { recording, episode, out } = args;
-    results::check_output("--out", &out, &[&recording]).map_err(anyhow::Error::msg)?;
-    let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
+    results::check_output("--out", &out, &[&recording]).map_err(Failure::Refused)?;
+    let rec = liftcell::view::Recorded::read(&recording)?;
     let (s, feed) = load_scene(&rec.meta.scene)?;
-    rec.check_links(&s).map_err(|e| anyhow::anyhow!("{}: {e}", recording.display()))?;
+    rec.check_links(&recording, &s)?;
     let episodes = match episode {
         Some(list) => {
             // Each episode once, in the order asked; a page holds at most 30.
@@ -923,8 +931,8 @@ fn view(args: ViewArgs) -> Result<()> {
             )));
         }
     };
-    let data = liftcell::view::page_data(&recording, &rec, &s, &feed, &episodes).map_err(anyhow::Error::msg)?;
-    let page = liftcell::view::render_page(&data).map_err(anyhow::Error::msg)?;
+    let data = liftcell::view::page_data(&recording, &rec, &s, &feed, &episodes)?;
+    let page = liftcell::view::render_page(&data)?;
     results::write_text_atomic(&out, &page)?;
     eprintln!("wrote {} ({:.1} MB, {} episode(s))", out.display(), page.len() as f64 / 1e6, episodes.len());
     Ok(())
@@ -933,7 +941,7 @@ fn view(args: ViewArgs) -> Result<()> {
 fn merge(args: MergeArgs) -> Result<()> {
     let MergeArgs { shards, out, force } = args;
     guard_output(&out, false, force, "another run")?;
-    let summary = liftcell_study::study::merge_shards(&shards, &out, liftcell::load_scene).map_err(anyhow::Error::msg)?;
+    let summary = liftcell_study::study::merge_shards(&shards, &out, liftcell::load_scene)?;
     out!("{}", serde_json::to_string_pretty(&summary)?);
     eprintln!("merged {} shards ({} roll-outs) into {}", shards.len(), summary.rollouts, out.display());
     Ok(())
@@ -941,10 +949,10 @@ fn merge(args: MergeArgs) -> Result<()> {
 
 fn export(args: ExportArgs) -> Result<()> {
     let ExportArgs { recording, mcap } = args;
-    results::check_output("--mcap", &mcap, &[&recording]).map_err(anyhow::Error::msg)?;
-    let rec = liftcell::view::Recorded::read(&recording).map_err(anyhow::Error::msg)?;
+    results::check_output("--mcap", &mcap, &[&recording]).map_err(Failure::Refused)?;
+    let rec = liftcell::view::Recorded::read(&recording)?;
     let (s, _) = load_scene(&rec.meta.scene)?;
-    rec.check_links(&s).map_err(|e| anyhow::anyhow!("{}: {e}", recording.display()))?;
+    rec.check_links(&recording, &s)?;
     // Written beside the target under a name no other run uses, renamed into place whole;
     // removed if anything fails.
     let mut n = 0;
@@ -959,7 +967,7 @@ fn export(args: ExportArgs) -> Result<()> {
 
 fn replay(args: ReplayArgs) -> Result<()> {
     let ReplayArgs { recording } = args;
-    let report = liftcell_study::study::replay_recording(&recording, liftcell::load_scene).map_err(anyhow::Error::msg)?;
+    let report = liftcell_study::study::replay_recording(&recording, liftcell::load_scene)?;
     out!("{}", serde_json::to_string_pretty(&report)?);
     if let Some(why) = &report.error {
         eprintln!("{}: {why}", recording.display());

@@ -175,7 +175,7 @@ pub fn trace(
 
 /// The force sweep's table: per desired force, the share of the `objects` objects held,
 /// bruised and damaged, and the means of the plastic volume, applied force and peak pressure
-/// (`records` as [`liftcell_study::experiment::force_sweep`] returns them: force-major).
+/// (`records` as [`liftcell_study::rollouts::force_sweep`] returns them: force-major).
 pub fn force_sweep_table(food: &str, forces: &[f64], scales: &[f64], records: &[EpisodeRecord]) -> serde_json::Value {
     let objects = scales.len();
     let rows: Vec<serde_json::Value> = forces
@@ -274,7 +274,7 @@ pub fn render(scene: &Scene, food: &FeedType, scale: f64, seed: u64, out: &Path)
     std::fs::create_dir_all(out).map_err(|e| StudyError::Io { path: out.to_owned(), source: e })?;
     for (name, image) in [("reference.png", &reference), ("object.png", &object)] {
         let path = out.join(name);
-        image.write_png(&path).map_err(|e| io(&path, e))?;
+        image.write_png(&path).map_err(|e| io(&path, e.to_string()))?;
     }
     let k = cam.intrinsics();
     results::write_json_atomic(&out.join("intrinsics.json"), &k)?;

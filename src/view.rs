@@ -13,7 +13,7 @@ use liftcell_core::scene::{FeedType, Scene};
 use liftcell_core::vision::{DepthImage, VisionParams, write_debug_images};
 use serde::Serialize;
 use serde_json::{Value, json};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 const TEMPLATE: &str = include_str!("view.html");
 const SCRIPT: &str = include_str!("view.js");
@@ -35,44 +35,81 @@ use liftcell_core::record::read_jsonl;
 /// Most episodes one page shows.
 pub const MAX_PAGE_EPISODES: usize = 30;
 
+/// Why a recording cannot be shown (or exported) truthfully.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewError {
+    /// One of its files cannot be read.
+    #[error("{0}")]
+    Read(#[from] liftcell_core::record::RecordingError),
+    /// It is not what a page or an MCAP can show: it predates them, it was cut, or its ticks
+    /// name an object or links it does not hold.
+    #[error("{}: {why}", dir.display())]
+    Recording {
+        /// The recording.
+        dir: PathBuf,
+        /// What is wrong.
+        why: String,
+    },
+    /// The scene's hand (its URDF) cannot be read.
+    #[error("the scene's hand: {0}")]
+    Hand(String),
+    /// A depth frame it names cannot be read.
+    #[error("the recording's depth frame is unreadable: {0}")]
+    Frame(#[source] liftcell_core::vision::DepthError),
+    /// An episode asked for that it does not hold.
+    #[error("--episode: episode {episode} is not in the recording (it holds {holds})")]
+    Episode {
+        /// The episode asked for.
+        episode: usize,
+        /// The episodes it holds.
+        holds: String,
+    },
+    /// Writing the page failed.
+    #[error("the page: {0}")]
+    Page(String),
+}
+
 impl Recorded {
     /// Reads a recording folder (`run --record`) through the one reader `replay` uses too
     /// (`liftcell_core::record::read_recording`: bounded regular files, each tick's shape),
     /// and refuses what a page or an MCAP could not show truthfully: no objects, a cut
     /// recording (against its own `end.json`), ticks of a generation no object names.
-    pub fn read(dir: &Path) -> Result<Self, String> {
+    pub fn read(dir: &Path) -> Result<Self, ViewError> {
+        let bad = |why: String| ViewError::Recording { dir: dir.to_owned(), why };
         let (meta, ticks) = liftcell_core::record::read_recording(dir)?;
         let objects: Vec<ObjectRecord> = read_jsonl(&dir.join("objects.jsonl"))?;
         let episodes = read_jsonl(&dir.join("episodes.jsonl"))?;
         if objects.is_empty() {
-            return Err(format!("{}: no objects.jsonl: the recording predates what `view` and `export` need (record it again)", dir.display()));
+            return Err(bad("no objects.jsonl: the recording predates what `view` and `export` need (record it again)".into()));
         }
         // A cut or emptied recording is never shown (or exported) as whole.
-        liftcell_core::record::check_complete(dir, ticks.len()).map_err(|e| format!("{}: {e}", dir.display()))?;
+        liftcell_core::record::check_complete(dir, ticks.len()).map_err(|e| bad(e.to_string()))?;
         let known: std::collections::BTreeSet<u64> = objects.iter().map(|o| o.generation).collect();
         if let Some((i, t)) = ticks.iter().enumerate().find(|(_, t)| t.generation > 0 && !known.contains(&t.generation)) {
-            return Err(format!(
-                "{}: ticks.jsonl line {}: tick {} is of object generation {}, which objects.jsonl does not name",
-                dir.display(),
+            return Err(bad(format!(
+                "ticks.jsonl line {}: tick {} is of object generation {}, which objects.jsonl does not name",
                 i + 1,
                 t.tick,
                 t.generation
-            ));
+            )));
         }
         Ok(Self { meta, ticks, objects, episodes })
     }
 
     /// Checks the recorded link poses against the scene's hand: one per URDF link, or none.
-    pub fn check_links(&self, scene: &Scene) -> Result<(), String> {
-        let shapes = liftcell_core::kinematics::link_shapes(&scene.urdf_path()).map_err(|e| e.to_string())?;
+    pub fn check_links(&self, dir: &Path, scene: &Scene) -> Result<(), ViewError> {
+        let shapes = liftcell_core::kinematics::link_shapes(&scene.urdf_path()).map_err(|e| ViewError::Hand(e.to_string()))?;
         match self.ticks.iter().find(|t| !t.links.is_empty() && t.links.len() != shapes.len()) {
-            Some(t) => Err(format!(
-                "tick {} holds {} link poses; the scene's hand ({}) has {} links",
-                t.tick,
-                t.links.len(),
-                scene.urdf_path().display(),
-                shapes.len()
-            )),
+            Some(t) => Err(ViewError::Recording {
+                dir: dir.to_owned(),
+                why: format!(
+                    "tick {} holds {} link poses; the scene's hand ({}) has {} links",
+                    t.tick,
+                    t.links.len(),
+                    scene.urdf_path().display(),
+                    shapes.len()
+                ),
+            }),
             None => Ok(()),
         }
     }
@@ -120,14 +157,14 @@ fn depth_png(d: &DepthImage, (lo, hi): (u16, u16)) -> Result<String, String> {
 }
 
 /// The vision panel of one episode: the depth pair, the pipeline's stages, its result.
-fn vision_panel(dir: &Path, generation: u64, tick: Option<&TickRecord>, params: &VisionParams) -> Result<Value, String> {
+fn vision_panel(dir: &Path, generation: u64, tick: Option<&TickRecord>, params: &VisionParams) -> Result<Value, ViewError> {
     // No intrinsics on the placing tick: no frames were recorded (features: GroundTruth).
     let Some(k) = tick.and_then(|t| t.intrinsics) else { return Ok(Value::Null) };
     let base = dir.join("frames").join(format!("gen-{generation}"));
     // Recorded but unreadable is an error, never "no frames".
     let read = |name: &str| {
         let p = base.with_extension(name);
-        DepthImage::read_png(&p).map_err(|e| format!("{}: the recording's depth frame is unreadable: {e}", p.display()))
+        DepthImage::read_png(&p).map_err(ViewError::Frame)
     };
     let (reference, object) = (read("reference.png")?, read("object.png")?);
     let stages = std::env::temp_dir().join(format!("liftcell-view-stages-{}-{}", std::process::id(), rand_suffix()));
@@ -170,15 +207,15 @@ struct TickView {
 }
 
 /// The page's data for the chosen episodes of a recording.
-pub fn page_data(dir: &Path, rec: &Recorded, scene: &Scene, feed: &[FeedType], episodes: &[usize]) -> Result<Value, String> {
+pub fn page_data(dir: &Path, rec: &Recorded, scene: &Scene, feed: &[FeedType], episodes: &[usize]) -> Result<Value, ViewError> {
     let urdf = scene.urdf_path();
-    let shapes = liftcell_core::kinematics::link_shapes(&urdf).map_err(|e| e.to_string())?;
-    let kin = HandKinematics::cached(&urdf).map_err(|e| e.to_string())?;
+    let shapes = liftcell_core::kinematics::link_shapes(&urdf).map_err(|e| ViewError::Hand(e.to_string()))?;
+    let kin = HandKinematics::cached(&urdf).map_err(|e| ViewError::Hand(e.to_string()))?;
     let mount = palm_mount();
     let mut out = Vec::new();
     for &e in episodes {
         let Some(object) = rec.objects.iter().find(|o| o.episode == e) else {
-            return Err(format!("--episode: episode {e} is not in the recording (it holds {})", list(&rec.episode_indices())));
+            return Err(ViewError::Episode { episode: e, holds: list(&rec.episode_indices()) });
         };
         let ticks = rec.ticks_of(e);
         let food = feed.iter().find(|t| t.spec.name == object.food);
@@ -248,11 +285,11 @@ fn list(v: &[usize]) -> String {
 /// Security Policy runs exactly its own script, named by its SHA-256 (no `'unsafe-inline'`),
 /// and the data sits in a JSON block that never runs; the script puts the data's strings in
 /// as text, so nothing a recording holds can run when the page is opened.
-pub fn render_page(data: &Value) -> Result<String, String> {
+pub fn render_page(data: &Value) -> Result<String, ViewError> {
     use base64::Engine as _;
     use sha2::Digest as _;
     // Inside a <script> element nothing may close it: `</` is written `<\/` (valid JSON).
-    let json = serde_json::to_string(data).map_err(|e| e.to_string())?.replace("</", "<\\/");
+    let json = serde_json::to_string(data).map_err(|e| ViewError::Page(e.to_string()))?.replace("</", "<\\/");
     let hash = base64::engine::general_purpose::STANDARD.encode(sha2::Sha256::digest(SCRIPT.as_bytes()));
     Ok(TEMPLATE.replacen("LIFTCELL_SCRIPT_SHA256", &hash, 1).replacen("/*LIFTCELL_SCRIPT*/", SCRIPT, 1).replacen("/*LIFTCELL_DATA*/", &json, 1))
 }

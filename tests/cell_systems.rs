@@ -313,7 +313,7 @@ fn a_snapshot_restored_into_a_fresh_cell_continues_the_roll_out_exactly() {
     let scene = Arc::new(scene);
     let backend = liftcell::backends().installer(&scene).unwrap();
     let build = || {
-        let policies = liftcell_study::experiment::fresh_policies(Algorithm::Lift, &feed);
+        let policies = liftcell_study::rollouts::fresh_policies(Algorithm::Lift, &feed);
         CellBuilder::new(scene.clone(), FoodFeed::new(feed.clone(), scene.food.order), policies).rollout(3).episodes(4).seed(11).build(&backend)
     };
     let whole = run_cell(&mut build(), |_| {});

@@ -4,7 +4,7 @@
 use liftcell_core::food::{FoodShape, Mass};
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::find_plugin;
-use liftcell_study::experiment::{Experiment, summarise};
+use liftcell_study::rollouts::{RolloutPlan, summarise};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -81,7 +81,7 @@ fn a_mixed_feed_keeps_one_learner_per_type_and_summarises_each() {
     assert_eq!((feed[0].learner.ranges.actions.n, feed[1].learner.ranges.actions.n, feed[2].learner.ranges.actions.n), (20, 10, 10));
     let scene = Arc::new(scene);
     let r =
-        Experiment { scene: &scene, feed: &feed, algorithm: Algorithm::Lift, episodes: 15, seed: 7, backend: backend(&scene).as_ref() }.rollouts(1, &|_| {});
+        RolloutPlan { scene: &scene, feed: &feed, algorithm: Algorithm::Lift, episodes: 15, seed: 7, backend: backend(&scene).as_ref() }.rollouts(1, &|_| {});
     let types: std::collections::BTreeSet<&str> = r.records.iter().map(|e| e.food.as_str()).collect();
     assert_eq!(types.len(), 3, "fifteen random draws should see all three types: {types:?}");
     for e in &r.records {

@@ -290,7 +290,7 @@ fn the_scene_loader_survives_mutated_scenes() {
 #[test]
 fn mutated_recordings_and_shards_are_refused_or_read_faithfully() {
     use liftcell_core::record::{TickRecord, check_ticks, jsonl_from};
-    use liftcell_study::experiment::RunResult;
+    use liftcell_study::rollouts::RunResult;
     use rand::{Rng, SeedableRng};
     let dir = std::env::temp_dir().join(format!("liftcell-prop-recordings-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -351,7 +351,11 @@ fn mutated_recordings_and_shards_are_refused_or_read_faithfully() {
                 }
             }
             let text = l.join("\n");
-            let answer = std::panic::catch_unwind(|| jsonl_from::<TickRecord, _>(text.as_bytes(), "ticks.jsonl").and_then(|t| check_ticks(&t).map(|()| t)));
+            let answer = std::panic::catch_unwind(|| {
+                jsonl_from::<TickRecord, _>(text.as_bytes(), "ticks.jsonl")
+                    .map_err(|e| e.to_string())
+                    .and_then(|t| check_ticks(&t).map(|()| t).map_err(|(line, why)| format!("line {line}: {why}")))
+            });
             match answer {
                 Err(_) => return tx.send(Err(format!("the recording reader panicked on:\n{}", &text[..text.len().min(2000)]))).unwrap(),
                 Ok(Err(_)) => refused += 1,

@@ -44,7 +44,7 @@ fn replay(dir: &Path, scene: &Arc<Scene>, feed: &[FeedType], ticks: Vec<TickReco
     let installer = BackendInstaller::new(move |app: &mut bevy_app::App| {
         app.add_plugins(plugin.clone());
     });
-    let policies = liftcell_study::experiment::fresh_policies(Algorithm::Lift, feed);
+    let policies = liftcell_study::rollouts::fresh_policies(Algorithm::Lift, feed);
     let mut app = CellBuilder::new(scene.clone(), FoodFeed::new(feed.to_vec(), scene.food.order), policies).episodes(2).seed(5).build(&installer);
     run_cell(&mut app, |_| {});
     let r = app.world().resource::<Replay>();
@@ -77,7 +77,7 @@ fn a_recording_cut_short_runs_out_and_its_end_marker_says_it_is_incomplete() {
     let (_, mut ticks) = read_recording(&dir).unwrap();
     let n = ticks.len();
     ticks.truncate(n / 3);
-    assert!(check_complete(&dir, ticks.len()).unwrap_err().contains("incomplete"));
+    assert!(matches!(check_complete(&dir, ticks.len()), Err(liftcell_core::record::RecordingError::Incomplete(_))));
     let (compared, _, exhausted) = replay(&dir, &scene, &feed, ticks);
     assert!(exhausted, "the replay ran out of ticks");
     assert_eq!(compared, n / 3);

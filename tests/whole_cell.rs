@@ -4,8 +4,8 @@
 use liftcell_core::backend::BackendInstaller;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
-use liftcell_study::experiment::{Experiment, measure_min_force};
 use liftcell_study::results::write_episodes_csv;
+use liftcell_study::rollouts::{RolloutPlan, measure_min_force};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -31,7 +31,7 @@ fn same_scene_and_seed_give_the_same_episodes_csv() {
     let names: Vec<String> = f[0].learner.ranges.features.iter().map(|f| f.name.clone()).collect();
     let mut files = Vec::new();
     for run in 0..2 {
-        let r = Experiment { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 3, seed: 11, backend: b.as_ref() }.rollouts(2, &|_| {});
+        let r = RolloutPlan { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 3, seed: 11, backend: b.as_ref() }.rollouts(2, &|_| {});
         assert_eq!(r.records.len(), 6);
         let path = dir.join(format!("episodes-{run}.csv"));
         write_episodes_csv(&path, &r, &names, std::slice::from_ref(&names)).unwrap();
@@ -39,9 +39,9 @@ fn same_scene_and_seed_give_the_same_episodes_csv() {
     }
     assert_eq!(files[0], files[1]);
     // Another seed draws other heads.
-    let other = Experiment { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 3, seed: 12, backend: b.as_ref() }.rollouts(2, &|_| {});
-    let scales = |r: &liftcell_study::experiment::RunResult| r.records.iter().map(|e| e.scale).collect::<Vec<_>>();
-    let first = Experiment { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 3, seed: 11, backend: b.as_ref() }.rollouts(2, &|_| {});
+    let other = RolloutPlan { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 3, seed: 12, backend: b.as_ref() }.rollouts(2, &|_| {});
+    let scales = |r: &liftcell_study::rollouts::RunResult| r.records.iter().map(|e| e.scale).collect::<Vec<_>>();
+    let first = RolloutPlan { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 3, seed: 11, backend: b.as_ref() }.rollouts(2, &|_| {});
     assert_ne!(scales(&other), scales(&first));
 }
 
@@ -63,7 +63,7 @@ fn the_pads_apply_the_asked_force_over_the_action_range_at_four_sizes() {
     let actions = f.spec.learning.actions;
     let forces: Vec<f64> = (0..actions.n).map(|k| actions.force_n(k)).collect();
     for scale in [0.7, 0.8, 0.9, 1.05] {
-        let rows = liftcell_study::experiment::force_sweep(&s, f, &forces, &[scale], b.as_ref(), &|| {}).unwrap();
+        let rows = liftcell_study::rollouts::force_sweep(&s, f, &forces, &[scale], b.as_ref(), &|| {}).unwrap();
         let held: Vec<_> = rows.iter().zip(&forces).filter(|(r, _)| r.success).collect();
         // The top of the range holds every size, so the check is never empty.
         assert!(rows.last().is_some_and(|r| r.success), "s = {scale}: the top action dropped the head");
@@ -109,9 +109,9 @@ fn the_benchmark_lettuce_is_held_by_force_bottom_never_middle_two_in_five_top_al
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
     let f = &feed(&s)[0];
-    let forces = liftcell_study::experiment::sweep_forces(&f.spec.learning.actions);
-    let scales = liftcell_study::experiment::sweep_scales(f, 40, 2019);
-    let rows = liftcell_study::experiment::force_sweep(&s, f, &forces, &scales, b.as_ref(), &|| {}).unwrap();
+    let forces = liftcell_study::rollouts::sweep_forces(&f.spec.learning.actions);
+    let scales = liftcell_study::rollouts::sweep_scales(f, 40, 2019);
+    let rows = liftcell_study::rollouts::force_sweep(&s, f, &forces, &scales, b.as_ref(), &|| {}).unwrap();
     let held = |i: usize| rows[i * scales.len()..(i + 1) * scales.len()].iter().filter(|r| r.success).count() as f64 / scales.len() as f64;
     let (bottom, middle, top) = (held(0), held(1), held(2));
     assert!(bottom < 0.05, "{} N held {bottom}", forces[0]);
@@ -142,7 +142,7 @@ fn lift_learns_to_hold_more_often_with_a_higher_return() {
     let s = scene("lettuce_fast.ron");
     let b = backend(&s);
     let f = feed(&s);
-    let r = Experiment { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 200, seed: 2019, backend: b.as_ref() }.rollouts(4, &|_| {});
+    let r = RolloutPlan { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 200, seed: 2019, backend: b.as_ref() }.rollouts(4, &|_| {});
     let part = |lo: usize, hi: usize| {
         let x: Vec<_> = r.records.iter().filter(|e| e.episode >= lo && e.episode < hi).collect();
         let n = x.len() as f64;
@@ -164,7 +164,7 @@ fn vision_in_the_loop_measures_the_true_size() {
     assert_eq!(s.features, liftcell_core::scene::FeatureSource::Vision);
     let b = backend(&s);
     let f = feed(&s);
-    let r = Experiment { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 4, seed: 5, backend: b.as_ref() }.rollouts(1, &|_| {});
+    let r = RolloutPlan { scene: &s, feed: &f, algorithm: Algorithm::Lift, episodes: 4, seed: 5, backend: b.as_ref() }.rollouts(1, &|_| {});
     for e in &r.records {
         let (l, w) = (140.0 * e.scale, 70.0 * e.scale);
         assert!((e.features[0] - l).abs() < 3.0, "l_a {} vs {l}", e.features[0]);
@@ -312,7 +312,7 @@ fn a_faulted_episode_is_recorded_but_teaches_nothing() {
     let ForcePolicy::Learn(l) = learner else { panic!("not a learner") };
     let (after, before) = (serde_json::to_value(&l).unwrap(), serde_json::to_value(&fresh).unwrap());
     assert_eq!(after["q0"], before["q0"], "the outer table learned from a lost link");
-    let result = liftcell_study::experiment::RunResult {
+    let result = liftcell_study::rollouts::RunResult {
         algorithm: liftcell_core::learn::Algorithm::Lift,
         records,
         rollouts: 1,
@@ -326,7 +326,7 @@ fn a_faulted_episode_is_recorded_but_teaches_nothing() {
         stopped: vec![(0, "cable pulled (test)".into())],
         learners: vec![],
     };
-    let summary = liftcell_study::experiment::summarise(&result, 1, 0.0);
+    let summary = liftcell_study::rollouts::summarise(&result, 1, 0.0);
     assert_eq!(summary.faulted_episodes, 1);
     assert!(summary.figures.success_first_window.mean.is_nan(), "a faulted episode counted in the success rate: {:?}", summary.figures.success_first_window);
 }

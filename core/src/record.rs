@@ -330,7 +330,7 @@ fn record_line(
                 frame_stamps_ns = f.stamps_ns;
             }
             Err(e) => {
-                rec.error.get_or_insert(e);
+                rec.error.get_or_insert(e.to_string());
             }
         }
     }
@@ -422,6 +422,54 @@ pub fn install_recorder(app: &mut App, recorder: Recorder) {
     app.add_systems(Tick, record_tick.after(CellSystems::Observe));
 }
 
+/// Why a recording (or a shard) cannot be read: each names the file, and the line where
+/// there is one.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// The file is not there.
+    #[error("{}: no such file", .0.display())]
+    Missing(PathBuf),
+    /// A FIFO, a device or a folder where a file should be.
+    #[error("{}: not a regular file (a FIFO or a device is never read)", .0.display())]
+    NotRegular(PathBuf),
+    /// Larger than its bound.
+    #[error("{}: more than the {max}-byte bound", path.display())]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// The bound, bytes.
+        max: u64,
+    },
+    /// Reading failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A line (1-based) or a whole small file that is not what it should be: too long, not
+    /// UTF-8, not the JSON expected, or a tick of the wrong shape.
+    #[error("{name}:{line}: {why}")]
+    Line {
+        /// The file, as named.
+        name: String,
+        /// Line, 1-based (0: the whole file).
+        line: usize,
+        /// What is wrong.
+        why: String,
+    },
+    /// The recorded run did not finish, or its files were cut.
+    #[error("recording incomplete: {0}")]
+    Incomplete(String),
+}
+
+impl RecordingError {
+    fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RecordingError + '_ {
+        move |source| RecordingError::Io { path: path.to_owned(), source }
+    }
+}
+
 /// Largest file of a recording that is read, bytes (a 300-episode roll-out's `ticks.jsonl`
 /// is about 60 MB).
 pub const MAX_RECORDING_FILE_BYTES: u64 = 2 << 30;
@@ -433,28 +481,28 @@ const MAX_SMALL_FILE_BYTES: u64 = 1 << 20;
 /// Whether a file of a recording (or a shard) is there to read: `Ok(false)` when absent, an
 /// error when it is not a regular file (a FIFO or a device is never read) or is larger than
 /// `max` bytes.
-pub fn regular_file(path: &Path, max: u64) -> Result<bool, String> {
+pub fn regular_file(path: &Path, max: u64) -> Result<bool, RecordingError> {
     match std::fs::metadata(path) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
-        Err(e) => Err(format!("{}: {e}", path.display())),
-        Ok(m) if !m.is_file() => Err(format!("{}: not a regular file (a FIFO or a device is never read)", path.display())),
-        Ok(m) if m.len() > max => Err(format!("{}: {} bytes, more than the {max}-byte bound", path.display(), m.len())),
+        Err(e) => Err(RecordingError::io(path)(e)),
+        Ok(m) if !m.is_file() => Err(RecordingError::NotRegular(path.to_owned())),
+        Ok(m) if m.len() > max => Err(RecordingError::TooLarge { path: path.to_owned(), max }),
         Ok(_) => Ok(true),
     }
 }
 
 /// A whole regular file of at most `max` bytes as text (absent, a FIFO, a device or a larger
 /// file is an error that names it). What every reader of a recording or a shard goes through.
-pub fn read_bounded(path: &Path, max: u64) -> Result<String, String> {
+pub fn read_bounded(path: &Path, max: u64) -> Result<String, RecordingError> {
     if !regular_file(path, max)? {
-        return Err(format!("{}: no such file", path.display()));
+        return Err(RecordingError::Missing(path.to_owned()));
     }
     // The size is checked again on the read itself: a file that grows meanwhile stops at the bound.
     let mut text = String::new();
-    let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    std::io::Read::read_to_string(&mut std::io::Read::take(file, max + 1), &mut text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let file = std::fs::File::open(path).map_err(RecordingError::io(path))?;
+    std::io::Read::read_to_string(&mut std::io::Read::take(file, max + 1), &mut text).map_err(RecordingError::io(path))?;
     if text.len() as u64 > max {
-        return Err(format!("{}: more than the {max}-byte bound", path.display()));
+        return Err(RecordingError::TooLarge { path: path.to_owned(), max });
     }
     Ok(text)
 }
@@ -462,50 +510,50 @@ pub fn read_bounded(path: &Path, max: u64) -> Result<String, String> {
 /// The values of a JSON-lines file, each line at most [`MAX_RECORDING_LINE_BYTES`], the file
 /// at most [`MAX_RECORDING_FILE_BYTES`] and regular (absent: none). Errors name the file and
 /// the line.
-pub fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, String> {
+pub fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, RecordingError> {
     if !regular_file(path, MAX_RECORDING_FILE_BYTES)? {
         return Ok(Vec::new());
     }
-    let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let file = std::fs::File::open(path).map_err(RecordingError::io(path))?;
     jsonl_from(std::io::BufReader::new(std::io::Read::take(file, MAX_RECORDING_FILE_BYTES)), &path.display().to_string())
 }
 
 /// The values of JSON lines read from `reader` (named `name` in errors), each line at most
 /// [`MAX_RECORDING_LINE_BYTES`]; blank lines are skipped.
-pub fn jsonl_from<T: serde::de::DeserializeOwned, R: BufRead>(mut reader: R, name: &str) -> Result<Vec<T>, String> {
+pub fn jsonl_from<T: serde::de::DeserializeOwned, R: BufRead>(mut reader: R, name: &str) -> Result<Vec<T>, RecordingError> {
     let mut out = Vec::new();
     let mut line = Vec::new();
     for number in 1.. {
+        let at = |why: String| RecordingError::Line { name: name.to_owned(), line: number, why };
         line.clear();
         // At most one byte past the bound per line: a line without an end is never read whole.
-        let n =
-            std::io::Read::take(&mut reader, MAX_RECORDING_LINE_BYTES as u64 + 1).read_until(b'\n', &mut line).map_err(|e| format!("{name}:{number}: {e}"))?;
+        let n = std::io::Read::take(&mut reader, MAX_RECORDING_LINE_BYTES as u64 + 1).read_until(b'\n', &mut line).map_err(|e| at(e.to_string()))?;
         if n == 0 {
             break;
         }
         if line.len() > MAX_RECORDING_LINE_BYTES {
-            return Err(format!("{name}:{number}: a line longer than {MAX_RECORDING_LINE_BYTES} bytes"));
+            return Err(at(format!("a line longer than {MAX_RECORDING_LINE_BYTES} bytes")));
         }
-        let text = std::str::from_utf8(&line).map_err(|e| format!("{name}:{number}: {e}"))?;
+        let text = std::str::from_utf8(&line).map_err(|e| at(e.to_string()))?;
         if text.trim().is_empty() {
             continue;
         }
-        out.push(serde_json::from_str(text).map_err(|e| format!("{name}:{number}: {e}"))?);
+        out.push(serde_json::from_str(text).map_err(|e| at(e.to_string()))?);
     }
     Ok(out)
 }
 
 /// Whether a recording is complete: its end marker is there and names as many ticks as
 /// `ticks.jsonl` holds. `Err` says what is missing.
-pub fn check_complete(dir: &Path, ticks: usize) -> Result<RecordingEnd, String> {
+pub fn check_complete(dir: &Path, ticks: usize) -> Result<RecordingEnd, RecordingError> {
     let path = dir.join("end.json");
     if !regular_file(&path, MAX_SMALL_FILE_BYTES)? {
-        return Err(format!("recording incomplete: no {} (the recorded run did not finish, or its files were cut)", path.display()));
+        return Err(RecordingError::Incomplete(format!("no {} (the recorded run did not finish, or its files were cut)", path.display())));
     }
     let end: RecordingEnd = serde_json::from_str(&read_bounded(&path, MAX_SMALL_FILE_BYTES)?)
-        .map_err(|e| format!("recording incomplete: {} is unreadable ({e})", path.display()))?;
+        .map_err(|e| RecordingError::Incomplete(format!("{} is unreadable ({e})", path.display())))?;
     if end.ticks as usize != ticks {
-        return Err(format!("recording incomplete: ticks.jsonl holds {ticks} ticks, the run recorded {}", end.ticks));
+        return Err(RecordingError::Incomplete(format!("ticks.jsonl holds {ticks} ticks, the run recorded {}", end.ticks)));
     }
     Ok(end)
 }
@@ -513,43 +561,48 @@ pub fn check_complete(dir: &Path, ticks: usize) -> Result<RecordingEnd, String> 
 /// Reads a recording's meta and ticks, and checks each tick's shape: the six pads with their
 /// texel counts, ticks in order and each once, one link count for every tick, finite link
 /// and object poses. `view`, `export` and `replay` all read a recording here.
-pub fn read_recording(dir: &Path) -> Result<(RecordingMeta, Vec<TickRecord>), String> {
+pub fn read_recording(dir: &Path) -> Result<(RecordingMeta, Vec<TickRecord>), RecordingError> {
     let meta_path = dir.join("meta.json");
-    let meta: RecordingMeta = serde_json::from_str(&read_bounded(&meta_path, MAX_SMALL_FILE_BYTES)?).map_err(|e| format!("{}: {e}", meta_path.display()))?;
+    let meta: RecordingMeta = serde_json::from_str(&read_bounded(&meta_path, MAX_SMALL_FILE_BYTES)?).map_err(|e| RecordingError::Line {
+        name: meta_path.display().to_string(),
+        line: e.line(),
+        why: e.to_string(),
+    })?;
     let ticks_path = dir.join("ticks.jsonl");
     if !regular_file(&ticks_path, MAX_RECORDING_FILE_BYTES)? {
-        return Err(format!("{}: no such file", ticks_path.display()));
+        return Err(RecordingError::Missing(ticks_path));
     }
     let ticks: Vec<TickRecord> = read_jsonl(&ticks_path)?;
-    check_ticks(&ticks).map_err(|e| format!("{}: {e}", ticks_path.display()))?;
+    check_ticks(&ticks).map_err(|(line, why)| RecordingError::Line { name: ticks_path.display().to_string(), line, why })?;
     Ok((meta, ticks))
 }
 
-/// What every tick of a recording must hold for a page, an MCAP or a replay to say the truth.
-pub fn check_ticks(ticks: &[TickRecord]) -> Result<(), String> {
+/// What every tick of a recording must hold for a page, an MCAP or a replay to say the truth;
+/// `Err` gives the first tick (its 1-based line) that does not, and why.
+pub fn check_ticks(ticks: &[TickRecord]) -> Result<(), (usize, String)> {
     use crate::hand::{NUM_PADS, pad_cells};
     let mut last: Option<u64> = None;
     let links = ticks.iter().find(|t| !t.links.is_empty()).map_or(0, |t| t.links.len());
     for (i, t) in ticks.iter().enumerate() {
         let line = i + 1;
         if t.pads.len() != NUM_PADS {
-            return Err(format!("line {line}: {} pads, the hand has {NUM_PADS}", t.pads.len()));
+            return Err((line, format!("{} pads, the hand has {NUM_PADS}", t.pads.len())));
         }
         for (m, texels) in t.pads.iter().enumerate() {
             let (cols, rows) = pad_cells(m);
             if texels.len() != cols * rows {
-                return Err(format!("line {line}: pad {m} holds {} texels, it has {cols} × {rows}", texels.len()));
+                return Err((line, format!("pad {m} holds {} texels, it has {cols} × {rows}", texels.len())));
             }
         }
         if last.is_some_and(|l| t.tick <= l) {
-            return Err(format!("line {line}: tick {} comes after tick {} (shuffled or duplicated ticks)", t.tick, last.unwrap_or_default()));
+            return Err((line, format!("tick {} comes after tick {} (shuffled or duplicated ticks)", t.tick, last.unwrap_or_default())));
         }
         last = Some(t.tick);
         if !t.links.is_empty() && t.links.len() != links {
-            return Err(format!("line {line}: {} link poses, the recording's first has {links}", t.links.len()));
+            return Err((line, format!("{} link poses, the recording's first has {links}", t.links.len())));
         }
         if t.links.iter().chain(t.object_pose.iter()).flatten().any(|v| !v.is_finite()) {
-            return Err(format!("line {line}: a link or object pose that is not finite"));
+            return Err((line, format!("a link or object pose that is not finite")));
         }
     }
     Ok(())
@@ -570,11 +623,12 @@ mod tests {
         let rows: Vec<Row> = jsonl_from(text.as_bytes(), "t.jsonl").unwrap();
         assert_eq!(rows, [Row { n: 1 }, Row { n: 2 }]);
         let err = jsonl_from::<Row, _>("{\"n\": 1}\n{\"n\": \"two\"}\n".as_bytes(), "t.jsonl").unwrap_err();
-        assert!(err.starts_with("t.jsonl:2: "), "{err}");
+        assert!(matches!(&err, RecordingError::Line { name, line: 2, .. } if name == "t.jsonl"), "{err}");
+        assert!(err.to_string().starts_with("t.jsonl:2: "), "{err}");
         // A line past the bound is refused without being read whole.
         let long = format!("{{\"n\": 1, \"pad\": \"{}\"}}\n", "x".repeat(MAX_RECORDING_LINE_BYTES));
         let err = jsonl_from::<Row, _>(long.as_bytes(), "t.jsonl").unwrap_err();
-        assert!(err.contains("t.jsonl:1: a line longer than"), "{err}");
+        assert!(err.to_string().contains("t.jsonl:1: a line longer than"), "{err}");
     }
 
     #[test]
@@ -584,9 +638,9 @@ mod tests {
         let file = dir.join("meta.json");
         std::fs::write(&file, "0123456789").unwrap();
         assert_eq!(read_bounded(&file, 10).unwrap(), "0123456789");
-        assert!(read_bounded(&file, 9).unwrap_err().contains("more than the 9-byte bound"));
-        assert!(read_bounded(&dir.join("none.json"), 10).unwrap_err().contains("no such file"));
-        assert!(read_bounded(&dir, 10).unwrap_err().contains("not a regular file"));
+        assert!(matches!(read_bounded(&file, 9), Err(RecordingError::TooLarge { max: 9, .. })));
+        assert!(matches!(read_bounded(&dir.join("none.json"), 10), Err(RecordingError::Missing(_))));
+        assert!(matches!(read_bounded(&dir, 10), Err(RecordingError::NotRegular(_))));
         assert!(!regular_file(&dir.join("none.json"), 10).unwrap(), "absent is not an error");
         // A missing ticks file is no ticks, a missing meta an error.
         assert!(read_jsonl::<Row>(&dir.join("ticks.jsonl")).unwrap().is_empty());

@@ -20,7 +20,7 @@
 //! assert_eq!(Test::Above(0.0).verdict(&i), Verdict::Holds);
 //! ```
 
-use crate::experiment::{RunResult, moving_average, sequences, success_of};
+use crate::rollouts::{RunResult, moving_average, sequences, success_of};
 use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::Protocol;

@@ -43,6 +43,10 @@ pub enum StudyError {
     /// A recording that cannot be replayed.
     #[error("{0}")]
     Recording(String),
+    /// A recording's file that cannot be read (absent, too large, not a regular file, a bad
+    /// line).
+    #[error("{0}")]
+    Read(#[from] liftcell_core::record::RecordingError),
 }
 
 impl StudyError {

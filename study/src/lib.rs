@@ -1,14 +1,15 @@
 //! liftcell-study: one home for a study. It puts the compiled-in backends ([`backends`]) and
 //! food types ([`foods`]) together with scenes ([`load_scene_unprobed`]), runs roll-outs with
-//! their checkpoints, shards and merge ([`experiment`], [`study`]), measures a run
-//! ([`experiment::metrics`]) and the thesis's claims ([`claims`]), and writes the results
+//! their checkpoints, shards and merge ([`rollouts`], [`study`]), measures a run
+//! ([`rollouts::metrics`]) and the thesis's claims ([`claims`]), and writes the results
 //! files, plots and report ([`results`], [`plots`]).
 //!
 //! The words, as the README uses them: an *episode* is one grasp of one object; a
-//! *roll-out* is one learner's sequence of episodes in its own cell; an *experiment* is a
-//! number of roll-outs of one algorithm at one seed ([`experiment::RunResult`]); a *study* is
-//! what one command runs and writes: one experiment (`liftcell run`) or several algorithms ×
-//! seeds (`liftcell experiment`), each with its files ([`study::Study`]).
+//! *roll-out* is one learner's sequence of episodes in its own cell, from its own random
+//! stream; a *study* is the roll-outs of one algorithm at one seed and the files they write
+//! (`liftcell run`: [`study::Study`], its roll-outs run by a [`rollouts::RolloutPlan`] into a
+//! [`rollouts::RunResult`]); an *experiment* compares studies, algorithms × seeds, with the
+//! figures, the claims table and the report (`liftcell experiment`: [`study::Experiment`]).
 //!
 //! The command line (`liftcell`) and the Python extension both depend on this crate, and
 //! neither repeats what it checks; it links no CLI parsing, progress bars, MCAP or emulator.
@@ -18,9 +19,9 @@
 
 pub mod claims;
 pub mod error;
-pub mod experiment;
 pub mod plots;
 pub mod results;
+pub mod rollouts;
 pub mod ros2;
 pub mod study;
 

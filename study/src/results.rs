@@ -3,8 +3,8 @@
 
 use crate::claims::ClaimRow;
 use crate::error::StudyError;
-use crate::experiment::{RunResult, Summary, across_rollouts, metric_curve, moving_average, sequences, success_curves, success_of, summarise};
 use crate::plots;
+use crate::rollouts::{RunResult, Summary, across_rollouts, metric_curve, moving_average, sequences, success_curves, success_of, summarise};
 use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeedType, Scene};
@@ -166,7 +166,7 @@ pub fn write_success_by_type_plot(stem: &Path, result: &RunResult, window: usize
 /// `J_disturbance` (learners only) and the moving-average success and applied/minimal force
 /// (every algorithm), mean ± std over roll-outs, all algorithms on shared axes; SVG and PNG.
 /// Returns the figure file stems written.
-pub fn write_study_figures(dir: &Path, results: &[RunResult], window: usize) -> Result<Vec<String>, StudyError> {
+pub fn write_experiment_figures(dir: &Path, results: &[RunResult], window: usize) -> Result<Vec<String>, StudyError> {
     type Metric = fn(&EpisodeRecord) -> f64;
     /// File stem, title, y label, y range, smoothed, the metric.
     type Figure<'a> = (&'a str, &'a str, &'a str, Option<(f64, f64)>, bool, Metric);
@@ -449,7 +449,7 @@ pub fn holds_a_run(dir: &Path) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::testing::{record, run};
+    use crate::rollouts::testing::{record, run};
 
     /// A roll-out a fault stopped early holds fewer records than `episodes`; the
     /// summary and every figure are still written (the panic "len is 1 but the index is 1").
@@ -463,7 +463,7 @@ mod tests {
         let s = summarise(&result, 3, 0.0);
         assert_eq!(s.stopped.len(), 1);
         write_success_plot(&dir.join("success"), &result, 3).unwrap();
-        write_study_figures(&dir, std::slice::from_ref(&result), 3).unwrap();
+        write_experiment_figures(&dir, std::slice::from_ref(&result), 3).unwrap();
         assert!(dir.join("success.png").is_file() && dir.join("fig_success.png").is_file());
     }
 

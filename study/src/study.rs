@@ -5,8 +5,8 @@
 //! ([`replay_recording`]). Progress is reported through callbacks; nothing here prints.
 
 use crate::error::StudyError;
-use crate::experiment::{self, Checkpoints, RunResult, Summary};
 use crate::results;
+use crate::rollouts::{self, Checkpoints, RunResult, Summary};
 use liftcell_core::backend::BackendInstaller;
 use liftcell_core::cell::{CellBuilder, FoodFeed, run_cell};
 use liftcell_core::episode::EpisodeRecord;
@@ -287,7 +287,7 @@ pub fn run_study(
         None
     };
     let range = study.rollout_range.clone().unwrap_or(0..rollouts);
-    let result = experiment::Experiment { scene, feed, algorithm, episodes, seed, backend: &backend }.range(range, progress, cp.as_ref())?;
+    let result = rollouts::RolloutPlan { scene, feed, algorithm, episodes, seed, backend: &backend }.range(range, progress, cp.as_ref())?;
     let wall_s = start.elapsed().as_secs_f64();
     if study.rollout_range.is_some() {
         // A shard leaves its run whole beside its results, for `merge_shards`.
@@ -311,7 +311,7 @@ pub fn run_study(
 /// What `liftcell experiment` compares: algorithms × seeds, each a study of `rollouts` ×
 /// `episodes` (the seeds from [`experiment_seeds`]).
 #[derive(Debug, Clone)]
-pub struct Comparison {
+pub struct Experiment {
     /// The algorithms, in the report's order.
     pub algorithms: Vec<Algorithm>,
     /// Roll-outs per study.
@@ -333,11 +333,11 @@ pub struct Comparison {
 pub fn run_experiment(
     scene: &Arc<Scene>,
     feed: &[FeedType],
-    plan: &Comparison,
+    plan: &Experiment,
     out: &Path,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<Summary>, StudyError> {
-    let Comparison { algorithms, rollouts, episodes, seeds, resume } = plan;
+    let Experiment { algorithms, rollouts, episodes, seeds, resume } = plan;
     let (rollouts, episodes, resume) = (*rollouts, *episodes, *resume);
     std::fs::create_dir_all(out).map_err(io(out))?;
     let mut runs = Vec::new();
@@ -354,8 +354,8 @@ pub fn run_experiment(
             wall_s += summary.wall_s;
             these.push(result);
         }
-        let pooled = experiment::pool_seeds(&these);
-        let mut summary = experiment::summarise(&pooled, scene.experiment.success_window, wall_s);
+        let pooled = rollouts::pool_seeds(&these);
+        let mut summary = rollouts::summarise(&pooled, scene.experiment.success_window, wall_s);
         summary.reference = scene.experiment.reference.clone();
         summaries.push(summary);
         runs.push(pooled);
@@ -365,7 +365,7 @@ pub fn run_experiment(
     let pools: Vec<crate::claims::Rollouts<'_>> = per_seed.iter().filter_map(|r| crate::claims::Rollouts::of(&r.iter().collect::<Vec<_>>())).collect();
     let claims = crate::claims::claims(&pools, protocol, scene.experiment.success_window, crate::claims::RESAMPLES);
     results::write_staged(out, |dir| {
-        let figures = results::write_study_figures(dir, &runs, scene.experiment.success_window)?;
+        let figures = results::write_experiment_figures(dir, &runs, scene.experiment.success_window)?;
         results::write_json_atomic(&dir.join("claims.json"), &claims)?;
         results::write_report(&dir.join("report.md"), scene, seeds, &summaries, &claims, &figures)
     })?;
@@ -433,7 +433,7 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path, load: SceneLoader) -> Result<S
     let study_rollouts = first.study_rollouts;
     let shards_fingerprint = first.fingerprint.clone();
     let wall_s: f64 = shards.iter().map(|s| s.wall_s).sum();
-    let merged = experiment::merge_runs(shards.into_iter().map(|s| s.run).collect()).map_err(StudyError::Shards)?;
+    let merged = rollouts::merge_runs(shards.into_iter().map(|s| s.run).collect()).map_err(StudyError::Shards)?;
     if merged.rollouts != study_rollouts {
         return Err(StudyError::Shards(format!("roll-outs {}..{study_rollouts} are missing: the study has {study_rollouts} roll-outs", merged.rollouts)));
     }
@@ -483,7 +483,7 @@ pub struct ReplayReport {
 /// identical, with the reason (a check that cannot fail is no check); an error when it is
 /// unreadable or its scene no longer loads.
 pub fn replay_recording(recording: &Path, load: SceneLoader) -> Result<ReplayReport, StudyError> {
-    let (meta, ticks) = liftcell_core::record::read_recording(recording).map_err(StudyError::Recording)?;
+    let (meta, ticks) = liftcell_core::record::read_recording(recording)?;
     if let Some(only) = &meta.only_episodes {
         return Err(StudyError::Recording(format!(
             "{}: this recording holds episodes {} of roll-out 0 only (`run --record-episodes`): replay needs a whole roll-out (`run --record` with one roll-out); `liftcell view` and `liftcell export` read it",
@@ -501,7 +501,7 @@ pub fn replay_recording(recording: &Path, load: SceneLoader) -> Result<ReplayRep
             identical: false,
             mismatches: 0,
             first_mismatches: Vec::new(),
-            error: Some(why),
+            error: Some(why.to_string()),
         });
     }
     let (s, feed) = load(&meta.scene)?;
@@ -518,7 +518,7 @@ pub fn replay_recording(recording: &Path, load: SceneLoader) -> Result<ReplayRep
     .with_gravity(gravity);
     let mut types = feed.clone();
     types.iter_mut().for_each(|t| t.learner.settings.algorithm = algorithm);
-    let policies = experiment::fresh_policies(algorithm, &types);
+    let policies = rollouts::fresh_policies(algorithm, &types);
     let cell_feed = FoodFeed::new(types, s.food.order);
     let mut app = CellBuilder::new(s.clone(), cell_feed, policies).rollout(meta.rollout).episodes(meta.episodes).seed(meta.seed).build(&installer);
     let records: Vec<EpisodeRecord> = run_cell(&mut app, |_| {});

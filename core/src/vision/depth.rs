@@ -2,7 +2,7 @@
 
 use crate::error::Issues;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Pinhole camera intrinsics, pixels.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -42,14 +42,63 @@ impl Intrinsics {
     }
 
     /// Parses `fx,fy,cx,cy`.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        let v: Vec<f64> = text.split(',').map(|p| p.trim().parse::<f64>().map_err(|e| format!("`{p}` is not a number: {e}"))).collect::<Result<_, _>>()?;
+    pub fn parse(text: &str) -> Result<Self, DepthError> {
+        let v: Vec<f64> = text
+            .split(',')
+            .map(|p| p.trim().parse::<f64>().map_err(|e| DepthError::Intrinsics(format!("`{p}` is not a number: {e}"))))
+            .collect::<Result<_, _>>()?;
         match *v.as_slice() {
             [fx, fy, cx, cy] if fx > 0.0 && fy > 0.0 && cx.is_finite() && cy.is_finite() => Ok(Self { fx, fy, cx, cy }),
-            [_, _, _, _] => Err("focal lengths must be positive and the principal point finite".into()),
-            _ => Err(format!("expected four numbers fx,fy,cx,cy, got {}", v.len())),
+            [_, _, _, _] => Err(DepthError::Intrinsics("focal lengths must be positive and the principal point finite".into())),
+            _ => Err(DepthError::Intrinsics(format!("expected four numbers fx,fy,cx,cy, got {}", v.len()))),
         }
     }
+}
+
+/// Why a depth image or its intrinsics cannot be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum DepthError {
+    /// Intrinsics that are not `fx,fy,cx,cy` with positive focal lengths.
+    #[error("{0}")]
+    Intrinsics(String),
+    /// A FIFO, a device or a folder where the image should be.
+    #[error("{}: not a regular file", .0.display())]
+    NotRegular(PathBuf),
+    /// A file or an image larger than a depth image may be.
+    #[error("{}: {why}", path.display())]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Which bound it passes.
+        why: String,
+    },
+    /// Not a PNG, or not a 16-bit grayscale one.
+    #[error("{}: {why}", path.display())]
+    NotDepthPng {
+        /// The file.
+        path: PathBuf,
+        /// What it is instead.
+        why: String,
+    },
+    /// Reading or writing failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// An image whose size does not match its data.
+    #[error("image size does not match its data")]
+    Size,
+    /// The PNG encoder failed.
+    #[error("{}: {why}", path.display())]
+    Encode {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        why: String,
+    },
 }
 
 /// A depth image: z-depth in millimetres, row-major, 0 where the sensor has no reading.
@@ -75,38 +124,40 @@ impl DepthImage {
     }
 
     /// Reads a 16-bit grayscale PNG (millimetres).
-    pub fn read_png(path: &Path) -> Result<Self, String> {
+    pub fn read_png(path: &Path) -> Result<Self, DepthError> {
+        let at = |why: String| DepthError::NotDepthPng { path: path.to_owned(), why };
         match std::fs::metadata(path) {
-            Ok(m) if !m.is_file() => return Err(format!("{}: not a regular file", path.display())),
-            Ok(m) if m.len() > 256 << 20 => return Err(format!("{}: {} bytes is too large for a depth image", path.display(), m.len())),
-            Err(e) => return Err(format!("{}: {e}", path.display())),
+            Ok(m) if !m.is_file() => return Err(DepthError::NotRegular(path.to_owned())),
+            Ok(m) if m.len() > 256 << 20 => {
+                return Err(DepthError::TooLarge { path: path.to_owned(), why: format!("{} bytes is too large for a depth image", m.len()) });
+            }
+            Err(source) => return Err(DepthError::Io { path: path.to_owned(), source }),
             Ok(_) => {}
         }
         // By content, not by extension: a PNG named `.dat` is still a PNG.
         let open = || {
             image::ImageReader::open(path)
-                .map_err(|e| format!("{}: {e}", path.display()))?
+                .map_err(|source| DepthError::Io { path: path.to_owned(), source })?
                 .with_guessed_format()
-                .map_err(|e| format!("{}: {e}", path.display()))
+                .map_err(|source| DepthError::Io { path: path.to_owned(), source })
         };
         // The size from the header first: a small file may declare a huge image.
-        let (w, h) = open()?.into_dimensions().map_err(|e| format!("{}: not a readable PNG: {e}", path.display()))?;
+        let (w, h) = open()?.into_dimensions().map_err(|e| at(format!("not a readable PNG: {e}")))?;
         let side = crate::limits::MAX_DEPTH_IMAGE_SIDE_PX;
         if w > side || h > side {
-            return Err(format!("{}: a {w}×{h} px depth image: each side must be at most {side} px", path.display()));
+            return Err(DepthError::TooLarge { path: path.to_owned(), why: format!("a {w}×{h} px depth image: each side must be at most {side} px") });
         }
-        let img = open()?.decode().map_err(|e| format!("{}: not a readable PNG: {e}", path.display()))?;
+        let img = open()?.decode().map_err(|e| at(format!("not a readable PNG: {e}")))?;
         let luma = match img {
             image::DynamicImage::ImageLuma16(l) => l,
-            other => return Err(format!("{}: expected a 16-bit grayscale depth PNG, got {:?}", path.display(), other.color())),
+            other => return Err(at(format!("expected a 16-bit grayscale depth PNG, got {:?}", other.color()))),
         };
         Ok(Self { width: luma.width() as usize, height: luma.height() as usize, data: luma.into_raw() })
     }
 
     /// Writes a 16-bit grayscale PNG (millimetres).
-    pub fn write_png(&self, path: &Path) -> Result<(), String> {
-        let img = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(self.width as u32, self.height as u32, self.data.clone())
-            .ok_or_else(|| "image size does not match its data".to_string())?;
-        img.save(path).map_err(|e| format!("{}: {e}", path.display()))
+    pub fn write_png(&self, path: &Path) -> Result<(), DepthError> {
+        let img = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(self.width as u32, self.height as u32, self.data.clone()).ok_or(DepthError::Size)?;
+        img.save(path).map_err(|e| DepthError::Encode { path: path.to_owned(), why: e.to_string() })
     }
 }

@@ -18,5 +18,5 @@
 mod depth;
 mod pipeline;
 
-pub use depth::{DepthImage, Intrinsics};
+pub use depth::{DepthError, DepthImage, Intrinsics};
 pub use pipeline::{ObjectFeatures, VisionError, VisionParams, detect, write_debug_images};

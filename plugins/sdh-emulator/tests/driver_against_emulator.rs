@@ -14,7 +14,7 @@ use liftcell_sdh::sdh_wire::AsciiLine;
 use liftcell_sdh::settings::{Endpoint, Operator, SdhProtocol};
 use liftcell_sdh::tactile::TactileClient;
 use liftcell_sdh_emulator::{Emulator, EmulatorConfig, Faults, WorldClient};
-use liftcell_study::experiment::Experiment;
+use liftcell_study::rollouts::RolloutPlan;
 use std::io::{Read, Write};
 use std::path::Path;
 use std::sync::Arc;
@@ -284,7 +284,7 @@ fn the_real_world_protocol_runs_end_to_end_against_the_emulator() {
     let _serial = serial();
     let emu = emulator(true, Faults::default());
     let (s, feed) = real_scene(&emu, 500);
-    let r = Experiment { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 6, seed: 2019, backend: sdh_backend(&s).as_ref() }.rollouts(1, &|_| {});
+    let r = RolloutPlan { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 6, seed: 2019, backend: sdh_backend(&s).as_ref() }.rollouts(1, &|_| {});
     assert!(r.stopped.is_empty(), "{:?}", r.stopped);
     assert_eq!(r.records.len(), 6);
     assert!(r.records.iter().filter(|e| e.success).count() >= 4, "{:?}", r.records.iter().map(|e| e.reason).collect::<Vec<_>>());
@@ -307,8 +307,8 @@ fn a_link_lost_mid_run_ends_the_run_with_a_failed_episode_and_the_records_kept()
         let emu = emulator(true, Faults { disconnect_after: Some(n), ..Faults::default() });
         let (s, feed) = real_scene(&emu, 200);
         let start = Instant::now();
-        let r =
-            Experiment { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 50, seed: 2019, backend: sdh_backend(&s).as_ref() }.rollouts(2, &|_| {});
+        let r = RolloutPlan { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 50, seed: 2019, backend: sdh_backend(&s).as_ref() }
+            .rollouts(2, &|_| {});
         assert!(start.elapsed() < Duration::from_secs(60), "the run hung");
         assert_eq!(r.stopped.len(), 1, "the fault stops the study");
         assert!(r.stopped[0].1.contains("hand"), "{:?}", r.stopped);
@@ -331,7 +331,7 @@ fn over_temperature_and_a_blocked_axis_are_answers_not_panics() {
     let _serial = serial();
     let emu = emulator(true, Faults { over_temperature: true, ..Faults::default() });
     let (s, feed) = real_scene(&emu, 200);
-    let r = Experiment { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 3, seed: 1, backend: sdh_backend(&s).as_ref() }.rollouts(1, &|_| {});
+    let r = RolloutPlan { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 3, seed: 1, backend: sdh_backend(&s).as_ref() }.rollouts(1, &|_| {});
     assert_eq!(r.stopped.len(), 1);
     assert!(r.stopped[0].1.contains("E29"), "{:?}", r.stopped);
 
@@ -340,7 +340,7 @@ fn over_temperature_and_a_blocked_axis_are_answers_not_panics() {
     // episodes end with ordinary verdicts, nothing stops.
     let emu = emulator(true, Faults { blocked_axis: Some(1), ..Faults::default() });
     let (s, feed) = real_scene(&emu, 200);
-    let r = Experiment { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 2, seed: 1, backend: sdh_backend(&s).as_ref() }.rollouts(1, &|_| {});
+    let r = RolloutPlan { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 2, seed: 1, backend: sdh_backend(&s).as_ref() }.rollouts(1, &|_| {});
     assert!(r.stopped.is_empty(), "{:?}", r.stopped);
     assert_eq!(r.records.len(), 2);
     let pregrasp = liftcell_core::hand::thesis_rad_to_firmware_deg(&std::array::from_fn(|j| s.hand.pregrasp_rad[j]));
@@ -359,7 +359,7 @@ fn a_missing_hand_is_a_reported_fault() {
     sdh.reply_timeout_ms = 100;
     SdhPlugin::set_settings(&mut s, &sdh);
     let s = Arc::new(s);
-    let r = Experiment { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 5, seed: 1, backend: sdh_backend(&s).as_ref() }.rollouts(3, &|_| {});
+    let r = RolloutPlan { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 5, seed: 1, backend: sdh_backend(&s).as_ref() }.rollouts(3, &|_| {});
     assert!(r.records.len() <= 1);
     assert!(r.stopped[0].1.contains("cannot start the SDH backend"), "{:?}", r.stopped);
 }
@@ -379,7 +379,8 @@ fn every_controller_type_and_both_protocols_drive_the_cell() {
         sdh.controller = controller;
         SdhPlugin::set_settings(&mut s, &sdh);
         let s = Arc::new(s);
-        let r = Experiment { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 2, seed: 5, backend: sdh_backend(&s).as_ref() }.rollouts(1, &|_| {});
+        let r =
+            RolloutPlan { scene: &s, feed: &feed, algorithm: Algorithm::Lift, episodes: 2, seed: 5, backend: sdh_backend(&s).as_ref() }.rollouts(1, &|_| {});
         assert!(r.stopped.is_empty(), "{protocol:?}/{controller:?}: {:?}", r.stopped);
         assert_eq!(r.records.len(), 2);
         assert!(r.records.iter().any(|e| e.success), "{protocol:?}/{controller:?}: {:?}", r.records.iter().map(|e| e.reason).collect::<Vec<_>>());

@@ -179,21 +179,64 @@ pub fn rle_encode(texels: &[u16]) -> Vec<u16> {
     out
 }
 
+/// Why a DSACON32m payload does not decode.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum DecodeError {
+    /// A reply shorter than its layout.
+    #[error("{what} of {got} bytes, expected {expected}")]
+    Short {
+        /// Which reply.
+        what: &'static str,
+        /// Its length, bytes.
+        got: usize,
+        /// Its layout's length, bytes.
+        expected: usize,
+    },
+    /// A full frame's payload that is not a header and whole texel words.
+    #[error("full frame payload of {0} bytes")]
+    FramePayload(usize),
+    /// A full frame with another texel count than the six pads have.
+    #[error("full frame with {got} texels, expected {expected}")]
+    TexelCount {
+        /// Texels sent.
+        got: usize,
+        /// Texels of the six pads.
+        expected: usize,
+    },
+    /// A texel above the 12-bit range.
+    #[error("texel value {0} above 12 bits")]
+    TexelRange(u16),
+    /// A run-length unit that repeats nothing.
+    #[error("RLE unit with a repeat count of 0")]
+    RleZeroRun,
+    /// Run-length data past the texel count.
+    #[error("RLE data decodes to more than {0} texels")]
+    RleOverflow(usize),
+    /// Run-length data short of the texel count.
+    #[error("RLE data decodes to {got} texels, expected {expected}")]
+    RleShort {
+        /// Texels decoded.
+        got: usize,
+        /// Texels expected.
+        expected: usize,
+    },
+}
+
 /// Decodes run-length units into exactly `expected` texels, or says why not.
-pub fn rle_decode(units: &[u16], expected: usize) -> Result<Vec<u16>, String> {
+pub fn rle_decode(units: &[u16], expected: usize) -> Result<Vec<u16>, DecodeError> {
     let mut out = Vec::with_capacity(expected);
     for &u in units {
         let n = usize::from(u >> 12);
         if n == 0 {
-            return Err("RLE unit with a repeat count of 0".into());
+            return Err(DecodeError::RleZeroRun);
         }
         if out.len() + n > expected {
-            return Err(format!("RLE data decodes to more than {expected} texels"));
+            return Err(DecodeError::RleOverflow(expected));
         }
         out.extend(std::iter::repeat_n(u & TEXEL_MAX, n));
     }
     if out.len() != expected {
-        return Err(format!("RLE data decodes to {} texels, expected {expected}", out.len()));
+        return Err(DecodeError::RleShort { got: out.len(), expected });
     }
     Ok(out)
 }
@@ -234,9 +277,9 @@ impl FullFrame {
     }
 
     /// Decodes packet 0x00's payload.
-    pub fn decode(payload: &[u8]) -> Result<Self, String> {
+    pub fn decode(payload: &[u8]) -> Result<Self, DecodeError> {
         if payload.len() < 5 || !(payload.len() - 5).is_multiple_of(2) {
-            return Err(format!("full frame payload of {} bytes", payload.len()));
+            return Err(DecodeError::FramePayload(payload.len()));
         }
         let timestamp_ms = u32::from_le_bytes([payload[0], payload[1], payload[2], payload[3]]);
         let rle = payload[4] & 1 != 0;
@@ -246,10 +289,10 @@ impl FullFrame {
         } else if words.len() == NUM_TEXELS {
             words
         } else {
-            return Err(format!("full frame with {} texels, expected {NUM_TEXELS}", words.len()));
+            return Err(DecodeError::TexelCount { got: words.len(), expected: NUM_TEXELS });
         };
         if let Some(v) = texels.iter().find(|&&v| v > TEXEL_MAX) {
-            return Err(format!("texel value {v} above 12 bits"));
+            return Err(DecodeError::TexelRange(*v));
         }
         let off = matrix_offsets();
         let pads = std::array::from_fn(|m| {
@@ -300,9 +343,9 @@ impl ControllerInfo {
     }
 
     /// From payload bytes (at least 18).
-    pub fn decode(p: &[u8]) -> Result<Self, String> {
+    pub fn decode(p: &[u8]) -> Result<Self, DecodeError> {
         if p.len() < 18 {
-            return Err(format!("controller info of {} bytes, expected 18", p.len()));
+            return Err(DecodeError::Short { what: "controller info", got: p.len(), expected: 18 });
         }
         Ok(Self {
             error: u16::from_le_bytes([p[0], p[1]]),
@@ -350,9 +393,9 @@ impl SensorInfo {
     }
 
     /// From payload bytes.
-    pub fn decode(p: &[u8]) -> Result<Self, String> {
+    pub fn decode(p: &[u8]) -> Result<Self, DecodeError> {
         if p.len() < 12 {
-            return Err(format!("sensor info of {} bytes, expected 12", p.len()));
+            return Err(DecodeError::Short { what: "sensor info", got: p.len(), expected: 12 });
         }
         Ok(Self {
             error: u16::from_le_bytes([p[0], p[1]]),
@@ -415,9 +458,9 @@ impl MatrixInfo {
     }
 
     /// From payload bytes.
-    pub fn decode(p: &[u8]) -> Result<Self, String> {
+    pub fn decode(p: &[u8]) -> Result<Self, DecodeError> {
         if p.len() < 52 {
-            return Err(format!("matrix info of {} bytes, expected 52", p.len()));
+            return Err(DecodeError::Short { what: "matrix info", got: p.len(), expected: 52 });
         }
         let f = |i: usize| f32::from_le_bytes([p[i], p[i + 1], p[i + 2], p[i + 3]]);
         Ok(Self {
@@ -462,9 +505,9 @@ impl SensitivityInfo {
     }
 
     /// From payload bytes.
-    pub fn decode(p: &[u8]) -> Result<Self, String> {
+    pub fn decode(p: &[u8]) -> Result<Self, DecodeError> {
         if p.len() < 11 {
-            return Err(format!("sensitivity info of {} bytes, expected 11", p.len()));
+            return Err(DecodeError::Short { what: "sensitivity info", got: p.len(), expected: 11 });
         }
         let f = |i: usize| f32::from_le_bytes([p[i], p[i + 1], p[i + 2], p[i + 3]]);
         Ok(Self { error: u16::from_le_bytes([p[0], p[1]]), flags: p[2], current: f(3), factory: f(7) })
@@ -562,8 +605,9 @@ mod tests {
         let units = rle_encode(&zeros);
         assert_eq!(units.len(), NUM_TEXELS.div_ceil(15), "long runs compress 15:1");
         assert_eq!(rle_decode(&units, NUM_TEXELS).unwrap(), zeros);
-        assert!(rle_decode(&[0x0005], 10).unwrap_err().contains("count of 0"));
-        assert!(rle_decode(&[0xF005], 10).unwrap_err().contains("more than 10"));
+        assert_eq!(rle_decode(&[0x0005], 10), Err(DecodeError::RleZeroRun));
+        assert_eq!(rle_decode(&[0xF005], 10), Err(DecodeError::RleOverflow(10)));
+        assert_eq!(rle_decode(&[0x2005], 10), Err(DecodeError::RleShort { got: 2, expected: 10 }));
     }
 
     #[test]

@@ -23,6 +23,9 @@ pub enum TactileError {
     /// A reply that does not make sense.
     #[error("tactile controller: {0}")]
     Protocol(String),
+    /// A reply that does not decode.
+    #[error("tactile controller: {0}")]
+    Decode(#[from] liftcell_sdh_wire::dsa_wire::DecodeError),
 }
 
 /// A connected DSACON32m.
@@ -88,19 +91,19 @@ impl TactileClient {
     /// Controller info.
     pub fn controller_info(&mut self) -> Result<ControllerInfo, TactileError> {
         let p = self.request(id::CONTROLLER_INFO, Vec::new())?;
-        ControllerInfo::decode(&p.payload).map_err(TactileError::Protocol)
+        ControllerInfo::decode(&p.payload).map_err(TactileError::Decode)
     }
 
     /// Sensor info.
     pub fn sensor_info(&mut self) -> Result<SensorInfo, TactileError> {
         let p = self.request(id::SENSOR_INFO, Vec::new())?;
-        SensorInfo::decode(&p.payload).map_err(TactileError::Protocol)
+        SensorInfo::decode(&p.payload).map_err(TactileError::Decode)
     }
 
     /// Matrix info of matrix `m`.
     pub fn matrix_info(&mut self, m: u8) -> Result<MatrixInfo, TactileError> {
         let p = self.request(id::MATRIX_INFO, vec![m])?;
-        MatrixInfo::decode(&p.payload).map_err(TactileError::Protocol)
+        MatrixInfo::decode(&p.payload).map_err(TactileError::Decode)
     }
 
     /// Checks the sensor layout against the six pads liftcell expects.

@@ -127,7 +127,7 @@ pub fn force_sweep(
     scales: &[f64],
     backend: &BackendInstaller,
     progress: &(dyn Fn() + Sync),
-) -> Result<Vec<EpisodeRecord>, String> {
+) -> Result<Vec<EpisodeRecord>, StudyError> {
     let jobs: Vec<(f64, f64)> = forces.iter().flat_map(|&f| scales.iter().map(move |&sc| (f, sc))).collect();
     jobs.par_iter()
         .map(|&(force_n, scale)| {
@@ -135,7 +135,7 @@ pub fn force_sweep(
             let mut app = CellBuilder::new(scene.clone(), feed, vec![ForcePolicy::Fixed { force_n }]).rollout(0).episodes(1).seed(0).build(backend);
             let r = run_cell(&mut app, |_| {}).into_iter().next();
             progress();
-            r.ok_or_else(|| format!("the episode at {force_n} N, scale {scale} gave no record (skipped or stopped by its backend)"))
+            r.ok_or_else(|| StudyError::MinForce(format!("the episode at {force_n} N, scale {scale} gave no record (skipped or stopped by its backend)")))
         })
         .collect()
 }

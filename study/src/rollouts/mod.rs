@@ -1,10 +1,10 @@
-//! Experiments: roll-outs in parallel, their checkpoints, the minimal holding force and the
+//! A study's roll-outs: run in parallel, their checkpoints, the minimal holding force and the
 //! metrics of a run.
 //!
 //! Each roll-out is its own cell (its own world, learner and random stream), so roll-outs run
 //! on as many threads as rayon has and the results do not depend on how many that is.
 //!
-//! * here: [`RunResult`] and the runners ([`Experiment::rollouts`], [`Experiment::range`]), merging
+//! * here: [`RunResult`] and the runners ([`RolloutPlan::rollouts`], [`RolloutPlan::range`]), merging
 //!   shards ([`merge_runs`]) and seeds ([`pool_seeds`]);
 //! * [`checkpoint`]: per-roll-out checkpoints and the run's fingerprint;
 //! * [`min_force`]: the minimal holding force and force sweeps;
@@ -63,11 +63,11 @@ pub struct RunResult {
     pub learners: Vec<Vec<GraspLearner>>,
 }
 
-/// One experiment: roll-outs of `episodes` episodes of one algorithm at one seed, on one
-/// backend. Roll-out `r` always uses stream `r` of the seed, so a study split into ranges and
+/// What every roll-out of a study runs: `episodes` episodes of one algorithm at one seed, on
+/// one backend. Roll-out `r` always uses stream `r` of the seed, so a study split into ranges and
 /// merged ([`merge_runs`]) is the study run whole.
 #[derive(Clone, Copy)]
-pub struct Experiment<'a> {
+pub struct RolloutPlan<'a> {
     /// The scene.
     pub scene: &'a Arc<Scene>,
     /// Its resolved feed.
@@ -82,7 +82,7 @@ pub struct Experiment<'a> {
     pub backend: &'a BackendInstaller,
 }
 
-impl Experiment<'_> {
+impl RolloutPlan<'_> {
     /// Runs roll-outs `0..rollouts`. `progress(rollout)` is called after every finished
     /// episode.
     pub fn rollouts(&self, rollouts: usize, progress: &(dyn Fn(usize) + Sync)) -> RunResult {
@@ -315,14 +315,14 @@ pub fn fresh_policies(algorithm: Algorithm, types: &[FeedType]) -> Vec<ForcePoli
         .collect()
 }
 
-impl Experiment<'_> {
+impl RolloutPlan<'_> {
     fn run(
         &self,
         range: std::ops::Range<usize>,
         progress: &(dyn Fn(usize) + Sync),
         checkpoints: Option<(&Checkpoints, &str, Vec<Option<liftcell_core::cell::CellSnapshot>>)>,
     ) -> RunResult {
-        let Experiment { scene, feed, algorithm, episodes, seed, backend } = *self;
+        let RolloutPlan { scene, feed, algorithm, episodes, seed, backend } = *self;
         let first = range.start;
         let mut types = feed.to_vec();
         for t in &mut types {
