@@ -602,7 +602,7 @@ pub fn check_ticks(ticks: &[TickRecord]) -> Result<(), (usize, String)> {
             return Err((line, format!("{} link poses, the recording's first has {links}", t.links.len())));
         }
         if t.links.iter().chain(t.object_pose.iter()).flatten().any(|v| !v.is_finite()) {
-            return Err((line, format!("a link or object pose that is not finite")));
+            return Err((line, "a link or object pose that is not finite".to_string()));
         }
     }
     Ok(())
