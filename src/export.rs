@@ -75,7 +75,7 @@ impl<W: std::io::Write + std::io::Seek> Out<W> {
 /// write); returns the number of messages. The messages are the live
 /// bridge's ([`liftcell_ros2::topics`]), stamped with the tick's time.
 pub fn export_mcap(dir: &Path, rec: &Recorded, scene: &Scene, out: &mut std::fs::File) -> Result<u32, ExportError> {
-    let names = CellNames::of_urdf(&scene.urdf_path()).map_err(ExportError::Hand)?;
+    let names = CellNames::of_urdf(&scene.urdf_path()).map_err(|e| ExportError::Hand(e.to_string()))?;
     let w = mcap::Writer::new(std::io::BufWriter::new(out))?;
     let mut o = Out { w, channels: BTreeMap::new(), schema_ids: BTreeMap::new(), sequence: 0 };
     for name in liftcell_ros2::msgs::types::ALL {

@@ -122,7 +122,10 @@ failed_from!(
     liftcell::view::ViewError,
     liftcell::export::ExportError,
     liftcell_core::record::RecordingError,
-    liftcell::tools::TraceError
+    liftcell::tools::TraceError,
+    liftcell_sdh_emulator::EmulatorError,
+    liftcell_core::food::PluginError,
+    liftcell_ros2::Ros2Error
 );
 
 #[derive(Parser)]
@@ -682,16 +685,13 @@ fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
             return Err(Failure::Refused(format!("{flag}: {m}")));
         }
     }
-    if !(camera_rate.is_finite() && (0.1..=1000.0).contains(&camera_rate)) {
-        return Err(Failure::Refused(format!("--camera-rate: must be in [0.1, 1000] Hz, got {camera_rate}")));
-    }
+    flag_in("--camera-rate", camera_rate, liftcell_core::limits::CAMERA_RATE_HZ)?;
     let camera_scene = s.clone();
     let emu =
-        Emulator::start(EmulatorConfig { scene: s, pads, hand_port: port_hand, tactile_port: port_tactile, world_port: port_world, lockstep, faults, seed })
-            .map_err(anyhow::Error::msg)?;
+        Emulator::start(EmulatorConfig { scene: s, pads, hand_port: port_hand, tactile_port: port_tactile, world_port: port_world, lockstep, faults, seed })?;
     #[cfg(feature = "ros2")]
     let _camera = if ros2_camera {
-        let domain = liftcell_core::scene::ros_domain(camera_domain).map_err(|e| anyhow::anyhow!("--camera-domain: {e}"))?;
+        let domain = liftcell_core::scene::ros_domain(camera_domain).map_err(|e| Failure::Refused(format!("--camera-domain: {e}")))?;
         let config = liftcell_ros2::node::CameraNodeConfig {
             domain,
             depth: camera_depth_topic.clone(),
@@ -699,7 +699,7 @@ fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
             rate_hz: camera_rate,
             reliable: camera_reliable,
         };
-        let node = liftcell::ros2::emulator_camera(&camera_scene, emu.support_watch(), config).map_err(anyhow::Error::msg)?;
+        let node = liftcell::ros2::emulator_camera(&camera_scene, emu.support_watch(), config)?;
         out!(
             "sdh-emulator: camera on ROS 2 domain {domain}: {camera_depth_topic}, {camera_info_topic} at {camera_rate} Hz ({})",
             if camera_reliable { "reliable" } else { "best effort" }
@@ -729,7 +729,7 @@ fn sdh_emulator(args: SdhEmulatorArgs) -> Result<()> {
 fn probe_plugin(args: ProbePluginArgs) -> Result<()> {
     let ProbePluginArgs { path } = args;
     // The child side of `probe_plugin`: load without probing again.
-    liftcell::foods().load_plugin(&path).map(|_| ()).map_err(Failure::Probe)
+    liftcell::foods().load_plugin(&path).map(|_| ()).map_err(|e| Failure::Probe(e.to_string()))
 }
 
 fn plugins(args: PluginsArgs) -> Result<()> {

@@ -13,7 +13,7 @@ pub fn emulator_camera(
     scene: &Scene,
     watch: liftcell_sdh_emulator::SupportWatch,
     config: liftcell_ros2::node::CameraNodeConfig,
-) -> Result<liftcell_ros2::node::CameraNode, String> {
+) -> Result<liftcell_ros2::node::CameraNode, liftcell_ros2::Ros2Error> {
     use rand::SeedableRng;
     let camera = liftcell_sim_rapier::camera::DepthCamera::new(&scene.camera);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(scene.experiment.seed);

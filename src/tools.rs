@@ -60,7 +60,7 @@ pub fn probe_plugin(path: &Path) -> Result<(), String> {
 /// Loads every liftcell food plugin found in `dirs` into `registry` (a library in two folders,
 /// as cargo leaves it in `target/release` and its `deps/`, counts once); returns what was
 /// refused, and why.
-pub fn scan_plugins(registry: &mut FoodRegistry, dirs: &[PathBuf]) -> Vec<String> {
+pub fn scan_plugins(registry: &mut FoodRegistry, dirs: &[PathBuf]) -> Vec<liftcell_core::food::PluginError> {
     let suffix = std::env::consts::DLL_SUFFIX;
     let mut seen = std::collections::BTreeSet::new();
     let mut refused = Vec::new();

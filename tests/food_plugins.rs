@@ -32,7 +32,7 @@ fn the_bell_pepper_loads_from_its_shared_library() {
 #[test]
 fn a_plugin_built_against_another_abi_is_refused_with_both_versions() {
     let path = find_plugin(Path::new("liftcell_test_food_wrong_abi")).expect("the fixture is built with the workspace");
-    let err = liftcell::foods().load_plugin(&path).unwrap_err();
+    let err = liftcell::foods().load_plugin(&path).unwrap_err().to_string();
     assert!(err.contains("food ABI version 2") && err.contains("speaks version 1"), "{err}");
 }
 
@@ -42,7 +42,7 @@ fn files_that_are_not_plugins_are_refused_without_a_panic() {
     std::fs::create_dir_all(&dir).unwrap();
     let garbage = dir.join(liftcell_food_abi::plugin_file_name("garbage"));
     std::fs::write(&garbage, b"not a shared library").unwrap();
-    let err = liftcell::foods().load_plugin(&garbage).unwrap_err();
+    let err = liftcell::foods().load_plugin(&garbage).unwrap_err().to_string();
     assert!(err.contains("cannot load food plugin"), "{err}");
     assert!(liftcell::foods().load_plugin(&dir.join("missing.so")).is_err());
 }
@@ -60,16 +60,22 @@ fn a_descriptor_with_bad_values_is_refused_field_by_field() {
         friction: 0.5,
         ..FoodDescriptor::TEMPLATE
     };
-    let err = liftcell_core::food::PluginFoodType::from_descriptor(&d, Path::new("odd.so")).unwrap_err();
+    let err = liftcell_core::food::PluginFoodType::from_descriptor(&d, Path::new("odd.so")).unwrap_err().to_string().to_string();
     for field in ["descriptor.mass", "descriptor.learning.actions.n", "descriptor.max_grasp_force_n"] {
         assert!(err.contains(field), "{field} not named in: {err}");
     }
     // Vision settings that used to overflow or never return.
     let huge = FoodDescriptor { vision_median_window_px: u32::MAX, vision_open_iterations: u32::MAX, ..d };
-    let err = liftcell_core::food::PluginFoodType::from_descriptor(&huge, Path::new("huge.so")).unwrap_err();
+    let err = liftcell_core::food::PluginFoodType::from_descriptor(&huge, Path::new("huge.so")).unwrap_err().to_string().to_string();
     assert!(err.contains("vision.median_window_px") && err.contains("vision.open_iterations"), "{err}");
     let bad_shape = FoodDescriptor { shape: 9, ..d };
-    assert!(liftcell_core::food::PluginFoodType::from_descriptor(&bad_shape, Path::new("odd.so")).unwrap_err().contains("unknown shape family 9"));
+    assert!(
+        liftcell_core::food::PluginFoodType::from_descriptor(&bad_shape, Path::new("odd.so"))
+            .unwrap_err()
+            .to_string()
+            .to_string()
+            .contains("unknown shape family 9")
+    );
 }
 
 #[test]
@@ -155,7 +161,7 @@ fn a_plugin_may_not_shadow_a_compiled_in_type() {
     let mut reg = liftcell::foods();
     reg.register(Arc::new(FakePepper));
     let path = find_plugin(Path::new("liftcell_food_bell_pepper")).unwrap();
-    let err = reg.load_plugin(&path).unwrap_err();
+    let err = reg.load_plugin(&path).unwrap_err().to_string();
     assert!(err.contains("would replace the compiled-in `bell-pepper`"), "{err}");
     assert_eq!(reg.get("bell-pepper").unwrap().version(), "compiled");
 }

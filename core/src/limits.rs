@@ -97,6 +97,8 @@ pub const SOFT_NODES: u64 = 5_000;
 /// contour search need an interior).
 pub const MIN_IMAGE_SIDE_PX: u32 = 8;
 
+/// Frame rate of the emulator's ROS 2 camera node.
+pub const CAMERA_RATE_HZ: Range = Range::new(0.1, 1000.0, "Hz");
 /// Entries one food type's inner value table may have (outer states × grasp-force bins ×
 /// disturbance bins × actions): 50 million f64 entries, with their traces, are about 0.8 GB.
 pub const INNER_ENTRIES: u64 = 50_000_000;

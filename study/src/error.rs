@@ -23,6 +23,9 @@ pub enum StudyError {
     /// A scene that asks for ROS 2 where it cannot be had (not built in, no camera, no domain).
     #[error("{0}")]
     Ros2(String),
+    /// The DDS stack refused the scene's camera or live topics.
+    #[error("{0}")]
+    Dds(#[from] liftcell_ros2::Ros2Error),
     /// Reading or writing a file failed.
     #[error("writing {path}: {source}")]
     Io {

@@ -46,7 +46,7 @@ pub fn backends() -> Backends {
 /// rows on the live topic).
 pub fn installer(scene: &Scene, feed: &[FeedType], algorithm: Algorithm) -> Result<Box<BackendInstaller>, StudyError> {
     let backend = backends().installer(scene)?;
-    ros2::extend(scene, feed, algorithm, backend).map_err(StudyError::Ros2)
+    ros2::extend(scene, feed, algorithm, backend)
 }
 
 /// The food types compiled into liftcell (lettuce, courgette); run-time plugins are loaded

@@ -2,6 +2,7 @@
 //! to each roll-out's cell ([`extend`]). The DDS stack is the `ros2` cargo feature; without
 //! it a scene that asks for ROS 2 is refused with what to build.
 
+use crate::StudyError;
 use liftcell_core::backend::BackendInstaller;
 use liftcell_core::learn::Algorithm;
 use liftcell_core::scene::{FeatureSource, FeedType, Scene};
@@ -16,14 +17,14 @@ pub fn wanted(scene: &Scene) -> bool {
 /// camera is one camera: its cells run one at a time (the installer becomes exclusive).
 #[cfg(feature = "ros2")]
 #[allow(clippy::boxed_local, reason = "the installer comes boxed from the registry and goes back boxed; the build without ROS 2 has the same signature")]
-pub fn extend(scene: &Scene, feed: &[FeedType], algorithm: Algorithm, backend: Box<BackendInstaller>) -> Result<Box<BackendInstaller>, String> {
+pub fn extend(scene: &Scene, feed: &[FeedType], algorithm: Algorithm, backend: Box<BackendInstaller>) -> Result<Box<BackendInstaller>, StudyError> {
     use liftcell_core::scene::ros_domain;
     use liftcell_ros2::camera::{CameraLink, Ros2CameraPlugin};
     use liftcell_ros2::live::{EpisodeRow, LiveLink, LivePlugin};
     use std::sync::Arc;
     let mut backend = *backend;
     if let (Some(cam), FeatureSource::Vision) = (scene.camera.source.ros2(), scene.features) {
-        let domain = ros_domain(cam.domain).map_err(|e| format!("camera.source.domain: {e}"))?;
+        let domain = ros_domain(cam.domain).map_err(|e| StudyError::Ros2(format!("camera.source.domain: {e}")))?;
         let link = Arc::new(CameraLink::open(cam, domain)?);
         link.warm_up()?;
         backend = backend.and_then(move |app: &mut bevy_app::App| {
@@ -32,7 +33,7 @@ pub fn extend(scene: &Scene, feed: &[FeedType], algorithm: Algorithm, backend: B
         backend.exclusive = true;
     }
     if let Some(live) = &scene.live {
-        let domain = ros_domain(live.domain).map_err(|e| format!("live.domain: {e}"))?;
+        let domain = ros_domain(live.domain).map_err(|e| StudyError::Ros2(format!("live.domain: {e}")))?;
         let urdf = scene.urdf_path();
         let names = liftcell_ros2::topics::CellNames::of_urdf(&urdf)?;
         let kinematics = liftcell_core::kinematics::HandKinematics::cached(&urdf).ok().map(|k| (k, names.links.clone()));
@@ -49,13 +50,13 @@ pub fn extend(scene: &Scene, feed: &[FeedType], algorithm: Algorithm, backend: B
 
 /// Without the DDS stack: a scene that needs it is refused with what to build.
 #[cfg(not(feature = "ros2"))]
-pub fn extend(scene: &Scene, _feed: &[FeedType], _algorithm: Algorithm, backend: Box<BackendInstaller>) -> Result<Box<BackendInstaller>, String> {
+pub fn extend(scene: &Scene, _feed: &[FeedType], _algorithm: Algorithm, backend: Box<BackendInstaller>) -> Result<Box<BackendInstaller>, StudyError> {
     if wanted(scene) {
-        return Err(format!(
+        return Err(StudyError::Ros2(format!(
             "{} asks for ROS 2 ({}), but this liftcell was built without it: build with `cargo build --release --features ros2`",
             scene.source.display(),
             if scene.live.is_some() { "live topics" } else { "a ROS 2 camera" }
-        ));
+        )));
     }
     Ok(backend)
 }

@@ -14,7 +14,7 @@
 
 mod plugin;
 
-pub use plugin::PluginFoodType;
+pub use plugin::{PluginError, PluginFoodType};
 
 use crate::error::Issues;
 use crate::learn::{Discretiser, LearnerRanges};
@@ -521,24 +521,21 @@ impl FoodRegistry {
     /// Loads a run-time plugin and registers its type; returns the type's name. Errors
     /// say what is wrong with the file (not a library, no entry point, another ABI version,
     /// invalid values), never panic.
-    pub fn load_plugin(&mut self, path: &Path) -> Result<String, String> {
+    pub fn load_plugin(&mut self, path: &Path) -> Result<String, PluginError> {
         // A FIFO or a device would block the loader (dlopen reads it), a folder is no library.
         match std::fs::metadata(path) {
-            Ok(m) if !m.is_file() => return Err(format!("food plugin {}: not a regular file", path.display())),
-            Err(e) => return Err(format!("food plugin {}: {e}", path.display())),
+            Ok(m) if !m.is_file() => return Err(PluginError::NotRegular(path.to_owned())),
+            Err(source) => return Err(PluginError::Io { path: path.to_owned(), source }),
             Ok(_) => {}
         }
         let already = self.types.iter().any(|(_, o)| matches!(o, FoodOrigin::Plugin(p) if p == path));
         if !already && let Some(probe) = &self.probe {
-            probe(path)?;
+            probe(path).map_err(PluginError::Probed)?;
         }
         let food = PluginFoodType::load(path)?;
         let name = food.name().to_owned();
         if self.types.iter().any(|(t, o)| t.name() == name && matches!(o, FoodOrigin::CompiledIn)) {
-            return Err(format!(
-                "food plugin {}: its type `{name}` would replace the compiled-in `{name}`; a plugin may not shadow a compiled-in type (rename the plugin's type)",
-                path.display()
-            ));
+            return Err(PluginError::Shadows { path: path.to_owned(), name });
         }
         self.insert(Arc::new(food), FoodOrigin::Plugin(path.to_owned()));
         Ok(name)

@@ -15,16 +15,55 @@ pub struct PluginFoodType {
     path: PathBuf,
 }
 
+/// Why a run-time food plugin is not loaded. Each says which library.
+#[derive(Debug, thiserror::Error)]
+pub enum PluginError {
+    /// A FIFO, a device or a folder where the library should be.
+    #[error("food plugin {}: not a regular file", .0.display())]
+    NotRegular(PathBuf),
+    /// The file cannot be read.
+    #[error("food plugin {}: {source}", path.display())]
+    Io {
+        /// The library.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The probe in a child process refused it (it crashed, hung or failed to load there);
+    /// the probe's own message.
+    #[error("{0}")]
+    Probed(String),
+    /// Not a liftcell food plugin: no library, no entry point, another ABI version.
+    #[error("{0}")]
+    Load(#[from] abi::LoadError),
+    /// Its descriptor holds values the cell cannot use.
+    #[error("food plugin {}: {why}", path.display())]
+    Descriptor {
+        /// The library.
+        path: PathBuf,
+        /// What is wrong (the field and the value).
+        why: String,
+    },
+    /// Its type has the name of a compiled-in type.
+    #[error("food plugin {}: its type `{name}` would replace the compiled-in `{name}`; a plugin may not shadow a compiled-in type (rename the plugin's type)", path.display())]
+    Shadows {
+        /// The library.
+        path: PathBuf,
+        /// The type's name.
+        name: String,
+    },
+}
+
 impl PluginFoodType {
     /// Loads and checks the plugin at `path`.
-    pub fn load(path: &Path) -> Result<Self, String> {
-        let loaded = abi::load(path).map_err(|e| e.to_string())?;
+    pub fn load(path: &Path) -> Result<Self, PluginError> {
+        let loaded = abi::load(path)?;
         Self::from_descriptor(&loaded.descriptor, path)
     }
 
     /// Converts and validates a descriptor.
-    pub fn from_descriptor(d: &abi::FoodDescriptor, path: &Path) -> Result<Self, String> {
-        let fail = |what: String| format!("food plugin {}: {what}", path.display());
+    pub fn from_descriptor(d: &abi::FoodDescriptor, path: &Path) -> Result<Self, PluginError> {
+        let fail = |why: String| PluginError::Descriptor { path: path.to_owned(), why };
         let name = d.name.as_str().map_err(|e| fail(format!("name: {e}")))?.to_owned();
         if name.is_empty() {
             return Err(fail("name is empty".into()));
@@ -46,7 +85,7 @@ impl PluginFoodType {
         let features = d.features[..count]
             .iter()
             .map(|f| Ok(FeatureBins { name: f.name.as_str().map_err(|e| fail(format!("feature name: {e}")))?.to_owned(), bins: bins(&f.bins) }))
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, PluginError>>()?;
         let spec = FoodSpec {
             name,
             shape,

@@ -21,6 +21,7 @@
 //! best effort (sensor data QoS) and reliable alike, and keeps at most one frame of each
 //! topic in memory however fast the driver publishes.
 
+use crate::Ros2Error;
 use crate::frames::depth_frame;
 use crate::msgs::{CameraInfo, Image, StringMsg};
 use bevy_app::{App, Plugin};
@@ -57,9 +58,9 @@ pub struct Frame {
 }
 
 /// An absolute topic as the client's name: namespace and base name.
-pub(crate) fn ros_name(topic: &str) -> Result<Name, String> {
-    let (ns, base) = topic.rsplit_once('/').ok_or_else(|| format!("`{topic}` is not an absolute topic name"))?;
-    Name::new(if ns.is_empty() { "/" } else { ns }, base).map_err(|e| format!("`{topic}`: {e:?}"))
+pub(crate) fn ros_name(topic: &str) -> Result<Name, Ros2Error> {
+    let (ns, base) = topic.rsplit_once('/').ok_or_else(|| Ros2Error::Name(format!("`{topic}` is not an absolute topic name")))?;
+    Name::new(if ns.is_empty() { "/" } else { ns }, base).map_err(|e| Ros2Error::Name(format!("`{topic}`: {e:?}")))
 }
 
 /// `pkg/msg/Name` as the client's type name.
@@ -72,16 +73,16 @@ pub(crate) fn type_name(ty: &str) -> MessageTypeName {
 
 impl CameraLink {
     /// Subscribes to the camera's topics on `domain`.
-    pub fn open(config: &Ros2Camera, domain: u16) -> Result<Self, String> {
+    pub fn open(config: &Ros2Camera, domain: u16) -> Result<Self, Ros2Error> {
         let mut node = crate::dds::node(domain, "camera_source")?;
         let qos = QosProfile::subscription_default().reliability_best_effort().durability(Durability::Volatile).history(History::KeepLast { depth: 1 });
         let image_topic = crate::dds::topic(&mut node, &config.depth, crate::msgs::types::IMAGE, &qos)?;
         let info_topic = crate::dds::topic(&mut node, &config.info, crate::msgs::types::CAMERA_INFO, &qos)?;
-        let image = node.create_subscription::<Image>(&image_topic, Some(qos.clone())).map_err(|e| format!("{}: {e:?}", config.depth))?;
-        let info = node.create_subscription::<CameraInfo>(&info_topic, Some(qos.clone())).map_err(|e| format!("{}: {e:?}", config.info))?;
+        let image = node.create_subscription::<Image>(&image_topic, Some(qos.clone())).map_err(|e| Ros2Error::Dds(format!("{}: {e:?}", config.depth)))?;
+        let info = node.create_subscription::<CameraInfo>(&info_topic, Some(qos.clone())).map_err(|e| Ros2Error::Dds(format!("{}: {e:?}", config.info)))?;
         let request_qos = QosProfile::publisher_default().durability(Durability::Volatile).history(History::KeepLast { depth: 10 });
         let request_topic = crate::dds::topic(&mut node, crate::topics::CAMERA_REQUEST, crate::msgs::types::STRING, &request_qos)?;
-        let request = node.create_publisher::<StringMsg>(&request_topic, None).map_err(|e| format!("{e:?}"))?;
+        let request = node.create_publisher::<StringMsg>(&request_topic, None).map_err(|e| Ros2Error::Dds(format!("{e:?}")))?;
         Ok(Self {
             config: config.clone(),
             _node: Mutex::new(node),
@@ -95,7 +96,7 @@ impl CameraLink {
     /// Waits until the driver is discovered and a frame of any age has arrived (bounded by
     /// `timeout_s`), so that the first episode's waits are one frame long, not a DDS
     /// discovery: a real hand's dead-man timer would otherwise stop it while the cell waits.
-    pub fn warm_up(&self) -> Result<(), String> {
+    pub fn warm_up(&self) -> Result<(), Ros2Error> {
         let start = Instant::now();
         let timeout = Duration::from_secs_f64(self.config.timeout_s);
         loop {
@@ -106,10 +107,10 @@ impl CameraLink {
                 }
             }
             if start.elapsed() >= timeout {
-                return Err(format!(
+                return Err(Ros2Error::Camera(format!(
                     "camera: no frame arrived on {} within timeout_s = {} s (is the driver running on this DDS domain? `ros2 topic hz {}` shows it)",
                     self.config.depth, self.config.timeout_s, self.config.depth
-                ));
+                )));
             }
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -125,7 +126,7 @@ impl CameraLink {
     /// The first usable frame captured after `after_ns` (by its header stamp), no older than
     /// `max_age_s` when taken; an error after `timeout_s` without one, with the last reason a
     /// frame was not used.
-    pub fn wait_frame(&self, after_ns: u64) -> Result<Frame, String> {
+    pub fn wait_frame(&self, after_ns: u64) -> Result<Frame, Ros2Error> {
         let start = Instant::now();
         let timeout = Duration::from_secs_f64(self.config.timeout_s);
         let max_age_ns = (self.config.max_age_s * 1e9) as u64;
@@ -175,7 +176,7 @@ impl CameraLink {
                     (_, Some(p)) => format!("no usable frame on {} ({frames_seen} seen; the last: {p})", self.config.depth),
                     (_, None) => format!("no usable frame on {}", self.config.depth),
                 };
-                return Err(format!("camera lost: {why} within timeout_s = {} s", self.config.timeout_s));
+                return Err(Ros2Error::Camera(format!("camera lost: {why} within timeout_s = {} s", self.config.timeout_s)));
             }
             std::thread::sleep(Duration::from_millis(1));
         }
@@ -232,7 +233,7 @@ pub fn take_reference(
                 *r = Some((object.generation, frame));
             }
         }
-        Err(e) => fault.0 = Some(e),
+        Err(e) => fault.0 = Some(e.to_string()),
     }
 }
 
@@ -271,6 +272,6 @@ pub fn take_object(
                 stamps_ns: Some([reference.stamp_ns, frame.stamp_ns]),
             };
         }
-        Err(e) => fault.0 = Some(e),
+        Err(e) => fault.0 = Some(e.to_string()),
     }
 }

@@ -26,15 +26,44 @@ pub mod live;
 #[cfg(feature = "dds")]
 pub mod node;
 
+/// Why the cell could not speak ROS 2, or a message could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum Ros2Error {
+    /// DDS refused a domain participant, a node, a topic, a publisher or a subscription.
+    #[error("{0}")]
+    Dds(String),
+    /// A topic name that is not an absolute ROS 2 name.
+    #[error("{0}")]
+    Name(String),
+    /// The camera sent no usable frame within its timeout.
+    #[error("{0}")]
+    Camera(String),
+    /// A publisher or node thread could not be started.
+    #[error("{what} thread: {source}")]
+    Thread {
+        /// Which thread.
+        what: &'static str,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A message that does not encode or decode as CDR.
+    #[error("{0}")]
+    Cdr(String),
+    /// The hand's URDF cannot be read for the topic and link names.
+    #[error("{0}")]
+    Urdf(String),
+}
+
 #[cfg(feature = "dds")]
 mod dds {
+    use super::Ros2Error;
     use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions};
 
     /// A ROS 2 node on `domain` named `name` (in the `/liftcell` namespace).
-    pub fn node(domain: u16, name: &str) -> Result<Node, String> {
-        let context = Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| format!("DDS domain {domain}: {e:?}"))?;
-        let name = NodeName::new("/liftcell", name).map_err(|e| format!("node name {name}: {e:?}"))?;
-        context.new_node(name, NodeOptions::new().enable_rosout(false)).map_err(|e| format!("ROS 2 node: {e:?}"))
+    pub fn node(domain: u16, name: &str) -> Result<Node, Ros2Error> {
+        let context = Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| Ros2Error::Dds(format!("DDS domain {domain}: {e:?}")))?;
+        let name = NodeName::new("/liftcell", name).map_err(|e| Ros2Error::Name(format!("node name {name}: {e:?}")))?;
+        context.new_node(name, NodeOptions::new().enable_rosout(false)).map_err(|e| Ros2Error::Dds(format!("ROS 2 node: {e:?}")))
     }
 
     /// The wall clock, ns since the Unix epoch.
@@ -43,7 +72,7 @@ mod dds {
     }
 
     /// The topic `name` (absolute) of ROS 2 type `ty` (`pkg/msg/Name`) on `node`.
-    pub fn topic(node: &mut Node, name: &str, ty: &str, qos: &ros2_client::QosProfile) -> Result<ros2_client::dds::rustdds::Topic, String> {
-        node.create_topic(&crate::camera::ros_name(name)?, crate::camera::type_name(ty), qos).map_err(|e| format!("{name}: {e:?}"))
+    pub fn topic(node: &mut Node, name: &str, ty: &str, qos: &ros2_client::QosProfile) -> Result<ros2_client::dds::rustdds::Topic, Ros2Error> {
+        node.create_topic(&crate::camera::ros_name(name)?, crate::camera::type_name(ty), qos).map_err(|e| Ros2Error::Dds(format!("{name}: {e:?}")))
     }
 }

@@ -6,6 +6,7 @@
 //! publishes them. Each episode's depth frames and its `episodes.csv` row follow when they
 //! exist. A full queue drops ticks rather than slowing the tick (counted).
 
+use crate::Ros2Error;
 use crate::msgs::{CameraInfo, CellMessage, Float64, Image, JointState, StringMsg, TfMessage, Time, UInt16MultiArray};
 use crate::topics::{CellNames, episode_message, frame_messages, tick_messages};
 use bevy_app::{App, Plugin};
@@ -57,7 +58,7 @@ impl LiveLink {
         domain: u16,
         names: CellNames,
         kinematics: Option<(Arc<liftcell_core::kinematics::HandKinematics>, Vec<String>)>,
-    ) -> Result<Arc<Self>, String> {
+    ) -> Result<Arc<Self>, Ros2Error> {
         let mut node = crate::dds::node(domain, "cell")?;
         let mut publishers: HashMap<String, AnyPublisher> = HashMap::new();
         for (topic, m) in every_topic() {
@@ -70,7 +71,7 @@ impl LiveLink {
         std::thread::Builder::new()
             .name("liftcell-live".into())
             .spawn(move || publish_loop(node, publishers, names, kinematics, rx, &count, &q))
-            .map_err(|e| format!("live publisher thread: {e}"))?;
+            .map_err(|source| Ros2Error::Thread { what: "live publisher", source })?;
         Ok(Arc::new(Self { tx: Mutex::new(tx), queued, dropped: AtomicU64::new(0), published }))
     }
 
@@ -111,10 +112,10 @@ pub fn live_qos(topic: &str) -> QosProfile {
     QosProfile::publisher_default().durability(Durability::Volatile).history(History::KeepLast { depth })
 }
 
-fn publisher(node: &mut Node, topic: &str, m: &CellMessage) -> Result<AnyPublisher, String> {
+fn publisher(node: &mut Node, topic: &str, m: &CellMessage) -> Result<AnyPublisher, Ros2Error> {
     let qos = live_qos(topic);
     let t = crate::dds::topic(node, topic, m.type_name(), &qos)?;
-    let e = |e| format!("{topic}: {e:?}");
+    let e = |e| Ros2Error::Dds(format!("{topic}: {e:?}"));
     Ok(match m {
         CellMessage::Joints(_) => AnyPublisher::Joints(node.create_publisher(&t, None).map_err(e)?),
         CellMessage::Tf(_) => AnyPublisher::Tf(node.create_publisher(&t, None).map_err(e)?),

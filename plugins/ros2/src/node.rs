@@ -42,14 +42,14 @@ pub struct CameraNode {
 
 impl CameraNode {
     /// Starts publishing what `capture` sees, `rate_hz` times a second.
-    pub fn start(config: CameraNodeConfig, mut capture: impl FnMut() -> (DepthImage, Intrinsics) + Send + 'static) -> Result<Self, String> {
+    pub fn start(config: CameraNodeConfig, mut capture: impl FnMut() -> (DepthImage, Intrinsics) + Send + 'static) -> Result<Self, crate::Ros2Error> {
         let mut node = crate::dds::node(config.domain, "camera_node")?;
         let base = QosProfile::publisher_default().durability(Durability::Volatile).history(History::KeepLast { depth: 1 });
         let qos = if config.reliable { base } else { base.reliability_best_effort() };
         let image_topic = crate::dds::topic(&mut node, &config.depth, crate::msgs::types::IMAGE, &qos)?;
         let info_topic = crate::dds::topic(&mut node, &config.info, crate::msgs::types::CAMERA_INFO, &qos)?;
-        let image: Publisher<Image> = node.create_publisher(&image_topic, None).map_err(|e| format!("{e:?}"))?;
-        let info: Publisher<CameraInfo> = node.create_publisher(&info_topic, None).map_err(|e| format!("{e:?}"))?;
+        let image: Publisher<Image> = node.create_publisher(&image_topic, None).map_err(|e| crate::Ros2Error::Dds(format!("{e:?}")))?;
+        let info: Publisher<CameraInfo> = node.create_publisher(&info_topic, None).map_err(|e| crate::Ros2Error::Dds(format!("{e:?}")))?;
         let stop = Arc::new(AtomicBool::new(false));
         let frames = Arc::new(AtomicU64::new(0));
         let (s, f) = (stop.clone(), frames.clone());
@@ -75,7 +75,7 @@ impl CameraNode {
                     }
                 }
             })
-            .map_err(|e| format!("camera node thread: {e}"))?;
+            .map_err(|source| crate::Ros2Error::Thread { what: "camera node", source })?;
         Ok(Self { stop, frames, thread: Some(thread) })
     }
 }

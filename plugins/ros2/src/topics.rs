@@ -54,15 +54,15 @@ pub struct CellNames {
 
 impl CellNames {
     /// From the hand's URDF.
-    pub fn of_urdf(urdf: &Path) -> Result<Self, String> {
-        let robot = liftcell_core::kinematics::read_urdf(urdf).map_err(|e| e.to_string())?;
+    pub fn of_urdf(urdf: &Path) -> Result<Self, crate::Ros2Error> {
+        let robot = liftcell_core::kinematics::read_urdf(urdf).map_err(|e| crate::Ros2Error::Urdf(e.to_string()))?;
         let mut joints: [String; NUM_JOINTS] = std::array::from_fn(|j| format!("theta_{j}"));
         for j in robot.joints.iter().filter(|j| matches!(j.joint_type, urdf_rs::JointType::Revolute)) {
             if let Ok(axis) = liftcell_core::kinematics::firmware_axis(j) {
                 joints[FIRMWARE_TO_THESIS[axis]] = j.name.clone();
             }
         }
-        let links = liftcell_core::kinematics::link_shapes(urdf).map_err(|e| e.to_string())?.into_iter().map(|s| s.name).collect();
+        let links = liftcell_core::kinematics::link_shapes(urdf).map_err(|e| crate::Ros2Error::Urdf(e.to_string()))?.into_iter().map(|s| s.name).collect();
         Ok(Self { joints, links })
     }
 }

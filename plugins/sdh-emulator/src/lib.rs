@@ -228,6 +228,24 @@ impl Shared {
     }
 }
 
+/// Why the emulator could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum EmulatorError {
+    /// Its scene's simulation (the emulated hardware) cannot be built.
+    #[error("emulator scene: {0}")]
+    Scene(#[source] liftcell_core::backend::BackendError),
+    /// A port cannot be listened on (taken, or not allowed).
+    #[error("{port} port {number}: {source}")]
+    Listen {
+        /// Which port.
+        port: &'static str,
+        /// Its number.
+        number: u16,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
 /// A running emulator.
 pub struct Emulator {
     shared: Arc<Shared>,
@@ -248,10 +266,9 @@ fn listen(port: u16) -> std::io::Result<TcpListener> {
 
 impl Emulator {
     /// Starts the emulator's threads.
-    pub fn start(config: EmulatorConfig) -> Result<Self, String> {
+    pub fn start(config: EmulatorConfig) -> Result<Self, EmulatorError> {
         // The emulator's physics is the simulation's: its scene must select `Sim((…))`.
-        let plugin =
-            <liftcell_sim_rapier::SimRapierPlugin as liftcell_core::backend::Backend>::from_scene(&config.scene).map_err(|e| format!("emulator scene: {e}"))?;
+        let plugin = <liftcell_sim_rapier::SimRapierPlugin as liftcell_core::backend::Backend>::from_scene(&config.scene).map_err(EmulatorError::Scene)?;
         // A real SDH moves all seven axes, whatever a pinch uses: the emulated hand simulates
         // every servo even where the scene's own cell fuses the idle joints.
         let settings = &SimSettings { lock_idle_joints: false, ..plugin.settings().clone() };
@@ -299,9 +316,9 @@ impl Emulator {
         hand.target_p = hand.positions_deg();
         let shared = Arc::new(Shared { hand: Mutex::new(hand), ticked: Condvar::new(), quit: AtomicBool::new(false), lockstep: config.lockstep });
         let (lh, lt, lw) = (
-            listen(config.hand_port).map_err(|e| format!("hand port {}: {e}", config.hand_port))?,
-            listen(config.tactile_port).map_err(|e| format!("tactile port {}: {e}", config.tactile_port))?,
-            listen(config.world_port).map_err(|e| format!("world port {}: {e}", config.world_port))?,
+            listen(config.hand_port).map_err(|source| EmulatorError::Listen { port: "hand", number: config.hand_port, source })?,
+            listen(config.tactile_port).map_err(|source| EmulatorError::Listen { port: "tactile", number: config.tactile_port, source })?,
+            listen(config.world_port).map_err(|source| EmulatorError::Listen { port: "world", number: config.world_port, source })?,
         );
         let port = |l: &TcpListener| l.local_addr().map(|a| a.port()).unwrap_or(0);
         let (hand_port, tactile_port, world_port) = (port(&lh), port(&lt), port(&lw));
