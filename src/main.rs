@@ -125,7 +125,8 @@ failed_from!(
     liftcell::tools::TraceError,
     liftcell_sdh_emulator::EmulatorError,
     liftcell_core::food::PluginError,
-    liftcell_ros2::Ros2Error
+    liftcell_ros2::Ros2Error,
+    liftcell_core::vision::DepthError
 );
 
 #[derive(Parser)]
@@ -766,7 +767,7 @@ fn vision(args: VisionArgs) -> Result<()> {
     }
     let p = VisionParams::default();
     let result = match debug_dir {
-        Some(dir) => write_debug_images(&r, &o, &k, &p, &dir).map_err(anyhow::Error::msg)?,
+        Some(dir) => write_debug_images(&r, &o, &k, &p, &dir)?,
         None => detect(&r, &o, &k, &p),
     };
     match result {

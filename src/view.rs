@@ -187,7 +187,7 @@ fn vision_panel(dir: &Path, generation: u64, tick: Option<&TickRecord>, params: 
     let result = match result {
         Ok(Ok(objects)) => serde_json::to_value(&objects[0]).unwrap_or(Value::Null),
         Ok(Err(e)) => json!({ "error": e.to_string() }),
-        Err(e) => json!({ "error": e }),
+        Err(e) => json!({ "error": e.to_string() }),
     };
     Ok(json!({ "images": images, "result": result }))
 }

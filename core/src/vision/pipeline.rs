@@ -1,6 +1,6 @@
 //! The depth pipeline itself.
 
-use super::depth::{DepthImage, Intrinsics};
+use super::depth::{DepthError, DepthImage, Intrinsics};
 use crate::error::Issues;
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use imageproc::contours::{BorderType, find_contours};
@@ -171,14 +171,18 @@ pub fn write_debug_images(
     k: &Intrinsics,
     p: &VisionParams,
     dir: &Path,
-) -> Result<Result<Vec<ObjectFeatures>, VisionError>, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    check_sizes(reference, object).map_err(|e| e.to_string())?;
+) -> Result<Result<Vec<ObjectFeatures>, VisionError>, DepthError> {
+    std::fs::create_dir_all(dir).map_err(|source| DepthError::Io { path: dir.to_owned(), source })?;
+    if let Err(e) = check_sizes(reference, object) {
+        return Ok(Err(e));
+    }
     let (w, h) = (reference.width as u32, reference.height as u32);
     let stages = stage_images(reference, object, p);
     let max = stages.diff.iter().copied().max().unwrap_or(1).max(1) as f64;
     let diff = GrayImage::from_fn(w, h, |x, y| Luma([(stages.diff[(y * w + x) as usize] as f64 / max * 255.0) as u8]));
-    let save = |img: &dyn Fn(&Path) -> image::ImageResult<()>, name: &str| img(&dir.join(name)).map_err(|e| format!("{name}: {e}"));
+    let save = |img: &dyn Fn(&Path) -> image::ImageResult<()>, name: &str| {
+        img(&dir.join(name)).map_err(|e| DepthError::Encode { path: dir.join(name), why: e.to_string() })
+    };
     save(&|path| diff.save(path), "1_difference.png")?;
     save(&|path| stages.threshold.save(path), "2_threshold.png")?;
     save(&|path| stages.opened.save(path), "3_opening.png")?;
