@@ -899,9 +899,9 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
     }
     let (_multi, bars) = episode_bars(labels, (rollouts * episodes) as u64);
     let plan = liftcell_study::study::Experiment { algorithms, rollouts, episodes, seeds, resume };
-    liftcell_study::study::run_experiment(&s, &feed, &plan, &out, &|i| bars[i].inc(1))?;
+    let done = liftcell_study::study::run_experiment(&s, &feed, &plan, &out, &|i| bars[i].inc(1))?;
     bars.iter().for_each(ProgressBar::finish);
-    out!("{}", std::fs::read_to_string(out.join("report.md")).unwrap_or_default());
+    out!("{}", done.report);
     eprintln!("wrote {0}/report.md, {0}/fig_*.svg|png and one folder per algorithm", out.display());
     Ok(())
 }

@@ -207,7 +207,7 @@ pub fn thesis_numbers(algorithm: Algorithm) -> Option<(&'static str, &'static st
 /// Writes `report.md` for a study: the headline table next to the thesis's (every seed's
 /// roll-outs pooled), the claims table (`claims`, [`crate::claims`]) with how it was
 /// computed, and the figures.
-pub fn write_report(path: &Path, scene: &Scene, seeds: &[u64], summaries: &[Summary], claims: &[ClaimRow], figures: &[String]) -> Result<(), StudyError> {
+pub fn write_report(path: &Path, scene: &Scene, seeds: &[u64], summaries: &[Summary], claims: &[ClaimRow], figures: &[String]) -> Result<String, StudyError> {
     let mut md = String::new();
     md.push_str(&format!("# Study: {}\n\n", scene.name));
     if let Some(s) = summaries.first() {
@@ -262,7 +262,8 @@ pub fn write_report(path: &Path, scene: &Scene, seeds: &[u64], summaries: &[Summ
         md.push_str(&format!("![{f}]({f}.png)\n\n"));
     }
     md.push_str("Per algorithm, `ALGORITHM/` (`ALGORITHM/seed-S/` for each seed of a multi-seed study) holds `episodes.csv`, `summary.json`, `skipped.csv`, the learners and `success.svg`/`.png`; `claims.json` holds the claims table.\n");
-    write_text_atomic(path, &md)
+    write_text_atomic(path, &md)?;
+    Ok(md)
 }
 
 /// The report's claims section: one row per claim the study's algorithms can measure, then

@@ -326,9 +326,9 @@ pub struct Experiment {
 
 /// Runs each of `plan.algorithms` as [`run_study`] would, once per seed of `seeds` (into
 /// `OUT/ALGORITHM/`, or `OUT/ALGORITHM/seed-S/` when there are several seeds; with
-/// checkpoints, resumed where `resume` and they exist), then the study's figures, the claims
-/// table and `report.md` in `out`, every seed's roll-outs pooled; returns each algorithm's
-/// pooled summary. `progress(study index)` is called after every episode, a study being one
+/// checkpoints, resumed where `resume` and they exist), then the experiment's figures, the
+/// claims table and `report.md` in `out`, every seed's roll-outs pooled; returns each
+/// algorithm's pooled summary and the report's text. `progress(study index)` is called after every episode, a study being one
 /// (algorithm, seed) pair in algorithm-major order.
 pub fn run_experiment(
     scene: &Arc<Scene>,
@@ -336,7 +336,7 @@ pub fn run_experiment(
     plan: &Experiment,
     out: &Path,
     progress: &(dyn Fn(usize) + Sync),
-) -> Result<Vec<Summary>, StudyError> {
+) -> Result<ExperimentReport, StudyError> {
     let Experiment { algorithms, rollouts, episodes, seeds, resume } = plan;
     let (rollouts, episodes, resume) = (*rollouts, *episodes, *resume);
     std::fs::create_dir_all(out).map_err(io(out))?;
@@ -364,12 +364,22 @@ pub fn run_experiment(
     let protocol = scene.experiment.protocol;
     let pools: Vec<crate::claims::Rollouts<'_>> = per_seed.iter().filter_map(|r| crate::claims::Rollouts::of(&r.iter().collect::<Vec<_>>())).collect();
     let claims = crate::claims::claims(&pools, protocol, scene.experiment.success_window, crate::claims::RESAMPLES);
-    results::write_staged(out, |dir| {
+    let report = results::write_staged(out, |dir| {
         let figures = results::write_experiment_figures(dir, &runs, scene.experiment.success_window)?;
         results::write_json_atomic(&dir.join("claims.json"), &claims)?;
         results::write_report(&dir.join("report.md"), scene, seeds, &summaries, &claims, &figures)
     })?;
-    Ok(summaries)
+    Ok(ExperimentReport { summaries, report })
+}
+
+/// What an experiment gives back besides its files: each algorithm's pooled summary and the
+/// text of `report.md`.
+#[derive(Debug, Clone)]
+pub struct ExperimentReport {
+    /// Each algorithm's summary, every seed's roll-outs pooled.
+    pub summaries: Vec<Summary>,
+    /// `report.md`.
+    pub report: String,
 }
 
 /// The seeds of an experiment of `n` seeds from `first`, checked with its size (`algorithms`

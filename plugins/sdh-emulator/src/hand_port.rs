@@ -425,24 +425,6 @@ pub(crate) fn handle_binary(shared: &Shared, req: &BinaryRequest) -> Reply {
 mod tests {
     use super::*;
 
-    /// An emulator of the courgette cell in lockstep, on free ports; requests go straight to
-    /// the port's handler (the wire itself is the integration tests').
-    fn emulator() -> Emulator {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/courgette_sim.ron");
-        let (scene, _) = liftcell_study::load_scene_unprobed(&path).unwrap();
-        let config = EmulatorConfig {
-            scene: Arc::new(scene),
-            pads: PadCalibration::DSA,
-            hand_port: 0,
-            tactile_port: 0,
-            world_port: 0,
-            lockstep: true,
-            faults: Faults::default(),
-            seed: 1,
-        };
-        Emulator::start(config).unwrap()
-    }
-
     fn ask(e: &Emulator, line: &str) -> String {
         match handle_ascii(&e.shared, line) {
             Reply::Bytes(b) => String::from_utf8(b).unwrap(),
@@ -456,7 +438,7 @@ mod tests {
 
     #[test]
     fn the_hand_port_answers_its_identity_and_refuses_what_it_cannot_do_with_the_firmware_codes() {
-        let e = emulator();
+        let e = test_emulator();
         assert_eq!(ask(&e, "ver"), format!("VER={FIRMWARE}\r\n"));
         assert_eq!(ask(&e, "numaxis"), "NUMAXIS=7\r\n");
         assert_eq!(ask(&e, "sn"), "SN=4242\r\n");

@@ -424,3 +424,22 @@ fn read_some(stream: &mut TcpStream, buf: &mut [u8]) -> Option<usize> {
         Err(_) => None,
     }
 }
+
+/// An emulator of the courgette cell in lockstep on free ports, for the ports' unit tests
+/// (requests go straight to each port's handler; the wire itself is the integration tests').
+#[cfg(test)]
+pub(crate) fn test_emulator() -> Emulator {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/courgette_sim.ron");
+    let (scene, _) = liftcell_study::load_scene_unprobed(&path).unwrap();
+    let config = EmulatorConfig {
+        scene: Arc::new(scene),
+        pads: PadCalibration::DSA,
+        hand_port: 0,
+        tactile_port: 0,
+        world_port: 0,
+        lockstep: true,
+        faults: Faults::default(),
+        seed: 1,
+    };
+    Emulator::start(config).unwrap()
+}

@@ -95,25 +95,9 @@ pub(crate) fn world_reply(shared: &Shared, line: &str) -> serde_json::Value {
 mod tests {
     use super::*;
 
-    fn emulator() -> Emulator {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/courgette_sim.ron");
-        let (scene, _) = liftcell_study::load_scene_unprobed(&path).unwrap();
-        let config = EmulatorConfig {
-            scene: Arc::new(scene),
-            pads: PadCalibration::DSA,
-            hand_port: 0,
-            tactile_port: 0,
-            world_port: 0,
-            lockstep: true,
-            faults: Faults::default(),
-            seed: 1,
-        };
-        Emulator::start(config).unwrap()
-    }
-
     #[test]
     fn the_world_port_applies_good_requests_and_names_the_field_of_a_bad_one() {
-        let e = emulator();
+        let e = test_emulator();
         let ok = serde_json::json!({ "ok": true });
         assert_eq!(world_reply(&e.shared, r#"{"press": {"pad": 1, "force_n": 10}}"#), ok);
         assert_eq!(e.shared.lock().press_n[1], 10.0);
