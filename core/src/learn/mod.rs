@@ -229,6 +229,23 @@ pub struct LearnerRanges {
     pub disturbance: Discretiser,
 }
 
+impl LearnerRanges {
+    /// The thesis's simulated lettuce (tables 7-2 and 7-3): 20 actions over 1.5–30 N, the
+    /// length and width of the head in 10 bins each, grasp force and disturbance in 10 bins
+    /// over 0–30 N.
+    pub fn thesis_lettuce() -> Self {
+        Self {
+            actions: ActionSpace { n: 20, min_n: 1.5, max_n: 30.0 },
+            features: vec![
+                FeatureBins { name: "l_a".into(), bins: Discretiser { min: 100.0, max: 150.0, bins: 10 } },
+                FeatureBins { name: "w_a".into(), bins: Discretiser { min: 30.0, max: 80.0, bins: 10 } },
+            ],
+            grasp_force: Discretiser { min: 0.0, max: 30.0, bins: 10 },
+            disturbance: Discretiser { min: 0.0, max: 30.0, bins: 10 },
+        }
+    }
+}
+
 /// Every parameter of one food type's learner (thesis tables 7-2 to 7-4): the scene's
 /// settings and the type's ranges. Its JSON is one flat object (both halves' fields side by
 /// side), as checkpoints and `learner.json` have always written it.
@@ -278,17 +295,6 @@ impl LearnerConfig {
     /// The thesis's simulation parameters (tables 7-2 to 7-4) for `algorithm`, with its
     /// lettuce ranges.
     pub fn thesis_simulation(algorithm: Algorithm) -> Self {
-        Self {
-            settings: LearnerSettings::thesis_simulation(algorithm),
-            ranges: LearnerRanges {
-                actions: ActionSpace { n: 20, min_n: 1.5, max_n: 30.0 },
-                features: vec![
-                    FeatureBins { name: "l_a".into(), bins: Discretiser { min: 100.0, max: 150.0, bins: 10 } },
-                    FeatureBins { name: "w_a".into(), bins: Discretiser { min: 30.0, max: 80.0, bins: 10 } },
-                ],
-                grasp_force: Discretiser { min: 0.0, max: 30.0, bins: 10 },
-                disturbance: Discretiser { min: 0.0, max: 30.0, bins: 10 },
-            },
-        }
+        Self { settings: LearnerSettings::thesis_simulation(algorithm), ranges: LearnerRanges::thesis_lettuce() }
     }
 }

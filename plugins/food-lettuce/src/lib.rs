@@ -39,7 +39,7 @@
 #![warn(missing_docs)]
 
 use liftcell_core::food::{BodyKind, Compliance, FoodShape, FoodSpec, FoodType, Mass, ScaleDistribution, SoftBody};
-use liftcell_core::learn::{ActionSpace, Discretiser, FeatureBins, LearnerRanges};
+use liftcell_core::learn::LearnerRanges;
 
 /// A lettuce head as a deformable body (`body: Some(Soft)` in a scene's feed entry).
 pub const SOFT: SoftBody = SoftBody { young_modulus_kpa: 150.0, poisson_ratio: 0.25, yield_stress_kpa: 20.0, bruise_volume_mm3: 5000.0, cell_mm: 10.0 };
@@ -70,15 +70,7 @@ impl FoodType for Lettuce {
             soft: Some(SOFT),
             max_grasp_force_n: 30.0,
             // Thesis tables 7-2 and 7-3, simulation.
-            learning: LearnerRanges {
-                actions: ActionSpace { n: 20, min_n: 1.5, max_n: 30.0 },
-                features: vec![
-                    FeatureBins { name: "l_a".into(), bins: Discretiser { min: 100.0, max: 150.0, bins: 10 } },
-                    FeatureBins { name: "w_a".into(), bins: Discretiser { min: 30.0, max: 80.0, bins: 10 } },
-                ],
-                grasp_force: Discretiser { min: 0.0, max: 30.0, bins: 10 },
-                disturbance: Discretiser { min: 0.0, max: 30.0, bins: 10 },
-            },
+            learning: LearnerRanges::thesis_lettuce(),
             vision: Default::default(),
         }
     }
