@@ -2,15 +2,16 @@
 //!
 //! A liftcell *cell* is one robot hand, one camera, one food object at a time and one learner,
 //! held in a bevy ECS world and advanced one 30 Hz control tick at a time through the ordered
-//! [`cell::CellSystems`] pipeline. This crate holds everything that does not depend on which
-//! backend drives the hand: the scene schema ([`scene`]), the hand's joint and pad vocabulary
-//! ([`hand`]), the tactile afferents ([`afferents`]), the grasp controller ([`control`]), the
-//! LIFT learner and its baselines ([`learn`]), food types ([`food`]), the cell itself
-//! ([`cell`]), experiments and their metrics ([`experiment`]), and the contract every backend
-//! keeps ([`backend`]). Backends (the rapier simulation, the real SDH) live in `plugins/` and
-//! depend on this crate, never the other way round; core knows none of their settings. What
-//! writes results (CSV, JSON, plots, reports) is the `liftcell` package's, not core's, so a
-//! food plugin or a backend builds no plotting library.
+//! [`schedule::CellSystems`] pipeline. This crate holds everything that does not depend on
+//! which backend drives the hand: the scene schema ([`scene`]), the hand's joint and pad
+//! vocabulary ([`hand`]), the tactile afferents ([`afferents`]), the grasp controller
+//! ([`control`]), the LIFT learner and its baselines ([`learn`]), food types ([`food`]), the
+//! cell itself ([`cell`]), recordings and their replay ([`record`], [`replay`]), and the
+//! contract every backend keeps ([`backend`], [`schedule`], [`episode`]). Backends (the rapier
+//! simulation, the real SDH) live in `plugins/` and depend on this crate, never the other way
+//! round; core knows none of their settings. Studies, their metrics and what writes results
+//! (CSV, JSON, plots, reports) are the `liftcell-study` crate's, not core's, so a food plugin
+//! or a backend builds no plotting library.
 //!
 //! ```
 //! use liftcell_core::learn::{Algorithm, GraspLearner, LearnerConfig};
