@@ -185,7 +185,7 @@ impl BackendError {
 
 /// A backend a scene selects with `backend: NAME((settings…))`: a bevy plugin that keeps the
 /// contract above, with its own settings type and their checks. Core knows no backend's
-/// settings: it keeps the `backend:` section as written ([`BackendSection`]) and the backend
+/// settings: it keeps the `backend:` section as written ([`crate::scene::BackendSection`]) and the backend
 /// reads it. (Replay is started from a recording, not a scene:
 /// [`crate::replay::ReplayPlugin::new`].)
 pub trait Backend: Plugin + Clone {

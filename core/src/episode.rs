@@ -14,8 +14,8 @@ pub struct EpisodeState {
     pub index: usize,
     /// Episodes to run.
     pub episodes: usize,
-    /// Bumped each time a new object is due (the [`ObjectDue`] message and the camera's
-    /// [`DepthFrames`] carry it).
+    /// Bumped each time a new object is due (the [`ObjectDue`](crate::backend::ObjectDue) message and the camera's
+    /// [`DepthFrames`](crate::backend::DepthFrames) carry it).
     pub generation: u64,
     /// The current object.
     pub sample: Option<FoodSample>,

@@ -19,7 +19,7 @@
 //!
 //! # The backend contract
 //! Written once, in [`crate::backend`] and [`crate::schedule`]: the sets a backend adds systems to (`Sense`, `Act`,
-//! `Step`, `Spawn`), what it reads ([`JointCommand`], the [`ObjectDue`] and [`Load`]
+//! `Step`, `Spawn`), what it reads ([`JointCommand`], the [`ObjectDue`](crate::backend::ObjectDue) and [`Load`](crate::backend::Load)
 //! messages) and what it writes ([`JointState`], [`TactileFrame`], and optionally
 //! [`FoodPressure`], [`DepthFrames`], [`BackendFault`]). Nothing above the backend knows
 //! which backend runs.
@@ -28,7 +28,7 @@
 //! * [`CellBuilder`] and [`run_cell`] (here): one roll-out's world and its loop;
 //! * [`feed`]: which object comes next;
 //! * [`policy`]: what chooses the force (a learner, a constant, Romano's controller);
-//! * [`snapshot`]: the state carried between episodes (checkpoints);
+//! * [`mod@snapshot`]: the state carried between episodes (checkpoints);
 //! * [`systems`]: the core systems of the tick, in their sets.
 
 pub mod feed;

@@ -79,7 +79,7 @@ pub fn restore(app: &mut App, snap: &CellSnapshot) {
     }
 }
 
-/// [`run_cell`], calling `checkpoint` with a snapshot after every finished episode (on the
+/// [`run_cell`](super::run_cell), calling `checkpoint` with a snapshot after every finished episode (on the
 /// idle tick that follows it) and once at the end.
 pub fn run_cell_checkpointed(app: &mut App, mut on_episode: impl FnMut(&EpisodeRecord), mut checkpoint: impl FnMut(&CellSnapshot)) -> Vec<EpisodeRecord> {
     let mut seen = app.world().resource::<EpisodeLog>().records.len();

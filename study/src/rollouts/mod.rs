@@ -39,7 +39,7 @@ pub struct RunResult {
     /// Every episode of every roll-out, ordered by roll-out then episode.
     pub records: Vec<EpisodeRecord>,
     /// The first roll-out's index: 0, or where a shard of a study starts
-    /// ([`run_rollout_range`]); the roll-outs are `first_rollout..first_rollout + rollouts`.
+    /// ([`RolloutPlan::range`]); the roll-outs are `first_rollout..first_rollout + rollouts`.
     #[serde(default)]
     pub first_rollout: usize,
     /// Roll-outs.
