@@ -266,7 +266,6 @@ pub fn vision_eval(s: &Scene, food: &FeedType, n: usize, seed: u64) -> serde_jso
 pub fn render(scene: &Scene, food: &FeedType, scale: f64, seed: u64, out: &Path) -> Result<liftcell_core::vision::Intrinsics, liftcell_study::StudyError> {
     use liftcell_study::{StudyError, results};
     use rand::SeedableRng;
-    let io = |path: &Path, e: String| StudyError::Io { path: path.to_owned(), source: std::io::Error::other(e) };
     let sample = liftcell_core::food::FoodSample::at_scale(&food.spec, scale);
     let cam = liftcell_sim_rapier::camera::DepthCamera::new(&scene.camera);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -274,7 +273,7 @@ pub fn render(scene: &Scene, food: &FeedType, scale: f64, seed: u64, out: &Path)
     std::fs::create_dir_all(out).map_err(|e| StudyError::Io { path: out.to_owned(), source: e })?;
     for (name, image) in [("reference.png", &reference), ("object.png", &object)] {
         let path = out.join(name);
-        image.write_png(&path).map_err(|e| io(&path, e.to_string()))?;
+        image.write_png(&path).map_err(|e| StudyError::Io { path: path.clone(), source: std::io::Error::other(e) })?;
     }
     let k = cam.intrinsics();
     results::write_json_atomic(&out.join("intrinsics.json"), &k)?;

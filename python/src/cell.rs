@@ -115,7 +115,13 @@ impl CellCore {
     }
 
     fn phase(&mut self) -> Phase {
-        liftcell_core::cell::hand_state(self.app.world_mut()).expect("the cell has one hand with its components").controller.phase
+        // The controller alone: this runs every tick of `run_until`, and the whole hand state
+        // would copy the six pads' texels each time.
+        let w = self.app.world_mut();
+        w.query_filtered::<&GraspController, bevy_ecs::query::With<liftcell_core::schedule::Hand>>()
+            .single(w)
+            .expect("the cell has one hand with its controller")
+            .phase
     }
 
     fn finished(&mut self) -> Option<EpisodeRecord> {
@@ -186,8 +192,8 @@ impl CellCore {
             episode: episode.index,
             features: episode.features.clone(),
             desired_force_n: episode.desired_force_n,
-            afferents: h.afferents.clone(),
-            texels: h.tactile.pads.clone(),
+            afferents: h.afferents,
+            texels: h.tactile.pads,
             position_rad: j.position_rad,
             velocity_rad_s: j.velocity_rad_s,
             phase: c.phase,

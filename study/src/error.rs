@@ -51,11 +51,3 @@ pub enum StudyError {
     #[error("{0}")]
     Read(#[from] liftcell_core::record::RecordingError),
 }
-
-impl StudyError {
-    /// The input was refused before anything ran (a bad scene, a value outside its bounds):
-    /// the CLI's exit status 2, where any other failure is 1.
-    pub fn is_bad_input(&self) -> bool {
-        matches!(self, StudyError::Scene(_) | StudyError::Refused(_) | StudyError::Backend(_))
-    }
-}

@@ -277,15 +277,8 @@ pub fn run_study(
     std::fs::create_dir_all(out).map_err(io(out))?;
     let start = Instant::now();
     let Study { algorithm, rollouts, episodes, seed, .. } = *study;
-    let cp = if study.checkpoints {
-        let dir = out.join("checkpoints");
-        Some(Checkpoints { dir, resume: study.resume })
-    } else {
-        if study.resume {
-            return Err(StudyError::Checkpoint("resuming needs the checkpoints this study does not write".into()));
-        }
-        None
-    };
+    // `study.check()` above refused resuming without checkpoints.
+    let cp = study.checkpoints.then(|| Checkpoints { dir: out.join("checkpoints"), resume: study.resume });
     let range = study.rollout_range.clone().unwrap_or(0..rollouts);
     let result = rollouts::RolloutPlan { scene, feed, algorithm, episodes, seed, backend: &backend }.range(range, progress, cp.as_ref())?;
     let wall_s = start.elapsed().as_secs_f64();
