@@ -3,12 +3,12 @@
 #   the thesis scene 2 × 40, the mixed feed, the soft head, the courgette against the emulator.
 # Usage: scripts/probes.sh OUT_DIR          (writes OUT_DIR/<probe>/episodes.csv)
 #        scripts/probes.sh OUT_DIR BEFORE   (and compares each with BEFORE/<probe>/episodes.csv)
-# Needs `cargo build --release` first; uses target/release/liftcell.
+# Needs `cargo build --release` first; uses target/release/liftcell (or $LIFTCELL_BIN).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?usage: scripts/probes.sh OUT_DIR [BEFORE_DIR]}
 before=${2:-}
-bin=target/release/liftcell
+bin=${LIFTCELL_BIN:-target/release/liftcell}
 mkdir -p "$out"
 run() { # name, scene, extra args…
   local name=$1 scene=$2; shift 2

@@ -150,17 +150,47 @@ impl ObjectFeatures {
     }
 }
 
-/// Intermediate images of one run, for `--debug-dir`.
+/// A binary mask of the frame, kept as the part of it that can hold foreground: a crop
+/// at `origin` of a `frame`-sized image that is 0 everywhere else.
+struct Crop {
+    img: GrayImage,
+    origin: (u32, u32),
+    frame: (u32, u32),
+}
+
+impl Crop {
+    /// The whole frame-sized mask.
+    fn full(&self) -> GrayImage {
+        let mut out = GrayImage::new(self.frame.0, self.frame.1);
+        image::imageops::replace(&mut out, &self.img, i64::from(self.origin.0), i64::from(self.origin.1));
+        out
+    }
+
+    /// The crop's `(x0, y0, x1, y1)` in frame coordinates, inclusive.
+    fn rect(&self) -> (u32, u32, u32, u32) {
+        (self.origin.0, self.origin.1, self.origin.0 + self.img.width() - 1, self.origin.1 + self.img.height() - 1)
+    }
+}
+
+/// The difference of one pixel: how much closer the object frame reads than the reference,
+/// mm (0 where either has no reading).
+#[inline]
+fn difference(r: u16, o: u16) -> u16 {
+    if r > 0 && o > 0 { r.saturating_sub(o) } else { 0 }
+}
+
+/// The stages of one run: the thresholded difference and its opening, each as the crop that
+/// holds its foreground (`None`: no pixel rises above the threshold). The difference image
+/// itself is never stored: it is two frames' pixels away (`difference`).
 struct Stages {
-    diff: Vec<u16>,
-    threshold: GrayImage,
-    opened: GrayImage,
+    threshold: Option<Crop>,
+    opened: Option<Crop>,
 }
 
 /// Runs the whole pipeline; objects are returned largest first.
 pub fn detect(reference: &DepthImage, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<Vec<ObjectFeatures>, VisionError> {
     check_sizes(reference, object)?;
-    measure(&stage_images(reference, object, p), object, k, p)
+    measure(&stage_images(reference, object, p), reference, object, k, p)
 }
 
 /// Runs the pipeline and writes each stage as a PNG into `dir` (difference, threshold,
@@ -178,20 +208,23 @@ pub fn write_debug_images(
     }
     let (w, h) = (reference.width as u32, reference.height as u32);
     let stages = stage_images(reference, object, p);
-    let max = stages.diff.iter().copied().max().unwrap_or(1).max(1) as f64;
-    let diff = GrayImage::from_fn(w, h, |x, y| Luma([(stages.diff[(y * w + x) as usize] as f64 / max * 255.0) as u8]));
+    let diff: Vec<u16> = reference.data.iter().zip(&object.data).map(|(&r, &o)| difference(r, o)).collect();
+    let max = diff.iter().copied().max().unwrap_or(1).max(1) as f64;
+    let diff = GrayImage::from_fn(w, h, |x, y| Luma([(diff[(y * w + x) as usize] as f64 / max * 255.0) as u8]));
+    let full = |c: &Option<Crop>| c.as_ref().map_or_else(|| GrayImage::new(w, h), Crop::full);
+    let (threshold, opened) = (full(&stages.threshold), full(&stages.opened));
     let save = |img: &dyn Fn(&Path) -> image::ImageResult<()>, name: &str| {
         img(&dir.join(name)).map_err(|e| DepthError::Encode { path: dir.join(name), why: e.to_string() })
     };
     save(&|path| diff.save(path), "1_difference.png")?;
-    save(&|path| stages.threshold.save(path), "2_threshold.png")?;
-    save(&|path| stages.opened.save(path), "3_opening.png")?;
-    let result = measure(&stages, object, k, p);
+    save(&|path| threshold.save(path), "2_threshold.png")?;
+    save(&|path| opened.save(path), "3_opening.png")?;
+    let result = measure(&stages, reference, object, k, p);
     let mut overlay = RgbImage::from_fn(w, h, |x, y| {
-        let v = if stages.opened.get_pixel(x, y)[0] > 0 { 90 } else { 0 };
+        let v = if opened.get_pixel(x, y)[0] > 0 { 90 } else { 0 };
         Rgb([v, v, v])
     });
-    for c in find_contours::<i32>(&stages.opened).iter().filter(|c| c.border_type == BorderType::Outer) {
+    for c in find_contours::<i32>(&opened).iter().filter(|c| c.border_type == BorderType::Outer) {
         for pt in &c.points {
             overlay.put_pixel(pt.x as u32, pt.y as u32, Rgb([255, 40, 40]));
         }
@@ -246,47 +279,53 @@ fn check_sizes(r: &DepthImage, o: &DepthImage) -> Result<(), VisionError> {
     Ok(())
 }
 
-/// Difference, threshold and the shift-free opening.
+/// Threshold and the shift-free opening, inside the threshold's bounding box (plus the
+/// opening's reach); the rest of the frame is background.
 fn stage_images(reference: &DepthImage, object: &DepthImage, p: &VisionParams) -> Stages {
     let (w, h) = (reference.width, reference.height);
-    let diff: Vec<u16> = reference.data.iter().zip(&object.data).map(|(&r, &o)| if r > 0 && o > 0 { r.saturating_sub(o) } else { 0 }).collect();
-    let threshold = GrayImage::from_fn(w as u32, h as u32, |x, y| Luma([if diff[y as usize * w + x as usize] > p.threshold_mm { 255 } else { 0 }]));
-    let opened = open_shift_free(&threshold, p.kernel_px.max(1), p.open_iterations);
-    Stages { diff, threshold, opened }
+    let above = |r: u16, o: u16| difference(r, o) > p.threshold_mm;
+    // The bounding box of the foreground, a row at a time: a branch-free count first (it
+    // vectorises), the ends only of rows that hold some.
+    let mut bbox: Option<(usize, usize, usize, usize)> = None;
+    for (y, (rr, or)) in reference.data.chunks_exact(w).zip(object.data.chunks_exact(w)).enumerate() {
+        let n: u32 = rr.iter().zip(or).map(|(&r, &o)| u32::from(above(r, o))).sum();
+        if n == 0 {
+            continue;
+        }
+        let first = rr.iter().zip(or).position(|(&r, &o)| above(r, o)).unwrap_or(0);
+        let last = rr.iter().zip(or).rposition(|(&r, &o)| above(r, o)).unwrap_or(w - 1);
+        bbox = Some(bbox.map_or((first, y, last, y), |(x0, y0, x1, _)| (x0.min(first), y0, x1.max(last), y)));
+    }
+    let Some((x0, y0, x1, y1)) = bbox else { return Stages { threshold: None, opened: None } };
+    let (k, iterations) = (p.kernel_px.max(1), p.open_iterations);
+    let margin = usize::from(k) * iterations + 2;
+    let (cx0, cy0) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
+    let (cx1, cy1) = ((x1 + margin).min(w - 1), (y1 + margin).min(h - 1));
+    let threshold = GrayImage::from_fn((cx1 - cx0 + 1) as u32, (cy1 - cy0 + 1) as u32, |x, y| {
+        let i = (cy0 + y as usize) * w + cx0 + x as usize;
+        Luma([if above(reference.data[i], object.data[i]) { 255 } else { 0 }])
+    });
+    let opened = open_shift_free(&threshold, k, iterations);
+    let (origin, frame) = ((cx0 as u32, cy0 as u32), (w as u32, h as u32));
+    Stages { threshold: Some(Crop { img: threshold, origin, frame }), opened: Some(Crop { img: opened, origin, frame }) }
 }
 
 /// Opening with a k×k kernel, `iterations` erosions then `iterations` dilations. The
 /// erosion is anchored at the kernel's first corner and the dilation uses the reflected
 /// kernel (anchored at the opposite corner): that is the exact morphological opening
-/// `(A ⊖ B) ⊕ B`, so even kernels do not shift the blob. Only the bounding box of the
-/// foreground (plus a margin) is processed.
+/// `(A ⊖ B) ⊕ B`, so even kernels do not shift the blob. `mask` is the foreground's bounding
+/// box with a margin of the opening's reach (or the frame's edge).
 fn open_shift_free(mask: &GrayImage, k: u8, iterations: usize) -> GrayImage {
-    let (w, h) = mask.dimensions();
-    let mut bbox: Option<(u32, u32, u32, u32)> = None;
-    for (x, y, px) in mask.enumerate_pixels() {
-        if px[0] > 0 {
-            bbox = Some(match bbox {
-                None => (x, y, x, y),
-                Some((x0, y0, x1, y1)) => (x0.min(x), y0.min(y), x1.max(x), y1.max(y)),
-            });
-        }
-    }
-    let Some((x0, y0, x1, y1)) = bbox else { return mask.clone() };
-    let margin = u32::from(k) * iterations as u32 + 2;
-    let (cx0, cy0) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
-    let (cx1, cy1) = ((x1 + margin).min(w - 1), (y1 + margin).min(h - 1));
-    let mut crop = image::imageops::crop_imm(mask, cx0, cy0, cx1 - cx0 + 1, cy1 - cy0 + 1).to_image();
     let kernel = GrayImage::from_pixel(u32::from(k), u32::from(k), Luma([255]));
     let erode_mask = Mask::from_image(&kernel, 0, 0);
     let dilate_mask = Mask::from_image(&kernel, k - 1, k - 1);
+    let mut out = mask.clone();
     for _ in 0..iterations {
-        crop = grayscale_erode(&crop, &erode_mask);
+        out = grayscale_erode(&out, &erode_mask);
     }
     for _ in 0..iterations {
-        crop = grayscale_dilate(&crop, &dilate_mask);
+        out = grayscale_dilate(&out, &dilate_mask);
     }
-    let mut out = GrayImage::new(w, h);
-    image::imageops::replace(&mut out, &crop, i64::from(cx0), i64::from(cy0));
     out
 }
 
@@ -299,15 +338,16 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
     Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
 }
 
-/// Median of the `side × side` window at `(x, y)`; `valid` filters the samples.
-fn window_median(data: &[u16], w: usize, h: usize, at: [f64; 2], side: usize, valid: impl Fn(u16) -> bool) -> Option<f64> {
+/// Median of the `side × side` window at `(x, y)` of a `w × h` image whose pixel `i` (row
+/// major) is `data(i)`; `valid` filters the samples.
+fn window_median(data: impl Fn(usize) -> u16, w: usize, h: usize, at: [f64; 2], side: usize, valid: impl Fn(u16) -> bool) -> Option<f64> {
     let (cx, cy) = (at[0].round() as i64, at[1].round() as i64);
     let r = (side / 2) as i64;
     let mut v = Vec::with_capacity(side * side);
     for y in (cy - r)..=(cy + r) {
         for x in (cx - r)..=(cx + r) {
             if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h {
-                let d = data[y as usize * w + x as usize];
+                let d = data(y as usize * w + x as usize);
                 if valid(d) {
                     v.push(f64::from(d));
                 }
@@ -330,18 +370,27 @@ struct Regions {
 
 impl Regions {
     /// The regions of the opened mask; `None` when it holds no foreground pixel.
-    fn of(opened: &GrayImage) -> Option<Self> {
-        let (w, h) = opened.dimensions();
+    fn of(opened: &Crop) -> Option<Self> {
+        let (w, h) = opened.frame;
         let mut bbox: Option<(u32, u32, u32, u32)> = None;
-        for (x, y, px) in opened.enumerate_pixels() {
+        for (x, y, px) in opened.img.enumerate_pixels() {
             if px[0] > 0 {
+                let (x, y) = (x + opened.origin.0, y + opened.origin.1);
                 bbox = Some(bbox.map_or((x, y, x, y), |(x0, y0, x1, y1)| (x0.min(x), y0.min(y), x1.max(x), y1.max(y))));
             }
         }
         let (x0, y0, x1, y1) = bbox?;
         let (ox, oy) = (x0.saturating_sub(1), y0.saturating_sub(1));
         let (ex, ey) = ((x1 + 1).min(w - 1), (y1 + 1).min(h - 1));
-        let crop = image::imageops::crop_imm(opened, ox, oy, ex - ox + 1, ey - oy + 1).to_image();
+        // The region's box and its pixel of margin lie inside the opening's crop (the opening
+        // never grows the foreground past the threshold's box, and the crop has a margin);
+        // the whole frame is the fallback should that not hold.
+        let (cx0, cy0, cx1, cy1) = opened.rect();
+        let crop = if cx0 <= ox && cy0 <= oy && ex <= cx1 && ey <= cy1 {
+            image::imageops::crop_imm(&opened.img, ox - cx0, oy - cy0, ex - ox + 1, ey - oy + 1).to_image()
+        } else {
+            image::imageops::crop_imm(&opened.full(), ox, oy, ex - ox + 1, ey - oy + 1).to_image()
+        };
         let labels = connected_components(&crop, Connectivity::Eight, Luma([0u8]));
         let contours = find_contours::<i32>(&crop);
         let n_labels = labels.pixels().map(|l| l[0]).max().unwrap_or(0) as usize;
@@ -412,8 +461,8 @@ fn principal_axis(m: [f64; 6]) -> ([f64; 2], f64) {
 
 /// Contours, region statistics and features from the stages (sizes already checked): every
 /// region inside the area bounds and off the border, largest first.
-fn measure(stages: &Stages, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<Vec<ObjectFeatures>, VisionError> {
-    let Some(regions) = Regions::of(&stages.opened) else { return Err(VisionError::NoObject) };
+fn measure(stages: &Stages, reference: &DepthImage, object: &DepthImage, k: &Intrinsics, p: &VisionParams) -> Result<Vec<ObjectFeatures>, VisionError> {
+    let Some(regions) = stages.opened.as_ref().and_then(Regions::of) else { return Err(VisionError::NoObject) };
     let mut objects = Vec::new();
     let (mut too_small, mut too_large, mut on_border) = (None::<f64>, None::<f64>, false);
     for label in 1..=regions.count() {
@@ -433,7 +482,7 @@ fn measure(stages: &Stages, object: &DepthImage, k: &Intrinsics, p: &VisionParam
             too_large = Some(too_large.map_or(area, |a: f64| a.min(area)));
             continue;
         }
-        objects.push(region_features(&regions, label, area, stages, object, k, p)?);
+        objects.push(region_features(&regions, label, area, reference, object, k, p)?);
     }
     if objects.is_empty() {
         return Err(if on_border {
@@ -457,7 +506,7 @@ fn region_features(
     regions: &Regions,
     label: u32,
     area: f64,
-    stages: &Stages,
+    reference: &DepthImage,
     object: &DepthImage,
     k: &Intrinsics,
     p: &VisionParams,
@@ -483,7 +532,7 @@ fn region_features(
     let b = [((p1[0] + a[0]) / 2.0).round(), ((p1[1] + a[1]) / 2.0).round()];
     let cpt = [((p2[0] + a[0]) / 2.0).round(), ((p2[1] + a[1]) / 2.0).round()];
     let side = p.median_window_px.max(1);
-    let height = |at: [f64; 2]| window_median(&stages.diff, w, h, at, side, |d| d > p.threshold_mm).unwrap_or(0.0);
+    let height = |at: [f64; 2]| window_median(|i| difference(reference.data[i], object.data[i]), w, h, at, side, |d| d > p.threshold_mm).unwrap_or(0.0);
     // Each outline point is deprojected with the object's own depth next to it: the
     // deepest valid depth of the region's pixels in a window 2 px inside the outline —
     // the tangent of a curved flank, the top edge of a flat end. (The support's depth at
@@ -504,7 +553,7 @@ fn region_features(
         }
         v.into_iter().reduce(f64::max)
     };
-    let z_a = window_median(&object.data, w, h, a, side, |d| d > 0).ok_or(VisionError::MissingDepth)?;
+    let z_a = window_median(|i| object.data[i], w, h, a, side, |d| d > 0).ok_or(VisionError::MissingDepth)?;
     let span = |from: [f64; 2], d: [f64; 2]| -> f64 {
         let (q1, q2) = (exit(from, d), exit(from, [-d[0], -d[1]]));
         let z1 = own_depth(q1, d).unwrap_or(z_a);
@@ -591,8 +640,8 @@ mod tests {
             }
             (sx / n, sy / n, n)
         };
-        let (tx, ty, tn) = centroid(&stages.threshold);
-        let (ox, oy, on) = centroid(&stages.opened);
+        let (tx, ty, tn) = centroid(&stages.threshold.as_ref().expect("a box").full());
+        let (ox, oy, on) = centroid(&stages.opened.as_ref().expect("a box").full());
         assert!((tx - ox).abs() < 1e-9 && (ty - oy).abs() < 1e-9, "moved from ({tx}, {ty}) to ({ox}, {oy})");
         assert_eq!(tn, on, "a rectangle is open already: the opening keeps every pixel");
     }

@@ -58,12 +58,17 @@ impl LyingObject {
         [0.5 * l, 0.5 * w, 0.5 * h]
     }
 
-    /// Smallest ray parameter `t > 0` where `o + t·d` meets the object.
-    fn intersect(&self, o: V3, d: V3) -> Option<f64> {
+    /// The rays from `o` in the object's frame (x along the length): the origin there, and
+    /// what turns a direction into it. A frame's rays share both.
+    fn rays_from(&self, o: V3) -> (V3, [V3; 3]) {
         let f = self.frame();
         let oc = sub(o, self.centre);
-        // The ray in the object's frame (x along the length).
-        let o = [dot(oc, f[0]), dot(oc, f[1]), dot(oc, f[2])];
+        ([dot(oc, f[0]), dot(oc, f[1]), dot(oc, f[2])], f)
+    }
+
+    /// Smallest ray parameter `t > 0` where the ray along `d` from the origin of `rays`
+    /// ([`LyingObject::rays_from`]) meets the object.
+    fn intersect(&self, (o, f): (V3, [V3; 3]), d: V3) -> Option<f64> {
         let d = [dot(d, f[0]), dot(d, f[1]), dot(d, f[2])];
         let t = match self.shape {
             FoodShape::Cylinder { radius_m, length_m } => {
@@ -118,11 +123,97 @@ fn sphere_hit(o: V3, d: V3, r: f64) -> Option<f64> {
 /// A standard-normal draw from one 64-bit word: the sum of four 16-bit uniforms
 /// (Irwin–Hall), centred and scaled to unit variance. Close enough to Gaussian for sensor
 /// noise, and several times cheaper per pixel than an exact sampler.
-fn unit_normal(rng: &mut impl Rng) -> f64 {
-    let x = rng.next_u64();
+#[inline]
+fn unit_normal(x: u64) -> f64 {
     let sum = (x & 0xFFFF) + ((x >> 16) & 0xFFFF) + ((x >> 32) & 0xFFFF) + (x >> 48);
-    // Four U(0, 1): mean 2, variance 4/12.
-    (sum as f64 / 65536.0 - 2.0) * 3f64.sqrt()
+    // Four U(0, 1): mean 2, variance 4/12. The sum is below 2¹⁸, so it converts exactly
+    // through a 32-bit integer (which vectorises; a 64-bit one does not before AVX-512).
+    (f64::from(sum as u32) / 65536.0 - 2.0) * 3f64.sqrt()
+}
+
+/// The sensor's reading (mm) of a true z-depth `z` in range, with the noise of draw `x`.
+#[inline]
+fn noisy_mm(z: f64, x: u64, noise_at_1m_m: f64) -> u16 {
+    // Depths are positive: adding ½ and truncating rounds (`f64::round` is a libm call, a
+    // tenth of the frame's cost).
+    let mm = ((z + unit_normal(x) * noise_at_1m_m * z * z) * 1000.0 + 0.5).max(1.0).min(f64::from(u16::MAX));
+    truncate_to_u16(mm)
+}
+
+/// `y as u16` for `y` in [0, 65535], in arithmetic that vectorises (the saturating
+/// conversion Rust's `as` promises does not): adding 2⁵² leaves the nearest integer in the
+/// low mantissa bits; one step down where that rounded up makes it the truncation.
+#[inline]
+fn truncate_to_u16(y: f64) -> u16 {
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    let nearest = (y + TWO_52) - TWO_52;
+    let truncated = if nearest > y { nearest - 1.0 } else { nearest };
+    (truncated + TWO_52).to_bits() as u16
+}
+
+/// The frame's noise generator: PCG's 128-bit multiplicative generator with the XSL RR
+/// output, the same stream as `rand_pcg::Pcg64Mcg` from the same seed (tested), with a
+/// block fill that steps four states at once. One generator's states form a chain of
+/// dependent 128-bit multiplications; four interleaved chains (each stepping by the
+/// multiplier's fourth power) keep the multiplier busy and give the draws in the same order.
+#[derive(Debug, Clone)]
+struct NoiseRng {
+    state: u128,
+}
+
+impl NoiseRng {
+    const MULTIPLIER: u128 = 0x2360_ED05_1FC6_5DA4_4385_DF64_9FCC_F645;
+
+    #[inline]
+    fn output(state: u128) -> u64 {
+        let rot = (state >> 122) as u32;
+        (((state >> 64) as u64) ^ (state as u64)).rotate_right(rot)
+    }
+
+    /// The next `out.len()` draws, as `next_u64` would give them one by one.
+    fn fill_u64(&mut self, out: &mut [u64]) {
+        const M: u128 = NoiseRng::MULTIPLIER;
+        const M2: u128 = M.wrapping_mul(M);
+        const M3: u128 = M2.wrapping_mul(M);
+        const M4: u128 = M3.wrapping_mul(M);
+        let mut chunks = out.chunks_exact_mut(4);
+        for chunk in &mut chunks {
+            let s = self.state;
+            let states = [s.wrapping_mul(M), s.wrapping_mul(M2), s.wrapping_mul(M3), s.wrapping_mul(M4)];
+            for (o, &x) in chunk.iter_mut().zip(&states) {
+                *o = Self::output(x);
+            }
+            self.state = states[3];
+        }
+        for o in chunks.into_remainder() {
+            *o = rand::RngCore::next_u64(self);
+        }
+    }
+}
+
+impl rand::RngCore for NoiseRng {
+    fn next_u32(&mut self) -> u32 {
+        self.next_u64() as u32
+    }
+
+    #[inline]
+    fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_mul(Self::MULTIPLIER);
+        Self::output(self.state)
+    }
+
+    fn fill_bytes(&mut self, dest: &mut [u8]) {
+        rand::rand_core::impls::fill_bytes_via_next(self, dest)
+    }
+}
+
+impl SeedableRng for NoiseRng {
+    type Seed = [u8; 16];
+
+    /// As `rand_pcg::Pcg64Mcg`: the seed's bytes as a little-endian state, made odd.
+    fn from_seed(seed: [u8; 16]) -> Self {
+        Self { state: u128::from_le_bytes(seed) | 1 }
+    }
 }
 
 /// A pinhole depth camera at a pose.
@@ -234,10 +325,11 @@ impl DepthCamera {
     fn render_box(&self, c: &LyingObject, (u0, v0, u1, v1): (usize, usize, usize, usize)) -> Vec<f64> {
         let (w, bw) = (self.spec.width, u1 - u0 + 1);
         let mut out = Vec::with_capacity(bw * (v1 - v0 + 1));
+        let rays = c.rays_from(self.origin);
         for v in v0..=v1 {
             for u in u0..=u1 {
                 let plane = self.plane[v * w + u];
-                out.push(c.intersect(self.origin, self.ray(u as f64, v as f64)).map_or(plane, |t| plane.min(t)));
+                out.push(c.intersect(rays, self.ray(u as f64, v as f64)).map_or(plane, |t| plane.min(t)));
             }
         }
         out
@@ -266,7 +358,7 @@ impl DepthCamera {
         // The frame's pixel noise comes from a fast generator seeded by one draw of the
         // caller's: ChaCha8 per pixel was two thirds of a frame's cost. Still seeded, still
         // reproducible.
-        let rng = &mut rand_pcg::Pcg64Mcg::seed_from_u64(rng.next_u64());
+        let rng = &mut NoiseRng::seed_from_u64(rng.next_u64());
         let (w, h) = (self.spec.width, self.spec.height);
         let s = &self.spec;
         let boxed = object.and_then(|c| self.object_box(c).map(|b| (self.render_box(c, b), b)));
@@ -279,19 +371,30 @@ impl DepthCamera {
         };
         let mut out = DepthImage::filled(w, h, 0);
         let bw = bu1.wrapping_sub(bu0).wrapping_add(1);
+        // A row at a time: its exact depths, then one noise draw per pixel in range, in
+        // pixel order (the same stream as one draw per pixel as it is reached).
+        let (mut z_row, mut draws) = (vec![0.0f64; w], vec![0u64; w]);
+        let noise = s.noise_at_1m_m;
+        let in_range = |z: f64| z >= s.min_range_m && z <= s.max_range_m;
         for v in 0..h {
             let row = v * w;
-            let local_row = boxed.as_ref().filter(|_| (bv0..=bv1).contains(&v)).map(|(l, _)| &l[(v - bv0) * bw..(v - bv0 + 1) * bw]);
-            for u in 0..w {
-                let z = match local_row {
-                    Some(l) if u >= bu0 && u <= bu1 => l[u - bu0],
-                    _ => self.plane[row + u],
-                };
-                if z >= s.min_range_m && z <= s.max_range_m {
-                    // Depths are positive: adding ½ and truncating rounds (`f64::round` is a
-                    // libm call, a tenth of the frame's cost).
-                    let mm = (z + unit_normal(rng) * s.noise_at_1m_m * z * z) * 1000.0 + 0.5;
-                    out.data[row + u] = mm.clamp(1.0, f64::from(u16::MAX)) as u16;
+            z_row.copy_from_slice(&self.plane[row..row + w]);
+            if let Some((l, _)) = boxed.as_ref().filter(|_| (bv0..=bv1).contains(&v)) {
+                z_row[bu0..=bu1].copy_from_slice(&l[(v - bv0) * bw..(v - bv0 + 1) * bw]);
+            }
+            let n = z_row.iter().filter(|&&z| in_range(z)).count();
+            rng.fill_u64(&mut draws[..n]);
+            let out_row = &mut out.data[row..row + w];
+            if n == w {
+                for ((o, &z), &x) in out_row.iter_mut().zip(&z_row).zip(&draws) {
+                    *o = noisy_mm(z, x, noise);
+                }
+            } else {
+                let mut next = draws[..n].iter();
+                for (o, &z) in out_row.iter_mut().zip(&z_row) {
+                    if in_range(z) {
+                        *o = noisy_mm(z, *next.next().expect("one draw per pixel in range"), noise);
+                    }
                 }
             }
         }
@@ -380,6 +483,33 @@ mod tests {
         // An ellipse covers π/4 of its bounding rectangle (seen from about its centre depth).
         let expected = std::f64::consts::FRAC_PI_4 * (385.0 * 0.14 / 0.575) * (385.0 * 0.06 / 0.575);
         assert!((ell - expected).abs() < 0.08 * expected, "{ell} vs {expected}");
+    }
+
+    #[test]
+    fn the_vectorised_truncation_is_as_u16() {
+        let mut ys: Vec<f64> = (0..=65535).flat_map(|i| [f64::from(i), f64::from(i) + 0.5, f64::from(i) + 0.999_999]).collect();
+        ys.extend([0.0, 1e-300, 0.499_999_999_999, 65_534.999_999_999_99, 65535.0, 1.0 - f64::EPSILON]);
+        ys.extend((1..2000).map(|i| f64::from(i).next_up()).chain((1..2000).map(|i| f64::from(i).next_down())));
+        for y in ys.into_iter().filter(|y| *y <= 65535.0) {
+            assert_eq!(truncate_to_u16(y), y as u16, "{y}");
+        }
+    }
+
+    #[test]
+    fn the_noise_generator_is_pcg64mcg_one_draw_or_a_block_at_a_time() {
+        use rand::RngCore;
+        for seed in [0, 1, 2019, u64::MAX] {
+            let mut reference = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+            let mut ours = NoiseRng::seed_from_u64(seed);
+            let mut block = vec![0u64; 643];
+            for n in [0, 1, 3, 4, 5, 640, 643, 2] {
+                ours.fill_u64(&mut block[..n]);
+                let expected: Vec<u64> = (0..n).map(|_| reference.next_u64()).collect();
+                assert_eq!(block[..n], expected[..], "seed {seed}, a block of {n}");
+                assert_eq!(ours.next_u64(), reference.next_u64());
+                assert_eq!(ours.random::<f64>(), reference.random::<f64>());
+            }
+        }
     }
 
     #[test]
