@@ -326,10 +326,16 @@ impl DepthCamera {
         let (w, bw) = (self.spec.width, u1 - u0 + 1);
         let mut out = Vec::with_capacity(bw * (v1 - v0 + 1));
         let rays = c.rays_from(self.origin);
+        let k = &self.spec.intrinsics;
+        // `ray`'s arithmetic, its two image coordinates computed once per column and row.
+        let columns: Vec<f64> = (u0..=u1).map(|u| (u as f64 - k.cx) / k.fx).collect();
+        let [x, y, z] = self.axes;
         for v in v0..=v1 {
-            for u in u0..=u1 {
+            let b = (v as f64 - k.cy) / k.fy;
+            for (u, &a) in (u0..=u1).zip(&columns) {
                 let plane = self.plane[v * w + u];
-                out.push(c.intersect(rays, self.ray(u as f64, v as f64)).map_or(plane, |t| plane.min(t)));
+                let d = [x[0] * a + y[0] * b + z[0], x[1] * a + y[1] * b + z[1], x[2] * a + y[2] * b + z[2]];
+                out.push(c.intersect(rays, d).map_or(plane, |t| plane.min(t)));
             }
         }
         out
@@ -374,6 +380,8 @@ impl DepthCamera {
         // A row at a time: its exact depths, then one noise draw per pixel in range, in
         // pixel order (the same stream as one draw per pixel as it is reached).
         let (mut z_row, mut draws) = (vec![0.0f64; w], vec![0u64; w]);
+        let (cu0, cu1) = (bu0.max(1), bu1.min(w - 2));
+        let mut box_edges = Vec::new();
         let noise = s.noise_at_1m_m;
         let in_range = |z: f64| z >= s.min_range_m && z <= s.max_range_m;
         for v in 0..h {
@@ -381,6 +389,10 @@ impl DepthCamera {
             z_row.copy_from_slice(&self.plane[row..row + w]);
             if let Some((l, _)) = boxed.as_ref().filter(|_| (bv0..=bv1).contains(&v)) {
                 z_row[bu0..=bu1].copy_from_slice(&l[(v - bv0) * bw..(v - bv0 + 1) * bw]);
+            }
+            if (bv0..=bv1).contains(&v) && cu0 <= cu1 {
+                // The box's depth edges (`is_edge` below), from the row's exact depths.
+                box_edges.extend((cu0..=cu1).filter(|&u| z_row[u - 1] < z_row[u] - 0.02 || z_row[u + 1] < z_row[u] - 0.02).map(|u| row + u));
             }
             let n = z_row.iter().filter(|&&z| in_range(z)).count();
             rng.fill_u64(&mut draws[..n]);
@@ -401,13 +413,14 @@ impl DepthCamera {
         // Depth edges: a stereo sensor loses the background pixels its second view cannot see
         // past a foreground edge (the occlusion shadow along the baseline, here the image x
         // axis): a pixel more than 20 mm behind its horizontal neighbour may read nothing.
-        // Edges lie where the plane itself jumps (precomputed) or inside the object's box.
+        // Edges lie where the plane itself jumps (precomputed) or inside the object's box (found
+        // with the noise above).
         let is_edge = |u: usize, v: usize| {
             let z = exact(u, v);
             exact(u - 1, v) < z - 0.02 || exact(u + 1, v) < z - 0.02
         };
-        let (cu0, cu1) = (bu0.max(1), bu1.min(w - 2));
         let mut edges = self.plane_edges.iter().copied().peekable();
+        let mut box_edges = box_edges.into_iter().peekable();
         for v in 0..h {
             let row = v * w;
             let boxed_row = (bv0..=bv1).contains(&v) && cu0 <= cu1;
@@ -418,9 +431,9 @@ impl DepthCamera {
                 }
             }
             if boxed_row {
-                for u in cu0..=cu1 {
-                    if is_edge(u, v) && rng.random::<f64>() < s.edge_dropout {
-                        out.data[row + u] = 0;
+                while let Some(i) = box_edges.next_if(|&i| i < row + w) {
+                    if rng.random::<f64>() < s.edge_dropout {
+                        out.data[i] = 0;
                     }
                 }
                 while edges.next_if(|&i| i < row + w && i - row <= cu1).is_some() {}
