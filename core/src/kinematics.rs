@@ -196,7 +196,8 @@ pub fn link_shapes(path: &Path) -> Result<Vec<LinkShape>, KinematicsError> {
     Ok(shapes)
 }
 
-fn pose_of(p: &urdf_rs::Pose) -> Isometry3<f64> {
+/// A URDF origin (`xyz`, `rpy`: fixed-axis roll, pitch, yaw) as an isometry.
+pub fn pose_of(p: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = p.xyz.0;
     let [r, pi, ya] = p.rpy.0;
     Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(r, pi, ya))

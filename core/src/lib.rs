@@ -26,6 +26,7 @@
 #![warn(missing_docs)]
 
 pub mod afferents;
+pub mod arm;
 pub mod backend;
 pub mod cell;
 pub mod control;

@@ -26,7 +26,7 @@ import numpy as np
 from . import _liftcell
 from ._liftcell import Scene, SceneError
 
-__all__ = ["Cell", "GraspVectorEnv", "Observation", "Scene", "SceneError", "load_episodes", "load_scene", "merge", "run", "vision"]
+__all__ = ["Cell", "GraspVectorEnv", "Observation", "Scene", "SceneError", "arm", "load_episodes", "load_scene", "merge", "run", "vision"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -168,5 +168,5 @@ def load_episodes(directory: PathLike) -> Any:
     return [{k: value(v) for k, v in r.items()} for r in rows]
 
 
-from . import envs, vision  # noqa: E402  (envs registers the environments)
+from . import arm, envs, vision  # noqa: E402  (envs registers the environments)
 from .envs import GraspVectorEnv  # noqa: E402

@@ -5,6 +5,7 @@
 //! environment's engine for N cells in parallel; [`run`] is `liftcell run`. The pure-Python
 //! half (`liftcell/`) builds the Gymnasium environments on these.
 
+mod arm;
 mod cell;
 mod grasp;
 mod lanes;
@@ -219,6 +220,7 @@ fn _liftcell(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScene>()?;
     m.add_class::<cell::PyCell>()?;
     m.add_class::<grasp::PyGraspVec>()?;
+    m.add_class::<arm::PyArm>()?;
     m.add("FEATURE_MAX_MM", grasp::FEATURE_MAX_MM)?;
     m.add("FORCE_MAX_N", grasp::FORCE_MAX_N)?;
     m.add("TEXELS", grasp::TEXELS)?;
