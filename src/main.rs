@@ -219,6 +219,10 @@ enum Command {
     Vision(VisionArgs),
     /// Render the scene camera's reference and object depth frames for one object.
     Render(RenderArgs),
+    /// Plan the scene's arm trip with one head (`arm:`, docs/arm.md) and write it sampled at
+    /// 1 kHz: trip.csv, trip.json (durations, peak speed, acceleration and load on the grasp)
+    /// and trip.svg/png.
+    Trip(TripArgs),
     /// Measure the vision pipeline's error on simulated objects (scale ~ the food's
     /// distribution) from the scene's camera; prints a JSON table.
     VisionEval(VisionEvalArgs),
@@ -440,6 +444,19 @@ struct RenderArgs {
     seed: u64,
 }
 
+/// The arguments of `liftcell trip`.
+#[derive(Args)]
+struct TripArgs {
+    /// The scene file (with an `arm:` section).
+    scene: PathBuf,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of the place pose, when the scene draws it from a region.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
 /// The arguments of `liftcell vision-eval`.
 #[derive(Args)]
 struct VisionEvalArgs {
@@ -597,6 +614,7 @@ fn command(command: Command) -> Result<()> {
         Command::Plugins(args) => plugins(args),
         Command::Vision(args) => vision(args),
         Command::Render(args) => render(args),
+        Command::Trip(args) => trip(args),
         Command::VisionEval(args) => vision_eval(args),
         Command::Trace(args) => trace(args),
         Command::ForceSweep(args) => force_sweep(args),
@@ -789,6 +807,29 @@ fn render(args: RenderArgs) -> Result<()> {
     let scale = flag_in("--scale", scale.unwrap_or(food.spec.scale.mean), liftcell_core::limits::SCALE)?;
     let k = liftcell::tools::render(&s, &food, scale, seed, &out)?;
     out!("wrote {0}/reference.png, {0}/object.png, {0}/intrinsics.json (--intrinsics {1},{2},{3},{4})", out.display(), k.fx, k.fy, k.cx, k.cy);
+    Ok(())
+}
+
+fn trip(args: TripArgs) -> Result<()> {
+    let TripArgs { scene, out, seed } = args;
+    let (s, _) = load_scene(&scene)?;
+    let Some(arm) = &s.arm else {
+        return Err(Failure::Refused(format!("{}: has no `arm:` section (docs/arm.md)", scene.display())));
+    };
+    if out.exists() && !out.is_dir() {
+        return Err(Failure::Refused(format!("--out {}: is not a folder", out.display())));
+    }
+    for name in ["trip.csv", "trip.json", "trip.svg", "trip.png"] {
+        liftcell_study::results::check_output("--out", &out.join(name), &[&scene, &arm.urdf]).map_err(Failure::Refused)?;
+    }
+    let summary = match liftcell_study::trip::write_trip(&s, seed, &out) {
+        Err(e @ (liftcell_study::StudyError::Trip(_) | liftcell_study::StudyError::Arm(_))) => {
+            return Err(Failure::Scene(liftcell_core::SceneError { issues: vec![s.issue_at("arm", e.to_string())] }));
+        }
+        other => other?,
+    };
+    out!("{}", serde_json::to_string_pretty(&summary)?);
+    out!("wrote {0}/trip.csv, {0}/trip.json and {0}/trip.svg|png", out.display());
     Ok(())
 }
 

@@ -775,3 +775,34 @@ fn an_unknown_algorithm_is_refused_with_the_five_names() {
     assert!(String::from_utf8_lossy(&help.stdout).contains("[default: lift flat-qlambda lift-no-assumptions lift-cmaes romano]"));
     assert!(!std::env::temp_dir().join("liftcell-never-written").exists());
 }
+
+#[test]
+fn trip_plans_the_arm_s_path_and_a_cell_refuses_an_arm_it_cannot_move() {
+    let dir = std::env::temp_dir().join(format!("liftcell-trip-{}", std::process::id()));
+    let out = liftcell().args(["trip", "scenes/lettuce_pick_place.ron", "--out"]).arg(&dir).current_dir(root()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("trip.json")).unwrap()).unwrap();
+    let limit = 0.5; // the scene's tool_speed_m_s
+    assert!(summary["peak_speed_m_s"].as_f64().unwrap() <= limit + 1e-6, "{summary}");
+    assert!(summary["peak_load_factor"].as_f64().unwrap() > 1.0, "a trip loads the grasp more than gravity: {summary}");
+    let csv = std::fs::read_to_string(dir.join("trip.csv")).unwrap();
+    assert!(csv.starts_with("t_s,phase,shoulder_pan_joint,"), "{}", &csv[..80]);
+    for phase in ["Lift", "Transport", "Place"] {
+        assert!(csv.contains(&format!(",{phase},")), "no {phase} rows");
+    }
+    assert!(dir.join("trip.svg").is_file() && dir.join("trip.png").is_file());
+    // A scene without an arm has no trip; a cell cannot run one with an arm yet, and says
+    // where.
+    let out = liftcell().args(["trip", "scenes/lettuce_sim.ron", "--out"]).arg(&dir).current_dir(root()).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no `arm:` section"));
+    let out = liftcell()
+        .args(["run", "scenes/lettuce_pick_place.ron", "--rollouts", "1", "--episodes", "1", "--no-checkpoints", "--out"])
+        .arg(dir.join("run"))
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("scenes/lettuce_pick_place.ron:") && err.contains("arm: the simulation does not move the hand on an arm yet"), "{err}");
+}

@@ -110,5 +110,16 @@ fn every_shipped_scene_passes_check() {
         names.push(path.file_name().unwrap().to_string_lossy().into_owned());
     }
     names.sort();
-    assert_eq!(names, ["courgette_real.ron", "courgette_real_vision.ron", "courgette_sim.ron", "lettuce_sim.ron", "lettuce_soft.ron", "mixed_sim.ron"]);
+    assert_eq!(
+        names,
+        [
+            "courgette_real.ron",
+            "courgette_real_vision.ron",
+            "courgette_sim.ron",
+            "lettuce_pick_place.ron",
+            "lettuce_sim.ron",
+            "lettuce_soft.ron",
+            "mixed_sim.ron"
+        ]
+    );
 }

@@ -130,6 +130,18 @@ pub fn soft_nodes(length_m: f64, width_m: f64, height_m: f64, cell_mm: f64) -> u
     (nx + 1).saturating_mul(n + 1).saturating_mul(n + 1)
 }
 
+/// The arm's path limits (`arm.limits`): joint speed, acceleration and jerk, and the tool's
+/// Cartesian speed.
+pub const ARM_JOINT_VELOCITY_RAD_S: Range = Range::new(1e-3, 10.0, "rad/s");
+/// Joint acceleration of the arm's path.
+pub const ARM_JOINT_ACCELERATION_RAD_S2: Range = Range::new(1e-3, 100.0, "rad/s²");
+/// Joint jerk of the arm's path.
+pub const ARM_JOINT_JERK_RAD_S3: Range = Range::new(1e-2, 10_000.0, "rad/s³");
+/// The tool's speed along the arm's path.
+pub const ARM_TOOL_SPEED_M_S: Range = Range::new(1e-3, 5.0, "m/s");
+/// How far the hand rises off the support before it travels, and the obstacles' clearance.
+pub const ARM_DISTANCE_M: Range = Range::new(0.0, 2.0, "m");
+
 #[cfg(test)]
 mod tests {
     use super::*;

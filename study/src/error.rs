@@ -50,4 +50,10 @@ pub enum StudyError {
     /// line).
     #[error("{0}")]
     Read(#[from] liftcell_core::record::RecordingError),
+    /// The scene's arm cannot make the trip (out of reach, in the way of an obstacle).
+    #[error("arm: {0}")]
+    Trip(#[from] liftcell_core::arm::path::PathError),
+    /// The scene's arm cannot be read.
+    #[error("arm.urdf: {0}")]
+    Arm(#[from] liftcell_core::kinematics::KinematicsError),
 }

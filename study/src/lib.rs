@@ -24,6 +24,7 @@ pub mod results;
 pub mod rollouts;
 pub mod ros2;
 pub mod study;
+pub mod trip;
 
 pub use error::StudyError;
 
@@ -45,7 +46,8 @@ pub fn backends() -> Backends {
 /// live topics where it asks for them ([`ros2::extend`]; `algorithm` names the episodes'
 /// rows on the live topic).
 pub fn installer(scene: &Scene, feed: &[FeedType], algorithm: Algorithm) -> Result<Box<BackendInstaller>, StudyError> {
-    let backend = backends().installer(scene)?;
+    // A field the backend cannot use is the scene's problem, at its line.
+    let backend = backends().installer(scene).map_err(|e| StudyError::Scene(e.located(scene)))?;
     ros2::extend(scene, feed, algorithm, backend)
 }
 

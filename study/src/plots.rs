@@ -38,6 +38,8 @@ pub struct Chart<'a> {
     pub y_label: &'a str,
     /// Y range; `None` fits the bands.
     pub y_range: Option<(f64, f64)>,
+    /// Decimals of the x axis's labels (0 for episodes).
+    pub x_decimals: usize,
 }
 
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart, series: &[Series]) -> Result<(), String> {
@@ -63,7 +65,7 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart, series:
     c.configure_mesh()
         .x_desc(chart.x_label)
         .y_desc(chart.y_label)
-        .x_label_formatter(&|x| format!("{x:.0}"))
+        .x_label_formatter(&|x| format!("{x:.*}", chart.x_decimals))
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(e)?;
@@ -109,7 +111,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("liftcell-plot-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let s = Series { label: "lift".into(), points: (0..50).map(|i| (f64::from(i), f64::from(i) / 50.0, 0.1)).collect() };
-        write_chart(&dir.join("x"), &Chart { title: "t", x_label: "episode", y_label: "success", y_range: Some((0.0, 1.0)) }, &[s]).unwrap();
+        write_chart(&dir.join("x"), &Chart { title: "t", x_label: "episode", y_label: "success", y_range: Some((0.0, 1.0)), x_decimals: 0 }, &[s]).unwrap();
         let svg = std::fs::read_to_string(dir.join("x.svg")).unwrap();
         assert!(svg.contains("episode") && svg.contains("lift"));
         let png = image::open(dir.join("x.png")).unwrap().to_rgb8();

@@ -140,7 +140,7 @@ pub fn write_success_plot(stem: &Path, result: &RunResult, window: usize) -> Res
     let points = across_rollouts(&success_curves(result, window));
     let title = format!("{}: {window}-episode success, {} roll-outs", result.algorithm.cli_name(), result.rollouts);
     let series = [plots::Series { label: "mean ± std over roll-outs".into(), points }];
-    plots::write_chart(stem, &plots::Chart { title: &title, x_label: "episode", y_label: "success rate", y_range: Some((0.0, 1.02)) }, &series)
+    plots::write_chart(stem, &plots::Chart { title: &title, x_label: "episode", y_label: "success rate", y_range: Some((0.0, 1.02)), x_decimals: 0 }, &series)
 }
 
 /// Writes `STEM.svg` and `STEM.png` for a mixed feed: each food type's moving-average success
@@ -159,7 +159,11 @@ pub fn write_success_by_type_plot(stem: &Path, result: &RunResult, window: usize
         })
         .collect();
     let title = format!("{}: success per food type ({window}-object window), {} roll-outs", result.algorithm.cli_name(), result.rollouts);
-    plots::write_chart(stem, &plots::Chart { title: &title, x_label: "objects of the type", y_label: "success rate", y_range: Some((0.0, 1.02)) }, &series)
+    plots::write_chart(
+        stem,
+        &plots::Chart { title: &title, x_label: "objects of the type", y_label: "success rate", y_range: Some((0.0, 1.02)), x_decimals: 0 },
+        &series,
+    )
 }
 
 /// The thesis's figures 8-1 to 8-4 and the success curve for a study: `r0`, `J`, `J_force`,
@@ -188,7 +192,11 @@ pub fn write_experiment_figures(dir: &Path, results: &[RunResult], window: usize
             .map(|r| plots::Series { label: r.algorithm.cli_name().to_owned(), points: metric_curve(r, window, metric) })
             .collect();
         let title = format!("{title}, {window}-episode window");
-        plots::write_chart(&dir.join(format!("fig_{name}")), &plots::Chart { title: &title, x_label: "episode", y_label, y_range: range }, &series)?;
+        plots::write_chart(
+            &dir.join(format!("fig_{name}")),
+            &plots::Chart { title: &title, x_label: "episode", y_label, y_range: range, x_decimals: 0 },
+            &series,
+        )?;
         written.push(format!("fig_{name}"));
     }
     Ok(written)

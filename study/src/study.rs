@@ -55,7 +55,7 @@ pub struct Refusal {
 }
 
 impl Refusal {
-    fn new(param: &'static str, message: impl Into<String>) -> Self {
+    pub(crate) fn new(param: &'static str, message: impl Into<String>) -> Self {
         Self { param, message: message.into() }
     }
 

@@ -16,7 +16,32 @@ impl Scene {
         self.check_feed(&mut out);
         self.learner.check(&mut out);
         self.experiment.check(&mut out);
+        self.check_arm(&mut out);
         out
+    }
+
+    /// `arm:`: its values, then its URDF's chain, home posture and the trip it plans.
+    fn check_arm(&self, bad: &mut Issues) {
+        let Some(arm) = &self.arm else { return };
+        let before = bad.len();
+        arm.check(bad);
+        if bad.len() > before {
+            return;
+        }
+        if let Ok(robot) = crate::kinematics::read_urdf(&arm.urdf)
+            && !robot.links.iter().any(|l| l.name == arm.tool_link)
+        {
+            let links: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+            bad.push("arm.tool_link", format!("{} has no link `{}`; its links: {}", arm.urdf.display(), arm.tool_link, links.join(", ")));
+            return;
+        }
+        match crate::arm::ArmModel::from_urdf(&arm.urdf, &arm.tool_link) {
+            Err(e) => bad.push("arm.urdf", e.to_string()),
+            Ok(model) if model.dof() != arm.home_rad.len() => {
+                bad.push("arm.home_rad", format!("expected {} angles, one per joint of {}, got {}", model.dof(), arm.urdf.display(), arm.home_rad.len()))
+            }
+            Ok(_) => {}
+        }
     }
 
     /// The URDF, the pre-grasp posture, the pads' calibration and the camera's placement.

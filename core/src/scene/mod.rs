@@ -114,6 +114,9 @@ pub struct Scene {
     /// The cell live on ROS 2 (absent: nothing is published).
     #[serde(default)]
     pub live: Option<LiveConfig>,
+    /// The hand on an arm, for pick-and-place (absent: the fixed-frame cell; docs/arm.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm: Option<crate::arm::config::ArmConfig>,
     /// The food feed.
     pub food: FeedConfig,
     /// Where visual features come from.
@@ -181,6 +184,9 @@ impl Scene {
         scene.source = path.to_owned();
         // Paths resolve against the fragment that wrote them.
         scene.hand.urdf = resolve(composed.origin_of("hand.urdf"), &scene.hand.urdf);
+        if let Some(arm) = &mut scene.arm {
+            arm.urdf = resolve(composed.origin_of("arm.urdf"), &arm.urdf);
+        }
         let plugin_origin = composed.origin_of("food.plugins").to_owned();
         for p in &mut scene.food.plugins {
             if p.components().count() > 1 || p.extension().is_some() {

@@ -99,7 +99,14 @@ impl Backend for SdhPlugin {
         crate::settings::check(settings, scene)
     }
 
-    fn from_settings(settings: SdhSettings, _scene: &Scene) -> Result<Self, liftcell_core::backend::BackendError> {
+    fn from_settings(settings: SdhSettings, scene: &Scene) -> Result<Self, liftcell_core::backend::BackendError> {
+        if scene.arm.is_some() {
+            // liftcell has no driver for a real arm (docs/arm.md).
+            return Err(liftcell_core::backend::BackendError::Field {
+                field: "arm".into(),
+                message: "the real cell has no arm driver: the SDH backend runs the fixed-frame cell only".into(),
+            });
+        }
         Ok(Self::new(settings))
     }
 }

@@ -77,6 +77,12 @@ impl Backend for SimRapierPlugin {
     }
 
     fn from_settings(settings: SimSettings, scene: &liftcell_core::scene::Scene) -> Result<Self, BackendError> {
+        if scene.arm.is_some() {
+            return Err(BackendError::Field {
+                field: "arm".into(),
+                message: "the simulation does not move the hand on an arm yet (docs/arm.md): `liftcell trip` plans and checks the trip; no cell runs it".into(),
+            });
+        }
         Self::new(settings, scene).map_err(|e| BackendError::Field { field: "hand.urdf".into(), message: e.to_string() })
     }
 

@@ -17,6 +17,9 @@
 //! assert!((p.x + 0.8172).abs() < 1e-6 && (p.y + 0.2329).abs() < 1e-6 && (p.z - 0.0628).abs() < 1e-6);
 //! ```
 
+pub mod config;
+pub mod path;
+
 use crate::kinematics::{KinematicsError, pose_of, read_urdf, urdf_root};
 use nalgebra::{DMatrix, DVector, Isometry3, Unit, UnitQuaternion, Vector3, Vector6};
 use std::path::Path;

@@ -1,0 +1,150 @@
+//! `liftcell trip`: the arm's planned trip with a head, sampled, as CSV, JSON and a figure
+//! (docs/arm.md, "The trip").
+
+use crate::error::StudyError;
+use crate::plots::{Chart, Series, write_chart};
+use liftcell_core::arm::ArmModel;
+use liftcell_core::arm::config::{ArmConfig, PlaceTarget};
+use liftcell_core::arm::path::{TripPath, TripPhase, plan_trip};
+use liftcell_core::scene::Scene;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use serde::Serialize;
+use std::path::Path;
+
+/// Sampling rate of `trip.csv` and of the figures, Hz.
+pub const TRIP_RATE_HZ: f64 = 1000.0;
+
+/// What a trip asks of the grasp.
+#[derive(Debug, Clone, Serialize)]
+pub struct TripSummary {
+    /// Where the palm is set down, m, and its turn about the vertical, rad.
+    pub place_m: [f64; 3],
+    /// The turn about the vertical, rad.
+    pub place_yaw_rad: f64,
+    /// The whole trip, s.
+    pub duration_s: f64,
+    /// Each segment's duration, s: lift, transport, place.
+    pub segment_s: [f64; 3],
+    /// How much each segment was slowed for the tool's speed limit (1 = not at all).
+    pub time_scale: [f64; 3],
+    /// The palm's top speed, m/s.
+    pub peak_speed_m_s: f64,
+    /// The palm's largest acceleration, m/s².
+    pub peak_acceleration_m_s2: f64,
+    /// The largest `|g − a| / g` the head feels in the hand: the factor on the friction it
+    /// needs (1 on a fixed frame).
+    pub peak_load_factor: f64,
+    /// The joints' rest postures: pick, above the pick, above the place, place (rad).
+    pub waypoints_rad: Vec<Vec<f64>>,
+}
+
+/// The palm's place pose for a scene: the given pose, or one drawn from the region.
+pub fn place_pose(arm: &ArmConfig, pick: &Isometry3<f64>, rng: &mut impl Rng) -> (Isometry3<f64>, f64) {
+    let (p, yaw) = match arm.place {
+        PlaceTarget::Pose { position_m, yaw_rad } => (position_m, yaw_rad),
+        PlaceTarget::Region { min_m, max_m, yaw_rad } => {
+            let mut draw = |a: f64, b: f64| if b > a { rng.random_range(a..=b) } else { a };
+            ([draw(min_m[0], max_m[0]), draw(min_m[1], max_m[1]), draw(min_m[2], max_m[2])], draw(yaw_rad[0], yaw_rad[1]))
+        }
+    };
+    (Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * pick.rotation), yaw)
+}
+
+/// One instant of a sampled trip.
+#[derive(Debug, Clone)]
+pub struct TripRow {
+    /// Time into the trip, s.
+    pub t_s: f64,
+    /// Which segment.
+    pub phase: TripPhase,
+    /// Joint angles, rad.
+    pub q: Vec<f64>,
+    /// The palm's position in the cell, m.
+    pub palm_m: Vector3<f64>,
+    /// Its velocity, m/s.
+    pub velocity: Vector3<f64>,
+    /// Its acceleration, m/s².
+    pub acceleration: Vector3<f64>,
+}
+
+/// Samples a planned path every 1/[`TRIP_RATE_HZ`] s (the palm's acceleration by central
+/// differences of its velocity).
+pub fn sample(model: &ArmModel, path: &TripPath) -> Vec<TripRow> {
+    let dt = 1.0 / TRIP_RATE_HZ;
+    let steps = (path.duration_s() * TRIP_RATE_HZ).ceil() as usize;
+    let state = |t: f64| {
+        let s = path.sample(t);
+        let p = path.palm_pose(model, &s.q).translation.vector;
+        let v = path.palm_velocity(model, &s.q, &s.qd);
+        (s, p, v)
+    };
+    (0..=steps)
+        .map(|k| {
+            let t = (k as f64 * dt).min(path.duration_s());
+            let (s, p, v) = state(t);
+            let (before, after) = (state((t - dt).max(0.0)).2, state((t + dt).min(path.duration_s())).2);
+            TripRow { t_s: t, phase: s.phase, q: s.q, palm_m: p, velocity: v, acceleration: (after - before) / (2.0 * dt) }
+        })
+        .collect()
+}
+
+/// Plans the scene's trip (its place drawn with `seed` when it is a region) and writes
+/// `trip.csv`, `trip.json` and `trip.svg`/`.png` into `out`.
+pub fn write_trip(scene: &Scene, seed: u64, out: &Path) -> Result<TripSummary, StudyError> {
+    let arm = scene.arm.as_ref().ok_or_else(|| StudyError::Refused(crate::study::Refusal::new("scene", "has no `arm:` section")))?;
+    let model = ArmModel::from_urdf(&arm.urdf, &arm.tool_link)?;
+    let pick = liftcell_core::kinematics::palm_mount();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let (place, yaw) = place_pose(arm, &pick, &mut rng);
+    let path = plan_trip(&model, arm, &pick, &place)?;
+    let rows = sample(&model, &path);
+    let g = Vector3::new(0.0, 0.0, -scene_gravity(scene));
+    let load = |a: &Vector3<f64>| (g - a).norm() / g.norm();
+    let summary = TripSummary {
+        place_m: place.translation.vector.into(),
+        place_yaw_rad: yaw,
+        duration_s: path.duration_s(),
+        segment_s: std::array::from_fn(|i| path.segments[i].duration_s),
+        time_scale: std::array::from_fn(|i| path.segments[i].time_scale),
+        peak_speed_m_s: rows.iter().map(|r| r.velocity.norm()).fold(0.0, f64::max),
+        peak_acceleration_m_s2: rows.iter().map(|r| r.acceleration.norm()).fold(0.0, f64::max),
+        peak_load_factor: rows.iter().map(|r| load(&r.acceleration)).fold(0.0, f64::max),
+        waypoints_rad: path.waypoints.clone(),
+    };
+    std::fs::create_dir_all(out).map_err(|source| StudyError::Io { path: out.to_owned(), source })?;
+    let names: Vec<String> = model.joints.iter().map(|j| j.name.clone()).collect();
+    let mut text = format!("t_s,phase,{},palm_x_m,palm_y_m,palm_z_m,palm_speed_m_s,palm_acceleration_m_s2,load_factor\n", names.join(","));
+    for r in &rows {
+        let q: Vec<String> = r.q.iter().map(|x| format!("{x:.6}")).collect();
+        let (p, a) = (&r.palm_m, &r.acceleration);
+        text +=
+            &format!("{:.3},{:?},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}\n", r.t_s, r.phase, q.join(","), p.x, p.y, p.z, r.velocity.norm(), a.norm(), load(a));
+    }
+    crate::results::write_text_atomic(&out.join("trip.csv"), &text)?;
+    crate::results::write_json_atomic(&out.join("trip.json"), &summary)?;
+    let series =
+        |label: &str, f: &dyn Fn(&TripRow) -> f64| Series { label: label.into(), points: rows.iter().step_by(10).map(|r| (r.t_s, f(r), 0.0)).collect() };
+    write_chart(
+        &out.join("trip"),
+        &Chart {
+            title: "The arm's trip: the palm's speed and acceleration, and the load on the grasp",
+            x_label: "time (s)",
+            y_label: "m/s, m/s², ×g",
+            y_range: None,
+            x_decimals: 1,
+        },
+        &[
+            series("palm speed (m/s)", &|r| r.velocity.norm()),
+            series("palm acceleration (m/s²)", &|r| r.acceleration.norm()),
+            series("|g − a| / g", &|r| load(&r.acceleration)),
+        ],
+    )?;
+    Ok(summary)
+}
+
+/// The scene's gravity (the simulation's setting, standard gravity otherwise).
+fn scene_gravity(scene: &Scene) -> f64 {
+    use liftcell_core::backend::Backend;
+    liftcell_sim_rapier::SimRapierPlugin::scene_settings(scene).map_or(9.81, |s| s.gravity_m_s2)
+}
