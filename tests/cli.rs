@@ -777,7 +777,7 @@ fn an_unknown_algorithm_is_refused_with_the_five_names() {
 }
 
 #[test]
-fn trip_plans_the_arm_s_path_and_a_cell_refuses_an_arm_it_cannot_move() {
+fn trip_plans_the_arm_s_path_the_simulation_runs_it_and_the_real_hand_refuses_it() {
     let dir = std::env::temp_dir().join(format!("liftcell-trip-{}", std::process::id()));
     let out = liftcell().args(["trip", "scenes/lettuce_pick_place.ron", "--out"]).arg(&dir).current_dir(root()).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -791,18 +791,25 @@ fn trip_plans_the_arm_s_path_and_a_cell_refuses_an_arm_it_cannot_move() {
         assert!(csv.contains(&format!(",{phase},")), "no {phase} rows");
     }
     assert!(dir.join("trip.svg").is_file() && dir.join("trip.png").is_file());
-    // A scene without an arm has no trip; a cell cannot run one with an arm yet, and says
-    // where.
+    // A scene without an arm has no trip.
     let out = liftcell().args(["trip", "scenes/lettuce_sim.ron", "--out"]).arg(&dir).current_dir(root()).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no `arm:` section"));
+    // The simulation runs the trip; the real hand's backend, which has no arm driver, refuses
+    // it where the scene says `arm:`.
     let out = liftcell()
         .args(["run", "scenes/lettuce_pick_place.ron", "--rollouts", "1", "--episodes", "1", "--no-checkpoints", "--out"])
         .arg(dir.join("run"))
         .current_dir(root())
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(dir.join("run/episodes.csv").is_file());
+    let real = dir.join("real_with_arm.ron");
+    std::fs::write(&real, format!("Scene(include: [\"{0}/scenes/lettuce_pick_place.ron\", \"{0}/scenes/courgette_real.ron\"])", root().display())).unwrap();
+    let out =
+        liftcell().args(["run"]).arg(&real).args(["--rollouts", "1", "--episodes", "1", "--no-checkpoints", "--out"]).arg(dir.join("real")).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("scenes/lettuce_pick_place.ron:") && err.contains("arm: the simulation does not move the hand on an arm yet"), "{err}");
+    assert!(err.contains("lettuce_pick_place.ron:") && err.contains("arm: the real cell has no arm driver"), "{err}");
 }

@@ -24,6 +24,8 @@
 //! * [`Load`] (`Act`): the controller released the load (the simulation switches gravity on,
 //!   a real cell's support is taken away) or took it back at the episode's end. Written on
 //!   the tick the state changes.
+//! * With `arm:` in the scene, the arm entity's [`ArmCommand`] (`Act`): the trajectory point the
+//!   arm must reach by the end of the tick ([`crate::cell::arm`] plans the trip).
 //! * [`crate::schedule::SceneConfig`], [`crate::schedule::RolloutRng`] (the roll-out's one random
 //!   stream: a backend that draws from it, as the simulated camera does, draws in `Spawn`).
 //!
@@ -35,6 +37,8 @@
 //! * [`ObjectPose`], on the object entity, and [`LinkPoses`], on the hand, when it knows them
 //!   (the recording and the viewer show them).
 //! * [`DepthFrames`] on the camera entity, at `Spawn`, stamped with the episode's generation.
+//! * With `arm:`, [`ArmState`] on the arm entity (`Sense`): its joints and the palm's pose. A
+//!   backend that cannot move an arm refuses a scene that has one.
 //! * [`BackendFault`] (`Sense`), once the hardware is gone: the running episode ends as
 //!   `link_lost`, no new one starts, the run ends with what it has.
 //!
@@ -62,6 +66,40 @@ use bevy_ecs::prelude::*;
 use std::path::Path;
 
 pub use crate::hand::{JointCommand, JointState, TactileFrame};
+
+/// One point of the arm's joint trajectory: where the arm must be at the end of this control
+/// tick (`time_from_start_s` into the trip), with its speeds and accelerations there. The
+/// cell writes one per tick on the arm entity (`Control`); the backend reaches it over the
+/// tick's time (`Act`, `Step`). Joint order: the arm URDF's chain, base outward.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct JointTrajectoryPoint {
+    /// Time into the trip at which the point is due, s.
+    pub time_from_start_s: f64,
+    /// Joint angles, rad.
+    pub positions_rad: Vec<f64>,
+    /// Joint speeds, rad/s.
+    pub velocities_rad_s: Vec<f64>,
+    /// Joint accelerations, rad/s².
+    pub accelerations_rad_s2: Vec<f64>,
+}
+
+/// The arm's command for this tick (`None` before the first: the arm holds still).
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct ArmCommand(pub Option<JointTrajectoryPoint>);
+
+/// The arm's state as the backend reports it (`Sense`): its joints under their URDF names and
+/// the pose of the hand's palm in the cell (`[x, y, z, qx, qy, qz, qw]`).
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct ArmState {
+    /// Joint names, base outward.
+    pub names: Vec<String>,
+    /// Joint angles, rad.
+    pub position_rad: Vec<f64>,
+    /// Joint speeds, rad/s.
+    pub velocity_rad_s: Vec<f64>,
+    /// The palm's pose in the cell.
+    pub tool_pose: [f64; 7],
+}
 
 /// A new episode's object is due (written by the cell in `Episode`, read by the backend in
 /// `Spawn` of the same tick).

@@ -92,6 +92,10 @@ pub struct FoodObject {
     pub sample: Option<FoodSample>,
 }
 
+/// Marks the arm entity (a scene with `arm:`).
+#[derive(Component, Debug, Clone, Copy, Default)]
+pub struct ArmMarker;
+
 /// The camera entity.
 #[derive(Component, Debug, Clone)]
 pub struct Camera(pub CameraConfig);

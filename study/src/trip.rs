@@ -4,11 +4,11 @@
 use crate::error::StudyError;
 use crate::plots::{Chart, Series, write_chart};
 use liftcell_core::arm::ArmModel;
-use liftcell_core::arm::config::{ArmConfig, PlaceTarget};
+use liftcell_core::arm::config::place_pose;
 use liftcell_core::arm::path::{TripPath, TripPhase, plan_trip};
 use liftcell_core::scene::Scene;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use rand::{Rng, SeedableRng};
+use nalgebra::Vector3;
+use rand::SeedableRng;
 use serde::Serialize;
 use std::path::Path;
 
@@ -37,18 +37,6 @@ pub struct TripSummary {
     pub peak_load_factor: f64,
     /// The joints' rest postures: pick, above the pick, above the place, place (rad).
     pub waypoints_rad: Vec<Vec<f64>>,
-}
-
-/// The palm's place pose for a scene: the given pose, or one drawn from the region.
-pub fn place_pose(arm: &ArmConfig, pick: &Isometry3<f64>, rng: &mut impl Rng) -> (Isometry3<f64>, f64) {
-    let (p, yaw) = match arm.place {
-        PlaceTarget::Pose { position_m, yaw_rad } => (position_m, yaw_rad),
-        PlaceTarget::Region { min_m, max_m, yaw_rad } => {
-            let mut draw = |a: f64, b: f64| if b > a { rng.random_range(a..=b) } else { a };
-            ([draw(min_m[0], max_m[0]), draw(min_m[1], max_m[1]), draw(min_m[2], max_m[2])], draw(yaw_rad[0], yaw_rad[1]))
-        }
-    };
-    (Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * pick.rotation), yaw)
 }
 
 /// One instant of a sampled trip.

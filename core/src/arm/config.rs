@@ -3,7 +3,8 @@
 
 use crate::error::Issues;
 use crate::limits;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -164,8 +165,9 @@ fn default_clearance() -> f64 {
 
 fn default_envelope() -> BoxSpec {
     // The SDH from its palm to below the fingertips with a head between them, in the palm
-    // frame (fingers along +z): docs/arm.md.
-    BoxSpec { centre_m: [0.0, 0.0, 0.15], size_m: [0.18, 0.18, 0.30] }
+    // frame (fingers along +z): the pinched head's centre hangs 0.21 m below the palm, the
+    // largest lettuce's radius is 38 mm (docs/arm.md).
+    BoxSpec { centre_m: [0.0, 0.0, 0.13], size_m: [0.18, 0.18, 0.26] }
 }
 
 /// `arm:` — the hand on an arm, and the trip it makes with each head (docs/arm.md).
@@ -252,6 +254,40 @@ impl ArmConfig {
                     bad.push("arm.place", "a region needs finite corners with min_m ≤ max_m and yaw_rad[0] ≤ yaw_rad[1]");
                 }
             }
+        }
+    }
+}
+
+/// The palm's place pose: the scene's pose, or one drawn from its region (from `rng`), the
+/// hand turned by the yaw from its pick posture `pick`; with the yaw.
+pub fn place_pose(arm: &ArmConfig, pick: &Isometry3<f64>, rng: &mut impl Rng) -> (Isometry3<f64>, f64) {
+    let (p, yaw) = match arm.place {
+        PlaceTarget::Pose { position_m, yaw_rad } => (position_m, yaw_rad),
+        PlaceTarget::Region { min_m, max_m, yaw_rad } => {
+            let mut draw = |a: f64, b: f64| if b > a { rng.random_range(a..=b) } else { a };
+            ([draw(min_m[0], max_m[0]), draw(min_m[1], max_m[1]), draw(min_m[2], max_m[2])], draw(yaw_rad[0], yaw_rad[1]))
+        }
+    };
+    (Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * pick.rotation), yaw)
+}
+
+/// The place poses `liftcell check` plans a trip to: the pose, or every corner of the region
+/// at both ends of its yaw interval.
+pub fn checked_places(arm: &ArmConfig, pick: &Isometry3<f64>) -> Vec<Isometry3<f64>> {
+    let at = |p: [f64; 3], yaw: f64| {
+        Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * pick.rotation)
+    };
+    match arm.place {
+        PlaceTarget::Pose { position_m, yaw_rad } => vec![at(position_m, yaw_rad)],
+        PlaceTarget::Region { min_m, max_m, yaw_rad } => {
+            let mut out = Vec::with_capacity(16);
+            for corner in 0..8 {
+                let pick_axis = |axis: usize| if corner >> axis & 1 == 1 { max_m[axis] } else { min_m[axis] };
+                for yaw in yaw_rad {
+                    out.push(at([pick_axis(0), pick_axis(1), pick_axis(2)], yaw));
+                }
+            }
+            out
         }
     }
 }

@@ -31,6 +31,7 @@
 //! * [`mod@snapshot`]: the state carried between episodes (checkpoints);
 //! * [`systems`]: the core systems of the tick, in their sets.
 
+pub mod arm;
 pub mod feed;
 pub mod policy;
 pub mod snapshot;
@@ -172,6 +173,16 @@ fn build_cell(scene: Arc<Scene>, feed: FoodFeed, policies: Vec<ForcePolicy>, rol
     world.spawn((FoodObject::default(), crate::backend::ObjectPose::default()));
     world.spawn((Camera(scene.camera.clone()), DepthFrames::default()));
     world.spawn(Learner(policies));
+    // `check` has read the arm's URDF too.
+    let arm_model = scene.arm.as_ref().and_then(|a| crate::arm::ArmModel::from_urdf(&a.urdf, &a.tool_link).ok());
+    if let Some(model) = arm_model {
+        world.spawn((
+            crate::schedule::ArmMarker,
+            arm::ArmTrip { model: std::sync::Arc::new(model), path: None, started: None, error: None },
+            crate::backend::ArmCommand::default(),
+            crate::backend::ArmState::default(),
+        ));
+    }
     app.add_systems(
         Tick,
         (
@@ -179,8 +190,8 @@ fn build_cell(scene: Arc<Scene>, feed: FoodFeed, policies: Vec<ForcePolicy>, rol
             (advance_phase, extract_features).chain().in_set(CellSystems::Judge),
             finish_episode.in_set(CellSystems::Learn),
             choose_force.in_set(CellSystems::Decide),
-            (announce_load, compute_joint_commands).in_set(CellSystems::Control),
-            (advance_clock, start_episode).chain().in_set(CellSystems::Episode),
+            (announce_load, compute_joint_commands, arm::drive_arm.after(announce_load)).in_set(CellSystems::Control),
+            (advance_clock, start_episode, arm::plan_episode_trip).chain().in_set(CellSystems::Episode),
         ),
     );
     crate::backend::install_messages(&mut app);

@@ -40,7 +40,34 @@ impl Scene {
             Ok(model) if model.dof() != arm.home_rad.len() => {
                 bad.push("arm.home_rad", format!("expected {} angles, one per joint of {}, got {}", model.dof(), arm.urdf.display(), arm.home_rad.len()))
             }
-            Ok(_) => {}
+            Ok(model) => {
+                // The trip must be possible and over before the hold ends (the hand opens
+                // then), with a second for the head to settle where it was set down.
+                let pick = crate::kinematics::palm_mount();
+                for place in crate::arm::config::checked_places(arm, &pick) {
+                    match crate::arm::path::plan_trip(&model, arm, &pick, &place) {
+                        Err(e) => {
+                            bad.push("arm.place", e.to_string());
+                            return;
+                        }
+                        Ok(trip) if trip.duration_s() + 1.0 > self.controller.hold_s => {
+                            let p = place.translation.vector;
+                            bad.push(
+                                "controller.hold_s",
+                                format!(
+                                    "the arm's trip to ({:.3}, {:.3}, {:.3}) takes {:.2} s: the hold must last at least a second longer",
+                                    p.x,
+                                    p.y,
+                                    p.z,
+                                    trip.duration_s()
+                                ),
+                            );
+                            return;
+                        }
+                        Ok(_) => {}
+                    }
+                }
+            }
         }
     }
 

@@ -14,6 +14,7 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod arm;
 pub mod camera;
 pub mod model;
 pub mod sensing;
@@ -39,12 +40,18 @@ use world::SimWorld;
 pub struct SimRapierPlugin {
     model: Arc<HandModel>,
     settings: SimSettings,
+    arm: Option<Arc<arm::SimArm>>,
 }
 
 impl SimRapierPlugin {
-    /// The plugin for checked `settings`, reading the hand model the scene names.
+    /// The plugin for checked `settings`, reading the hand model the scene names (and its
+    /// arm's, with `arm:`).
     pub fn new(settings: SimSettings, scene: &liftcell_core::scene::Scene) -> Result<Self, model::ModelError> {
-        Ok(Self { model: Arc::new(HandModel::from_urdf(&scene.urdf_path())?), settings })
+        let arm = match &scene.arm {
+            Some(config) => Some(Arc::new(arm::SimArm::new(config).map_err(|e| model::ModelError::Arm(e.to_string()))?)),
+            None => None,
+        };
+        Ok(Self { model: Arc::new(HandModel::from_urdf(&scene.urdf_path())?), settings, arm })
     }
 
     /// The settings it runs with.
@@ -66,6 +73,10 @@ pub struct SimBackend {
     pub world: Option<SimWorld>,
     settings: SimSettings,
     camera: camera::DepthCamera,
+    /// The arm carrying the palm (a scene with `arm:`).
+    arm: Option<Arc<arm::SimArm>>,
+    /// Where the arm is: the last trajectory point it reached.
+    arm_now: Option<liftcell_core::backend::JointTrajectoryPoint>,
 }
 
 impl Backend for SimRapierPlugin {
@@ -77,13 +88,10 @@ impl Backend for SimRapierPlugin {
     }
 
     fn from_settings(settings: SimSettings, scene: &liftcell_core::scene::Scene) -> Result<Self, BackendError> {
-        if scene.arm.is_some() {
-            return Err(BackendError::Field {
-                field: "arm".into(),
-                message: "the simulation does not move the hand on an arm yet (docs/arm.md): `liftcell trip` plans and checks the trip; no cell runs it".into(),
-            });
-        }
-        Self::new(settings, scene).map_err(|e| BackendError::Field { field: "hand.urdf".into(), message: e.to_string() })
+        Self::new(settings, scene).map_err(|e| match e {
+            model::ModelError::Arm(message) => BackendError::Field { field: "arm.urdf".into(), message },
+            e => BackendError::Field { field: "hand.urdf".into(), message: e.to_string() },
+        })
     }
 
     fn gravity_m_s2(settings: &SimSettings) -> f64 {
@@ -99,6 +107,8 @@ impl Plugin for SimRapierPlugin {
             world: None,
             settings: self.settings.clone(),
             camera: camera::DepthCamera::new(&scene.camera),
+            arm: self.arm.clone(),
+            arm_now: None,
         });
         app.add_systems(
             Tick,
@@ -118,11 +128,17 @@ pub fn sense_hand(
     mut sim: ResMut<SimBackend>,
     mut hands: Query<(&mut JointState, &mut TactileFrame, &mut FoodPressure, &mut LinkPoses), With<Hand>>,
     mut objects: Query<&mut ObjectPose>,
+    mut arms: Query<&mut liftcell_core::backend::ArmState, With<liftcell_core::schedule::ArmMarker>>,
 ) {
     let sim = &mut *sim;
     let Some(world) = sim.world.as_mut() else { return };
     for mut pose in &mut objects {
         pose.0 = world.object_pose();
+    }
+    if let (Some(arm), Some(now)) = (&sim.arm, &sim.arm_now) {
+        for mut state in &mut arms {
+            *state = arm.state(now);
+        }
     }
     for (mut joints, mut frame, mut pressure, mut links) in &mut hands {
         links.0 = sim.model.links.iter().map(|l| l.name.clone()).zip(world.link_poses()).collect();
@@ -136,13 +152,28 @@ pub fn sense_hand(
 }
 
 /// Act: commands to the servos; gravity on the object while the load is released.
-pub fn apply_joint_commands(mut sim: ResMut<SimBackend>, hands: Query<&JointCommand, With<Hand>>, mut load: MessageReader<Load>) {
+pub fn apply_joint_commands(
+    mut sim: ResMut<SimBackend>,
+    clock: Res<liftcell_core::schedule::Clock>,
+    hands: Query<&JointCommand, With<Hand>>,
+    arms: Query<&liftcell_core::backend::ArmCommand, With<liftcell_core::schedule::ArmMarker>>,
+    mut load: MessageReader<Load>,
+) {
+    let sim = &mut *sim;
     let Some(world) = sim.world.as_mut() else { return };
     for m in load.read() {
         world.set_gravity(*m == Load::Released);
     }
     for cmd in &hands {
         world.command(&cmd.joints);
+    }
+    // The arm reaches this tick's trajectory point over the tick's sub-steps.
+    if let Some(arm) = &sim.arm
+        && let Some(Some(target)) = arms.iter().next().map(|c| c.0.clone())
+    {
+        let from = sim.arm_now.clone().unwrap_or_else(|| target.clone());
+        world.carry_palm_through(&arm.palm_poses(&from, &target, clock.dt_s, world.substeps()));
+        sim.arm_now = Some(target);
     }
 }
 
@@ -171,6 +202,11 @@ pub fn spawn_episode_world(
     // with the reason (records and learners so far are kept, `summary.json` `stopped`).
     if let Some(e) = world.soft_error() {
         fault.0 = Some(format!("the soft body of `{}` could not be built: {e}", object.sample.type_name));
+    }
+    let mut world = world;
+    if let Some(arm) = &sim.arm {
+        world.mount_on_arm(&arm.boxes);
+        sim.arm_now = None;
     }
     sim.world = Some(world);
     // With a camera source of its own (a ROS 2 driver) the frames come from there.

@@ -12,6 +12,9 @@ pub enum ModelError {
     /// The URDF could not be read, or breaks the conventions liftcell relies on.
     #[error(transparent)]
     Hand(#[from] KinematicsError),
+    /// The arm's URDF (a scene with `arm:`) could not be read.
+    #[error("{0}")]
+    Arm(String),
 }
 
 /// A box collider on a link; `pad` is the DSA matrix index when it is a tactile pad.

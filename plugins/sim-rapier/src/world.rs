@@ -168,7 +168,12 @@ pub struct SimWorld {
     /// The object's finite-element body, when it is deformable.
     soft: Option<SoftFood>,
     soft_error: Option<String>,
+    /// The palm's pose at the end of each sub-step of the coming tick, when an arm carries it.
+    palm_targets: Vec<Pose>,
 }
+
+/// The crate's colliders: they touch the food only.
+const CRATE_GROUP: Group = Group::GROUP_3;
 
 impl SimWorld {
     /// Builds the hand at the pre-grasp posture (thesis order, rad) and, if given, the object
@@ -194,6 +199,7 @@ impl SimWorld {
             ticks: 0,
             soft: None,
             soft_error: None,
+            palm_targets: Vec::new(),
         };
         sim.sync_collider_poses();
         if let Some(food) = food {
@@ -457,6 +463,48 @@ impl SimWorld {
         self.object = Some((body, collider));
     }
 
+    /// Puts the palm on an arm: from now on it moves where [`SimWorld::carry_palm_through`]
+    /// says (a position-driven kinematic body, which the fingers' joints follow), and the
+    /// `boxes` (the crate's floor and walls, centre and full size, m) stand in the cell for
+    /// the food to rest on.
+    pub fn mount_on_arm(&mut self, boxes: &[([f64; 3], [f64; 3])]) {
+        if let Some(&(palm, _)) = self.link_bodies.first()
+            && let Some(body) = self.world.bodies.get_mut(palm)
+        {
+            body.set_body_type(rapier3d::dynamics::RigidBodyType::KinematicPositionBased, true);
+        }
+        let fixed = self.world.insert_body(RigidBodyBuilder::fixed());
+        for (centre, size) in boxes {
+            let c = ColliderBuilder::cuboid(0.5 * size[0] as f32, 0.5 * size[1] as f32, 0.5 * size[2] as f32)
+                .position(Pose::from_translation(Vector::new(centre[0] as f32, centre[1] as f32, centre[2] as f32)))
+                .friction(1.0)
+                .collision_groups(InteractionGroups::new(CRATE_GROUP, OBJECT_GROUP, InteractionTestMode::And))
+                .build();
+            self.world.insert_collider(c, Some(fixed));
+        }
+        if let Some((_, obj)) = self.object
+            && let Some(c) = self.world.colliders.get_mut(obj)
+        {
+            c.set_collision_groups(InteractionGroups::new(OBJECT_GROUP, HAND_GROUP | CRATE_GROUP, InteractionTestMode::And));
+        }
+    }
+
+    /// The palm's pose (cell frame, `[x, y, z, qx, qy, qz, qw]`) at the end of each of the
+    /// coming tick's sub-steps ([`SimWorld::substeps`] of them).
+    pub fn carry_palm_through(&mut self, poses: &[[f64; 7]]) {
+        self.palm_targets = poses
+            .iter()
+            .map(|p| {
+                Pose::from_parts(Vector::new(p[0] as f32, p[1] as f32, p[2] as f32), Rotation::from_xyzw(p[3] as f32, p[4] as f32, p[5] as f32, p[6] as f32))
+            })
+            .collect();
+    }
+
+    /// Physics sub-steps per control tick.
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
     /// Switches gravity on the object on or off (the placing protocol).
     pub fn set_gravity(&mut self, on: bool) {
         if on == self.gravity_on {
@@ -494,7 +542,13 @@ impl SimWorld {
         let k_hold = self.settings.holding_stiffness_nm_per_rad as f32;
         let tau_hold = self.settings.holding_torque_nm as f32;
         self.pads.iter_mut().for_each(|p| p.force_accum = 0.0);
-        for _ in 0..self.substeps {
+        let palm_targets = std::mem::take(&mut self.palm_targets);
+        for step in 0..self.substeps {
+            if let (Some(target), Some(&(palm, _))) = (palm_targets.get(step), self.link_bodies.first())
+                && let Some(body) = self.world.bodies.get_mut(palm)
+            {
+                body.set_next_kinematic_position(*target);
+            }
             // Full solver iterations only while the object touches the hand (or is about to:
             // rapier's predictive contacts appear ~2 mm before impact); a hand moving through
             // air needs few.

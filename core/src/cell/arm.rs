@@ -1,0 +1,66 @@
+//! The arm in the cell (a scene with `arm:`, docs/arm.md): each episode's trip is planned
+//! when its object is due, starts on the tick the controller releases the load (the grip has
+//! settled at its force: the lift), and streams one [`JointTrajectoryPoint`] per tick to the
+//! backend; when the hand lets go, the arm goes back to the pick for the next object.
+
+use crate::arm::ArmModel;
+use crate::arm::path::{TripPath, plan_trip};
+use crate::backend::{ArmCommand, JointTrajectoryPoint, Load, ObjectDue};
+use crate::schedule::{ArmMarker, Clock, RolloutRng, SceneConfig};
+use bevy_ecs::prelude::*;
+use std::sync::Arc;
+
+/// The arm entity's plan: the model, this episode's trip and when it started.
+#[derive(Component)]
+pub struct ArmTrip {
+    /// The arm's chain.
+    pub model: Arc<ArmModel>,
+    /// The trip of the current episode (`None` if it could not be planned: the episode
+    /// then runs with the arm at rest at the pick, and the reason is in `error`).
+    pub path: Option<TripPath>,
+    /// The control tick on which the trip started (the load's release).
+    pub started: Option<u64>,
+    /// Why the last trip could not be planned.
+    pub error: Option<String>,
+}
+
+/// Episode (after the object is due): plans the trip for the new object.
+pub fn plan_episode_trip(
+    scene: Res<SceneConfig>,
+    mut due: MessageReader<ObjectDue>,
+    mut rng: ResMut<RolloutRng>,
+    mut arms: Query<&mut ArmTrip, With<ArmMarker>>,
+) {
+    let Some(config) = scene.0.arm.as_ref() else { return };
+    if due.read().last().is_none() {
+        return;
+    }
+    let pick = crate::kinematics::palm_mount();
+    for mut arm in &mut arms {
+        let (place, _) = crate::arm::config::place_pose(config, &pick, &mut rng.0);
+        match plan_trip(&arm.model, config, &pick, &place) {
+            Ok(path) => (arm.path, arm.error) = (Some(path), None),
+            Err(e) => (arm.path, arm.error) = (None, Some(e.to_string())),
+        }
+        arm.started = None;
+    }
+}
+
+/// Control (after the load is announced): the trip's point at the end of this tick.
+pub fn drive_arm(clock: Res<Clock>, mut load: MessageReader<Load>, mut arms: Query<(&mut ArmTrip, &mut ArmCommand), With<ArmMarker>>) {
+    let released = load.read().fold(None, |_, m| Some(*m == Load::Released));
+    for (mut arm, mut cmd) in &mut arms {
+        // The trip runs from the release to its end and stays there when the load is taken
+        // back (the hand opens over the crate); the next object's trip starts at the pick.
+        if released == Some(true) {
+            arm.started = Some(clock.tick);
+        }
+        let Some(path) = arm.path.as_ref() else {
+            cmd.0 = None;
+            continue;
+        };
+        let t = arm.started.map_or(0.0, |start| (clock.tick - start + 1) as f64 * clock.dt_s);
+        let s = path.sample(t);
+        cmd.0 = Some(JointTrajectoryPoint { time_from_start_s: t, positions_rad: s.q, velocities_rad_s: s.qd, accelerations_rad_s2: s.qdd });
+    }
+}
