@@ -109,6 +109,7 @@ fn episode(c: &mut Criterion) {
     use liftcell_core::food::BodyKind;
     for (name, (scene, feed)) in [
         ("one LIFT episode through the ECS cell (vision, physics, learner)", scene_file("scenes/lettuce_sim.ron")),
+        ("one LIFT episode, pick-and-place cell (the arm's trip planned and carried)", scene_file("scenes/lettuce_pick_place.ron")),
         ("one LIFT episode, lettuce_soft cell, rigid head", scene_with_body("scenes/lettuce_soft.ron", BodyKind::Rigid)),
         ("one LIFT episode, lettuce_soft cell, soft-body head (finite-element contact and damage)", scene_with_body("scenes/lettuce_soft.ron", BodyKind::Soft)),
     ] {

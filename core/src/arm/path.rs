@@ -144,6 +144,38 @@ impl TripPath {
     }
 }
 
+impl TripPath {
+    /// The palm's acceleration in the cell every `1/rate_hz` s of the trip, by central
+    /// differences of its velocity: `(t, acceleration)`.
+    pub fn palm_accelerations(&self, model: &ArmModel, rate_hz: f64) -> Vec<(f64, Vector3<f64>)> {
+        let (dt, end) = (1.0 / rate_hz, self.duration_s());
+        let n = (end * rate_hz).ceil() as usize;
+        let times: Vec<f64> = (0..=n).map(|k| (k as f64 * dt).min(end)).collect();
+        let velocities: Vec<Vector3<f64>> = times
+            .iter()
+            .map(|&t| {
+                let s = self.sample(t);
+                self.palm_velocity(model, &s.q, &s.qd)
+            })
+            .collect();
+        // Central differences inside, one-sided at the ends (where the arm is at rest).
+        (0..=n)
+            .map(|k| {
+                let (a, b) = (k.saturating_sub(1), (k + 1).min(n));
+                let span = times[b] - times[a];
+                (times[k], if span > 0.0 { (velocities[b] - velocities[a]) / span } else { Vector3::zeros() })
+            })
+            .collect()
+    }
+
+    /// The largest `|g − a| / g` the held head feels on the trip (sampled at 1 kHz): the
+    /// factor on the friction it needs against hanging still (`gravity_m_s2` down).
+    pub fn peak_load_factor(&self, model: &ArmModel, gravity_m_s2: f64) -> f64 {
+        let g = Vector3::new(0.0, 0.0, -gravity_m_s2);
+        self.palm_accelerations(model, 1000.0).iter().map(|(_, a)| (g - a).norm() / gravity_m_s2).fold(1.0, f64::max)
+    }
+}
+
 /// The trip of one head from `pick` to `place` (the palm's poses in the cell).
 pub fn plan_trip(model: &ArmModel, config: &ArmConfig, pick: &Isometry3<f64>, place: &Isometry3<f64>) -> Result<TripPath, PathError> {
     let base = config.mount.isometry();
@@ -240,6 +272,14 @@ impl TripPath {
                 }
             })
             .collect();
+        // A pair whose bounding spheres are farther apart than the clearance needs no GJK.
+        let radius = |shape: &dyn Shape| shape.compute_local_bounding_sphere().radius;
+        let far = |a: &Isometry3<f64>, ra: f32, b: &parry3d::math::Pose, shape: &Cuboid| {
+            let (ca, cb) = (a.translation.vector, b.translation);
+            let d = ((ca.x as f32 - cb.x).powi(2) + (ca.y as f32 - cb.y).powi(2) + (ca.z as f32 - cb.z).powi(2)).sqrt();
+            f64::from(d - ra - shape.half_extents.length()) > config.clearance_m
+        };
+        let shape_radii: Vec<f32> = shapes.iter().map(|(_, _, s)| radius(s.as_ref())).collect();
         let envelope = &config.hand_envelope;
         let envelope_shape = Cuboid::new(v3(envelope.size_m.map(|s| 0.5 * s)));
         let envelope_pose = Isometry3::translation(envelope.centre_m[0], envelope.centre_m[1], envelope.centre_m[2]);
@@ -251,10 +291,12 @@ impl TripPath {
             let links: Vec<Isometry3<f64>> = model.link_poses(&s.q).into_iter().map(|p| self.base * p).collect();
             let palm = self.palm_pose(model, &s.q);
             for (name, pose, obstacle) in &obstacles {
-                for (link, offset, shape) in &shapes {
-                    // The base stands on the floor of the cell, not on the boxes; the flange's
-                    // link carries the hand, whose envelope is checked below.
-                    let d = parry3d::query::distance(&pose_at(&(links[*link] * offset)), shape.as_ref(), pose, obstacle).map_or(0.0, |d| d.distance);
+                for ((link, offset, shape), &r) in shapes.iter().zip(&shape_radii) {
+                    let at = links[*link] * offset;
+                    if far(&at, r, pose, obstacle) {
+                        continue;
+                    }
+                    let d = parry3d::query::distance(&pose_at(&at), shape.as_ref(), pose, obstacle).map_or(0.0, |d| d.distance);
                     if f64::from(d) < config.clearance_m {
                         return Err(PathError::Collision {
                             phase: s.phase,
@@ -266,8 +308,9 @@ impl TripPath {
                     }
                 }
                 let exempt = (s.phase == TripPhase::Lift && *name == "support") || (s.phase == TripPhase::Place && *name == "crate's floor");
-                if !exempt {
-                    let d = parry3d::query::distance(&pose_at(&(palm * envelope_pose)), &envelope_shape, pose, obstacle).map_or(0.0, |d| d.distance);
+                let at = palm * envelope_pose;
+                if !exempt && !far(&at, envelope_shape.half_extents.length(), pose, obstacle) {
+                    let d = parry3d::query::distance(&pose_at(&at), &envelope_shape, pose, obstacle).map_or(0.0, |d| d.distance);
                     if f64::from(d) < config.clearance_m {
                         return Err(PathError::Collision {
                             phase: s.phase,
@@ -344,7 +387,8 @@ mod tests {
         let pick = crate::kinematics::palm_mount();
         assert!((path.palm_pose(&model, &start.q).translation.vector - pick.translation.vector).norm() < 1e-6);
         let place = path.palm_pose(&model, &end.q).translation.vector;
-        assert!((place - Vector3::new(0.15, 0.45, 0.30)).norm() < 1e-6, "ended at {place}");
+        let super::super::config::PlaceTarget::Pose { position_m: [x, y, z], .. } = config.place else { panic!("a pose") };
+        assert!((place - Vector3::new(x, y, z)).norm() < 1e-6, "ended at {place}");
         assert!(end.qd.iter().chain(&end.qdd).all(|v| v.abs() < 1e-9));
         // The lift and the place are straight up and down, to within the joint-space
         // motion's bow.

@@ -17,16 +17,23 @@ pub struct ArmTrip {
     pub model: Arc<ArmModel>,
     /// The trip of the current episode (`None` if it could not be planned: the episode
     /// then runs with the arm at rest at the pick, and the reason is in `error`).
-    pub path: Option<TripPath>,
+    pub path: Option<Arc<TripPath>>,
+    /// The place the current trip goes to: the next episode with the same place (every
+    /// episode of a `Pose` target) reuses the trip instead of planning it again.
+    pub place: Option<nalgebra::Isometry3<f64>>,
     /// The control tick on which the trip started (the load's release).
     pub started: Option<u64>,
     /// Why the last trip could not be planned.
     pub error: Option<String>,
+    /// The trip's peak `|g − a| / g` (1 without a trip): the episode's minimal holding force
+    /// is the friction limit under it.
+    pub load_factor: f64,
 }
 
 /// Episode (after the object is due): plans the trip for the new object.
 pub fn plan_episode_trip(
     scene: Res<SceneConfig>,
+    gravity: Res<crate::backend::Gravity>,
     mut due: MessageReader<ObjectDue>,
     mut rng: ResMut<RolloutRng>,
     mut arms: Query<&mut ArmTrip, With<ArmMarker>>,
@@ -38,11 +45,18 @@ pub fn plan_episode_trip(
     let pick = crate::kinematics::palm_mount();
     for mut arm in &mut arms {
         let (place, _) = crate::arm::config::place_pose(config, &pick, &mut rng.0);
-        match plan_trip(&arm.model, config, &pick, &place) {
-            Ok(path) => (arm.path, arm.error) = (Some(path), None),
-            Err(e) => (arm.path, arm.error) = (None, Some(e.to_string())),
-        }
         arm.started = None;
+        if arm.place == Some(place) && arm.path.is_some() {
+            continue;
+        }
+        arm.place = Some(place);
+        match plan_trip(&arm.model, config, &pick, &place) {
+            Ok(path) => {
+                arm.load_factor = path.peak_load_factor(&arm.model, gravity.0);
+                (arm.path, arm.error) = (Some(Arc::new(path)), None);
+            }
+            Err(e) => (arm.path, arm.error, arm.load_factor) = (None, Some(e.to_string()), 1.0),
+        }
     }
 }
 

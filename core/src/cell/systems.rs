@@ -69,9 +69,12 @@ pub fn finish_episode(
     mut log: ResMut<EpisodeLog>,
     hands: Query<(&GraspController, &Afferents), With<Hand>>,
     mut learners: Query<&mut Learner>,
+    arms: Query<&super::arm::ArmTrip>,
 ) {
     let Ok((ctrl, aff)) = hands.single() else { return };
     let (true, Some(reason)) = (ctrl.just_ended, ctrl.outcome) else { return };
+    // On an arm the grasp must hold the trip's peak load, not gravity alone.
+    let load = arms.iter().next().map_or(1.0, |a| a.load_factor);
     let success = reason == EndReason::Held;
     let type_index = episode.sample.as_ref().map_or(0, |s| s.type_index);
     let scene_features = feed.learner(type_index).ranges.features.len();
@@ -94,7 +97,7 @@ pub fn finish_episode(
     };
     let sample = episode.sample.clone();
     let tilt = if episode.force_ticks > 0 { episode.tilt_sum / f64::from(episode.force_ticks) } else { 0.0 };
-    let min_force_n = sample.as_ref().filter(|_| episode.force_ticks > 0).map(|s| friction_limit_n(s.mass_kg, s.friction, tilt, gravity.0));
+    let min_force_n = sample.as_ref().filter(|_| episode.force_ticks > 0).map(|s| friction_limit_n(s.mass_kg, s.friction, tilt, gravity.0 * load));
     let record = EpisodeRecord {
         rollout: log.rollout,
         episode: episode.index,
