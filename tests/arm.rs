@@ -29,6 +29,11 @@ fn a_held_head_is_carried_into_the_crate_and_the_arm_reports_its_joints_and_palm
     let s = Arc::new(s);
     let (record, mut app) = episode(&s, &feed, 0.9, 28.0);
     assert!(record.success, "{record:?}");
+    // The row carries what the trip asked of the grasp.
+    let trip = record.trip.expect("the trip's figures");
+    assert!(trip.load_factor > 1.05 && trip.peak_acceleration_m_s2 > 1.0, "{trip:?}");
+    let over = trip.transport_force_over_minimum.expect("the head was carried across");
+    assert!(over > 1.0, "held through the transport at {over} × the minimum");
     let world = app.world_mut();
     let pose = world.query::<&ObjectPose>().single(world).unwrap().0.expect("the object's pose");
     let crate_spec = s.arm.as_ref().unwrap().crate_spec;

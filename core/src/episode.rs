@@ -48,6 +48,10 @@ pub struct EpisodeState {
     pub idle_ready: bool,
     /// True when every episode has been run.
     pub done: bool,
+    /// Sum of the grasp force over the ticks the arm carried the head across (`arm:`), N.
+    pub transport_force_sum: f64,
+    /// Those ticks.
+    pub transport_ticks: u32,
 }
 
 /// Ticks (0.1 s at 30 Hz) a pressure must last to count for damage: a one-tick spike (the
@@ -117,6 +121,21 @@ pub struct EpisodeRecord {
     /// distal links' flexion from the finger axis; positive = fingertips converge (the
     /// pads cradle the object), 0 = pads parallel to gravity.
     pub pad_tilt_rad: f64,
+    /// What the arm's trip asked of the grasp (a scene with `arm:`; absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trip: Option<TripFigures>,
+}
+
+/// What an arm's trip asked of the grasp in one episode (docs/arm.md).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TripFigures {
+    /// The palm's peak acceleration on the trip, m/s².
+    pub peak_acceleration_m_s2: f64,
+    /// The trip's peak `|g − a| / g` (the factor in `min_force_n`).
+    pub load_factor: f64,
+    /// Mean grasp force while the arm carried the head across, over `min_force_n` (`None`
+    /// when the head was not carried that far).
+    pub transport_force_over_minimum: Option<f64>,
 }
 
 /// Finished episodes, in order.

@@ -51,15 +51,16 @@ pub fn feature_columns(feed: &[FeedType]) -> (Vec<String>, Vec<Vec<String>>) {
 pub fn write_episodes_csv(path: &Path, result: &RunResult, feature_names: &[String], features_of: &[Vec<String>]) -> Result<(), StudyError> {
     let io = |e: std::io::Error| StudyError::Io { path: path.to_owned(), source: e };
     let mut w = csv::Writer::from_path(path).map_err(|e| io(e.into()))?;
-    w.write_record(episode_header(feature_names)).map_err(|e| io(e.into()))?;
+    let arm = result.records.iter().any(|r| r.trip.is_some());
+    w.write_record(episode_header(feature_names, arm)).map_err(|e| io(e.into()))?;
     for r in &result.records {
-        w.write_record(episode_row(result.algorithm, r, feature_names, features_of)).map_err(|e| io(e.into()))?;
+        w.write_record(episode_row(result.algorithm, r, feature_names, features_of, arm)).map_err(|e| io(e.into()))?;
     }
     w.flush().map_err(io)
 }
 
 /// The columns of `episodes.csv` for these feature columns.
-pub fn episode_header(feature_names: &[String]) -> Vec<String> {
+pub fn episode_header(feature_names: &[String], arm: bool) -> Vec<String> {
     let mut header: Vec<String> = ["algorithm", "rollout", "episode", "food", "scale"].map(String::from).to_vec();
     header.extend(feature_names.iter().map(|n| format!("{n}_mm")));
     header.extend(
@@ -83,11 +84,15 @@ pub fn episode_header(feature_names: &[String]) -> Vec<String> {
         ]
         .map(String::from),
     );
+    // A scene with `arm:`: what the trip asked of the grasp (docs/arm.md).
+    if arm {
+        header.extend(["peak_tool_acceleration_m_s2", "trip_load_factor", "transport_force_over_minimum"].map(String::from));
+    }
     header
 }
 
 /// One episode's row of `episodes.csv` (the fields of [`episode_header`]).
-pub fn episode_row(algorithm: Algorithm, r: &EpisodeRecord, feature_names: &[String], features_of: &[Vec<String>]) -> Vec<String> {
+pub fn episode_row(algorithm: Algorithm, r: &EpisodeRecord, feature_names: &[String], features_of: &[Vec<String>], arm: bool) -> Vec<String> {
     let mut row = vec![algorithm.cli_name().to_owned(), r.rollout.to_string(), r.episode.to_string(), r.food.clone(), format!("{:.6}", r.scale)];
     let own = features_of.get(r.food_index).map(Vec::as_slice).unwrap_or_default();
     row.extend(
@@ -112,6 +117,14 @@ pub fn episode_row(algorithm: Algorithm, r: &EpisodeRecord, feature_names: &[Str
         r.plastic_volume_mm3.map(|v| format!("{v:.1}")).unwrap_or_default(),
         u8::from(r.bruised).to_string(),
     ]);
+    if arm {
+        let t = r.trip.as_ref();
+        row.extend([
+            t.map(|t| format!("{:.4}", t.peak_acceleration_m_s2)).unwrap_or_default(),
+            t.map(|t| format!("{:.4}", t.load_factor)).unwrap_or_default(),
+            t.and_then(|t| t.transport_force_over_minimum).map(|v| format!("{v:.4}")).unwrap_or_default(),
+        ]);
+    }
     row
 }
 

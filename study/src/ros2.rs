@@ -39,8 +39,10 @@ pub fn extend(scene: &Scene, feed: &[FeedType], algorithm: Algorithm, backend: B
         let kinematics = liftcell_core::kinematics::HandKinematics::cached(&urdf).ok().map(|k| (k, names.links.clone()));
         let link = LiveLink::start(domain, names, kinematics)?;
         let (columns, features_of) = crate::results::feature_columns(feed);
-        let header = crate::results::csv_line(&crate::results::episode_header(&columns));
-        let row: EpisodeRow = Arc::new(move |r| (header.clone(), crate::results::csv_line(&crate::results::episode_row(algorithm, r, &columns, &features_of))));
+        let arm = scene.arm.is_some();
+        let header = crate::results::csv_line(&crate::results::episode_header(&columns, arm));
+        let row: EpisodeRow =
+            Arc::new(move |r| (header.clone(), crate::results::csv_line(&crate::results::episode_row(algorithm, r, &columns, &features_of, arm))));
         backend = backend.and_then(move |app: &mut bevy_app::App| {
             app.add_plugins(LivePlugin { link: link.clone(), row: row.clone() });
         });

@@ -28,6 +28,8 @@ pub struct ArmTrip {
     /// The trip's peak `|g − a| / g` (1 without a trip): the episode's minimal holding force
     /// is the friction limit under it.
     pub load_factor: f64,
+    /// The trip's peak palm acceleration, m/s².
+    pub peak_acceleration_m_s2: f64,
 }
 
 /// Episode (after the object is due): plans the trip for the new object.
@@ -53,6 +55,7 @@ pub fn plan_episode_trip(
         match plan_trip(&arm.model, config, &pick, &place) {
             Ok(path) => {
                 arm.load_factor = path.peak_load_factor(&arm.model, gravity.0);
+                arm.peak_acceleration_m_s2 = path.palm_accelerations(&arm.model, 1000.0).iter().map(|(_, a)| a.norm()).fold(0.0, f64::max);
                 (arm.path, arm.error) = (Some(Arc::new(path)), None);
             }
             Err(e) => (arm.path, arm.error, arm.load_factor) = (None, Some(e.to_string()), 1.0),
@@ -60,8 +63,15 @@ pub fn plan_episode_trip(
     }
 }
 
-/// Control (after the load is announced): the trip's point at the end of this tick.
-pub fn drive_arm(clock: Res<Clock>, mut load: MessageReader<Load>, mut arms: Query<(&mut ArmTrip, &mut ArmCommand), With<ArmMarker>>) {
+/// Control (after the load is announced): the trip's point at the end of this tick; the
+/// grasp force is summed over the transport for the episode's row.
+pub fn drive_arm(
+    clock: Res<Clock>,
+    mut episode: ResMut<crate::episode::EpisodeState>,
+    hands: Query<&crate::afferents::Afferents, With<crate::schedule::Hand>>,
+    mut load: MessageReader<Load>,
+    mut arms: Query<(&mut ArmTrip, &mut ArmCommand), With<ArmMarker>>,
+) {
     let released = load.read().fold(None, |_, m| Some(*m == Load::Released));
     for (mut arm, mut cmd) in &mut arms {
         // The trip runs from the release to its end and stays there when the load is taken
@@ -75,6 +85,12 @@ pub fn drive_arm(clock: Res<Clock>, mut load: MessageReader<Load>, mut arms: Que
         };
         let t = arm.started.map_or(0.0, |start| (clock.tick - start + 1) as f64 * clock.dt_s);
         let s = path.sample(t);
+        if s.phase == crate::arm::path::TripPhase::Transport
+            && let Ok(aff) = hands.single()
+        {
+            episode.transport_force_sum += aff.grasp_force_n;
+            episode.transport_ticks += 1;
+        }
         cmd.0 = Some(JointTrajectoryPoint { time_from_start_s: t, positions_rad: s.q, velocities_rad_s: s.qd, accelerations_rad_s2: s.qdd });
     }
 }

@@ -178,7 +178,15 @@ fn build_cell(scene: Arc<Scene>, feed: FoodFeed, policies: Vec<ForcePolicy>, rol
     if let Some(model) = arm_model {
         world.spawn((
             crate::schedule::ArmMarker,
-            arm::ArmTrip { model: std::sync::Arc::new(model), path: None, place: None, started: None, error: None, load_factor: 1.0 },
+            arm::ArmTrip {
+                model: std::sync::Arc::new(model),
+                path: None,
+                place: None,
+                started: None,
+                error: None,
+                load_factor: 1.0,
+                peak_acceleration_m_s2: 0.0,
+            },
             crate::backend::ArmCommand::default(),
             crate::backend::ArmState::default(),
         ));

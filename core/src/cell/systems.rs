@@ -74,7 +74,8 @@ pub fn finish_episode(
     let Ok((ctrl, aff)) = hands.single() else { return };
     let (true, Some(reason)) = (ctrl.just_ended, ctrl.outcome) else { return };
     // On an arm the grasp must hold the trip's peak load, not gravity alone.
-    let load = arms.iter().next().map_or(1.0, |a| a.load_factor);
+    let arm = arms.iter().next().filter(|a| a.path.is_some());
+    let load = arm.map_or(1.0, |a| a.load_factor);
     let success = reason == EndReason::Held;
     let type_index = episode.sample.as_ref().map_or(0, |s| s.type_index);
     let scene_features = feed.learner(type_index).ranges.features.len();
@@ -118,6 +119,13 @@ pub fn finish_episode(
         bruised,
         learning,
         min_force_n,
+        trip: arm.map(|a| crate::episode::TripFigures {
+            peak_acceleration_m_s2: a.peak_acceleration_m_s2,
+            load_factor: a.load_factor,
+            transport_force_over_minimum: min_force_n
+                .filter(|_| episode.transport_ticks > 0)
+                .map(|m| episode.transport_force_sum / f64::from(episode.transport_ticks) / m),
+        }),
     };
     log.records.push(record);
     episode.index += 1;

@@ -28,6 +28,7 @@ pub fn record(rollout: usize, episode: usize, success: bool) -> EpisodeRecord {
         // Bruised: the last episode of each roll-out and every fourth before it.
         plastic_volume_mm3: Some(if episode % 4 == 1 || episode == 9 { 900.0 } else { 0.0 }),
         bruised: episode % 4 == 1 || episode == 9,
+        trip: None,
     }
 }
 
