@@ -29,11 +29,7 @@ pub fn scene_with_body(path: &str, body: liftcell_core::food::BodyKind) -> (Scen
 /// A world squeezing a lettuce, as in the holding phase.
 pub fn squeezing_world(scene: &Scene) -> SimWorld {
     use liftcell_core::backend::Backend;
-    squeezing_world_with(scene, &liftcell_sim_rapier::SimRapierPlugin::scene_settings(scene).expect("lettuce_sim.ron selects the simulation"))
-}
-
-/// [`squeezing_world`] with other simulation settings.
-pub fn squeezing_world_with(scene: &Scene, settings: &liftcell_sim_rapier::SimSettings) -> SimWorld {
+    let settings = &liftcell_sim_rapier::SimRapierPlugin::scene_settings(scene).expect("lettuce_sim.ron selects the simulation");
     let model = HandModel::from_urdf(&scene.urdf_path()).expect("urdf");
     let sample = liftcell_core::food::FoodSample::at_scale(&liftcell_food_lettuce::Lettuce.spec(), 1.0);
     let pre = scene.pregrasp();

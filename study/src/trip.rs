@@ -5,9 +5,8 @@ use crate::error::StudyError;
 use crate::plots::{Chart, Series, write_chart};
 use liftcell_core::arm::ArmModel;
 use liftcell_core::arm::config::place_pose;
-use liftcell_core::arm::path::{TripPath, TripPhase, plan_trip};
+use liftcell_core::arm::path::{TripRow, peaks, plan_trip};
 use liftcell_core::scene::Scene;
-use nalgebra::Vector3;
 use rand::SeedableRng;
 use serde::Serialize;
 use std::path::Path;
@@ -39,44 +38,6 @@ pub struct TripSummary {
     pub waypoints_rad: Vec<Vec<f64>>,
 }
 
-/// One instant of a sampled trip.
-#[derive(Debug, Clone)]
-pub struct TripRow {
-    /// Time into the trip, s.
-    pub t_s: f64,
-    /// Which segment.
-    pub phase: TripPhase,
-    /// Joint angles, rad.
-    pub q: Vec<f64>,
-    /// The palm's position in the cell, m.
-    pub palm_m: Vector3<f64>,
-    /// Its velocity, m/s.
-    pub velocity: Vector3<f64>,
-    /// Its acceleration, m/s².
-    pub acceleration: Vector3<f64>,
-}
-
-/// Samples a planned path every 1/[`TRIP_RATE_HZ`] s (the palm's acceleration by central
-/// differences of its velocity).
-pub fn sample(model: &ArmModel, path: &TripPath) -> Vec<TripRow> {
-    let dt = 1.0 / TRIP_RATE_HZ;
-    let steps = (path.duration_s() * TRIP_RATE_HZ).ceil() as usize;
-    let state = |t: f64| {
-        let s = path.sample(t);
-        let p = path.palm_pose(model, &s.q).translation.vector;
-        let v = path.palm_velocity(model, &s.q, &s.qd);
-        (s, p, v)
-    };
-    (0..=steps)
-        .map(|k| {
-            let t = (k as f64 * dt).min(path.duration_s());
-            let (s, p, v) = state(t);
-            let (before, after) = (state((t - dt).max(0.0)).2, state((t + dt).min(path.duration_s())).2);
-            TripRow { t_s: t, phase: s.phase, q: s.q, palm_m: p, velocity: v, acceleration: (after - before) / (2.0 * dt) }
-        })
-        .collect()
-}
-
 /// Plans the scene's trip (its place drawn with `seed` when it is a region) and writes
 /// `trip.csv`, `trip.json` and `trip.svg`/`.png` into `out`.
 pub fn write_trip(scene: &Scene, seed: u64, out: &Path) -> Result<TripSummary, StudyError> {
@@ -86,9 +47,9 @@ pub fn write_trip(scene: &Scene, seed: u64, out: &Path) -> Result<TripSummary, S
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let (place, yaw) = place_pose(arm, &pick, &mut rng);
     let path = plan_trip(&model, arm, &pick, &place)?;
-    let rows = sample(&model, &path);
-    let g = Vector3::new(0.0, 0.0, -scene_gravity(scene));
-    let load = |a: &Vector3<f64>| (g - a).norm() / g.norm();
+    let rows = path.sampled(&model, TRIP_RATE_HZ);
+    let g = scene_gravity(scene);
+    let (peak_acceleration_m_s2, peak_load_factor) = peaks(&rows, g);
     let summary = TripSummary {
         place_m: place.translation.vector.into(),
         place_yaw_rad: yaw,
@@ -96,8 +57,8 @@ pub fn write_trip(scene: &Scene, seed: u64, out: &Path) -> Result<TripSummary, S
         segment_s: std::array::from_fn(|i| path.segments[i].duration_s),
         time_scale: std::array::from_fn(|i| path.segments[i].time_scale),
         peak_speed_m_s: rows.iter().map(|r| r.velocity.norm()).fold(0.0, f64::max),
-        peak_acceleration_m_s2: rows.iter().map(|r| r.acceleration.norm()).fold(0.0, f64::max),
-        peak_load_factor: rows.iter().map(|r| load(&r.acceleration)).fold(0.0, f64::max),
+        peak_acceleration_m_s2,
+        peak_load_factor,
         waypoints_rad: path.waypoints.clone(),
     };
     std::fs::create_dir_all(out).map_err(|source| StudyError::Io { path: out.to_owned(), source })?;
@@ -106,8 +67,8 @@ pub fn write_trip(scene: &Scene, seed: u64, out: &Path) -> Result<TripSummary, S
     for r in &rows {
         let q: Vec<String> = r.q.iter().map(|x| format!("{x:.6}")).collect();
         let (p, a) = (&r.palm_m, &r.acceleration);
-        text +=
-            &format!("{:.3},{:?},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}\n", r.t_s, r.phase, q.join(","), p.x, p.y, p.z, r.velocity.norm(), a.norm(), load(a));
+        let load = r.load_factor(g);
+        text += &format!("{:.3},{:?},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}\n", r.t_s, r.phase, q.join(","), p.x, p.y, p.z, r.velocity.norm(), a.norm(), load);
     }
     crate::results::write_text_atomic(&out.join("trip.csv"), &text)?;
     crate::results::write_json_atomic(&out.join("trip.json"), &summary)?;
@@ -125,7 +86,7 @@ pub fn write_trip(scene: &Scene, seed: u64, out: &Path) -> Result<TripSummary, S
         &[
             series("palm speed (m/s)", &|r| r.velocity.norm()),
             series("palm acceleration (m/s²)", &|r| r.acceleration.norm()),
-            series("|g − a| / g", &|r| load(&r.acceleration)),
+            series("|g − a| / g", &|r| r.load_factor(g)),
         ],
     )?;
     Ok(summary)

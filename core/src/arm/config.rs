@@ -258,6 +258,11 @@ impl ArmConfig {
     }
 }
 
+/// The palm at `p` (m), turned by `yaw` (rad) about the vertical from its pick posture `pick`.
+fn palm_at(p: [f64; 3], yaw: f64, pick: &Isometry3<f64>) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * pick.rotation)
+}
+
 /// The palm's place pose: the scene's pose, or one drawn from its region (from `rng`), the
 /// hand turned by the yaw from its pick posture `pick`; with the yaw.
 pub fn place_pose(arm: &ArmConfig, pick: &Isometry3<f64>, rng: &mut impl Rng) -> (Isometry3<f64>, f64) {
@@ -268,15 +273,13 @@ pub fn place_pose(arm: &ArmConfig, pick: &Isometry3<f64>, rng: &mut impl Rng) ->
             ([draw(min_m[0], max_m[0]), draw(min_m[1], max_m[1]), draw(min_m[2], max_m[2])], draw(yaw_rad[0], yaw_rad[1]))
         }
     };
-    (Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * pick.rotation), yaw)
+    (palm_at(p, yaw, pick), yaw)
 }
 
 /// The place poses `liftcell check` plans a trip to: the pose, or every corner of the region
 /// at both ends of its yaw interval.
 pub fn checked_places(arm: &ArmConfig, pick: &Isometry3<f64>) -> Vec<Isometry3<f64>> {
-    let at = |p: [f64; 3], yaw: f64| {
-        Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * pick.rotation)
-    };
+    let at = |p: [f64; 3], yaw: f64| palm_at(p, yaw, pick);
     match arm.place {
         PlaceTarget::Pose { position_m, yaw_rad } => vec![at(position_m, yaw_rad)],
         PlaceTarget::Region { min_m, max_m, yaw_rad } => {

@@ -129,7 +129,8 @@ impl ArmModel {
         Self::from_robot(&read_urdf(path)?, &path.display().to_string(), tool_link)
     }
 
-    fn from_robot(robot: &urdf_rs::Robot, shown: &str, tool_link: &str) -> Result<Self, KinematicsError> {
+    /// [`ArmModel::from_urdf`] of a URDF already read (`shown`: its path, for messages).
+    pub(crate) fn from_robot(robot: &urdf_rs::Robot, shown: &str, tool_link: &str) -> Result<Self, KinematicsError> {
         let conv = |message: String| KinematicsError::Convention { path: shown.to_owned(), message };
         let root = urdf_root(robot, conv)?;
         if !robot.links.iter().any(|l| l.name == tool_link) {

@@ -41,6 +41,20 @@ pub struct Segment {
     trajectory: Trajectory<0>,
 }
 
+impl Segment {
+    /// The arm's state `local` seconds into this segment (`n` joints).
+    fn at(&self, local: f64, n: usize) -> ArmSample {
+        let (mut q, mut qd, mut qdd, mut qddd) = (
+            DataArrayOrVec::<f64, 0>::new(Some(n), 0.0),
+            DataArrayOrVec::new(Some(n), 0.0),
+            DataArrayOrVec::new(Some(n), 0.0),
+            DataArrayOrVec::new(Some(n), 0.0),
+        );
+        self.trajectory.at_time(local, &mut Some(&mut q), &mut Some(&mut qd), &mut Some(&mut qdd), &mut Some(&mut qddd), &mut None);
+        ArmSample { phase: self.phase, q: q.to_vec(), qd: qd.to_vec(), qdd: qdd.to_vec(), qddd: qddd.to_vec() }
+    }
+}
+
 /// The arm's state at an instant of the trip.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmSample {
@@ -116,16 +130,7 @@ impl TripPath {
     /// The arm's state `t` seconds into the trip (clamped to its ends).
     pub fn sample(&self, t: f64) -> ArmSample {
         let segment = self.segments.iter().rev().find(|s| t >= s.start_s).unwrap_or(&self.segments[0]);
-        let local = (t - segment.start_s).clamp(0.0, segment.duration_s);
-        let n = self.waypoints[0].len();
-        let (mut q, mut qd, mut qdd, mut qddd) = (
-            DataArrayOrVec::<f64, 0>::new(Some(n), 0.0),
-            DataArrayOrVec::new(Some(n), 0.0),
-            DataArrayOrVec::new(Some(n), 0.0),
-            DataArrayOrVec::new(Some(n), 0.0),
-        );
-        segment.trajectory.at_time(local, &mut Some(&mut q), &mut Some(&mut qd), &mut Some(&mut qdd), &mut Some(&mut qddd), &mut None);
-        ArmSample { phase: segment.phase, q: q.to_vec(), qd: qd.to_vec(), qdd: qdd.to_vec(), qddd: qddd.to_vec() }
+        segment.at((t - segment.start_s).clamp(0.0, segment.duration_s), self.waypoints[0].len())
     }
 
     /// The palm's pose in the cell at joint angles `q`.
@@ -144,36 +149,61 @@ impl TripPath {
     }
 }
 
+/// One instant of a sampled trip: the arm and the palm it carries.
+#[derive(Debug, Clone)]
+pub struct TripRow {
+    /// Time into the trip, s.
+    pub t_s: f64,
+    /// Which segment.
+    pub phase: TripPhase,
+    /// Joint angles, rad.
+    pub q: Vec<f64>,
+    /// The palm's position in the cell, m.
+    pub palm_m: Vector3<f64>,
+    /// Its velocity, m/s.
+    pub velocity: Vector3<f64>,
+    /// Its acceleration, m/s² (central differences of the velocity inside, one-sided at the
+    /// ends, where the arm is at rest).
+    pub acceleration: Vector3<f64>,
+}
+
+impl TripRow {
+    /// `|g − a| / g`: the factor on the friction the held head needs against hanging still
+    /// (`gravity_m_s2` down).
+    pub fn load_factor(&self, gravity_m_s2: f64) -> f64 {
+        (Vector3::new(0.0, 0.0, -gravity_m_s2) - self.acceleration).norm() / gravity_m_s2
+    }
+}
+
 impl TripPath {
-    /// The palm's acceleration in the cell every `1/rate_hz` s of the trip, by central
-    /// differences of its velocity: `(t, acceleration)`.
-    pub fn palm_accelerations(&self, model: &ArmModel, rate_hz: f64) -> Vec<(f64, Vector3<f64>)> {
+    /// The trip every `1/rate_hz` s, from its start to its end.
+    pub fn sampled(&self, model: &ArmModel, rate_hz: f64) -> Vec<TripRow> {
         let (dt, end) = (1.0 / rate_hz, self.duration_s());
         let n = (end * rate_hz).ceil() as usize;
-        let times: Vec<f64> = (0..=n).map(|k| (k as f64 * dt).min(end)).collect();
-        let velocities: Vec<Vector3<f64>> = times
-            .iter()
-            .map(|&t| {
+        let mut rows: Vec<TripRow> = (0..=n)
+            .map(|k| {
+                let t = (k as f64 * dt).min(end);
                 let s = self.sample(t);
-                self.palm_velocity(model, &s.q, &s.qd)
+                let palm_m = self.palm_pose(model, &s.q).translation.vector;
+                let velocity = self.palm_velocity(model, &s.q, &s.qd);
+                TripRow { t_s: t, phase: s.phase, q: s.q, palm_m, velocity, acceleration: Vector3::zeros() }
             })
             .collect();
-        // Central differences inside, one-sided at the ends (where the arm is at rest).
-        (0..=n)
-            .map(|k| {
-                let (a, b) = (k.saturating_sub(1), (k + 1).min(n));
-                let span = times[b] - times[a];
-                (times[k], if span > 0.0 { (velocities[b] - velocities[a]) / span } else { Vector3::zeros() })
-            })
-            .collect()
+        for k in 0..=n {
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(n));
+            let span = rows[b].t_s - rows[a].t_s;
+            if span > 0.0 {
+                rows[k].acceleration = (rows[b].velocity - rows[a].velocity) / span;
+            }
+        }
+        rows
     }
+}
 
-    /// The largest `|g − a| / g` the held head feels on the trip (sampled at 1 kHz): the
-    /// factor on the friction it needs against hanging still (`gravity_m_s2` down).
-    pub fn peak_load_factor(&self, model: &ArmModel, gravity_m_s2: f64) -> f64 {
-        let g = Vector3::new(0.0, 0.0, -gravity_m_s2);
-        self.palm_accelerations(model, 1000.0).iter().map(|(_, a)| (g - a).norm() / gravity_m_s2).fold(1.0, f64::max)
-    }
+/// The largest palm acceleration of a sampled trip (m/s²) and its largest load factor
+/// (at least 1, the head hanging still).
+pub fn peaks(rows: &[TripRow], gravity_m_s2: f64) -> (f64, f64) {
+    rows.iter().fold((0.0, 1.0), |(a, l), r| (a.max(r.acceleration.norm()), l.max(r.load_factor(gravity_m_s2))))
 }
 
 /// The trip of one head from `pick` to `place` (the palm's poses in the cell).
@@ -227,7 +257,7 @@ impl TripPath {
             let steps = ((duration_s * 1000.0).ceil() as usize).max(1);
             let fastest = (0..=steps)
                 .map(|k| {
-                    let s = self.sample_segment(&segment, duration_s * k as f64 / steps as f64);
+                    let s = segment.at(duration_s * k as f64 / steps as f64, n);
                     self.palm_velocity(model, &s.q, &s.qd).norm()
                 })
                 .fold(0.0f64, f64::max);
@@ -239,20 +269,14 @@ impl TripPath {
         Err(PathError::Trajectory { phase, message: format!("could not slow it under the tool speed limit of {} m/s", l.tool_speed_m_s) })
     }
 
-    fn sample_segment(&self, segment: &Segment, local: f64) -> ArmSample {
-        let n = self.waypoints[0].len();
-        let (mut q, mut qd) = (DataArrayOrVec::<f64, 0>::new(Some(n), 0.0), DataArrayOrVec::new(Some(n), 0.0));
-        segment.trajectory.at_time(local, &mut Some(&mut q), &mut Some(&mut qd), &mut None, &mut None, &mut None);
-        ArmSample { phase: segment.phase, q: q.to_vec(), qd: qd.to_vec(), qdd: Vec::new(), qddd: Vec::new() }
-    }
-
     /// Every 1/[`CHECK_RATE_HZ`] s: the arm's links and the hand's envelope against the
     /// support and the crate.
     fn check_clearance(&self, model: &ArmModel, config: &ArmConfig) -> Result<(), PathError> {
         use parry3d::shape::{Ball, Cuboid, Cylinder, Shape};
         let cuboid = |b: &BoxSpec| (pose_at(&Isometry3::translation(b.centre_m[0], b.centre_m[1], b.centre_m[2])), Cuboid::new(v3(b.size_m.map(|s| 0.5 * s))));
         let crate_boxes = config.crate_spec.boxes();
-        let mut obstacles: Vec<(&str, parry3d::math::Pose, Cuboid)> = vec![("support", cuboid(&config.support).0, cuboid(&config.support).1)];
+        let (support_pose, support) = cuboid(&config.support);
+        let mut obstacles: Vec<(&str, parry3d::math::Pose, Cuboid)> = vec![("support", support_pose, support)];
         for (i, b) in crate_boxes.iter().enumerate() {
             let (pose, shape) = cuboid(b);
             obstacles.push((if i == 0 { "crate's floor" } else { "crate's wall" }, pose, shape));
@@ -349,8 +373,8 @@ mod tests {
     fn planned(config: &ArmConfig) -> (ArmModel, Result<TripPath, PathError>) {
         let model = ArmModel::from_urdf(&config.urdf, &config.tool_link).expect("urdf");
         let pick = crate::kinematics::palm_mount();
-        let super::super::config::PlaceTarget::Pose { position_m: [x, y, z], yaw_rad } = config.place else { panic!("a pose") };
-        let place = Isometry3::from_parts(Translation3::new(x, y, z), nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad) * pick.rotation);
+        // A `Pose` place draws nothing from the generator.
+        let (place, _) = super::super::config::place_pose(config, &pick, &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0));
         let path = plan_trip(&model, config, &pick, &place);
         (model, path)
     }

@@ -54,8 +54,7 @@ pub fn plan_episode_trip(
         arm.place = Some(place);
         match plan_trip(&arm.model, config, &pick, &place) {
             Ok(path) => {
-                arm.load_factor = path.peak_load_factor(&arm.model, gravity.0);
-                arm.peak_acceleration_m_s2 = path.palm_accelerations(&arm.model, 1000.0).iter().map(|(_, a)| a.norm()).fold(0.0, f64::max);
+                (arm.peak_acceleration_m_s2, arm.load_factor) = crate::arm::path::peaks(&path.sampled(&arm.model, 1000.0), gravity.0);
                 (arm.path, arm.error) = (Some(Arc::new(path)), None);
             }
             Err(e) => (arm.path, arm.error, arm.load_factor) = (None, Some(e.to_string()), 1.0),

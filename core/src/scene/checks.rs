@@ -28,14 +28,16 @@ impl Scene {
         if bad.len() > before {
             return;
         }
-        if let Ok(robot) = crate::kinematics::read_urdf(&arm.urdf)
-            && !robot.links.iter().any(|l| l.name == arm.tool_link)
-        {
+        let robot = match crate::kinematics::read_urdf(&arm.urdf) {
+            Ok(robot) => robot,
+            Err(e) => return bad.push("arm.urdf", e.to_string()),
+        };
+        if !robot.links.iter().any(|l| l.name == arm.tool_link) {
             let links: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
             bad.push("arm.tool_link", format!("{} has no link `{}`; its links: {}", arm.urdf.display(), arm.tool_link, links.join(", ")));
             return;
         }
-        match crate::arm::ArmModel::from_urdf(&arm.urdf, &arm.tool_link) {
+        match crate::arm::ArmModel::from_robot(&robot, &arm.urdf.display().to_string(), &arm.tool_link) {
             Err(e) => bad.push("arm.urdf", e.to_string()),
             Ok(model) if model.dof() != arm.home_rad.len() => {
                 bad.push("arm.home_rad", format!("expected {} angles, one per joint of {}, got {}", model.dof(), arm.urdf.display(), arm.home_rad.len()))
