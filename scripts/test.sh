@@ -27,14 +27,21 @@ rm -rf "$work" && mkdir -p "$work/shots"
   --record "$work/rec" --out "$work/run" --no-checkpoints > /dev/null
 ./target/release/liftcell view "$work/rec" --out "$work/replay.html"
 ./target/release/liftcell export "$work/rec" --mcap "$work/rec.mcap"
+# Three LIFT episodes of the pick-and-place cell (seed 2019): the third is carried to the crate.
+./target/release/liftcell run scenes/lettuce_pick_place.ron --rollouts 1 --episodes 3 \
+  --record "$work/arm" --out "$work/arm-run" --no-checkpoints > /dev/null
+./target/release/liftcell view "$work/arm" --out "$work/arm.html"
+./target/release/liftcell export "$work/arm" --mcap "$work/arm.mcap"
 
 echo "== MCAP read back with the Python mcap and mcap-ros2-support packages"
 if [ ! -x "$root/target/venv/bin/python" ]; then
   python3 -m venv "$root/target/venv"
 fi
 "$root/target/venv/bin/pip" install --quiet --disable-pip-version-check -r tests/viewer/requirements.txt
-LIFTCELL_RECORDING="$work/rec" LIFTCELL_MCAP="$work/rec.mcap" \
-  "$root/target/venv/bin/python" -m pytest -q tests/viewer/test_mcap.py
+for rec in rec arm; do
+  LIFTCELL_RECORDING="$work/$rec" LIFTCELL_MCAP="$work/$rec.mcap" \
+    "$root/target/venv/bin/python" -m pytest -q tests/viewer/test_mcap.py
+done
 
 echo "== the Python package (PyO3 via maturin) and its Gymnasium environments"
 CARGO_TARGET_DIR="$root/target" "$root/target/venv/bin/pip" install --quiet --disable-pip-version-check ./python
@@ -58,6 +65,7 @@ if ! command -v chromium > /dev/null; then
 fi
 (cd tests/viewer && npm ci --no-audit --no-fund --silent)
 node tests/viewer/browser.mjs "$work/replay.html" "$work/shots"
+node tests/viewer/arm.mjs "$work/arm.html" "$work/shots"
 # A recording whose strings are markup and script: the page must show them as text only.
 rm -rf "$work/hostile"
 "$root/target/venv/bin/python" tests/viewer/make_hostile.py "$work/rec" "$work/hostile"

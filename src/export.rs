@@ -12,6 +12,9 @@
 //! | `/tactile/<pad>` | `std_msgs/msg/UInt16MultiArray` | raw texels, layout `rows` × `cols` |
 //! | `/grasp/desired_force`, `/grasp/grasp_force`, `/grasp/disturbance` | `std_msgs/msg/Float64` | N |
 //! | `/grasp/phase` | `std_msgs/msg/String` | `Idle`, `Closing`, `Holding`, `Opening` |
+//! | `/arm/joint_states` | `sensor_msgs/msg/JointState` | with `arm:`: the arm's joints (URDF names), rad, rad/s |
+//!
+//! With `arm:`, `/tf` also carries the arm's links and its tool link.
 //!
 //! Time stamps are the simulated (or wall) tick times: tick / control rate.
 
@@ -28,8 +31,8 @@ pub use liftcell_ros2::topics::pad_topic;
 /// Why an MCAP could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
-    /// The scene's hand (its URDF) cannot be read for the topics' names.
-    #[error("the scene's hand: {0}")]
+    /// The scene's hand or arm (its URDF) cannot be read for the topics' names.
+    #[error("the scene's hand or arm: {0}")]
     Hand(String),
     /// A depth frame the recording names cannot be read.
     #[error("the recording's depth frame is unreadable: {0}")]
@@ -75,7 +78,7 @@ impl<W: std::io::Write + std::io::Seek> Out<W> {
 /// write); returns the number of messages. The messages are the live
 /// bridge's ([`liftcell_ros2::topics`]), stamped with the tick's time.
 pub fn export_mcap(dir: &Path, rec: &Recorded, scene: &Scene, out: &mut std::fs::File) -> Result<u32, ExportError> {
-    let names = CellNames::of_urdf(&scene.urdf_path()).map_err(|e| ExportError::Hand(e.to_string()))?;
+    let names = CellNames::of_scene(scene).map_err(|e| ExportError::Hand(e.to_string()))?;
     let w = mcap::Writer::new(std::io::BufWriter::new(out))?;
     let mut o = Out { w, channels: BTreeMap::new(), schema_ids: BTreeMap::new(), sequence: 0 };
     for name in liftcell_ros2::msgs::types::ALL {

@@ -1,5 +1,6 @@
 // liftcell's episode viewer: a canvas renderer written for this page (no library). It reads
-// the data block, draws the hand's boxes, the food and the support in 3-D (drag to orbit,
+// the data block, draws the hand's boxes, the food, the support and, with an arm, the arm's
+// cylinders and the crate in 3-D (drag to orbit,
 // wheel to zoom), the six pads' texels as heatmaps, the forces over time, and the vision
 // stages, all following one tick cursor. `window.liftcellViewer` exposes the state and a few
 // geometric helpers, for the browser test.
@@ -36,7 +37,15 @@
 
   // --- 3-D view ----------------------------------------------------------------------------
   const c3 = $("view3d"), g3 = c3.getContext("2d");
-  const target = [0, 0, 0.3];
+  const ARM_COLOUR = [80, 130, 200], CRATE_COLOUR = [150, 110, 70], SUPPORT_COLOUR = [70, 76, 86];
+  // With an arm the view takes in the whole cell: the pick, the arm's base and the crate.
+  let target = [0, 0, 0.3];
+  if (DATA.arm) {
+    const base = (DATA.episodes[0].ticks.find((t) => t.arm) || { arm: [[0, 0, 0]] }).arm[0], box = DATA.arm.crate[0];
+    const pts = [[0, 0, 0.3], base.slice(0, 3), box ? box.centre : [0, 0, 0.3]];
+    target = [0, 1, 2].map((k) => pts.reduce((s, p) => s + p[k], 0) / pts.length);
+    state.dist = 2.2;
+  }
   function camera() {
     const eye = [target[0] + state.dist * Math.cos(state.el) * Math.cos(state.az), target[1] + state.dist * Math.cos(state.el) * Math.sin(state.az), target[2] + state.dist * Math.sin(state.el)];
     const f = norm(sub(target, eye)), r = norm(cross(f, [0, 0, 1])), u = cross(r, f);
@@ -52,6 +61,32 @@
     const h = size.map((s) => s / 2), corners = [];
     for (let i = 0; i < 8; i++) corners.push(apply(pose, [(i & 1 ? 1 : -1) * h[0], (i & 2 ? 1 : -1) * h[1], (i & 4 ? 1 : -1) * h[2]]));
     for (const f of BOX_FACES) out.push({ pts: f.map((i) => corners[i]), colour });
+  }
+  // A cylinder along its frame's z axis, `n` segments round, with both caps.
+  function cylinderPolys(pose, r, l, colour, out) {
+    const n = 14, rings = [-l / 2, l / 2].map((z) => Array.from({ length: n }, (_, j) => apply(pose, [r * Math.cos((2 * Math.PI * j) / n), r * Math.sin((2 * Math.PI * j) / n), z])));
+    for (let j = 0; j < n; j++) out.push({ pts: [rings[0][j], rings[0][(j + 1) % n], rings[1][(j + 1) % n], rings[1][j]], colour });
+    for (const ring of rings) out.push({ pts: ring, colour });
+  }
+  // A sphere as latitude-longitude quads.
+  function spherePolys(pose, r, colour, out) {
+    const n = 10, at = (i, j) => { const th = (Math.PI * i) / n, ph = (2 * Math.PI * j) / n; return apply(pose, [r * Math.sin(th) * Math.cos(ph), r * Math.sin(th) * Math.sin(ph), r * Math.cos(th)]); };
+    for (let i = 0; i < n; i++) for (let j = 0; j < n; j++) out.push({ pts: [at(i, j), at(i, j + 1), at(i + 1, j + 1), at(i + 1, j)], colour });
+  }
+  // The arm's URDF collision shapes on its recorded frames, the support and the crate.
+  function armPolys(t, out) {
+    if (!DATA.arm) return;
+    for (const b of DATA.arm.support) boxPolys([...b.centre, 0, 0, 0, 1], b.size, SUPPORT_COLOUR, out);
+    for (const b of DATA.arm.crate) boxPolys([...b.centre, 0, 0, 0, 1], b.size, CRATE_COLOUR, out);
+    if (!t.arm) return;
+    for (const s of DATA.arm.shapes) {
+      const frame = t.arm[s.frame];
+      if (!frame) continue;
+      const pose = compose(frame, s.pose), kind = Object.keys(s.shape)[0], v = s.shape[kind];
+      if (kind === "cylinder") cylinderPolys(pose, v[0], v[1], ARM_COLOUR, out);
+      else if (kind === "box") boxPolys(pose, v, ARM_COLOUR, out);
+      else if (kind === "sphere") spherePolys(pose, v, ARM_COLOUR, out);
+    }
   }
   // The food as quads around its body y axis (length), `n` segments round.
   function foodPolys(pose, shape, colour, out) {
@@ -93,6 +128,7 @@
       const colour = link.pad !== null && link.pad !== undefined ? [200, 170, 60] : [150, 158, 170];
       for (const [o, size] of link.boxes) boxPolys(compose(pose, o), size, colour, polys);
     });
+    armPolys(t, polys);
     const obj = ep().object;
     if (t.obj) foodPolys(t.obj, obj.shape, FOOD_COLOURS[obj.food] || [90, 170, 90], polys);
     const light = norm([0.3, -0.5, 0.8]);
@@ -338,5 +374,13 @@
     // Where the object's centre is drawn in the 3-D canvas, or null.
     objectScreen() { const t = tk(); return t.obj ? project(camera(), t.obj.slice(0, 3)).slice(0, 2) : null; },
     foodColour() { return FOOD_COLOURS[ep().object.food] || [90, 170, 90]; },
+    // Where the centre of the arm's shape `k` is drawn at this tick, or null (no arm).
+    armShapeScreen(k) {
+      const t = tk(), s = DATA.arm && DATA.arm.shapes[k];
+      if (!s || !t.arm || !t.arm[s.frame]) return null;
+      const p = project(camera(), compose(t.arm[s.frame], s.pose).slice(0, 3));
+      return p ? p.slice(0, 2) : null;
+    },
+    armColour: ARM_COLOUR,
   };
 })();

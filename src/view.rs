@@ -7,7 +7,7 @@
 use base64::Engine as _;
 use liftcell_core::episode::EpisodeRecord;
 use liftcell_core::hand::{NUM_PADS, pad_cells};
-use liftcell_core::kinematics::{HandKinematics, palm_mount};
+use liftcell_core::kinematics::HandKinematics;
 use liftcell_core::record::{ObjectRecord, RecordingMeta, TickRecord};
 use liftcell_core::scene::{FeedType, Scene};
 use liftcell_core::vision::{DepthImage, VisionParams, write_debug_images};
@@ -50,8 +50,8 @@ pub enum ViewError {
         /// What is wrong.
         why: String,
     },
-    /// The scene's hand (its URDF) cannot be read.
-    #[error("the scene's hand: {0}")]
+    /// The scene's hand or arm (its URDF) cannot be read.
+    #[error("the scene's hand or arm: {0}")]
     Hand(String),
     /// A depth frame it names cannot be read.
     #[error("the recording's depth frame is unreadable: {0}")]
@@ -96,20 +96,36 @@ impl Recorded {
         Ok(Self { meta, ticks, objects, episodes })
     }
 
-    /// Checks the recorded link poses against the scene's hand: one per URDF link, or none.
+    /// Checks the recorded poses against the scene: one per link of the hand's URDF, or none;
+    /// the arm's joints and frames as many as the scene's arm has, and no arm without one.
     pub fn check_links(&self, dir: &Path, scene: &Scene) -> Result<(), ViewError> {
+        let bad = |why: String| ViewError::Recording { dir: dir.to_owned(), why };
         let shapes = liftcell_core::kinematics::link_shapes(&scene.urdf_path()).map_err(|e| ViewError::Hand(e.to_string()))?;
-        match self.ticks.iter().find(|t| !t.links.is_empty() && t.links.len() != shapes.len()) {
-            Some(t) => Err(ViewError::Recording {
-                dir: dir.to_owned(),
-                why: format!(
-                    "tick {} holds {} link poses; the scene's hand ({}) has {} links",
-                    t.tick,
-                    t.links.len(),
-                    scene.urdf_path().display(),
-                    shapes.len()
-                ),
-            }),
+        if let Some(t) = self.ticks.iter().find(|t| !t.links.is_empty() && t.links.len() != shapes.len()) {
+            return Err(bad(format!(
+                "tick {} holds {} link poses; the scene's hand ({}) has {} links",
+                t.tick,
+                t.links.len(),
+                scene.urdf_path().display(),
+                shapes.len()
+            )));
+        }
+        let Some(t) = self.ticks.iter().find(|t| t.arm.is_some()) else { return Ok(()) };
+        let Some(config) = &scene.arm else {
+            return Err(bad(format!("tick {} holds an arm's state; the scene ({}) has no arm", t.tick, scene.source.display())));
+        };
+        let model = arm_model(scene)?.ok_or_else(|| ViewError::Hand("no arm".into()))?;
+        let wrong = |a: &liftcell_core::record::ArmTick| a.position_rad.len() != model.dof() || a.links.len() != model.frame_names().len();
+        match self.ticks.iter().find(|t| t.arm.as_ref().is_some_and(wrong)) {
+            Some(t) => Err(bad(format!(
+                "tick {} holds an arm of {} joints and {} frames; the scene's arm ({}) has {} joints and {} frames",
+                t.tick,
+                t.arm.as_ref().map_or(0, |a| a.position_rad.len()),
+                t.arm.as_ref().map_or(0, |a| a.links.len()),
+                config.urdf.display(),
+                model.dof(),
+                model.frame_names().len()
+            ))),
             None => Ok(()),
         }
     }
@@ -124,6 +140,38 @@ impl Recorded {
         let Some(o) = self.objects.iter().find(|o| o.episode == episode) else { return Vec::new() };
         self.ticks.iter().filter(|t| t.generation == o.generation).collect()
     }
+}
+
+/// The scene's arm, read from its URDF (`None` without `arm:`).
+fn arm_model(scene: &Scene) -> Result<Option<liftcell_core::arm::ArmModel>, ViewError> {
+    scene.arm.as_ref().map(|a| liftcell_core::arm::ArmModel::from_urdf(&a.urdf, &a.tool_link).map_err(|e| ViewError::Hand(e.to_string()))).transpose()
+}
+
+/// The page's arm: its frames' names, its URDF collision shapes on them, the support and the
+/// crate's boxes (`null` without `arm:`).
+fn arm_panel(scene: &Scene) -> Result<Value, ViewError> {
+    let (Some(config), Some(model)) = (&scene.arm, arm_model(scene)?) else { return Ok(Value::Null) };
+    let shapes: Vec<Value> = model
+        .shapes
+        .iter()
+        .map(|s| {
+            let pose = liftcell_core::record::pose7(&s.pose).map(|v| round(f64::from(v), 6));
+            let kind = match s.kind {
+                liftcell_core::arm::ArmShapeKind::Cylinder { radius_m, length_m } => json!({ "cylinder": [radius_m, length_m] }),
+                liftcell_core::arm::ArmShapeKind::Box { size_m } => json!({ "box": size_m }),
+                liftcell_core::arm::ArmShapeKind::Sphere { radius_m } => json!({ "sphere": radius_m }),
+            };
+            json!({ "frame": s.link, "pose": pose, "shape": kind })
+        })
+        .collect();
+    let boxes = |b: &[liftcell_core::arm::config::BoxSpec]| b.iter().map(|b| json!({ "centre": b.centre_m, "size": b.size_m })).collect::<Vec<_>>();
+    Ok(json!({
+        "joints": model.joints.iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
+        "frames": model.frame_names(),
+        "shapes": shapes,
+        "support": boxes(std::slice::from_ref(&config.support)),
+        "crate": boxes(&config.crate_spec.boxes()),
+    }))
 }
 
 fn round(v: f64, digits: i32) -> f64 {
@@ -201,6 +249,9 @@ struct TickView {
     f: [f64; 5],
     links: Vec<[f64; 7]>,
     obj: Option<[f64; 7]>,
+    /// The arm's frames (a scene with `arm:`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    arm: Option<Vec<[f64; 7]>>,
     pads: Vec<Vec<u16>>,
     /// Distal pad faces (F3 left, F1 right): centre and inward normal, world frame.
     faces: Vec<[f64; 6]>,
@@ -211,7 +262,6 @@ pub fn page_data(dir: &Path, rec: &Recorded, scene: &Scene, feed: &[FeedType], e
     let urdf = scene.urdf_path();
     let shapes = liftcell_core::kinematics::link_shapes(&urdf).map_err(|e| ViewError::Hand(e.to_string()))?;
     let kin = HandKinematics::cached(&urdf).map_err(|e| ViewError::Hand(e.to_string()))?;
-    let mount = palm_mount();
     let mut out = Vec::new();
     for &e in episodes {
         let Some(object) = rec.objects.iter().find(|o| o.episode == e) else {
@@ -240,6 +290,7 @@ pub fn page_data(dir: &Path, rec: &Recorded, scene: &Scene, feed: &[FeedType], e
                 .iter()
                 .filter_map(|&k| kin.pad_face(&t.position_rad, k))
                 .map(|(c, n)| {
+                    let mount = t.palm();
                     let (c, n) = (mount * c, mount.rotation * n);
                     [c.x, c.y, c.z, n.x, n.y, n.z].map(|v| round(v, 4))
                 })
@@ -251,6 +302,7 @@ pub fn page_data(dir: &Path, rec: &Recorded, scene: &Scene, feed: &[FeedType], e
                     f: [f.desired_n, f.grasp_n, f.disturbance_n, f.left_n, f.right_n].map(|v| round(v, 3)),
                     links: t.links.iter().map(|p| p.map(|v| round(f64::from(v), 5))).collect(),
                     obj: t.object_pose.map(|p| p.map(|v| round(f64::from(v), 5))),
+                    arm: t.arm.as_ref().map(|a| a.links.iter().map(|p| p.map(|v| round(f64::from(v), 5))).collect()),
                     pads: t.pads.clone(),
                     faces,
                 }
@@ -272,6 +324,7 @@ pub fn page_data(dir: &Path, rec: &Recorded, scene: &Scene, feed: &[FeedType], e
         "pa_per_count": scene.hand.pads.pressure_pa_per_count,
         "pad_cells": (0..NUM_PADS).map(pad_cells).collect::<Vec<_>>(),
         "links": shapes,
+        "arm": arm_panel(scene)?,
         "camera": { "position": scene.camera.position_m, "look_at": scene.camera.look_at_m },
         "episodes": out,
     }))

@@ -4,7 +4,9 @@
 //! one at the top of its range. Every tick the sensor frames must have the contract's shapes;
 //! the weak grip must drop the courgette once the load is released (a backend that ignored the
 //! release would hold it weightless for ever) and the strong one must hold it; a lost link
-//! ends the running episode as `link_lost`.
+//! ends the running episode as `link_lost`. With `arm:` the contract adds the arm: its state
+//! every tick, under the URDF's joint names, at the point last commanded, with the palm where
+//! the arm's kinematics put it; a backend that cannot move an arm refuses the scene.
 
 use bevy_app::App;
 use liftcell_core::backend::BackendInstaller;
@@ -166,6 +168,84 @@ fn the_replay_keeps_the_contract() {
         assert_eq!(again.records.iter().map(|e| e.reason).collect::<Vec<_>>(), original.records.iter().map(|e| e.reason).collect::<Vec<_>>());
         let _ = std::fs::remove_dir_all(&dir);
     }
+}
+
+/// The arm's part of the contract: each tick after its first command the backend reports the
+/// point the cell commanded on the tick before as reached (a position-controlled arm follows
+/// its trajectory), under the URDF's joint names, finite, with the palm where the scene's arm
+/// puts it through its kinematics; the replay reports the recorded arm; the SDH backend,
+/// which has no arm driver, refuses the scene.
+#[test]
+fn the_arm_keeps_the_contract() {
+    use liftcell_core::arm::ArmModel;
+    use liftcell_core::backend::{ArmCommand, ArmState};
+    use liftcell_core::record::{Recorder, RecordingMeta, install_recorder, read_recording};
+    use liftcell_core::replay::ReplayPlugin;
+    use liftcell_core::schedule::ArmMarker;
+    let (s, feed) = scene("lettuce_pick_place.ron");
+    let config = s.arm.clone().expect("an arm scene");
+    let model = ArmModel::from_urdf(&config.urdf, &config.tool_link).unwrap();
+    let names: Vec<String> = model.joints.iter().map(|j| j.name.clone()).collect();
+    let dir = std::env::temp_dir().join(format!("liftcell-conformance-arm-{}", std::process::id()));
+    let meta = RecordingMeta { scene: "lettuce_pick_place.ron".into(), algorithm: "fixed".into(), seed: 2019, rollout: 0, episodes: 1, only_episodes: None };
+    let at = dir.clone();
+    let recording = sim_backend(&s).and_then(move |app: &mut App| {
+        install_recorder(app, Recorder::create(&at, &meta).unwrap());
+    });
+    let mut app = cell(&s, &feed, 28.0, 1, &recording);
+    let (mut commanded, mut reports, mut moved) = (None::<Vec<f64>>, 0, 0.0f64);
+    let mut states = Vec::new();
+    for _ in 0..3000 {
+        app.update();
+        let w = app.world_mut();
+        let (state, cmd) = w.query_filtered::<(&ArmState, &ArmCommand), bevy_ecs::query::With<ArmMarker>>().single(w).unwrap();
+        if let Some(q) = &commanded {
+            assert_eq!(state.names, names, "the arm's joints under the URDF's names");
+            assert_eq!(&state.position_rad, q, "the point commanded on the tick before, reached");
+            assert!(state.position_rad.iter().chain(&state.velocity_rad_s).chain(&state.tool_pose).all(|v| v.is_finite()), "{state:?}");
+            let palm = config.mount.isometry() * model.tool_pose(&state.position_rad) * config.tool_offset.isometry();
+            let reported = liftcell_core::record::iso7(&state.tool_pose);
+            assert!((palm.translation.vector - reported.translation.vector).norm() < 1e-9 && palm.rotation.angle_to(&reported.rotation) < 1e-9);
+            moved = moved.max((palm.translation.vector - liftcell_core::kinematics::palm_mount().translation.vector).norm());
+            reports += 1;
+            states.push(state.clone());
+        }
+        commanded = cmd.0.as_ref().map(|p| p.positions_rad.clone());
+        if w.resource::<liftcell_core::episode::EpisodeState>().done {
+            break;
+        }
+    }
+    assert!(reports > 100 && moved > 0.3, "{reports} reports, the palm carried {moved:.2} m");
+    app.world_mut().resource_mut::<Recorder>().flush();
+    // The replay reports the arm as it was recorded.
+    let (_, ticks) = read_recording(&dir).unwrap();
+    let plugin = ReplayPlugin::new(&dir, ticks);
+    let replay = BackendInstaller::new(move |app: &mut App| {
+        app.add_plugins(plugin.clone());
+    });
+    let mut replayed = cell(&s, &feed, 28.0, 1, &replay);
+    let mut again = Vec::new();
+    for _ in 0..3000 {
+        replayed.update();
+        let w = replayed.world_mut();
+        let state = w.query_filtered::<&ArmState, bevy_ecs::query::With<ArmMarker>>().single(w).unwrap().clone();
+        if !state.position_rad.is_empty() {
+            again.push(state);
+        }
+        if w.resource::<liftcell_core::episode::EpisodeState>().done {
+            break;
+        }
+    }
+    assert!(again.len() >= states.len() && again.iter().all(|a| a.names == names), "{} replayed arm states, {} recorded", again.len(), states.len());
+    let close = |a: &ArmState, b: &ArmState| a.position_rad.iter().zip(&b.position_rad).all(|(x, y)| (x - y).abs() < 1e-12);
+    assert!(states.iter().zip(&again[again.len() - states.len()..]).all(|(a, b)| close(a, b)), "the replay reports the recorded arm");
+    let _ = std::fs::remove_dir_all(&dir);
+    // The SDH backend has no arm driver: it refuses the scene, naming `arm`.
+    let emu = emulator(Faults::default());
+    let (mut real, _) = real_scene(&emu);
+    real.arm = Some(config);
+    let err = liftcell::backends().installer(&real).err().expect("the SDH backend refuses an arm").to_string();
+    assert!(err.contains("arm") && err.contains("no arm driver"), "{err}");
 }
 
 /// A fault in `Sense` ends the running episode as `link_lost` and the run with it.

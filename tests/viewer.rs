@@ -59,9 +59,7 @@ fn a_recorded_run_views_as_one_self_contained_page_and_exports_as_mcap() {
     assert!(csp.contains(&format!("'sha256-{hash}'")), "{csp}");
     assert!(!html.contains(".innerHTML"), "the page puts text in as text");
     // The data block parses and holds every tick of both episodes.
-    let start = html.find("type=\"application/json\">").unwrap() + "type=\"application/json\">".len();
-    let end = start + html[start..].find("</script>").unwrap();
-    let data: serde_json::Value = serde_json::from_str(&html[start..end].replace("<\\/", "</")).unwrap();
+    let data = page_data(&page);
     let episodes = data["episodes"].as_array().unwrap();
     assert_eq!(episodes.len(), 2);
     let shown: usize = episodes.iter().map(|e| e["ticks"].as_array().unwrap().len()).sum();
@@ -85,6 +83,93 @@ fn a_recorded_run_views_as_one_self_contained_page_and_exports_as_mcap() {
         assert_eq!(per_topic[topic], ticks.len(), "{topic}");
     }
     assert_eq!(per_topic["/camera/depth/image_raw"], 2);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The page's data block of a page written by `view`.
+fn page_data(page: &Path) -> serde_json::Value {
+    let html = std::fs::read_to_string(page).unwrap();
+    let start = html.find("type=\"application/json\">").unwrap() + "type=\"application/json\">".len();
+    let end = start + html[start..].find("</script>").unwrap();
+    serde_json::from_str(&html[start..end].replace("<\\/", "</")).unwrap()
+}
+
+#[test]
+fn a_pick_and_place_recording_shows_the_arm_on_the_page_and_in_the_mcap() {
+    use liftcell_ros2::msgs::{JointState, TfMessage, decode};
+    let dir = temp("arm");
+    let (rec, out, page, mcap) = (dir.join("rec"), dir.join("out"), dir.join("replay.html"), dir.join("rec.mcap"));
+    // Three LIFT episodes (seed 2019): the third is carried into the crate.
+    run(&[
+        "run",
+        "scenes/lettuce_pick_place.ron",
+        "--rollouts",
+        "1",
+        "--episodes",
+        "3",
+        "--record",
+        rec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--no-checkpoints",
+    ]);
+    let ticks = lines(&rec.join("ticks.jsonl"));
+    let frames = ["base_link", "shoulder_pan_link", "shoulder_lift_link", "elbow_link", "wrist_1_link", "wrist_2_link", "wrist_3_link", "tool0"];
+    let joints = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"];
+    // Every tick after the one that placed the first object (the simulation reports the arm at
+    // rest at the pick from then on).
+    let first = ticks.iter().position(|t| t["generation"].as_u64() > Some(0)).unwrap();
+    let ticks = ticks[first + 1..].to_vec();
+    assert!(ticks.iter().all(|t| t["arm"]["links"].as_array().map(Vec::len) == Some(frames.len())), "every tick holds the arm's frames");
+    // The arm moves the hand: the palm (the hand's first link) rides on the arm's tool pose,
+    // and the trip carries it away from the pick.
+    let at = |t: &serde_json::Value, k: usize| t[k].as_f64().unwrap();
+    let palm_moved =
+        ticks.iter().map(|t| (&t["links"][0], &t["arm"]["tool_pose"])).all(|(palm, tool)| (0..3).all(|k| (at(palm, k) - at(tool, k)).abs() < 1e-4));
+    assert!(palm_moved, "the hand's palm is where the arm reports it");
+    assert!(lines(&rec.join("episodes.jsonl")).iter().any(|e| e["success"] == true), "a head carried into the crate");
+    let pick = [0.0, 0.0, 0.5];
+    let reach = ticks.iter().map(|t| (0..3).map(|k| (at(&t["arm"]["tool_pose"], k) - pick[k]).powi(2)).sum::<f64>().sqrt()).fold(0.0, f64::max);
+    assert!(reach > 0.3, "the trip took the palm {reach:.2} m from the pick");
+
+    run(&["view", rec.to_str().unwrap(), "--out", page.to_str().unwrap()]);
+    let data = page_data(&page);
+    let arm = &data["arm"];
+    assert_eq!(arm["frames"], serde_json::json!(frames));
+    assert_eq!(arm["joints"], serde_json::json!(joints));
+    // The URDF's collision cylinders, one or more on every link, and the crate's five boxes.
+    let shapes = arm["shapes"].as_array().unwrap();
+    assert!(shapes.len() >= 7 && shapes.iter().all(|s| s["shape"]["cylinder"].is_array()), "{shapes:?}");
+    assert_eq!(arm["crate"].as_array().unwrap().len(), 5);
+    let shown = data["episodes"].as_array().unwrap().iter().flat_map(|e| e["ticks"].as_array().unwrap()).skip(1);
+    assert!(shown.into_iter().all(|t| t["arm"].as_array().map(Vec::len) == Some(frames.len())), "the page's ticks hold the arm's frames");
+
+    run(&["export", rec.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()]);
+    let bytes = std::fs::read(&mcap).unwrap();
+    let (mut states, mut tf_with_tool) = (Vec::new(), 0);
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        match m.channel.topic.as_str() {
+            "/arm/joint_states" => states.push(decode::<JointState>(&m.data).unwrap()),
+            "/tf" => {
+                let tf = decode::<TfMessage>(&m.data).unwrap();
+                let names: Vec<&str> = tf.transforms.iter().map(|t| t.child_frame_id.as_str()).collect();
+                assert!(names.contains(&"palm"), "{names:?}");
+                if !states.is_empty() {
+                    assert!(frames.iter().all(|f| names.contains(f)), "{names:?}");
+                }
+                tf_with_tool += 1;
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(states.len(), ticks.len(), "one arm state per tick of an object");
+    assert_eq!(tf_with_tool, ticks.len() + first + 1, "one /tf per tick");
+    for (s, t) in states.iter().zip(&ticks) {
+        assert_eq!(s.name, joints);
+        let recorded: Vec<f64> = t["arm"]["position_rad"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        assert_eq!(s.position, recorded);
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -187,6 +272,11 @@ fn an_output_that_is_an_input_or_not_a_regular_file_is_refused_and_nothing_is_de
 /// `view` and `export` read a recording against its own `end.json` and its shapes: a cut
 /// or emptied `ticks.jsonl`, shuffled or duplicated ticks, a pad of the wrong size and
 /// unreadable depth frames are each refused with what is wrong, never shown as whole.
+/// A tick's `arm` of six joints and `frames` frames.
+fn arm_tick(frames: usize) -> serde_json::Value {
+    serde_json::json!({ "position_rad": vec![0.0; 6], "velocity_rad_s": vec![0.0; 6], "tool_pose": [0.0, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0], "links": vec![[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]; frames] })
+}
+
 #[test]
 fn a_broken_recording_is_refused_by_view_and_export_with_what_is_wrong() {
     let dir = temp("broken");
@@ -247,6 +337,29 @@ fn a_broken_recording_is_refused_by_view_and_export_with_what_is_wrong() {
             "holds 5 link poses; the scene's hand",
         ),
         (
+            broken("arm-frames", &|d| {
+                // Two ticks with an arm, of 8 and of 3 frames.
+                let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+                for (i, n) in [(6, 8), (8, 3)] {
+                    let mut t: serde_json::Value = serde_json::from_str(lines[i]).unwrap();
+                    t["arm"] = arm_tick(n);
+                    l[i] = t.to_string();
+                }
+                std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+            }),
+            "3 arm frames, the recording's first arm has 8",
+        ),
+        (
+            broken("arm-in-a-fixed-frame", &|d| {
+                let mut t: serde_json::Value = serde_json::from_str(lines[6]).unwrap();
+                t["arm"] = arm_tick(8);
+                let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+                l[6] = t.to_string();
+                std::fs::write(d.join("ticks.jsonl"), l.join("\n") + "\n").unwrap()
+            }),
+            "holds an arm's state; the scene",
+        ),
+        (
             broken("generation", &|d| {
                 let mut t: serde_json::Value = serde_json::from_str(lines[20]).unwrap();
                 t["generation"] = 77.into();
@@ -284,7 +397,7 @@ fn a_broken_recording_is_refused_by_view_and_export_with_what_is_wrong() {
     ];
     for (copy, why) in cases {
         // `replay` reads through the same reader: what the tick shapes refuse, it refuses too.
-        if ["shuffled", "pads", "links", "duplicated", "long-line"].iter().any(|n| copy.ends_with(n)) {
+        if ["shuffled", "pads", "links", "duplicated", "long-line", "arm-frames"].iter().any(|n| copy.ends_with(n)) {
             let o = liftcell().args(["replay", copy.to_str().unwrap()]).current_dir(root()).output().unwrap();
             let err = String::from_utf8_lossy(&o.stderr);
             assert!(!o.status.success() && err.contains(why), "replay {}: {err}", copy.display());

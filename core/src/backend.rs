@@ -37,8 +37,10 @@
 //! * [`ObjectPose`], on the object entity, and [`LinkPoses`], on the hand, when it knows them
 //!   (the recording and the viewer show them).
 //! * [`DepthFrames`] on the camera entity, at `Spawn`, stamped with the episode's generation.
-//! * With `arm:`, [`ArmState`] on the arm entity (`Sense`): its joints and the palm's pose. A
-//!   backend that cannot move an arm refuses a scene that has one.
+//! * With `arm:`, [`ArmState`] on the arm entity (`Sense`): its joints and the palm's pose,
+//!   every tick once it knows them (the simulation: from the first episode's world on, at rest
+//!   at the pick until the first point arrives; then the point commanded on the tick before,
+//!   reached). A backend that cannot move an arm refuses a scene that has one.
 //! * [`BackendFault`] (`Sense`), once the hardware is gone: the running episode ends as
 //!   `link_lost`, no new one starts, the run ends with what it has.
 //!

@@ -61,6 +61,21 @@ pub struct TickForces {
     pub right_contact: bool,
 }
 
+/// The arm of a tick, in a scene with `arm:` (what the backend's [`crate::backend::ArmState`]
+/// said, and the frames that follow from it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmTick {
+    /// Joint angles, base outward (the URDF's joint order), rad.
+    pub position_rad: Vec<f64>,
+    /// Joint speeds, rad/s.
+    pub velocity_rad_s: Vec<f64>,
+    /// The hand's palm in the cell, as the backend reports it `[x, y, z, qx, qy, qz, qw]`.
+    pub tool_pose: [f32; 7],
+    /// The arm's frames in the cell ([`crate::arm::ArmModel::frames_in`]: the root link, the
+    /// link each joint moves, the tool link), from the joint angles on the scene's mount.
+    pub links: Vec<[f32; 7]>,
+}
+
 /// One recorded object (`objects.jsonl`, a line per episode's object).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObjectRecord {
@@ -133,6 +148,47 @@ pub struct TickRecord {
     /// The object's world pose, when the backend knows it ([`crate::backend::ObjectPose`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub object_pose: Option<[f32; 7]>,
+    /// The arm, in a scene with `arm:` (absent otherwise: a fixed-frame recording is
+    /// unchanged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm: Option<ArmTick>,
+}
+
+impl TickRecord {
+    /// The palm's pose in the cell: where the arm put it, or the fixed frame's mount.
+    pub fn palm(&self) -> nalgebra::Isometry3<f64> {
+        self.arm.as_ref().map_or_else(crate::kinematics::palm_mount, |a| iso7(&a.tool_pose.map(f64::from)))
+    }
+}
+
+/// The isometry of `[x, y, z, qx, qy, qz, qw]`.
+pub fn iso7(p: &[f64; 7]) -> nalgebra::Isometry3<f64> {
+    use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+    Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_quaternion(Quaternion::new(p[6], p[3], p[4], p[5])))
+}
+
+/// The arm's tick from what the backend reported (`None` before its first report), its
+/// frames through the scene's chain on `base`.
+pub fn arm_tick(state: &crate::backend::ArmState, model: &crate::arm::ArmModel, base: &nalgebra::Isometry3<f64>) -> Option<ArmTick> {
+    if state.position_rad.is_empty() {
+        return None;
+    }
+    Some(ArmTick {
+        position_rad: state.position_rad.clone(),
+        velocity_rad_s: state.velocity_rad_s.clone(),
+        tool_pose: state.tool_pose.map(|v| v as f32),
+        links: model.frames_in(base, &state.position_rad).iter().map(pose7).collect(),
+    })
+}
+
+/// The arm entity's report and chain, as the recorder and the live bridge read them.
+pub type ArmView<'a> = (&'a crate::backend::ArmState, &'a crate::cell::arm::ArmTrip);
+
+/// The arm's tick of a cell (`None` without `arm:`).
+pub fn arm_of(scene: &crate::scene::Scene, arms: &Query<ArmView<'static>, With<crate::schedule::ArmMarker>>) -> Option<ArmTick> {
+    let config = scene.arm.as_ref()?;
+    let (state, trip) = arms.iter().next()?;
+    arm_tick(state, &trip.model, &config.mount.isometry())
 }
 
 impl Serialize for JointMode {
@@ -254,6 +310,8 @@ pub fn record_tick(
     hands: Query<HandView<'static>, With<Hand>>,
     objects: Query<&crate::backend::ObjectPose>,
     cameras: Query<&DepthFrames>,
+    scene: Res<crate::schedule::SceneConfig>,
+    arms: Query<ArmView<'static>, With<crate::schedule::ArmMarker>>,
 ) {
     let mut placed = None;
     for o in due.read() {
@@ -284,7 +342,8 @@ pub fn record_tick(
     let Ok((joints, frame, cmd, food, ctrl, aff, link_poses)) = hands.single() else { return };
     let selected = rec.selected(episode.generation);
     if selected {
-        record_line(&mut rec, &clock, &episode, &rng, placed, (joints, frame, cmd, food, ctrl, aff, link_poses), &objects, &cameras);
+        let arm = arm_of(&scene.0, &arms);
+        record_line(&mut rec, &clock, &episode, &rng, placed, (joints, frame, cmd, food, ctrl, aff, link_poses), &objects, &cameras, arm);
     }
     if episode.done && !rec.ended {
         rec.ended = true;
@@ -315,6 +374,7 @@ fn record_line(
     (joints, frame, cmd, food, ctrl, aff, link_poses): HandView<'_>,
     objects: &Query<&crate::backend::ObjectPose>,
     cameras: &Query<&DepthFrames>,
+    arm: Option<ArmTick>,
 ) {
     let spawned = placed.is_some();
     let mut intrinsics = None;
@@ -335,7 +395,7 @@ fn record_line(
         }
     }
     let links = rec.kinematics.as_ref().map(|(k, names)| (k.as_ref(), names.as_slice()));
-    let mut line = tick_record(clock, episode, (joints, frame, cmd, food, ctrl, aff, link_poses), objects, links);
+    let mut line = tick_record(clock, episode, (joints, frame, cmd, food, ctrl, aff, link_poses), objects, links, arm);
     line.rng_after_spawn = spawned.then(|| rng.0.clone());
     line.intrinsics = intrinsics;
     line.frame_stamps_ns = frame_stamps_ns;
@@ -351,16 +411,17 @@ fn record_line(
 
 /// The tick as a recording's line (and the live bridge's messages) see it: sensor frames,
 /// commands, forces, phase, link and object poses (links through `kinematics`, the links'
-/// names in its walk order, where given). What only a recording knows (the generator's
-/// state, saved frames, the episode index) is left empty.
+/// names in its walk order, where given), the arm. What only a recording knows (the
+/// generator's state, saved frames, the episode index) is left empty.
 pub fn tick_record(
     clock: &crate::schedule::Clock,
     episode: &EpisodeState,
     (joints, frame, cmd, food, ctrl, aff, link_poses): HandView<'_>,
     objects: &Query<&crate::backend::ObjectPose>,
     kinematics: Option<(&crate::kinematics::HandKinematics, &[String])>,
+    arm: Option<ArmTick>,
 ) -> TickRecord {
-    TickRecord {
+    let mut t = TickRecord {
         tick: clock.tick,
         position_rad: joints.position_rad,
         velocity_rad_s: joints.velocity_rad_s,
@@ -384,20 +445,30 @@ pub fn tick_record(
             left_contact: aff.left_contact,
             right_contact: aff.right_contact,
         }),
-        links: kinematics.map_or_else(Vec::new, |(k, names)| world_links(k, names, &joints.position_rad, &link_poses.0)),
+        links: Vec::new(),
         object_pose: objects.iter().find_map(|p| p.0).map(|p| p.map(|v| v as f32)),
+        arm,
+    };
+    if let Some((k, names)) = kinematics {
+        t.links = world_links(k, names, &joints.position_rad, &link_poses.0, &t.palm());
     }
+    t
 }
 
-/// Every link's world pose (what the recording and the live bridge write): the backend's where it reports one (by name), else its parent's
-/// (as recorded) times the link's pose relative to it by the kinematics; the palm and links
-/// under it without a report, the kinematics on the cell's mount.
-pub fn world_links(k: &crate::kinematics::HandKinematics, names: &[String], q: &[f64; NUM_JOINTS], reported: &[(String, [f64; 7])]) -> Vec<[f32; 7]> {
-    use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
-    let iso =
-        |p: &[f64; 7]| Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_quaternion(Quaternion::new(p[6], p[3], p[4], p[5])));
+/// Every link's world pose (what the recording and the live bridge write): the backend's where
+/// it reports one (by name), else its parent's (as recorded) times the link's pose relative to
+/// it by the kinematics; the palm and links under it without a report, the kinematics on
+/// `mount` (the palm's pose: the fixed frame's, or where the arm holds it).
+pub fn world_links(
+    k: &crate::kinematics::HandKinematics,
+    names: &[String],
+    q: &[f64; NUM_JOINTS],
+    reported: &[(String, [f64; 7])],
+    mount: &nalgebra::Isometry3<f64>,
+) -> Vec<[f32; 7]> {
+    use nalgebra::Isometry3;
+    let iso = iso7;
     let fk = k.link_poses(q);
-    let mount = crate::kinematics::palm_mount();
     let mut world: Vec<Isometry3<f64>> = Vec::with_capacity(fk.len());
     for (i, f) in fk.iter().enumerate() {
         let own = names.get(i).and_then(|n| reported.iter().find(|(m, _)| m == n)).map(|(_, p)| iso(p));
@@ -583,6 +654,7 @@ pub fn check_ticks(ticks: &[TickRecord]) -> Result<(), (usize, String)> {
     use crate::hand::{NUM_PADS, pad_cells};
     let mut last: Option<u64> = None;
     let links = ticks.iter().find(|t| !t.links.is_empty()).map_or(0, |t| t.links.len());
+    let arm = ticks.iter().find_map(|t| t.arm.as_ref()).map(|a| (a.position_rad.len(), a.links.len()));
     for (i, t) in ticks.iter().enumerate() {
         let line = i + 1;
         if t.pads.len() != NUM_PADS {
@@ -603,6 +675,21 @@ pub fn check_ticks(ticks: &[TickRecord]) -> Result<(), (usize, String)> {
         }
         if t.links.iter().chain(t.object_pose.iter()).flatten().any(|v| !v.is_finite()) {
             return Err((line, "a link or object pose that is not finite".to_string()));
+        }
+        if let (Some(a), Some((joints, frames))) = (&t.arm, arm) {
+            if a.position_rad.len() != joints || a.velocity_rad_s.len() != joints {
+                return Err((
+                    line,
+                    format!("the arm's {} angles and {} speeds, the recording's first arm has {joints} joints", a.position_rad.len(), a.velocity_rad_s.len()),
+                ));
+            }
+            if a.links.len() != frames {
+                return Err((line, format!("{} arm frames, the recording's first arm has {frames}", a.links.len())));
+            }
+            let poses = a.links.iter().flatten().chain(&a.tool_pose).map(|&v| f64::from(v));
+            if a.position_rad.iter().chain(&a.velocity_rad_s).copied().chain(poses).any(|v| !v.is_finite()) {
+                return Err((line, "an arm joint or frame that is not finite".to_string()));
+            }
         }
     }
     Ok(())

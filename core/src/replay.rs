@@ -2,7 +2,7 @@
 //!
 //! [`ReplayPlugin`] keeps the backend contract ([`crate::backend`]) from a recording made by
 //! `run --record` ([`crate::record`]): in `Sense` the recorded joint state, texels and food
-//! pressure; at `Spawn`, on the cell's [`ObjectDue`], the recorded depth frames and the
+//! pressure (and, in a scene with `arm:`, the arm's state); at `Spawn`, on the cell's [`ObjectDue`], the recorded depth frames and the
 //! roll-out generator's state after the recorded backend drew from it; in `Act` it compares
 //! the cell's commands and its [`Load`] messages with what was recorded. With the same scene
 //! and seed the controller and the learner see exactly what they saw, so every command and
@@ -76,6 +76,7 @@ fn replay_sense(
     mut replay: ResMut<Replay>,
     mut episode: ResMut<EpisodeState>,
     mut hands: Query<(&mut JointState, &mut TactileFrame, &mut FoodPressure), With<Hand>>,
+    mut arms: Query<(&mut crate::backend::ArmState, &crate::cell::arm::ArmTrip), With<crate::schedule::ArmMarker>>,
 ) {
     // Every system of a tick reads the same recorded tick: advance once, at its start.
     if replay.started {
@@ -94,6 +95,17 @@ fn replay_sense(
         j.velocity_rad_s = t.velocity_rad_s;
         for (pad, texels) in f.pads.iter_mut().zip(t.pads.iter()).take(NUM_PADS) {
             pad.clone_from(texels);
+        }
+    }
+    // The arm as it was recorded, under the scene's joint names.
+    if let Some(a) = &t.arm {
+        for (mut state, trip) in &mut arms {
+            *state = crate::backend::ArmState {
+                names: trip.model.joints.iter().map(|j| j.name.clone()).collect(),
+                position_rad: a.position_rad.clone(),
+                velocity_rad_s: a.velocity_rad_s.clone(),
+                tool_pose: a.tool_pose.map(f64::from),
+            };
         }
     }
 }

@@ -35,7 +35,7 @@ pub fn extend(scene: &Scene, feed: &[FeedType], algorithm: Algorithm, backend: B
     if let Some(live) = &scene.live {
         let domain = ros_domain(live.domain).map_err(|e| StudyError::Ros2(format!("live.domain: {e}")))?;
         let urdf = scene.urdf_path();
-        let names = liftcell_ros2::topics::CellNames::of_urdf(&urdf)?;
+        let names = liftcell_ros2::topics::CellNames::of_scene(scene)?;
         let kinematics = liftcell_core::kinematics::HandKinematics::cached(&urdf).ok().map(|k| (k, names.links.clone()));
         let link = LiveLink::start(domain, names, kinematics)?;
         let (columns, features_of) = crate::results::feature_columns(feed);

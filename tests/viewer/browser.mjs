@@ -33,6 +33,7 @@ try {
   await page.waitForFunction(() => window.liftcellViewer !== undefined);
   check(errors.length === 0, `no console error on load (${errors.join("; ")})`);
   check(requests.length === 0, `no network request (${requests.join(", ")})`);
+  check(await page.evaluate(() => window.liftcellViewer.data.arm === null), "a fixed-frame page has no arm to draw");
 
   const episodes = await page.evaluate(() => window.liftcellViewer.data.episodes.map((e, i) => ({ i, success: e.record ? e.record.success : null, reason: e.record ? e.record.reason : null, food: e.object.food })));
   const held = episodes.find((e) => e.success === true);

@@ -82,14 +82,39 @@ def test_values_equal_the_recording(decoded):
         assert decoded["/grasp/disturbance"][i][2].data == f["disturbance_n"]
         assert decoded["/grasp/phase"][i][2].data == t["phase"]
         tf = decoded["/tf"][i][2].transforms
-        links = t["links"]
-        assert len(tf) == len(links) + (1 if t.get("object_pose") else 0)
-        for tr, pose in zip(tf, links):
+        # The hand's links, the object, then the arm's frames (with an arm).
+        obj = [t["object_pose"]] if t.get("object_pose") else []
+        poses = t["links"] + obj + (t["arm"]["links"] if t.get("arm") else [])
+        assert len(tf) == len(poses)
+        for tr, pose in zip(tf, poses):
             assert tr.header.frame_id == "world"
             p, q = tr.transform.translation, tr.transform.rotation
             assert [p.x, p.y, p.z, q.x, q.y, q.z, q.w] == pytest.approx(pose, abs=1e-6)
-        if t.get("object_pose"):
-            assert tf[-1].child_frame_id == "object"
+        if obj:
+            assert tf[len(t["links"])].child_frame_id == "object"
+
+
+UR5E_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+UR5E_FRAMES = ["base_link", "shoulder_pan_link", "shoulder_lift_link", "elbow_link", "wrist_1_link", "wrist_2_link", "wrist_3_link", "tool0"]
+
+
+def test_the_arm_has_its_joint_states_and_its_frames_in_tf_and_a_fixed_cell_none(decoded):
+    recorded = ticks()
+    with_arm = [i for i, t in enumerate(recorded) if t.get("arm")]
+    if not with_arm:
+        assert "/arm/joint_states" not in decoded, "a fixed-frame cell has no arm topic"
+        assert all(tr.child_frame_id not in UR5E_FRAMES for _, _, m in decoded["/tf"] for tr in m.transforms)
+        return
+    states = decoded["/arm/joint_states"]
+    assert len(states) == len(with_arm)
+    assert {s for s, _, _ in states} == {"sensor_msgs/msg/JointState"}
+    for (_, log_time, js), i in zip(states, with_arm):
+        arm = recorded[i]["arm"]
+        assert list(js.name) == UR5E_JOINTS
+        assert list(js.position) == arm["position_rad"] and list(js.velocity) == arm["velocity_rad_s"]
+        assert log_time == decoded["/joint_states"][i][1], "the arm's state is stamped with its tick"
+        names = [tr.child_frame_id for tr in decoded["/tf"][i][2].transforms]
+        assert names[-len(UR5E_FRAMES):] == UR5E_FRAMES
 
 
 def test_depth_images_are_the_recorded_frames_in_millimetres(decoded):

@@ -87,6 +87,9 @@ pub struct ArmModel {
     pub shapes: Vec<ArmShape>,
     /// The tool link's name.
     pub tool_link: String,
+    /// The links whose frames [`ArmModel::link_poses`] gives: the root, then the link each
+    /// joint moves.
+    pub link_names: Vec<String>,
 }
 
 /// Why inverse kinematics found no configuration.
@@ -150,6 +153,7 @@ impl ArmModel {
         path.reverse();
         let mut joints = Vec::new();
         let mut shapes = Vec::new();
+        let mut link_names = vec![root.name.clone()];
         // The fixed offset accumulated since the last moving link's frame.
         let mut pending = Isometry3::identity();
         let link_shapes = |link: &urdf_rs::Link, index: usize, offset: Isometry3<f64>, shapes: &mut Vec<ArmShape>| {
@@ -178,6 +182,7 @@ impl ArmModel {
                     }
                     joints.push(ArmJoint { name: j.name.clone(), origin, axis, lower, upper, velocity: j.limit.velocity, effort: j.limit.effort });
                     pending = Isometry3::identity();
+                    link_names.push(child.name.clone());
                     link_shapes(child, joints.len(), Isometry3::identity(), &mut shapes);
                 }
                 urdf_rs::JointType::Fixed => {
@@ -190,7 +195,7 @@ impl ArmModel {
         if joints.is_empty() {
             return Err(conv(format!("no revolute joint between the root and `{tool_link}`")));
         }
-        Ok(Self { joints, flange: pending, shapes, tool_link: tool_link.to_owned() })
+        Ok(Self { joints, flange: pending, shapes, tool_link: tool_link.to_owned(), link_names })
     }
 
     /// Number of joints.
@@ -209,6 +214,21 @@ impl ArmModel {
             out.push(t);
         }
         out
+    }
+
+    /// The frames a recording, the replay page and the MCAP export show, in the cell: those
+    /// of [`ArmModel::link_poses`] and then the tool link's, on an arm whose base stands at
+    /// `base`. Named by [`ArmModel::frame_names`].
+    pub fn frames_in(&self, base: &Isometry3<f64>, q: &[f64]) -> Vec<Isometry3<f64>> {
+        let mut frames: Vec<Isometry3<f64>> = self.link_poses(q).into_iter().map(|p| base * p).collect();
+        let tool = frames.last().copied().unwrap_or(*base) * self.flange;
+        frames.push(tool);
+        frames
+    }
+
+    /// The names of [`ArmModel::frames_in`]'s frames: the links, then the tool link.
+    pub fn frame_names(&self) -> Vec<String> {
+        self.link_names.iter().cloned().chain(std::iter::once(self.tool_link.clone())).collect()
     }
 
     /// The tool link's pose for joint angles `q`, in the arm's base frame.
@@ -325,6 +345,21 @@ mod tests {
 
     fn random_q(rng: &mut impl Rng) -> Vec<f64> {
         (0..6).map(|_| rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)).collect()
+    }
+
+    #[test]
+    fn the_shown_frames_are_the_links_and_the_tool_on_the_base() {
+        let arm = ur5e();
+        assert_eq!(
+            arm.frame_names(),
+            ["base_link", "shoulder_pan_link", "shoulder_lift_link", "elbow_link", "wrist_1_link", "wrist_2_link", "wrist_3_link", "tool0"]
+        );
+        let base = Isometry3::translation(0.1, -0.6, 0.02) * UnitQuaternion::from_euler_angles(0.0, 0.0, 0.5);
+        let q = [0.3, -1.2, 1.1, -0.4, 0.9, 2.0];
+        let frames = arm.frames_in(&base, &q);
+        assert_eq!(frames.len(), arm.frame_names().len());
+        assert!((frames[0].to_homogeneous() - base.to_homogeneous()).norm() < 1e-12);
+        assert!((frames[7].to_homogeneous() - (base * arm.tool_pose(&q)).to_homogeneous()).norm() < 1e-12);
     }
 
     #[test]

@@ -206,6 +206,13 @@ pub fn peaks(rows: &[TripRow], gravity_m_s2: f64) -> (f64, f64) {
     rows.iter().fold((0.0, 1.0), |(a, l), r| (a.max(r.acceleration.norm()), l.max(r.load_factor(gravity_m_s2))))
 }
 
+/// The arm's posture that puts the palm at `palm` (its pose in the cell), by inverse
+/// kinematics from `seed`.
+pub fn posture(model: &ArmModel, config: &ArmConfig, palm: &Isometry3<f64>, seed: &[f64]) -> Result<Vec<f64>, super::IkError> {
+    let tool = config.mount.isometry().inverse() * palm * config.tool_offset.isometry().inverse();
+    model.inverse(&tool, seed)
+}
+
 /// The trip of one head from `pick` to `place` (the palm's poses in the cell).
 pub fn plan_trip(model: &ArmModel, config: &ArmConfig, pick: &Isometry3<f64>, place: &Isometry3<f64>) -> Result<TripPath, PathError> {
     let base = config.mount.isometry();
@@ -216,8 +223,7 @@ pub fn plan_trip(model: &ArmModel, config: &ArmConfig, pick: &Isometry3<f64>, pl
     let mut waypoints: Vec<Vec<f64>> = Vec::with_capacity(4);
     let mut seed = config.home_rad.clone();
     for (which, palm) in poses {
-        let tool = base.inverse() * palm * tool_offset.inverse();
-        let q = model.inverse(&tool, &seed).map_err(|source| PathError::Unreachable { which, source })?;
+        let q = posture(model, config, &palm, &seed).map_err(|source| PathError::Unreachable { which, source })?;
         seed = q.clone();
         waypoints.push(q);
     }

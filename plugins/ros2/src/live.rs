@@ -61,7 +61,7 @@ impl LiveLink {
     ) -> Result<Arc<Self>, Ros2Error> {
         let mut node = crate::dds::node(domain, "cell")?;
         let mut publishers: HashMap<String, AnyPublisher> = HashMap::new();
-        for (topic, m) in every_topic() {
+        for (topic, m) in every_topic(names.arm.is_some()) {
             publishers.insert(topic.clone(), publisher(&mut node, &topic, &m)?);
         }
         let (tx, rx) = sync_channel(QUEUE);
@@ -142,7 +142,7 @@ fn publish(p: &AnyPublisher, m: CellMessage) -> bool {
 
 /// Every live topic with a message of its type: the publishers are made before the first
 /// tick, so that subscribers discover them while the cell starts and miss nothing of it.
-fn every_topic() -> Vec<(String, CellMessage)> {
+fn every_topic(arm: bool) -> Vec<(String, CellMessage)> {
     use crate::topics as t;
     let mut v = vec![
         (t::JOINT_STATES.to_owned(), CellMessage::Joints(JointState::default())),
@@ -157,6 +157,9 @@ fn every_topic() -> Vec<(String, CellMessage)> {
         (t::CAMERA_INFO.to_owned(), CellMessage::Info(Box::default())),
     ];
     v.extend((0..liftcell_core::hand::NUM_PADS).map(|m| (t::pad_topic(m), CellMessage::Pad(UInt16MultiArray::default()))));
+    if arm {
+        v.push((t::ARM_JOINT_STATES.to_owned(), CellMessage::Joints(JointState::default())));
+    }
     v
 }
 
@@ -174,7 +177,7 @@ fn publish_loop(
         let messages = match item {
             LiveItem::Tick(mut t, stamp, reported) => {
                 if let Some((k, link_names)) = &kinematics {
-                    t.links = liftcell_core::record::world_links(k, link_names, &t.position_rad, &reported);
+                    t.links = liftcell_core::record::world_links(k, link_names, &t.position_rad, &reported, &t.palm());
                 }
                 tick_messages(&t, &names, stamp)
             }
@@ -230,6 +233,7 @@ type LiveHand<'a> =
     (&'a HandJoints, &'a TactileFrame, &'a JointCommand, &'a FoodPressure, &'a GraspController, &'a liftcell_core::afferents::Afferents, &'a LinkPoses);
 
 /// Observe: hands the finished tick (and any new frames or finished episode) to the thread.
+#[allow(clippy::too_many_arguments, reason = "a bevy system takes the resources and queries it reads as its parameters")]
 pub fn publish_tick(
     mut bridge: ResMut<LiveBridge>,
     clock: Res<Clock>,
@@ -238,6 +242,8 @@ pub fn publish_tick(
     hands: Query<LiveHand<'_>, With<Hand>>,
     objects: Query<&ObjectPose>,
     cameras: Query<&DepthFrames>,
+    scene: Res<liftcell_core::schedule::SceneConfig>,
+    arms: Query<liftcell_core::record::ArmView<'static>, With<liftcell_core::schedule::ArmMarker>>,
 ) {
     let now = Time::now();
     if let Ok(f) = cameras.single()
@@ -255,7 +261,8 @@ pub fn publish_tick(
     // A full queue drops this tick: skip copying it at all.
     if let (Ok(hand), false) = (hands.single(), bridge.link.full()) {
         let reported = hand.6.0.clone();
-        let t = tick_record(&clock, &episode, hand, &objects, None);
+        let arm = liftcell_core::record::arm_of(&scene.0, &arms);
+        let t = tick_record(&clock, &episode, hand, &objects, None, arm);
         bridge.link.send(LiveItem::Tick(Box::new(t), now, reported));
     }
     while bridge.episodes_sent < log.records.len() {

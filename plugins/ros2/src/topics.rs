@@ -16,6 +16,8 @@ use std::path::Path;
 pub const JOINT_STATES: &str = "/joint_states";
 /// `/tf`.
 pub const TF: &str = "/tf";
+/// The arm's joints (a scene with `arm:`), under the arm's URDF joint names.
+pub const ARM_JOINT_STATES: &str = "/arm/joint_states";
 /// The object frame of each episode.
 pub const DEPTH_IMAGE: &str = "/camera/depth/image_raw";
 /// The reference frame (the support without the object).
@@ -50,6 +52,18 @@ pub struct CellNames {
     pub joints: [String; NUM_JOINTS],
     /// The links of the recorded poses, in order.
     pub links: Vec<String>,
+    /// The arm's names, in a scene with `arm:`.
+    pub arm: Option<ArmNames>,
+}
+
+/// The arm's joint names and the names of its recorded frames
+/// ([`liftcell_core::arm::ArmModel::frame_names`]), from its URDF.
+#[derive(Debug, Clone)]
+pub struct ArmNames {
+    /// Joint names, base outward.
+    pub joints: Vec<String>,
+    /// The frames of [`liftcell_core::record::ArmTick::links`], in order.
+    pub frames: Vec<String>,
 }
 
 impl CellNames {
@@ -63,12 +77,23 @@ impl CellNames {
             }
         }
         let links = liftcell_core::kinematics::link_shapes(urdf).map_err(|e| crate::Ros2Error::Urdf(e.to_string()))?.into_iter().map(|s| s.name).collect();
-        Ok(Self { joints, links })
+        Ok(Self { joints, links, arm: None })
+    }
+
+    /// From the scene's hand and, where it has one, its arm.
+    pub fn of_scene(scene: &liftcell_core::scene::Scene) -> Result<Self, crate::Ros2Error> {
+        let mut names = Self::of_urdf(&scene.urdf_path())?;
+        if let Some(a) = &scene.arm {
+            let model = liftcell_core::arm::ArmModel::from_urdf(&a.urdf, &a.tool_link).map_err(|e| crate::Ros2Error::Urdf(e.to_string()))?;
+            names.arm = Some(ArmNames { joints: model.joints.iter().map(|j| j.name.clone()).collect(), frames: model.frame_names() });
+        }
+        Ok(names)
     }
 }
 
 /// One tick's messages, stamped `stamp`: the joint states, the transforms of the links and
-/// the object in `world`, the six pads' texels, the forces and the phase.
+/// the object in `world`, the six pads' texels, the forces and the phase; with an arm, its
+/// joint states and its frames in `/tf` too.
 pub fn tick_messages(t: &TickRecord, names: &CellNames, stamp: Time) -> Vec<(String, CellMessage)> {
     let header = |frame: &str| Header { stamp, frame_id: frame.to_owned() };
     let mut out = Vec::with_capacity(12);
@@ -85,6 +110,19 @@ pub fn tick_messages(t: &TickRecord, names: &CellNames, stamp: Time) -> Vec<(Str
     let mut frames: Vec<(&str, [f32; 7])> = names.links.iter().zip(&t.links).map(|(n, p)| (n.as_str(), *p)).collect();
     if let Some(p) = t.object_pose {
         frames.push(("object", p));
+    }
+    if let (Some(a), Some(n)) = (&t.arm, &names.arm) {
+        out.push((
+            ARM_JOINT_STATES.to_owned(),
+            CellMessage::Joints(JointState {
+                header: header(""),
+                name: n.joints.clone(),
+                position: a.position_rad.clone(),
+                velocity: a.velocity_rad_s.clone(),
+                effort: Vec::new(),
+            }),
+        ));
+        frames.extend(n.frames.iter().zip(&a.links).map(|(n, p)| (n.as_str(), *p)));
     }
     let transforms = frames
         .into_iter()

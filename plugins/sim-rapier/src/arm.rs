@@ -18,16 +18,25 @@ pub struct SimArm {
     tool_offset: Isometry3<f64>,
     /// The crate's floor and walls: `(centre, full size)`, m.
     pub boxes: Vec<([f64; 3], [f64; 3])>,
+    /// Where each episode starts: at rest with the palm at the pick (the first posture of
+    /// every trip), or `None` if the pick is out of reach (the cell then has no trip either).
+    pub at_pick: Option<JointTrajectoryPoint>,
 }
 
 impl SimArm {
     /// The scene's arm.
     pub fn new(config: &ArmConfig) -> Result<Self, liftcell_core::kinematics::KinematicsError> {
+        let model = ArmModel::from_urdf(&config.urdf, &config.tool_link)?;
+        let at_pick = liftcell_core::arm::path::posture(&model, config, &liftcell_core::kinematics::palm_mount(), &config.home_rad).ok().map(|q| {
+            let rest = vec![0.0; q.len()];
+            JointTrajectoryPoint { time_from_start_s: 0.0, positions_rad: q, velocities_rad_s: rest.clone(), accelerations_rad_s2: rest }
+        });
         Ok(Self {
-            model: ArmModel::from_urdf(&config.urdf, &config.tool_link)?,
+            model,
             base: config.mount.isometry(),
             tool_offset: config.tool_offset.isometry(),
             boxes: config.crate_spec.boxes().iter().map(|b| (b.centre_m, b.size_m)).collect(),
+            at_pick,
         })
     }
 

@@ -206,7 +206,7 @@ pub fn spawn_episode_world(
     let mut world = world;
     if let Some(arm) = &sim.arm {
         world.mount_on_arm(&arm.boxes);
-        sim.arm_now = None;
+        sim.arm_now = arm.at_pick.clone();
     }
     sim.world = Some(world);
     // With a camera source of its own (a ROS 2 driver) the frames come from there.
