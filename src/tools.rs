@@ -188,7 +188,9 @@ pub fn force_sweep_table(food: &str, forces: &[f64], scales: &[f64], records: &[
             serde_json::json!({
                 "desired_force_n": force,
                 "objects": rs.len(),
-                "held": share(&|r| r.success),
+                "held": share(&|r| r.held()),
+                // What the cell is for: held (with an arm: set down in the crate) and unbruised.
+                "success": share(&|r| r.success),
                 "bruised": share(&|r| r.bruised),
                 "damaged": share(&|r| r.damaged),
                 "mean_plastic_volume_mm3": rs.iter().filter_map(|r| r.plastic_volume_mm3).sum::<f64>() / n,

@@ -8,7 +8,7 @@
 (function () {
   const DATA = JSON.parse(document.getElementById("liftcell-data").textContent);
   const FOOD_COLOURS = { lettuce: [70, 170, 60], courgette: [40, 110, 40], "bell-pepper": [210, 40, 30] };
-  const PHASE_COLOURS = { Idle: "rgba(120,120,120,0.10)", Closing: "rgba(80,140,255,0.16)", Holding: "rgba(80,220,120,0.16)", Opening: "rgba(255,170,60,0.16)" };
+  const PHASE_COLOURS = { Idle: "rgba(120,120,120,0.10)", Approaching: "rgba(180,120,255,0.16)", Closing: "rgba(80,140,255,0.16)", Holding: "rgba(80,220,120,0.16)", Opening: "rgba(255,170,60,0.16)" };
   const $ = (id) => document.getElementById(id);
   const state = { episode: 0, tick: 0, playing: false, speed: 1, az: -0.9, el: 0.35, dist: 0.75, frames: 0 };
 
@@ -236,7 +236,7 @@
   };
   $("legend").replaceChildren(
     ...SERIES.map(([n, , c]) => swatch(n, c)),
-    ...Object.entries(PHASE_COLOURS).map(([p, c]) => swatch(p, c.replace(/0\.1\d\)/, "0.8)"), "10px")),
+    ...Object.entries(PHASE_COLOURS).filter(([p]) => DATA.arm || p !== "Approaching").map(([p, c]) => swatch(p, c.replace(/0\.1\d\)/, "0.8)"), "10px")),
   );
   const PLOT = { l: 42, r: 10, t: 8, b: 22 };
   function plotX(i) { const n = Math.max(1, ep().ticks.length - 1); return PLOT.l + ((cp.width - PLOT.l - PLOT.r) * i) / n; }
@@ -285,7 +285,11 @@
     };
     const outcome = span("", null, "h-outcome");
     if (!r) outcome.textContent = "running";
-    else if (r.success) outcome.append(span("held", "ok"));
+    else if (r.trip && r.reason === "held") {
+      // With an arm: held through the trip, then set down in the crate and unbruised or not.
+      if (r.success) outcome.append(span("delivered", "ok"));
+      else outcome.append(span(r.trip.delivered ? "delivered bruised" : "held, not in the crate", "bad"));
+    } else if (r.success) outcome.append(span("held", "ok"));
     else outcome.append(span("not held", "bad"), ` (${r.reason})`);
     $("summary").replaceChildren(
       span(String(o.food), null, "h-food"),
@@ -310,7 +314,7 @@
     res.textContent = r && r.error ? `vision failed: ${r.error}` : r ? `l_a ${r.l_a_mm.toFixed(1)} mm, w_a ${r.w_a_mm.toFixed(1)} mm, w_b ${r.w_b_mm.toFixed(1)}, w_c ${r.w_c_mm.toFixed(1)}, h_a ${r.h_a_mm.toFixed(1)} mm, angle ${((r.angle_rad * 180) / Math.PI).toFixed(1)}°` : "";
   }
   const sel = $("episode");
-  DATA.episodes.forEach((e, i) => { const o = document.createElement("option"); o.value = i; o.textContent = `${e.episode}: ${e.object.food}${e.record ? (e.record.success ? " (held)" : " (" + e.record.reason + ")") : ""}`; sel.appendChild(o); });
+  DATA.episodes.forEach((e, i) => { const o = document.createElement("option"); o.value = i; o.textContent = `${e.episode}: ${e.object.food}${e.record ? (e.record.success ? (e.record.trip ? " (delivered)" : " (held)") : " (" + (e.record.reason === "held" && e.record.trip ? "bruised" : e.record.reason) + ")") : ""}`; sel.appendChild(o); });
   sel.addEventListener("change", () => selectEpisode(Number(sel.value)));
 
   // --- time --------------------------------------------------------------------------------

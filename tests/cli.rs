@@ -805,7 +805,7 @@ fn trip_plans_the_arm_s_path_the_simulation_runs_it_and_the_real_hand_refuses_it
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let header = std::fs::read_to_string(dir.join("run/episodes.csv")).unwrap().lines().next().unwrap().to_owned();
-    assert!(header.ends_with(",peak_tool_acceleration_m_s2,trip_load_factor,transport_force_over_minimum"), "{header}");
+    assert!(header.ends_with(",peak_tool_acceleration_m_s2,trip_load_factor,transport_force_over_minimum,delivered"), "{header}");
     let real = dir.join("real_with_arm.ron");
     std::fs::write(&real, format!("Scene(include: [\"{0}/scenes/lettuce_pick_place.ron\", \"{0}/scenes/courgette_real.ron\"])", root().display())).unwrap();
     let out =

@@ -99,7 +99,7 @@ fn a_pick_and_place_recording_shows_the_arm_on_the_page_and_in_the_mcap() {
     use liftcell_ros2::msgs::{JointState, TfMessage, decode};
     let dir = temp("arm");
     let (rec, out, page, mcap) = (dir.join("rec"), dir.join("out"), dir.join("replay.html"), dir.join("rec.mcap"));
-    // Three LIFT episodes (seed 2019): the third is carried into the crate.
+    // Three LIFT episodes (seed 2019): the third is carried into the crate (delivered).
     run(&[
         "run",
         "scenes/lettuce_pick_place.ron",
@@ -127,7 +127,7 @@ fn a_pick_and_place_recording_shows_the_arm_on_the_page_and_in_the_mcap() {
     let palm_moved =
         ticks.iter().map(|t| (&t["links"][0], &t["arm"]["tool_pose"])).all(|(palm, tool)| (0..3).all(|k| (at(palm, k) - at(tool, k)).abs() < 1e-4));
     assert!(palm_moved, "the hand's palm is where the arm reports it");
-    assert!(lines(&rec.join("episodes.jsonl")).iter().any(|e| e["success"] == true), "a head carried into the crate");
+    assert!(lines(&rec.join("episodes.jsonl")).iter().any(|e| e["trip"]["delivered"] == true), "a head carried into the crate");
     let pick = [0.0, 0.0, 0.5];
     let reach = ticks.iter().map(|t| (0..3).map(|k| (at(&t["arm"]["tool_pose"], k) - pick[k]).powi(2)).sum::<f64>().sqrt()).fold(0.0, f64::max);
     assert!(reach > 0.3, "the trip took the palm {reach:.2} m from the pick");

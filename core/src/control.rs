@@ -153,6 +153,9 @@ impl EndReason {
 pub enum Phase {
     /// Between episodes.
     Idle,
+    /// The arm brings the open hand down onto the new episode's object (a scene with `arm:`);
+    /// the fingers hold the pre-grasp posture, and closing starts when it arrives.
+    Approaching,
     /// Fingers closing on the object.
     Closing,
     /// Tracking the desired force.
@@ -210,6 +213,18 @@ impl GraspController {
         *self = Self { phase: Phase::Closing, ..Self::default() };
     }
 
+    /// Waits for the arm's approach before closing (called after [`GraspController::start`]).
+    pub fn approach(&mut self) {
+        self.enter(Phase::Approaching);
+    }
+
+    /// The arm has arrived at the pick: closing starts.
+    pub fn arrived(&mut self) {
+        if self.phase == Phase::Approaching {
+            self.enter(Phase::Closing);
+        }
+    }
+
     /// Ends the episode as failed now (the hand opens).
     pub fn fail(&mut self, reason: EndReason) {
         self.end(reason);
@@ -245,6 +260,7 @@ impl GraspController {
         match self.phase {
             Phase::Idle => {}
             _ if !finite && self.phase != Phase::Opening => self.end(EndReason::Fault),
+            Phase::Approaching => {}
             Phase::Closing => {
                 if afferents.left_contact && afferents.right_contact {
                     self.enter(Phase::Holding);
@@ -296,7 +312,7 @@ impl GraspController {
         let hold_pose = |j: usize| JointMode::Position { position_rad: pregrasp_rad[j] };
         let mut cmd = JointCommand { joints: std::array::from_fn(hold_pose) };
         match self.phase {
-            Phase::Idle | Phase::Opening => {}
+            Phase::Idle | Phase::Approaching | Phase::Opening => {}
             Phase::Closing => {
                 let v = JointMode::Velocity { velocity_rad_s: config.v_close_rad_s, acceleration_rad_s2: None };
                 cmd.joints[joint::F1_PROXIMAL] = v;

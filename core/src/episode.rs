@@ -92,7 +92,8 @@ pub struct EpisodeRecord {
     pub initial_action: usize,
     /// Initial desired force, N.
     pub initial_force_n: f64,
-    /// Held for the hold time.
+    /// Held for the hold time; with an arm, also set down in the crate and unbruised (the
+    /// thesis's own judgement, the grasp held, is `reason == Held`: [`EpisodeRecord::held`]).
     pub success: bool,
     /// Why it ended.
     pub reason: EndReason,
@@ -126,6 +127,14 @@ pub struct EpisodeRecord {
     pub trip: Option<TripFigures>,
 }
 
+impl EpisodeRecord {
+    /// Whether the grasp held for the hold time (the thesis's success; on a fixed frame the
+    /// same as `success`).
+    pub fn held(&self) -> bool {
+        self.reason == crate::control::EndReason::Held
+    }
+}
+
 /// What an arm's trip asked of the grasp in one episode (docs/arm.md).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TripFigures {
@@ -136,6 +145,10 @@ pub struct TripFigures {
     /// Mean grasp force while the arm carried the head across, over `min_force_n` (`None`
     /// when the head was not carried that far).
     pub transport_force_over_minimum: Option<f64>,
+    /// Held through the trip and set down inside the crate's walls (where the backend knows
+    /// the object's pose; a held head counts as set down where it does not).
+    #[serde(default)]
+    pub delivered: bool,
 }
 
 /// Finished episodes, in order.

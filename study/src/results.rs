@@ -86,7 +86,7 @@ pub fn episode_header(feature_names: &[String], arm: bool) -> Vec<String> {
     );
     // A scene with `arm:`: what the trip asked of the grasp (docs/arm.md).
     if arm {
-        header.extend(["peak_tool_acceleration_m_s2", "trip_load_factor", "transport_force_over_minimum"].map(String::from));
+        header.extend(["peak_tool_acceleration_m_s2", "trip_load_factor", "transport_force_over_minimum", "delivered"].map(String::from));
     }
     header
 }
@@ -111,7 +111,7 @@ pub fn episode_row(algorithm: Algorithm, r: &EpisodeRecord, feature_names: &[Str
         format!("{:.4}", r.mean_force_n),
         format!("{:.4}", r.peak_force_n),
         r.min_force_n.map(|m| format!("{m:.4}")).unwrap_or_default(),
-        r.min_force_n.filter(|_| r.success).map(|m| format!("{:.4}", r.mean_force_n / m)).unwrap_or_default(),
+        r.min_force_n.filter(|_| r.held()).map(|m| format!("{:.4}", r.mean_force_n / m)).unwrap_or_default(),
         format!("{:.2}", r.peak_pressure_kpa),
         u8::from(r.damaged).to_string(),
         r.plastic_volume_mm3.map(|v| format!("{v:.1}")).unwrap_or_default(),
@@ -123,6 +123,7 @@ pub fn episode_row(algorithm: Algorithm, r: &EpisodeRecord, feature_names: &[Str
             t.map(|t| format!("{:.4}", t.peak_acceleration_m_s2)).unwrap_or_default(),
             t.map(|t| format!("{:.4}", t.load_factor)).unwrap_or_default(),
             t.and_then(|t| t.transport_force_over_minimum).map(|v| format!("{v:.4}")).unwrap_or_default(),
+            u8::from(t.is_some_and(|t| t.delivered)).to_string(),
         ]);
     }
     row
@@ -194,7 +195,7 @@ pub fn write_experiment_figures(dir: &Path, results: &[RunResult], window: usize
         ("J_force", "force part of the return J_force (fig. 8-3)", "J_force", None, true, |r| r.learning.j_force),
         ("J_disturbance", "disturbance part of the return J_disturbance (fig. 8-4)", "J_disturbance", None, true, |r| r.learning.j_disturbance),
         ("force_over_minimum", "applied / minimal holding force (successful episodes)", "ratio", None, false, |r| {
-            r.min_force_n.filter(|_| r.success).map_or(f64::NAN, |m| r.mean_force_n / m)
+            r.min_force_n.filter(|_| r.held()).map_or(f64::NAN, |m| r.mean_force_n / m)
         }),
     ];
     let mut written = Vec::new();

@@ -21,6 +21,9 @@ pub struct TripSummary {
     pub place_m: [f64; 3],
     /// The turn about the vertical, rad.
     pub place_yaw_rad: f64,
+    /// The approach before the grasp (from above the pick down to it), s: not part of the
+    /// trip's time line, which starts at the lift.
+    pub approach_s: f64,
     /// The whole trip, s.
     pub duration_s: f64,
     /// Each segment's duration, s: lift, transport, place.
@@ -53,6 +56,7 @@ pub fn write_trip(scene: &Scene, seed: u64, out: &Path) -> Result<TripSummary, S
     let summary = TripSummary {
         place_m: place.translation.vector.into(),
         place_yaw_rad: yaw,
+        approach_s: path.approach.duration_s,
         duration_s: path.duration_s(),
         segment_s: std::array::from_fn(|i| path.segments[i].duration_s),
         time_scale: std::array::from_fn(|i| path.segments[i].time_scale),

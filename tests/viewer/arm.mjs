@@ -36,7 +36,7 @@ try {
 
   const probe = await page.evaluate(() => {
     const v = window.liftcellViewer, eps = v.data.episodes;
-    const e = eps.findIndex((e) => e.record && e.record.success);
+    const e = eps.findIndex((e) => e.record && e.record.trip && e.record.trip.delivered);
     if (e < 0) return null;
     v.selectEpisode(e);
     const ticks = eps[e].ticks;

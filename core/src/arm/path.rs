@@ -1,15 +1,16 @@
 //! The arm's trip with a head: lift straight up off the support, travel above the obstacles,
-//! lower straight down into the crate (docs/arm.md, "The trip").
+//! lower straight down into the crate (docs/arm.md, "The trip"); and, before it, the approach
+//! that brings the open hand straight down onto the head.
 //!
-//! Each of the three segments is a jerk-limited, time-optimal joint-space motion between
+//! Each of the segments is a jerk-limited, time-optimal joint-space motion between
 //! two rest states (Ruckig's state-to-state solution, `rsruckig`), all joints arriving
 //! together, under the scene's joint speed, acceleration and jerk limits (and each joint's
 //! URDF speed limit). Where the palm would move faster than `tool_speed_m_s`, the segment is
 //! slowed down uniformly in time (speed ×k, acceleration ×k², jerk ×k³) until it does not.
 //! The path is then checked at 100 Hz: the arm's links and the hand's envelope keep
-//! `clearance_m` from the support and the crate, except the two contacts the trip is for
-//! (the hand with the support while it lifts off it, the hand with the crate's floor while
-//! it sets the head down).
+//! `clearance_m` from the support and the crate, except the contacts the trip is for (the
+//! hand with the support while it comes down to the head and lifts it off, the hand with the
+//! crate's floor while it sets the head down).
 
 use super::ArmModel;
 use super::config::{ArmConfig, BoxSpec};
@@ -19,6 +20,9 @@ use rsruckig::prelude::*;
 /// Which part of the trip.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum TripPhase {
+    /// The open hand straight down onto the head, before the grasp (its own time line: the
+    /// episode starts with it).
+    Approach,
     /// Straight up off the support.
     Lift,
     /// Across, above the obstacles.
@@ -73,7 +77,10 @@ pub struct ArmSample {
 /// The planned trip.
 #[derive(Debug)]
 pub struct TripPath {
-    /// The three segments in order.
+    /// The approach, from above the pick down to it (`start_s` 0: it runs before the grasp,
+    /// on the episode's own clock, not the trip's).
+    pub approach: Segment,
+    /// The three segments of the trip with the head, in order.
     pub segments: Vec<Segment>,
     /// The rest postures: pick, above the pick, above the place, place.
     pub waypoints: Vec<Vec<f64>>,
@@ -127,6 +134,11 @@ impl TripPath {
         self.segments.last().map_or(0.0, |s| s.start_s + s.duration_s)
     }
 
+    /// The arm's state `t` seconds into the approach (clamped to its ends).
+    pub fn approach_sample(&self, t: f64) -> ArmSample {
+        self.approach.at(t.clamp(0.0, self.approach.duration_s), self.waypoints[0].len())
+    }
+
     /// The arm's state `t` seconds into the trip (clamped to its ends).
     pub fn sample(&self, t: f64) -> ArmSample {
         let segment = self.segments.iter().rev().find(|s| t >= s.start_s).unwrap_or(&self.segments[0]);
@@ -140,13 +152,19 @@ impl TripPath {
 
     /// The palm origin's velocity in the cell (m/s) at angles `q` and speeds `qd`.
     pub fn palm_velocity(&self, model: &ArmModel, q: &[f64], qd: &[f64]) -> Vector3<f64> {
-        let jac = model.jacobian(q);
-        let twist = jac * nalgebra::DVector::from_column_slice(qd);
-        let (v, w) = (Vector3::new(twist[0], twist[1], twist[2]), Vector3::new(twist[3], twist[4], twist[5]));
-        let tool = model.tool_pose(q);
-        let arm = (tool * self.tool_offset).translation.vector - tool.translation.vector;
-        self.base.rotation * (v + w.cross(&arm))
+        palm_velocity(model, &self.base, &self.tool_offset, q, qd)
     }
+}
+
+/// The palm origin's velocity in the cell (m/s) at angles `q` and speeds `qd`, the arm's base
+/// at `base` and the palm at `tool_offset` in the tool link's frame.
+fn palm_velocity(model: &ArmModel, base: &Isometry3<f64>, tool_offset: &Isometry3<f64>, q: &[f64], qd: &[f64]) -> Vector3<f64> {
+    let jac = model.jacobian(q);
+    let twist = jac * nalgebra::DVector::from_column_slice(qd);
+    let (v, w) = (Vector3::new(twist[0], twist[1], twist[2]), Vector3::new(twist[3], twist[4], twist[5]));
+    let tool = model.tool_pose(q);
+    let arm = (tool * tool_offset).translation.vector - tool.translation.vector;
+    base.rotation * (v + w.cross(&arm))
 }
 
 /// One instant of a sampled trip: the arm and the palm it carries.
@@ -227,21 +245,35 @@ pub fn plan_trip(model: &ArmModel, config: &ArmConfig, pick: &Isometry3<f64>, pl
         seed = q.clone();
         waypoints.push(q);
     }
-    let mut path = TripPath { segments: Vec::with_capacity(3), waypoints, base, tool_offset };
+    let partial = Partial { waypoints: &waypoints, base, tool_offset };
+    let approach = partial.segment(model, config, TripPhase::Approach, (1, 0), 0.0)?;
+    let mut segments = Vec::with_capacity(3);
     let mut start_s = 0.0;
     for (i, phase) in [TripPhase::Lift, TripPhase::Transport, TripPhase::Place].into_iter().enumerate() {
-        let segment = path.segment(model, config, phase, i, start_s)?;
+        let segment = partial.segment(model, config, phase, (i, i + 1), start_s)?;
         start_s += segment.duration_s;
-        path.segments.push(segment);
+        segments.push(segment);
     }
+    let path = TripPath { approach, segments, waypoints, base, tool_offset };
     path.check_clearance(model, config)?;
     Ok(path)
 }
 
-impl TripPath {
-    /// The time-optimal segment from waypoint `i` to `i + 1`, slowed for the tool's speed.
-    fn segment(&self, model: &ArmModel, config: &ArmConfig, phase: TripPhase, i: usize, start_s: f64) -> Result<Segment, PathError> {
-        let (from, to) = (&self.waypoints[i], &self.waypoints[i + 1]);
+/// What planning a segment needs of the trip before its segments exist.
+struct Partial<'a> {
+    waypoints: &'a [Vec<f64>],
+    base: Isometry3<f64>,
+    tool_offset: Isometry3<f64>,
+}
+
+impl Partial<'_> {
+    fn palm_velocity(&self, model: &ArmModel, q: &[f64], qd: &[f64]) -> Vector3<f64> {
+        palm_velocity(model, &self.base, &self.tool_offset, q, qd)
+    }
+
+    /// The time-optimal segment from waypoint `i` to `j`, slowed for the tool's speed.
+    fn segment(&self, model: &ArmModel, config: &ArmConfig, phase: TripPhase, (i, j): (usize, usize), start_s: f64) -> Result<Segment, PathError> {
+        let (from, to) = (&self.waypoints[i], &self.waypoints[j]);
         let n = from.len();
         let l = &config.limits;
         let mut scale = 1.0f64;
@@ -274,7 +306,9 @@ impl TripPath {
         }
         Err(PathError::Trajectory { phase, message: format!("could not slow it under the tool speed limit of {} m/s", l.tool_speed_m_s) })
     }
+}
 
+impl TripPath {
     /// Every 1/[`CHECK_RATE_HZ`] s: the arm's links and the hand's envelope against the
     /// support and the crate.
     fn check_clearance(&self, model: &ArmModel, config: &ArmConfig) -> Result<(), PathError> {
@@ -313,11 +347,11 @@ impl TripPath {
         let envelope = &config.hand_envelope;
         let envelope_shape = Cuboid::new(v3(envelope.size_m.map(|s| 0.5 * s)));
         let envelope_pose = Isometry3::translation(envelope.centre_m[0], envelope.centre_m[1], envelope.centre_m[2]);
-        let duration = self.duration_s();
-        let steps = (duration * CHECK_RATE_HZ).ceil() as usize;
-        for k in 0..=steps {
-            let t = (k as f64 / CHECK_RATE_HZ).min(duration);
-            let s = self.sample(t);
+        // The approach's instants (on its own clock), then the trip's.
+        let instants = |duration: f64| (0..=(duration * CHECK_RATE_HZ).ceil() as usize).map(move |k| (k as f64 / CHECK_RATE_HZ).min(duration));
+        let approach = instants(self.approach.duration_s).map(|t| (t, self.approach_sample(t)));
+        let trip = instants(self.duration_s()).map(|t| (t, self.sample(t)));
+        for (t, s) in approach.chain(trip) {
             let links: Vec<Isometry3<f64>> = model.link_poses(&s.q).into_iter().map(|p| self.base * p).collect();
             let palm = self.palm_pose(model, &s.q);
             for (name, pose, obstacle) in &obstacles {
@@ -337,7 +371,8 @@ impl TripPath {
                         });
                     }
                 }
-                let exempt = (s.phase == TripPhase::Lift && *name == "support") || (s.phase == TripPhase::Place && *name == "crate's floor");
+                let exempt = (matches!(s.phase, TripPhase::Approach | TripPhase::Lift) && *name == "support")
+                    || (s.phase == TripPhase::Place && *name == "crate's floor");
                 let at = palm * envelope_pose;
                 if !exempt && !far(&at, envelope_shape.half_extents.length(), pose, obstacle) {
                     let d = parry3d::query::distance(&pose_at(&at), &envelope_shape, pose, obstacle).map_or(0.0, |d| d.distance);
@@ -385,26 +420,36 @@ mod tests {
         (model, path)
     }
 
+    /// The shipped scene's arm, its chain and its trip.
+    fn shipped() -> (ArmConfig, ArmModel, TripPath) {
+        let config = scene().arm.expect("arm");
+        let (model, path) = planned(&config);
+        (config, model, path.unwrap_or_else(|e| panic!("{e}")))
+    }
+
+    /// Every joint of `s` within its position limits and the scene's speed, acceleration and
+    /// jerk limits (each speed capped by the URDF's).
+    fn assert_within_limits(model: &ArmModel, l: &super::super::config::PathLimits, s: &ArmSample) {
+        let eps = 1e-6;
+        for (j, joint) in model.joints.iter().enumerate() {
+            assert!(s.q[j] >= joint.lower && s.q[j] <= joint.upper, "joint {j} beyond its limits");
+            assert!(s.qd[j].abs() <= l.joint_velocity_rad_s.min(joint.velocity) + eps, "joint {j} at {} rad/s", s.qd[j]);
+            assert!(s.qdd[j].abs() <= l.joint_acceleration_rad_s2 + eps, "joint {j} at {} rad/s²", s.qdd[j]);
+            assert!(s.qddd[j].abs() <= l.joint_jerk_rad_s3 + eps, "joint {j} at {} rad/s³", s.qddd[j]);
+        }
+    }
+
     #[test]
     fn the_trip_keeps_every_limit_at_every_millisecond_and_ends_at_the_place() {
-        let s = scene();
-        let config = s.arm.as_ref().expect("arm");
-        let (model, path) = planned(config);
-        let path = path.unwrap_or_else(|e| panic!("{e}"));
+        let (config, model, path) = shipped();
         let l = &config.limits;
         let duration = path.duration_s();
         assert!(duration > 0.5 && duration < 20.0, "a trip of {duration} s");
         let steps = (duration * 1000.0).ceil() as usize;
-        let eps = 1e-6;
         let (mut fastest, mut phases) = (0.0f64, Vec::new());
         for k in 0..=steps {
             let s = path.sample(k as f64 / 1000.0);
-            for (j, joint) in model.joints.iter().enumerate() {
-                assert!(s.q[j] >= joint.lower && s.q[j] <= joint.upper, "joint {j} beyond its limits");
-                assert!(s.qd[j].abs() <= l.joint_velocity_rad_s.min(joint.velocity) + eps, "joint {j} at {} rad/s", s.qd[j]);
-                assert!(s.qdd[j].abs() <= l.joint_acceleration_rad_s2 + eps, "joint {j} at {} rad/s²", s.qdd[j]);
-                assert!(s.qddd[j].abs() <= l.joint_jerk_rad_s3 + eps, "joint {j} at {} rad/s³", s.qddd[j]);
-            }
+            assert_within_limits(&model, l, &s);
             fastest = fastest.max(path.palm_velocity(&model, &s.q, &s.qd).norm());
             if phases.last() != Some(&s.phase) {
                 phases.push(s.phase);
@@ -428,6 +473,29 @@ mod tests {
             let p = path.palm_pose(&model, &s.q).translation.vector;
             assert!((p.x - pick.translation.x).hypot(p.y - pick.translation.y) < 0.01, "the lift strays to {p}");
         }
+    }
+
+    #[test]
+    fn the_approach_comes_straight_down_onto_the_pick_within_every_limit_and_ends_at_rest() {
+        let (config, model, path) = shipped();
+        let (l, a) = (&config.limits, &path.approach);
+        assert!(a.duration_s > 0.1 && a.duration_s < 5.0, "an approach of {} s", a.duration_s);
+        let pick = crate::kinematics::palm_mount().translation.vector;
+        for k in 0..=(a.duration_s * 1000.0).ceil() as usize {
+            let s = path.approach_sample(k as f64 / 1000.0);
+            assert_eq!(s.phase, TripPhase::Approach);
+            assert_within_limits(&model, l, &s);
+            assert!(path.palm_velocity(&model, &s.q, &s.qd).norm() <= l.tool_speed_m_s + 1e-6);
+            let p = path.palm_pose(&model, &s.q).translation.vector;
+            assert!((p.x - pick.x).hypot(p.y - pick.y) < 0.01, "the approach strays to {p}");
+        }
+        // From above the pick (where the lift goes) down to the pick, where the trip starts, at rest.
+        let (start, end) = (path.approach_sample(0.0), path.approach_sample(a.duration_s));
+        let top = path.palm_pose(&model, &start.q).translation.vector;
+        assert!((top.z - pick.z - config.lift_m).abs() < 1e-6, "starts at {top}");
+        assert!(start.q.iter().zip(&path.waypoints[1]).all(|(a, b)| (a - b).abs() < 1e-9), "the lift's top posture");
+        assert!(end.q.iter().zip(&path.sample(0.0).q).all(|(a, b)| (a - b).abs() < 1e-9), "ends where the lift starts");
+        assert!(end.qd.iter().chain(&end.qdd).chain(&start.qd).all(|v| v.abs() < 1e-9));
     }
 
     #[test]

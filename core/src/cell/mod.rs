@@ -183,6 +183,7 @@ fn build_cell(scene: Arc<Scene>, feed: FoodFeed, policies: Vec<ForcePolicy>, rol
                 path: None,
                 place: None,
                 started: None,
+                approach_from: None,
                 error: None,
                 load_factor: 1.0,
                 peak_acceleration_m_s2: 0.0,
@@ -198,7 +199,7 @@ fn build_cell(scene: Arc<Scene>, feed: FoodFeed, policies: Vec<ForcePolicy>, rol
             (advance_phase, extract_features).chain().in_set(CellSystems::Judge),
             finish_episode.in_set(CellSystems::Learn),
             choose_force.in_set(CellSystems::Decide),
-            (announce_load, compute_joint_commands, arm::drive_arm.after(announce_load)).in_set(CellSystems::Control),
+            (announce_load, compute_joint_commands, arm::drive_arm.after(announce_load).after(compute_joint_commands)).in_set(CellSystems::Control),
             (advance_clock, start_episode, arm::plan_episode_trip).chain().in_set(CellSystems::Episode),
         ),
     );

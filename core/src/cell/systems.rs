@@ -50,7 +50,7 @@ pub fn advance_phase(
     for (mut ctrl, aff, joints) in &mut hands {
         if fault.0.is_some() {
             match ctrl.phase {
-                Phase::Closing | Phase::Holding => ctrl.fail(EndReason::LinkLost),
+                Phase::Approaching | Phase::Closing | Phase::Holding => ctrl.fail(EndReason::LinkLost),
                 // The hand cannot open without its link: the episode is over.
                 Phase::Opening => ctrl.abandon(),
                 Phase::Idle => {}
@@ -62,6 +62,7 @@ pub fn advance_phase(
 }
 
 /// Learn: on the tick an episode is judged, the learner's terminal update and the log row.
+#[allow(clippy::too_many_arguments, reason = "a bevy system takes the resources and queries it reads and writes as its parameters")]
 pub fn finish_episode(
     gravity: Res<Gravity>,
     feed: Res<FoodFeed>,
@@ -70,13 +71,18 @@ pub fn finish_episode(
     hands: Query<(&GraspController, &Afferents), With<Hand>>,
     mut learners: Query<&mut Learner>,
     arms: Query<&super::arm::ArmTrip>,
+    scene: Res<SceneConfig>,
+    objects: Query<&crate::backend::ObjectPose>,
 ) {
     let Ok((ctrl, aff)) = hands.single() else { return };
     let (true, Some(reason)) = (ctrl.just_ended, ctrl.outcome) else { return };
     // On an arm the grasp must hold the trip's peak load, not gravity alone.
     let arm = arms.iter().next().filter(|a| a.path.is_some());
     let load = arm.map_or(1.0, |a| a.load_factor);
-    let success = reason == EndReason::Held;
+    let held = reason == EndReason::Held;
+    // With an arm the head must also arrive: held through a trip that ran, inside the crate.
+    let delivered =
+        held && arm.is_some() && scene.0.arm.as_ref().is_some_and(|a| objects.iter().find_map(|p| p.0).is_none_or(|p| a.crate_spec.holds([p[0], p[1], p[2]])));
     let type_index = episode.sample.as_ref().map_or(0, |s| s.type_index);
     let scene_features = feed.learner(type_index).ranges.features.len();
     let damaged = episode.sample.as_ref().is_some_and(|s| episode.peak_pressure_kpa > s.damage_pressure_kpa);
@@ -92,10 +98,13 @@ pub fn finish_episode(
         // failure backup, no outer update ("this force was too low" from a pulled cable).
         Some(ForcePolicy::Learn(l)) => match reason {
             r if r.is_fault() || matches!(r, EndReason::NoContact | EndReason::VisionFailed) => l.abort_episode(),
-            _ => l.finish_episode(success, bruised, aff.disturbance_n),
+            _ => l.finish_episode(held, bruised, aff.disturbance_n),
         },
         _ => EpisodeLearning::default(),
     };
+    // What the cell is for: on a fixed frame the grasp held; with an arm the head also arrived
+    // in the crate, unbruised. The learner is told what happened (held, bruised) either way.
+    let success = if scene.0.arm.is_some() { delivered && !bruised } else { held };
     let sample = episode.sample.clone();
     let tilt = if episode.force_ticks > 0 { episode.tilt_sum / f64::from(episode.force_ticks) } else { 0.0 };
     let min_force_n = sample.as_ref().filter(|_| episode.force_ticks > 0).map(|s| friction_limit_n(s.mass_kg, s.friction, tilt, gravity.0 * load));
@@ -125,6 +134,7 @@ pub fn finish_episode(
             transport_force_over_minimum: min_force_n
                 .filter(|_| episode.transport_ticks > 0)
                 .map(|m| episode.transport_force_sum / f64::from(episode.transport_ticks) / m),
+            delivered,
         }),
     };
     log.records.push(record);

@@ -40,7 +40,8 @@ impl SimArm {
         })
     }
 
-    fn palm(&self, q: &[f64]) -> [f64; 7] {
+    /// The palm's pose in the cell at joint angles `q`.
+    pub fn palm(&self, q: &[f64]) -> [f64; 7] {
         let p = self.base * self.model.tool_pose(q) * self.tool_offset;
         let (t, r) = (p.translation.vector, p.rotation.coords);
         [t.x, t.y, t.z, r.x, r.y, r.z, r.w]

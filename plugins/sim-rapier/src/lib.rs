@@ -194,6 +194,7 @@ pub fn spawn_episode_world(
     mut rng: ResMut<RolloutRng>,
     mut cameras: Query<&mut DepthFrames>,
     mut fault: ResMut<BackendFault>,
+    arms: Query<&liftcell_core::backend::ArmCommand, With<liftcell_core::schedule::ArmMarker>>,
 ) {
     let Some(object) = due.read().last() else { return };
     let s = &scene.0;
@@ -206,7 +207,13 @@ pub fn spawn_episode_world(
     let mut world = world;
     if let Some(arm) = &sim.arm {
         world.mount_on_arm(&arm.boxes);
-        sim.arm_now = arm.at_pick.clone();
+        // The episode starts where the cell's first point puts the arm (above the pick, for
+        // the approach); without one, at rest at the pick.
+        let first = arms.iter().next().and_then(|c| c.0.clone());
+        if let Some(p) = &first {
+            world.place_palm(&arm.palm(&p.positions_rad));
+        }
+        sim.arm_now = first.or_else(|| arm.at_pick.clone());
     }
     sim.world = Some(world);
     // With a camera source of its own (a ROS 2 driver) the frames come from there.

@@ -489,6 +489,32 @@ impl SimWorld {
         }
     }
 
+    /// Moves the whole hand, as it stands, so that its palm is at `palm` (cell frame,
+    /// `[x, y, z, qx, qy, qz, qw]`): where the arm starts the episode. Only before the new
+    /// world's first step (nothing moves, nothing touches yet).
+    pub fn place_palm(&mut self, palm: &[f64; 7]) {
+        let Some(&(palm_body, _)) = self.link_bodies.first() else { return };
+        let Some(now) = self.world.bodies.get(palm_body).map(|b| *b.position()) else { return };
+        let to = Pose::from_parts(
+            Vector::new(palm[0] as f32, palm[1] as f32, palm[2] as f32),
+            Rotation::from_xyzw(palm[3] as f32, palm[4] as f32, palm[5] as f32, palm[6] as f32),
+        );
+        let delta = to * now.inverse();
+        // A link fused into its parent shares the parent's body: each body moves once.
+        let mut bodies: Vec<_> = self.link_bodies.iter().map(|&(b, _)| b).collect();
+        bodies.sort_by_key(|b| b.into_raw_parts());
+        bodies.dedup();
+        for body in bodies {
+            if let Some(b) = self.world.bodies.get_mut(body) {
+                let moved = delta * *b.position();
+                b.set_position(moved, true);
+                if body == palm_body {
+                    b.set_next_kinematic_position(moved);
+                }
+            }
+        }
+    }
+
     /// The palm's pose (cell frame, `[x, y, z, qx, qy, qz, qw]`) at the end of each of the
     /// coming tick's sub-steps ([`SimWorld::substeps`] of them).
     pub fn carry_palm_through(&mut self, poses: &[[f64; 7]]) {

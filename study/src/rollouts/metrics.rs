@@ -83,7 +83,7 @@ pub struct ForceEfficiency {
 impl ForceEfficiency {
     fn of(seqs: &[Vec<&EpisodeRecord>], window: usize) -> Self {
         let figures = |xs: &mut dyn Iterator<Item = &&EpisodeRecord>| {
-            let ratios: Vec<f64> = xs.filter(|x| x.success).filter_map(|x| x.min_force_n.map(|m| x.mean_force_n / m)).collect();
+            let ratios: Vec<f64> = xs.filter(|x| x.held()).filter_map(|x| x.min_force_n.map(|m| x.mean_force_n / m)).collect();
             if ratios.is_empty() {
                 return (f64::NAN, f64::NAN);
             }
@@ -242,7 +242,7 @@ fn window_figures(seqs: &[Vec<&EpisodeRecord>], window: usize) -> Figures {
         let ratios: Vec<f64> = seqs
             .iter()
             .filter_map(|s| {
-                let v: Vec<f64> = s[range.clone()].iter().filter(|x| x.success).filter_map(|x| x.min_force_n.map(|m| x.mean_force_n / m)).collect();
+                let v: Vec<f64> = s[range.clone()].iter().filter(|x| x.held()).filter_map(|x| x.min_force_n.map(|m| x.mean_force_n / m)).collect();
                 (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
             })
             .collect();

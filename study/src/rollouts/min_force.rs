@@ -45,7 +45,7 @@ impl MinForce {
 fn holds(scene: &Arc<Scene>, feed: &FoodFeed, force_n: f64, backend: &BackendInstaller) -> Option<EpisodeRecord> {
     let policies = vec![ForcePolicy::Fixed { force_n }; feed.types.len()];
     let mut app = CellBuilder::new(scene.clone(), feed.clone(), policies).rollout(0).episodes(1).seed(0).build(backend);
-    run_cell(&mut app, |_| {}).into_iter().next().filter(|r| r.success)
+    run_cell(&mut app, |_| {}).into_iter().next().filter(|r| r.held())
 }
 
 /// Bisection for the smallest constant desired grasp force that holds the object of `scale`
