@@ -39,6 +39,8 @@ for a in ("a1", "a3", "a6"):
         "lift_last_std": lift["success_last_window"]["std"],
         "lift_first": lift["success_first_window"]["mean"],
         "ratio": lift["force_over_minimum"]["mean"],
+        "ratio_std": lift["force_over_minimum"]["std"],
+        "ratio_first": lift["force_over_minimum_first_window"]["mean"],
         "damage": lift["damage_rate_last_window"],
         "lift_held": held,
         "constant": {f["desired_force_n"]: f["held"] for f in sweep["forces"]},
@@ -59,10 +61,11 @@ for r in rows:
 (out / "sweep.md").write_text("\n".join(lines) + "\n")
 (out / "sweep.json").write_text(json.dumps(rows, indent=1) + "\n")
 
-# The figure: success (left axis, 0–1) against the peak acceleration.
-W, H, L, R, T, B = 900, 440, 70, 210, 40, 60
+# The figure: left, the shares of heads (0–1) against the peak acceleration; right, LIFT's
+# applied/minimal force (held episodes, against the friction limit under the trip's load).
+PW, W, H, L, R, T, B = 900, 1290, 440, 70, 210, 40, 60
 xmax = max(r["peak"] for r in rows) * 1.1
-X = lambda v: L + (W - L - R) * v / xmax  # noqa: E731
+X = lambda v: L + (PW - L - R) * v / xmax  # noqa: E731
 Y = lambda v: H - B - (H - T - B) * v  # noqa: E731
 colours = ["#c0392b", "#2471a3", "#27ae60", "#8e44ad"]
 # Solid: delivered (in the crate, unbruised); dashed: held through the trip.
@@ -71,13 +74,13 @@ series = [("LIFT, last 30", [r["lift_last"] for r in rows], [r["lift_held"] for 
 ]
 svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="13">',
        f'<rect width="{W}" height="{H}" fill="white"/>',
-       f'<text x="{W / 2 - 60}" y="22" font-size="16" text-anchor="middle">Heads held (dashed) and delivered unbruised (solid) against the trip\'s peak acceleration</text>']
+       f'<text x="{PW / 2 - 60}" y="22" font-size="16" text-anchor="middle">Heads held (dashed) and delivered unbruised (solid) against the trip\'s peak acceleration</text>']
 for k in range(6):
     v = k / 5
-    svg.append(f'<line x1="{L}" y1="{Y(v)}" x2="{W - R}" y2="{Y(v)}" stroke="#ddd"/><text x="{L - 8}" y="{Y(v) + 4}" text-anchor="end">{v:.1f}</text>')
+    svg.append(f'<line x1="{L}" y1="{Y(v)}" x2="{PW - R}" y2="{Y(v)}" stroke="#ddd"/><text x="{L - 8}" y="{Y(v) + 4}" text-anchor="end">{v:.1f}</text>')
 for k in range(0, int(xmax) + 1):
     svg.append(f'<line x1="{X(k)}" y1="{T}" x2="{X(k)}" y2="{H - B}" stroke="#eee"/><text x="{X(k)}" y="{H - B + 18}" text-anchor="middle">{k}</text>')
-svg.append(f'<text x="{(L + W - R) / 2}" y="{H - 18}" text-anchor="middle">peak palm acceleration (m/s²)</text>')
+svg.append(f'<text x="{(L + PW - R) / 2}" y="{H - 18}" text-anchor="middle">peak palm acceleration (m/s²)</text>')
 svg.append(f'<text x="18" y="{(T + H - B) / 2}" transform="rotate(-90 18 {(T + H - B) / 2})" text-anchor="middle">share of heads</text>')
 for i, (label, ys, held) in enumerate(series):
     c = colours[i % len(colours)]
@@ -86,7 +89,27 @@ for i, (label, ys, held) in enumerate(series):
         svg.append(f'<polyline points="{pts}" fill="none" stroke="{c}" stroke-width="2.5"{dash}/>')
         for r, y in zip(rows, values):
             svg.append(f'<circle cx="{X(r["peak"]):.1f}" cy="{Y(y):.1f}" r="4" fill="{c}"/>')
-    svg.append(f'<line x1="{W - R + 12}" y1="{T + 20 + 20 * i}" x2="{W - R + 32}" y2="{T + 20 + 20 * i}" stroke="{c}" stroke-width="2.5"/><text x="{W - R + 38}" y="{T + 24 + 20 * i}">{label}</text>')
+    svg.append(f'<line x1="{PW - R + 12}" y1="{T + 20 + 20 * i}" x2="{PW - R + 32}" y2="{T + 20 + 20 * i}" stroke="{c}" stroke-width="2.5"/><text x="{PW - R + 38}" y="{T + 24 + 20 * i}">{label}</text>')
+# The right panel: LIFT's applied/minimal force, first window (dashed) and last (solid, ± std).
+x0, x1 = PW + 60, W - 20
+lo, hi = 1.0, max(max(r["ratio_first"], r["ratio"] + r["ratio_std"]) for r in rows) * 1.05
+X2 = lambda v: x0 + (x1 - x0) * v / xmax  # noqa: E731
+Y2 = lambda v: H - B - (H - T - B) * (v - lo) / (hi - lo)  # noqa: E731
+svg.append(f'<text x="{(x0 + x1) / 2}" y="22" font-size="16" text-anchor="middle">LIFT\'s applied / minimal force</text>')
+for k in range(6):
+    v = lo + (hi - lo) * k / 5
+    svg.append(f'<line x1="{x0}" y1="{Y2(v)}" x2="{x1}" y2="{Y2(v)}" stroke="#ddd"/><text x="{x0 - 8}" y="{Y2(v) + 4}" text-anchor="end">{v:.2f}</text>')
+for k in range(0, int(xmax) + 1):
+    svg.append(f'<text x="{X2(k)}" y="{H - B + 18}" text-anchor="middle">{k}</text>')
+svg.append(f'<text x="{(x0 + x1) / 2}" y="{H - 18}" text-anchor="middle">peak palm acceleration (m/s²)</text>')
+for key, dash, label, dy in (("ratio_first", ' stroke-dasharray="6 4"', "first 30 episodes", 0), ("ratio", "", "last 30 episodes (± std)", 20)):
+    pts = " ".join(f"{X2(r['peak']):.1f},{Y2(r[key]):.1f}" for r in rows)
+    svg.append(f'<polyline points="{pts}" fill="none" stroke="#c0392b" stroke-width="2.5"{dash}/>')
+    for r in rows:
+        svg.append(f'<circle cx="{X2(r["peak"]):.1f}" cy="{Y2(r[key]):.1f}" r="4" fill="#c0392b"/>')
+    svg.append(f'<line x1="{x1 - 190}" y1="{T + 20 + dy}" x2="{x1 - 170}" y2="{T + 20 + dy}" stroke="#c0392b" stroke-width="2.5"{dash}/><text x="{x1 - 164}" y="{T + 24 + dy}">{label}</text>')
+for r in rows:
+    svg.append(f'<line x1="{X2(r["peak"]):.1f}" y1="{Y2(r["ratio"] - r["ratio_std"]):.1f}" x2="{X2(r["peak"]):.1f}" y2="{Y2(r["ratio"] + r["ratio_std"]):.1f}" stroke="#c0392b"/>')
 svg.append("</svg>")
 (out / "sweep.svg").write_text("\n".join(svg) + "\n")
 print((out / "sweep.md").read_text())

@@ -185,7 +185,7 @@ pub struct Figures {
     pub success_best_window: BestWindow,
     /// Success over the last window.
     pub success_last_window: MeanStd,
-    /// Mean grasp force / minimal holding force, successful episodes of the last window.
+    /// Mean grasp force / minimal holding force, held episodes of the last window.
     pub force_over_minimum: MeanStd,
     /// The same over the first window (learning should bring it down).
     pub force_over_minimum_first_window: MeanStd,
