@@ -182,6 +182,7 @@ class Watcher(Loop):
 
     TOPICS = {
         "joint_states": ("rt/joint_states", m.JointState),
+        "arm_joint_states": ("rt/arm/joint_states", m.JointState),
         "episode": ("rt/liftcell/episode", m.String),
         "phase": ("rt/grasp/phase", m.String),
         "grasp_force": ("rt/grasp/grasp_force", m.Float64),

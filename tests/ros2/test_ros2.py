@@ -110,7 +110,7 @@ def test_the_cell_measures_a_cyclone_cameras_object_and_its_live_topics_match_th
     assert len(js[0].name) == 7 and js[0].name[0], js[0].name
     pads = {tuple(t["pads"][1]) for t in recorded}
     assert watch.got["pad1"] and all(tuple(s.data) in pads for s in watch.got["pad1"])
-    assert {s.data for s in watch.got["phase"]} <= {"Idle", "Closing", "Holding", "Opening"}
+    assert {s.data for s in watch.got["phase"]} <= {"Idle", "Closing", "Holding", "Opening"}, "no approach without an arm"
     assert watch.got["tf"] and any(t.child_frame_id == "object" for t in watch.got["tf"][-1].transforms)
     # One message per episode: episodes.csv's header and row.
     with open(out / "episodes.csv") as f:
@@ -120,6 +120,32 @@ def test_the_cell_measures_a_cyclone_cameras_object_and_its_live_topics_match_th
     assert all(g[0] == lines[0] for g in got)
     # The frames the cell used, published back: the peer's box.
     assert watch.got["depth"], "no /camera/depth/image_raw"
+    # A fixed-frame cell has no arm to publish.
+    assert not watch.got["arm_joint_states"]
+
+
+UR5E_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+
+
+def test_the_pick_and_place_cell_publishes_its_arm_live(tmp_path):
+    watch = peer.Watcher(DOMAIN).start()
+    try:
+        p, out, rec = run_cell(tmp_path, scene="tests/scenes/ros2_live_arm.ron")
+        time.sleep(1.0)
+    finally:
+        watch.stop()
+    assert p.returncode == 0, p.stderr
+    recorded = [t for t in ticks(rec) if t.get("arm")]
+    arm = watch.got["arm_joint_states"]
+    assert len(arm) > 0.5 * len(recorded), (len(arm), len(recorded))
+    assert all(list(s.name) == UR5E_JOINTS for s in arm)
+    # Every state published is one the recording of the same run holds, and the arm moved.
+    positions = {tuple(t["arm"]["position_rad"]) for t in recorded}
+    assert all(tuple(s.position) in positions for s in arm)
+    assert len({tuple(s.position) for s in arm}) > 50
+    frames = [tr.child_frame_id for m in watch.got["tf"] for tr in m.transforms]
+    assert "tool0" in frames and "base_link" in frames and "palm" in frames
+    assert "Approaching" in {s.data for s in watch.got["phase"]}
 
 
 BAD = {
