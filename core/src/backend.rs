@@ -25,7 +25,9 @@
 //!   a real cell's support is taken away) or took it back at the episode's end. Written on
 //!   the tick the state changes.
 //! * With `arm:` in the scene, the arm entity's [`ArmCommand`] (`Act`): the trajectory point the
-//!   arm must reach by the end of the tick ([`crate::cell::arm`] plans the trip).
+//!   arm must reach by the end of the tick ([`crate::cell::arm`] plans the trip). On the tick
+//!   an object is due it already holds the episode's first point (`Spawn`): the backend puts
+//!   the arm there with the new object, before the episode's first step.
 //! * [`crate::schedule::SceneConfig`], [`crate::schedule::RolloutRng`] (the roll-out's one random
 //!   stream: a backend that draws from it, as the simulated camera does, draws in `Spawn`).
 //!
