@@ -6,10 +6,8 @@
 // the crate, at the tick the palm is farthest from the pick, most of the arm's shapes show the
 // arm's colour at their projected centres, and those centres are elsewhere on the canvas than
 // at the trip's first tick (the arm moved). Writes a screenshot of the transport.
-import { chromium } from "playwright-core";
-import { pathToFileURL } from "node:url";
 import path from "node:path";
-import { check, fail } from "./check.mjs";
+import { check, fail, openReplay } from "./check.mjs";
 
 const [page_path, shots] = process.argv.slice(2);
 if (!page_path || !shots) {
@@ -17,18 +15,8 @@ if (!page_path || !shots) {
   process.exit(2);
 }
 
-const browser = await chromium.launch({ executablePath: process.env.CHROMIUM || "/usr/bin/chromium", headless: true, args: ["--no-sandbox"] });
+const { browser, page, errors, requests } = await openReplay(page_path);
 try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
-  const errors = [], requests = [];
-  page.on("console", (m) => m.type() === "error" && errors.push(m.text()));
-  page.on("pageerror", (e) => errors.push(String(e)));
-  page.on("request", (r) => {
-    const u = r.url();
-    if (!u.startsWith("file:") && !u.startsWith("data:")) requests.push(u);
-  });
-  await page.goto(pathToFileURL(path.resolve(page_path)).href, { waitUntil: "load" });
-  await page.waitForFunction(() => window.liftcellViewer !== undefined);
   check(errors.length === 0 && requests.length === 0, `no console error or request on load (${[...errors, ...requests].join("; ")})`);
   const arm = await page.evaluate(() => window.liftcellViewer.data.arm);
   if (!arm) fail("the page has no arm: record a scene with `arm:`");

@@ -6,10 +6,8 @@
 // play advances the tick; switching episodes changes the header. Measures the frame rate
 // while playing (reported, not asserted) and writes screenshots of a held and of a dropped
 // episode. Exits 1 on the first failed check.
-import { chromium } from "playwright-core";
-import { pathToFileURL } from "node:url";
 import path from "node:path";
-import { check, fail } from "./check.mjs";
+import { check, fail, openReplay } from "./check.mjs";
 import fs from "node:fs";
 
 const [page_path, shots] = process.argv.slice(2);
@@ -18,19 +16,8 @@ if (!page_path || !shots) {
   process.exit(2);
 }
 
-const browser = await chromium.launch({ executablePath: process.env.CHROMIUM || "/usr/bin/chromium", headless: true, args: ["--no-sandbox"] });
+const { browser, page, errors, requests } = await openReplay(page_path);
 try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
-  const errors = [];
-  const requests = [];
-  page.on("console", (m) => m.type() === "error" && errors.push(m.text()));
-  page.on("pageerror", (e) => errors.push(String(e)));
-  page.on("request", (r) => {
-    const u = r.url();
-    if (!u.startsWith("file:") && !u.startsWith("data:")) requests.push(u);
-  });
-  await page.goto(pathToFileURL(path.resolve(page_path)).href, { waitUntil: "load" });
-  await page.waitForFunction(() => window.liftcellViewer !== undefined);
   check(errors.length === 0, `no console error on load (${errors.join("; ")})`);
   check(requests.length === 0, `no network request (${requests.join(", ")})`);
   check(await page.evaluate(() => window.liftcellViewer.data.arm === null), "a fixed-frame page has no arm to draw");

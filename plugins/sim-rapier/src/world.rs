@@ -175,6 +175,11 @@ pub struct SimWorld {
 /// The crate's colliders: they touch the food only.
 const CRATE_GROUP: Group = Group::GROUP_3;
 
+/// The pose of `[x, y, z, qx, qy, qz, qw]` (cell frame, m).
+fn pose7(p: &[f64; 7]) -> Pose {
+    Pose::from_parts(Vector::new(p[0] as f32, p[1] as f32, p[2] as f32), Rotation::from_xyzw(p[3] as f32, p[4] as f32, p[5] as f32, p[6] as f32))
+}
+
 impl SimWorld {
     /// Builds the hand at the pre-grasp posture (thesis order, rad) and, if given, the object
     /// between the distal pads, weightless until [`SimWorld::set_gravity`].
@@ -495,11 +500,7 @@ impl SimWorld {
     pub fn place_palm(&mut self, palm: &[f64; 7]) {
         let Some(&(palm_body, _)) = self.link_bodies.first() else { return };
         let Some(now) = self.world.bodies.get(palm_body).map(|b| *b.position()) else { return };
-        let to = Pose::from_parts(
-            Vector::new(palm[0] as f32, palm[1] as f32, palm[2] as f32),
-            Rotation::from_xyzw(palm[3] as f32, palm[4] as f32, palm[5] as f32, palm[6] as f32),
-        );
-        let delta = to * now.inverse();
+        let delta = pose7(palm) * now.inverse();
         // A link fused into its parent shares the parent's body: each body moves once.
         let mut bodies: Vec<_> = self.link_bodies.iter().map(|&(b, _)| b).collect();
         bodies.sort_by_key(|b| b.into_raw_parts());
@@ -518,12 +519,7 @@ impl SimWorld {
     /// The palm's pose (cell frame, `[x, y, z, qx, qy, qz, qw]`) at the end of each of the
     /// coming tick's sub-steps ([`SimWorld::substeps`] of them).
     pub fn carry_palm_through(&mut self, poses: &[[f64; 7]]) {
-        self.palm_targets = poses
-            .iter()
-            .map(|p| {
-                Pose::from_parts(Vector::new(p[0] as f32, p[1] as f32, p[2] as f32), Rotation::from_xyzw(p[3] as f32, p[4] as f32, p[5] as f32, p[6] as f32))
-            })
-            .collect();
+        self.palm_targets = poses.iter().map(pose7).collect();
     }
 
     /// Physics sub-steps per control tick.
