@@ -17,7 +17,7 @@ use std::sync::Arc;
 fn physics(c: &mut Criterion) {
     let (scene, _) = scene();
     let mut world = squeezing_world(&scene);
-    c.bench_function("physics tick (the scene's settings: 4 steps × 8 solver sub-steps)", |b| b.iter(|| world.step_tick()));
+    c.bench_function("physics tick (the scene's settings: 2 steps × 16 solver sub-steps)", |b| b.iter(|| world.step_tick()));
     let cal = PadCalibration { ..scene.hand.pads };
     let mut frame = TactileFrame::default();
     c.bench_function("texel sensing per tick (6 pads, 486 texels, + food-side pressure)", |b| {

@@ -5,7 +5,7 @@
 
 Needs `pip install mujoco` (any 3.x or 4.x) and `cargo build --release` first.
 
-liftcell's figure is the thesis scene's whole cell: vision, 120 Hz physics, texel sensing and
+liftcell's figure is the thesis scene's whole cell: vision, 60 Hz physics, texel sensing and
 the learner. It is measured as `wall_s / simulated_s` of one roll-out
 (`liftcell run scenes/lettuce_sim.ron --rollouts 1 --episodes N`, one rayon thread).
 

@@ -6,12 +6,14 @@
 //! each pixel's z-depth is computed in closed form: the plane for every pixel, the object only
 //! inside its projected bounding box. Noise follows the sensor model: Gaussian with a standard
 //! deviation growing with z², quantised to 1 mm, readings outside the usable range dropped,
-//! and pixels on depth edges dropped at random — all drawn from the roll-out's generator.
+//! and pixels on depth edges dropped at random. One draw of the roll-out's generator keys a
+//! frame; each pixel's noise is a hash of that key and the pixel's index (counter-based), so
+//! the same seed gives the same frames and a frame's pixels can be computed in any order.
 
 use liftcell_core::food::FoodShape;
 use liftcell_core::scene::{CameraConfig, CameraSpec};
 use liftcell_core::vision::{DepthImage, Intrinsics};
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 
 type V3 = [f64; 3];
 
@@ -120,99 +122,103 @@ fn sphere_hit(o: V3, d: V3, r: f64) -> Option<f64> {
     (t > 0.0).then_some(t)
 }
 
-/// A standard-normal draw from one 64-bit word: the sum of four 16-bit uniforms
+/// One 32-bit word of a frame's noise: the pixel's index, hashed with the frame's two keys.
+///
+/// The noise is counter-based: each pixel's draw depends on the frame's key and the pixel's
+/// index only, not on the draws before it, so a frame is computed in any order (rows in
+/// parallel, eight pixels per instruction) and the same key always gives the same frame. The
+/// mixer is Chris Wellons's `lowbias32` (hash-prospector), applied twice with a key between
+/// the rounds; two rounds keep the frames of nearby keys unrelated.
+#[inline]
+fn pixel_word(i: u32, [k0, k1]: [u32; 2]) -> u32 {
+    #[inline]
+    fn lowbias32(mut x: u32) -> u32 {
+        x ^= x >> 16;
+        x = x.wrapping_mul(0x7feb_352d);
+        x ^= x >> 15;
+        x = x.wrapping_mul(0x846c_a68b);
+        x ^ (x >> 16)
+    }
+    lowbias32(lowbias32(i ^ k0).wrapping_add(k1))
+}
+
+/// A standard-normal draw from one 32-bit word: the sum of its four bytes as uniforms
 /// (Irwin–Hall), centred and scaled to unit variance. Close enough to Gaussian for sensor
-/// noise, and several times cheaper per pixel than an exact sampler.
+/// noise that is quantised to 1 mm, and a handful of integer operations per pixel.
 #[inline]
-fn unit_normal(x: u64) -> f64 {
-    let sum = (x & 0xFFFF) + ((x >> 16) & 0xFFFF) + ((x >> 32) & 0xFFFF) + (x >> 48);
-    // Four U(0, 1): mean 2, variance 4/12. The sum is below 2¹⁸, so it converts exactly
-    // through a 32-bit integer (which vectorises; a 64-bit one does not before AVX-512).
-    (f64::from(sum as u32) / 65536.0 - 2.0) * 3f64.sqrt()
+fn unit_normal(x: u32) -> f32 {
+    // Bytes pairwise, then the two 16-bit halves: the sum of the four, in 0..=1020.
+    let pairs = (x & 0x00FF_00FF) + ((x >> 8) & 0x00FF_00FF);
+    let sum = (pairs & 0xFFFF) + (pairs >> 16);
+    // Four uniform bytes: mean 510, variance 4 · (256² − 1) / 12.
+    const SD: f32 = 147.800_54;
+    (sum as f32 - 510.0) * (1.0 / SD)
 }
 
-/// The sensor's reading (mm) of a true z-depth `z` in range, with the noise of draw `x`.
+/// The sensor's reading (mm) of a true z-depth `z` (m), with the noise of word `x`, rounded to
+/// the nearest millimetre; 0 (no reading) outside the usable range `[min, max]`.
 #[inline]
-fn noisy_mm(z: f64, x: u64, noise_at_1m_m: f64) -> u16 {
-    // Depths are positive: adding ½ and truncating rounds (`f64::round` is a libm call, a
-    // tenth of the frame's cost).
-    let mm = ((z + unit_normal(x) * noise_at_1m_m * z * z) * 1000.0 + 0.5).max(1.0).min(f64::from(u16::MAX));
-    truncate_to_u16(mm)
+fn reading_mm(z: f32, x: u32, noise_at_1m_m: f32, [min, max]: [f32; 2]) -> u16 {
+    let mm = ((z + unit_normal(x) * noise_at_1m_m * z * z) * 1000.0).clamp(1.0, 65535.0);
+    // Adding 2²³ leaves the nearest integer in the low mantissa bits: a rounding that
+    // vectorises (a float-to-integer `as` does not, for its NaN and range checks).
+    let nearest = ((mm + 8_388_608.0).to_bits() & 0xFFFF) as u16;
+    if z >= min && z <= max { nearest } else { 0 }
 }
 
-/// `y as u16` for `y` in [0, 65535], in arithmetic that vectorises (the saturating
-/// conversion Rust's `as` promises does not): adding 2⁵² leaves the nearest integer in the
-/// low mantissa bits; one step down where that rounded up makes it the truncation.
-#[inline]
-fn truncate_to_u16(y: f64) -> u16 {
-    const TWO_52: f64 = 4_503_599_627_370_496.0;
-    let nearest = (y + TWO_52) - TWO_52;
-    let truncated = if nearest > y { nearest - 1.0 } else { nearest };
-    (truncated + TWO_52).to_bits() as u16
-}
-
-/// The frame's noise generator: PCG's 128-bit multiplicative generator with the XSL RR
-/// output, the same stream as `rand_pcg::Pcg64Mcg` from the same seed (tested), with a
-/// block fill that steps four states at once. One generator's states form a chain of
-/// dependent 128-bit multiplications; four interleaved chains (each stepping by the
-/// multiplier's fourth power) keep the multiplier busy and give the draws in the same order.
-#[derive(Debug, Clone)]
-struct NoiseRng {
-    state: u128,
-}
-
-impl NoiseRng {
-    const MULTIPLIER: u128 = 0x2360_ED05_1FC6_5DA4_4385_DF64_9FCC_F645;
-
-    #[inline]
-    fn output(state: u128) -> u64 {
-        let rot = (state >> 122) as u32;
-        (((state >> 64) as u64) ^ (state as u64)).rotate_right(rot)
-    }
-
-    /// The next `out.len()` draws, as `next_u64` would give them one by one.
-    fn fill_u64(&mut self, out: &mut [u64]) {
-        const M: u128 = NoiseRng::MULTIPLIER;
-        const M2: u128 = M.wrapping_mul(M);
-        const M3: u128 = M2.wrapping_mul(M);
-        const M4: u128 = M3.wrapping_mul(M);
-        let mut chunks = out.chunks_exact_mut(4);
-        for chunk in &mut chunks {
-            let s = self.state;
-            let states = [s.wrapping_mul(M), s.wrapping_mul(M2), s.wrapping_mul(M3), s.wrapping_mul(M4)];
-            for (o, &x) in chunk.iter_mut().zip(&states) {
-                *o = Self::output(x);
-            }
-            self.state = states[3];
-        }
-        for o in chunks.into_remainder() {
-            *o = rand::RngCore::next_u64(self);
-        }
+/// A row's readings: `out[u]` is the reading of `z[u]`, the pixel `first + u`.
+#[inline(always)]
+fn noisy_row_portable(out: &mut [u16], z: &[f32], first: u32, keys: [u32; 2], noise_at_1m_m: f32, range: [f32; 2]) {
+    for ((o, &z), i) in out.iter_mut().zip(z).zip(first..) {
+        *o = reading_mm(z, pixel_word(i, keys), noise_at_1m_m, range);
     }
 }
 
-impl rand::RngCore for NoiseRng {
-    fn next_u32(&mut self) -> u32 {
-        self.next_u64() as u32
-    }
-
-    #[inline]
-    fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_mul(Self::MULTIPLIER);
-        Self::output(self.state)
-    }
-
-    fn fill_bytes(&mut self, dest: &mut [u8]) {
-        rand::rand_core::impls::fill_bytes_via_next(self, dest)
-    }
+/// [`noisy_row_portable`] compiled for AVX2 (eight pixels per instruction, and a native
+/// 32-bit multiply); the same operations, so the same readings bit for bit (tested).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn noisy_row_avx2(out: &mut [u16], z: &[f32], first: u32, keys: [u32; 2], noise_at_1m_m: f32, range: [f32; 2]) {
+    noisy_row_portable(out, z, first, keys, noise_at_1m_m, range);
 }
 
-impl SeedableRng for NoiseRng {
-    type Seed = [u8; 16];
+/// A row's readings, on AVX2 where the processor has it.
+fn noisy_row(out: &mut [u16], z: &[f32], first: u32, keys: [u32; 2], noise_at_1m_m: f32, range: [f32; 2]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2, the one feature `noisy_row_avx2` is compiled for.
+        #[allow(unsafe_code)]
+        unsafe {
+            noisy_row_avx2(out, z, first, keys, noise_at_1m_m, range)
+        };
+        return;
+    }
+    noisy_row_portable(out, z, first, keys, noise_at_1m_m, range);
+}
 
-    /// As `rand_pcg::Pcg64Mcg`: the seed's bytes as a little-endian state, made odd.
-    fn from_seed(seed: [u8; 16]) -> Self {
-        Self { state: u128::from_le_bytes(seed) | 1 }
+/// A frame's noise keys, from one draw of the caller's generator: two for the pixels' depth
+/// noise, two for the edge dropout.
+#[derive(Debug, Clone, Copy)]
+struct FrameKeys {
+    depth: [u32; 2],
+    dropout: [u32; 2],
+}
+
+impl FrameKeys {
+    fn new(draw: u64) -> Self {
+        // SplitMix64's finaliser spreads the one draw over the four keys.
+        let mix = |mut z: u64| {
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^ (z >> 31)
+        };
+        let (a, b) = (mix(draw), mix(draw.wrapping_add(0x9e37_79b9_7f4a_7c15)));
+        Self { depth: [a as u32, (a >> 32) as u32], dropout: [b as u32, (b >> 32) as u32] }
+    }
+
+    /// Whether edge pixel `i` reads nothing, with probability `p`.
+    fn drops(&self, i: u32, p: f64) -> bool {
+        f64::from(pixel_word(i, self.dropout)) < p * 4_294_967_296.0
     }
 }
 
@@ -239,8 +245,9 @@ pub struct DepthCamera {
     origin: V3,
     /// Camera axes in the world: x right, y down, z along the optical axis.
     axes: [V3; 3],
-    /// The support plane's exact z-depth per pixel: it never changes, so it is computed once.
-    plane: Vec<f64>,
+    /// The support plane's z-depth per pixel (`f32`, what the noise is added to): it never
+    /// changes, so it is computed once.
+    plane: Vec<f32>,
     /// Plane pixels more than 20 mm behind a horizontal neighbour (the horizon, if in view).
     plane_edges: Vec<usize>,
 }
@@ -256,19 +263,22 @@ impl DepthCamera {
         let y = cross(z, x);
         let mut cam = Self { spec: config.model.spec(), origin, axes: [x, y, z], plane: Vec::new(), plane_edges: Vec::new() };
         let (w, h) = (cam.spec.width, cam.spec.height);
-        let mut plane = vec![f64::INFINITY; w * h];
-        for v in 0..h {
-            for u in 0..w {
-                let d = cam.ray(u as f64, v as f64);
-                if d[2] < -1e-12 {
-                    plane[v * w + u] = -cam.origin[2] / d[2];
-                }
-            }
-        }
+        let plane = cam.plane_exact();
         cam.plane_edges =
             (0..h).flat_map(|v| (1..w - 1).map(move |u| v * w + u)).filter(|&i| plane[i - 1] < plane[i] - 0.02 || plane[i + 1] < plane[i] - 0.02).collect();
-        cam.plane = plane;
+        cam.plane = plane.iter().map(|&z| z as f32).collect();
         cam
+    }
+
+    /// The support plane's exact z-depth per pixel (infinite where a ray misses it).
+    fn plane_exact(&self) -> Vec<f64> {
+        let (w, h) = (self.spec.width, self.spec.height);
+        (0..h).flat_map(|v| (0..w).map(move |u| self.plane_depth(self.ray(u as f64, v as f64)))).collect()
+    }
+
+    /// The z-depth at which the ray along `d` meets the support plane `z = 0`.
+    fn plane_depth(&self, d: V3) -> f64 {
+        if d[2] < -1e-12 { -self.origin[2] / d[2] } else { f64::INFINITY }
     }
 
     /// Intrinsics of the frames.
@@ -323,7 +333,7 @@ impl DepthCamera {
     /// Exact z-depths inside `bx` (row-major, the box's own width): the plane, with the object
     /// in front of it where a ray meets it.
     fn render_box(&self, c: &LyingObject, (u0, v0, u1, v1): (usize, usize, usize, usize)) -> Vec<f64> {
-        let (w, bw) = (self.spec.width, u1 - u0 + 1);
+        let bw = u1 - u0 + 1;
         let mut out = Vec::with_capacity(bw * (v1 - v0 + 1));
         let rays = c.rays_from(self.origin);
         let k = &self.spec.intrinsics;
@@ -332,9 +342,9 @@ impl DepthCamera {
         let [x, y, z] = self.axes;
         for v in v0..=v1 {
             let b = (v as f64 - k.cy) / k.fy;
-            for (u, &a) in (u0..=u1).zip(&columns) {
-                let plane = self.plane[v * w + u];
+            for &a in &columns {
                 let d = [x[0] * a + y[0] * b + z[0], x[1] * a + y[1] * b + z[1], x[2] * a + y[2] * b + z[2]];
+                let plane = self.plane_depth(d);
                 out.push(c.intersect(rays, d).map_or(plane, |t| plane.min(t)));
             }
         }
@@ -344,7 +354,7 @@ impl DepthCamera {
     /// Noise-free z-depths (m) of the support plane `z = 0` and, if given, the object.
     pub fn render_exact(&self, object: Option<&LyingObject>) -> Vec<f64> {
         let w = self.spec.width;
-        let mut depth = self.plane.clone();
+        let mut depth = self.plane_exact();
         if let Some((c, bx)) = object.and_then(|c| self.object_box(c).map(|b| (c, b))) {
             let local = self.render_box(c, bx);
             let (u0, v0, u1, v1) = bx;
@@ -359,89 +369,52 @@ impl DepthCamera {
     /// A noisy 16-bit frame (mm) as the sensor would deliver it.
     ///
     /// Only the object's box is ray-cast; the rest of the frame is the cached plane, so a frame
-    /// costs one pass of noise over the image plus the object's pixels.
+    /// costs one pass of noise over the image plus the object's pixels. The noise is
+    /// counter-based (`pixel_word`): one draw of the caller's generator keys the whole frame.
     pub fn render(&self, object: Option<&LyingObject>, rng: &mut impl Rng) -> DepthImage {
-        // The frame's pixel noise comes from a fast generator seeded by one draw of the
-        // caller's: ChaCha8 per pixel was two thirds of a frame's cost. Still seeded, still
-        // reproducible.
-        let rng = &mut NoiseRng::seed_from_u64(rng.next_u64());
+        let keys = FrameKeys::new(rng.next_u64());
         let (w, h) = (self.spec.width, self.spec.height);
         let s = &self.spec;
         let boxed = object.and_then(|c| self.object_box(c).map(|b| (self.render_box(c, b), b)));
-        let (bu0, bv0, bu1, bv1) = boxed.as_ref().map_or((1, usize::MAX, 0, 0), |(_, b)| *b);
-        let exact = |u: usize, v: usize| -> f64 {
-            match &boxed {
-                Some((local, _)) if (bu0..=bu1).contains(&u) && (bv0..=bv1).contains(&v) => local[(v - bv0) * (bu1 - bu0 + 1) + (u - bu0)],
-                _ => self.plane[v * w + u],
-            }
-        };
         let mut out = DepthImage::filled(w, h, 0);
-        let bw = bu1.wrapping_sub(bu0).wrapping_add(1);
-        // A row at a time: its exact depths, then one noise draw per pixel in range, in
-        // pixel order (the same stream as one draw per pixel as it is reached).
-        let (mut z_row, mut draws) = (vec![0.0f64; w], vec![0u64; w]);
-        let (cu0, cu1) = (bu0.max(1), bu1.min(w - 2));
-        let mut box_edges = Vec::new();
-        let noise = s.noise_at_1m_m;
-        let in_range = |z: f64| z >= s.min_range_m && z <= s.max_range_m;
+        let (noise, range) = (s.noise_at_1m_m as f32, [s.min_range_m as f32, s.max_range_m as f32]);
+        let mut z_row = vec![0.0f32; w];
+        let mut plane_edges = self.plane_edges.iter().copied().peekable();
         for v in 0..h {
             let row = v * w;
-            z_row.copy_from_slice(&self.plane[row..row + w]);
-            if let Some((l, _)) = boxed.as_ref().filter(|_| (bv0..=bv1).contains(&v)) {
-                z_row[bu0..=bu1].copy_from_slice(&l[(v - bv0) * bw..(v - bv0 + 1) * bw]);
-            }
-            if (bv0..=bv1).contains(&v) && cu0 <= cu1 {
-                // The box's depth edges (`is_edge` below), from the row's exact depths.
-                box_edges.extend((cu0..=cu1).filter(|&u| z_row[u - 1] < z_row[u] - 0.02 || z_row[u + 1] < z_row[u] - 0.02).map(|u| row + u));
-            }
-            let n = z_row.iter().filter(|&&z| in_range(z)).count();
-            rng.fill_u64(&mut draws[..n]);
+            // The row's exact depths: the plane, and the object's box over it (a copy only
+            // for the box's rows).
+            let plane = &self.plane[row..row + w];
+            let box_columns = boxed.as_ref().filter(|(_, (_, v0, _, v1))| (*v0..=*v1).contains(&v)).map(|(local, (u0, v0, u1, _))| {
+                let (u0, v0, u1) = (*u0, *v0, *u1);
+                let bw = u1 - u0 + 1;
+                z_row.copy_from_slice(plane);
+                for (z, &t) in z_row[u0..=u1].iter_mut().zip(&local[(v - v0) * bw..(v - v0 + 1) * bw]) {
+                    *z = t as f32;
+                }
+                (u0.max(1), u1.min(w - 2))
+            });
+            let z_row: &[f32] = if box_columns.is_some() { &z_row } else { plane };
             let out_row = &mut out.data[row..row + w];
-            if n == w {
-                for ((o, &z), &x) in out_row.iter_mut().zip(&z_row).zip(&draws) {
-                    *o = noisy_mm(z, x, noise);
+            noisy_row(out_row, z_row, row as u32, keys.depth, noise, range);
+            // Depth edges: a stereo sensor loses the background pixels its second view cannot
+            // see past a foreground edge (the occlusion shadow along the baseline, here the image
+            // x axis): a pixel more than 20 mm behind its horizontal neighbour may read nothing.
+            // Edges lie where the plane itself jumps (precomputed) or inside the object's box.
+            let is_edge = |u: usize| z_row[u - 1] < z_row[u] - 0.02 || z_row[u + 1] < z_row[u] - 0.02;
+            let mut drop_if_edge = |u: usize| {
+                if is_edge(u) && keys.drops((row + u) as u32, s.edge_dropout) {
+                    out_row[u] = 0;
                 }
-            } else {
-                let mut next = draws[..n].iter();
-                for (o, &z) in out_row.iter_mut().zip(&z_row) {
-                    if in_range(z) {
-                        *o = noisy_mm(z, *next.next().expect("one draw per pixel in range"), noise);
-                    }
-                }
-            }
-        }
-        // Depth edges: a stereo sensor loses the background pixels its second view cannot see
-        // past a foreground edge (the occlusion shadow along the baseline, here the image x
-        // axis): a pixel more than 20 mm behind its horizontal neighbour may read nothing.
-        // Edges lie where the plane itself jumps (precomputed) or inside the object's box (found
-        // with the noise above).
-        let is_edge = |u: usize, v: usize| {
-            let z = exact(u, v);
-            exact(u - 1, v) < z - 0.02 || exact(u + 1, v) < z - 0.02
-        };
-        let mut edges = self.plane_edges.iter().copied().peekable();
-        let mut box_edges = box_edges.into_iter().peekable();
-        for v in 0..h {
-            let row = v * w;
-            let boxed_row = (bv0..=bv1).contains(&v) && cu0 <= cu1;
-            // The plane's own edges left of the box, the box, then the plane's edges right of it.
-            while let Some(i) = edges.next_if(|&i| i < row + w && (!boxed_row || i - row < cu0)) {
-                if is_edge(i - row, v) && rng.random::<f64>() < s.edge_dropout {
-                    out.data[i] = 0;
+            };
+            while let Some(i) = plane_edges.next_if(|&i| i < row + w) {
+                let u = i - row;
+                if box_columns.is_none_or(|(c0, c1)| u < c0 || u > c1) {
+                    drop_if_edge(u);
                 }
             }
-            if boxed_row {
-                while let Some(i) = box_edges.next_if(|&i| i < row + w) {
-                    if rng.random::<f64>() < s.edge_dropout {
-                        out.data[i] = 0;
-                    }
-                }
-                while edges.next_if(|&i| i < row + w && i - row <= cu1).is_some() {}
-                while let Some(i) = edges.next_if(|&i| i < row + w) {
-                    if is_edge(i - row, v) && rng.random::<f64>() < s.edge_dropout {
-                        out.data[i] = 0;
-                    }
-                }
+            if let Some((c0, c1)) = box_columns {
+                (c0..=c1).for_each(&mut drop_if_edge);
             }
         }
         out
@@ -499,33 +472,6 @@ mod tests {
     }
 
     #[test]
-    fn the_vectorised_truncation_is_as_u16() {
-        let mut ys: Vec<f64> = (0..=65535).flat_map(|i| [f64::from(i), f64::from(i) + 0.5, f64::from(i) + 0.999_999]).collect();
-        ys.extend([0.0, 1e-300, 0.499_999_999_999, 65_534.999_999_999_99, 65535.0, 1.0 - f64::EPSILON]);
-        ys.extend((1..2000).map(|i| f64::from(i).next_up()).chain((1..2000).map(|i| f64::from(i).next_down())));
-        for y in ys.into_iter().filter(|y| *y <= 65535.0) {
-            assert_eq!(truncate_to_u16(y), y as u16, "{y}");
-        }
-    }
-
-    #[test]
-    fn the_noise_generator_is_pcg64mcg_one_draw_or_a_block_at_a_time() {
-        use rand::RngCore;
-        for seed in [0, 1, 2019, u64::MAX] {
-            let mut reference = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
-            let mut ours = NoiseRng::seed_from_u64(seed);
-            let mut block = vec![0u64; 643];
-            for n in [0, 1, 3, 4, 5, 640, 643, 2] {
-                ours.fill_u64(&mut block[..n]);
-                let expected: Vec<u64> = (0..n).map(|_| reference.next_u64()).collect();
-                assert_eq!(block[..n], expected[..], "seed {seed}, a block of {n}");
-                assert_eq!(ours.next_u64(), reference.next_u64());
-                assert_eq!(ours.random::<f64>(), reference.random::<f64>());
-            }
-        }
-    }
-
-    #[test]
     fn noise_is_seeded_quantised_and_ranged() {
         let c = camera(CameraModel::AsusXtion, 0.6); // closer than the Xtion's 0.8 m range
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
@@ -537,5 +483,84 @@ mod tests {
         let mean = a.data.iter().map(|&v| f64::from(v)).sum::<f64>() / a.data.len() as f64;
         assert!((mean - 600.0).abs() < 0.1);
         assert!(a.data.iter().any(|&v| v != 600), "noisy");
+    }
+
+    /// Pearson's correlation of two equally long samples.
+    fn correlation(a: &[f64], b: &[f64]) -> f64 {
+        let n = a.len() as f64;
+        let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+        let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+        let (va, vb): (f64, f64) = (a.iter().map(|x| (x - ma).powi(2)).sum(), b.iter().map(|y| (y - mb).powi(2)).sum());
+        cov / (va * vb).sqrt()
+    }
+
+    #[test]
+    fn the_noise_has_the_sensor_models_spread_and_no_pattern() {
+        // The D435 at 0.6 m: σ = 4.2 mm · 0.6² = 1.512 mm, plus the 1 mm quantisation's 1/12 mm².
+        let c = camera(CameraModel::RealSenseD435, 0.6);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2019);
+        let frames: Vec<Vec<f64>> = (0..3).map(|_| c.render(None, &mut rng).data.iter().map(|&v| f64::from(v) - 600.0).collect()).collect();
+        let expected_sd = (1.512f64.powi(2) + 1.0 / 12.0).sqrt();
+        for f in &frames {
+            let n = f.len() as f64;
+            let mean = f.iter().sum::<f64>() / n;
+            let sd = (f.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / n).sqrt();
+            assert!(mean.abs() < 0.02, "mean deviation {mean} mm");
+            assert!((sd / expected_sd - 1.0).abs() < 0.02, "sd {sd} mm against {expected_sd}");
+            // Gaussian-like: a reading within 1 mm of the truth is noise under 1.5 mm, which a
+            // normal of σ = 1.512 mm draws 67.9 % of the time.
+            let within = f.iter().filter(|d| d.abs() <= 1.0).count() as f64 / n;
+            assert!((within - 0.679).abs() < 0.02, "{within} within 1 mm");
+            // No pattern between neighbours, along a row or down a column (σ of r ≈ 0.002 here).
+            let r_u = correlation(&f[..f.len() - 1], &f[1..]);
+            let r_v = correlation(&f[..f.len() - 640], &f[640..]);
+            assert!(r_u.abs() < 0.01 && r_v.abs() < 0.01, "neighbour correlation {r_u}, {r_v}");
+        }
+        // Successive frames are unrelated, pixel by pixel.
+        for (a, b) in [(0, 1), (1, 2), (0, 2)] {
+            let r = correlation(&frames[a], &frames[b]);
+            assert!(r.abs() < 0.01, "frames {a} and {b}: r = {r}");
+        }
+    }
+
+    #[test]
+    fn the_object_s_depth_edges_drop_out_at_the_model_s_rate() {
+        let c = camera(CameraModel::RealSenseD435, 0.5);
+        let cyl = LyingObject::on_support(&FoodShape::Cylinder { radius_m: 0.035, length_m: 0.14 }, 0.0, 0.0, 0.4);
+        let exact = c.render_exact(Some(&cyl));
+        let edges: Vec<usize> =
+            (0..480 * 640).filter(|&i| i % 640 != 0 && i % 640 != 639 && (exact[i - 1] < exact[i] - 0.02 || exact[i + 1] < exact[i] - 0.02)).collect();
+        assert!(edges.len() > 100, "{} edge pixels", edges.len());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mut dropped, mut elsewhere) = (0, 0);
+        for _ in 0..10 {
+            let frame = c.render(Some(&cyl), &mut rng);
+            dropped += edges.iter().filter(|&&i| frame.data[i] == 0).count();
+            elsewhere += frame.data.iter().filter(|&&v| v == 0).count();
+        }
+        let rate = dropped as f64 / (10 * edges.len()) as f64;
+        // D435: half the edge pixels, and no pixel off an edge.
+        assert!((rate - 0.5).abs() < 0.05, "edge dropout {rate}");
+        assert_eq!(elsewhere, dropped);
+    }
+
+    #[test]
+    fn the_avx2_rows_are_the_portable_rows() {
+        // Depths in and out of the D435's range, far beyond it, and a ray that misses the plane.
+        let mut z: Vec<f32> = (0..640 * 8).map(|i| 0.25 + i as f32 * 0.002).collect();
+        z.extend([f32::INFINITY, 0.0, 0.3, 10.0, 65.0, 70.0]);
+        let mut portable = vec![0u16; z.len()];
+        noisy_row_portable(&mut portable, &z, 300_000, [0x1234_5678, 0x9abc_def0], 0.0042, [0.3, 10.0]);
+        assert!(portable.iter().any(|&v| v == 0) && portable.iter().any(|&v| v > 9000));
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let mut avx2 = vec![0u16; z.len()];
+            // SAFETY: the processor has AVX2.
+            #[allow(unsafe_code)]
+            unsafe {
+                noisy_row_avx2(&mut avx2, &z, 300_000, [0x1234_5678, 0x9abc_def0], 0.0042, [0.3, 10.0])
+            };
+            assert_eq!(avx2, portable);
+        }
     }
 }

@@ -11,7 +11,8 @@
 //! * `Spawn`: on `ObjectDue`, a fresh world: the hand at the pre-grasp posture, the object
 //!   between the distal pads, weightless; with `features: Vision`, the camera's `DepthFrames`.
 //!   A soft food whose mesh cannot be built is a `BackendFault`.
-#![forbid(unsafe_code)]
+// One `unsafe` block, the AVX2 dispatch of the camera's noise (camera.rs), is allowed.
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod arm;
