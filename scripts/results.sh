@@ -9,9 +9,10 @@
 #
 # Steps: lettuce_sim experiment claims courgette_claims courgette_sim courgette_real
 #        lettuce_soft mixed_sim pick_place pick_place_sweep vision_eval
-# (courgette_real_vision needs ROS 2 and a network namespace: tests/ros2/run.sh and
-# docs/ros2.md.) Needs `cargo build --release --workspace` first (the bell pepper of the
-# mixed feed is a run-time plugin); uses target/release/liftcell or $LIFTCELL_BIN.
+#        courgette_real_vision (not in the default list: it needs a `--features ros2` build
+#        and root, for the network namespace its DDS traffic runs in: tests/ros2/run.sh)
+# Needs `cargo build --release --workspace` first (the bell pepper of the mixed feed is a
+# run-time plugin); uses target/release/liftcell or $LIFTCELL_BIN.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?usage: scripts/results.sh OUT [WORK] [STEP…]}
@@ -33,15 +34,21 @@ keep() { # from to
   done
 }
 
-min_force_table() { # scene → a JSON list of `min-force` at s = 0.7 … 1.2
-  local scene=$1 first=1
+min_force_table() { # scene food → a JSON list of `min-force` at s = 0.7 … 1.2
+  local scene=$1 food=$2 first=1 err
+  err=$(mktemp)
   echo "["
   for s in 0.7 0.8 0.9 1.0 1.1 1.2; do
     [ $first = 1 ] || echo ","
     first=0
-    "$bin" min-force "$scene" --scale $s
+    # A head that no force in the range holds is an error of min-force: kept as its reason.
+    RUST_BACKTRACE=0 "$bin" min-force "$scene" --scale $s 2>"$err" || {
+      printf '{"food": "%s", "scale": %s, "error": "%s"}\n' "$food" "$s" \
+        "$(head -1 "$err" | sed -E 's/^Error: min-force: the object \([^)]*\) is //')"
+    }
   done
   echo "]"
+  rm -f "$err"
 }
 
 with_emulator() { # run a command against `sdh-emulator --lockstep` on 127.0.0.1
@@ -65,7 +72,7 @@ for step in "${steps[@]}"; do
       "$bin" run scenes/lettuce_sim.ron --out "$w" --no-checkpoints
       keep "$w" "$out/$step"
       "$bin" force-sweep scenes/lettuce_sim.ron --objects 200 >"$out/$step/force_sweep.json"
-      min_force_table scenes/lettuce_sim.ron | python3 -m json.tool >"$out/$step/min_force.json" ;;
+      min_force_table scenes/lettuce_sim.ron lettuce | python3 -m json.tool >"$out/$step/min_force.json" ;;
     experiment)
       "$bin" experiment scenes/lettuce_sim.ron --out "$w"
       keep "$w" "$out/$step" ;;
@@ -101,6 +108,15 @@ for step in "${steps[@]}"; do
         cp "$w/$a/lift/summary.json" "$out/$step/$a/lift_summary.json"
         cp "$w/$a/trip/trip.json" "$out/$step/$a/trip.json"
       done ;;
+    courgette_real_vision)
+      # The emulator publishes its world as a camera driver would; both inside one namespace.
+      tests/ros2/run.sh bash -c '
+        "$1" sdh-emulator --scene scenes/courgette_sim.ron --lockstep --ros2-camera >"$2/emulator.log" 2>&1 &
+        emu=$!
+        for _ in $(seq 200); do grep -q "sdh-emulator: hand" "$2/emulator.log" && break; sleep 0.1; done
+        "$1" run scenes/courgette_real_vision.ron --out "$2/courgette_real_vision" --no-checkpoints; status=$?
+        kill $emu; wait $emu 2>/dev/null; exit $status' bash "$bin" "$work"
+      keep "$w" "$out/$step" ;;
     vision_eval)
       mkdir -p "$w"
       "$bin" vision-eval scenes/lettuce_sim.ron --objects 200 >"$w/d435.txt"

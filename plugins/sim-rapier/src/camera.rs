@@ -72,7 +72,12 @@ impl LyingObject {
     /// ([`LyingObject::rays_from`]) meets the object.
     fn intersect(&self, (o, f): (V3, [V3; 3]), d: V3) -> Option<f64> {
         let d = [dot(d, f[0]), dot(d, f[1]), dot(d, f[2])];
+        // The caps of a cylinder and the ends of a capsule lie inside the infinite cylinder about
+        // the length axis. So a ray that misses that cylinder misses the object, and one that
+        // enters it through the object's side has met the object there first: the caps and
+        // ends are only looked at when the side is not hit.
         let t = match self.shape {
+            FoodShape::Cylinder { radius_m, .. } | FoodShape::Capsule { radius_m, .. } if misses_infinite_cylinder(o, d, radius_m) => None,
             FoodShape::Cylinder { radius_m, length_m } => {
                 let side = side_hit(o, d, radius_m, 0.5 * length_m);
                 let caps = [-1.0, 1.0].into_iter().filter_map(|s| {
@@ -83,13 +88,13 @@ impl LyingObject {
                     let (y, z) = (o[1] + t * d[1], o[2] + t * d[2]);
                     (t > 0.0 && y * y + z * z <= radius_m * radius_m).then_some(t)
                 });
-                side.into_iter().chain(caps).reduce(f64::min)
+                side.or_else(|| caps.reduce(f64::min))
             }
             FoodShape::Capsule { radius_m, length_m } => {
                 let h = (0.5 * length_m - radius_m).max(0.0);
                 let side = side_hit(o, d, radius_m, h);
                 let ends = [-h, h].into_iter().filter_map(|x| sphere_hit(sub(o, [x, 0.0, 0.0]), d, radius_m));
-                side.into_iter().chain(ends).reduce(f64::min)
+                side.or_else(|| ends.reduce(f64::min))
             }
             FoodShape::Ellipsoid { .. } => {
                 let [a, b, c] = self.half_extents();
@@ -100,10 +105,23 @@ impl LyingObject {
     }
 }
 
+/// Whether the line along `d` through `o` passes farther than `r` from the x axis (never for a
+/// line parallel to it).
+fn misses_infinite_cylinder(o: V3, d: V3, r: f64) -> bool {
+    let (a, _, disc) = axis_distance_quadratic(o, d, r);
+    a > 1e-12 && disc < 0.0
+}
+
+/// The quadratic in `t` whose roots are where the line `o + t·d` is `r` from the x axis: its
+/// leading and middle coefficients and its discriminant.
+fn axis_distance_quadratic(o: V3, d: V3, r: f64) -> (f64, f64, f64) {
+    let (a, b, c) = (d[1] * d[1] + d[2] * d[2], 2.0 * (o[1] * d[1] + o[2] * d[2]), o[1] * o[1] + o[2] * o[2] - r * r);
+    (a, b, b * b - 4.0 * a * c)
+}
+
 /// The side of a cylinder of radius `r` along x, `|x| ≤ half_length`: the entry `t > 0`.
 fn side_hit(o: V3, d: V3, r: f64, half_length: f64) -> Option<f64> {
-    let (a, b, c) = (d[1] * d[1] + d[2] * d[2], 2.0 * (o[1] * d[1] + o[2] * d[2]), o[1] * o[1] + o[2] * o[2] - r * r);
-    let disc = b * b - 4.0 * a * c;
+    let (a, b, disc) = axis_distance_quadratic(o, d, r);
     if a <= 1e-12 || disc < 0.0 {
         return None;
     }
@@ -273,7 +291,10 @@ impl DepthCamera {
     /// The support plane's exact z-depth per pixel (infinite where a ray misses it).
     fn plane_exact(&self) -> Vec<f64> {
         let (w, h) = (self.spec.width, self.spec.height);
-        (0..h).flat_map(|v| (0..w).map(move |u| self.plane_depth(self.ray(u as f64, v as f64)))).collect()
+        // Sized up front: collected from a `flat_map`, the vector would grow by doubling.
+        let mut plane = Vec::with_capacity(w * h);
+        plane.extend((0..h).flat_map(|v| (0..w).map(move |u| self.plane_depth(self.ray(u as f64, v as f64)))));
+        plane
     }
 
     /// The z-depth at which the ray along `d` meets the support plane `z = 0`.
@@ -551,7 +572,7 @@ mod tests {
         z.extend([f32::INFINITY, 0.0, 0.3, 10.0, 65.0, 70.0]);
         let mut portable = vec![0u16; z.len()];
         noisy_row_portable(&mut portable, &z, 300_000, [0x1234_5678, 0x9abc_def0], 0.0042, [0.3, 10.0]);
-        assert!(portable.iter().any(|&v| v == 0) && portable.iter().any(|&v| v > 9000));
+        assert!(portable.contains(&0) && portable.iter().any(|&v| v > 9000));
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             let mut avx2 = vec![0u16; z.len()];
