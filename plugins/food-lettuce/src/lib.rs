@@ -16,9 +16,10 @@
 //!   brings the tilt-corrected limit to 26 N, and the bisected minimum is 28.8 N). Over the
 //!   size distribution the lowest action (1.5 N) then holds no head, the middle action about
 //!   two in five and the top action (30 N) all but the largest (`liftcell force-sweep
-//!   scenes/lettuce_sim.ron --objects 200`: 0 / 40.5 / 99.0 %; heads above s ≈ 1.14, about
-//!   one draw in 150, cannot be held within the range). μ was set by that sweep: 0.20 holds
-//!   47 % at the middle action, 0.185 leaves 97.5 % at the top; the size distribution, the
+//!   scenes/lettuce_sim.ron --objects 200`: 0 / 41.0 / 99.0 %, 0 / 40.5 / 99.0 % with the
+//!   earlier 120 Hz × 8 physics; heads above s ≈ 1.14, about one draw in 150, cannot be held
+//!   within the range). μ was set by that sweep (at 120 Hz × 8): 0.20 holds 47 % at the middle
+//!   action, 0.185 leaves 97.5 % at the top; the size distribution, the
 //!   learner's tables, the rewards and the action range are the thesis's, untouched.
 //!
 //! μ = 0.19 is a wet, waxy leaf on the pads' silicone (a lubricated contact; dry produce on
