@@ -258,6 +258,28 @@ pub struct Emulator {
     threads: Vec<std::thread::JoinHandle<()>>,
 }
 
+/// The lowest physics rate of the emulated hand, Hz.
+///
+/// With all seven servos simulated, 60 Hz × 16 solver sub-steps (the fixed-frame cell's, where
+/// the idle joints are fused) lets a blocked or unpowered axis drift past half a degree and
+/// reads a moving axis's velocity low; 120 Hz × 8 keeps each within the emulator's tests.
+pub const MIN_PHYSICS_HZ: f64 = 120.0;
+
+/// The simulation settings of the emulated hand, from the scene's: every joint simulated, and
+/// a physics rate of at least [`MIN_PHYSICS_HZ`] (the smallest multiple of the control rate at
+/// or above it) with the scene's solver sub-steps per second kept.
+pub fn emulated_hand_settings(scene: &SimSettings, control_rate_hz: f64) -> SimSettings {
+    let mut s = SimSettings { lock_idle_joints: false, ..scene.clone() };
+    if s.physics_hz < MIN_PHYSICS_HZ {
+        let hz = (MIN_PHYSICS_HZ / control_rate_hz).ceil() * control_rate_hz;
+        let per_second = s.solver_iterations as f64 * s.physics_hz;
+        s.solver_iterations = ((per_second / hz).ceil() as usize).max(1);
+        s.free_solver_iterations = s.free_solver_iterations.min(s.solver_iterations);
+        s.physics_hz = hz;
+    }
+    s
+}
+
 fn listen(port: u16) -> std::io::Result<TcpListener> {
     let l = TcpListener::bind(("127.0.0.1", port))?;
     l.set_nonblocking(true)?;
@@ -270,11 +292,12 @@ impl Emulator {
         // The emulator's physics is the simulation's: its scene must select `Sim((…))`.
         let plugin = <liftcell_sim_rapier::SimRapierPlugin as liftcell_core::backend::Backend>::from_scene(&config.scene).map_err(EmulatorError::Scene)?;
         // A real SDH moves all seven axes, whatever a pinch uses: the emulated hand simulates
-        // every servo even where the scene's own cell fuses the idle joints.
-        let settings = &SimSettings { lock_idle_joints: false, ..plugin.settings().clone() };
+        // every servo even where the scene's own cell fuses the idle joints, at no less than
+        // 120 Hz (`emulated_hand_settings`).
+        let rate_hz = config.scene.controller.rate_hz;
+        let settings = &emulated_hand_settings(plugin.settings(), rate_hz);
         let model = Arc::new(plugin.model().clone());
         let pregrasp = config.scene.pregrasp();
-        let rate_hz = config.scene.controller.rate_hz;
         let world = SimWorld::build(&model, settings, rate_hz, &pregrasp, None);
         let now = Instant::now();
         let mut hand = Hand {
@@ -442,4 +465,21 @@ pub(crate) fn test_emulator() -> Emulator {
         seed: 1,
     };
     Emulator::start(config).unwrap()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_emulated_hand_steps_at_no_less_than_120_hz_with_every_joint() {
+        let cell = SimSettings { physics_hz: 60.0, solver_iterations: 16, lock_idle_joints: true, ..SimSettings::default() };
+        let s = emulated_hand_settings(&cell, 30.0);
+        assert_eq!((s.physics_hz, s.solver_iterations, s.lock_idle_joints), (120.0, 8, false));
+        assert_eq!(s.free_solver_iterations, cell.free_solver_iterations.min(8));
+        // A finer scene is kept as it is; a control rate that 120 does not divide rounds up.
+        let fine = SimSettings { physics_hz: 240.0, solver_iterations: 16, ..SimSettings::default() };
+        assert_eq!(emulated_hand_settings(&fine, 30.0).physics_hz, 240.0);
+        assert_eq!(emulated_hand_settings(&SimSettings { physics_hz: 50.0, ..cell }, 25.0).physics_hz, 125.0);
+    }
 }
