@@ -23,9 +23,17 @@ steps=("$@")
 bin=${LIFTCELL_BIN:-target/release/liftcell}
 mkdir -p "$out" "$work"
 
-# Keep what docs/results keeps of a study folder: summaries, reports, claims and figures.
+# Keep what OUT keeps of a study folder: where OUT/<step>/ already holds files, exactly those
+# are refreshed (docs/results keeps the figures of some studies and not of others); into an
+# empty one go the summaries, reports, claims and figures.
 keep() { # from to
-  local from=$1 to=$2
+  local from=$1 to=$2 f
+  if [ -n "$(find "$to" -type f -print -quit 2>/dev/null)" ]; then
+    (cd "$to" && find . -type f -print0) | while IFS= read -r -d '' f; do
+      if [ -f "$from/$f" ]; then cp "$from/$f" "$to/$f"; fi
+    done
+    return 0
+  fi
   mkdir -p "$to"
   (cd "$from" && find . \( -name summary.json -o -name report.md -o -name claims.json -o -name 'fig_*.png' \
     -o -name 'success_by_type.*' \) -print0) | while IFS= read -r -d '' f; do
