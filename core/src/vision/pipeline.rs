@@ -4,8 +4,6 @@ use super::depth::{DepthError, DepthImage, Intrinsics};
 use crate::error::Issues;
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use imageproc::contours::{BorderType, find_contours};
-use imageproc::morphology::{Mask, grayscale_dilate, grayscale_erode};
-use imageproc::region_labelling::{Connectivity, connected_components};
 use nalgebra::{Matrix2, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -283,31 +281,56 @@ fn check_sizes(r: &DepthImage, o: &DepthImage) -> Result<(), VisionError> {
 /// opening's reach); the rest of the frame is background.
 fn stage_images(reference: &DepthImage, object: &DepthImage, p: &VisionParams) -> Stages {
     let (w, h) = (reference.width, reference.height);
-    let above = |r: u16, o: u16| difference(r, o) > p.threshold_mm;
-    // The bounding box of the foreground, a row at a time: a branch-free count first (it
-    // vectorises), the ends only of rows that hold some.
+    let t = p.threshold_mm;
+    // One pass over the frame: each row's mask (255 where the object reads more than the
+    // threshold closer, in arithmetic that vectorises), kept for the rows that hold some, and
+    // the foreground's bounding box from those rows' ends.
+    let mut row = vec![0u8; w];
+    let mut rows: Vec<(usize, Vec<u8>)> = Vec::new();
     let mut bbox: Option<(usize, usize, usize, usize)> = None;
     for (y, (rr, or)) in reference.data.chunks_exact(w).zip(object.data.chunks_exact(w)).enumerate() {
-        let n: u32 = rr.iter().zip(or).map(|(&r, &o)| u32::from(above(r, o))).sum();
-        if n == 0 {
+        let mut any = 0u8;
+        for ((m, &r), &o) in row.iter_mut().zip(rr).zip(or) {
+            *m = u8::from(difference(r, o) > t).wrapping_neg();
+            any |= *m;
+        }
+        if any == 0 {
             continue;
         }
-        let first = rr.iter().zip(or).position(|(&r, &o)| above(r, o)).unwrap_or(0);
-        let last = rr.iter().zip(or).rposition(|(&r, &o)| above(r, o)).unwrap_or(w - 1);
+        let (first, last) = (first_set(&row).unwrap_or(0), last_set(&row).unwrap_or(w - 1));
         bbox = Some(bbox.map_or((first, y, last, y), |(x0, y0, x1, _)| (x0.min(first), y0, x1.max(last), y)));
+        rows.push((y, std::mem::replace(&mut row, vec![0u8; w])));
     }
     let Some((x0, y0, x1, y1)) = bbox else { return Stages { threshold: None, opened: None } };
     let (k, iterations) = (p.kernel_px.max(1), p.open_iterations);
     let margin = usize::from(k) * iterations + 2;
     let (cx0, cy0) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
     let (cx1, cy1) = ((x1 + margin).min(w - 1), (y1 + margin).min(h - 1));
-    let threshold = GrayImage::from_fn((cx1 - cx0 + 1) as u32, (cy1 - cy0 + 1) as u32, |x, y| {
-        let i = (cy0 + y as usize) * w + cx0 + x as usize;
-        Luma([if above(reference.data[i], object.data[i]) { 255 } else { 0 }])
-    });
+    let cw = cx1 - cx0 + 1;
+    let mut threshold = GrayImage::new(cw as u32, (cy1 - cy0 + 1) as u32);
+    for (y, mask) in &rows {
+        let at = (y - cy0) * cw;
+        threshold.as_mut()[at..at + cw].copy_from_slice(&mask[cx0..=cx1]);
+    }
     let opened = open_shift_free(&threshold, k, iterations);
     let (origin, frame) = ((cx0 as u32, cy0 as u32), (w as u32, h as u32));
     Stages { threshold: Some(Crop { img: threshold, origin, frame }), opened: Some(Crop { img: opened, origin, frame }) }
+}
+
+/// Index of the first non-zero byte (32 at a time: the or of a block vectorises).
+fn first_set(v: &[u8]) -> Option<usize> {
+    let block = v.chunks(32).position(|c| c.iter().fold(0, |a, &b| a | b) != 0)?;
+    v[block * 32..].iter().position(|&b| b != 0).map(|i| block * 32 + i)
+}
+
+/// Index of the last non-zero byte.
+fn last_set(v: &[u8]) -> Option<usize> {
+    let tail = v.len() % 32;
+    if let Some(i) = v[v.len() - tail..].iter().rposition(|&b| b != 0) {
+        return Some(v.len() - tail + i);
+    }
+    let block = v[..v.len() - tail].chunks_exact(32).rposition(|c| c.iter().fold(0, |a, &b| a | b) != 0)?;
+    v[block * 32..block * 32 + 32].iter().rposition(|&b| b != 0).map(|i| block * 32 + i)
 }
 
 /// Opening with a k×k kernel, `iterations` erosions then `iterations` dilations. The
@@ -315,18 +338,68 @@ fn stage_images(reference: &DepthImage, object: &DepthImage, p: &VisionParams) -
 /// kernel (anchored at the opposite corner): that is the exact morphological opening
 /// `(A ⊖ B) ⊕ B`, so even kernels do not shift the blob. `mask` is the foreground's bounding
 /// box with a margin of the opening's reach (or the frame's edge).
+///
+/// Pixels outside the image take no part (imageproc's `grayscale_erode`/`_dilate`, which the
+/// tests compare against). With that rule `iterations` erosions by the k×k square anchored at
+/// its corner are one erosion by the `(n + 1)`-square, `n = (k − 1) · iterations`: the minimum
+/// over `[x, x + n] × [y, y + n]` clipped to the image, and the dilations the maximum over
+/// `[x − n, x] × [y − n, y]`. Both are separable (the clipped window is a product), and each
+/// 1-D pass is built by doubling the window, every step the minimum of two shifted rows.
 fn open_shift_free(mask: &GrayImage, k: u8, iterations: usize) -> GrayImage {
-    let kernel = GrayImage::from_pixel(u32::from(k), u32::from(k), Luma([255]));
-    let erode_mask = Mask::from_image(&kernel, 0, 0);
-    let dilate_mask = Mask::from_image(&kernel, k - 1, k - 1);
+    let n = (usize::from(k.max(1)) - 1) * iterations;
     let mut out = mask.clone();
-    for _ in 0..iterations {
-        out = grayscale_erode(&out, &erode_mask);
-    }
-    for _ in 0..iterations {
-        out = grayscale_dilate(&out, &dilate_mask);
-    }
+    let (w, h) = (out.width() as usize, out.height() as usize);
+    window_pass(out.as_mut(), w, h, n, true, u8::min);
+    window_pass(out.as_mut(), w, h, n, false, u8::max);
     out
+}
+
+/// Replaces every pixel of the `w × h` image `img` by `op` over the window of `n + 1` pixels
+/// in both directions, forward (`[x, x + n]`) or backward (`[x − n, x]`), clipped to the image.
+///
+/// Each doubling step is one pass over the whole image against a copy of it shifted by `s`
+/// pixels (along a row) or `s` rows (down the columns), so the loop is long enough to run
+/// vector-wide; along a row, the `s` pixels at each row's clipped end then take back their
+/// old value (their window does not reach into the next row).
+fn window_pass(img: &mut [u8], w: usize, h: usize, n: usize, forward: bool, op: impl Fn(u8, u8) -> u8 + Copy) {
+    if n == 0 || w == 0 || h == 0 {
+        return;
+    }
+    let len = n + 1;
+    let mut old = img.to_vec();
+    for along_rows in [true, false] {
+        let mut span = 1;
+        while span < len {
+            let s = if 2 * span <= len { span } else { len - span };
+            if along_rows {
+                if s < w {
+                    shifted_op(img, &mut old, s, forward, op);
+                    // The ends the shifted pass reached across: their window is clipped here.
+                    for (row, was) in img.chunks_exact_mut(w).zip(old.chunks_exact(w)) {
+                        let end = if forward { w - s..w } else { 0..s };
+                        row[end.clone()].copy_from_slice(&was[end]);
+                    }
+                }
+            } else if s < h {
+                shifted_op(img, &mut old, s * w, forward, op);
+            }
+            span += s;
+        }
+    }
+}
+
+/// `img[i] = op(img[i], img[i ± shift])` over the whole slice, from a copy kept in `old`.
+fn shifted_op(img: &mut [u8], old: &mut [u8], shift: usize, forward: bool, op: impl Fn(u8, u8) -> u8) {
+    let total = img.len();
+    if shift >= total {
+        return;
+    }
+    old.copy_from_slice(img);
+    if forward {
+        img[..total - shift].iter_mut().zip(&old[shift..]).for_each(|(a, &b)| *a = op(*a, b));
+    } else {
+        img[shift..].iter_mut().zip(&old[..total - shift]).for_each(|(a, &b)| *a = op(*a, b));
+    }
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
@@ -372,11 +445,12 @@ impl Regions {
     /// The regions of the opened mask; `None` when it holds no foreground pixel.
     fn of(opened: &Crop) -> Option<Self> {
         let (w, h) = opened.frame;
+        let cw = opened.img.width() as usize;
         let mut bbox: Option<(u32, u32, u32, u32)> = None;
-        for (x, y, px) in opened.img.enumerate_pixels() {
-            if px[0] > 0 {
-                let (x, y) = (x + opened.origin.0, y + opened.origin.1);
-                bbox = Some(bbox.map_or((x, y, x, y), |(x0, y0, x1, y1)| (x0.min(x), y0.min(y), x1.max(x), y1.max(y))));
+        for (y, row) in opened.img.as_raw().chunks_exact(cw).enumerate() {
+            if let (Some(first), Some(last)) = (first_set(row), last_set(row)) {
+                let (y, x0, x1) = (y as u32 + opened.origin.1, first as u32 + opened.origin.0, last as u32 + opened.origin.0);
+                bbox = Some(bbox.map_or((x0, y, x1, y), |(bx0, by0, bx1, _)| (bx0.min(x0), by0, bx1.max(x1), y)));
             }
         }
         let (x0, y0, x1, y1) = bbox?;
@@ -391,27 +465,29 @@ impl Regions {
         } else {
             image::imageops::crop_imm(&opened.full(), ox, oy, ex - ox + 1, ey - oy + 1).to_image()
         };
-        let labels = connected_components(&crop, Connectivity::Eight, Luma([0u8]));
+        let (labels, runs) = label_runs(&crop);
         let contours = find_contours::<i32>(&crop);
-        let n_labels = labels.pixels().map(|l| l[0]).max().unwrap_or(0) as usize;
-        let mut moments = vec![[0.0f64; 6]; n_labels + 1];
+        let n_labels = runs.iter().map(|r| r.label).max().unwrap_or(0) as usize;
+        // Each run's pixel moments in closed form, in integers (exact, as the per-pixel sums
+        // in f64 are below 2⁵³).
+        let mut sums = vec![[0u64; 6]; n_labels + 1];
         let mut touching = vec![false; n_labels + 1];
-        for (cx, cy, l) in labels.enumerate_pixels() {
-            let l = l[0] as usize;
-            if l == 0 {
-                continue;
-            }
-            let (x, y) = (cx + ox, cy + oy);
-            let (fx, fy) = (f64::from(x), f64::from(y));
-            let m = &mut moments[l];
-            m[0] += 1.0;
-            m[1] += fx;
-            m[2] += fy;
-            m[3] += fx * fx;
-            m[4] += fy * fy;
-            m[5] += fx * fy;
-            touching[l] |= x == 0 || y == 0 || x == w - 1 || y == h - 1;
+        for r in &runs {
+            let (y, a, b) = (u64::from(r.y + oy), u64::from(r.x0 + ox), u64::from(r.x1 + ox));
+            let n = b - a + 1;
+            let sx = (a + b) * n / 2;
+            let sq = |m: u64| m * (m + 1) * (2 * m + 1) / 6;
+            let sxx = sq(b) - if a == 0 { 0 } else { sq(a - 1) };
+            let m = &mut sums[r.label as usize];
+            m[0] += n;
+            m[1] += sx;
+            m[2] += y * n;
+            m[3] += sxx;
+            m[4] += y * y * n;
+            m[5] += y * sx;
+            touching[r.label as usize] |= a == 0 || y == 0 || b == u64::from(w - 1) || y == u64::from(h - 1);
         }
+        let moments = sums.iter().map(|m| m.map(|v| v as f64)).collect();
         Some(Self { labels, contours, origin: (ox, oy), moments, touching })
     }
 
@@ -439,6 +515,72 @@ impl Regions {
             .find(|c| self.labels.get_pixel(c.points[0].x as u32, c.points[0].y as u32)[0] == label)?;
         Some(imageproc::geometry::contour_area(&c.points).abs())
     }
+}
+
+/// A row's run of foreground pixels `x0..=x1` and the region it belongs to.
+struct Run {
+    y: u32,
+    x0: u32,
+    x1: u32,
+    label: u32,
+}
+
+/// The 8-connected regions of a mask's non-zero pixels, found run by run (a run touches a run
+/// of the row above when their extents overlap or meet diagonally), labelled 1, 2, … in the
+/// raster order of their first pixel, as imageproc's `connected_components` labels a binary
+/// mask (the tests compare the two): the label image and the runs.
+fn label_runs(mask: &GrayImage) -> (image::ImageBuffer<Luma<u32>, Vec<u32>>, Vec<Run>) {
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let mut runs: Vec<Run> = Vec::new();
+    let mut parent: Vec<u32> = Vec::new();
+    fn root(parent: &mut [u32], mut i: u32) -> u32 {
+        while parent[i as usize] != i {
+            let up = parent[parent[i as usize] as usize];
+            parent[i as usize] = up;
+            i = up;
+        }
+        i
+    }
+    let mut above = 0..0;
+    for (y, row) in mask.as_raw().chunks_exact(w.max(1)).enumerate().take(h) {
+        let start = runs.len();
+        let mut x = 0;
+        while let Some(first) = first_set(&row[x..]) {
+            let x0 = x + first;
+            let x1 = row[x0..].iter().position(|&b| b == 0).map_or(w, |n| x0 + n) - 1;
+            let id = runs.len() as u32;
+            parent.push(id);
+            // The runs above that this one touches: they overlap [x0 − 1, x1 + 1].
+            for j in above.clone() {
+                let r: &Run = &runs[j];
+                if r.x1 as usize + 1 >= x0 && r.x0 as usize <= x1 + 1 {
+                    let (a, b) = (root(&mut parent, id), root(&mut parent, j as u32));
+                    parent[a.max(b) as usize] = a.min(b);
+                }
+            }
+            runs.push(Run { y: y as u32, x0: x0 as u32, x1: x1 as u32, label: 0 });
+            x = x1 + 1;
+            if x >= w {
+                break;
+            }
+        }
+        above = start..runs.len();
+    }
+    // Labels in the order each region's first run appears (runs are in raster order).
+    let mut label_of_root = vec![0u32; runs.len()];
+    let mut next = 0;
+    let mut labels = image::ImageBuffer::<Luma<u32>, Vec<u32>>::new(w as u32, h as u32);
+    for (i, run) in runs.iter_mut().enumerate() {
+        let r = root(&mut parent, i as u32) as usize;
+        if label_of_root[r] == 0 {
+            next += 1;
+            label_of_root[r] = next;
+        }
+        run.label = label_of_root[r];
+        let at = run.y as usize * w;
+        labels.as_mut()[at + run.x0 as usize..=at + run.x1 as usize].fill(run.label);
+    }
+    (labels, runs)
 }
 
 /// The centroid `a` and principal axis angle of a region from its moments (the major
@@ -713,6 +855,97 @@ mod tests {
         let mut obj = table();
         draw_box(&mut obj, [300.0, 250.0], 0.0, 140.0, 60.0, 40.0);
         assert_eq!(detect(&blind, &obj, &K, &p), Err(VisionError::NoObject));
+    }
+
+    /// The opening as imageproc computes it, one k×k erosion or dilation at a time.
+    fn imageproc_opening(mask: &GrayImage, k: u8, iterations: usize) -> GrayImage {
+        use imageproc::morphology::{Mask, grayscale_dilate, grayscale_erode};
+        let kernel = GrayImage::from_pixel(u32::from(k), u32::from(k), Luma([255]));
+        let (erode, dilate) = (Mask::from_image(&kernel, 0, 0), Mask::from_image(&kernel, k - 1, k - 1));
+        let mut out = mask.clone();
+        for _ in 0..iterations {
+            out = grayscale_erode(&out, &erode);
+        }
+        for _ in 0..iterations {
+            out = grayscale_dilate(&out, &dilate);
+        }
+        out
+    }
+
+    #[test]
+    fn the_separable_opening_equals_imageprocs_iterated_one() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for case in 0..300 {
+            let (w, h) = (rng.random_range(1..70u32), rng.random_range(1..70u32));
+            let (k, iterations) = (rng.random_range(1..=4u8), rng.random_range(0..=6usize));
+            // Binary masks of several densities (what the pipeline opens) and grey levels.
+            let density = rng.random::<f64>();
+            let grey = case % 5 == 0;
+            let img = GrayImage::from_fn(w, h, |_, _| {
+                Luma([if grey {
+                    rng.random()
+                } else if rng.random::<f64>() < density {
+                    255
+                } else {
+                    0
+                }])
+            });
+            assert_eq!(open_shift_free(&img, k, iterations), imageproc_opening(&img, k, iterations), "case {case}: {w}×{h}, k {k}, {iterations} iterations");
+        }
+    }
+
+    #[test]
+    fn the_run_labelling_equals_imageprocs_connected_components() {
+        use imageproc::region_labelling::{Connectivity, connected_components};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        for case in 0..400 {
+            let (w, h) = (rng.random_range(1..60u32), rng.random_range(1..60u32));
+            let density = rng.random::<f64>();
+            let mask = GrayImage::from_fn(w, h, |_, _| Luma([if rng.random::<f64>() < density { 255 } else { 0 }]));
+            let (labels, runs) = label_runs(&mask);
+            assert_eq!(labels, connected_components(&mask, Connectivity::Eight, Luma([0u8])), "case {case}: {w}×{h}, density {density:.2}");
+            assert_eq!(runs.iter().map(|r| r.x1 - r.x0 + 1).sum::<u32>() as usize, mask.pixels().filter(|p| p[0] > 0).count());
+            // The regions' moments and border flags in closed form against pixel by pixel, the
+            // mask placed at an offset in a larger frame (or at its corner).
+            let (ox, oy) = if case % 3 == 0 { (0, 0) } else { (rng.random_range(0..50u32), rng.random_range(0..50u32)) };
+            let frame = (ox + w + rng.random_range(0..3u32), oy + h + rng.random_range(0..3u32));
+            let Some(regions) = Regions::of(&Crop { img: mask.clone(), origin: (ox, oy), frame }) else {
+                assert!(runs.is_empty());
+                continue;
+            };
+            let mut moments = vec![[0.0f64; 6]; regions.moments.len()];
+            let mut touching = vec![false; regions.moments.len()];
+            for (x, y, l) in connected_components(&mask, Connectivity::Eight, Luma([0u8])).enumerate_pixels() {
+                let (x, y, l) = (x + ox, y + oy, l[0] as usize);
+                if l > 0 {
+                    let (fx, fy) = (f64::from(x), f64::from(y));
+                    let m = &mut moments[l];
+                    m[0] += 1.0;
+                    m[1] += fx;
+                    m[2] += fy;
+                    m[3] += fx * fx;
+                    m[4] += fy * fy;
+                    m[5] += fx * fy;
+                    touching[l] |= x == 0 || y == 0 || x == frame.0 - 1 || y == frame.1 - 1;
+                }
+            }
+            assert_eq!(regions.moments, moments, "case {case}");
+            assert_eq!(regions.touching, touching, "case {case}");
+        }
+    }
+
+    #[test]
+    fn the_first_and_last_set_bytes_are_found_in_every_block() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..2000 {
+            let len = rng.random_range(1..200usize);
+            let mut v = vec![0u8; len];
+            for _ in 0..rng.random_range(0..4) {
+                v[rng.random_range(0..len)] = rng.random_range(1..=255);
+            }
+            assert_eq!(first_set(&v), v.iter().position(|&b| b != 0), "{v:?}");
+            assert_eq!(last_set(&v), v.iter().rposition(|&b| b != 0), "{v:?}");
+        }
     }
 
     #[test]

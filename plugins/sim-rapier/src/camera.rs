@@ -70,6 +70,7 @@ impl LyingObject {
 
     /// Smallest ray parameter `t > 0` where the ray along `d` from the origin of `rays`
     /// ([`LyingObject::rays_from`]) meets the object.
+    #[inline(always)]
     fn intersect(&self, (o, f): (V3, [V3; 3]), d: V3) -> Option<f64> {
         let d = [dot(d, f[0]), dot(d, f[1]), dot(d, f[2])];
         // The caps of a cylinder and the ends of a capsule lie inside the infinite cylinder about
@@ -351,11 +352,9 @@ impl DepthCamera {
             .then(|| (clamp(u0.floor() - 1.0, w), clamp(v0.floor() - 1.0, h), clamp(u1.ceil() + 1.0, w), clamp(v1.ceil() + 1.0, h)))
     }
 
-    /// Exact z-depths inside `bx` (row-major, the box's own width): the plane, with the object
-    /// in front of it where a ray meets it.
-    fn render_box(&self, c: &LyingObject, (u0, v0, u1, v1): (usize, usize, usize, usize)) -> Vec<f64> {
-        let bw = u1 - u0 + 1;
-        let mut out = Vec::with_capacity(bw * (v1 - v0 + 1));
+    /// Every ray inside `bx` (row-major): `each(d, t)` with its direction and where it meets
+    /// the object (`None`: it does not).
+    fn cast_box(&self, c: &LyingObject, (u0, v0, u1, v1): (usize, usize, usize, usize), mut each: impl FnMut(V3, Option<f64>)) {
         let rays = c.rays_from(self.origin);
         let k = &self.spec.intrinsics;
         // `ray`'s arithmetic, its two image coordinates computed once per column and row.
@@ -365,10 +364,29 @@ impl DepthCamera {
             let b = (v as f64 - k.cy) / k.fy;
             for &a in &columns {
                 let d = [x[0] * a + y[0] * b + z[0], x[1] * a + y[1] * b + z[1], x[2] * a + y[2] * b + z[2]];
-                let plane = self.plane_depth(d);
-                out.push(c.intersect(rays, d).map_or(plane, |t| plane.min(t)));
+                each(d, c.intersect(rays, d));
             }
         }
+    }
+
+    /// Exact z-depths inside `bx` (row-major, the box's own width): the plane, with the object
+    /// in front of it where a ray meets it.
+    fn render_box(&self, c: &LyingObject, bx: (usize, usize, usize, usize)) -> Vec<f64> {
+        let mut out = Vec::with_capacity((bx.2 - bx.0 + 1) * (bx.3 - bx.1 + 1));
+        self.cast_box(c, bx, |d, t| {
+            let plane = self.plane_depth(d);
+            out.push(t.map_or(plane, |t| plane.min(t)));
+        });
+        out
+    }
+
+    /// The object's z-depths inside `bx` in `f32` (infinite where a ray misses it): over the
+    /// cached plane, `plane.min(t)` is [`DepthCamera::render_box`]'s depth rounded to `f32`
+    /// (rounding is monotone, and the cache holds the same rays' plane depths rounded), without
+    /// the plane's division per pixel.
+    fn object_depths(&self, c: &LyingObject, bx: (usize, usize, usize, usize)) -> Vec<f32> {
+        let mut out = Vec::with_capacity((bx.2 - bx.0 + 1) * (bx.3 - bx.1 + 1));
+        self.cast_box(c, bx, |_, t| out.push(t.map_or(f32::INFINITY, |t| t as f32)));
         out
     }
 
@@ -396,7 +414,7 @@ impl DepthCamera {
         let keys = FrameKeys::new(rng.next_u64());
         let (w, h) = (self.spec.width, self.spec.height);
         let s = &self.spec;
-        let boxed = object.and_then(|c| self.object_box(c).map(|b| (self.render_box(c, b), b)));
+        let boxed = object.and_then(|c| self.object_box(c).map(|b| (self.object_depths(c, b), b)));
         let mut out = DepthImage::filled(w, h, 0);
         let (noise, range) = (s.noise_at_1m_m as f32, [s.min_range_m as f32, s.max_range_m as f32]);
         let mut z_row = vec![0.0f32; w];
@@ -411,7 +429,7 @@ impl DepthCamera {
                 let bw = u1 - u0 + 1;
                 z_row.copy_from_slice(plane);
                 for (z, &t) in z_row[u0..=u1].iter_mut().zip(&local[(v - v0) * bw..(v - v0 + 1) * bw]) {
-                    *z = t as f32;
+                    *z = z.min(t);
                 }
                 (u0.max(1), u1.min(w - 2))
             });
@@ -582,6 +600,43 @@ mod tests {
                 noisy_row_avx2(&mut avx2, &z, 300_000, [0x1234_5678, 0x9abc_def0], 0.0042, [0.3, 10.0])
             };
             assert_eq!(avx2, portable);
+        }
+    }
+
+    #[test]
+    fn the_object_over_the_cached_plane_is_the_exact_depth_in_f32() {
+        // Three shapes at poses half out of view, tilted cameras: what `render` starts from
+        // is `render_exact` rounded to f32, pixel for pixel.
+        for (model, height) in [(CameraModel::RealSenseD435, 0.5), (CameraModel::RealSenseD435, 0.35), (CameraModel::AsusXtion, 0.9)] {
+            let cam =
+                DepthCamera::new(&CameraConfig { model, position_m: vec![0.05, -0.02, height], look_at_m: vec![0.0, 0.01, 0.0], source: Default::default() });
+            let shapes = [
+                FoodShape::Cylinder { radius_m: 0.035, length_m: 0.14 },
+                FoodShape::Capsule { radius_m: 0.02, length_m: 0.2 },
+                FoodShape::Ellipsoid { length_m: 0.1, width_m: 0.08, height_m: 0.06 },
+            ];
+            for (i, shape) in shapes.iter().enumerate() {
+                for (x, yaw) in [(0.0, 0.3), (0.2, -1.1), (-0.31, 2.0)] {
+                    let obj = LyingObject::on_support(shape, x, 0.01 * i as f64, yaw);
+                    let Some(bx) = cam.object_box(&obj) else { continue };
+                    let (u0, v0, u1, v1) = bx;
+                    let bw = u1 - u0 + 1;
+                    // Ray by ray, without the eight-wide prefilter.
+                    let exact: Vec<f64> = (v0..=v1)
+                        .flat_map(|v| (u0..=u1).map(move |u| (u, v)))
+                        .map(|(u, v)| {
+                            let d = cam.ray(u as f64, v as f64);
+                            let plane = cam.plane_depth(d);
+                            obj.intersect(obj.rays_from(cam.origin), d).map_or(plane, |t| plane.min(t))
+                        })
+                        .collect();
+                    assert_eq!(exact, cam.render_box(&obj, bx));
+                    for (j, (&t, &e)) in cam.object_depths(&obj, bx).iter().zip(&exact).enumerate() {
+                        let plane = cam.plane[(v0 + j / bw) * cam.spec.width + u0 + j % bw];
+                        assert_eq!(plane.min(t).to_bits(), (e as f32).to_bits(), "{model:?} {shape:?} at x {x}, pixel {j} of the box");
+                    }
+                }
+            }
         }
     }
 }
