@@ -286,7 +286,8 @@ fn stage_images(reference: &DepthImage, object: &DepthImage, p: &VisionParams) -
     // threshold closer, in arithmetic that vectorises), kept for the rows that hold some, and
     // the foreground's bounding box from those rows' ends.
     let mut row = vec![0u8; w];
-    let mut rows: Vec<(usize, Vec<u8>)> = Vec::new();
+    // The rows that hold foreground: their indices, and their masks one after the other.
+    let (mut rows, mut kept) = (Vec::<usize>::new(), Vec::<u8>::new());
     let mut bbox: Option<(usize, usize, usize, usize)> = None;
     for (y, (rr, or)) in reference.data.chunks_exact(w).zip(object.data.chunks_exact(w)).enumerate() {
         let mut any = 0u8;
@@ -299,7 +300,8 @@ fn stage_images(reference: &DepthImage, object: &DepthImage, p: &VisionParams) -
         }
         let (first, last) = (first_set(&row).unwrap_or(0), last_set(&row).unwrap_or(w - 1));
         bbox = Some(bbox.map_or((first, y, last, y), |(x0, y0, x1, _)| (x0.min(first), y0, x1.max(last), y)));
-        rows.push((y, std::mem::replace(&mut row, vec![0u8; w])));
+        rows.push(y);
+        kept.extend_from_slice(&row);
     }
     let Some((x0, y0, x1, y1)) = bbox else { return Stages { threshold: None, opened: None } };
     let (k, iterations) = (p.kernel_px.max(1), p.open_iterations);
@@ -308,7 +310,7 @@ fn stage_images(reference: &DepthImage, object: &DepthImage, p: &VisionParams) -
     let (cx1, cy1) = ((x1 + margin).min(w - 1), (y1 + margin).min(h - 1));
     let cw = cx1 - cx0 + 1;
     let mut threshold = GrayImage::new(cw as u32, (cy1 - cy0 + 1) as u32);
-    for (y, mask) in &rows {
+    for (&y, mask) in rows.iter().zip(kept.chunks_exact(w)) {
         let at = (y - cy0) * cw;
         threshold.as_mut()[at..at + cw].copy_from_slice(&mask[cx0..=cx1]);
     }

@@ -621,7 +621,7 @@ mod tests {
                     let Some(bx) = cam.object_box(&obj) else { continue };
                     let (u0, v0, u1, v1) = bx;
                     let bw = u1 - u0 + 1;
-                    // Ray by ray, without the eight-wide prefilter.
+                    // Ray by ray, as `ray` and `intersect` compute each on its own.
                     let exact: Vec<f64> = (v0..=v1)
                         .flat_map(|v| (u0..=u1).map(move |u| (u, v)))
                         .map(|(u, v)| {
