@@ -210,7 +210,7 @@ fn build_cell(scene: Arc<Scene>, feed: FoodFeed, policies: Vec<ForcePolicy>, rol
 
 /// Runs ticks until every episode is done; `on_episode` sees each finished row.
 pub fn run_cell(app: &mut App, on_episode: impl FnMut(&EpisodeRecord)) -> Vec<EpisodeRecord> {
-    run_cell_checkpointed(app, on_episode, |_| {})
+    snapshot::run_cell_with(app, on_episode, None)
 }
 
 /// The hand entity's state after a tick, read in one call: what tools, tests and Python look

@@ -81,7 +81,17 @@ pub fn restore(app: &mut App, snap: &CellSnapshot) {
 
 /// [`run_cell`](super::run_cell), calling `checkpoint` with a snapshot after every finished episode (on the
 /// idle tick that follows it) and once at the end.
-pub fn run_cell_checkpointed(app: &mut App, mut on_episode: impl FnMut(&EpisodeRecord), mut checkpoint: impl FnMut(&CellSnapshot)) -> Vec<EpisodeRecord> {
+pub fn run_cell_checkpointed(app: &mut App, on_episode: impl FnMut(&EpisodeRecord), mut checkpoint: impl FnMut(&CellSnapshot)) -> Vec<EpisodeRecord> {
+    run_cell_with(app, on_episode, Some(&mut checkpoint))
+}
+
+/// The tick loop of [`run_cell`](super::run_cell) and [`run_cell_checkpointed`]: a snapshot (a
+/// copy of every record and policy) is taken only when there is a `checkpoint` to hand it to.
+pub(super) fn run_cell_with(
+    app: &mut App,
+    mut on_episode: impl FnMut(&EpisodeRecord),
+    mut checkpoint: Option<&mut dyn FnMut(&CellSnapshot)>,
+) -> Vec<EpisodeRecord> {
     let mut seen = app.world().resource::<EpisodeLog>().records.len();
     let mut saved = seen;
     loop {
@@ -94,7 +104,8 @@ pub fn run_cell_checkpointed(app: &mut App, mut on_episode: impl FnMut(&EpisodeR
             on_episode(r);
         }
         seen = log.records.len();
-        if (seen > saved || app.world().resource::<EpisodeState>().done)
+        if let Some(checkpoint) = checkpoint.as_mut()
+            && (seen > saved || app.world().resource::<EpisodeState>().done)
             && let Some(snap) = snapshot(app)
         {
             saved = snap.records.len();

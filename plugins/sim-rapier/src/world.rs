@@ -112,6 +112,19 @@ fn joint_angle(world: &PhysicsWorld, s: &Servo) -> (f32, f32) {
     (angle + s.q_offset, (c.angvel() - p.angvel()).dot(axis))
 }
 
+/// Within this angle of a stop (rad), plus twice what the joint turns in a step at its present
+/// rate, a joint's limit row goes to the solver: no finger closes or opens that far in one step
+/// (1/60 s) without its rate saying so, so the row is there before the stop can be reached.
+const STOP_MARGIN_RAD: f32 = 0.1;
+
+/// Whether a joint at angle `q` turning at `rate` could reach a stop of `[lower, upper]` within
+/// a step of `dt`.
+fn near_stop(q: f32, rate: f32, dt: f32, lower: f32, upper: f32) -> bool {
+    let reach = STOP_MARGIN_RAD + 2.0 * rate.abs() * dt;
+    // A non-finite state keeps the stops (and lets rapier's quarantine see it).
+    !(q - lower > reach && upper - q > reach)
+}
+
 /// A pad collider and its texel geometry.
 #[derive(Debug, Clone)]
 struct Pad {
@@ -170,6 +183,9 @@ pub struct SimWorld {
     soft_error: Option<String>,
     /// The palm's pose at the end of each sub-step of the coming tick, when an arm carries it.
     palm_targets: Vec<Pose>,
+    /// Every joint's limit row to the solver every step, not only near a stop (what the near-stop
+    /// rule must give the same results as; tests).
+    all_stop_rows: bool,
 }
 
 /// The crate's colliders: they touch the food only.
@@ -205,6 +221,7 @@ impl SimWorld {
             soft: None,
             soft_error: None,
             palm_targets: Vec::new(),
+            all_stop_rows: false,
         };
         sim.sync_collider_poses();
         if let Some(food) = food {
@@ -578,7 +595,7 @@ impl SimWorld {
             self.world.integration_parameters.num_solver_iterations =
                 if touching { self.settings.solver_iterations } else { self.settings.free_solver_iterations.clamp(1, self.settings.solver_iterations.max(1)) };
             for s in &mut self.servos {
-                let (q, _) = joint_angle(&self.world, s);
+                let (q, rate) = joint_angle(&self.world, s);
                 // A joint told to stay put holds like the SDH's self-locking gears: stiffer and
                 // with the holding torque, so a finger is not folded back by its own distal
                 // motor's reaction.
@@ -601,9 +618,15 @@ impl SimWorld {
                     }
                 };
                 s.reference = reference;
+                // The mechanical stops: rapier builds, linearises and solves a limit row for every
+                // sub-step whatever the angle, and inside the limits that row is bounded to zero
+                // impulse (it acts once the angle is past a stop), so it is handed to the solver
+                // only within reach of a stop this step (README "The fourth round").
+                let near_stop = self.all_stop_rows || near_stop(q, rate, dt, s.lower, s.upper);
                 if let Some(j) = self.world.impulse_joints.get_mut(s.handle, true) {
                     j.data.set_motor(JointAxis::AngX, reference - s.q_offset, target_vel, k, d);
                     j.data.set_motor_max_force(JointAxis::AngX, max_torque);
+                    j.data.limit_axes.set(JointAxesMask::ANG_X, near_stop);
                 }
             }
             match (&self.soft, self.object) {
@@ -913,6 +936,55 @@ mod tests {
         let firm = samples.iter().filter(|s| s.0 > 10.0).map(|s| s.1).max();
         let (Some(light), Some(firm)) = (light, firm) else { panic!("no light and firm samples: {samples:?}") };
         assert!(firm > light, "loaded texels: {light} under a light touch, {firm} under a firm one");
+    }
+
+    #[test]
+    fn the_stops_go_to_the_solver_near_them_only_and_nothing_moves_for_it() {
+        let sample = lettuce();
+        let mut lean = SimWorld::build(&model(), &SimSettings::default(), 30.0, &PRE, Some(&sample));
+        let mut full = SimWorld::build(&model(), &SimSettings::default(), 30.0, &PRE, Some(&sample));
+        full.all_stop_rows = true;
+        // Squeeze the object, then drive the proximal joints onto their lower stops (opening)
+        // and the distal ones onto their upper stops.
+        let squeeze = closing_command();
+        let mut onto_stops = squeeze;
+        for (j, stop) in [(3, -FRAC_PI_2), (5, -FRAC_PI_2), (4, FRAC_PI_2), (6, FRAC_PI_2)] {
+            onto_stops[j] = JointMode::Position { position_rad: stop };
+        }
+        let mut closest = f64::INFINITY;
+        for tick in 0..240 {
+            let cmd = if tick < 60 { &squeeze } else { &onto_stops };
+            lean.command(cmd);
+            full.command(cmd);
+            lean.step_tick();
+            full.step_tick();
+            let (q, v) = lean.joint_state();
+            let (fq, fv) = full.joint_state();
+            assert_eq!((q.map(f64::to_bits), v.map(f64::to_bits)), (fq.map(f64::to_bits), fv.map(f64::to_bits)), "tick {tick}: the joints moved apart");
+            for pad in 0..NUM_PADS {
+                assert_eq!(lean.pad_force_n(pad).to_bits(), full.pad_force_n(pad).to_bits(), "tick {tick}: pad {pad}'s force");
+            }
+            for j in [3, 4, 5, 6] {
+                closest = closest.min(FRAC_PI_2 - q[j].abs());
+            }
+            // A stop holds: no joint goes past one by more than the solver's give.
+            assert!(q.iter().all(|a| a.abs() <= FRAC_PI_2 + 0.01), "tick {tick}: past a stop: {q:?}");
+        }
+        // The joints did come within the margin, so the rows were handed over and taken back.
+        assert!(closest < f64::from(STOP_MARGIN_RAD) / 4.0, "no joint came near its stop (closest {closest} rad)");
+    }
+
+    #[test]
+    fn a_joint_turning_fast_keeps_its_stop_from_further_away() {
+        let dt = 1.0 / 60.0;
+        assert!(!near_stop(0.0, 0.0, dt, -1.0, 1.0));
+        assert!(near_stop(0.95, 0.0, dt, -1.0, 1.0));
+        assert!(near_stop(-0.95, 0.0, dt, -1.0, 1.0));
+        // 0.3 rad from the stop, at 9 rad/s: 0.1 + 2 · 0.15 rad of reach.
+        assert!(!near_stop(0.7, 0.0, dt, -1.0, 1.0));
+        assert!(near_stop(0.7, 9.0, dt, -1.0, 1.0));
+        assert!(near_stop(f32::NAN, 0.0, dt, -1.0, 1.0));
+        assert!(near_stop(0.0, f32::NAN, dt, -1.0, 1.0));
     }
 
     /// The closing phase's command: the proximal joints close at 0.4 rad/s, the distal ones
