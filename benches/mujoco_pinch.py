@@ -3,7 +3,8 @@
 
     python3 benches/mujoco_pinch.py [--episodes 100] [--mujoco-seconds 600]
 
-Needs `pip install mujoco` (any 3.x or 4.x) and `cargo build --release` first.
+Needs `pip install mujoco` (any 3.x or 4.x) and `cargo build --release` first; uses
+target/release/liftcell, or $LIFTCELL_BIN (to compare two builds in the same minutes).
 
 liftcell's figure is the thesis scene's whole cell: vision, 60 Hz physics, texel sensing and
 the learner. It is measured as `wall_s / simulated_s` of one roll-out
@@ -84,7 +85,7 @@ def mujoco_ms_per_simulated_s(seconds: float, hz: float) -> tuple[float, float]:
 
 
 def liftcell_ms_per_simulated_s(episodes: int) -> float:
-    binary = ROOT / "target" / "release" / "liftcell"
+    binary = Path(os.environ.get("LIFTCELL_BIN", ROOT / "target" / "release" / "liftcell"))
     if not binary.exists():
         sys.exit(f"{binary}: build it first (cargo build --release)")
     with tempfile.TemporaryDirectory() as out:
