@@ -326,7 +326,7 @@ fn a_snapshot_restored_into_a_fresh_cell_continues_the_roll_out_exactly() {
         |_| {},
         |snap| {
             if snap.records.len() == 2 && taken.is_none() {
-                taken = Some(serde_json::to_string(snap).unwrap());
+                taken = Some(serde_json::to_string(&snap).unwrap());
             }
         },
     );

@@ -441,13 +441,28 @@ fn resume_refuses_stale_or_inconsistent_checkpoints() {
     let out = run("2", true);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no learner"), "{}", String::from_utf8_lossy(&out.stderr));
-    let mut duplicated = original.clone();
-    let first = duplicated["snapshot"]["records"][0].clone();
-    duplicated["snapshot"]["records"][1] = first;
-    std::fs::write(&path, duplicated.to_string()).unwrap();
+    std::fs::write(&path, original.to_string()).unwrap();
+    // The records are in the log beside it, one line each, the checkpoint counting them.
+    assert_eq!(original["records_logged"], 3, "{original}");
+    let log_path = dir.join("checkpoints/rollout-0.records.jsonl");
+    let log = std::fs::read_to_string(&log_path).unwrap();
+    let lines: Vec<&str> = log.lines().collect();
+    assert_eq!(lines.len(), 3);
+    std::fs::write(&log_path, format!("{}\n{}\n{}\n", lines[0], lines[0], lines[2])).unwrap();
     let out = run("2", true);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("inconsistent checkpoint"), "{}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("inconsistent checkpoint") && err.contains("record 1 is episode 0"), "{err}");
+    std::fs::write(&log_path, format!("{}\n{}\n", lines[0], lines[1])).unwrap();
+    let out = run("2", true);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("counts 3 episode records, the log holds 2"), "{err}");
+    // Lines past the count (a crash between the log and the checkpoint) are left out.
+    std::fs::write(&log_path, format!("{log}{{\"half a rec")).unwrap();
+    let out = run("2", true);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(std::fs::read_to_string(&log_path).unwrap(), log, "the log is rewritten to the records the run stands on");
 }
 
 /// Values `check` used to accept, and flags the commands used to take, that then

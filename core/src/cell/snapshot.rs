@@ -81,7 +81,7 @@ pub fn restore(app: &mut App, snap: &CellSnapshot) {
 
 /// [`run_cell`](super::run_cell), calling `checkpoint` with a snapshot after every finished episode (on the
 /// idle tick that follows it) and once at the end.
-pub fn run_cell_checkpointed(app: &mut App, on_episode: impl FnMut(&EpisodeRecord), mut checkpoint: impl FnMut(&CellSnapshot)) -> Vec<EpisodeRecord> {
+pub fn run_cell_checkpointed(app: &mut App, on_episode: impl FnMut(&EpisodeRecord), mut checkpoint: impl FnMut(CellSnapshot)) -> Vec<EpisodeRecord> {
     run_cell_with(app, on_episode, Some(&mut checkpoint))
 }
 
@@ -90,7 +90,7 @@ pub fn run_cell_checkpointed(app: &mut App, on_episode: impl FnMut(&EpisodeRecor
 pub(super) fn run_cell_with(
     app: &mut App,
     mut on_episode: impl FnMut(&EpisodeRecord),
-    mut checkpoint: Option<&mut dyn FnMut(&CellSnapshot)>,
+    mut checkpoint: Option<&mut dyn FnMut(CellSnapshot)>,
 ) -> Vec<EpisodeRecord> {
     let mut seen = app.world().resource::<EpisodeLog>().records.len();
     let mut saved = seen;
@@ -109,7 +109,7 @@ pub(super) fn run_cell_with(
             && let Some(snap) = snapshot(app)
         {
             saved = snap.records.len();
-            checkpoint(&snap);
+            checkpoint(snap);
         }
     }
     std::mem::take(&mut app.world_mut().resource_mut::<EpisodeLog>().records)

@@ -21,7 +21,7 @@ pub use metrics::*;
 pub use min_force::*;
 
 use crate::error::StudyError;
-use checkpoint::{CheckpointFile, read_checkpoint, write_checkpoint};
+use checkpoint::{RecordLog, read_checkpoint, write_checkpoint};
 use liftcell_core::backend::BackendInstaller;
 use liftcell_core::cell::{CellBuilder, FoodFeed, ForcePolicy, run_cell};
 use liftcell_core::episode::EpisodeRecord;
@@ -336,20 +336,26 @@ impl RolloutPlan<'_> {
             let records = match &checkpoints {
                 None => run_cell(&mut app, |_| progress(r)),
                 Some((cp, fingerprint, snaps)) => {
-                    if let Some(snap) = snaps.get(r - first).and_then(Option::as_ref) {
+                    let resumed = snaps.get(r - first).and_then(Option::as_ref);
+                    if let Some(snap) = resumed {
                         liftcell_core::cell::restore(&mut app, snap);
                         (0..snap.records.len()).for_each(|_| progress(r));
                     }
                     let path = cp.dir.join(format!("rollout-{r}.json"));
+                    let warn = |e: std::io::Error| {
+                        if !warned.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                            eprintln!("warning: cannot write checkpoint {}: {e} (the run goes on)", path.display());
+                        }
+                    };
+                    let mut log = RecordLog::start(&path, resumed.map_or(&[][..], |s| &s.records)).map_err(warn).ok();
                     liftcell_core::cell::run_cell_checkpointed(
                         &mut app,
                         |_| progress(r),
                         |snap| {
-                            let file = CheckpointFile { fingerprint: (*fingerprint).to_owned(), rollout: r, snapshot: snap.clone() };
-                            if let Err(e) = write_checkpoint(&path, &file)
-                                && !warned.swap(true, std::sync::atomic::Ordering::Relaxed)
+                            if let Some(log) = log.as_mut()
+                                && let Err(e) = write_checkpoint(&path, log, fingerprint, r, snap)
                             {
-                                eprintln!("warning: cannot write checkpoint {}: {e} (the run goes on)", path.display());
+                                warn(e);
                             }
                         },
                     )
