@@ -54,6 +54,22 @@ impl LyingObject {
         [self.axis, cross([0.0, 0.0, 1.0], self.axis), [0.0, 0.0, 1.0]]
     }
 
+    /// The corners of the object's bounding box (world), corner `i` at `±` half extent along
+    /// the frame's axes by bits 0, 1 and 2 of `i` (set: `+`).
+    fn corners(&self) -> [V3; 8] {
+        let [hl, hw, hh] = self.half_extents();
+        let f = self.frame();
+        std::array::from_fn(|i| {
+            let s = |bit: usize| if i & (1 << bit) != 0 { 1.0 } else { -1.0 };
+            let (sx, sy, sz) = (s(0), s(1), s(2));
+            [
+                self.centre[0] + sx * hl * f[0][0] + sy * hw * f[1][0] + sz * hh * f[2][0],
+                self.centre[1] + sx * hl * f[0][1] + sy * hw * f[1][1] + sz * hh * f[2][1],
+                self.centre[2] + sx * hl * f[0][2] + sy * hw * f[1][2] + sz * hh * f[2][2],
+            ]
+        })
+    }
+
     /// Half extents along the object's frame, m.
     fn half_extents(&self) -> V3 {
         let [l, w, h] = self.shape.extents_m();
@@ -241,6 +257,10 @@ impl FrameKeys {
     }
 }
 
+/// Pixels added on each side of a row's span of rays that can meet the object
+/// ([`DepthCamera::row_span`]): far more than the span's rounding.
+const SPAN_MARGIN_PX: f64 = 2.0;
+
 /// A pinhole depth camera at a pose.
 ///
 /// ```
@@ -328,23 +348,12 @@ impl DepthCamera {
     fn object_box(&self, c: &LyingObject) -> Option<(usize, usize, usize, usize)> {
         let (w, h) = (self.spec.width, self.spec.height);
         let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        let [hl, hw, hh] = c.half_extents();
-        let f = c.frame();
-        for sx in [-1.0, 1.0] {
-            for sy in [-1.0, 1.0] {
-                for sz in [-1.0, 1.0] {
-                    let p = [
-                        c.centre[0] + sx * hl * f[0][0] + sy * hw * f[1][0] + sz * hh * f[2][0],
-                        c.centre[1] + sx * hl * f[0][1] + sy * hw * f[1][1] + sz * hh * f[2][1],
-                        c.centre[2] + sx * hl * f[0][2] + sy * hw * f[1][2] + sz * hh * f[2][2],
-                    ];
-                    if let Some([pu, pv]) = self.project(p) {
-                        u0 = u0.min(pu);
-                        v0 = v0.min(pv);
-                        u1 = u1.max(pu);
-                        v1 = v1.max(pv);
-                    }
-                }
+        for p in c.corners() {
+            if let Some([pu, pv]) = self.project(p) {
+                u0 = u0.min(pu);
+                v0 = v0.min(pv);
+                u1 = u1.max(pu);
+                v1 = v1.max(pv);
             }
         }
         let clamp = |x: f64, n: usize| (x.max(0.0) as usize).min(n - 1);
@@ -359,14 +368,58 @@ impl DepthCamera {
         let k = &self.spec.intrinsics;
         // `ray`'s arithmetic, its two image coordinates computed once per column and row.
         let columns: Vec<f64> = (u0..=u1).map(|u| (u as f64 - k.cx) / k.fx).collect();
-        let [x, y, z] = self.axes;
         for v in v0..=v1 {
             let b = (v as f64 - k.cy) / k.fy;
             for &a in &columns {
-                let d = [x[0] * a + y[0] * b + z[0], x[1] * a + y[1] * b + z[1], x[2] * a + y[2] * b + z[2]];
+                let d = self.ray_at(a, b);
                 each(d, c.intersect(rays, d));
             }
         }
+    }
+
+    /// The ray through image coordinates `a = (u − cx)/fx`, `b = (v − cy)/fy` (world; `ray`'s
+    /// direction before normalising).
+    #[inline(always)]
+    fn ray_at(&self, a: f64, b: f64) -> V3 {
+        let [x, y, z] = self.axes;
+        [x[0] * a + y[0] * b + z[0], x[1] * a + y[1] * b + z[1], x[2] * a + y[2] * b + z[2]]
+    }
+
+    /// The image coordinates `a` of row `b`'s rays that can meet the object: those rays lie in
+    /// one plane through the camera, and a ray meets the object only where it crosses the
+    /// plane's cut through the object's bounding box, a convex polygon whose corners lie on
+    /// the box's edges. The least and greatest `a` of those corners (`None`: the plane misses
+    /// the box).
+    fn row_span(&self, corners: &[V3; 8], b: f64) -> Option<(f64, f64)> {
+        let [x, _, z] = self.axes;
+        let normal = cross(x, self.ray_at(0.0, b));
+        let side: [f64; 8] = std::array::from_fn(|i| dot(sub(corners[i], self.origin), normal));
+        let mut span: Option<(f64, f64)> = None;
+        let mut take = |p: V3| {
+            let q = sub(p, self.origin);
+            let depth = dot(q, z);
+            if depth > 1e-9 {
+                let a = dot(q, x) / depth;
+                span = Some(span.map_or((a, a), |(lo, hi)| (lo.min(a), hi.max(a))));
+            }
+        };
+        for i in 0..8 {
+            if side[i] == 0.0 {
+                take(corners[i]);
+            }
+            for bit in [1, 2, 4] {
+                let j = i | bit;
+                if j != i && (side[i] < 0.0) != (side[j] < 0.0) && side[i] != 0.0 && side[j] != 0.0 {
+                    let t = side[i] / (side[i] - side[j]);
+                    take([
+                        corners[i][0] + t * (corners[j][0] - corners[i][0]),
+                        corners[i][1] + t * (corners[j][1] - corners[i][1]),
+                        corners[i][2] + t * (corners[j][2] - corners[i][2]),
+                    ]);
+                }
+            }
+        }
+        span
     }
 
     /// Exact z-depths inside `bx` (row-major, the box's own width): the plane, with the object
@@ -384,9 +437,35 @@ impl DepthCamera {
     /// cached plane, `plane.min(t)` is [`DepthCamera::render_box`]'s depth rounded to `f32`
     /// (rounding is monotone, and the cache holds the same rays' plane depths rounded), without
     /// the plane's division per pixel.
-    fn object_depths(&self, c: &LyingObject, bx: (usize, usize, usize, usize)) -> Vec<f32> {
-        let mut out = Vec::with_capacity((bx.2 - bx.0 + 1) * (bx.3 - bx.1 + 1));
-        self.cast_box(c, bx, |_, t| out.push(t.map_or(f32::INFINITY, |t| t as f32)));
+    ///
+    /// Only the rays of each row's [`DepthCamera::row_span`] are cast, widened by
+    /// [`SPAN_MARGIN_PX`] for rounding: the others cannot meet the object (about half the
+    /// box, for a head lying at an angle).
+    fn object_depths(&self, c: &LyingObject, (u0, v0, u1, v1): (usize, usize, usize, usize)) -> Vec<f32> {
+        let bw = u1 - u0 + 1;
+        let mut out = vec![f32::INFINITY; bw * (v1 - v0 + 1)];
+        let rays = c.rays_from(self.origin);
+        let corners = c.corners();
+        let k = &self.spec.intrinsics;
+        let columns: Vec<f64> = (u0..=u1).map(|u| (u as f64 - k.cx) / k.fx).collect();
+        for (v, row) in (v0..=v1).zip(out.chunks_exact_mut(bw)) {
+            let b = (v as f64 - k.cy) / k.fy;
+            let Some((lo, hi)) = self.row_span(&corners, b) else { continue };
+            let (first, last) = ((k.cx + k.fx * lo).floor() - SPAN_MARGIN_PX, (k.cx + k.fx * hi).ceil() + SPAN_MARGIN_PX);
+            if !(first.is_finite() && last.is_finite()) {
+                // A degenerate cut: every ray of the row.
+                for (o, &a) in row.iter_mut().zip(&columns) {
+                    *o = c.intersect(rays, self.ray_at(a, b)).map_or(f32::INFINITY, |t| t as f32);
+                }
+                continue;
+            }
+            let first = (first.max(u0 as f64) as usize).min(u1 + 1) - u0;
+            let last = (last.max(u0 as f64 - 1.0) + 1.0).min((u1 + 1) as f64) as usize;
+            let last = last.saturating_sub(u0).max(first);
+            for (o, &a) in row[first..last].iter_mut().zip(&columns[first..last]) {
+                *o = c.intersect(rays, self.ray_at(a, b)).map_or(f32::INFINITY, |t| t as f32);
+            }
+        }
         out
     }
 
