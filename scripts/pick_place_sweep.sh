@@ -5,12 +5,13 @@
 #   - LIFT learning (liftcell run: the scene's 10 × 300),
 #   - constant forces of 15, 22.5 and 30 N on 100 heads (liftcell force-sweep),
 # then sweep.md (the table) and sweep.svg (success and force ratio against the peak
-# acceleration). Needs `cargo build --release` first.
+# acceleration). Needs `cargo build --release` first; uses target/release/liftcell or
+# $LIFTCELL_BIN.
 #   scripts/pick_place_sweep.sh OUT_DIR
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?usage: scripts/pick_place_sweep.sh OUT_DIR}
-bin=target/release/liftcell
+bin=${LIFTCELL_BIN:-target/release/liftcell}
 mkdir -p "$out"
 for a in a1 a3 a6; do
   scene=scenes/pick_place_sweep/accel_$a.ron

@@ -18,15 +18,11 @@ run thesis scenes/lettuce_sim.ron --rollouts 2 --episodes 40
 run mixed scenes/mixed_sim.ron --rollouts 2 --episodes 40
 run soft scenes/lettuce_soft.ron --rollouts 1 --episodes 10
 # The courgette against the emulator: the emulator in lockstep on free ports of 127.0.0.1.
-"$bin" sdh-emulator --scene scenes/courgette_sim.ron --lockstep >"$out/emulator.log" 2>&1 &
-emu=$!
-trap 'kill $emu 2>/dev/null || true' EXIT
-for _ in $(seq 100); do
-  grep -q "sdh-emulator: hand" "$out/emulator.log" 2>/dev/null && break
-  sleep 0.1
-done
+. scripts/emulator.sh
+start_emulator "$bin" "$out/emulator.log"
+trap stop_emulator EXIT
 run courgette scenes/courgette_real.ron --rollouts 1 --episodes 20
-kill $emu 2>/dev/null || true
+stop_emulator
 status=0
 if [ -n "$before" ]; then
   for p in thesis mixed soft courgette; do

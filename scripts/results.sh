@@ -59,16 +59,11 @@ min_force_table() { # scene food → a JSON list of `min-force` at s = 0.7 … 1
   rm -f "$err"
 }
 
+. scripts/emulator.sh
 with_emulator() { # run a command against `sdh-emulator --lockstep` on 127.0.0.1
-  "$bin" sdh-emulator --scene scenes/courgette_sim.ron --lockstep >"$work/emulator.log" 2>&1 &
-  local emu=$!
-  for _ in $(seq 200); do
-    grep -q "sdh-emulator: hand" "$work/emulator.log" 2>/dev/null && break
-    sleep 0.1
-  done
-  "$@" || { kill $emu 2>/dev/null; return 1; }
-  kill $emu 2>/dev/null || true
-  wait $emu 2>/dev/null || true
+  start_emulator "$bin" "$work/emulator.log"
+  "$@" || { stop_emulator; return 1; }
+  stop_emulator
 }
 
 for step in "${steps[@]}"; do
@@ -119,11 +114,10 @@ for step in "${steps[@]}"; do
     courgette_real_vision)
       # The emulator publishes its world as a camera driver would; both inside one namespace.
       tests/ros2/run.sh bash -c '
-        "$1" sdh-emulator --scene scenes/courgette_sim.ron --lockstep --ros2-camera >"$2/emulator.log" 2>&1 &
-        emu=$!
-        for _ in $(seq 200); do grep -q "sdh-emulator: hand" "$2/emulator.log" && break; sleep 0.1; done
+        . scripts/emulator.sh
+        start_emulator "$1" "$2/emulator.log" --ros2-camera || exit 1
         "$1" run scenes/courgette_real_vision.ron --out "$2/courgette_real_vision" --no-checkpoints; status=$?
-        kill $emu; wait $emu 2>/dev/null; exit $status' bash "$bin" "$work"
+        stop_emulator; exit $status' bash "$bin" "$work"
       keep "$w" "$out/$step" ;;
     vision_eval)
       mkdir -p "$w"
