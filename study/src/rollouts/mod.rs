@@ -347,6 +347,12 @@ impl RolloutPlan<'_> {
                             eprintln!("warning: cannot write checkpoint {}: {e} (the run goes on)", path.display());
                         }
                     };
+                    if resumed.is_none() {
+                        // Starting afresh: an earlier run's state must not outlive the log it
+                        // counted (a kill before this run's first checkpoint then resumes from
+                        // nothing, not from a state whose records are gone).
+                        let _ = std::fs::remove_file(&path);
+                    }
                     let mut log = RecordLog::start(&path, resumed.map_or(&[][..], |s| &s.records)).map_err(warn).ok();
                     liftcell_core::cell::run_cell_checkpointed(
                         &mut app,
