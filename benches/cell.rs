@@ -10,7 +10,7 @@ use liftcell_core::learn::{Algorithm, DenseTraces, GraspLearner, LearnerConfig, 
 use rand::SeedableRng;
 mod common;
 
-use common::{scene, scene_file, scene_with_body, squeezing_world};
+use common::{Hold, scene, scene_file, scene_with_body, squeezing_world};
 use std::hint::black_box;
 use std::sync::Arc;
 
@@ -18,6 +18,20 @@ fn physics(c: &mut Criterion) {
     let (scene, _) = scene();
     let mut world = squeezing_world(&scene);
     c.bench_function("physics tick (the scene's settings: 2 steps × 16 solver sub-steps)", |b| b.iter(|| world.step_tick()));
+    // A hold creeps (the head slips out after a few minutes of simulated time), so each
+    // measurement is one hold of the episode's 5 s from a freshly settled grip.
+    c.bench_function("a real hold, 150 ticks (fingertips parallel on the head, force loop at 25 N)", |b| {
+        b.iter_batched(
+            || Hold::new(&scene),
+            |mut hold| {
+                for _ in 0..150 {
+                    hold.tick();
+                }
+                hold
+            },
+            BatchSize::SmallInput,
+        )
+    });
     let cal = PadCalibration { ..scene.hand.pads };
     let mut frame = TactileFrame::default();
     c.bench_function("texel sensing per tick (6 pads, 486 texels, + food-side pressure)", |b| {

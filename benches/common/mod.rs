@@ -45,3 +45,52 @@ pub fn squeezing_world(scene: &Scene) -> SimWorld {
     }
     world
 }
+
+/// A world holding a lettuce as an episode's hold does: the distal joints set so the
+/// fingertip pads meet it parallel (the scene's `ParallelPads` preshape), the proximal joints
+/// closing on a head of the mean scale (0.9) under [`Hold::tick`]'s force loop at 25 N, and
+/// the load released once the grip settled. Its contacts are those of a real hold, the two
+/// fingertip domes on the head, where [`squeezing_world`] (distal joints at the pre-grasp,
+/// closing at full torque) presses the distal links' boxes on it too.
+pub struct Hold {
+    pub world: SimWorld,
+    cmd: [JointMode; 7],
+}
+
+impl Hold {
+    pub fn new(scene: &Scene) -> Self {
+        use liftcell_core::backend::Backend;
+        let settings = &liftcell_sim_rapier::SimRapierPlugin::scene_settings(scene).expect("lettuce_sim.ron selects the simulation");
+        let model = HandModel::from_urdf(&scene.urdf_path()).expect("urdf");
+        let sample = liftcell_core::food::FoodSample::at_scale(&liftcell_food_lettuce::Lettuce.spec(), 0.9);
+        let pre = scene.pregrasp();
+        let [_, width, _] = sample.shape.extents_m();
+        let pinch = model.kinematics.parallel_pinch(&pre, width).expect("a head of the mean scale is within the pinch");
+        let world = SimWorld::build(&model, settings, scene.controller.rate_hz, &pre, Some(&sample));
+        let mut cmd: [JointMode; 7] = std::array::from_fn(|j| JointMode::Position { position_rad: pre[j] });
+        cmd[4] = JointMode::Position { position_rad: pinch.distal_rad };
+        cmd[6] = cmd[4];
+        let mut hold = Self { world, cmd };
+        for _ in 0..90 {
+            hold.tick();
+        }
+        hold.world.set_gravity(true);
+        for _ in 0..30 {
+            hold.tick();
+        }
+        let (l, r) = (hold.world.pad_force_n(1), hold.world.pad_force_n(5));
+        assert!(l > 20.0 && r > 20.0, "the pads do not hold the head: {l} / {r} N");
+        hold
+    }
+
+    /// One control tick: the proximal joints closing at 0.025 rad/s per newton short of 25 N
+    /// (the thesis's closing gain), then the physics.
+    pub fn tick(&mut self) {
+        let force = 0.5 * (self.world.pad_force_n(1) + self.world.pad_force_n(5));
+        let close = JointMode::Velocity { velocity_rad_s: (0.025 * (25.0 - force)).clamp(-0.4, 0.4), acceleration_rad_s2: None };
+        self.cmd[3] = close;
+        self.cmd[5] = close;
+        self.world.command(&self.cmd);
+        self.world.step_tick();
+    }
+}
