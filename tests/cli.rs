@@ -465,6 +465,37 @@ fn resume_refuses_stale_or_inconsistent_checkpoints() {
     assert_eq!(std::fs::read_to_string(&log_path).unwrap(), log, "the log is rewritten to the records the run stands on");
 }
 
+/// A checkpoint as earlier versions wrote it (the records inline, no record log) still
+/// resumes: here a finished roll-out's, which gives the run's results again.
+#[test]
+fn a_checkpoint_with_its_records_inline_still_resumes() {
+    let dir = std::env::temp_dir().join(format!("liftcell-inline-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = |resume: bool| {
+        let mut c = liftcell();
+        c.args(["run", "tests/scenes/lettuce_fast.ron", "--rollouts", "1", "--episodes", "3", "--seed", "4", "--out"]).arg(&dir);
+        if resume {
+            c.arg("--resume");
+        }
+        c.current_dir(root()).output().unwrap()
+    };
+    assert!(run(false).status.success());
+    let csv = std::fs::read(dir.join("episodes.csv")).unwrap();
+    let (state, log) = (dir.join("checkpoints/rollout-0.json"), dir.join("checkpoints/rollout-0.records.jsonl"));
+    let mut file: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
+    let records: Vec<serde_json::Value> = std::fs::read_to_string(&log).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(records.len(), 3);
+    file["snapshot"]["records"] = serde_json::Value::Array(records);
+    file.as_object_mut().unwrap().remove("records_logged");
+    std::fs::write(&state, file.to_string()).unwrap();
+    std::fs::remove_file(&log).unwrap();
+    std::fs::remove_file(dir.join("episodes.csv")).unwrap();
+    let out = run(true);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(std::fs::read(dir.join("episodes.csv")).unwrap(), csv);
+    assert_eq!(std::fs::read_to_string(&log).unwrap().lines().count(), 3, "the resumed roll-out's log holds its records");
+}
+
 /// Values `check` used to accept, and flags the commands used to take, that then
 /// panicked, never returned or allocated without bound: each is now refused with exit 2, the
 /// field or flag and the allowed range.
