@@ -330,10 +330,7 @@ impl DepthCamera {
 
     fn ray(&self, u: f64, v: f64) -> V3 {
         let k = &self.spec.intrinsics;
-        let (a, b) = ((u - k.cx) / k.fx, (v - k.cy) / k.fy);
-        let [x, y, z] = self.axes;
-        // Camera-frame direction (a, b, 1): its parameter t is the z-depth.
-        [x[0] * a + y[0] * b + z[0], x[1] * a + y[1] * b + z[1], x[2] * a + y[2] * b + z[2]]
+        self.ray_at((u - k.cx) / k.fx, (v - k.cy) / k.fy)
     }
 
     /// Pixel of a world point (`None` behind the camera).
@@ -367,7 +364,7 @@ impl DepthCamera {
         let rays = c.rays_from(self.origin);
         let k = &self.spec.intrinsics;
         // `ray`'s arithmetic, its two image coordinates computed once per column and row.
-        let columns: Vec<f64> = (u0..=u1).map(|u| (u as f64 - k.cx) / k.fx).collect();
+        let columns = self.columns(u0, u1);
         for v in v0..=v1 {
             let b = (v as f64 - k.cy) / k.fy;
             for &a in &columns {
@@ -377,12 +374,18 @@ impl DepthCamera {
         }
     }
 
-    /// The ray through image coordinates `a = (u − cx)/fx`, `b = (v − cy)/fy` (world; `ray`'s
-    /// direction before normalising).
+    /// The ray through image coordinates `a = (u − cx)/fx`, `b = (v − cy)/fy` (world): the
+    /// camera-frame direction `(a, b, 1)`, whose parameter `t` is the z-depth.
     #[inline(always)]
     fn ray_at(&self, a: f64, b: f64) -> V3 {
         let [x, y, z] = self.axes;
         [x[0] * a + y[0] * b + z[0], x[1] * a + y[1] * b + z[1], x[2] * a + y[2] * b + z[2]]
+    }
+
+    /// The image coordinate `a` of each column `u0..=u1`.
+    fn columns(&self, u0: usize, u1: usize) -> Vec<f64> {
+        let k = &self.spec.intrinsics;
+        (u0..=u1).map(|u| (u as f64 - k.cx) / k.fx).collect()
     }
 
     /// The image coordinates `a` of row `b`'s rays that can meet the object: those rays lie in
@@ -447,22 +450,19 @@ impl DepthCamera {
         let rays = c.rays_from(self.origin);
         let corners = c.corners();
         let k = &self.spec.intrinsics;
-        let columns: Vec<f64> = (u0..=u1).map(|u| (u as f64 - k.cx) / k.fx).collect();
+        let columns = self.columns(u0, u1);
         for (v, row) in (v0..=v1).zip(out.chunks_exact_mut(bw)) {
             let b = (v as f64 - k.cy) / k.fy;
             let Some((lo, hi)) = self.row_span(&corners, b) else { continue };
-            let (first, last) = ((k.cx + k.fx * lo).floor() - SPAN_MARGIN_PX, (k.cx + k.fx * hi).ceil() + SPAN_MARGIN_PX);
-            if !(first.is_finite() && last.is_finite()) {
-                // A degenerate cut: every ray of the row.
-                for (o, &a) in row.iter_mut().zip(&columns) {
-                    *o = c.intersect(rays, self.ray_at(a, b)).map_or(f32::INFINITY, |t| t as f32);
-                }
-                continue;
-            }
-            let first = (first.max(u0 as f64) as usize).min(u1 + 1) - u0;
-            let last = (last.max(u0 as f64 - 1.0) + 1.0).min((u1 + 1) as f64) as usize;
-            let last = last.saturating_sub(u0).max(first);
-            for (o, &a) in row[first..last].iter_mut().zip(&columns[first..last]) {
+            // The span's columns `first..end` in the box (all of them for a degenerate cut).
+            let (first, end) = ((k.cx + k.fx * lo).floor() - SPAN_MARGIN_PX - u0 as f64, (k.cx + k.fx * hi).ceil() + SPAN_MARGIN_PX + 1.0 - u0 as f64);
+            let (first, end) = if first.is_finite() && end.is_finite() {
+                let first = first.clamp(0.0, bw as f64) as usize;
+                (first, (end.clamp(0.0, bw as f64) as usize).max(first))
+            } else {
+                (0, bw)
+            };
+            for (o, &a) in row[first..end].iter_mut().zip(&columns[first..end]) {
                 *o = c.intersect(rays, self.ray_at(a, b)).map_or(f32::INFINITY, |t| t as f32);
             }
         }
