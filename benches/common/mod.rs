@@ -26,15 +26,21 @@ pub fn scene_with_body(path: &str, body: liftcell_core::food::BodyKind) -> (Scen
     (scene, feed)
 }
 
-/// A world squeezing a lettuce, as in the holding phase.
-pub fn squeezing_world(scene: &Scene) -> SimWorld {
+/// The scene's simulated hand at its pre-grasp around a lettuce of scale `scale`, with the
+/// command that keeps every joint there, and the hand's model.
+fn lettuce_world(scene: &Scene, scale: f64) -> (SimWorld, [JointMode; 7], HandModel, liftcell_core::food::FoodSample) {
     use liftcell_core::backend::Backend;
     let settings = &liftcell_sim_rapier::SimRapierPlugin::scene_settings(scene).expect("lettuce_sim.ron selects the simulation");
     let model = HandModel::from_urdf(&scene.urdf_path()).expect("urdf");
-    let sample = liftcell_core::food::FoodSample::at_scale(&liftcell_food_lettuce::Lettuce.spec(), 1.0);
+    let sample = liftcell_core::food::FoodSample::at_scale(&liftcell_food_lettuce::Lettuce.spec(), scale);
     let pre = scene.pregrasp();
-    let mut world = SimWorld::build(&model, settings, scene.controller.rate_hz, &pre, Some(&sample));
-    let mut cmd: [JointMode; 7] = std::array::from_fn(|j| JointMode::Position { position_rad: pre[j] });
+    let world = SimWorld::build(&model, settings, scene.controller.rate_hz, &pre, Some(&sample));
+    (world, std::array::from_fn(|j| JointMode::Position { position_rad: pre[j] }), model, sample)
+}
+
+/// A world squeezing a lettuce, as in the holding phase.
+pub fn squeezing_world(scene: &Scene) -> SimWorld {
+    let (mut world, mut cmd, _, _) = lettuce_world(scene, 1.0);
     cmd[3] = JointMode::Velocity { velocity_rad_s: 0.4, acceleration_rad_s2: None };
     cmd[5] = cmd[3];
     cmd[4] = JointMode::HOLD;
@@ -55,22 +61,20 @@ pub fn squeezing_world(scene: &Scene) -> SimWorld {
 pub struct Hold {
     pub world: SimWorld,
     cmd: [JointMode; 7],
+    /// The scene's closing gain (rad/s per N) and closing speed (rad/s).
+    kv_close: f64,
+    v_close: f64,
 }
 
 impl Hold {
     pub fn new(scene: &Scene) -> Self {
-        use liftcell_core::backend::Backend;
-        let settings = &liftcell_sim_rapier::SimRapierPlugin::scene_settings(scene).expect("lettuce_sim.ron selects the simulation");
-        let model = HandModel::from_urdf(&scene.urdf_path()).expect("urdf");
-        let sample = liftcell_core::food::FoodSample::at_scale(&liftcell_food_lettuce::Lettuce.spec(), 0.9);
-        let pre = scene.pregrasp();
+        let (world, mut cmd, model, sample) = lettuce_world(scene, 0.9);
         let [_, width, _] = sample.shape.extents_m();
-        let pinch = model.kinematics.parallel_pinch(&pre, width).expect("a head of the mean scale is within the pinch");
-        let world = SimWorld::build(&model, settings, scene.controller.rate_hz, &pre, Some(&sample));
-        let mut cmd: [JointMode; 7] = std::array::from_fn(|j| JointMode::Position { position_rad: pre[j] });
+        let pinch = model.kinematics.parallel_pinch(&scene.pregrasp(), width).expect("a head of the mean scale is within the pinch");
         cmd[4] = JointMode::Position { position_rad: pinch.distal_rad };
         cmd[6] = cmd[4];
-        let mut hold = Self { world, cmd };
+        let (kv_close, v_close) = (scene.controller.kv_close, scene.controller.v_close_rad_s);
+        let mut hold = Self { world, cmd, kv_close, v_close };
         for _ in 0..90 {
             hold.tick();
         }
@@ -83,11 +87,11 @@ impl Hold {
         hold
     }
 
-    /// One control tick: the proximal joints closing at 0.025 rad/s per newton short of 25 N
-    /// (the thesis's closing gain), then the physics.
+    /// One control tick: the proximal joints closing at the scene's closing gain per newton
+    /// short of 25 N (0.025 rad/s per N, at most its closing speed), then the physics.
     pub fn tick(&mut self) {
         let force = 0.5 * (self.world.pad_force_n(1) + self.world.pad_force_n(5));
-        let close = JointMode::Velocity { velocity_rad_s: (0.025 * (25.0 - force)).clamp(-0.4, 0.4), acceleration_rad_s2: None };
+        let close = JointMode::Velocity { velocity_rad_s: (self.kv_close * (25.0 - force)).clamp(-self.v_close, self.v_close), acceleration_rad_s2: None };
         self.cmd[3] = close;
         self.cmd[5] = close;
         self.world.command(&self.cmd);
